@@ -1,0 +1,160 @@
+//! The actor (section 2.6, eq. 67-75): a policy network 3 -> 64 -> 64 -> 2 with tanh
+//! units, trained online to reproduce the Lyapunov-bounded MPC's answers.
+//!
+//! Denormalisation (eq. 69-71): the tanh output y_i in (-1, 1) maps to
+//! u_i = lo_i + (y_i + 1) / 2 (hi_i - lo_i) on the saturation limits, so the actor can
+//! never command an input outside them. Training (eq. 72-75) is a mean-squared
+//! regression in the tanh space toward the CEM answers, with Adam at a learning rate
+//! that scales with the interaction force (lr_max at strong interaction, lr_min at
+//! weak, lr_idle with no interaction, so that idle periods do not erode the policy).
+//! The regression runs several minibatch steps per training event over the recent
+//! CEM answers (the newest always included), since one step of lr 1e-4 per event
+//! would need hours to move the policy.
+
+use crate::config::Interval;
+use crate::io::{Reader, Writer};
+use crate::mlp::{mse_loss, Activation, Mlp, Tape};
+use crate::normalizer::Normalizer;
+use crate::optim::Adam;
+use crate::replay::{minibatch, Ring};
+use crate::rng::Rng;
+
+/// A CEM answer for a state: the actor's regression target.
+#[derive(Clone, Copy, Debug, PartialEq, Default)]
+pub struct Label {
+    pub z: [f64; 3],
+    pub u: [f64; 2],
+}
+
+#[derive(Clone, Debug)]
+pub struct Actor {
+    net: Mlp,
+    adam: Adam,
+    tape: Tape,
+    grad: Vec<f32>,
+    d_out: Vec<f32>,
+    x_buf: Vec<f32>,
+    y_buf: Vec<f32>,
+    idx: Vec<usize>,
+    pub bounds: [Interval; 2],
+    pub last_loss: f64,
+}
+
+impl Actor {
+    pub fn new(bounds: [Interval; 2], rng: &mut Rng) -> Self {
+        let net = Mlp::new(&[3, 64, 64, 2], Activation::Tanh, Activation::Tanh, rng);
+        let n = net.num_params();
+        Actor {
+            adam: Adam::new(n),
+            net,
+            tape: Tape::default(),
+            grad: vec![0.0; n],
+            d_out: vec![],
+            x_buf: vec![],
+            y_buf: vec![],
+            idx: vec![],
+            bounds,
+            last_loss: f64::NAN,
+        }
+    }
+
+    pub fn net(&self) -> &Mlp {
+        &self.net
+    }
+    pub fn is_finite(&self) -> bool {
+        self.net.is_finite()
+    }
+
+    /// u = denormalised tanh output (eq. 69-71) for each state.
+    pub fn act_batch(&mut self, zs: &[[f64; 3]], norm: &Normalizer, out: &mut [[f64; 2]]) {
+        self.x_buf.clear();
+        for z in zs {
+            for (i, &v) in z.iter().enumerate() {
+                self.x_buf.push(norm.normalize(i, v));
+            }
+        }
+        self.net.forward(&self.x_buf, zs.len(), &mut self.tape);
+        let y = self.tape.output();
+        for (r, o) in out.iter_mut().enumerate().take(zs.len()) {
+            for i in 0..2 {
+                let b = self.bounds[i];
+                o[i] = b.lo + 0.5 * (y[r * 2 + i] as f64 + 1.0) * b.width();
+            }
+        }
+    }
+
+    /// One state's action.
+    pub fn act(&mut self, z: [f64; 3], norm: &Normalizer) -> [f64; 2] {
+        let mut out = [[0.0; 2]];
+        self.act_batch(&[z], norm, &mut out);
+        out[0]
+    }
+
+    /// Learning rate for an interaction of mean absolute force `f_abs` (eq. 75 schedule).
+    pub fn learning_rate(cfg: &crate::config::QlmpcConfig, f_abs: f64) -> f32 {
+        if f_abs < cfg.deadband {
+            return cfg.actor_lr_idle;
+        }
+        let w = ((f_abs - cfg.deadband) / (cfg.actor_lr_force - cfg.deadband).max(1e-9)).clamp(0.0, 1.0) as f32;
+        cfg.actor_lr_min + w * (cfg.actor_lr_max - cfg.actor_lr_min)
+    }
+
+    /// Regression toward the labels (eq. 72-74); returns the last loss.
+    #[allow(clippy::too_many_arguments)]
+    pub fn train(
+        &mut self,
+        labels: &Ring<Label>,
+        norm: &Normalizer,
+        steps: usize,
+        batch: usize,
+        recent: usize,
+        lr: f32,
+        rng: &mut Rng,
+    ) -> f64 {
+        if labels.is_empty() {
+            return f64::NAN;
+        }
+        for _ in 0..steps {
+            minibatch(labels.len(), batch, recent, rng, &mut self.idx);
+            self.x_buf.clear();
+            self.y_buf.clear();
+            for &i in &self.idx {
+                let l = labels.get(i);
+                for (j, &v) in l.z.iter().enumerate() {
+                    self.x_buf.push(norm.normalize(j, v));
+                }
+                for j in 0..2 {
+                    let b = self.bounds[j];
+                    let y = 2.0 * (l.u[j] - b.lo) / b.width().max(1e-12) - 1.0;
+                    self.y_buf.push(y.clamp(-0.995, 0.995) as f32);
+                }
+            }
+            self.net.forward(&self.x_buf, self.idx.len(), &mut self.tape);
+            let loss = mse_loss(self.tape.output(), &self.y_buf, &mut self.d_out);
+            if !loss.is_finite() {
+                continue;
+            }
+            self.net.backward(&mut self.tape, &self.d_out, &mut self.grad);
+            self.adam.step(self.net.params_mut(), &self.grad, lr);
+            self.last_loss = loss as f64;
+        }
+        self.last_loss
+    }
+
+    pub fn write(&self, w: &mut Writer, with_optimizer: bool) {
+        self.net.write(w);
+        if with_optimizer {
+            self.adam.write(w);
+        }
+    }
+
+    pub fn read_into(&mut self, r: &mut Reader, with_optimizer: bool) -> Result<(), String> {
+        let net = Mlp::read(r)?;
+        if net.sizes() != self.net.sizes() {
+            return Err(format!("actor has sizes {:?}, expected {:?}", net.sizes(), self.net.sizes()));
+        }
+        self.adam = if with_optimizer { Adam::read(r, net.num_params())? } else { Adam::new(net.num_params()) };
+        self.net = net;
+        Ok(())
+    }
+}

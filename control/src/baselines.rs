@@ -1,0 +1,225 @@
+//! The paper's comparison controllers, behind the same [`HighLevelController`] trait.
+//!
+//! * [`FixedImpedance`]: constant damping ratio (0.7) and stiffness, with the setpoint
+//!   law of the paper's reference [20].
+//! * [`Mbrlc`]: reference [20], model-based RL variable impedance control: a CEM-MPC
+//!   solved every control step over stiffness in [50, 1000] N/m and damping ratio in
+//!   [0.1, 5] on its own ensemble, cost 3 |f_h| per step, horizon 7, 16 samples,
+//!   5 iterations, 8 elites, no terminal cost, and the same setpoint law.
+//!
+//! Setpoint law of [20]: at each control step the setpoint is put just ahead of the
+//! current compliant position along the human force, x_d = x + 0.1 f_h / K, clamped to
+//! the virtual walls.
+
+use std::time::Instant;
+
+use crate::cem::{Cem, CemConfig, CemProblem};
+use crate::config::{Interval, QlmpcConfig};
+use crate::controller::{Action, ControllerStats, HighLevelController, Measurement};
+use crate::ensemble::{Ensemble, PRIOR_MEAN_ZU, PRIOR_STD_ZU};
+use crate::replay::{Ring, Transition};
+use crate::rng::Rng;
+use crate::rollout::Rollout;
+use crate::safety::{sanitize, OutputGuard};
+
+/// x_d = x + 0.1 f_h / K, clamped to the walls (reference [20]).
+pub fn setpoint_law(x: f64, f_h: f64, stiffness: f64, walls: Interval) -> f64 {
+    walls.clamp(x + 0.1 * f_h / stiffness.max(1e-9))
+}
+
+/// Constant impedance with the setpoint law. Uses the shared config's bounds,
+/// impedance and limits; ignores everything about learning.
+pub struct FixedImpedance {
+    cfg: QlmpcConfig,
+    guard: OutputGuard,
+    stats: ControllerStats,
+}
+
+fn guard_for(cfg: &QlmpcConfig, stiffness: Interval) -> OutputGuard {
+    OutputGuard::new(
+        cfg.setpoint_bounds,
+        cfg.damping_bounds,
+        stiffness,
+        cfg.setpoint_rate_limit,
+        Action {
+            setpoint: cfg.setpoint_bounds.mid(),
+            damping_ratio: cfg.impedance.damping_ratio,
+            stiffness: stiffness.clamp(cfg.impedance.stiffness),
+        },
+    )
+}
+
+impl FixedImpedance {
+    pub fn new(cfg: QlmpcConfig) -> Self {
+        let k = cfg.impedance.stiffness;
+        FixedImpedance { guard: guard_for(&cfg, Interval::new(k, k)), cfg, stats: ControllerStats::default() }
+    }
+}
+
+impl HighLevelController for FixedImpedance {
+    fn name(&self) -> &'static str {
+        "fixed"
+    }
+    fn act(&mut self, z: Measurement) -> Action {
+        self.stats.control_steps += 1;
+        let Some(z) = sanitize(z, &self.cfg.limits) else {
+            self.stats.unsafe_input_events += 1;
+            return self.guard.last();
+        };
+        self.guard.start_at(z.x);
+        let k = self.cfg.impedance.stiffness;
+        self.guard.apply(Action {
+            setpoint: setpoint_law(z.x, z.f_h, k, self.cfg.setpoint_bounds),
+            damping_ratio: self.cfg.impedance.damping_ratio,
+            stiffness: k,
+        })
+    }
+    fn set_learning(&mut self, _on: bool) {}
+    fn stats(&self) -> ControllerStats {
+        self.stats
+    }
+}
+
+/// Parameters of the MBRLC baseline.
+#[derive(Clone, Debug, PartialEq)]
+pub struct MbrlcConfig {
+    /// Shared parameters (period, bounds, impedance, ensemble size, limits, seed).
+    pub base: QlmpcConfig,
+    pub cem: CemConfig,
+    pub stiffness_bounds: Interval,
+    /// Weight of |f_h| in the stage cost.
+    pub force_weight: f64,
+}
+
+impl Default for MbrlcConfig {
+    fn default() -> Self {
+        MbrlcConfig {
+            base: QlmpcConfig::default(),
+            cem: CemConfig { samples: 16, horizon: 7, iterations: 5, elites: 8, smoothing: 0.9, init_std_fraction: 0.35, min_std_fraction: 0.05 },
+            stiffness_bounds: Interval::new(50.0, 1000.0),
+            force_weight: 3.0,
+        }
+    }
+}
+
+/// Reference [20]'s model-based RL variable impedance controller.
+pub struct Mbrlc {
+    cfg: MbrlcConfig,
+    ensemble: Ensemble,
+    cem: Cem,
+    rollout: Rollout,
+    rng: Rng,
+    buffer: Ring<Transition>,
+    since_train: usize,
+    last: Option<([f64; 3], [f64; 2])>,
+    plan: Vec<[f64; 2]>,
+    guard: OutputGuard,
+    stats: ControllerStats,
+}
+
+impl Mbrlc {
+    pub fn new(cfg: MbrlcConfig) -> Self {
+        crate::linalg::enable_flush_to_zero();
+        let b = &cfg.base;
+        let mut rng = Rng::new(b.seed ^ 0x4D42_524C_43);
+        let mut mean = PRIOR_MEAN_ZU;
+        let mut std = PRIOR_STD_ZU;
+        mean[1] = b.setpoint_bounds.mid();
+        std[1] = (b.setpoint_bounds.width() / 4.0).max(1e-3);
+        mean[3] = cfg.stiffness_bounds.mid();
+        std[3] = cfg.stiffness_bounds.width() / 2.0;
+        mean[4] = b.damping_bounds.mid();
+        std[4] = b.damping_bounds.width() / 2.0;
+        let ensemble =
+            Ensemble::new(b.ensemble_members, b.ensemble_hidden_layers, b.ensemble_width, b.ensemble_lr, (mean, std), &mut rng);
+        let k0 = cfg.stiffness_bounds.clamp(b.impedance.stiffness);
+        Mbrlc {
+            guard: guard_for(b, cfg.stiffness_bounds),
+            buffer: Ring::new(b.replay_capacity),
+            plan: vec![[k0, b.impedance.damping_ratio]; cfg.cem.horizon.max(1)],
+            ensemble,
+            cem: Cem::default(),
+            rollout: Rollout::default(),
+            rng,
+            since_train: 0,
+            last: None,
+            stats: ControllerStats::default(),
+            cfg,
+        }
+    }
+
+    /// One CEM solve over [K, zeta] at `z`, warm-started from the previous plan shifted by one.
+    fn solve(&mut self, z: [f64; 3]) -> [f64; 2] {
+        let b = &self.cfg.base;
+        let sat = [self.cfg.stiffness_bounds, b.damping_bounds];
+        let warm = if self.plan.len() > 1 { self.plan[1] } else { self.plan[0] };
+        let prob = CemProblem {
+            first_bounds: sat,
+            bounds: sat,
+            rate_limit: [f64::INFINITY; 2],
+            previous: self.plan[0],
+            init_mean: warm,
+        };
+        let Mbrlc { cfg, ensemble, cem, rollout, rng, .. } = self;
+        let (w, f_ref) = (cfg.force_weight, cfg.base.force_ref);
+        let stage = move |z: &[f64; 3]| w * z[2].abs() / f_ref;
+        let (s_n, h_n) = (cfg.cem.samples, cfg.cem.horizon);
+        let mut cost = |seqs: &[[f64; 2]], out: &mut [f64]| {
+            rollout.run(ensemble, &[z], s_n, h_n, seqs, 1.0, &stage, &cfg.base.limits, out);
+        };
+        let sol = cem.solve(&cfg.cem, &[prob], rng, &mut cost);
+        self.plan = sol[0].best.clone();
+        self.plan[0]
+    }
+}
+
+impl HighLevelController for Mbrlc {
+    fn name(&self) -> &'static str {
+        "mbrlc"
+    }
+
+    fn act(&mut self, z: Measurement) -> Action {
+        let t0 = Instant::now();
+        self.stats.control_steps += 1;
+        let Some(z) = sanitize(z, &self.cfg.base.limits) else {
+            self.stats.unsafe_input_events += 1;
+            self.last = None;
+            return self.guard.last();
+        };
+        self.guard.start_at(z.x);
+        let za = z.as_array();
+        if let Some((zp, up)) = self.last {
+            let t = Transition { z: zp, u: up, z_next: za };
+            self.ensemble.observe(&t);
+            self.buffer.push(t);
+            self.since_train += 1;
+        }
+        let u = if self.ensemble.is_finite() {
+            self.solve(za)
+        } else {
+            self.stats.fallback_events += 1;
+            [self.cfg.base.impedance.stiffness, self.cfg.base.impedance.damping_ratio]
+        };
+        let walls = self.cfg.base.setpoint_bounds;
+        let out = self.guard.apply(Action { setpoint: setpoint_law(z.x, z.f_h, u[0], walls), damping_ratio: u[1], stiffness: u[0] });
+        self.last = Some((za, [out.stiffness, out.damping_ratio]));
+        let b = &self.cfg.base;
+        if b.learning && self.since_train >= b.train_every {
+            let t1 = Instant::now();
+            self.ensemble.train(&self.buffer, b.ensemble_steps, b.batch_size, b.train_every);
+            self.since_train = 0;
+            self.stats.train_events += 1;
+            self.stats.train_ms_total += t1.elapsed().as_secs_f64() * 1e3;
+        }
+        self.stats.max_control_step_ms = self.stats.max_control_step_ms.max(t0.elapsed().as_secs_f64() * 1e3);
+        out
+    }
+
+    fn set_learning(&mut self, on: bool) {
+        self.cfg.base.learning = on;
+    }
+
+    fn stats(&self) -> ControllerStats {
+        self.stats
+    }
+}

@@ -1,0 +1,149 @@
+//! Every parameter of the controller in one place, with the paper's defaults.
+
+use crate::cem::CemConfig;
+
+/// Closed interval [lo, hi].
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Interval {
+    pub lo: f64,
+    pub hi: f64,
+}
+
+impl Interval {
+    pub const fn new(lo: f64, hi: f64) -> Self {
+        Interval { lo, hi }
+    }
+    pub fn clamp(&self, v: f64) -> f64 {
+        v.max(self.lo).min(self.hi)
+    }
+    pub fn contains(&self, v: f64) -> bool {
+        v >= self.lo && v <= self.hi
+    }
+    pub fn width(&self) -> f64 {
+        self.hi - self.lo
+    }
+    pub fn mid(&self) -> f64 {
+        0.5 * (self.lo + self.hi)
+    }
+}
+
+/// Impedance of the controlled axis (section 2.1, eq. 1-2).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct AxisImpedance {
+    /// Apparent mass M [kg].
+    pub mass: f64,
+    /// Nominal stiffness K [N/m].
+    pub stiffness: f64,
+    /// Nominal damping ratio zeta (used by `fixed` and before the first action).
+    pub damping_ratio: f64,
+}
+
+impl Default for AxisImpedance {
+    fn default() -> Self {
+        AxisImpedance { mass: 10.0, stiffness: 500.0, damping_ratio: 0.7 }
+    }
+}
+
+/// Plausibility limits of a measurement; anything outside is rejected (safety layer).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct MeasurementLimits {
+    pub max_speed: f64,
+    pub position: Interval,
+    pub max_force: f64,
+}
+
+impl Default for MeasurementLimits {
+    fn default() -> Self {
+        MeasurementLimits { max_speed: 3.0, position: Interval::new(-2.0, 2.0), max_force: 400.0 }
+    }
+}
+
+/// Q-LMPVIC configuration (sections 2.3-2.8), defaults as in the paper.
+#[derive(Clone, Debug, PartialEq)]
+pub struct QlmpcConfig {
+    /// High-level control period [s] (paper: 6 Hz).
+    pub control_period: f64,
+    /// Transitions between training events N_h (Algorithm 3).
+    pub train_every: usize,
+    /// Saturation of u1, the setpoint [m] (the paper's virtual walls).
+    pub setpoint_bounds: Interval,
+    /// Saturation of u2, the damping ratio.
+    pub damping_bounds: Interval,
+    /// Largest setpoint change per control step [m].
+    pub setpoint_rate_limit: f64,
+    pub impedance: AxisImpedance,
+    /// Lyapunov weights P1 (velocity) and P2 (force), eq. 32.
+    pub p1: f64,
+    pub p2: f64,
+    pub cem: CemConfig,
+    /// Discount gamma of the MPC cost and the Bellman target (eq. 78).
+    pub discount: f64,
+    /// Force scale of the stage cost (f_h / f_ref)^2 [N]; scaling does not move the optimum.
+    pub force_ref: f64,
+    /// Force below which there is "no interaction" (the sensor dead-band) [N].
+    pub deadband: f64,
+    pub ensemble_members: usize,
+    pub ensemble_hidden_layers: usize,
+    pub ensemble_width: usize,
+    pub ensemble_lr: f32,
+    /// Adam minibatch steps per member and training event.
+    pub ensemble_steps: usize,
+    pub batch_size: usize,
+    /// Transitions kept for the ensemble and critic.
+    pub replay_capacity: usize,
+    /// Actor Adam learning rate at strong interaction, at weak interaction, with none.
+    pub actor_lr_max: f32,
+    pub actor_lr_min: f32,
+    pub actor_lr_idle: f32,
+    /// Force at which the actor learning rate reaches its maximum [N].
+    pub actor_lr_force: f64,
+    /// Actor minibatch steps per training event, over the recent CEM answers.
+    pub actor_steps: usize,
+    /// CEM answers kept for the actor's regression.
+    pub label_capacity: usize,
+    pub critic_lr: f32,
+    pub critic_steps: usize,
+    /// Critic output scale: Q = critic_scale * network output.
+    pub critic_scale: f64,
+    pub learning: bool,
+    pub seed: u64,
+    pub limits: MeasurementLimits,
+}
+
+impl Default for QlmpcConfig {
+    fn default() -> Self {
+        QlmpcConfig {
+            control_period: 1.0 / 6.0,
+            train_every: 5,
+            setpoint_bounds: Interval::new(0.3, 0.7),
+            damping_bounds: Interval::new(0.1, 5.0),
+            setpoint_rate_limit: 0.04,
+            impedance: AxisImpedance::default(),
+            p1: 1e-5,
+            p2: 4e-4,
+            cem: CemConfig::default(),
+            discount: 0.9,
+            force_ref: 10.0,
+            deadband: 2.0,
+            ensemble_members: 2,
+            ensemble_hidden_layers: 5,
+            ensemble_width: 512,
+            ensemble_lr: 1e-3,
+            ensemble_steps: 2,
+            batch_size: 32,
+            replay_capacity: 3000,
+            actor_lr_max: 1e-4,
+            actor_lr_min: 5e-5,
+            actor_lr_idle: 1e-5,
+            actor_lr_force: 20.0,
+            actor_steps: 20,
+            label_capacity: 1000,
+            critic_lr: 1e-3,
+            critic_steps: 8,
+            critic_scale: 10.0,
+            learning: true,
+            seed: 0,
+            limits: MeasurementLimits::default(),
+        }
+    }
+}

@@ -1,0 +1,265 @@
+//! The learned pHRC model: an ensemble of neural networks (section 2.3, eq. 8-13).
+//!
+//! Each member maps the normalised [z_k, u_k] to the normalised delta z_k+1 - z_k
+//! through 5 hidden ReLU layers of 512 units. Predictions are the member mean;
+//! the members' spread is reported as the model's uncertainty. Training is online
+//! on the replay buffer: Adam (lr 1e-3) with moments kept across updates, each
+//! member on its own random minibatches (always containing the newest transitions),
+//! which keeps the members different as bootstrapping would.
+//!
+//! Control-affine form (eq. 11-13): z_k+1 = z_k + f(z_k) + g1(z_k) (u1 - u0_1) + g2(z_k) (u2 - u0_2),
+//! with f = delta(z, u0) and g_i = (delta(z, u0 + s_i e_i) - delta(z, u0)) / s_i, where
+//! u0 is the input normaliser's mean and s_i its std: the networks are evaluated at
+//! normalised input 0 and at the unit inputs, as in the paper, and mapped back to
+//! physical units.
+
+use crate::io::{Reader, Writer};
+use crate::mlp::{mse_loss, Activation, Mlp, Tape};
+use crate::normalizer::Normalizer;
+use crate::optim::Adam;
+use crate::replay::{minibatch, Ring, Transition};
+use crate::rng::Rng;
+
+/// Discrete control-affine model at one state, in physical units per control period.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct AffineModel {
+    pub u0: [f64; 2],
+    pub f: [f64; 3],
+    pub g: [[f64; 3]; 2],
+}
+
+#[derive(Clone, Debug)]
+pub struct Ensemble {
+    members: Vec<Mlp>,
+    adams: Vec<Adam>,
+    tapes: Vec<Tape>,
+    grad: Vec<f32>,
+    d_out: Vec<f32>,
+    input_norm: Normalizer,
+    output_norm: Normalizer,
+    x_buf: Vec<f32>,
+    y_buf: Vec<f32>,
+    idx: Vec<usize>,
+    rng: Rng,
+    pub lr: f32,
+    /// Mean training loss of the last update (normalised MSE).
+    pub last_loss: f64,
+}
+
+/// The authors' normalisation of [z, u] (DESIGN.md section 3), used as the prior.
+pub const PRIOR_MEAN_ZU: [f64; 5] = [0.0064, 0.495, 0.458, 0.5, 2.55];
+pub const PRIOR_STD_ZU: [f64; 5] = [0.103, 0.065, 2.48, 0.2, 2.45];
+
+impl Ensemble {
+    /// `members` networks with `hidden` layers of `width` units, inputs [z (3), u (2)].
+    /// `input_prior` gives the prior mean/std of [z, u]; the delta-z prior is derived
+    /// from it (a tenth of the state's std).
+    pub fn new(members: usize, hidden: usize, width: usize, lr: f32, input_prior: ([f64; 5], [f64; 5]), rng: &mut Rng) -> Self {
+        let mut sizes = vec![5];
+        sizes.extend(std::iter::repeat(width).take(hidden));
+        sizes.push(3);
+        let members_v: Vec<Mlp> =
+            (0..members.max(1)).map(|_| Mlp::new(&sizes, Activation::Relu, Activation::Identity, rng)).collect();
+        let n = members_v[0].num_params();
+        let (pm, ps) = input_prior;
+        let min_in = [1e-3, 1e-3, 0.1, 1e-3, 1e-2];
+        let out_std = [ps[0] * 0.5, ps[0] * 0.1, ps[2] * 0.5];
+        Ensemble {
+            adams: members_v.iter().map(|_| Adam::new(n)).collect(),
+            tapes: members_v.iter().map(|_| Tape::default()).collect(),
+            members: members_v,
+            grad: vec![0.0; n],
+            d_out: Vec::new(),
+            input_norm: Normalizer::with_prior(&pm, &ps, 50.0, &min_in),
+            output_norm: Normalizer::with_prior(&[0.0; 3], &out_std, 50.0, &[1e-4, 1e-5, 0.05]),
+            x_buf: Vec::new(),
+            y_buf: Vec::new(),
+            idx: Vec::new(),
+            rng: rng.fork(),
+            lr,
+            last_loss: f64::NAN,
+        }
+    }
+
+    pub fn num_members(&self) -> usize {
+        self.members.len()
+    }
+    pub fn input_norm(&self) -> &Normalizer {
+        &self.input_norm
+    }
+    pub fn is_finite(&self) -> bool {
+        self.members.iter().all(|m| m.is_finite())
+    }
+
+    /// Updates the normalisation statistics with a new transition.
+    pub fn observe(&mut self, t: &Transition) {
+        self.input_norm.update(&t.input());
+        self.output_norm.update(&t.delta());
+    }
+
+    fn fill_inputs(&mut self, rows: &[[f64; 5]]) {
+        self.x_buf.clear();
+        for r in rows {
+            for (i, &v) in r.iter().enumerate() {
+                self.x_buf.push(self.input_norm.normalize(i, v));
+            }
+        }
+    }
+
+    /// Mean predicted delta z for each [z, u] row; optionally the members' disagreement
+    /// per row (mean over the 3 outputs of the members' std, normalised units).
+    pub fn predict(&mut self, rows: &[[f64; 5]], delta: &mut [[f64; 3]], mut disagreement: Option<&mut [f64]>) {
+        let n = rows.len();
+        assert!(delta.len() >= n);
+        self.fill_inputs(rows);
+        for (m, tape) in self.members.iter().zip(self.tapes.iter_mut()) {
+            m.forward(&self.x_buf, n, tape);
+        }
+        let k = self.members.len() as f32;
+        for r in 0..n {
+            for o in 0..3 {
+                let mut s = 0.0f32;
+                let mut s2 = 0.0f32;
+                for tape in &self.tapes {
+                    let y = tape.output()[r * 3 + o];
+                    s += y;
+                    s2 += y * y;
+                }
+                let mean = s / k;
+                delta[r][o] = self.output_norm.denormalize(o, mean);
+                if let Some(d) = disagreement.as_deref_mut() {
+                    let var = (s2 / k - mean * mean).max(0.0);
+                    if o == 0 {
+                        d[r] = 0.0;
+                    }
+                    d[r] += var.sqrt() as f64 / 3.0;
+                }
+            }
+        }
+    }
+
+    /// Control-affine decomposition (eq. 11-13) at each state.
+    pub fn affine(&mut self, states: &[[f64; 3]]) -> Vec<AffineModel> {
+        let u0 = [self.input_norm.mean()[3], self.input_norm.mean()[4]];
+        let s = [self.input_norm.std(3), self.input_norm.std(4)];
+        let mut rows = Vec::with_capacity(states.len() * 3);
+        for z in states {
+            rows.push([z[0], z[1], z[2], u0[0], u0[1]]);
+            rows.push([z[0], z[1], z[2], u0[0] + s[0], u0[1]]);
+            rows.push([z[0], z[1], z[2], u0[0], u0[1] + s[1]]);
+        }
+        let mut d = vec![[0.0; 3]; rows.len()];
+        self.predict(&rows, &mut d, None);
+        (0..states.len())
+            .map(|i| {
+                let (f, d1, d2) = (d[3 * i], d[3 * i + 1], d[3 * i + 2]);
+                let g1 = [(d1[0] - f[0]) / s[0], (d1[1] - f[1]) / s[0], (d1[2] - f[2]) / s[0]];
+                let g2 = [(d2[0] - f[0]) / s[1], (d2[1] - f[1]) / s[1], (d2[2] - f[2]) / s[1]];
+                AffineModel { u0, f, g: [g1, g2] }
+            })
+            .collect()
+    }
+
+    /// `steps` Adam minibatch steps per member on `buffer` (the `recent` newest always
+    /// in the batch). Steps with a non-finite loss are skipped, so one bad batch cannot
+    /// poison the weights. Returns the mean loss.
+    pub fn train(&mut self, buffer: &Ring<Transition>, steps: usize, batch: usize, recent: usize) -> f64 {
+        if buffer.is_empty() {
+            return f64::NAN;
+        }
+        crate::linalg::enable_flush_to_zero();
+        let mut total = 0.0;
+        let mut count = 0;
+        for m in 0..self.members.len() {
+            for _ in 0..steps {
+                minibatch(buffer.len(), batch, recent, &mut self.rng, &mut self.idx);
+                self.x_buf.clear();
+                self.y_buf.clear();
+                for &i in &self.idx {
+                    let t = buffer.get(i);
+                    for (j, &v) in t.input().iter().enumerate() {
+                        self.x_buf.push(self.input_norm.normalize(j, v));
+                    }
+                    for (j, &v) in t.delta().iter().enumerate() {
+                        self.y_buf.push(self.output_norm.normalize(j, v));
+                    }
+                }
+                let nb = self.idx.len();
+                self.members[m].forward(&self.x_buf, nb, &mut self.tapes[m]);
+                let loss = mse_loss(self.tapes[m].output(), &self.y_buf, &mut self.d_out);
+                if !loss.is_finite() {
+                    continue;
+                }
+                self.members[m].backward(&mut self.tapes[m], &self.d_out, &mut self.grad);
+                if !self.grad.iter().all(|g| g.is_finite()) {
+                    continue;
+                }
+                self.adams[m].step(self.members[m].params_mut(), &self.grad, self.lr);
+                total += loss as f64;
+                count += 1;
+            }
+        }
+        self.last_loss = if count > 0 { total / count as f64 } else { f64::NAN };
+        self.last_loss
+    }
+
+    /// Mean squared one-step prediction error of z_k+1 over `data`, per state component
+    /// divided by `scale` (so components of different units can be summed).
+    pub fn prediction_error(&mut self, data: &[Transition], scale: [f64; 3]) -> f64 {
+        let rows: Vec<[f64; 5]> = data.iter().map(|t| t.input()).collect();
+        let mut d = vec![[0.0; 3]; rows.len()];
+        self.predict(&rows, &mut d, None);
+        let mut e = 0.0;
+        for (t, p) in data.iter().zip(&d) {
+            let real = t.delta();
+            for o in 0..3 {
+                e += ((p[o] - real[o]) / scale[o]).powi(2);
+            }
+        }
+        e / data.len().max(1) as f64
+    }
+
+    /// Weights and normalisers (format in [`crate::io`]).
+    pub fn write(&self, w: &mut Writer, with_optimizer: bool) {
+        w.tag(b"ENS1");
+        w.u32(self.members.len() as u32);
+        self.input_norm.write(w);
+        self.output_norm.write(w);
+        for (m, a) in self.members.iter().zip(&self.adams) {
+            m.write(w);
+            if with_optimizer {
+                a.write(w);
+            }
+        }
+    }
+
+    /// Replaces weights and normalisers by those read from `r` (same architecture).
+    pub fn read_into(&mut self, r: &mut Reader, with_optimizer: bool) -> Result<(), String> {
+        r.expect_tag(b"ENS1")?;
+        let n = r.u32()? as usize;
+        if n != self.members.len() {
+            return Err(format!("weights hold {n} ensemble members, the controller has {}", self.members.len()));
+        }
+        let input_norm = Normalizer::read(r)?;
+        let output_norm = Normalizer::read(r)?;
+        if input_norm.dim() != 5 || output_norm.dim() != 3 {
+            return Err("ensemble normaliser has the wrong dimension".into());
+        }
+        let mut members = Vec::with_capacity(n);
+        let mut adams = Vec::with_capacity(n);
+        for i in 0..n {
+            let m = Mlp::read(r)?;
+            if m.sizes() != self.members[i].sizes() {
+                return Err(format!("ensemble member {i} has sizes {:?}, expected {:?}", m.sizes(), self.members[i].sizes()));
+            }
+            let a = if with_optimizer { Adam::read(r, m.num_params())? } else { Adam::new(m.num_params()) };
+            members.push(m);
+            adams.push(a);
+        }
+        self.members = members;
+        self.adams = adams;
+        self.input_norm = input_norm;
+        self.output_norm = output_norm;
+        Ok(())
+    }
+}

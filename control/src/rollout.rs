@@ -1,0 +1,67 @@
+//! Batched ensemble rollouts of candidate input sequences: the inner loop of both
+//! MPCs (Q-LMPVIC's Algorithm 2 and the MBRLC baseline).
+//!
+//! All sequences of all problems advance together, one ensemble prediction (one
+//! matrix product per layer and member) per horizon step. Predicted states are kept
+//! inside the measurement limits so a poor early model cannot produce overflowing
+//! costs.
+
+use crate::config::MeasurementLimits;
+use crate::ensemble::Ensemble;
+
+#[derive(Default, Debug, Clone)]
+pub struct Rollout {
+    z: Vec<[f64; 3]>,
+    inputs: Vec<[f64; 5]>,
+    delta: Vec<[f64; 3]>,
+}
+
+impl Rollout {
+    /// Rolls every sequence out from its problem's start state and writes
+    /// `sum_t discount^t stage(z_t+1)` into `out`. `seqs` is laid out as in
+    /// [`crate::cem::Cem::solve`]; sequence `r` starts from `starts[r / samples]`.
+    /// Returns `discount^horizon`, the weight of a terminal cost.
+    #[allow(clippy::too_many_arguments)]
+    pub fn run(
+        &mut self,
+        ensemble: &mut Ensemble,
+        starts: &[[f64; 3]],
+        samples: usize,
+        horizon: usize,
+        seqs: &[[f64; 2]],
+        discount: f64,
+        stage: &dyn Fn(&[f64; 3]) -> f64,
+        limits: &MeasurementLimits,
+        out: &mut [f64],
+    ) -> f64 {
+        let rows = starts.len() * samples;
+        assert_eq!(seqs.len(), rows * horizon);
+        self.z.clear();
+        self.z.extend((0..rows).map(|r| starts[r / samples]));
+        self.inputs.resize(rows, [0.0; 5]);
+        self.delta.resize(rows, [0.0; 3]);
+        out[..rows].fill(0.0);
+        let mut disc = 1.0;
+        for t in 0..horizon {
+            for r in 0..rows {
+                let (z, u) = (self.z[r], seqs[r * horizon + t]);
+                self.inputs[r] = [z[0], z[1], z[2], u[0], u[1]];
+            }
+            ensemble.predict(&self.inputs, &mut self.delta, None);
+            for r in 0..rows {
+                let z = &mut self.z[r];
+                z[0] = (z[0] + self.delta[r][0]).clamp(-limits.max_speed, limits.max_speed);
+                z[1] = limits.position.clamp(z[1] + self.delta[r][1]);
+                z[2] = (z[2] + self.delta[r][2]).clamp(-limits.max_force, limits.max_force);
+                out[r] += disc * stage(z);
+            }
+            disc *= discount;
+        }
+        disc
+    }
+
+    /// The states reached at the end of the last rollout.
+    pub fn terminal_states(&self) -> &[[f64; 3]] {
+        &self.z
+    }
+}

@@ -1,0 +1,95 @@
+//! The safety layer between sensors, networks and the robot (issue: "NaN or absurd
+//! sensor values never reach the robot").
+//!
+//! * [`sanitize`] rejects a measurement with a NaN/Inf or a value outside the
+//!   plausibility limits; the controller then holds its last safe command and counts
+//!   the event.
+//! * [`OutputGuard`] is the last stage of every controller: a non-finite command is
+//!   replaced by the last safe one, every command is clamped to its bounds, and the
+//!   setpoint moves at most `rate_limit` per control step.
+
+use crate::config::{Interval, MeasurementLimits};
+use crate::controller::{Action, Measurement};
+
+/// `Some(z)` when every component is finite and inside `limits`.
+pub fn sanitize(z: Measurement, limits: &MeasurementLimits) -> Option<Measurement> {
+    let ok = z.xdot.is_finite()
+        && z.x.is_finite()
+        && z.f_h.is_finite()
+        && z.xdot.abs() <= limits.max_speed
+        && limits.position.contains(z.x)
+        && z.f_h.abs() <= limits.max_force;
+    ok.then_some(z)
+}
+
+/// Clamps, rate-limits and remembers commands.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct OutputGuard {
+    pub setpoint: Interval,
+    pub damping_ratio: Interval,
+    pub stiffness: Interval,
+    pub rate_limit: f64,
+    last: Action,
+    initialised: bool,
+}
+
+impl OutputGuard {
+    pub fn new(setpoint: Interval, damping_ratio: Interval, stiffness: Interval, rate_limit: f64, initial: Action) -> Self {
+        let mut g = OutputGuard { setpoint, damping_ratio, stiffness, rate_limit, last: initial, initialised: false };
+        g.last = g.clamp(initial);
+        g
+    }
+
+    fn clamp(&self, a: Action) -> Action {
+        Action {
+            setpoint: self.setpoint.clamp(a.setpoint),
+            damping_ratio: self.damping_ratio.clamp(a.damping_ratio),
+            stiffness: self.stiffness.clamp(a.stiffness),
+        }
+    }
+
+    /// The last command that went out.
+    pub fn last(&self) -> Action {
+        self.last
+    }
+
+    /// On the first valid measurement, start the setpoint where the robot is, so the
+    /// first command does not pull the arm toward an arbitrary initial setpoint.
+    pub fn start_at(&mut self, x: f64) {
+        if !self.initialised {
+            self.last.setpoint = self.setpoint.clamp(x);
+            self.initialised = true;
+        }
+    }
+
+    /// The command that may go out for the proposal `a`.
+    pub fn apply(&mut self, a: Action) -> Action {
+        let finite = a.setpoint.is_finite() && a.damping_ratio.is_finite() && a.stiffness.is_finite();
+        if !finite {
+            return self.last;
+        }
+        let mut out = self.clamp(a);
+        let prev = self.last.setpoint;
+        out.setpoint = self.setpoint.clamp(out.setpoint.clamp(prev - self.rate_limit, prev + self.rate_limit));
+        self.last = out;
+        self.initialised = true;
+        out
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    #[test]
+    fn guard_clamps_rate_limits_and_holds_on_nan() {
+        let a0 = Action { setpoint: 0.5, damping_ratio: 0.7, stiffness: 500.0 };
+        let mut g = OutputGuard::new(Interval::new(0.3, 0.7), Interval::new(0.1, 5.0), Interval::new(500.0, 500.0), 0.04, a0);
+        let out = g.apply(Action { setpoint: 0.9, damping_ratio: 9.0, stiffness: 1e9 });
+        assert_eq!(out, Action { setpoint: 0.54, damping_ratio: 5.0, stiffness: 500.0 });
+        let held = g.apply(Action { setpoint: f64::NAN, damping_ratio: 1.0, stiffness: 500.0 });
+        assert_eq!(held, out);
+        assert!(sanitize(Measurement::new(0.0, 0.5, f64::INFINITY), &MeasurementLimits::default()).is_none());
+        assert!(sanitize(Measurement::new(0.0, 0.5, 1e6), &MeasurementLimits::default()).is_none());
+        assert!(sanitize(Measurement::new(0.1, 0.5, 10.0), &MeasurementLimits::default()).is_some());
+    }
+}
