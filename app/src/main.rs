@@ -1,1 +1,82 @@
-fn main(){}
+//! `qlmpvic`: the command line of the Q-LMPVIC project.
+
+mod bench;
+mod output;
+mod run;
+
+use clap::{Parser, Subcommand};
+
+/// A failure the user can act on: one line, and the exit code (2 for bad input).
+#[derive(Debug)]
+pub struct CliError {
+    pub message: String,
+    pub code: i32,
+}
+
+impl CliError {
+    pub fn usage(message: impl Into<String>) -> Self {
+        CliError { message: message.into(), code: 2 }
+    }
+    pub fn io(message: impl Into<String>) -> Self {
+        CliError { message: message.into(), code: 1 }
+    }
+}
+
+#[derive(Parser)]
+#[command(
+    name = "qlmpvic",
+    version,
+    about = "Q-Learning-based Model Predictive Variable Impedance Control (Roveda, Testa et al. 2022) on simulated pHRC",
+    long_about = "Runs the Q-LMPVIC controller and its baselines (MBRLC of reference [20], fixed impedance) \
+on a simulated human-robot collaboration plant guided by a scripted human, and benchmarks the controller.\n\n\
+Examples:\n  qlmpvic run --controller qlmpvic --seconds 300 --seed 1 --out out/lab\n  qlmpvic bench"
+)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Run one controller on a plant and write run.json and trace.csv.
+    Run(run::RunArgs),
+    /// Measure actor inference, one CEM call, one training event and the online loop's rates.
+    Bench(bench::BenchArgs),
+}
+
+fn main() {
+    tracing_subscriber::fmt()
+        .with_env_filter(tracing_subscriber::EnvFilter::try_from_env("QLMPVIC_LOG").unwrap_or_else(|_| "warn".into()))
+        .with_writer(std::io::stderr)
+        .init();
+    let cli = match Cli::try_parse() {
+        Ok(c) => c,
+        Err(e) if !e.use_stderr() => e.exit(),
+        Err(e) => {
+            // One line: clap's first line names the argument and what is wrong.
+            let msg = e.to_string();
+            let first = msg.lines().find(|l| !l.trim().is_empty()).unwrap_or("bad arguments");
+            eprintln!("{} (see qlmpvic --help)", first.trim());
+            std::process::exit(2);
+        }
+    };
+    let res = match cli.command {
+        Command::Run(a) => run::run(a),
+        Command::Bench(a) => bench::bench(a),
+    };
+    if let Err(e) = res {
+        eprintln!("error: {}", e.message);
+        std::process::exit(e.code);
+    }
+}
+
+/// A clap parser for a finite number in [lo, hi].
+pub fn bounded_f64(lo: f64, hi: f64) -> impl Fn(&str) -> Result<f64, String> + Clone {
+    move |s: &str| {
+        let v: f64 = s.trim().parse().map_err(|_| format!("'{s}' is not a number"))?;
+        if !v.is_finite() || v < lo || v > hi {
+            return Err(format!("{v} is outside [{lo}, {hi}]"));
+        }
+        Ok(v)
+    }
+}

@@ -3,7 +3,10 @@
 //!
 //! Denormalisation (eq. 69-71): the tanh output y_i in (-1, 1) maps to
 //! u_i = lo_i + (y_i + 1) / 2 (hi_i - lo_i) on the saturation limits, so the actor can
-//! never command an input outside them. Training (eq. 72-75) is a mean-squared
+//! never command an input outside them. Our choice for the setpoint: it is output
+//! relative to the measured position, u1 = clamp(x + r y1) with reach r = 0.15 m, then
+//! saturated to the walls; an absolute output would have to learn the identity
+//! x -> x through a tanh at lr 1e-4 before it could do anything useful. Training (eq. 72-75) is a mean-squared
 //! regression in the tanh space toward the CEM answers, with Adam at a learning rate
 //! that scales with the interaction force (lr_max at strong interaction, lr_min at
 //! weak, lr_idle with no interaction, so that idle periods do not erode the policy).
@@ -14,7 +17,7 @@
 use crate::config::Interval;
 use crate::io::{Reader, Writer};
 use crate::mlp::{mse_loss, Activation, Mlp, Tape};
-use crate::normalizer::Normalizer;
+use crate::normalizer::InputMap;
 use crate::optim::Adam;
 use crate::replay::{minibatch, Ring};
 use crate::rng::Rng;
@@ -37,11 +40,32 @@ pub struct Actor {
     y_buf: Vec<f32>,
     idx: Vec<usize>,
     pub bounds: [Interval; 2],
+    pub setpoint_reach: Option<f64>,
     pub last_loss: f64,
 }
 
 impl Actor {
-    pub fn new(bounds: [Interval; 2], rng: &mut Rng) -> Self {
+    /// tanh output `y` of input `i` at state `z` to the input (eq. 69-71).
+    fn denormalize(&self, i: usize, y: f64, z: &[f64; 3]) -> f64 {
+        let b = self.bounds[i];
+        match (i, self.setpoint_reach) {
+            (0, Some(reach)) => b.clamp(z[1] + reach * y),
+            _ => b.lo + 0.5 * (y + 1.0) * b.width(),
+        }
+    }
+
+    /// Inverse of [`Actor::denormalize`] (unclamped).
+    fn normalize(&self, i: usize, u: f64, z: &[f64; 3]) -> f64 {
+        let b = self.bounds[i];
+        match (i, self.setpoint_reach) {
+            (0, Some(reach)) => (u - z[1]) / reach,
+            _ => 2.0 * (u - b.lo) / b.width().max(1e-12) - 1.0,
+        }
+    }
+
+    /// An actor for inputs saturated to `bounds`. With `setpoint_reach = Some(r)` the
+    /// setpoint output is relative, x + r y, then saturated (our choice, see the module doc).
+    pub fn new(bounds: [Interval; 2], setpoint_reach: Option<f64>, rng: &mut Rng) -> Self {
         let net = Mlp::new(&[3, 64, 64, 2], Activation::Tanh, Activation::Tanh, rng);
         let n = net.num_params();
         Actor {
@@ -54,6 +78,7 @@ impl Actor {
             y_buf: vec![],
             idx: vec![],
             bounds,
+            setpoint_reach,
             last_loss: f64::NAN,
         }
     }
@@ -66,25 +91,22 @@ impl Actor {
     }
 
     /// u = denormalised tanh output (eq. 69-71) for each state.
-    pub fn act_batch(&mut self, zs: &[[f64; 3]], norm: &Normalizer, out: &mut [[f64; 2]]) {
+    pub fn act_batch(&mut self, zs: &[[f64; 3]], norm: &InputMap, out: &mut [[f64; 2]]) {
         self.x_buf.clear();
         for z in zs {
-            for (i, &v) in z.iter().enumerate() {
-                self.x_buf.push(norm.normalize(i, v));
-            }
+            norm.push_state(z, &mut self.x_buf);
         }
         self.net.forward(&self.x_buf, zs.len(), &mut self.tape);
         let y = self.tape.output();
         for (r, o) in out.iter_mut().enumerate().take(zs.len()) {
             for i in 0..2 {
-                let b = self.bounds[i];
-                o[i] = b.lo + 0.5 * (y[r * 2 + i] as f64 + 1.0) * b.width();
+                o[i] = self.denormalize(i, y[r * 2 + i] as f64, &zs[r]);
             }
         }
     }
 
     /// One state's action.
-    pub fn act(&mut self, z: [f64; 3], norm: &Normalizer) -> [f64; 2] {
+    pub fn act(&mut self, z: [f64; 3], norm: &InputMap) -> [f64; 2] {
         let mut out = [[0.0; 2]];
         self.act_batch(&[z], norm, &mut out);
         out[0]
@@ -104,7 +126,7 @@ impl Actor {
     pub fn train(
         &mut self,
         labels: &Ring<Label>,
-        norm: &Normalizer,
+        norm: &InputMap,
         steps: usize,
         batch: usize,
         recent: usize,
@@ -120,12 +142,9 @@ impl Actor {
             self.y_buf.clear();
             for &i in &self.idx {
                 let l = labels.get(i);
-                for (j, &v) in l.z.iter().enumerate() {
-                    self.x_buf.push(norm.normalize(j, v));
-                }
+                norm.push_state(&l.z, &mut self.x_buf);
                 for j in 0..2 {
-                    let b = self.bounds[j];
-                    let y = 2.0 * (l.u[j] - b.lo) / b.width().max(1e-12) - 1.0;
+                    let y = self.normalize(j, l.u[j], &l.z);
                     self.y_buf.push(y.clamp(-0.995, 0.995) as f32);
                 }
             }

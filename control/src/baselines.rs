@@ -75,6 +75,9 @@ impl HighLevelController for FixedImpedance {
         })
     }
     fn set_learning(&mut self, _on: bool) {}
+    fn begin_episode(&mut self) {
+        self.guard.restart();
+    }
     fn stats(&self) -> ControllerStats {
         self.stats
     }
@@ -131,7 +134,15 @@ impl Mbrlc {
         mean[4] = b.damping_bounds.mid();
         std[4] = b.damping_bounds.width() / 2.0;
         let ensemble =
-            Ensemble::new(b.ensemble_members, b.ensemble_hidden_layers, b.ensemble_width, b.ensemble_lr, (mean, std), &mut rng);
+            Ensemble::new(
+            b.ensemble_members,
+            b.ensemble_hidden_layers,
+            b.ensemble_width,
+            b.ensemble_lr,
+            (mean, std),
+            false,
+            &mut rng,
+        );
         let k0 = cfg.stiffness_bounds.clamp(b.impedance.stiffness);
         Mbrlc {
             guard: guard_for(b, cfg.stiffness_bounds),
@@ -221,5 +232,11 @@ impl HighLevelController for Mbrlc {
 
     fn stats(&self) -> ControllerStats {
         self.stats
+    }
+
+    fn begin_episode(&mut self) {
+        self.guard.restart();
+        self.last = None;
+        self.since_train = 0;
     }
 }

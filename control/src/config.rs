@@ -71,6 +71,21 @@ pub struct QlmpcConfig {
     pub damping_bounds: Interval,
     /// Largest setpoint change per control step [m].
     pub setpoint_rate_limit: f64,
+    /// How far the actor may put the setpoint from the measured position [m].
+    pub setpoint_reach: f64,
+    /// Std of the Gaussian exploration noise added to the actor's [setpoint, damping
+    /// ratio] while learning. Not in the paper: without it the executed setpoint is a
+    /// deterministic function of the state, and the ensemble cannot tell the input's
+    /// effect (g1, g2 of eq. 11-13) from the state's.
+    pub exploration_std: [f64; 2],
+    /// Transitions of initial data collection (our addition, as in model-based RL
+    /// practice): until the buffer holds this many, the executed command is the
+    /// setpoint law of reference [20] with the damping ratio drawn uniformly in its
+    /// bounds and the setpoint perturbed by `warmup_setpoint_std`, while the ensemble,
+    /// critic and actor already learn. On-policy data from an untrained actor make the
+    /// setpoint's effect unidentifiable (it moves with the state); this data does not.
+    pub warmup_transitions: usize,
+    pub warmup_setpoint_std: f64,
     pub impedance: AxisImpedance,
     /// Lyapunov weights P1 (velocity) and P2 (force), eq. 32.
     pub p1: f64,
@@ -118,6 +133,10 @@ impl Default for QlmpcConfig {
             setpoint_bounds: Interval::new(0.3, 0.7),
             damping_bounds: Interval::new(0.1, 5.0),
             setpoint_rate_limit: 0.04,
+            setpoint_reach: 0.15,
+            exploration_std: [0.005, 0.2],
+            warmup_transitions: 360,
+            warmup_setpoint_std: 0.03,
             impedance: AxisImpedance::default(),
             p1: 1e-5,
             p2: 4e-4,

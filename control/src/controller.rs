@@ -79,4 +79,11 @@ pub trait HighLevelController: Send {
     /// Turns online learning on or off (acting continues either way).
     fn set_learning(&mut self, on: bool);
     fn stats(&self) -> ControllerStats;
+    /// A new episode starts (the plant was reset): the next measurement does not
+    /// continue the previous one, so no transition links them.
+    fn begin_episode(&mut self) {}
+    /// The learned weights in the format of [`crate::io`], for controllers that have them.
+    fn weights(&self) -> Option<Vec<u8>> {
+        None
+    }
 }

@@ -10,7 +10,7 @@
 
 use crate::io::{Reader, Writer};
 use crate::mlp::{mse_loss, Activation, Mlp, Tape};
-use crate::normalizer::Normalizer;
+use crate::normalizer::InputMap;
 use crate::optim::sgd_step;
 use crate::replay::{minibatch, Ring, Transition};
 use crate::rng::Rng;
@@ -50,12 +50,10 @@ impl Critic {
     }
 
     /// Q for each [z, u] row.
-    pub fn q_batch(&mut self, rows: &[[f64; 5]], norm: &Normalizer, out: &mut [f64]) {
+    pub fn q_batch(&mut self, rows: &[[f64; 5]], norm: &InputMap, out: &mut [f64]) {
         self.x_buf.clear();
         for r in rows {
-            for (i, &v) in r.iter().enumerate() {
-                self.x_buf.push(norm.normalize(i, v));
-            }
+            norm.push_row(r, &mut self.x_buf);
         }
         self.net.forward(&self.x_buf, rows.len(), &mut self.tape);
         for (o, &y) in out.iter_mut().zip(self.tape.output()) {
@@ -69,7 +67,7 @@ impl Critic {
         &mut self,
         buffer: &Ring<Transition>,
         actor: &mut crate::actor::Actor,
-        norm: &Normalizer,
+        norm: &InputMap,
         stage_cost: &dyn Fn(&[f64; 3]) -> f64,
         discount: f64,
         steps: usize,
@@ -101,9 +99,7 @@ impl Critic {
             }
             self.x_buf.clear();
             for &i in &idx {
-                for (j, &v) in buffer.get(i).input().iter().enumerate() {
-                    self.x_buf.push(norm.normalize(j, v));
-                }
+                norm.push_row(&buffer.get(i).input(), &mut self.x_buf);
             }
             self.y_buf.clear();
             self.y_buf.extend(targets.iter().map(|&y| (y / self.scale) as f32));

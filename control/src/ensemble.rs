@@ -15,7 +15,7 @@
 
 use crate::io::{Reader, Writer};
 use crate::mlp::{mse_loss, Activation, Mlp, Tape};
-use crate::normalizer::Normalizer;
+use crate::normalizer::{InputMap, Normalizer};
 use crate::optim::Adam;
 use crate::replay::{minibatch, Ring, Transition};
 use crate::rng::Rng;
@@ -35,7 +35,7 @@ pub struct Ensemble {
     tapes: Vec<Tape>,
     grad: Vec<f32>,
     d_out: Vec<f32>,
-    input_norm: Normalizer,
+    input_map: InputMap,
     output_norm: Normalizer,
     x_buf: Vec<f32>,
     y_buf: Vec<f32>,
@@ -52,9 +52,17 @@ pub const PRIOR_STD_ZU: [f64; 5] = [0.103, 0.065, 2.48, 0.2, 2.45];
 
 impl Ensemble {
     /// `members` networks with `hidden` layers of `width` units, inputs [z (3), u (2)].
-    /// `input_prior` gives the prior mean/std of [z, u]; the delta-z prior is derived
-    /// from it (a tenth of the state's std).
-    pub fn new(members: usize, hidden: usize, width: usize, lr: f32, input_prior: ([f64; 5], [f64; 5]), rng: &mut Rng) -> Self {
+    /// `input_prior` gives the prior mean/std of the input features (see [`InputMap`]);
+    /// the delta-z prior is derived from it.
+    pub fn new(
+        members: usize,
+        hidden: usize,
+        width: usize,
+        lr: f32,
+        input_prior: ([f64; 5], [f64; 5]),
+        relative_setpoint: bool,
+        rng: &mut Rng,
+    ) -> Self {
         let mut sizes = vec![5];
         sizes.extend(std::iter::repeat(width).take(hidden));
         sizes.push(3);
@@ -70,7 +78,7 @@ impl Ensemble {
             members: members_v,
             grad: vec![0.0; n],
             d_out: Vec::new(),
-            input_norm: Normalizer::with_prior(&pm, &ps, 50.0, &min_in),
+            input_map: InputMap { norm: Normalizer::with_prior(&pm, &ps, 50.0, &min_in), relative_setpoint },
             output_norm: Normalizer::with_prior(&[0.0; 3], &out_std, 50.0, &[1e-4, 1e-5, 0.05]),
             x_buf: Vec::new(),
             y_buf: Vec::new(),
@@ -84,8 +92,8 @@ impl Ensemble {
     pub fn num_members(&self) -> usize {
         self.members.len()
     }
-    pub fn input_norm(&self) -> &Normalizer {
-        &self.input_norm
+    pub fn input_map(&self) -> &InputMap {
+        &self.input_map
     }
     pub fn is_finite(&self) -> bool {
         self.members.iter().all(|m| m.is_finite())
@@ -93,16 +101,14 @@ impl Ensemble {
 
     /// Updates the normalisation statistics with a new transition.
     pub fn observe(&mut self, t: &Transition) {
-        self.input_norm.update(&t.input());
+        self.input_map.update(&t.input());
         self.output_norm.update(&t.delta());
     }
 
     fn fill_inputs(&mut self, rows: &[[f64; 5]]) {
         self.x_buf.clear();
         for r in rows {
-            for (i, &v) in r.iter().enumerate() {
-                self.x_buf.push(self.input_norm.normalize(i, v));
-            }
+            self.input_map.push_row(r, &mut self.x_buf);
         }
     }
 
@@ -140,10 +146,10 @@ impl Ensemble {
 
     /// Control-affine decomposition (eq. 11-13) at each state.
     pub fn affine(&mut self, states: &[[f64; 3]]) -> Vec<AffineModel> {
-        let u0 = [self.input_norm.mean()[3], self.input_norm.mean()[4]];
-        let s = [self.input_norm.std(3), self.input_norm.std(4)];
+        let s = self.input_map.u_std();
         let mut rows = Vec::with_capacity(states.len() * 3);
         for z in states {
+            let u0 = self.input_map.u0(z);
             rows.push([z[0], z[1], z[2], u0[0], u0[1]]);
             rows.push([z[0], z[1], z[2], u0[0] + s[0], u0[1]]);
             rows.push([z[0], z[1], z[2], u0[0], u0[1] + s[1]]);
@@ -155,7 +161,7 @@ impl Ensemble {
                 let (f, d1, d2) = (d[3 * i], d[3 * i + 1], d[3 * i + 2]);
                 let g1 = [(d1[0] - f[0]) / s[0], (d1[1] - f[1]) / s[0], (d1[2] - f[2]) / s[0]];
                 let g2 = [(d2[0] - f[0]) / s[1], (d2[1] - f[1]) / s[1], (d2[2] - f[2]) / s[1]];
-                AffineModel { u0, f, g: [g1, g2] }
+                AffineModel { u0: self.input_map.u0(&states[i]), f, g: [g1, g2] }
             })
             .collect()
     }
@@ -177,9 +183,7 @@ impl Ensemble {
                 self.y_buf.clear();
                 for &i in &self.idx {
                     let t = buffer.get(i);
-                    for (j, &v) in t.input().iter().enumerate() {
-                        self.x_buf.push(self.input_norm.normalize(j, v));
-                    }
+                    self.input_map.push_row(&t.input(), &mut self.x_buf);
                     for (j, &v) in t.delta().iter().enumerate() {
                         self.y_buf.push(self.output_norm.normalize(j, v));
                     }
@@ -223,7 +227,7 @@ impl Ensemble {
     pub fn write(&self, w: &mut Writer, with_optimizer: bool) {
         w.tag(b"ENS1");
         w.u32(self.members.len() as u32);
-        self.input_norm.write(w);
+        self.input_map.write(w);
         self.output_norm.write(w);
         for (m, a) in self.members.iter().zip(&self.adams) {
             m.write(w);
@@ -240,9 +244,9 @@ impl Ensemble {
         if n != self.members.len() {
             return Err(format!("weights hold {n} ensemble members, the controller has {}", self.members.len()));
         }
-        let input_norm = Normalizer::read(r)?;
+        let input_map = InputMap::read(r)?;
         let output_norm = Normalizer::read(r)?;
-        if input_norm.dim() != 5 || output_norm.dim() != 3 {
+        if input_map.norm.dim() != 5 || output_norm.dim() != 3 {
             return Err("ensemble normaliser has the wrong dimension".into());
         }
         let mut members = Vec::with_capacity(n);
@@ -258,7 +262,7 @@ impl Ensemble {
         }
         self.members = members;
         self.adams = adams;
-        self.input_norm = input_norm;
+        self.input_map = input_map;
         self.output_norm = output_norm;
         Ok(())
     }

@@ -126,3 +126,68 @@ mod tests {
         assert!((n.denormalize(0, y) - 7.0).abs() < 1e-5);
     }
 }
+
+/// The networks' view of a [z, u] row: optional re-expression of the setpoint
+/// relative to the position, then normalisation.
+///
+/// Our choice (the paper feeds the absolute setpoint): with `relative_setpoint` the
+/// networks see u1 - x, the spring deflection the impedance law (eq. 1) acts on.
+/// The map is affine in u, so the control-affine form (eq. 11-13) and the Lyapunov
+/// bounds are unchanged; it spares the networks learning that only the difference
+/// matters from on-policy data in which setpoint and position move together.
+#[derive(Clone, Debug, PartialEq)]
+pub struct InputMap {
+    pub norm: Normalizer,
+    pub relative_setpoint: bool,
+}
+
+impl InputMap {
+    pub fn features(&self, row: &[f64; 5]) -> [f64; 5] {
+        let mut r = *row;
+        if self.relative_setpoint {
+            r[3] -= r[1];
+        }
+        r
+    }
+
+    /// Appends the normalised features of `row` to `out`.
+    pub fn push_row(&self, row: &[f64; 5], out: &mut Vec<f32>) {
+        for (i, &v) in self.features(row).iter().enumerate() {
+            out.push(self.norm.normalize(i, v));
+        }
+    }
+
+    /// Appends the normalised state part of a row to `out`.
+    pub fn push_state(&self, z: &[f64; 3], out: &mut Vec<f32>) {
+        for (i, &v) in z.iter().enumerate() {
+            out.push(self.norm.normalize(i, v));
+        }
+    }
+
+    pub fn update(&mut self, row: &[f64; 5]) {
+        let f = self.features(row);
+        self.norm.update(&f);
+    }
+
+    /// The inputs at normalised feature 0 for state `z`, in absolute units.
+    pub fn u0(&self, z: &[f64; 3]) -> [f64; 2] {
+        let m = self.norm.mean();
+        [m[3] + if self.relative_setpoint { z[1] } else { 0.0 }, m[4]]
+    }
+
+    /// The inputs' feature std (the unit input of eq. 11-13).
+    pub fn u_std(&self) -> [f64; 2] {
+        [self.norm.std(3), self.norm.std(4)]
+    }
+
+    pub fn write(&self, w: &mut Writer) {
+        self.norm.write(w);
+        w.u8(self.relative_setpoint as u8);
+    }
+
+    pub fn read(r: &mut Reader) -> Result<Self, String> {
+        let norm = Normalizer::read(r)?;
+        let relative_setpoint = r.u8()? != 0;
+        Ok(InputMap { norm, relative_setpoint })
+    }
+}

@@ -79,9 +79,10 @@ impl Qlmpc {
             cfg.ensemble_width,
             cfg.ensemble_lr,
             (prior_mean, prior_std),
+            true,
             &mut rng,
         );
-        let actor = Actor::new([cfg.setpoint_bounds, cfg.damping_bounds], &mut rng);
+        let actor = Actor::new([cfg.setpoint_bounds, cfg.damping_bounds], Some(cfg.setpoint_reach), &mut rng);
         let critic = Critic::new(cfg.critic_scale, &mut rng);
         let initial = Action {
             setpoint: cfg.setpoint_bounds.mid(),
@@ -144,7 +145,7 @@ impl Qlmpc {
 
     /// The actor's proposal at `z` (eq. 69-71), without safety processing.
     pub fn actor_action(&mut self, z: [f64; 3]) -> [f64; 2] {
-        self.actor.act(z, self.ensemble.input_norm())
+        self.actor.act(z, self.ensemble.input_map())
     }
 
     /// Solves the Lyapunov-bounded MPC at each (state, previous command) in one batch.
@@ -155,7 +156,7 @@ impl Qlmpc {
         let zs: Vec<[f64; 3]> = states.iter().map(|s| s.0).collect();
         let models = self.ensemble.affine(&zs);
         let mut warm = vec![[0.0; 2]; zs.len()];
-        self.actor.act_batch(&zs, self.ensemble.input_norm(), &mut warm);
+        self.actor.act_batch(&zs, self.ensemble.input_map(), &mut warm);
         let sat = [self.cfg.setpoint_bounds, self.cfg.damping_bounds];
         let problems: Vec<CemProblem> = states
             .iter()
@@ -179,12 +180,12 @@ impl Qlmpc {
         let mut cost = |seqs: &[[f64; 2]], out: &mut [f64]| {
             let disc = rollout.run(ensemble, &zs, s_n, h_n, seqs, cfg.discount, &stage, &cfg.limits, out);
             let z_end = rollout.terminal_states();
-            actor.act_batch(z_end, ensemble.input_norm(), &mut u_end);
+            actor.act_batch(z_end, ensemble.input_map(), &mut u_end);
             for r in 0..rows {
                 let (z, u) = (z_end[r], u_end[r]);
                 terminal[r] = [z[0], z[1], z[2], u[0], u[1]];
             }
-            critic.q_batch(&terminal, ensemble.input_norm(), &mut q_end);
+            critic.q_batch(&terminal, ensemble.input_map(), &mut q_end);
             for r in 0..rows {
                 out[r] += disc * q_end[r].max(0.0);
             }
@@ -207,7 +208,7 @@ impl Qlmpc {
         self.critic.train(
             &self.buffer,
             &mut self.actor,
-            self.ensemble.input_norm(),
+            self.ensemble.input_map(),
             &stage,
             self.cfg.discount,
             self.cfg.critic_steps,
@@ -225,7 +226,7 @@ impl Qlmpc {
         let lr = Actor::learning_rate(&self.cfg, f_abs);
         self.actor.train(
             &self.labels,
-            self.ensemble.input_norm(),
+            self.ensemble.input_map(),
             self.cfg.actor_steps,
             self.cfg.batch_size,
             pending.len(),
@@ -241,7 +242,16 @@ impl Qlmpc {
     /// The proposal for `z` and the diagnostics that come with it.
     fn propose(&mut self, z: [f64; 3]) -> [f64; 2] {
         let actor_ok = self.actor.is_finite();
-        let u_actor = if actor_ok { self.actor_action(z) } else { [f64::NAN; 2] };
+        let warmup = self.cfg.learning && self.buffer.len() < self.cfg.warmup_transitions;
+        let u_actor = if warmup {
+            let (sp, dr) = (self.cfg.setpoint_bounds, self.cfg.damping_bounds);
+            let law = crate::baselines::setpoint_law(z[1], z[2], self.cfg.impedance.stiffness, sp);
+            [law + self.cfg.warmup_setpoint_std * self.rng.normal(), self.rng.range(dr.lo, dr.hi)]
+        } else if actor_ok {
+            self.actor_action(z)
+        } else {
+            [f64::NAN; 2]
+        };
         // Diagnostics and fallback need the model at z: f, g (eq. 11-13) and the
         // prediction under the proposal, in one batch of four rows.
         let models = self.ensemble.affine(&[z]);
@@ -252,6 +262,11 @@ impl Qlmpc {
         if !(u[0].is_finite() && u[1].is_finite()) {
             self.stats.fallback_events += 1;
             u = [a.bounds[0].clamp(a.sontag_u[0]), a.bounds[1].clamp(a.sontag_u[1])];
+        } else if self.cfg.learning && !warmup {
+            // Exploration while learning (our addition, see QlmpcConfig::exploration_std).
+            for i in 0..2 {
+                u[i] += self.cfg.exploration_std[i] * self.rng.normal();
+            }
         }
         let mut d = [[0.0; 3]];
         let mut dis = [0.0];
@@ -343,5 +358,15 @@ impl HighLevelController for Qlmpc {
 
     fn stats(&self) -> ControllerStats {
         self.stats
+    }
+
+    fn weights(&self) -> Option<Vec<u8>> {
+        Some(self.save_weights())
+    }
+
+    fn begin_episode(&mut self) {
+        self.guard.restart();
+        self.last = None;
+        self.pending.clear();
     }
 }

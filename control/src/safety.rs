@@ -62,6 +62,11 @@ impl OutputGuard {
         }
     }
 
+    /// A new episode: the next valid measurement places the setpoint again.
+    pub fn restart(&mut self) {
+        self.initialised = false;
+    }
+
     /// The command that may go out for the proposal `a`.
     pub fn apply(&mut self, a: Action) -> Action {
         let finite = a.setpoint.is_finite() && a.damping_ratio.is_finite() && a.stiffness.is_finite();

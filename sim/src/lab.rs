@@ -1,0 +1,193 @@
+//! The 1-DoF pHRC lab: the plant of section 2.2 (eq. 3-6) along the vertical axis,
+//! integrated at 1 kHz, with the scripted human and the force sensor.
+//!
+//! Each physics step:
+//!   f_m  = K_h (x_h - x(t - delay)) + D_h (xdot_h - xdot(t - delay))   (human muscle force)
+//!   f_h  = f_m - M_h a_prev                                            (the arm's mass rides with the handle)
+//!   f_s  = sensor(f_h)                                                 (noise, 30 Hz low-pass, 2 N dead-band)
+//!   a    = (f_s + f_wall - D (xdot) - K (x - x_d)) / M                  (admittance, eq. 1-2, D = 2 zeta sqrt(K M))
+//! semi-implicit Euler. The robot tracks its compliant reference ideally, so x is
+//! the reference. The virtual walls are stiff critically damped springs (2e4 N/m)
+//! acting beyond the walls, so a hard push shows as a measurable wall violation.
+//! The high-level controller acts every control period on z = [xdot, x, f_s].
+
+use std::time::Instant;
+
+use qlmpvic_control::impedance::axis_acceleration;
+use qlmpvic_control::{Action, ControllerStats, HighLevelController, Interval, Measurement, QlmpcConfig};
+
+use crate::human::{IntentPath, ScriptedHuman, Subject, Waypoint};
+use crate::metrics::{compute, Metrics, TraceRow};
+use crate::sensor::{ForceSensor, SensorSpec};
+
+/// A lab task: walls, start position and the human's waypoints along the axis.
+#[derive(Clone, Debug, PartialEq)]
+pub struct LabScene {
+    pub name: String,
+    pub walls: Interval,
+    pub start: f64,
+    pub waypoints: Vec<Waypoint>,
+}
+
+impl LabScene {
+    pub const NAMES: [&'static str; 1] = ["lift"];
+
+    /// The paper's scenario i): up-and-down motions between the virtual walls at 0.3 and
+    /// 0.7 m, ten per pass (2.5 s moves to 2 cm inside each wall, 1.5 s dwells), repeated
+    /// for as long as the run lasts.
+    pub fn lift() -> Self {
+        let walls = Interval::new(0.3, 0.7);
+        let (lo, hi) = (walls.lo + 0.02, walls.hi - 0.02);
+        let mut waypoints = Vec::new();
+        for _ in 0..10 {
+            waypoints.push(Waypoint { position: [0.0, 0.0, hi], move_time: 2.5, dwell: 1.5 });
+            waypoints.push(Waypoint { position: [0.0, 0.0, lo], move_time: 2.5, dwell: 1.5 });
+        }
+        LabScene { name: "lift".into(), walls, start: lo, waypoints }
+    }
+
+    pub fn by_name(name: &str) -> Result<Self, String> {
+        match name {
+            "lift" => Ok(Self::lift()),
+            other => Err(format!("unknown lab scene '{other}' (known: {})", Self::NAMES.join(", "))),
+        }
+    }
+
+    /// The controller configuration for this scene: the paper's defaults with the
+    /// setpoint bounded by the walls.
+    pub fn controller_config(&self, seed: u64) -> QlmpcConfig {
+        QlmpcConfig { setpoint_bounds: self.walls, seed, ..QlmpcConfig::default() }
+    }
+}
+
+/// How to run the lab.
+#[derive(Clone, Debug, PartialEq)]
+pub struct LabOptions {
+    pub seconds: f64,
+    pub seed: u64,
+    /// The subject before per-seed variation.
+    pub subject: Subject,
+    pub sensor: SensorSpec,
+    /// Physics step [s].
+    pub dt: f64,
+    /// Trace sample period in physics steps.
+    pub trace_every: usize,
+    pub wall_stiffness: f64,
+    /// High-level control period [s].
+    pub control_period: f64,
+}
+
+impl Default for LabOptions {
+    fn default() -> Self {
+        LabOptions {
+            seconds: 60.0,
+            seed: 0,
+            subject: Subject::default(),
+            sensor: SensorSpec::default(),
+            dt: 1e-3,
+            trace_every: 10,
+            wall_stiffness: 2e4,
+            control_period: 1.0 / 6.0,
+        }
+    }
+}
+
+/// What a run produced.
+#[derive(Clone, Debug)]
+pub struct RunOutput {
+    pub trace: Vec<TraceRow>,
+    pub metrics: Metrics,
+    pub stats: ControllerStats,
+    pub subject: Subject,
+    pub sim_seconds: f64,
+    pub wall_seconds: f64,
+}
+
+/// Runs `controller` on the lab plant; `progress` gets the simulated time now and then.
+pub fn simulate(
+    scene: &LabScene,
+    opts: &LabOptions,
+    controller: &mut dyn HighLevelController,
+    progress: &mut dyn FnMut(f64),
+) -> RunOutput {
+    let wall0 = Instant::now();
+    controller.begin_episode();
+    let subject = Subject::sample(&opts.subject, opts.seed);
+    let path = IntentPath::new([0.0, 0.0, scene.start], &scene.waypoints, &subject, true);
+    let mut human = ScriptedHuman::new(subject, path, opts.dt);
+    let mut sensor = ForceSensor::new(opts.sensor, opts.seed);
+    let imp = qlmpvic_control::AxisImpedance::default();
+    let mut u = Action { setpoint: scene.start, damping_ratio: imp.damping_ratio, stiffness: imp.stiffness };
+    let (mut x, mut xdot, mut acc) = (scene.start, 0.0, 0.0);
+    let steps = (opts.seconds / opts.dt).round() as u64;
+    let wall_damping = 2.0 * (opts.wall_stiffness * imp.mass).sqrt();
+    let mut next_control = 0.0;
+    let mut trace = Vec::with_capacity((steps as usize) / opts.trace_every.max(1) + 1);
+    for k in 0..steps {
+        let t = k as f64 * opts.dt;
+        let (f_m, intent) = human.force(t, [0.0, 0.0, x], [0.0, 0.0, xdot]);
+        let f_h = f_m[2] - subject.mass * acc;
+        let f_s = sensor.measure(f_h, opts.dt);
+        if t + 1e-9 >= next_control {
+            u = controller.act(Measurement::new(xdot, x, f_s));
+            next_control += opts.control_period;
+        }
+        let pen = if x > scene.walls.hi {
+            x - scene.walls.hi
+        } else if x < scene.walls.lo {
+            x - scene.walls.lo
+        } else {
+            0.0
+        };
+        let f_wall = if pen != 0.0 { -opts.wall_stiffness * pen - wall_damping * xdot } else { 0.0 };
+        acc = axis_acceleration(imp.mass, u.stiffness, u.damping_ratio, x, xdot, u.setpoint, 0.0, f_s + f_wall);
+        xdot += acc * opts.dt;
+        x += xdot * opts.dt;
+        if k % opts.trace_every as u64 == 0 {
+            trace.push(TraceRow {
+                t,
+                x,
+                xdot,
+                f_h,
+                f_sensed: f_s,
+                x_h: intent.position[2],
+                setpoint: u.setpoint,
+                damping_ratio: u.damping_ratio,
+                stiffness: u.stiffness,
+                dwelling: intent.dwelling,
+            });
+        }
+        if k % 1000 == 0 {
+            progress(t);
+        }
+    }
+    let metrics = compute(&trace, opts.dt * opts.trace_every as f64, scene.walls);
+    RunOutput {
+        trace,
+        metrics,
+        stats: controller.stats(),
+        subject,
+        sim_seconds: steps as f64 * opts.dt,
+        wall_seconds: wall0.elapsed().as_secs_f64(),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use qlmpvic_control::FixedImpedance;
+
+    #[test]
+    fn fixed_impedance_follows_the_human_between_the_walls() {
+        let scene = LabScene::lift();
+        let opts = LabOptions { seconds: 20.0, ..LabOptions::default() };
+        let mut c = FixedImpedance::new(scene.controller_config(0));
+        let out = simulate(&scene, &opts, &mut c, &mut |_| {});
+        // The robot reaches the top: within 3 cm of the upper target at the end of the first dwell.
+        let top = out.trace.iter().filter(|r| r.t > 3.5 && r.t < 4.0).map(|r| r.x).fold(0.0, f64::max);
+        assert!(top > 0.65, "top {top}");
+        assert!(out.metrics.max_wall_violation_m < 0.005);
+        assert!(out.metrics.rms_force_n > 5.0 && out.metrics.rms_force_n < 80.0, "{}", out.metrics.rms_force_n);
+        assert_eq!(out.stats.control_steps, 120);
+    }
+}

@@ -1,1 +1,10 @@
+//! # qlmpvic-sim
+//!
+//! Plants for the Q-LMPVIC controller: the 1-DoF pHRC lab ([`lab`]), the scripted
+//! human ([`human`]), the force sensor ([`sensor`]) and the objective measures of a
+//! run ([`metrics`]).
+
+pub mod human;
 pub mod lab;
+pub mod metrics;
+pub mod sensor;

@@ -1,0 +1,32 @@
+use qlmpvic_control::{HighLevelController, Qlmpc};
+use qlmpvic_control::replay::Transition;
+use qlmpvic_sim::lab::{self, LabOptions, LabScene};
+fn main() {
+    let secs: f64 = std::env::args().nth(1).map(|s| s.parse().unwrap()).unwrap_or(120.0);
+    let scene = LabScene::lift();
+    let mut q = Qlmpc::new(scene.controller_config(1));
+    let opts = LabOptions { seconds: secs, seed: 1, ..LabOptions::default() };
+    let out = lab::simulate(&scene, &opts, &mut q, &mut |_| {});
+    println!("rms {}", out.metrics.rms_force_n);
+    let data: Vec<Transition> = { let b = q.buffer(); (0..200.min(b.len())).map(|i| *b.newest(i)).collect() };
+    let scale = [0.1, 0.05, 10.0];
+    let e = q.ensemble_mut().prediction_error(&data, scale);
+    let e0: f64 = data.iter().map(|t| { let d = t.delta(); (0..3).map(|i| (d[i]/scale[i]).powi(2)).sum::<f64>() }).sum::<f64>() / data.len() as f64;
+    println!("pred err {e:.4} vs no-change {e0:.4}");
+    for z in [[0.0, 0.36, -20.0], [0.0, 0.36, 20.0], [0.2, 0.5, 30.0], [-0.2, 0.5, -30.0], [0.0, 0.66, 20.0], [0.0, 0.5, 0.0]] {
+        let a = q.actor_action(z);
+        let p = q.plan(&[(z, [z[1], 1.0])]);
+        let m = q.ensemble_mut().affine(&[z]);
+        let an = q.analyse(z, &m[0]);
+        println!("z {z:?}: actor {a:.3?} cem {:.3?}  f {:.4?} g1 {:.3?} g2 {:.3?} ubar {:.3?}", p[0], m[0].f, m[0].g[0], m[0].g[1], an.bounds.map(|b| (b.lo, b.hi)));
+    }
+    println!("stats {:?}", q.stats());
+    dump(&q);
+}
+#[allow(dead_code)]
+fn dump(q: &Qlmpc) {
+    let b = q.buffer();
+    let mut s = String::new();
+    for t in b.iter() { s += &format!("{},{},{},{},{},{},{},{}\n", t.z[0], t.z[1], t.z[2], t.u[0], t.u[1], t.z_next[0], t.z_next[1], t.z_next[2]); }
+    std::fs::write("/tmp/buf.csv", s).unwrap();
+}

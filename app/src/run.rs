@@ -1,0 +1,168 @@
+//! `qlmpvic run`: one controller on one plant, written to run.json and trace.csv.
+
+use std::path::PathBuf;
+
+use clap::Args;
+use indicatif::{ProgressBar, ProgressStyle};
+use qlmpvic_control::{ControllerKind, HighLevelController, Qlmpc};
+use qlmpvic_sim::human::Subject;
+use qlmpvic_sim::lab::{self, LabOptions, LabScene};
+use serde_json::json;
+
+use crate::output::{ensure_dir, trace_csv, write_atomic};
+use crate::{bounded_f64, CliError};
+
+#[derive(Args, Clone, Debug)]
+pub struct RunArgs {
+    /// Plant: `lab` (1-DoF pHRC model of the paper's section 2.2).
+    #[arg(long, default_value = "lab")]
+    pub plant: String,
+    /// Scene (task and virtual walls): `lift` (the paper's scenario i).
+    #[arg(long, default_value = "lift")]
+    pub scene: String,
+    /// High-level controller: qlmpvic, mbrlc or fixed.
+    #[arg(long, default_value = "qlmpvic")]
+    pub controller: String,
+    /// Simulated seconds of the measured run.
+    #[arg(long, default_value_t = 60.0, value_parser = bounded_f64(0.001, 1e6))]
+    pub seconds: f64,
+    /// Seed of the subject, the sensor noise and the controller's networks.
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Human arm stiffness K_h before per-subject variation [N/m].
+    #[arg(long, value_parser = bounded_f64(1.0, 1e5))]
+    pub human_stiffness: Option<f64>,
+    /// Human arm damping D_h before per-subject variation [N s/m].
+    #[arg(long, value_parser = bounded_f64(0.0, 1e4))]
+    pub human_damping: Option<f64>,
+    /// Seconds of learning with another subject before the measured run.
+    #[arg(long, default_value_t = 0.0, value_parser = bounded_f64(0.0, 1e6))]
+    pub pretrain_seconds: f64,
+    /// Start from weights saved by --save-weights (qlmpvic only).
+    #[arg(long)]
+    pub weights: Option<PathBuf>,
+    /// Save the learned weights here at the end (qlmpvic only).
+    #[arg(long)]
+    pub save_weights: Option<PathBuf>,
+    /// Freeze learning during the measured run (act with the current networks).
+    #[arg(long)]
+    pub freeze: bool,
+    /// Output folder.
+    #[arg(long, default_value = "out/run")]
+    pub out: PathBuf,
+}
+
+
+fn subject_of(a: &RunArgs) -> Subject {
+    let mut s = Subject::default();
+    if let Some(k) = a.human_stiffness {
+        s.stiffness = k;
+    }
+    if let Some(d) = a.human_damping {
+        s.damping = d;
+    }
+    s
+}
+
+/// Builds the controller named in `a`, loading weights when asked.
+pub fn build_controller(a: &RunArgs, scene: &LabScene) -> Result<Box<dyn HighLevelController>, CliError> {
+    let kind = ControllerKind::parse(&a.controller)
+        .ok_or_else(|| CliError::usage(format!("--controller: unknown controller '{}' (qlmpvic, mbrlc, fixed)", a.controller)))?;
+    let cfg = scene.controller_config(a.seed);
+    if kind != ControllerKind::Qlmpvic && (a.weights.is_some() || a.save_weights.is_some()) {
+        return Err(CliError::usage("--weights/--save-weights: only the qlmpvic controller has weights files"));
+    }
+    if kind == ControllerKind::Qlmpvic {
+        let mut q = Qlmpc::new(cfg);
+        if let Some(p) = &a.weights {
+            let bytes = std::fs::read(p).map_err(|e| CliError::usage(format!("--weights {}: {e}", p.display())))?;
+            q.load_weights(&bytes).map_err(|e| CliError::usage(format!("--weights {}: {e}", p.display())))?;
+        }
+        return Ok(Box::new(q));
+    }
+    Ok(kind.build(cfg))
+}
+
+pub fn run(a: RunArgs) -> Result<(), CliError> {
+    if a.plant != "lab" {
+        return Err(CliError::usage(format!(
+            "--plant: unknown plant '{}' (available: lab; the rapier Panda plant is not built yet)",
+            a.plant
+        )));
+    }
+    let scene = LabScene::by_name(&a.scene).map_err(|e| CliError::usage(format!("--scene: {e}")))?;
+    let mut controller = build_controller(&a, &scene)?;
+    ensure_dir(&a.out)?;
+    let total = a.pretrain_seconds + a.seconds;
+    let bar = if total > 1.0 { ProgressBar::new(total.ceil() as u64) } else { ProgressBar::hidden() };
+    bar.set_style(
+        ProgressStyle::with_template("{msg:>10} [{bar:40}] {pos}/{len} sim s  {elapsed} elapsed, eta {eta}")
+            .unwrap()
+            .progress_chars("=> "),
+    );
+    let subject = subject_of(&a);
+    if a.pretrain_seconds > 0.0 {
+        bar.set_message("pretrain");
+        let opts = LabOptions { seconds: a.pretrain_seconds, seed: a.seed.wrapping_add(7919), subject, ..LabOptions::default() };
+        lab::simulate(&scene, &opts, controller.as_mut(), &mut |t| bar.set_position(t as u64));
+    }
+    if a.freeze {
+        controller.set_learning(false);
+    }
+    bar.set_message("run");
+    let opts = LabOptions { seconds: a.seconds, seed: a.seed, subject, ..LabOptions::default() };
+    let base = a.pretrain_seconds;
+    let out = lab::simulate(&scene, &opts, controller.as_mut(), &mut |t| bar.set_position((base + t) as u64));
+    bar.finish_and_clear();
+    if let Some(p) = &a.save_weights {
+        // build_controller checked that the kind has weights.
+        write_atomic(p, &controller.weights().unwrap_or_default())?;
+    }
+    let m = &out.metrics;
+    let st = &out.stats;
+    let run_json = json!({
+        "scene": scene.name,
+        "plant": a.plant,
+        "controller": controller.name(),
+        "seed": a.seed,
+        "sim_seconds": out.sim_seconds,
+        "pretrain_seconds": a.pretrain_seconds,
+        "wall_seconds": out.wall_seconds,
+        "learning": !a.freeze,
+        "rms_force_n": m.rms_force_n,
+        "mean_abs_force_n": m.mean_abs_force_n,
+        "peak_force_n": m.peak_force_n,
+        "rms_jerk_m_s3": m.rms_jerk_m_s3,
+        "max_wall_violation_m": m.max_wall_violation_m,
+        "setpoint_lag_s": m.setpoint_lag_s,
+        "oscillations": m.oscillations,
+        "control_steps": st.control_steps,
+        "train_events": st.train_events,
+        "mean_train_event_ms": st.mean_train_event_ms(),
+        "max_control_step_ms": st.max_control_step_ms,
+        "unsafe_input_events": st.unsafe_input_events,
+        "fallback_events": st.fallback_events,
+        "subject": {
+            "stiffness": out.subject.stiffness, "damping": out.subject.damping, "mass": out.subject.mass,
+            "reaction_delay_s": out.subject.reaction_delay, "fatigue_per_min": out.subject.fatigue_per_min,
+            "tempo": out.subject.tempo, "dwell_scale": out.subject.dwell_scale,
+        },
+        "version": env!("CARGO_PKG_VERSION"),
+    });
+    write_atomic(&a.out.join("trace.csv"), &trace_csv(&out.trace))?;
+    write_atomic(&a.out.join("run.json"), serde_json::to_string_pretty(&run_json).unwrap().as_bytes())?;
+    eprintln!(
+        "{} on {}/{}: rms force {:.2} N, peak {:.1} N, oscillations {}, {} train events ({:.1} ms each) -> {}",
+        controller.name(),
+        a.plant,
+        scene.name,
+        m.rms_force_n,
+        m.peak_force_n,
+        m.oscillations,
+        st.train_events,
+        st.mean_train_event_ms(),
+        a.out.display()
+    );
+    Ok(())
+}
+

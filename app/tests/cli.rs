@@ -1,0 +1,80 @@
+//! The `qlmpvic` command line: outputs and error handling.
+
+use std::process::Command;
+
+fn qlmpvic() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_qlmpvic"))
+}
+
+fn tmpdir(name: &str) -> std::path::PathBuf {
+    let d = std::env::temp_dir().join(format!("qlmpvic-test-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    d
+}
+
+#[test]
+fn run_writes_run_json_and_trace_csv() {
+    let out = tmpdir("run");
+    let st = qlmpvic()
+        .args(["run", "--plant", "lab", "--scene", "lift", "--controller", "fixed", "--seconds", "12", "--seed", "4"])
+        .arg("--out")
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(st.status.success(), "{}", String::from_utf8_lossy(&st.stderr));
+    let json: serde_json::Value = serde_json::from_slice(&std::fs::read(out.join("run.json")).unwrap()).unwrap();
+    for key in [
+        "scene", "plant", "controller", "seed", "sim_seconds", "wall_seconds", "rms_force_n", "mean_abs_force_n",
+        "peak_force_n", "rms_jerk_m_s3", "max_wall_violation_m", "setpoint_lag_s", "oscillations", "control_steps",
+        "train_events", "mean_train_event_ms", "max_control_step_ms", "unsafe_input_events",
+    ] {
+        assert!(json.get(key).is_some(), "run.json lacks {key}");
+    }
+    assert_eq!(json["control_steps"], 72);
+    assert!(json["rms_force_n"].as_f64().unwrap() > 1.0);
+    let csv = std::fs::read_to_string(out.join("trace.csv")).unwrap();
+    assert!(csv.starts_with("t,x,xdot,f_h,x_h,setpoint,damping_ratio"));
+    assert_eq!(csv.lines().count(), 1 + 1200);
+    assert!(!out.join("run.json.tmp").exists());
+    let _ = std::fs::remove_dir_all(&out);
+}
+
+#[test]
+fn bad_arguments_exit_2_with_one_line() {
+    let cases: [&[&str]; 5] = [
+        &["run", "--controller", "pid"],
+        &["run", "--scene", "moon"],
+        &["run", "--seconds=-3"],
+        &["run", "--plant", "mars"],
+        &["run", "--controller", "fixed", "--weights", "/nonexistent/w.bin"],
+    ];
+    for args in cases {
+        let st = qlmpvic().args(args).arg("--out").arg(tmpdir("bad")).output().unwrap();
+        assert_eq!(st.status.code(), Some(2), "{args:?}");
+        let err = String::from_utf8_lossy(&st.stderr);
+        assert!(!err.contains("panicked"), "{args:?}: {err}");
+        assert_eq!(err.trim().lines().count(), 1, "{args:?}: {err}");
+    }
+    // A weights file that is not one: named in the error.
+    let bad = tmpdir("weights");
+    std::fs::create_dir_all(&bad).unwrap();
+    let f = bad.join("w.bin");
+    std::fs::write(&f, b"not weights").unwrap();
+    let st = qlmpvic().args(["run", "--seconds", "1", "--weights"]).arg(&f).arg("--out").arg(&bad).output().unwrap();
+    assert_eq!(st.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&st.stderr).contains("w.bin"));
+}
+
+#[test]
+fn weights_round_trip_through_the_cli() {
+    let out = tmpdir("weights-rt");
+    let w = out.join("w.qlmv");
+    std::fs::create_dir_all(&out).unwrap();
+    let st = qlmpvic().args(["run", "--seconds", "5", "--seed", "2", "--save-weights"]).arg(&w).arg("--out").arg(&out).output().unwrap();
+    assert!(st.status.success(), "{}", String::from_utf8_lossy(&st.stderr));
+    let st = qlmpvic().args(["run", "--seconds", "2", "--freeze", "--weights"]).arg(&w).arg("--out").arg(&out).output().unwrap();
+    assert!(st.status.success(), "{}", String::from_utf8_lossy(&st.stderr));
+    let json: serde_json::Value = serde_json::from_slice(&std::fs::read(out.join("run.json")).unwrap()).unwrap();
+    assert_eq!(json["train_events"], 0);
+    let _ = std::fs::remove_dir_all(&out);
+}

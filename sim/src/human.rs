@@ -1,0 +1,246 @@
+//! The scripted human (DESIGN.md section 4): an intent that follows minimum-jerk
+//! segments between task waypoints with dwell times, and a hand that pulls the
+//! robot toward it through a spring-damper, f = K_h (x_h - x) + D_h (xdot_h - xdot),
+//! reacting to the robot's motion with a delay and tiring slowly.
+//!
+//! Written in 3-D so the Panda simulator can reuse it; the 1-DoF lab uses one axis.
+//! The arm's own mass M_h is not part of this force: the plant couples it, since the
+//! hand moves with the robot's handle (f_h = f_muscle - M_h a, see `lab`).
+
+use qlmpvic_control::rng::Rng;
+
+/// x0 + (xf - x0) s(tau): the minimum-jerk profile 10 tau^3 - 15 tau^4 + 6 tau^5 and its rate.
+pub fn minimum_jerk(tau: f64) -> (f64, f64) {
+    let t = tau.clamp(0.0, 1.0);
+    let s = t * t * t * (10.0 - 15.0 * t + 6.0 * t * t);
+    let ds = 30.0 * t * t * (1.0 - t) * (1.0 - t);
+    (s, ds)
+}
+
+/// One subject's parameters.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Subject {
+    /// Arm stiffness K_h [N/m].
+    pub stiffness: f64,
+    /// Arm damping D_h [N s/m].
+    pub damping: f64,
+    /// Arm mass M_h moving with the handle [kg].
+    pub mass: f64,
+    /// Reaction delay of the hand's feedback [s].
+    pub reaction_delay: f64,
+    /// Fraction of stiffness and damping lost per minute of work (fatigue).
+    pub fatigue_per_min: f64,
+    /// Multiplies every motion duration (1 = the task's nominal speed).
+    pub tempo: f64,
+    /// Multiplies every dwell time.
+    pub dwell_scale: f64,
+}
+
+impl Default for Subject {
+    /// The defaults: K_h 400 N/m, D_h 25 N s/m, M_h 1.5 kg.
+    fn default() -> Self {
+        Subject { stiffness: 400.0, damping: 25.0, mass: 1.5, reaction_delay: 0.12, fatigue_per_min: 0.01, tempo: 1.0, dwell_scale: 1.0 }
+    }
+}
+
+impl Subject {
+    /// A subject drawn around `base` from `seed`: +-15 % on K_h, D_h, M_h, delay 0.08-0.18 s,
+    /// fatigue 0-2 %/min, tempo and dwell +-10 %.
+    pub fn sample(base: &Subject, seed: u64) -> Subject {
+        let mut r = Rng::new(seed ^ 0x5355_424A);
+        let j = |r: &mut Rng, v: f64, f: f64| v * r.range(1.0 - f, 1.0 + f);
+        Subject {
+            stiffness: j(&mut r, base.stiffness, 0.15),
+            damping: j(&mut r, base.damping, 0.15),
+            mass: j(&mut r, base.mass, 0.15),
+            reaction_delay: r.range(0.08, 0.18),
+            fatigue_per_min: r.range(0.0, 0.02),
+            tempo: j(&mut r, base.tempo, 0.1),
+            dwell_scale: j(&mut r, base.dwell_scale, 0.1),
+        }
+    }
+}
+
+/// A task waypoint: go there in `move_time` seconds, then stay `dwell` seconds.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Waypoint {
+    pub position: [f64; 3],
+    pub move_time: f64,
+    pub dwell: f64,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq)]
+struct Segment {
+    from: [f64; 3],
+    to: [f64; 3],
+    start: f64,
+    move_end: f64,
+    end: f64,
+}
+
+/// The intent x_h(t): minimum-jerk moves between waypoints, each followed by a dwell;
+/// with `repeat` the waypoint list starts over when it ends.
+#[derive(Clone, Debug, PartialEq)]
+pub struct IntentPath {
+    segments: Vec<Segment>,
+    repeat: bool,
+}
+
+/// Intent at one instant.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Intent {
+    pub position: [f64; 3],
+    pub velocity: [f64; 3],
+    /// True while the human holds still at a waypoint.
+    pub dwelling: bool,
+    /// Index of the current segment since the start (counts on over repeats).
+    pub segment: usize,
+}
+
+impl IntentPath {
+    /// Path from `start` through `waypoints`, durations scaled by the subject's tempo and dwell scale.
+    pub fn new(start: [f64; 3], waypoints: &[Waypoint], subject: &Subject, repeat: bool) -> Self {
+        let mut segments = Vec::with_capacity(waypoints.len());
+        let mut t = 0.0;
+        let mut from = start;
+        for w in waypoints {
+            let mv = (w.move_time * subject.tempo).max(1e-3);
+            let dw = (w.dwell * subject.dwell_scale).max(0.0);
+            segments.push(Segment { from, to: w.position, start: t, move_end: t + mv, end: t + mv + dw });
+            t += mv + dw;
+            from = w.position;
+        }
+        IntentPath { segments, repeat }
+    }
+
+    /// Length of one pass through the waypoints [s].
+    pub fn duration(&self) -> f64 {
+        self.segments.last().map(|s| s.end).unwrap_or(0.0)
+    }
+
+    pub fn at(&self, t: f64) -> Intent {
+        let n = self.segments.len();
+        if n == 0 {
+            return Intent { position: [0.0; 3], velocity: [0.0; 3], dwelling: true, segment: 0 };
+        }
+        let d = self.duration();
+        let (pass, local) = if self.repeat && d > 0.0 && t >= d {
+            let p = (t / d).floor();
+            (p as usize, t - p * d)
+        } else {
+            (0, t)
+        };
+        let idx = self.segments.iter().position(|s| local < s.end).unwrap_or(n - 1);
+        let s = &self.segments[idx];
+        let seg_no = pass * n + idx;
+        if local >= s.move_end || (local >= s.end && idx == n - 1) {
+            // After the last segment of a non-repeating path the hand stays.
+            let end_path = !self.repeat && t >= d;
+            let to = if end_path { self.segments[n - 1].to } else { s.to };
+            return Intent { position: to, velocity: [0.0; 3], dwelling: true, segment: seg_no };
+        }
+        let tm = s.move_end - s.start;
+        let (p, dp) = minimum_jerk((local - s.start) / tm);
+        let mut position = [0.0; 3];
+        let mut velocity = [0.0; 3];
+        for i in 0..3 {
+            position[i] = s.from[i] + (s.to[i] - s.from[i]) * p;
+            velocity[i] = (s.to[i] - s.from[i]) * dp / tm;
+        }
+        Intent { position, velocity, dwelling: false, segment: seg_no }
+    }
+}
+
+/// The human: a subject following an intent path with delayed spring-damper feedback.
+#[derive(Clone, Debug)]
+pub struct ScriptedHuman {
+    pub subject: Subject,
+    pub path: IntentPath,
+    /// Robot hand states seen so far, newest last, for the reaction delay.
+    history: std::collections::VecDeque<([f64; 3], [f64; 3])>,
+    delay_steps: usize,
+}
+
+impl ScriptedHuman {
+    pub fn new(subject: Subject, path: IntentPath, dt: f64) -> Self {
+        let delay_steps = (subject.reaction_delay / dt).round().max(0.0) as usize;
+        ScriptedHuman { subject, path, history: std::collections::VecDeque::with_capacity(delay_steps + 2), delay_steps }
+    }
+
+    /// Stiffness and damping after `t` seconds of work (fatigue), floored at 70 %.
+    pub fn gains(&self, t: f64) -> (f64, f64) {
+        let f = (1.0 - self.subject.fatigue_per_min * t / 60.0).max(0.7);
+        (self.subject.stiffness * f, self.subject.damping * f)
+    }
+
+    /// Muscle force at time `t` given the robot hand's position and velocity now; the
+    /// human reacts to the state `reaction_delay` ago. Call once per physics step.
+    pub fn force(&mut self, t: f64, x: [f64; 3], xdot: [f64; 3]) -> ([f64; 3], Intent) {
+        self.history.push_back((x, xdot));
+        while self.history.len() > self.delay_steps + 1 {
+            self.history.pop_front();
+        }
+        let (xs, vs) = self.history[0];
+        let intent = self.path.at(t);
+        let (k, d) = self.gains(t);
+        let mut f = [0.0; 3];
+        for i in 0..3 {
+            f[i] = k * (intent.position[i] - xs[i]) + d * (intent.velocity[i] - vs[i]);
+        }
+        (f, intent)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn minimum_jerk_starts_and_ends_at_rest() {
+        assert_eq!(minimum_jerk(0.0), (0.0, 0.0));
+        assert_eq!(minimum_jerk(1.0), (1.0, 0.0));
+        let (s, ds) = minimum_jerk(0.5);
+        assert!((s - 0.5).abs() < 1e-12 && (ds - 1.875).abs() < 1e-12);
+    }
+
+    #[test]
+    fn path_moves_dwells_and_repeats() {
+        let wp = [
+            Waypoint { position: [0.0, 0.0, 1.0], move_time: 2.0, dwell: 1.0 },
+            Waypoint { position: [0.0, 0.0, 0.0], move_time: 2.0, dwell: 1.0 },
+        ];
+        let p = IntentPath::new([0.0; 3], &wp, &Subject::default(), true);
+        assert_eq!(p.duration(), 6.0);
+        let mid = p.at(1.0);
+        assert!((mid.position[2] - 0.5).abs() < 1e-12 && !mid.dwelling);
+        assert!((mid.velocity[2] - 1.875 / 2.0).abs() < 1e-12);
+        let dw = p.at(2.5);
+        assert!(dw.dwelling && dw.position[2] == 1.0);
+        let again = p.at(7.0);
+        assert!((again.position[2] - 0.5).abs() < 1e-12 && again.segment == 2);
+    }
+
+    #[test]
+    fn delayed_spring_damper_force() {
+        let s = Subject { reaction_delay: 0.01, fatigue_per_min: 0.0, ..Subject::default() };
+        let wp = [Waypoint { position: [0.0, 0.0, 0.1], move_time: 1e-3, dwell: 100.0 }];
+        let mut h = ScriptedHuman::new(s, IntentPath::new([0.0; 3], &wp, &s, false), 1e-3);
+        let mut f = [0.0; 3];
+        for _ in 0..5 {
+            f = h.force(1.0, [0.0; 3], [0.0; 3]).0;
+        }
+        assert!((f[2] - 40.0).abs() < 1e-9);
+        // The robot jumps to the target: the human only notices 10 steps later.
+        for _ in 0..5 {
+            f = h.force(1.0, [0.0, 0.0, 0.1], [0.0; 3]).0;
+        }
+        assert!((f[2] - 40.0).abs() < 1e-9);
+        for _ in 0..6 {
+            f = h.force(1.0, [0.0, 0.0, 0.1], [0.0; 3]).0;
+        }
+        assert!(f[2].abs() < 1e-9);
+        let a = Subject::sample(&Subject::default(), 3);
+        assert_eq!(a, Subject::sample(&Subject::default(), 3));
+        assert!(a != Subject::sample(&Subject::default(), 4));
+    }
+}
