@@ -9,7 +9,9 @@
 //! * Samples are Gaussian around the current mean and saturated: the first input of
 //!   a sequence to U-bar (the Lyapunov bounds at the problem's state, eq. 85-87), later
 //!   inputs to the saturation box; then each input to the rate window around the
-//!   previous one where a rate limit is set, and back inside the box.
+//!   previous one where a rate limit is set. The rate window wins: where U-bar lies
+//!   beyond it, the sample goes as far toward U-bar as the rate allows, so the answer
+//!   is always a command the robot may actually receive.
 //! * The first sample of the first iteration is the warm start itself, so the
 //!   answer is never worse than the actor's proposal under the model.
 //! * Smoothing 0.9 is the weight of the new elite statistics:
@@ -95,7 +97,14 @@ impl Cem {
         for p in problems {
             for t in 0..h_n {
                 let b = if t == 0 { p.first_bounds } else { p.bounds };
-                self.mean.push([b[0].clamp(p.init_mean[0]), b[1].clamp(p.init_mean[1])]);
+                let mut m = [b[0].clamp(p.init_mean[0]), b[1].clamp(p.init_mean[1])];
+                for i in 0..2 {
+                    let r = p.rate_limit[i];
+                    if t == 0 && r.is_finite() {
+                        m[i] = m[i].clamp(p.previous[i] - r, p.previous[i] + r);
+                    }
+                }
+                self.mean.push(m);
                 self.std.push([
                     cfg.init_std_fraction * p.bounds[0].width(),
                     cfg.init_std_fraction * p.bounds[1].width(),
@@ -116,8 +125,11 @@ impl Cem {
                         for i in 0..2 {
                             let raw = if it == 0 && s == 0 { m[i] } else { m[i] + sd[i] * rng.normal() };
                             let r = prob.rate_limit[i];
-                            let limited = if r.is_finite() { raw.clamp(prev[i] - r, prev[i] + r) } else { raw };
-                            u[i] = b[i].clamp(limited);
+                            u[i] = b[i].clamp(raw);
+                            if r.is_finite() {
+                                // The rate window is the hard limit: it wins over the bounds.
+                                u[i] = u[i].clamp(prev[i] - r, prev[i] + r);
+                            }
                         }
                         self.seqs[(p * s_n + s) * h_n + t] = u;
                         prev = u;
@@ -230,7 +242,8 @@ mod tests {
         let mut seen = 0;
         let mut cost = |seqs: &[[f64; 2]], out: &mut [f64]| {
             for (c, seq) in out.iter_mut().zip(seqs.chunks(cfg.horizon)) {
-                assert!((0.55..=0.6).contains(&seq[0][0]) && seq[0][1] <= 1.0);
+                // U-bar [0.55, 0.6] lies beyond the rate window [0.46, 0.54]: the window wins.
+                assert!((seq[0][0] - 0.54).abs() < 1e-12 && seq[0][1] <= 1.0);
                 for w in seq.windows(2) {
                     assert!((w[1][0] - w[0][0]).abs() <= 0.04 + 1e-12);
                 }
