@@ -1,3 +1,6 @@
+//! Developer diagnosis of a learning run: `cargo run --release --example diag -p qlmpvic -- SECONDS`.
+//! Prints the ensemble one-step error, the actor and CEM answers, f, g and U-bar at
+//! probe states, and dumps the replay buffer to out/diag_buffer.csv.
 use qlmpvic_control::{HighLevelController, Qlmpc};
 use qlmpvic_control::replay::Transition;
 use qlmpvic_sim::lab::{self, LabOptions, LabScene};
@@ -28,5 +31,6 @@ fn dump(q: &Qlmpc) {
     let b = q.buffer();
     let mut s = String::new();
     for t in b.iter() { s += &format!("{},{},{},{},{},{},{},{}\n", t.z[0], t.z[1], t.z[2], t.u[0], t.u[1], t.z_next[0], t.z_next[1], t.z_next[2]); }
-    std::fs::write("/tmp/buf.csv", s).unwrap();
+    std::fs::create_dir_all("out").unwrap();
+    std::fs::write("out/diag_buffer.csv", s).unwrap();
 }
