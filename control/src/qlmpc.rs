@@ -253,7 +253,7 @@ impl Qlmpc {
             [f64::NAN; 2]
         };
         // Diagnostics and fallback need the model at z: f, g (eq. 11-13) and the
-        // prediction under the proposal, in one batch of four rows.
+        // prediction under the proposal (two small batches: 3 rows, then 1).
         let models = self.ensemble.affine(&[z]);
         let a = self.analyse(z, &models[0]);
         self.stats.sontag_h = a.sontag_u;
