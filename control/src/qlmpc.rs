@@ -68,9 +68,10 @@ impl Qlmpc {
         let mut prior_std = PRIOR_STD_ZU;
         // The prior's position and setpoint statistics follow the configured workspace.
         prior_mean[1] = cfg.setpoint_bounds.mid();
-        prior_mean[3] = cfg.setpoint_bounds.mid();
         prior_std[1] = (cfg.setpoint_bounds.width() / 4.0).max(1e-3);
-        prior_std[3] = (cfg.setpoint_bounds.width() / 4.0).max(1e-3);
+        // The setpoint feature is the deflection u1 - x (see `InputMap`).
+        prior_mean[3] = 0.0;
+        prior_std[3] = cfg.setpoint_reach / 2.0;
         prior_mean[4] = cfg.damping_bounds.mid();
         prior_std[4] = cfg.damping_bounds.width() / 2.0;
         let ensemble = Ensemble::new(
