@@ -16,7 +16,7 @@ use std::time::Instant;
 use crate::cem::{Cem, CemConfig, CemProblem};
 use crate::config::{Interval, QlmpcConfig};
 use crate::controller::{Action, ControllerStats, HighLevelController, Measurement};
-use crate::ensemble::{Ensemble, PRIOR_MEAN_ZU, PRIOR_STD_ZU};
+use crate::ensemble::{input_prior, Ensemble};
 use crate::replay::{Ring, Transition};
 use crate::rng::Rng;
 use crate::rollout::Rollout;
@@ -125,21 +125,14 @@ impl Mbrlc {
         crate::linalg::enable_flush_to_zero();
         let b = &cfg.base;
         let mut rng = Rng::new(b.seed ^ 0x4D42_524C_43);
-        let mut mean = PRIOR_MEAN_ZU;
-        let mut std = PRIOR_STD_ZU;
-        mean[1] = b.setpoint_bounds.mid();
-        std[1] = (b.setpoint_bounds.width() / 4.0).max(1e-3);
-        mean[3] = cfg.stiffness_bounds.mid();
-        std[3] = cfg.stiffness_bounds.width() / 2.0;
-        mean[4] = b.damping_bounds.mid();
-        std[4] = b.damping_bounds.width() / 2.0;
-        let ensemble =
-            Ensemble::new(
+        let k = cfg.stiffness_bounds;
+        let prior = input_prior(b.setpoint_bounds, (k.mid(), k.width() / 2.0), b.damping_bounds);
+        let ensemble = Ensemble::new(
             b.ensemble_members,
             b.ensemble_hidden_layers,
             b.ensemble_width,
             b.ensemble_lr,
-            (mean, std),
+            prior,
             false,
             &mut rng,
         );

@@ -13,6 +13,7 @@
 //! normalised input 0 and at the unit inputs, as in the paper, and mapped back to
 //! physical units.
 
+use crate::config::Interval;
 use crate::io::{Reader, Writer};
 use crate::mlp::{mse_loss, Activation, Mlp, Tape};
 use crate::normalizer::{InputMap, Normalizer};
@@ -49,6 +50,20 @@ pub struct Ensemble {
 /// The authors' normalisation of [z, u] (DESIGN.md section 3), used as the prior.
 pub const PRIOR_MEAN_ZU: [f64; 5] = [0.0064, 0.495, 0.458, 0.5, 2.55];
 pub const PRIOR_STD_ZU: [f64; 5] = [0.103, 0.065, 2.48, 0.2, 2.45];
+
+/// The prior of the input features: the authors' statistics for velocity and force,
+/// the position spread over the workspace `position`, u1 as (mean, std) and u2
+/// spread over its bounds.
+pub fn input_prior(position: Interval, u1: (f64, f64), u2: Interval) -> ([f64; 5], [f64; 5]) {
+    let mut mean = PRIOR_MEAN_ZU;
+    let mut std = PRIOR_STD_ZU;
+    mean[1] = position.mid();
+    std[1] = (position.width() / 4.0).max(1e-3);
+    (mean[3], std[3]) = u1;
+    mean[4] = u2.mid();
+    std[4] = u2.width() / 2.0;
+    (mean, std)
+}
 
 impl Ensemble {
     /// `members` networks with `hidden` layers of `width` units, inputs [z (3), u (2)].
@@ -147,9 +162,9 @@ impl Ensemble {
     /// Control-affine decomposition (eq. 11-13) at each state.
     pub fn affine(&mut self, states: &[[f64; 3]]) -> Vec<AffineModel> {
         let s = self.input_map.u_std();
+        let u0s: Vec<[f64; 2]> = states.iter().map(|z| self.input_map.u0(z)).collect();
         let mut rows = Vec::with_capacity(states.len() * 3);
-        for z in states {
-            let u0 = self.input_map.u0(z);
+        for (z, &u0) in states.iter().zip(&u0s) {
             rows.push([z[0], z[1], z[2], u0[0], u0[1]]);
             rows.push([z[0], z[1], z[2], u0[0] + s[0], u0[1]]);
             rows.push([z[0], z[1], z[2], u0[0], u0[1] + s[1]]);
@@ -161,7 +176,7 @@ impl Ensemble {
                 let (f, d1, d2) = (d[3 * i], d[3 * i + 1], d[3 * i + 2]);
                 let g1 = [(d1[0] - f[0]) / s[0], (d1[1] - f[1]) / s[0], (d1[2] - f[2]) / s[0]];
                 let g2 = [(d2[0] - f[0]) / s[1], (d2[1] - f[1]) / s[1], (d2[2] - f[2]) / s[1]];
-                AffineModel { u0: self.input_map.u0(&states[i]), f, g: [g1, g2] }
+                AffineModel { u0: u0s[i], f, g: [g1, g2] }
             })
             .collect()
     }

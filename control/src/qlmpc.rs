@@ -22,7 +22,7 @@ use crate::cem::{Cem, CemProblem};
 use crate::config::{Interval, QlmpcConfig};
 use crate::controller::{Action, ControllerStats, HighLevelController, Measurement};
 use crate::critic::Critic;
-use crate::ensemble::{AffineModel, Ensemble, PRIOR_MEAN_ZU, PRIOR_STD_ZU};
+use crate::ensemble::{input_prior, AffineModel, Ensemble};
 use crate::io::{Reader, Writer};
 use crate::lyapunov::{input_bounds, sontag, LieDerivatives, Lyapunov};
 use crate::replay::{Ring, Transition};
@@ -64,22 +64,15 @@ impl Qlmpc {
     pub fn new(cfg: QlmpcConfig) -> Self {
         crate::linalg::enable_flush_to_zero();
         let mut rng = Rng::new(cfg.seed);
-        let mut prior_mean = PRIOR_MEAN_ZU;
-        let mut prior_std = PRIOR_STD_ZU;
-        // The prior's position and setpoint statistics follow the configured workspace.
-        prior_mean[1] = cfg.setpoint_bounds.mid();
-        prior_std[1] = (cfg.setpoint_bounds.width() / 4.0).max(1e-3);
-        // The setpoint feature is the deflection u1 - x (see `InputMap`).
-        prior_mean[3] = 0.0;
-        prior_std[3] = cfg.setpoint_reach / 2.0;
-        prior_mean[4] = cfg.damping_bounds.mid();
-        prior_std[4] = cfg.damping_bounds.width() / 2.0;
+        // The prior's position follows the configured workspace; the setpoint feature
+        // is the deflection u1 - x (see `InputMap`).
+        let prior = input_prior(cfg.setpoint_bounds, (0.0, cfg.setpoint_reach / 2.0), cfg.damping_bounds);
         let ensemble = Ensemble::new(
             cfg.ensemble_members,
             cfg.ensemble_hidden_layers,
             cfg.ensemble_width,
             cfg.ensemble_lr,
-            (prior_mean, prior_std),
+            prior,
             true,
             &mut rng,
         );
