@@ -1,7 +1,7 @@
 //! The learning claims of the controller-core issue on the 1-DoF lab.
 
 use qlmpvic_control::replay::Transition;
-use qlmpvic_control::{FixedImpedance, HighLevelController, Qlmpc};
+use qlmpvic_control::{FixedImpedance, Qlmpc};
 use qlmpvic_sim::lab::{simulate, LabOptions, LabScene};
 use qlmpvic_sim::metrics::{rms_force_between, sign_changes, OSCILLATION_SPEED};
 
@@ -69,6 +69,5 @@ fn qlmpvic_learns_to_beat_fixed_without_oscillating() {
         };
         // Margin: 2 extra sign changes per minute (one small settling wobble every 10 dwells).
         assert!(osc(&learned.trace) <= osc(&fixed.trace) + 2, "seed {seed}: oscillations");
-        let _ = q.stats();
     }
 }

@@ -4,7 +4,7 @@ use std::path::PathBuf;
 
 use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
-use qlmpvic_control::{ControllerKind, HighLevelController, Qlmpc};
+use qlmpvic_control::{ControllerKind, HighLevelController};
 use qlmpvic_sim::human::Subject;
 use qlmpvic_sim::lab::{self, LabOptions, LabScene};
 use serde_json::json;
@@ -72,15 +72,12 @@ pub fn build_controller(a: &RunArgs, scene: &LabScene) -> Result<Box<dyn HighLev
     if kind != ControllerKind::Qlmpvic && (a.weights.is_some() || a.save_weights.is_some()) {
         return Err(CliError::usage("--weights/--save-weights: only the qlmpvic controller has weights files"));
     }
-    if kind == ControllerKind::Qlmpvic {
-        let mut q = Qlmpc::new(cfg);
-        if let Some(p) = &a.weights {
-            let bytes = std::fs::read(p).map_err(|e| CliError::usage(format!("--weights {}: {e}", p.display())))?;
-            q.load_weights(&bytes).map_err(|e| CliError::usage(format!("--weights {}: {e}", p.display())))?;
-        }
-        return Ok(Box::new(q));
+    let mut c = kind.build(cfg);
+    if let Some(p) = &a.weights {
+        let bytes = std::fs::read(p).map_err(|e| CliError::usage(format!("--weights {}: {e}", p.display())))?;
+        c.load_weights(&bytes).map_err(|e| CliError::usage(format!("--weights {}: {e}", p.display())))?;
     }
-    Ok(kind.build(cfg))
+    Ok(c)
 }
 
 pub fn run(a: RunArgs) -> Result<(), CliError> {

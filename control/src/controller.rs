@@ -86,4 +86,9 @@ pub trait HighLevelController: Send {
     fn weights(&self) -> Option<Vec<u8>> {
         None
     }
+    /// Replaces the learned weights by `bytes` (from [`HighLevelController::weights`]);
+    /// on error nothing changes.
+    fn load_weights(&mut self, _bytes: &[u8]) -> Result<(), String> {
+        Err(format!("the {} controller has no weights", self.name()))
+    }
 }

@@ -358,6 +358,10 @@ impl HighLevelController for Qlmpc {
         Some(self.save_weights())
     }
 
+    fn load_weights(&mut self, bytes: &[u8]) -> Result<(), String> {
+        Qlmpc::load_weights(self, bytes)
+    }
+
     fn begin_episode(&mut self) {
         self.guard.restart();
         self.last = None;
