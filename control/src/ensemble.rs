@@ -238,7 +238,8 @@ impl Ensemble {
         e / data.len().max(1) as f64
     }
 
-    /// Weights and normalisers (format in [`crate::io`]).
+    /// Weights and normalisers (format in [`crate::io`]); `with_optimizer` adds the
+    /// Adam moments and the minibatch generator (a full state snapshot).
     pub fn write(&self, w: &mut Writer, with_optimizer: bool) {
         w.tag(b"ENS1");
         w.u32(self.members.len() as u32);
@@ -249,6 +250,9 @@ impl Ensemble {
             if with_optimizer {
                 a.write(w);
             }
+        }
+        if with_optimizer {
+            w.rng(&self.rng);
         }
     }
 
@@ -274,6 +278,9 @@ impl Ensemble {
             let a = if with_optimizer { Adam::read(r, m.num_params())? } else { Adam::new(m.num_params()) };
             members.push(m);
             adams.push(a);
+        }
+        if with_optimizer {
+            self.rng = r.rng()?;
         }
         self.members = members;
         self.adams = adams;

@@ -8,6 +8,14 @@
 //! NRM1    := "NRM1" u32:dim f64:count f64s:mean f64s:m2 f64s:min_std
 //! f32s    := u64:len f32[len]       f64s := u64:len f64[len]
 //! ```
+//! RNG1    := "RNG1" u64[4]:state u8:has_spare f64:spare
+//! ```
+//! A full controller state (FMU get/set state, `Qlmpc::save_state`) uses the same
+//! primitives, with optimizer moments and generators included:
+//! ```text
+//! state   := "QLMS" u32:version(=1) u8:learning ENS1+ADM1+RNG1 MLP1+ADM1 MLP1 RNG1
+//!            guard ring:transitions ring:labels pending last stats
+//! ```
 //! A controller's file holds its normalisers and networks in a fixed order (see
 //! `Qlmpc::save_weights`). Optimizer moments are not part of a weights file but are
 //! part of a full state snapshot, which uses the same primitives.
@@ -48,6 +56,18 @@ impl Writer {
         for x in v {
             self.f64(*x);
         }
+    }
+    pub fn bool(&mut self, v: bool) {
+        self.u8(v as u8);
+    }
+    pub fn rng(&mut self, r: &crate::rng::Rng) {
+        let (s, spare) = r.state();
+        self.tag(b"RNG1");
+        for v in s {
+            self.u64(v);
+        }
+        self.bool(spare.is_some());
+        self.f64(spare.unwrap_or(0.0));
     }
 }
 
@@ -108,6 +128,28 @@ impl<'a> Reader<'a> {
         let n = self.len(4)?;
         let bytes = self.take(n * 4)?;
         Ok(bytes.chunks_exact(4).map(|c| f32::from_le_bytes(c.try_into().unwrap())).collect())
+    }
+    pub fn bool(&mut self) -> Result<bool, String> {
+        match self.u8()? {
+            0 => Ok(false),
+            1 => Ok(true),
+            v => Err(format!("byte {} is {v}, not a boolean", self.pos - 1)),
+        }
+    }
+    pub fn rng(&mut self) -> Result<crate::rng::Rng, String> {
+        self.expect_tag(b"RNG1")?;
+        let s = [self.u64()?, self.u64()?, self.u64()?, self.u64()?];
+        let has = self.bool()?;
+        let spare = self.f64()?;
+        Ok(crate::rng::Rng::from_state(s, has.then_some(spare)))
+    }
+    /// `N` f64 values in a row (no length prefix).
+    pub fn f64_array<const N: usize>(&mut self) -> Result<[f64; N], String> {
+        let mut out = [0.0; N];
+        for v in &mut out {
+            *v = self.f64()?;
+        }
+        Ok(out)
     }
     pub fn f64s(&mut self) -> Result<Vec<f64>, String> {
         let n = self.len(8)?;

@@ -30,6 +30,8 @@ use crate::rng::Rng;
 use crate::rollout::Rollout;
 use crate::safety::{sanitize, OutputGuard};
 
+mod snapshot;
+
 /// Lyapunov analysis of one state under the learned model.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct LyapunovAnalysis {

@@ -62,6 +62,17 @@ impl OutputGuard {
         }
     }
 
+    /// What changes as commands go out: the last command and whether it was placed.
+    pub fn state(&self) -> (Action, bool) {
+        (self.last, self.initialised)
+    }
+
+    /// Restores [`OutputGuard::state`]; the command is clamped to this guard's bounds.
+    pub fn set_state(&mut self, last: Action, initialised: bool) {
+        self.last = self.clamp(last);
+        self.initialised = initialised;
+    }
+
     /// A new episode: the next valid measurement places the setpoint again.
     pub fn restart(&mut self) {
         self.initialised = false;

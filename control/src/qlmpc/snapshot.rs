@@ -1,0 +1,220 @@
+//! The whole changing state of a [`Qlmpc`] as bytes: what an FMU master saves and
+//! restores (fmi2GetFMUstate / fmi3SerializeFMUState) to roll back and replay exactly.
+//!
+//! Unlike a weights file it holds everything a later step depends on: networks with
+//! their Adam moments, normalisers, both random generators, the replay buffer, the
+//! actor's labels, the pending training states, the last command and the counters.
+//! The configuration is not in it: it is what was loaded, and a state is restored
+//! into a controller built from the same configuration. Scratch buffers (tapes,
+//! CEM and rollout workspaces) are not either: nothing carries over in them.
+
+use super::Qlmpc;
+use crate::actor::Label;
+use crate::controller::{Action, ControllerStats};
+use crate::io::{Reader, Writer};
+use crate::replay::{Ring, Transition};
+
+const VERSION: u32 = 1;
+
+fn write_stats(w: &mut Writer, s: &ControllerStats) {
+    for v in [s.control_steps, s.train_events, s.unsafe_input_events, s.fallback_events] {
+        w.u64(v);
+    }
+    let reals = [s.train_ms_total, s.max_control_step_ms, s.sontag_h[0], s.sontag_h[1]];
+    for v in reals.into_iter().chain([s.lyapunov_value, s.predicted_f_h, s.ensemble_disagreement]) {
+        w.f64(v);
+    }
+}
+
+fn read_stats(r: &mut Reader) -> Result<ControllerStats, String> {
+    let (control_steps, train_events, unsafe_input_events, fallback_events) = (r.u64()?, r.u64()?, r.u64()?, r.u64()?);
+    let [train_ms_total, max_control_step_ms, h1, h2, lyapunov_value, predicted_f_h, ensemble_disagreement] =
+        r.f64_array::<7>()?;
+    Ok(ControllerStats {
+        control_steps,
+        train_events,
+        train_ms_total,
+        max_control_step_ms,
+        unsafe_input_events,
+        fallback_events,
+        sontag_h: [h1, h2],
+        lyapunov_value,
+        predicted_f_h,
+        ensemble_disagreement,
+    })
+}
+
+/// A ring as its items oldest first (the ring's capacity comes from the configuration).
+fn write_ring<T: Clone>(w: &mut Writer, ring: &Ring<T>, item: impl Fn(&mut Writer, &T)) {
+    w.u64(ring.len() as u64);
+    for t in ring.iter() {
+        item(w, t);
+    }
+}
+
+fn read_ring<T: Clone>(
+    r: &mut Reader,
+    capacity: usize,
+    item: impl Fn(&mut Reader) -> Result<T, String>,
+) -> Result<Ring<T>, String> {
+    let n = r.u64()? as usize;
+    if n > capacity {
+        return Err(format!("state holds {n} items for a buffer of {capacity}"));
+    }
+    let mut ring = Ring::new(capacity);
+    for _ in 0..n {
+        ring.push(item(r)?);
+    }
+    Ok(ring)
+}
+
+fn write_pair(w: &mut Writer, z: &[f64; 3], u: &[f64; 2]) {
+    for v in z.iter().chain(u) {
+        w.f64(*v);
+    }
+}
+
+fn read_pair(r: &mut Reader) -> Result<([f64; 3], [f64; 2]), String> {
+    let [a, b, c, d, e] = r.f64_array::<5>()?;
+    Ok(([a, b, c], [d, e]))
+}
+
+impl Qlmpc {
+    /// Serialises the whole changing state (format "QLMS" in [`crate::io`]).
+    pub fn save_state(&self) -> Vec<u8> {
+        let mut w = Writer::default();
+        w.tag(b"QLMS");
+        w.u32(VERSION);
+        w.bool(self.cfg.learning);
+        self.ensemble.write(&mut w, true);
+        self.actor.write(&mut w, true);
+        self.critic.write(&mut w);
+        w.rng(&self.rng);
+        let (last, placed) = self.guard.state();
+        for v in [last.setpoint, last.damping_ratio, last.stiffness] {
+            w.f64(v);
+        }
+        w.bool(placed);
+        write_ring(&mut w, &self.buffer, |w, t| {
+            write_pair(w, &t.z, &t.u);
+            for v in t.z_next {
+                w.f64(v);
+            }
+        });
+        write_ring(&mut w, &self.labels, |w, l| write_pair(w, &l.z, &l.u));
+        w.u64(self.pending.len() as u64);
+        for (z, u) in &self.pending {
+            write_pair(&mut w, z, u);
+        }
+        w.bool(self.last.is_some());
+        let (z, u) = self.last.unwrap_or_default();
+        write_pair(&mut w, &z, &u);
+        write_stats(&mut w, &self.stats);
+        w.into_bytes()
+    }
+
+    /// Restores a state saved by [`Qlmpc::save_state`] from a controller of the same
+    /// configuration. On error nothing changes.
+    pub fn load_state(&mut self, bytes: &[u8]) -> Result<(), String> {
+        let mut r = Reader::new(bytes);
+        r.expect_tag(b"QLMS").map_err(|e| format!("not a Q-LMPVIC state: {e}"))?;
+        let v = r.u32()?;
+        if v != VERSION {
+            return Err(format!("state format version {v}, this build reads {VERSION}"));
+        }
+        let learning = r.bool()?;
+        let mut ensemble = self.ensemble.clone();
+        ensemble.read_into(&mut r, true)?;
+        let mut actor = self.actor.clone();
+        actor.read_into(&mut r, true)?;
+        let mut critic = self.critic.clone();
+        critic.read_into(&mut r)?;
+        let rng = r.rng()?;
+        let [setpoint, damping_ratio, stiffness] = r.f64_array::<3>()?;
+        let placed = r.bool()?;
+        let buffer = read_ring(&mut r, self.cfg.replay_capacity, |r| {
+            let (z, u) = read_pair(r)?;
+            Ok(Transition { z, u, z_next: r.f64_array::<3>()? })
+        })?;
+        let labels = read_ring(&mut r, self.cfg.label_capacity, |r| read_pair(r).map(|(z, u)| Label { z, u }))?;
+        let n = r.u64()? as usize;
+        if n > self.cfg.train_every {
+            return Err(format!("state holds {n} pending states, more than N_h = {}", self.cfg.train_every));
+        }
+        let pending = (0..n).map(|_| read_pair(&mut r)).collect::<Result<Vec<_>, _>>()?;
+        let has_last = r.bool()?;
+        let last = read_pair(&mut r)?;
+        let stats = read_stats(&mut r)?;
+        if !r.at_end() {
+            return Err("trailing bytes after the controller state".into());
+        }
+        self.cfg.learning = learning;
+        self.ensemble = ensemble;
+        self.actor = actor;
+        self.critic = critic;
+        self.rng = rng;
+        self.guard.set_state(Action { setpoint, damping_ratio, stiffness }, placed);
+        self.buffer = buffer;
+        self.labels = labels;
+        self.pending = pending;
+        self.last = has_last.then_some(last);
+        self.stats = stats;
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use crate::config::QlmpcConfig;
+    use crate::controller::{ControllerStats, HighLevelController, Measurement};
+    use crate::qlmpc::Qlmpc;
+
+    fn small() -> QlmpcConfig {
+        QlmpcConfig { ensemble_width: 32, ensemble_hidden_layers: 2, warmup_transitions: 12, seed: 3, ..QlmpcConfig::default() }
+    }
+
+    /// A made-up but smooth measurement sequence that triggers training events.
+    fn z(k: usize) -> Measurement {
+        let t = k as f64 / 6.0;
+        Measurement::new(0.1 * (t * 0.7).cos(), 0.5 + 0.1 * (t * 0.7).sin(), 15.0 * (t * 0.9).sin())
+    }
+
+    #[test]
+    fn restored_state_replays_the_same_commands_bit_for_bit() {
+        let mut a = Qlmpc::new(small());
+        for k in 0..23 {
+            a.act(z(k));
+        }
+        let saved = a.save_state();
+        let later: Vec<_> = (23..48).map(|k| a.act(z(k))).collect();
+        assert!(a.stats().train_events >= 9, "{:?}", a.stats());
+        // A fresh controller of the same configuration but another seed, given the state.
+        let mut b = Qlmpc::new(QlmpcConfig { seed: 99, ..small() });
+        b.load_state(&saved).unwrap();
+        let replay: Vec<_> = (23..48).map(|k| b.act(z(k))).collect();
+        assert_eq!(later, replay);
+        // Everything but the wall-clock timings continues identically.
+        let untimed = |c: &Qlmpc| ControllerStats { train_ms_total: 0.0, max_control_step_ms: 0.0, ..c.stats() };
+        assert_eq!(untimed(&a), untimed(&b));
+        let (sa, sb) = (a.save_state(), b.save_state());
+        let timing_bytes = 16; // train_ms_total and max_control_step_ms precede the last 5 reals
+        let head = sa.len() - 7 * 8;
+        assert!(sa.len() == sb.len() && sa[..head] == sb[..head], "states differ before the stats");
+        assert!(sa[head + timing_bytes..] == sb[head + timing_bytes..], "non-timing stats differ");
+    }
+
+    #[test]
+    fn broken_states_are_refused_and_change_nothing() {
+        let mut a = Qlmpc::new(small());
+        for k in 0..7 {
+            a.act(z(k));
+        }
+        let good = a.save_state();
+        let before = a.save_state();
+        assert!(a.load_state(&good[..good.len() - 3]).is_err());
+        assert!(a.load_state(b"QLMS").is_err());
+        let mut wrong = Qlmpc::new(QlmpcConfig { ensemble_width: 16, ..small() });
+        assert!(wrong.load_state(&good).is_err());
+        assert!(a.save_state() == before, "a refused state changed the controller");
+    }
+}
