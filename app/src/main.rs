@@ -1,6 +1,7 @@
 //! `qlmpvic`: the command line of the Q-LMPVIC project.
 
 mod bench;
+mod fmu;
 mod output;
 mod run;
 
@@ -29,7 +30,8 @@ impl CliError {
     about = "Q-Learning-based Model Predictive Variable Impedance Control (Roveda, Testa et al. 2022) on simulated pHRC",
     long_about = "Runs the Q-LMPVIC controller and its baselines (MBRLC of reference [20], fixed impedance) \
 on a simulated human-robot collaboration plant guided by a scripted human, and benchmarks the controller.\n\n\
-Examples:\n  qlmpvic run --controller qlmpvic --seconds 300 --seed 1 --out out/lab\n  qlmpvic bench"
+Examples:\n  qlmpvic run --controller qlmpvic --seconds 300 --seed 1 --out out/lab\n  qlmpvic bench\n  \
+qlmpvic fmu --out out/fmu"
 )]
 struct Cli {
     #[command(subcommand)]
@@ -42,6 +44,8 @@ enum Command {
     Run(run::RunArgs),
     /// Measure actor inference, one CEM call, one training event and the online loop's rates.
     Bench(bench::BenchArgs),
+    /// Pack the controller as FMI 2.0 and 3.0 co-simulation FMUs (with trained weights).
+    Fmu(fmu::FmuArgs),
 }
 
 fn main() {
@@ -63,6 +67,7 @@ fn main() {
     let res = match cli.command {
         Command::Run(a) => run::run(a),
         Command::Bench(a) => bench::bench(a),
+        Command::Fmu(a) => fmu::fmu(a),
     };
     if let Err(e) = res {
         eprintln!("error: {}", e.message);

@@ -5,6 +5,7 @@ use std::path::PathBuf;
 use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
 use qlmpvic_control::{ControllerKind, HighLevelController};
+use qlmpvic_sim::fmu::FmuController;
 use qlmpvic_sim::human::Subject;
 use qlmpvic_sim::lab::{self, LabOptions, LabScene};
 use serde_json::json;
@@ -38,7 +39,11 @@ pub struct RunArgs {
     /// Seconds of learning with another subject before the measured run.
     #[arg(long, default_value_t = 0.0, value_parser = bounded_f64(0.0, 1e6))]
     pub pretrain_seconds: f64,
-    /// Start from weights saved by --save-weights (qlmpvic only).
+    /// Use the controller inside this FMU (qlmpvic.fmu or qlmpvic-fmi3.fmu from
+    /// `qlmpvic fmu`) through its C API, instead of --controller.
+    #[arg(long, conflicts_with = "controller")]
+    pub controller_fmu: Option<PathBuf>,
+    /// Start from weights saved by --save-weights (qlmpvic and --controller-fmu only).
     #[arg(long)]
     pub weights: Option<PathBuf>,
     /// Save the learned weights here at the end (qlmpvic only).
@@ -66,6 +71,15 @@ fn subject_of(a: &RunArgs) -> Subject {
 
 /// Builds the controller named in `a`, loading weights when asked.
 pub fn build_controller(a: &RunArgs, scene: &LabScene) -> Result<Box<dyn HighLevelController>, CliError> {
+    if let Some(fmu) = &a.controller_fmu {
+        if a.save_weights.is_some() {
+            return Err(CliError::usage("--save-weights: the weights of an FMU controller stay inside the FMU"));
+        }
+        let cfg = scene.controller_config(a.seed);
+        let c = FmuController::load(fmu, &cfg, a.weights.as_deref())
+            .map_err(|e| CliError::usage(format!("--controller-fmu {}: {e}", fmu.display())))?;
+        return Ok(Box::new(c));
+    }
     let kind = ControllerKind::parse(&a.controller)
         .ok_or_else(|| CliError::usage(format!("--controller: unknown controller '{}' (qlmpvic, mbrlc, fixed)", a.controller)))?;
     let cfg = scene.controller_config(a.seed);

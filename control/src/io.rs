@@ -13,7 +13,7 @@
 //! A full controller state (FMU get/set state, `Qlmpc::save_state`) uses the same
 //! primitives, with optimizer moments and generators included:
 //! ```text
-//! state   := "QLMS" u32:version(=1) u8:learning ENS1+ADM1+RNG1 MLP1+ADM1 MLP1 RNG1
+//! state   := "QLMS" u32:version(=1) u8:learning u8:pretrained ENS1+ADM1+RNG1 MLP1+ADM1 MLP1 RNG1
 //!            guard ring:transitions ring:labels pending last stats
 //! ```
 //! A controller's file holds its normalisers and networks in a fixed order (see
@@ -84,6 +84,10 @@ impl<'a> Reader<'a> {
     }
     pub fn at_end(&self) -> bool {
         self.pos == self.buf.len()
+    }
+    /// The bytes not read yet.
+    pub fn rest(&self) -> &'a [u8] {
+        &self.buf[self.pos..]
     }
     fn take(&mut self, n: usize) -> Result<&'a [u8], String> {
         if self.buf.len() - self.pos < n {

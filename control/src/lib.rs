@@ -25,6 +25,7 @@ pub mod config;
 pub mod controller;
 pub mod critic;
 pub mod ensemble;
+pub mod fmi;
 pub mod impedance;
 pub mod io;
 pub mod linalg;

@@ -60,6 +60,9 @@ pub struct Qlmpc {
     last: Option<([f64; 3], [f64; 2])>,
     guard: OutputGuard,
     stats: ControllerStats,
+    /// Weights were loaded: the model already knows the inputs' effect, so the
+    /// warm-up data collection (QlmpcConfig::warmup_transitions) is skipped.
+    pretrained: bool,
 }
 
 impl Qlmpc {
@@ -102,6 +105,7 @@ impl Qlmpc {
             rollout: Rollout::default(),
             last: None,
             stats: ControllerStats::default(),
+            pretrained: false,
             ensemble,
             actor,
             critic,
@@ -238,7 +242,7 @@ impl Qlmpc {
     /// The proposal for `z` and the diagnostics that come with it.
     fn propose(&mut self, z: [f64; 3]) -> [f64; 2] {
         let actor_ok = self.actor.is_finite();
-        let warmup = self.cfg.learning && self.buffer.len() < self.cfg.warmup_transitions;
+        let warmup = self.cfg.learning && !self.pretrained && self.buffer.len() < self.cfg.warmup_transitions;
         let u_actor = if warmup {
             let (sp, dr) = (self.cfg.setpoint_bounds, self.cfg.damping_bounds);
             let law = crate::baselines::setpoint_law(z[1], z[2], self.cfg.impedance.stiffness, sp);
@@ -286,6 +290,7 @@ impl Qlmpc {
     }
 
     /// Loads weights saved by [`Qlmpc::save_weights`]; on error nothing is changed.
+    /// A controller with loaded weights skips the warm-up (it acts with its actor).
     pub fn load_weights(&mut self, bytes: &[u8]) -> Result<(), String> {
         let mut ens = self.ensemble.clone();
         let mut actor = self.actor.clone();
@@ -306,6 +311,7 @@ impl Qlmpc {
         self.ensemble = ens;
         self.actor = actor;
         self.critic = critic;
+        self.pretrained = true;
         Ok(())
     }
 }

@@ -4,6 +4,7 @@
 //! human ([`human`]), the force sensor ([`sensor`]) and the objective measures of a
 //! run ([`metrics`]).
 
+pub mod fmu;
 pub mod human;
 pub mod lab;
 pub mod metrics;

@@ -86,6 +86,7 @@ impl Qlmpc {
         w.tag(b"QLMS");
         w.u32(VERSION);
         w.bool(self.cfg.learning);
+        w.bool(self.pretrained);
         self.ensemble.write(&mut w, true);
         self.actor.write(&mut w, true);
         self.critic.write(&mut w);
@@ -123,6 +124,7 @@ impl Qlmpc {
             return Err(format!("state format version {v}, this build reads {VERSION}"));
         }
         let learning = r.bool()?;
+        let pretrained = r.bool()?;
         let mut ensemble = self.ensemble.clone();
         ensemble.read_into(&mut r, true)?;
         let mut actor = self.actor.clone();
@@ -149,6 +151,7 @@ impl Qlmpc {
             return Err("trailing bytes after the controller state".into());
         }
         self.cfg.learning = learning;
+        self.pretrained = pretrained;
         self.ensemble = ensemble;
         self.actor = actor;
         self.critic = critic;

@@ -1,0 +1,212 @@
+//! modelDescription.xml for FMI 2.0 and FMI 3.0 co-simulation, both written from
+//! [`super::variables::VARIABLES`].
+
+use super::variables::{start_values, token, Causality, Type, Value, Variability, Variable, UNITS, VARIABLES};
+
+/// The modelIdentifier: the binary is binaries/<platform>/qlmpvic.so.
+pub const MODEL_IDENTIFIER: &str = "qlmpvic";
+const MODEL_NAME: &str = "Q-LMPVIC";
+const DESCRIPTION: &str = "Q-learning-based model predictive variable impedance controller (Roveda, Testa et al., \
+AI 2022), one Cartesian axis: measured [xdot, x, f_h] in, impedance [setpoint, damping ratio] out, learning online";
+
+fn esc(s: &str) -> String {
+    s.replace('&', "&amp;").replace('<', "&lt;").replace('>', "&gt;").replace('"', "&quot;")
+}
+
+/// Shortest text that reads back as the same f64.
+fn real(v: f64) -> String {
+    format!("{v:?}")
+}
+
+fn causality(v: &Variable) -> &'static str {
+    match v.causality {
+        Causality::Independent => "independent",
+        Causality::Parameter => "parameter",
+        Causality::Input => "input",
+        Causality::Output => "output",
+    }
+}
+
+fn variability(v: &Variable) -> &'static str {
+    match v.variability {
+        Variability::Fixed => "fixed",
+        Variability::Tunable => "tunable",
+        Variability::Discrete => "discrete",
+        Variability::Continuous => "continuous",
+    }
+}
+
+fn range(v: &Variable) -> String {
+    let mut s = String::new();
+    if let Some(m) = v.min {
+        s += &format!(" min=\"{}\"", if v.ty == Type::Integer { format!("{}", m as i64) } else { real(m) });
+    }
+    if let Some(m) = v.max {
+        s += &format!(" max=\"{}\"", if v.ty == Type::Integer { format!("{}", m as i64) } else { real(m) });
+    }
+    s
+}
+
+fn start_text(s: &Value) -> String {
+    match s {
+        Value::Real(r) => real(*r),
+        Value::Integer(i) => i.to_string(),
+        Value::Boolean(b) => b.to_string(),
+        Value::String(t) => esc(t),
+    }
+}
+
+fn units(out: &mut String) {
+    out.push_str("  <UnitDefinitions>\n");
+    for (name, [kg, m, s]) in UNITS {
+        let mut base = String::new();
+        for (sym, e) in [("kg", kg), ("m", m), ("s", s)] {
+            if *e != 0 {
+                base += &format!(" {sym}=\"{e}\"");
+            }
+        }
+        out.push_str(&format!("    <Unit name=\"{}\"><BaseUnit{base}/></Unit>\n", esc(name)));
+    }
+    out.push_str("  </UnitDefinitions>\n");
+}
+
+fn header(fmi_version: &str, token_attr: &str) -> String {
+    format!(
+        "<?xml version=\"1.0\" encoding=\"UTF-8\"?>\n<fmiModelDescription fmiVersion=\"{fmi_version}\" modelName=\"{MODEL_NAME}\" \
+{token_attr}=\"{}\" description=\"{}\" generationTool=\"qlmpvic {}\" variableNamingConvention=\"flat\">\n",
+        token(),
+        esc(DESCRIPTION),
+        env!("CARGO_PKG_VERSION")
+    )
+}
+
+fn experiment() -> String {
+    // The stepSize is a suggestion only: doStep accepts any communication step.
+    format!("  <DefaultExperiment startTime=\"0.0\" stopTime=\"20.0\" stepSize=\"{}\"/>\n", real(0.01))
+}
+
+/// Outputs are computed at initialisation; FMI 2 calls them initial="calculated".
+fn is_output(v: &Variable) -> bool {
+    v.causality == Causality::Output
+}
+
+/// Outputs are calculated and time is independent: neither has a start value.
+fn has_start(v: &Variable) -> bool {
+    !is_output(v) && v.causality != Causality::Independent
+}
+
+/// The FMI 2.0 co-simulation model description.
+pub fn fmi2() -> String {
+    let mut s = header("2.0", "guid");
+    s.push_str(&format!(
+        "  <CoSimulation modelIdentifier=\"{MODEL_IDENTIFIER}\" canHandleVariableCommunicationStepSize=\"true\" \
+canGetAndSetFMUstate=\"true\" canSerializeFMUstate=\"true\" canNotUseMemoryManagementFunctions=\"true\" \
+canInterpolateInputs=\"false\" canRunAsynchronuously=\"false\" canBeInstantiatedOnlyOncePerProcess=\"false\"/>\n"
+    ));
+    units(&mut s);
+    s.push_str("  <LogCategories>\n    <Category name=\"logAll\"/>\n    <Category name=\"logError\"/>\n  </LogCategories>\n");
+    s.push_str(&experiment());
+    s.push_str("  <ModelVariables>\n");
+    let starts = start_values();
+    for (i, (v, start)) in VARIABLES.iter().zip(&starts).enumerate() {
+        let initial = if is_output(v) { " initial=\"calculated\"" } else { "" };
+        s.push_str(&format!(
+            "    <!-- index {} -->\n    <ScalarVariable name=\"{}\" valueReference=\"{}\" description=\"{}\" causality=\"{}\" variability=\"{}\"{initial}>\n",
+            i + 1,
+            esc(v.name),
+            v.vr,
+            esc(v.description),
+            causality(v),
+            variability(v)
+        ));
+        let tag = match v.ty {
+            Type::Real => "Real",
+            Type::Integer => "Integer",
+            Type::Boolean => "Boolean",
+            Type::String => "String",
+        };
+        let unit = if v.unit.is_empty() { String::new() } else { format!(" unit=\"{}\"", esc(v.unit)) };
+        let start = if has_start(v) { format!(" start=\"{}\"", start_text(start)) } else { String::new() };
+        s.push_str(&format!("      <{tag}{unit}{}{start}/>\n    </ScalarVariable>\n", range(v)));
+    }
+    s.push_str("  </ModelVariables>\n  <ModelStructure>\n    <Outputs>\n");
+    let outputs: Vec<usize> = (0..VARIABLES.len()).filter(|&i| is_output(&VARIABLES[i])).collect();
+    for i in &outputs {
+        s.push_str(&format!("      <Unknown index=\"{}\"/>\n", i + 1));
+    }
+    s.push_str("    </Outputs>\n    <InitialUnknowns>\n");
+    for i in &outputs {
+        s.push_str(&format!("      <Unknown index=\"{}\"/>\n", i + 1));
+    }
+    s.push_str("    </InitialUnknowns>\n  </ModelStructure>\n</fmiModelDescription>\n");
+    s
+}
+
+/// The FMI 3.0 co-simulation model description.
+pub fn fmi3() -> String {
+    let mut s = header("3.0", "instantiationToken");
+    s.push_str(&format!(
+        "  <CoSimulation modelIdentifier=\"{MODEL_IDENTIFIER}\" canHandleVariableCommunicationStepSize=\"true\" \
+canGetAndSetFMUState=\"true\" canSerializeFMUState=\"true\" canBeInstantiatedOnlyOncePerProcess=\"false\" \
+hasEventMode=\"false\" providesIntermediateUpdate=\"false\" canReturnEarlyAfterIntermediateUpdate=\"false\"/>\n"
+    ));
+    units(&mut s);
+    s.push_str("  <LogCategories>\n    <Category name=\"logEvents\"/>\n    <Category name=\"logStatusError\"/>\n  </LogCategories>\n");
+    s.push_str(&experiment());
+    s.push_str("  <ModelVariables>\n");
+    let starts = start_values();
+    for (v, start) in VARIABLES.iter().zip(&starts) {
+        let tag = match v.ty {
+            Type::Real => "Float64",
+            Type::Integer => "Int32",
+            Type::Boolean => "Boolean",
+            Type::String => "String",
+        };
+        let unit = if v.unit.is_empty() || v.ty != Type::Real { String::new() } else { format!(" unit=\"{}\"", esc(v.unit)) };
+        let head = format!(
+            "    <{tag} name=\"{}\" valueReference=\"{}\" description=\"{}\" causality=\"{}\" variability=\"{}\"{unit}{}",
+            esc(v.name),
+            v.vr,
+            esc(v.description),
+            causality(v),
+            variability(v),
+            range(v)
+        );
+        if is_output(v) {
+            s.push_str(&format!("{head} initial=\"calculated\"/>\n"));
+        } else if !has_start(v) {
+            s.push_str(&format!("{head}/>\n"));
+        } else if v.ty == Type::String {
+            s.push_str(&format!("{head}>\n      <Start value=\"{}\"/>\n    </{tag}>\n", start_text(start)));
+        } else {
+            s.push_str(&format!("{head} start=\"{}\"/>\n", start_text(start)));
+        }
+    }
+    s.push_str("  </ModelVariables>\n  <ModelStructure>\n");
+    for v in VARIABLES.iter().filter(|v| is_output(v)) {
+        s.push_str(&format!("    <Output valueReference=\"{}\"/>\n", v.vr));
+    }
+    for v in VARIABLES.iter().filter(|v| is_output(v)) {
+        s.push_str(&format!("    <InitialUnknown valueReference=\"{}\"/>\n", v.vr));
+    }
+    s.push_str("  </ModelStructure>\n</fmiModelDescription>\n");
+    s
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn both_descriptions_list_every_variable_with_the_same_references() {
+        let (two, three) = (fmi2(), fmi3());
+        for v in VARIABLES {
+            let needle = format!("name=\"{}\" valueReference=\"{}\"", v.name, v.vr);
+            assert!(two.contains(&needle) && three.contains(&needle), "{}", v.name);
+        }
+        assert!(two.contains(&format!("guid=\"{}\"", token())));
+        assert!(three.contains(&format!("instantiationToken=\"{}\"", token())));
+        assert_eq!(two.matches("<ScalarVariable").count(), VARIABLES.len());
+        assert!(three.contains("<Start value=\"qlmpvic.weights\"/>"));
+    }
+}

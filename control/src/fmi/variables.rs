@@ -1,0 +1,332 @@
+//! The one variable table both model descriptions and both C APIs are generated
+//! from, so FMI 2.0 and FMI 3.0 cannot drift apart: a variable's name, value
+//! reference, type, causality, unit and start value are written here once.
+//!
+//! Parameter start values are read from [`QlmpcConfig::default`] (the paper's
+//! values) through [`Field::get`], and [`Field::set`] writes them back into the
+//! configuration the controller is built from: one match, no second copy.
+
+use crate::config::QlmpcConfig;
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Type {
+    Real,
+    Integer,
+    Boolean,
+    String,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Causality {
+    /// The independent variable, time.
+    Independent,
+    Parameter,
+    Input,
+    Output,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Variability {
+    /// Set before initialisation only.
+    Fixed,
+    /// May also change between steps.
+    Tunable,
+    /// Changes only when the controller acts.
+    Discrete,
+    Continuous,
+}
+
+/// A variable's value.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Value {
+    Real(f64),
+    Integer(i32),
+    Boolean(bool),
+    String(String),
+}
+
+impl Value {
+    pub fn ty(&self) -> Type {
+        match self {
+            Value::Real(_) => Type::Real,
+            Value::Integer(_) => Type::Integer,
+            Value::Boolean(_) => Type::Boolean,
+            Value::String(_) => Type::String,
+        }
+    }
+}
+
+/// What a variable stands for.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Field {
+    Time,
+    // inputs: the measured state z = [xdot, x, f_h] (eq. 3)
+    X,
+    Xdot,
+    Fh,
+    // outputs: u = [setpoint, damping ratio] (eq. 7) and diagnostics
+    Setpoint,
+    DampingRatio,
+    SontagH1,
+    SontagH2,
+    PredictedFh,
+    EnsembleDisagreement,
+    TrainEvents,
+    UnsafeInputEvents,
+    ControlSteps,
+    // parameters
+    ControlPeriod,
+    SetpointMin,
+    SetpointMax,
+    DampingMin,
+    DampingMax,
+    SetpointRateLimit,
+    Stiffness,
+    Mass,
+    P1,
+    P2,
+    Discount,
+    CemSamples,
+    CemHorizon,
+    CemIterations,
+    CemElites,
+    TrainEvery,
+    EnsembleLr,
+    ActorLrMax,
+    ActorLrMin,
+    CriticLr,
+    Learning,
+    Seed,
+    WeightsFile,
+}
+
+/// One row of the table.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Variable {
+    pub name: &'static str,
+    pub vr: u32,
+    pub ty: Type,
+    pub causality: Causality,
+    pub variability: Variability,
+    /// "" for none.
+    pub unit: &'static str,
+    pub min: Option<f64>,
+    pub max: Option<f64>,
+    pub field: Field,
+    pub description: &'static str,
+}
+
+/// The default weights file, inside the FMU's resources/ folder.
+pub const DEFAULT_WEIGHTS: &str = "qlmpvic.weights";
+
+const fn var(
+    field: Field,
+    vr: u32,
+    name: &'static str,
+    ty: Type,
+    causality: Causality,
+    unit: &'static str,
+    range: (Option<f64>, Option<f64>),
+    description: &'static str,
+) -> Variable {
+    let variability = match (causality, ty) {
+        (Causality::Parameter, _) => match field {
+            Field::Learning => Variability::Tunable,
+            _ => Variability::Fixed,
+        },
+        (Causality::Input | Causality::Independent, _) => Variability::Continuous,
+        (Causality::Output, _) => Variability::Discrete,
+    };
+    Variable { name, vr, ty, causality, variability, unit, min: range.0, max: range.1, field, description }
+}
+
+use Causality::{Independent, Input, Output, Parameter};
+use Type::{Boolean, Integer, Real};
+const ANY: (Option<f64>, Option<f64>) = (None, None);
+const POS: (Option<f64>, Option<f64>) = (Some(0.0), None);
+
+/// Every variable, value references ascending.
+pub const VARIABLES: &[Variable] = &[
+    var(Field::Time, 0, "time", Real, Independent, "s", ANY, "Simulation time"),
+    var(Field::X, 1, "x", Real, Input, "m", ANY, "Measured compliant position along the axis"),
+    var(Field::Xdot, 2, "xdot", Real, Input, "m/s", ANY, "Measured compliant velocity along the axis"),
+    var(Field::Fh, 3, "f_h", Real, Input, "N", ANY, "Measured human force along the axis"),
+    var(Field::Setpoint, 10, "setpoint", Real, Output, "m", ANY, "Impedance setpoint u1 (eq. 7)"),
+    var(Field::DampingRatio, 11, "damping_ratio", Real, Output, "1", ANY, "Damping ratio u2; D = 2 zeta sqrt(K M) (eq. 2)"),
+    var(Field::SontagH1, 12, "sontag_h1", Real, Output, "m", ANY, "Sontag law h, setpoint component, absolute (eq. 31)"),
+    var(Field::SontagH2, 13, "sontag_h2", Real, Output, "1", ANY, "Sontag law h, damping component, absolute (eq. 31)"),
+    var(Field::PredictedFh, 14, "predicted_f_h", Real, Output, "N", ANY, "Ensemble-predicted f_h one control period ahead"),
+    var(Field::EnsembleDisagreement, 15, "ensemble_disagreement", Real, Output, "1", ANY, "Ensemble disagreement (normalised, section 2.3)"),
+    var(Field::TrainEvents, 16, "train_events", Integer, Output, "", ANY, "Training events so far (every N_h transitions)"),
+    var(Field::UnsafeInputEvents, 17, "unsafe_input_events", Integer, Output, "", ANY, "Measurements rejected as NaN, Inf or out of range"),
+    var(Field::ControlSteps, 18, "control_steps", Integer, Output, "", ANY, "Control periods acted so far"),
+    var(Field::ControlPeriod, 100, "control_period", Real, Parameter, "s", (Some(1e-3), Some(10.0)), "High-level control period (paper: 1/6 s)"),
+    var(Field::SetpointMin, 101, "setpoint_min", Real, Parameter, "m", ANY, "Lower saturation of the setpoint (virtual wall)"),
+    var(Field::SetpointMax, 102, "setpoint_max", Real, Parameter, "m", ANY, "Upper saturation of the setpoint (virtual wall)"),
+    var(Field::DampingMin, 103, "damping_min", Real, Parameter, "1", (Some(0.01), None), "Lower saturation of the damping ratio"),
+    var(Field::DampingMax, 104, "damping_max", Real, Parameter, "1", (Some(0.01), None), "Upper saturation of the damping ratio"),
+    var(Field::SetpointRateLimit, 105, "setpoint_rate_limit", Real, Parameter, "m", (Some(0.0), None), "Largest setpoint change per control step"),
+    var(Field::Stiffness, 106, "stiffness", Real, Parameter, "N/m", (Some(1.0), None), "Nominal impedance stiffness K (eq. 1)"),
+    var(Field::Mass, 107, "mass", Real, Parameter, "kg", (Some(0.01), None), "Apparent impedance mass M (eq. 1)"),
+    var(Field::P1, 108, "P1", Real, Parameter, "", POS, "Lyapunov velocity weight (eq. 32)"),
+    var(Field::P2, 109, "P2", Real, Parameter, "", POS, "Lyapunov force weight (eq. 32)"),
+    var(Field::Discount, 110, "discount", Real, Parameter, "1", (Some(0.0), Some(1.0)), "Discount gamma of the MPC cost and the Bellman target (eq. 78)"),
+    var(Field::CemSamples, 111, "cem_samples", Integer, Parameter, "", (Some(2.0), Some(4096.0)), "CEM samples (Algorithm 2)"),
+    var(Field::CemHorizon, 112, "cem_horizon", Integer, Parameter, "", (Some(1.0), Some(100.0)), "CEM horizon in control periods"),
+    var(Field::CemIterations, 113, "cem_iterations", Integer, Parameter, "", (Some(1.0), Some(100.0)), "CEM iterations"),
+    var(Field::CemElites, 114, "cem_elites", Integer, Parameter, "", (Some(1.0), Some(4096.0)), "CEM elites"),
+    var(Field::TrainEvery, 115, "train_every", Integer, Parameter, "", (Some(1.0), Some(1000.0)), "Transitions between training events N_h (Algorithm 3)"),
+    var(Field::EnsembleLr, 116, "ensemble_lr", Real, Parameter, "1", POS, "Ensemble Adam learning rate"),
+    var(Field::ActorLrMax, 117, "actor_lr_max", Real, Parameter, "1", POS, "Actor Adam learning rate at strong interaction"),
+    var(Field::ActorLrMin, 118, "actor_lr_min", Real, Parameter, "1", POS, "Actor Adam learning rate at weak interaction"),
+    var(Field::CriticLr, 119, "critic_lr", Real, Parameter, "1", POS, "Critic SGD learning rate"),
+    var(Field::Learning, 120, "learning", Boolean, Parameter, "", ANY, "Online learning on (true) or frozen networks (false)"),
+    var(Field::Seed, 121, "seed", Integer, Parameter, "", (Some(0.0), None), "Seed of the networks and of the exploration"),
+    var(Field::WeightsFile, 122, "weights_file", Type::String, Parameter, "", ANY,
+        "Weights to start from: a path, relative ones inside the FMU's resources/ folder; empty for untrained networks"),
+];
+
+/// The row of value reference `vr`.
+pub fn index_of(vr: u32) -> Option<usize> {
+    VARIABLES.binary_search_by_key(&vr, |v| v.vr).ok()
+}
+
+/// Units declared in the model descriptions: (name, exponents of kg, m, s).
+pub const UNITS: &[(&str, [i32; 3])] =
+    &[("m", [0, 1, 0]), ("m/s", [0, 1, -1]), ("N", [1, 1, -2]), ("N/m", [1, 0, -2]), ("kg", [1, 0, 0]), ("s", [0, 0, 1]), ("1", [0, 0, 0])];
+
+impl Field {
+    /// The parameter's value in `cfg` (its start value when `cfg` is the default).
+    /// Inputs and outputs have no configuration value: `None`.
+    pub fn get(self, cfg: &QlmpcConfig, weights: &str) -> Option<Value> {
+        use Value::{Boolean as B, Integer as I, Real as R};
+        let int = |v: usize| I(v.min(i32::MAX as usize) as i32);
+        Some(match self {
+            Field::ControlPeriod => R(cfg.control_period),
+            Field::SetpointMin => R(cfg.setpoint_bounds.lo),
+            Field::SetpointMax => R(cfg.setpoint_bounds.hi),
+            Field::DampingMin => R(cfg.damping_bounds.lo),
+            Field::DampingMax => R(cfg.damping_bounds.hi),
+            Field::SetpointRateLimit => R(cfg.setpoint_rate_limit),
+            Field::Stiffness => R(cfg.impedance.stiffness),
+            Field::Mass => R(cfg.impedance.mass),
+            Field::P1 => R(cfg.p1),
+            Field::P2 => R(cfg.p2),
+            Field::Discount => R(cfg.discount),
+            Field::CemSamples => int(cfg.cem.samples),
+            Field::CemHorizon => int(cfg.cem.horizon),
+            Field::CemIterations => int(cfg.cem.iterations),
+            Field::CemElites => int(cfg.cem.elites),
+            Field::TrainEvery => int(cfg.train_every),
+            Field::EnsembleLr => R(cfg.ensemble_lr as f64),
+            Field::ActorLrMax => R(cfg.actor_lr_max as f64),
+            Field::ActorLrMin => R(cfg.actor_lr_min as f64),
+            Field::CriticLr => R(cfg.critic_lr as f64),
+            Field::Learning => B(cfg.learning),
+            Field::Seed => I(cfg.seed.min(i32::MAX as u64) as i32),
+            Field::WeightsFile => Value::String(weights.to_string()),
+            _ => return None,
+        })
+    }
+
+    /// Writes a parameter value into `cfg` (the weights file is kept by the caller).
+    /// The value's type has been checked against the table.
+    pub fn set(self, cfg: &mut QlmpcConfig, v: &Value) {
+        let r = || if let Value::Real(r) = v { *r } else { f64::NAN };
+        let n = || if let Value::Integer(i) = v { (*i).max(0) as usize } else { 0 };
+        match self {
+            Field::ControlPeriod => cfg.control_period = r(),
+            Field::SetpointMin => cfg.setpoint_bounds.lo = r(),
+            Field::SetpointMax => cfg.setpoint_bounds.hi = r(),
+            Field::DampingMin => cfg.damping_bounds.lo = r(),
+            Field::DampingMax => cfg.damping_bounds.hi = r(),
+            Field::SetpointRateLimit => cfg.setpoint_rate_limit = r(),
+            Field::Stiffness => cfg.impedance.stiffness = r(),
+            Field::Mass => cfg.impedance.mass = r(),
+            Field::P1 => cfg.p1 = r(),
+            Field::P2 => cfg.p2 = r(),
+            Field::Discount => cfg.discount = r(),
+            Field::CemSamples => cfg.cem.samples = n(),
+            Field::CemHorizon => cfg.cem.horizon = n(),
+            Field::CemIterations => cfg.cem.iterations = n(),
+            Field::CemElites => cfg.cem.elites = n(),
+            Field::TrainEvery => cfg.train_every = n(),
+            Field::EnsembleLr => cfg.ensemble_lr = r() as f32,
+            Field::ActorLrMax => cfg.actor_lr_max = r() as f32,
+            Field::ActorLrMin => cfg.actor_lr_min = r() as f32,
+            Field::CriticLr => cfg.critic_lr = r() as f32,
+            Field::Learning => cfg.learning = matches!(v, Value::Boolean(true)),
+            Field::Seed => cfg.seed = n() as u64,
+            _ => {}
+        }
+    }
+}
+
+/// Start values of every variable: parameters from the default configuration,
+/// inputs at rest in the middle of the default workspace, outputs as before the
+/// first action.
+pub fn start_values() -> Vec<Value> {
+    let cfg = QlmpcConfig::default();
+    VARIABLES
+        .iter()
+        .map(|v| match v.field {
+            Field::X => Value::Real(cfg.setpoint_bounds.mid()),
+            Field::Time | Field::Xdot | Field::Fh => Value::Real(0.0),
+            f => f.get(&cfg, DEFAULT_WEIGHTS).unwrap_or(match v.ty {
+                Type::Integer => Value::Integer(0),
+                _ => Value::Real(0.0),
+            }),
+        })
+        .collect()
+}
+
+/// A deterministic token of the table (FMI 2 guid, FMI 3 instantiationToken): any
+/// change of a variable changes it, so an FMU's binary and description must match.
+pub fn token() -> String {
+    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+    let mut eat = |s: &str| {
+        for b in s.bytes().chain([0u8]) {
+            h ^= b as u64;
+            h = h.wrapping_mul(0x1000_0000_01b3);
+        }
+    };
+    eat(env!("CARGO_PKG_VERSION"));
+    for v in VARIABLES {
+        eat(&format!("{}|{}|{:?}|{:?}|{:?}|{}", v.name, v.vr, v.ty, v.causality, v.variability, v.unit));
+    }
+    let a = h;
+    let b = h.rotate_left(29).wrapping_mul(0x9E37_79B9_7F4A_7C15);
+    format!(
+        "{{{:08x}-{:04x}-{:04x}-{:04x}-{:012x}}}",
+        (a >> 32) as u32,
+        (a >> 16) as u16,
+        a as u16,
+        (b >> 48) as u16,
+        b & 0xffff_ffff_ffff
+    )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn table_is_sorted_unique_and_round_trips_the_default_configuration() {
+        assert!(VARIABLES.windows(2).all(|w| w[0].vr < w[1].vr));
+        let names: std::collections::HashSet<_> = VARIABLES.iter().map(|v| v.name).collect();
+        assert_eq!(names.len(), VARIABLES.len());
+        let def = QlmpcConfig::default();
+        let mut cfg = QlmpcConfig { seed: 5, learning: false, control_period: 1.0, ..QlmpcConfig::default() };
+        for (v, start) in VARIABLES.iter().zip(start_values()) {
+            assert_eq!(start.ty(), v.ty, "{}", v.name);
+            if v.causality == Causality::Parameter {
+                v.field.set(&mut cfg, &start);
+            }
+        }
+        assert_eq!(cfg, def);
+        assert_eq!(index_of(122), Some(VARIABLES.len() - 1));
+        assert_eq!(index_of(4), None);
+        assert_eq!(index_of(0), Some(0));
+        assert!(token().starts_with('{') && token().len() == 38, "{}", token());
+    }
+}
