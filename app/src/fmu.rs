@@ -38,34 +38,36 @@ pub struct FmuArgs {
     pub library: Option<PathBuf>,
 }
 
-/// The library beside the running executable, built by cargo if it is not there.
+/// The FMU library: in a source checkout it is (re)built with cargo first, so the
+/// archive never ships a library older than this program's variable table; an
+/// installed program uses the libqlmpvic_control.so beside it.
 fn find_library() -> Result<PathBuf, CliError> {
     let exe = std::env::current_exe().map_err(|e| CliError::io(format!("cannot locate this program: {e}")))?;
     let dir = exe.parent().map(Path::to_path_buf).unwrap_or_default();
     // Test binaries live in target/<profile>/deps; the library is one level up.
     let dir = if dir.ends_with("deps") { dir.parent().map(Path::to_path_buf).unwrap_or(dir) } else { dir };
     let lib = dir.join("libqlmpvic_control.so");
-    if lib.is_file() {
-        return Ok(lib);
-    }
     let workspace = Path::new(env!("CARGO_MANIFEST_DIR")).parent().map(Path::to_path_buf).unwrap_or_default();
-    if !workspace.join("control/Cargo.toml").is_file() {
+    if workspace.join("control/Cargo.toml").is_file() {
+        let release = dir.file_name().is_some_and(|n| n == "release");
+        let cargo = std::env::var_os("CARGO").unwrap_or_else(|| "cargo".into());
+        let mut cmd = std::process::Command::new(cargo);
+        cmd.current_dir(&workspace).args(["build", "--quiet", "-p", "qlmpvic-control", "--lib"]);
+        if release {
+            cmd.arg("--release");
+        }
+        if let Some(target) = dir.parent() {
+            cmd.env("CARGO_TARGET_DIR", target);
+        }
+        match cmd.status() {
+            Ok(s) if s.success() => {}
+            Ok(_) => return Err(CliError::io("cargo build -p qlmpvic-control (the FMU library) failed")),
+            Err(e) if lib.is_file() => eprintln!("warning: cannot run cargo ({e}); shipping {} as it is", lib.display()),
+            Err(e) => return Err(CliError::io(format!("cannot run cargo to build the FMU library: {e}"))),
+        }
+    }
+    if !lib.is_file() {
         return Err(CliError::usage(format!("--library: {} not found; pass the FMU library's path", lib.display())));
-    }
-    let release = dir.file_name().is_some_and(|n| n == "release");
-    eprintln!("building the FMU library (cargo build -p qlmpvic-control{})", if release { " --release" } else { "" });
-    let cargo = std::env::var_os("CARGO").unwrap_or_else(|| "cargo".into());
-    let mut cmd = std::process::Command::new(cargo);
-    cmd.current_dir(&workspace).args(["build", "-p", "qlmpvic-control", "--lib"]);
-    if release {
-        cmd.arg("--release");
-    }
-    if let Some(target) = dir.parent() {
-        cmd.env("CARGO_TARGET_DIR", target);
-    }
-    let status = cmd.status().map_err(|e| CliError::io(format!("cannot run cargo to build the FMU library: {e}")))?;
-    if !status.success() || !lib.is_file() {
-        return Err(CliError::io(format!("building {} failed", lib.display())));
     }
     Ok(lib)
 }

@@ -168,7 +168,12 @@ pub fn deserialize(inst: &mut Instance, bytes: *const u8, size: usize, state: *m
     // Check the bytes now, so a bad state fails here rather than at set-state.
     let mut probe = Instance::new(&inst.name, None, Box::new(|_, _, _| {}), false);
     probe.restore_state(&data)?;
-    slot[0] = register(inst, data);
+    if !slot[0].is_null() && inst.states.contains(&(slot[0] as usize)) {
+        // SAFETY: registered addresses are live boxed snapshots; reuse as the standard allows.
+        unsafe { (*(slot[0] as *mut Snapshot)).0 = data };
+    } else {
+        slot[0] = register(inst, data);
+    }
     Ok(())
 }
 

@@ -1,0 +1,166 @@
+//! The controller FMUs through a third-party master (FMPy) and through the
+//! simulator's own master (`run --controller-fmu`).
+//!
+//! FMPy runs from the workspace's .venv (made here with pip when it is missing, as
+//! .ci/run does), or from the interpreter named by QLMPVIC_PYTHON.
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+use std::sync::OnceLock;
+
+use qlmpvic_control::{HighLevelController, Measurement, Qlmpc, QlmpcConfig};
+
+fn workspace() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).parent().unwrap().to_path_buf()
+}
+
+fn qlmpvic() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_qlmpvic"))
+}
+
+fn run_ok(cmd: &mut Command) -> String {
+    let out = cmd.output().unwrap_or_else(|e| panic!("{cmd:?}: {e}"));
+    let text = format!("{}{}", String::from_utf8_lossy(&out.stdout), String::from_utf8_lossy(&out.stderr));
+    assert!(out.status.success(), "{cmd:?} failed:\n{text}");
+    text
+}
+
+/// A Python with FMPy 0.3.32.
+fn python() -> &'static Path {
+    static PY: OnceLock<PathBuf> = OnceLock::new();
+    PY.get_or_init(|| {
+        if let Some(p) = std::env::var_os("QLMPVIC_PYTHON") {
+            return PathBuf::from(p);
+        }
+        let venv = workspace().join(".venv");
+        let py = venv.join("bin/python");
+        let has_fmpy = |py: &Path| Command::new(py).args(["-c", "import fmpy"]).output().is_ok_and(|o| o.status.success());
+        if !has_fmpy(&py) {
+            run_ok(Command::new("python3").args(["-m", "venv"]).arg(&venv));
+            run_ok(Command::new(venv.join("bin/pip")).args(["install", "--quiet", "fmpy==0.3.32"]));
+        }
+        assert!(has_fmpy(&py), "FMPy is not importable from {}", py.display());
+        py
+    })
+}
+
+struct Built {
+    dir: PathBuf,
+    weights: PathBuf,
+}
+
+impl Built {
+    fn fmu(&self, version: u32) -> PathBuf {
+        self.dir.join(if version == 2 { "qlmpvic.fmu" } else { "qlmpvic-fmi3.fmu" })
+    }
+}
+
+/// Both FMUs, built once per test binary from the weights of a short lab run.
+fn built() -> &'static Built {
+    static B: OnceLock<Built> = OnceLock::new();
+    B.get_or_init(|| {
+        let dir = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join(format!("fmu-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        let weights = dir.join("trained.weights");
+        run_ok(qlmpvic().args(["run", "--seconds", "20", "--seed", "2", "--save-weights"]).arg(&weights).arg("--out").arg(dir.join("train")));
+        run_ok(qlmpvic().args(["fmu", "--weights"]).arg(&weights).arg("--out").arg(&dir));
+        Built { dir, weights }
+    })
+}
+
+fn fmpy(args: &[&str]) -> String {
+    let script = workspace().join("tests/fmu/fmpy_check.py");
+    run_ok(Command::new(python()).arg(script).args(args))
+}
+
+#[test]
+fn fmpy_validates_and_simulates_both_fmus() {
+    let b = built();
+    let (two, three) = (b.fmu(2), b.fmu(3));
+    let out = fmpy(&["validate", two.to_str().unwrap(), three.to_str().unwrap()]);
+    assert_eq!(out.matches("no problems").count(), 2, "{out}");
+    for f in [two, three] {
+        let out = fmpy(&["simulate", f.to_str().unwrap()]);
+        assert!(out.contains("while pushed up"), "{out}");
+    }
+}
+
+#[test]
+fn get_state_step_set_state_replays_through_fmpy() {
+    for v in [2, 3] {
+        let out = fmpy(&["state", built().fmu(v).to_str().unwrap()]);
+        assert!(out.contains("replays 40 steps exactly"), "{out}");
+    }
+}
+
+/// The in-process controller on the inputs FMPy gave the FMU, acting at the same
+/// times (the FMU's rule: every t_k = k T inside the step [t, t + h)).
+fn in_process_outputs(rows: &[Vec<f64>], h: f64, seed: u64, weights: &Path) -> Vec<[f64; 2]> {
+    let cfg = QlmpcConfig { seed, ..QlmpcConfig::default() };
+    let mut c = Qlmpc::new(cfg.clone());
+    c.load_weights(&std::fs::read(weights).unwrap()).unwrap();
+    let mut actions = 0u64;
+    let mut u = [f64::NAN; 2];
+    let mut out = Vec::new();
+    for (k, r) in rows.iter().enumerate() {
+        let end = k as f64 * h + h;
+        while (actions as f64) * cfg.control_period < end - 1e-9 * end.abs().max(1.0) {
+            let a = c.act(Measurement::new(r[2], r[1], r[3]));
+            u = [a.setpoint, a.damping_ratio];
+            actions += 1;
+        }
+        out.push(u);
+    }
+    out
+}
+
+#[test]
+fn fmu_driven_by_fmpy_matches_the_in_process_controller() {
+    let b = built();
+    for v in [2, 3] {
+        let csv = b.dir.join(format!("drive-{v}.csv"));
+        // 0.05 s steps: not the control period, so actions fall inside steps.
+        fmpy(&["drive", b.fmu(v).to_str().unwrap(), "0.05", "7", csv.to_str().unwrap()]);
+        let text = std::fs::read_to_string(&csv).unwrap();
+        let rows: Vec<Vec<f64>> = text.lines().skip(1).map(|l| l.split(',').map(|x| x.parse().unwrap()).collect()).collect();
+        assert_eq!(rows.len(), 240);
+        let expected = in_process_outputs(&rows, 0.05, 7, &b.weights);
+        for (k, (r, e)) in rows.iter().zip(&expected).enumerate() {
+            assert_eq!([r[4], r[5]], *e, "FMI {v}, step {k} at t = {}", r[0]);
+        }
+        let moved = rows.iter().map(|r| r[4]).fold(f64::NEG_INFINITY, f64::max) - rows[0][4];
+        assert!(moved > 0.05, "the setpoint hardly moved ({moved} m): the comparison would be weak");
+    }
+}
+
+#[test]
+fn run_with_the_fmu_gives_the_same_trace_as_in_process() {
+    let b = built();
+    let common = ["run", "--seconds", "8", "--seed", "3"];
+    let direct = b.dir.join("direct");
+    run_ok(qlmpvic().args(common).arg("--weights").arg(&b.weights).arg("--out").arg(&direct));
+    let reference = std::fs::read(direct.join("trace.csv")).unwrap();
+    for v in [2, 3] {
+        let out = b.dir.join(format!("via-fmu{v}"));
+        run_ok(qlmpvic().args(common).arg("--controller-fmu").arg(b.fmu(v)).arg("--weights").arg(&b.weights).arg("--out").arg(&out));
+        let trace = std::fs::read(out.join("trace.csv")).unwrap();
+        assert!(trace == reference, "FMI {v}: the trace differs from the in-process controller's");
+        let json: serde_json::Value = serde_json::from_slice(&std::fs::read(out.join("run.json")).unwrap()).unwrap();
+        assert_eq!(json["controller"], "qlmpvic-fmu");
+        assert_eq!(json["control_steps"], 48);
+    }
+}
+
+#[test]
+fn controller_fmu_errors_are_one_line_with_exit_code_2() {
+    let dir = PathBuf::from(env!("CARGO_TARGET_TMPDIR"));
+    let bogus = dir.join("not-an.fmu");
+    std::fs::write(&bogus, b"hello").unwrap();
+    for (path, needle) in [(bogus.clone(), "not an FMU archive"), (dir.join("missing.fmu"), "missing.fmu")] {
+        let out = qlmpvic().args(["run", "--seconds", "1", "--controller-fmu"]).arg(&path).output().unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{err}");
+        assert_eq!(err.trim().lines().count(), 1, "{err}");
+        assert!(err.contains(needle), "{err}");
+    }
+}

@@ -1,0 +1,209 @@
+//! The FMI C API called the way a careless master might: wrong states, unknown value
+//! references, NaN, NULL pointers, double terminate, in random order, on several
+//! instances at once. Nothing may crash the host, every call returns a defined
+//! status, and a fresh instance still works afterwards.
+
+use std::ffi::{c_char, c_int, c_void};
+use std::ptr::{null, null_mut};
+
+use qlmpvic_control::fmi::fmi2::*;
+use qlmpvic_control::fmi::fmi3::*;
+use qlmpvic_control::fmi::token;
+use qlmpvic_control::rng::Rng;
+
+const X: u32 = 1;
+const SETPOINT: u32 = 10;
+const TRAIN_EVERY: u32 = 115;
+const LEARNING: u32 = 120;
+const WEIGHTS: u32 = 122;
+
+fn cstr(s: &str) -> std::ffi::CString {
+    std::ffi::CString::new(s).unwrap()
+}
+
+unsafe fn new2(name: &str) -> *mut c_void {
+    let tok = cstr(&token());
+    fmi2Instantiate(cstr(name).as_ptr(), 1, tok.as_ptr(), null(), null(), 0, 0)
+}
+
+unsafe fn new3(name: &str) -> *mut c_void {
+    let tok = cstr(&token());
+    fmi3InstantiateCoSimulation(cstr(name).as_ptr(), tok.as_ptr(), null(), 0, 0, 0, 0, null(), 0, null_mut(), None, null_mut())
+}
+
+/// No weights file and rare training events keep thousands of calls quick.
+unsafe fn configure(c: *mut c_void, v3: bool) {
+    let empty = cstr("");
+    let s = [empty.as_ptr()];
+    let rare = [1000i32];
+    if v3 {
+        fmi3SetString(c, &WEIGHTS, 1, s.as_ptr(), 1);
+        fmi3SetInt32(c, &TRAIN_EVERY, 1, rare.as_ptr(), 1);
+    } else {
+        fmi2SetString(c, &WEIGHTS, 1, s.as_ptr());
+        fmi2SetInteger(c, &TRAIN_EVERY, 1, rare.as_ptr());
+    }
+}
+
+#[test]
+fn thousands_of_random_calls_never_crash_and_a_fresh_instance_still_works() {
+    let mut rng = Rng::new(2024);
+    let mut insts: Vec<(*mut c_void, bool, f64)> = Vec::new();
+    for k in 0..3 {
+        let v3 = k % 2 == 1;
+        let c = unsafe { if v3 { new3("fuzz") } else { new2("fuzz") } };
+        assert!(!c.is_null());
+        unsafe { configure(c, v3) };
+        insts.push((c, v3, 0.0));
+    }
+    let vrs = [0u32, 1, 2, 3, 4, 10, 11, 16, 100, 101, 111, 120, 121, 122, 999, u32::MAX];
+    let reals = [0.5, -1.0, f64::NAN, f64::INFINITY, 1e300, 0.0, 0.31, 25.0];
+    let mut statuses = [0usize; 5];
+    let mut states: Vec<(usize, *mut c_void)> = Vec::new();
+    for _ in 0..3000 {
+        let i = rng.below(insts.len());
+        let (c, v3, t) = insts[i];
+        // Now and then the NULL instance.
+        let c = if rng.below(40) == 0 { null_mut() } else { c };
+        let vr = vrs[rng.below(vrs.len())];
+        let val = reals[rng.below(reals.len())];
+        let null_arrays = rng.below(15) == 0;
+        let vrp: *const u32 = if null_arrays { null() } else { &vr };
+        let mut out = [0.0f64; 1];
+        let mut iout = [0i32; 1];
+        let op = rng.below(16);
+        let s: c_int = unsafe {
+            match (op, v3) {
+                (0, false) => fmi2SetReal(c, vrp, 1, &val),
+                (0, true) => fmi3SetFloat64(c, vrp, 1, &val, 1),
+                (1, false) => fmi2GetReal(c, vrp, 1, if null_arrays { null_mut() } else { out.as_mut_ptr() }),
+                (1, true) => fmi3GetFloat64(c, vrp, 1, out.as_mut_ptr(), 1),
+                (2, false) => fmi2GetInteger(c, vrp, 1, iout.as_mut_ptr()),
+                (2, true) => fmi3GetInt32(c, vrp, 1, iout.as_mut_ptr(), 1),
+                (3, false) => fmi2EnterInitializationMode(c),
+                (3, true) => fmi3EnterInitializationMode(c, 0, 0.0, 0.0, 0, 0.0),
+                (4, false) => fmi2ExitInitializationMode(c),
+                (4, true) => fmi3ExitInitializationMode(c),
+                (5 | 6 | 7, _) => {
+                    let h = [0.1, 1.0 / 6.0, 0.7, -0.1, 0.0, f64::NAN][rng.below(6)];
+                    let start = if rng.below(5) == 0 { t + 1.0 } else { t };
+                    let s = if v3 {
+                        let (mut a, mut b, mut e, mut last) = (0u8, 0u8, 0u8, 0.0);
+                        fmi3DoStep(c, start, h, 1, &mut a, &mut b, &mut e, &mut last)
+                    } else {
+                        fmi2DoStep(c, start, h, 1)
+                    };
+                    if s == 0 {
+                        insts[i].2 = start + h;
+                    }
+                    s
+                }
+                (8, false) => fmi2Terminate(c),
+                (8, true) => fmi3Terminate(c),
+                (9, false) => {
+                    insts[i].2 = 0.0;
+                    let s = fmi2Reset(c);
+                    configure(c, false);
+                    s
+                }
+                (9, true) => {
+                    insts[i].2 = 0.0;
+                    let s = fmi3Reset(c);
+                    configure(c, true);
+                    s
+                }
+                (10, _) => {
+                    let mut st: *mut c_void = null_mut();
+                    let s = if v3 { fmi3GetFMUState(c, &mut st) } else { fmi2GetFMUstate(c, &mut st) };
+                    if s == 0 {
+                        states.push((i, st));
+                    }
+                    s
+                }
+                (11, _) => {
+                    // A state of this instance, another instance's, or a bogus pointer.
+                    let st = match states.get(rng.below(states.len() + 1)) {
+                        Some(&(_, p)) => p,
+                        None => 0x1234usize as *mut c_void,
+                    };
+                    if v3 { fmi3SetFMUState(c, st) } else { fmi2SetFMUstate(c, st) }
+                }
+                (12, _) if !states.is_empty() => {
+                    let k = rng.below(states.len());
+                    let (owner, mut st) = states[k];
+                    let s = if v3 { fmi3FreeFMUState(c, &mut st) } else { fmi2FreeFMUstate(c, &mut st) };
+                    if s == 0 && c == insts[owner].0 {
+                        states.swap_remove(k);
+                    }
+                    s
+                }
+                (13, false) => fmi2SetBoolean(c, &LEARNING, 1, &(rng.below(2) as c_int)),
+                (13, true) => fmi3SetBoolean(c, &LEARNING, 1, &(rng.below(2) as u8), 1),
+                (14, false) => {
+                    let mut p: *const c_char = null();
+                    fmi2GetString(c, vrp, 1, &mut p)
+                }
+                (14, true) => fmi3GetFloat32(c, vrp, 1, null_mut(), 1),
+                (_, false) => fmi2GetDirectionalDerivative(c, null(), 0, null(), 0, null(), null_mut()),
+                (_, true) => fmi3UpdateDiscreteStates(c, null_mut(), null_mut(), null_mut(), null_mut(), null_mut(), null_mut()),
+            }
+        };
+        assert!((0..=3).contains(&s), "op {op} returned {s}");
+        statuses[s as usize] += 1;
+        if op == 1 && s == 0 && vr == SETPOINT {
+            assert!(out[0].is_finite() && (0.3..=0.7).contains(&out[0]), "setpoint {}", out[0]);
+        }
+    }
+    // Plenty of both outcomes: the sequence exercised the refusals and real work.
+    assert!(statuses[0] > 300 && statuses[3] > 300, "{statuses:?}");
+    for (c, v3, _) in insts {
+        unsafe { if v3 { fmi3FreeInstance(c) } else { fmi2FreeInstance(c) } };
+    }
+    // A fresh instance works after all that.
+    unsafe {
+        let c = new2("after");
+        configure(c, false);
+        assert_eq!(fmi2SetupExperiment(c, 0, 0.0, 0.0, 0, 0.0), 0);
+        assert_eq!(fmi2EnterInitializationMode(c), 0);
+        assert_eq!(fmi2ExitInitializationMode(c), 0);
+        let z = [0.45f64, 0.0, 10.0];
+        assert_eq!(fmi2SetReal(c, [1u32, 2, 3].as_ptr(), 3, z.as_ptr()), 0);
+        assert_eq!(fmi2DoStep(c, 0.0, 1.0, 1), 0);
+        let mut sp = 0.0;
+        assert_eq!(fmi2GetReal(c, &SETPOINT, 1, &mut sp), 0);
+        assert!((0.3..=0.7).contains(&sp), "{sp}");
+        let mut steps = 0;
+        assert_eq!(fmi2GetInteger(c, &18, 1, &mut steps), 0);
+        assert_eq!(steps, 6, "one 1 s step at 6 Hz acts six times");
+        assert_eq!(fmi2Terminate(c), 0);
+        assert_eq!(fmi2Terminate(c), 3, "terminating twice is an error");
+        fmi2FreeInstance(c);
+    }
+}
+
+#[test]
+fn refusals_name_the_problem_and_leave_values_unchanged() {
+    unsafe {
+        let c = new3("strict");
+        assert!(!c.is_null());
+        let nan = f64::NAN;
+        assert_eq!(fmi3SetFloat64(c, &X, 1, &nan, 1), 3, "NaN input refused");
+        assert_eq!(fmi3SetFloat64(c, &SETPOINT, 1, &0.5, 1), 3, "outputs cannot be set");
+        assert_eq!(fmi3SetFloat64(c, &999, 1, &0.5, 1), 3, "unknown reference");
+        assert_eq!(fmi3SetFloat64(c, &X, 1, null(), 1), 3, "NULL values");
+        assert_eq!(fmi3DoStep(c, 0.0, 0.1, 1, null_mut(), null_mut(), null_mut(), null_mut()), 3, "doStep before init");
+        // All or nothing: a batch with one bad value sets none.
+        let (vrs, vals) = ([1u32, 2], [0.42f64, f64::NAN]);
+        assert_eq!(fmi3SetFloat64(c, vrs.as_ptr(), 2, vals.as_ptr(), 2), 3);
+        configure(c, true);
+        assert_eq!(fmi3EnterInitializationMode(c, 0, 0.0, 0.0, 0, 0.0), 0);
+        let mut x = 0.0;
+        assert_eq!(fmi3GetFloat64(c, &X, 1, &mut x, 1), 0);
+        assert_eq!(x, 0.5, "the refused batch left x at its start value");
+        // A wrong token or kind is refused at instantiation.
+        let bad = cstr("{nope}");
+        assert!(fmi3InstantiateCoSimulation(cstr("x").as_ptr(), bad.as_ptr(), null(), 0, 0, 0, 0, null(), 0, null_mut(), None, null_mut()).is_null());
+        assert!(fmi2Instantiate(cstr("x").as_ptr(), 0, cstr(&token()).as_ptr(), null(), null(), 0, 0).is_null());
+        fmi3FreeInstance(c);
+    }
+}
