@@ -122,6 +122,13 @@ pub fn fmu(a: FmuArgs) -> Result<(), CliError> {
     let three = a.out.join(format!("{MODEL_IDENTIFIER}-fmi3.fmu"));
     write_atomic(&two, &archive(&description::fmi2(), "linux64", &library, &weights)?)?;
     write_atomic(&three, &archive(&description::fmi3(), "x86_64-linux", &library, &weights)?)?;
-    eprintln!("wrote {} (FMI 2.0) and {} (FMI 3.0)", two.display(), three.display());
+    // Self-check: both archives load and initialise through the simulator's master.
+    for f in [&two, &three] {
+        qlmpvic_sim::fmu::FmuController::load(f, &LabScene::lift().controller_config(a.seed), None).map_err(|e| {
+            let _ = (std::fs::remove_file(&two), std::fs::remove_file(&three));
+            CliError::io(format!("{} does not load: {e}", f.display()))
+        })?;
+    }
+    eprintln!("wrote {} (FMI 2.0) and {} (FMI 3.0); both load and initialise", two.display(), three.display());
     Ok(())
 }

@@ -164,3 +164,58 @@ fn controller_fmu_errors_are_one_line_with_exit_code_2() {
         assert!(err.contains(needle), "{err}");
     }
 }
+
+const FMI2_FUNCTIONS: [&str; 34] = [
+    "fmi2GetTypesPlatform", "fmi2GetVersion", "fmi2SetDebugLogging", "fmi2Instantiate", "fmi2FreeInstance",
+    "fmi2SetupExperiment", "fmi2EnterInitializationMode", "fmi2ExitInitializationMode", "fmi2Terminate", "fmi2Reset",
+    "fmi2GetReal", "fmi2GetInteger", "fmi2GetBoolean", "fmi2GetString", "fmi2SetReal", "fmi2SetInteger",
+    "fmi2SetBoolean", "fmi2SetString", "fmi2GetFMUstate", "fmi2SetFMUstate", "fmi2FreeFMUstate",
+    "fmi2SerializedFMUstateSize", "fmi2SerializeFMUstate", "fmi2DeSerializeFMUstate", "fmi2GetDirectionalDerivative",
+    "fmi2SetRealInputDerivatives", "fmi2GetRealOutputDerivatives", "fmi2DoStep", "fmi2CancelStep", "fmi2GetStatus",
+    "fmi2GetRealStatus", "fmi2GetIntegerStatus", "fmi2GetBooleanStatus", "fmi2GetStringStatus",
+];
+
+const FMI3_FUNCTIONS: [&str; 75] = [
+    "fmi3GetVersion", "fmi3SetDebugLogging", "fmi3InstantiateModelExchange", "fmi3InstantiateCoSimulation",
+    "fmi3InstantiateScheduledExecution", "fmi3FreeInstance", "fmi3EnterInitializationMode",
+    "fmi3ExitInitializationMode", "fmi3EnterEventMode", "fmi3Terminate", "fmi3Reset", "fmi3GetFloat32",
+    "fmi3GetFloat64", "fmi3GetInt8", "fmi3GetUInt8", "fmi3GetInt16", "fmi3GetUInt16", "fmi3GetInt32", "fmi3GetUInt32",
+    "fmi3GetInt64", "fmi3GetUInt64", "fmi3GetBoolean", "fmi3GetString", "fmi3GetBinary", "fmi3GetClock",
+    "fmi3SetFloat32", "fmi3SetFloat64", "fmi3SetInt8", "fmi3SetUInt8", "fmi3SetInt16", "fmi3SetUInt16", "fmi3SetInt32",
+    "fmi3SetUInt32", "fmi3SetInt64", "fmi3SetUInt64", "fmi3SetBoolean", "fmi3SetString", "fmi3SetBinary",
+    "fmi3SetClock", "fmi3GetNumberOfVariableDependencies", "fmi3GetVariableDependencies", "fmi3GetFMUState",
+    "fmi3SetFMUState", "fmi3FreeFMUState", "fmi3SerializedFMUStateSize", "fmi3SerializeFMUState",
+    "fmi3DeserializeFMUState", "fmi3GetDirectionalDerivative", "fmi3GetAdjointDerivative",
+    "fmi3EnterConfigurationMode", "fmi3ExitConfigurationMode", "fmi3GetIntervalDecimal", "fmi3GetIntervalFraction",
+    "fmi3GetShiftDecimal", "fmi3GetShiftFraction", "fmi3SetIntervalDecimal", "fmi3SetIntervalFraction",
+    "fmi3SetShiftDecimal", "fmi3SetShiftFraction", "fmi3EvaluateDiscreteStates", "fmi3UpdateDiscreteStates",
+    "fmi3EnterContinuousTimeMode", "fmi3CompletedIntegratorStep", "fmi3SetTime", "fmi3SetContinuousStates",
+    "fmi3GetContinuousStateDerivatives", "fmi3GetEventIndicators", "fmi3GetContinuousStates",
+    "fmi3GetNominalsOfContinuousStates", "fmi3GetNumberOfEventIndicators", "fmi3GetNumberOfContinuousStates",
+    "fmi3EnterStepMode", "fmi3GetOutputDerivatives", "fmi3DoStep", "fmi3ActivateModelPartition",
+];
+
+#[test]
+fn each_archive_holds_the_layout_and_exports_every_function() {
+    use std::io::Read;
+    let b = built();
+    for (v, platform, names) in [(2, "linux64", &FMI2_FUNCTIONS[..]), (3, "x86_64-linux", &FMI3_FUNCTIONS[..])] {
+        let mut zip = zip::ZipArchive::new(std::fs::File::open(b.fmu(v)).unwrap()).unwrap();
+        let mut files: Vec<String> = zip.file_names().map(String::from).collect();
+        files.sort();
+        let so = format!("binaries/{platform}/qlmpvic.so");
+        assert_eq!(files, ["binaries/".to_string() + platform + "/qlmpvic.so", "modelDescription.xml".into(), "resources/qlmpvic.weights".into()]);
+        let mut bytes = Vec::new();
+        zip.by_name(&so).unwrap().read_to_end(&mut bytes).unwrap();
+        let path = b.dir.join(format!("probe-{v}.so"));
+        std::fs::write(&path, bytes).unwrap();
+        let lib = unsafe { libloading::Library::new(&path) }.unwrap();
+        for name in names {
+            let f: Result<libloading::Symbol<'_, unsafe extern "C" fn()>, _> = unsafe { lib.get(name.as_bytes()) };
+            assert!(f.is_ok(), "FMI {v}: {name} is not exported");
+        }
+        let mut shipped = Vec::new();
+        zip.by_name("resources/qlmpvic.weights").unwrap().read_to_end(&mut shipped).unwrap();
+        assert!(shipped == std::fs::read(&b.weights).unwrap(), "the shipped weights are not the ones given");
+    }
+}
