@@ -95,18 +95,34 @@ fn has_start(v: &Variable) -> bool {
     !is_output(v) && v.causality != Causality::Independent
 }
 
-/// The FMI 2.0 co-simulation model description.
-pub fn fmi2() -> String {
-    let mut s = header("2.0", "guid");
+/// Everything before ModelVariables: root element, CoSimulation (common attributes
+/// plus `cs_attributes`), units, log categories, default experiment.
+fn preamble(version: &str, token_attr: &str, cs_attributes: &str, categories: [&str; 2]) -> String {
+    let mut s = header(version, token_attr);
     s.push_str(&format!(
         "  <CoSimulation modelIdentifier=\"{MODEL_IDENTIFIER}\" canHandleVariableCommunicationStepSize=\"true\" \
-canGetAndSetFMUstate=\"true\" canSerializeFMUstate=\"true\" canNotUseMemoryManagementFunctions=\"true\" \
-canInterpolateInputs=\"false\" canRunAsynchronuously=\"false\" canBeInstantiatedOnlyOncePerProcess=\"false\"/>\n"
+canBeInstantiatedOnlyOncePerProcess=\"false\" {cs_attributes}/>\n"
     ));
     units(&mut s);
-    s.push_str("  <LogCategories>\n    <Category name=\"logAll\"/>\n    <Category name=\"logError\"/>\n  </LogCategories>\n");
+    s.push_str("  <LogCategories>\n");
+    for c in categories {
+        s.push_str(&format!("    <Category name=\"{c}\"/>\n"));
+    }
+    s.push_str("  </LogCategories>\n");
     s.push_str(&experiment());
     s.push_str("  <ModelVariables>\n");
+    s
+}
+
+/// The FMI 2.0 co-simulation model description.
+pub fn fmi2() -> String {
+    let mut s = preamble(
+        "2.0",
+        "guid",
+        "canGetAndSetFMUstate=\"true\" canSerializeFMUstate=\"true\" canNotUseMemoryManagementFunctions=\"true\" \
+canInterpolateInputs=\"false\" canRunAsynchronuously=\"false\"",
+        ["logAll", "logError"],
+    );
     let starts = start_values();
     for (i, (v, start)) in VARIABLES.iter().zip(&starts).enumerate() {
         let initial = if is_output(v) { " initial=\"calculated\"" } else { "" };
@@ -144,16 +160,13 @@ canInterpolateInputs=\"false\" canRunAsynchronuously=\"false\" canBeInstantiated
 
 /// The FMI 3.0 co-simulation model description.
 pub fn fmi3() -> String {
-    let mut s = header("3.0", "instantiationToken");
-    s.push_str(&format!(
-        "  <CoSimulation modelIdentifier=\"{MODEL_IDENTIFIER}\" canHandleVariableCommunicationStepSize=\"true\" \
-canGetAndSetFMUState=\"true\" canSerializeFMUState=\"true\" canBeInstantiatedOnlyOncePerProcess=\"false\" \
-hasEventMode=\"false\" providesIntermediateUpdate=\"false\" canReturnEarlyAfterIntermediateUpdate=\"false\"/>\n"
-    ));
-    units(&mut s);
-    s.push_str("  <LogCategories>\n    <Category name=\"logEvents\"/>\n    <Category name=\"logStatusError\"/>\n  </LogCategories>\n");
-    s.push_str(&experiment());
-    s.push_str("  <ModelVariables>\n");
+    let mut s = preamble(
+        "3.0",
+        "instantiationToken",
+        "canGetAndSetFMUState=\"true\" canSerializeFMUState=\"true\" hasEventMode=\"false\" \
+providesIntermediateUpdate=\"false\" canReturnEarlyAfterIntermediateUpdate=\"false\"",
+        ["logEvents", "logStatusError"],
+    );
     let starts = start_values();
     for (v, start) in VARIABLES.iter().zip(&starts) {
         let tag = match v.ty {

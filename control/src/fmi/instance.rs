@@ -250,10 +250,14 @@ impl Instance {
         Ok(())
     }
 
-    pub fn enter_initialization(&mut self) -> Outcome<()> {
-        self.require(&[Mode::Instantiated], "entering initialization mode")?;
-        self.mode = Mode::Initialization;
+    fn transition(&mut self, from: Mode, to: Mode, what: &str) -> Outcome<()> {
+        self.require(&[from], what)?;
+        self.mode = to;
         Ok(())
+    }
+
+    pub fn enter_initialization(&mut self) -> Outcome<()> {
+        self.transition(Mode::Instantiated, Mode::Initialization, "entering initialization mode")
     }
 
     /// Before the first action the outputs say what the controller would hold: the
@@ -350,9 +354,7 @@ impl Instance {
     }
 
     pub fn terminate(&mut self) -> Outcome<()> {
-        self.require(&[Mode::Step], "terminate")?;
-        self.mode = Mode::Terminated;
-        Ok(())
+        self.transition(Mode::Step, Mode::Terminated, "terminate")
     }
 
     /// Back to the state right after instantiation, start values included.
