@@ -7,15 +7,16 @@
 //!            row-major) then b (out)
 //! NRM1    := "NRM1" u32:dim f64:count f64s:mean f64s:m2 f64s:min_std
 //! f32s    := u64:len f32[len]       f64s := u64:len f64[len]
-//! ```
 //! RNG1    := "RNG1" u64[4]:state u8:has_spare f64:spare
 //! ```
+//!
 //! A full controller state (FMU get/set state, `Qlmpc::save_state`) uses the same
 //! primitives, with optimizer moments and generators included:
 //! ```text
 //! state   := "QLMS" u32:version(=1) u8:learning u8:pretrained ENS1+ADM1+RNG1 MLP1+ADM1 MLP1 RNG1
 //!            guard ring:transitions ring:labels pending last stats
 //! ```
+//!
 //! A controller's file holds its normalisers and networks in a fixed order (see
 //! `Qlmpc::save_weights`). Optimizer moments are not part of a weights file but are
 //! part of a full state snapshot, which uses the same primitives.

@@ -1,0 +1,36 @@
+//! Developer probe of the learning claim: per-minute RMS force, damping, lead and
+//! oscillations of Q-LMPVIC on the lab, with config overrides from the environment
+//! (QL_SEED, QL_SECONDS, QL_EXPLORE_SP, QL_EXPLORE_Z, QL_ENS_STEPS, QL_WARMUP, QL_NO_UBAR).
+use qlmpvic_control::{FixedImpedance, Qlmpc};
+use qlmpvic_sim::lab::{self, LabOptions, LabScene};
+use qlmpvic_sim::metrics::{rms_force_between, sign_changes, OSCILLATION_SPEED, TraceRow};
+fn env(k: &str) -> Option<f64> { std::env::var(k).ok().and_then(|v| v.parse().ok()) }
+fn main() {
+    let seed = env("QL_SEED").unwrap_or(1.0) as u64;
+    let secs = env("QL_SECONDS").unwrap_or(300.0);
+    let scene = LabScene::lift();
+    let mut cfg = scene.controller_config(seed);
+    if let Some(v) = env("QL_EXPLORE_SP") { cfg.exploration_std[0] = v; }
+    if let Some(v) = env("QL_EXPLORE_Z") { cfg.exploration_std[1] = v; }
+    if let Some(v) = env("QL_ENS_STEPS") { cfg.ensemble_steps = v as usize; }
+    if let Some(v) = env("QL_WARMUP") { cfg.warmup_transitions = v as usize; }
+    let opts = LabOptions { seconds: secs, seed, ..LabOptions::default() };
+    let mut q = Qlmpc::new(cfg.clone());
+    let out = lab::simulate(&scene, &opts, &mut q, &mut |_| {});
+    let mut f = FixedImpedance::new(cfg);
+    let fixed = lab::simulate(&scene, &opts, &mut f, &mut |_| {});
+    let osc = |rows: &[TraceRow], a: f64, b: f64| {
+        let tail: Vec<_> = rows.iter().filter(|r| r.t >= a && r.t < b).collect();
+        sign_changes(&tail.iter().map(|r| r.xdot).collect::<Vec<_>>(), &tail.iter().map(|r| r.dwelling).collect::<Vec<_>>(), OSCILLATION_SPEED)
+    };
+    let mut line = String::new();
+    for m in 0..(secs / 60.0) as usize {
+        let (a, b) = (m as f64 * 60.0, m as f64 * 60.0 + 60.0);
+        let rows: Vec<_> = out.trace.iter().filter(|r| r.t >= a && r.t < b).collect();
+        let zeta = rows.iter().map(|r| r.damping_ratio).sum::<f64>() / rows.len() as f64;
+        let lead = rows.iter().map(|r| (r.setpoint - r.x) * r.f_h.signum()).sum::<f64>() / rows.len() as f64;
+        line += &format!("[{:.1}N z{:.2} lead{:+.3} osc{}] ", rms_force_between(&out.trace, a, b), zeta, lead, osc(&out.trace, a, b));
+    }
+    let last = secs - 60.0;
+    println!("seed {seed}: {line}| fixed last {:.1}N osc{} | train {:.0} ms", rms_force_between(&fixed.trace, last, secs), osc(&fixed.trace, last, secs), qlmpvic_control::HighLevelController::stats(&q).mean_train_event_ms());
+}
