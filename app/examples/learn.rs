@@ -14,6 +14,10 @@ fn main() {
     if let Some(v) = env("QL_EXPLORE_Z") { cfg.exploration_std[1] = v; }
     if let Some(v) = env("QL_ENS_STEPS") { cfg.ensemble_steps = v as usize; }
     if let Some(v) = env("QL_WARMUP") { cfg.warmup_transitions = v as usize; }
+    if let Some(v) = env("QL_LIE") { cfg.lie_periods = v as usize; }
+    if let Some(v) = env("QL_P1") { cfg.p1 = v; }
+    if let Some(v) = env("QL_REACH") { cfg.setpoint_reach = v; }
+    if let Some(v) = env("QL_HOLD") { cfg.warmup_damping_hold = v as usize; }
     let opts = LabOptions { seconds: secs, seed, ..LabOptions::default() };
     let mut q = Qlmpc::new(cfg.clone());
     let out = lab::simulate(&scene, &opts, &mut q, &mut |_| {});
@@ -32,5 +36,16 @@ fn main() {
         line += &format!("[{:.1}N z{:.2} lead{:+.3} osc{}] ", rms_force_between(&out.trace, a, b), zeta, lead, osc(&out.trace, a, b));
     }
     let last = secs - 60.0;
-    println!("seed {seed}: {line}| fixed last {:.1}N osc{} | train {:.0} ms", rms_force_between(&fixed.trace, last, secs), osc(&fixed.trace, last, secs), qlmpvic_control::HighLevelController::stats(&q).mean_train_event_ms());
+    let frozen = {
+        qlmpvic_control::HighLevelController::set_learning(&mut q, false);
+        let o = lab::simulate(&scene, &LabOptions { seconds: 60.0, seed: seed + 100, ..LabOptions::default() }, &mut q, &mut |_| {});
+        let mut f2 = FixedImpedance::new(scene.controller_config(seed));
+        let of = lab::simulate(&scene, &LabOptions { seconds: 60.0, seed: seed + 100, ..LabOptions::default() }, &mut f2, &mut |_| {});
+        let z = o.trace.iter().map(|r| r.damping_ratio).sum::<f64>() / o.trace.len() as f64;
+        let mut csv = String::from("t,x,xdot,f_h,x_h,setpoint,damping,dwelling\n");
+        for r in &o.trace { csv += &format!("{:.2},{:.4},{:.4},{:.2},{:.4},{:.4},{:.2},{}\n", r.t, r.x, r.xdot, r.f_h, r.x_h, r.setpoint, r.damping_ratio, r.dwelling as u8); }
+        std::fs::write(format!("/tmp/frozen-{seed}.csv"), csv).unwrap();
+        format!("frozen {:.1}N z{:.2} osc{} (fixed {:.1}N osc{})", o.metrics.rms_force_n, z, o.metrics.oscillations, of.metrics.rms_force_n, of.metrics.oscillations)
+    };
+    println!("seed {seed}: {line}| {frozen} | fixed last {:.1}N osc{} | train {:.0} ms", rms_force_between(&fixed.trace, last, secs), osc(&fixed.trace, last, secs), qlmpvic_control::HighLevelController::stats(&q).mean_train_event_ms());
 }

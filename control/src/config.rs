@@ -74,7 +74,8 @@ pub struct QlmpcConfig {
     /// How far the actor may put the setpoint from the measured position [m].
     pub setpoint_reach: f64,
     /// Std of the Gaussian exploration noise added to the actor's [setpoint, damping
-    /// ratio] while learning. Not in the paper: without it the executed setpoint is a
+    /// ratio] while learning, scaled by min(1, |f_h| / force_ref) so that there is no
+    /// jitter while the human holds still. Not in the paper: without it the executed setpoint is a
     /// deterministic function of the state, and the ensemble cannot tell the input's
     /// effect (g1, g2 of eq. 11-13) from the state's.
     pub exploration_std: [f64; 2],
@@ -86,7 +87,26 @@ pub struct QlmpcConfig {
     /// setpoint's effect unidentifiable (it moves with the state); this data does not.
     pub warmup_transitions: usize,
     pub warmup_setpoint_std: f64,
+    /// Control periods each warm-up damping ratio is held (drawn log-uniformly).
+    pub warmup_damping_hold: usize,
     pub impedance: AxisImpedance,
+    /// Control periods of model response the Lie derivatives are taken over (see
+    /// `Ensemble::affine_over`); 1 is eq. 11-13 literally, 7 (default) the MPC horizon.
+    /// Measured on the lab: over one period a setpoint lead changes f_h by about
+    /// -18 N/m, less than the hidden intent's scatter, and the learned sign flips from
+    /// state to state, so U-bar pushed the setpoint against the human; over the horizon
+    /// the effect is large and the learned sign right.
+    pub lie_periods: usize,
+    /// Force f_rho of the Lyapunov region: where V <= 1/2 P2 f_rho^2 (only small forces,
+    /// velocity counts little with P1) the U-bar bounds are not applied. This is the
+    /// two-mode form of Lyapunov-based MPC (Mhaskar et al.): outside the region the
+    /// input must decrease V at least as fast as Sontag's law, inside it is free. The
+    /// paper does not say; without the region U-bar is bang-bang around the dead-band
+    /// (Sontag's law saturates for any small force) and the robot wobbles in dwells.
+    pub lyapunov_region_force: f64,
+    /// Apply U-bar to the actor's executed command as well as to the MPC's first input
+    /// (the actor only approximates the MPC answer; U-bar is the admissible set at z).
+    pub bound_actor: bool,
     /// Lyapunov weights P1 (velocity) and P2 (force), eq. 32.
     pub p1: f64,
     pub p2: f64,
@@ -137,7 +157,11 @@ impl Default for QlmpcConfig {
             exploration_std: [0.005, 0.2],
             warmup_transitions: 360,
             warmup_setpoint_std: 0.03,
+            warmup_damping_hold: 3,
             impedance: AxisImpedance::default(),
+            lie_periods: 7,
+            lyapunov_region_force: 15.0,
+            bound_actor: true,
             p1: 1e-5,
             p2: 4e-4,
             cem: CemConfig::default(),

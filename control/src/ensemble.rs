@@ -159,8 +159,20 @@ impl Ensemble {
         }
     }
 
-    /// Control-affine decomposition (eq. 11-13) at each state.
+    /// Control-affine decomposition (eq. 11-13) at each state, from one control period.
     pub fn affine(&mut self, states: &[[f64; 3]]) -> Vec<AffineModel> {
+        self.affine_over(states, 1)
+    }
+
+    /// Control-affine decomposition from the model's response over `periods` control
+    /// periods with the input held: f and g are the mean per-period drift and input
+    /// sensitivities along that rollout (`periods` = 1 is eq. 11-13 as written). Over
+    /// one period the inputs' effect on f_h is small against the hidden intent's and
+    /// its learned sign is unreliable; over a few periods it is the effect that the
+    /// velocity change carries into the force (see `QlmpcConfig::lie_periods`). With
+    /// the relative setpoint feature the setpoint input is held as a lead over the
+    /// rolled-out position.
+    pub fn affine_over(&mut self, states: &[[f64; 3]], periods: usize) -> Vec<AffineModel> {
         let s = self.input_map.u_std();
         let u0s: Vec<[f64; 2]> = states.iter().map(|z| self.input_map.u0(z)).collect();
         let mut rows = Vec::with_capacity(states.len() * 3);
@@ -169,13 +181,32 @@ impl Ensemble {
             rows.push([z[0], z[1], z[2], u0[0] + s[0], u0[1]]);
             rows.push([z[0], z[1], z[2], u0[0], u0[1] + s[1]]);
         }
+        let periods = periods.max(1);
+        // The setpoint is held relative to the rolled-out position (a held lead), as the
+        // actor and the model's feature express it; an absolute setpoint held while the
+        // robot moves leaves the data the model was fit on within a period or two.
+        let relative = self.input_map.relative_setpoint;
         let mut d = vec![[0.0; 3]; rows.len()];
-        self.predict(&rows, &mut d, None);
+        for _ in 0..periods {
+            self.predict(&rows, &mut d, None);
+            for (r, dz) in rows.iter_mut().zip(&d) {
+                for j in 0..3 {
+                    r[j] += dz[j];
+                }
+                if relative {
+                    r[3] += dz[1];
+                }
+            }
+        }
+        let n = periods as f64;
         (0..states.len())
             .map(|i| {
-                let (f, d1, d2) = (d[3 * i], d[3 * i + 1], d[3 * i + 2]);
-                let g1 = [(d1[0] - f[0]) / s[0], (d1[1] - f[1]) / s[0], (d1[2] - f[2]) / s[0]];
-                let g2 = [(d2[0] - f[0]) / s[1], (d2[1] - f[1]) / s[1], (d2[2] - f[2]) / s[1]];
+                let z = states[i];
+                let end = |k: usize| [rows[3 * i + k][0], rows[3 * i + k][1], rows[3 * i + k][2]];
+                let (e0, e1, e2) = (end(0), end(1), end(2));
+                let f = [(e0[0] - z[0]) / n, (e0[1] - z[1]) / n, (e0[2] - z[2]) / n];
+                let g1 = [(e1[0] - e0[0]) / (n * s[0]), (e1[1] - e0[1]) / (n * s[0]), (e1[2] - e0[2]) / (n * s[0])];
+                let g2 = [(e2[0] - e0[0]) / (n * s[1]), (e2[1] - e0[1]) / (n * s[1]), (e2[2] - e0[2]) / (n * s[1])];
                 AffineModel { u0: u0s[i], f, g: [g1, g2] }
             })
             .collect()

@@ -14,8 +14,11 @@
 //! Our choices where the paper is silent:
 //! * The model is linearised around an operating input u0 (the normaliser mean, i.e.
 //!   the networks' normalised input 0), so h is a deviation from u0 and the bound is
-//!   u0 + h. The learned f and g come from one control period of the discrete model;
-//!   they are divided by the period to give continuous-time rates.
+//!   u0 + h. The learned f and g are per-period means over `lie_periods` periods of
+//!   the discrete model (`Ensemble::affine_over`), divided by the period to give
+//!   continuous-time rates.
+//! * The bounds are not applied inside the region V <= 1/2 P2 f_rho^2 (two-mode
+//!   Lyapunov MPC, `QlmpcConfig::lyapunov_region_force`).
 //! * When U-bar and the saturation limits do not intersect, the bound collapses to the
 //!   saturation limit nearest to u0 + h: the admissible input with the most decrease.
 

@@ -10,6 +10,9 @@
 //!    at each state (eq. 11-13, 31, 85-87) bounding the first input,
 //! 4. the actor regresses toward those answers (eq. 72-75).
 //!
+//! The actor's executed command is held inside U-bar at the current state too
+//! (`QlmpcConfig::bound_actor`), so the Lyapunov bound applies to what the robot does.
+//!
 //! The MPC cost of a sequence is sum_t gamma^t (f_h,t+1 / f_ref)^2 along the ensemble
 //! rollout plus gamma^H Q(z_H, pi(z_H)) (section 2.7). If the actor's output is not
 //! finite (diverged weights), the Sontag law h clipped to the bounds acts instead,
@@ -139,8 +142,11 @@ impl Qlmpc {
         let lie = self.lyapunov.lie(z, rate(m.f), [rate(m.g[0]), rate(m.g[1])]);
         let h = sontag(lie);
         let sat = [self.cfg.setpoint_bounds, self.cfg.damping_bounds];
-        let bounds = input_bounds(lie, m.u0, h, sat);
-        LyapunovAnalysis { value: self.lyapunov.value(z), lie, sontag_u: [m.u0[0] + h[0], m.u0[1] + h[1]], bounds }
+        let value = self.lyapunov.value(z);
+        // Two-mode Lyapunov MPC: inside the level set V <= V(f_rho) the inputs are free.
+        let rho = 0.5 * self.cfg.p2 * self.cfg.lyapunov_region_force.powi(2);
+        let bounds = if value <= rho { sat } else { input_bounds(lie, m.u0, h, sat) };
+        LyapunovAnalysis { value, lie, sontag_u: [m.u0[0] + h[0], m.u0[1] + h[1]], bounds }
     }
 
     /// The actor's proposal at `z` (eq. 69-71), without safety processing.
@@ -154,7 +160,7 @@ impl Qlmpc {
             return vec![];
         }
         let zs: Vec<[f64; 3]> = states.iter().map(|s| s.0).collect();
-        let models = self.ensemble.affine(&zs);
+        let models = self.ensemble.affine_over(&zs, self.cfg.lie_periods);
         let mut warm = vec![[0.0; 2]; zs.len()];
         self.actor.act_batch(&zs, self.ensemble.input_map(), &mut warm);
         let sat = [self.cfg.setpoint_bounds, self.cfg.damping_bounds];
@@ -239,6 +245,17 @@ impl Qlmpc {
         self.stats.train_ms_total += t0.elapsed().as_secs_f64() * 1e3;
     }
 
+    /// The warm-up damping ratio: log-uniform in the bounds, held for
+    /// `warmup_damping_hold` control periods, so the data holds sustained low- and
+    /// high-damping motion and not only one-period flickers. A function of the buffer
+    /// length and the seed (no state of its own).
+    fn warmup_damping(&self) -> f64 {
+        let segment = (self.buffer.len() / self.cfg.warmup_damping_hold.max(1)) as u64;
+        let mut r = Rng::new(self.cfg.seed ^ segment.wrapping_mul(0x9E37_79B9_7F4A_7C15) ^ 0xD1B5_4A32_D192_ED03);
+        let b = self.cfg.damping_bounds;
+        r.range(b.lo.max(1e-6).ln(), b.hi.max(b.lo.max(1e-6)).ln()).exp()
+    }
+
     /// The proposal for `z` and the diagnostics that come with it.
     fn propose(&mut self, z: [f64; 3]) -> [f64; 2] {
         let actor_ok = self.actor.is_finite();
@@ -246,7 +263,8 @@ impl Qlmpc {
         let u_actor = if warmup {
             let (sp, dr) = (self.cfg.setpoint_bounds, self.cfg.damping_bounds);
             let law = crate::baselines::setpoint_law(z[1], z[2], self.cfg.impedance.stiffness, sp);
-            [law + self.cfg.warmup_setpoint_std * self.rng.normal(), self.rng.range(dr.lo, dr.hi)]
+            let _ = dr;
+            [law + self.cfg.warmup_setpoint_std * self.rng.normal(), self.warmup_damping()]
         } else if actor_ok {
             self.actor_action(z)
         } else {
@@ -254,7 +272,7 @@ impl Qlmpc {
         };
         // Diagnostics and fallback need the model at z: f, g (eq. 11-13) and the
         // prediction under the proposal (two small batches: 3 rows, then 1).
-        let models = self.ensemble.affine(&[z]);
+        let models = self.ensemble.affine_over(&[z], self.cfg.lie_periods);
         let a = self.analyse(z, &models[0]);
         self.stats.sontag_h = a.sontag_u;
         self.stats.lyapunov_value = a.value;
@@ -264,9 +282,15 @@ impl Qlmpc {
             u = [a.bounds[0].clamp(a.sontag_u[0]), a.bounds[1].clamp(a.sontag_u[1])];
         } else if self.cfg.learning && !warmup {
             // Exploration while learning (our addition, see QlmpcConfig::exploration_std).
+            // Scaled by the interaction: no jitter while the human holds still.
+            let scale = (z[2].abs() / self.cfg.force_ref).min(1.0);
             for i in 0..2 {
-                u[i] += self.cfg.exploration_std[i] * self.rng.normal();
+                u[i] += scale * self.cfg.exploration_std[i] * self.rng.normal();
             }
+        }
+        if !warmup && self.cfg.bound_actor {
+            // U-bar bounds the executed input too, not only the MPC's first input.
+            u = [a.bounds[0].clamp(u[0]), a.bounds[1].clamp(u[1])];
         }
         let mut d = [[0.0; 3]];
         let mut dis = [0.0];
@@ -374,5 +398,50 @@ impl HighLevelController for Qlmpc {
         self.guard.restart();
         self.last = None;
         self.pending.clear();
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn small(seed: u64) -> QlmpcConfig {
+        QlmpcConfig { ensemble_width: 32, ensemble_hidden_layers: 2, seed, ..QlmpcConfig::default() }
+    }
+
+    #[test]
+    fn warmup_damping_is_held_and_log_uniform_in_the_bounds() {
+        let mut q = Qlmpc::new(small(4));
+        let mut draws = Vec::new();
+        for k in 0..600 {
+            let d = q.warmup_damping();
+            assert!(q.cfg.damping_bounds.contains(d), "{d}");
+            if k % q.cfg.warmup_damping_hold == 0 {
+                draws.push(d);
+            } else {
+                assert_eq!(d, *draws.last().unwrap(), "changed inside a hold");
+            }
+            q.buffer.push(Transition::default());
+        }
+        // Log-uniform on [0.1, 5]: the median is near the geometric mean 0.71, and a
+        // quarter of the draws lie below 0.27.
+        draws.sort_by(f64::total_cmp);
+        let median = draws[draws.len() / 2];
+        assert!((0.45..1.1).contains(&median), "median {median}");
+        let low = draws.iter().filter(|&&d| d < 0.27).count() as f64 / draws.len() as f64;
+        assert!((0.15..0.35).contains(&low), "share below 0.27: {low}");
+    }
+
+    #[test]
+    fn lyapunov_bounds_apply_outside_the_region_only() {
+        let q = Qlmpc::new(small(5));
+        // A model in which a setpoint lead lowers the force and raising damping raises it.
+        let m = AffineModel { u0: [0.5, 1.0], f: [0.01, 0.002, 3.0], g: [[2.0, 0.3, -150.0], [-0.02, 0.0, 2.0]] };
+        let sat = [q.cfg.setpoint_bounds, q.cfg.damping_bounds];
+        let inside = q.analyse([0.05, 0.5, 10.0], &m);
+        assert_eq!(inside.bounds, sat, "|f_h| = 10 N < f_rho = 15 N: free");
+        let outside = q.analyse([0.2, 0.5, 30.0], &m);
+        assert!(outside.bounds[0].lo > 0.5, "pushed up hard: the setpoint must lead, {:?}", outside.bounds);
+        assert!(outside.bounds[1].hi < sat[1].hi, "and the damping may not rise, {:?}", outside.bounds);
     }
 }
