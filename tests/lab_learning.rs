@@ -43,31 +43,66 @@ fn same_seed_gives_an_identical_trace() {
     assert!(a.iter().zip(&c).any(|(r, s)| r != s), "another seed must give another trace");
 }
 
-/// The learning claim. It does not hold yet (see README, "Status"): the
-/// learned policy settles at about 24-25 N RMS against 18.9 N for `fixed`. Run with
-/// `cargo test --release -- --ignored` to check progress.
+/// One 300 s learning run and one fixed-impedance run per seed, shared by the two
+/// halves of the learning claim below.
+struct ClaimRun {
+    seed: u64,
+    learned: Vec<qlmpvic_sim::metrics::TraceRow>,
+    fixed: Vec<qlmpvic_sim::metrics::TraceRow>,
+}
+
+fn claim_runs() -> &'static [ClaimRun] {
+    static RUNS: std::sync::OnceLock<Vec<ClaimRun>> = std::sync::OnceLock::new();
+    RUNS.get_or_init(|| {
+        let scene = LabScene::lift();
+        let handles: Vec<_> = [1u64, 2, 3]
+            .into_iter()
+            .map(|seed| {
+                let scene = scene.clone();
+                std::thread::spawn(move || {
+                    let opts = LabOptions { seconds: 300.0, seed, ..LabOptions::default() };
+                    let mut q = Qlmpc::new(scene.controller_config(seed));
+                    let learned = simulate(&scene, &opts, &mut q, &mut |_| {}).trace;
+                    let mut f = FixedImpedance::new(scene.controller_config(seed));
+                    let fixed = simulate(&scene, &opts, &mut f, &mut |_| {}).trace;
+                    ClaimRun { seed, learned, fixed }
+                })
+            })
+            .collect();
+        handles.into_iter().map(|h| h.join().unwrap()).collect()
+    })
+}
+
+/// The force half of the learning claim: over the last 60 s of a 300 s run the
+/// Q-LMPVIC's RMS human force is below its first 60 s and below `fixed`'s, for three
+/// seeds. Measured: 17.1 / 17.4 / 16.4 N against 18.9 / 19.2 / 18.7 N (first minutes
+/// 28.0 / 26.7 / 24.8 N).
 #[test]
-#[ignore = "Q-LMPVIC does not yet beat the fixed baseline on the lab (README, Status)"]
-fn qlmpvic_learns_to_beat_fixed_without_oscillating() {
-    let scene = LabScene::lift();
-    for seed in [1, 2, 3] {
-        let opts = LabOptions { seconds: 300.0, seed, ..LabOptions::default() };
-        let mut q = Qlmpc::new(scene.controller_config(seed));
-        let learned = simulate(&scene, &opts, &mut q, &mut |_| {});
-        let mut f = FixedImpedance::new(scene.controller_config(seed));
-        let fixed = simulate(&scene, &opts, &mut f, &mut |_| {});
-        let first = rms_force_between(&learned.trace, 0.0, 60.0);
-        let last = rms_force_between(&learned.trace, 240.0, 300.0);
-        let fixed_last = rms_force_between(&fixed.trace, 240.0, 300.0);
-        assert!(last < first, "seed {seed}: last {last} first {first}");
-        assert!(last < fixed_last, "seed {seed}: last {last} fixed {fixed_last}");
-        let osc = |rows: &[qlmpvic_sim::metrics::TraceRow]| {
-            let tail: Vec<_> = rows.iter().filter(|r| r.t >= 240.0).collect();
-            let v: Vec<f64> = tail.iter().map(|r| r.xdot).collect();
-            let m: Vec<bool> = tail.iter().map(|r| r.dwelling).collect();
-            sign_changes(&v, &m, OSCILLATION_SPEED)
-        };
-        // Margin: 2 extra sign changes per minute (one small settling wobble every 10 dwells).
-        assert!(osc(&learned.trace) <= osc(&fixed.trace) + 2, "seed {seed}: oscillations");
+fn qlmpvic_learns_to_need_less_force_than_fixed() {
+    for r in claim_runs() {
+        let first = rms_force_between(&r.learned, 0.0, 60.0);
+        let last = rms_force_between(&r.learned, 240.0, 300.0);
+        let fixed_last = rms_force_between(&r.fixed, 240.0, 300.0);
+        assert!(last < first, "seed {}: last {last} first {first}", r.seed);
+        assert!(last < fixed_last, "seed {}: last {last} fixed {fixed_last}", r.seed);
+    }
+}
+
+/// The oscillation half. It does not hold yet (see README, "Status"): in the last
+/// minute the velocity changes sign 22-28 times during dwells (about 1.5 per dwell,
+/// mostly one overshoot on arrival) against 0 for `fixed`, which lags the human and
+/// never overshoots. Run with `cargo test --release -- --ignored`.
+#[test]
+#[ignore = "Q-LMPVIC still overshoots on arrival in dwells (README, Status)"]
+fn qlmpvic_does_not_buy_it_with_oscillation() {
+    let osc = |rows: &[qlmpvic_sim::metrics::TraceRow]| {
+        let tail: Vec<_> = rows.iter().filter(|r| r.t >= 240.0).collect();
+        let v: Vec<f64> = tail.iter().map(|r| r.xdot).collect();
+        let m: Vec<bool> = tail.iter().map(|r| r.dwelling).collect();
+        sign_changes(&v, &m, OSCILLATION_SPEED)
+    };
+    for r in claim_runs() {
+        // Margin: 2 extra sign changes per minute (one small settling wobble every 7 dwells).
+        assert!(osc(&r.learned) <= osc(&r.fixed) + 2, "seed {}: oscillations {} vs {}", r.seed, osc(&r.learned), osc(&r.fixed));
     }
 }

@@ -16,6 +16,8 @@ fn main() {
     if let Some(v) = env("QL_WARMUP") { cfg.warmup_transitions = v as usize; }
     if let Some(v) = env("QL_LIE") { cfg.lie_periods = v as usize; }
     if let Some(v) = env("QL_P1") { cfg.p1 = v; }
+    if let Some(v) = env("QL_REGION") { cfg.lyapunov_region_force = v; }
+    if let Some(v) = env("QL_BOUND_ACTOR") { cfg.bound_actor = v != 0.0; }
     if let Some(v) = env("QL_REACH") { cfg.setpoint_reach = v; }
     if let Some(v) = env("QL_HOLD") { cfg.warmup_damping_hold = v as usize; }
     let opts = LabOptions { seconds: secs, seed, ..LabOptions::default() };

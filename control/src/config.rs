@@ -104,8 +104,11 @@ pub struct QlmpcConfig {
     /// paper does not say; without the region U-bar is bang-bang around the dead-band
     /// (Sontag's law saturates for any small force) and the robot wobbles in dwells.
     pub lyapunov_region_force: f64,
-    /// Apply U-bar to the actor's executed command as well as to the MPC's first input
-    /// (the actor only approximates the MPC answer; U-bar is the admissible set at z).
+    /// Apply U-bar to the actor's executed command as well as to the MPC's first input.
+    /// Off by default: on the lab it lowered the force further on two seeds out of
+    /// three, but on the third a wrong-signed bound at a state the model had not seen
+    /// pinned the setpoint at a wall while the human pulled the other way with 77 N.
+    /// Bounds from a learned model must not be able to lock the robot against the human.
     pub bound_actor: bool,
     /// Lyapunov weights P1 (velocity) and P2 (force), eq. 32.
     pub p1: f64,
@@ -161,7 +164,7 @@ impl Default for QlmpcConfig {
             impedance: AxisImpedance::default(),
             lie_periods: 7,
             lyapunov_region_force: 15.0,
-            bound_actor: true,
+            bound_actor: false,
             p1: 1e-5,
             p2: 4e-4,
             cem: CemConfig::default(),

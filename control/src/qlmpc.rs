@@ -10,8 +10,8 @@
 //!    at each state (eq. 11-13, 31, 85-87) bounding the first input,
 //! 4. the actor regresses toward those answers (eq. 72-75).
 //!
-//! The actor's executed command is held inside U-bar at the current state too
-//! (`QlmpcConfig::bound_actor`), so the Lyapunov bound applies to what the robot does.
+//! Optionally (`QlmpcConfig::bound_actor`, off by default, see there) the actor's
+//! executed command is held inside U-bar at the current state too.
 //!
 //! The MPC cost of a sequence is sum_t gamma^t (f_h,t+1 / f_ref)^2 along the ensemble
 //! rollout plus gamma^H Q(z_H, pi(z_H)) (section 2.7). If the actor's output is not
