@@ -8,4 +8,5 @@ pub mod fmu;
 pub mod human;
 pub mod lab;
 pub mod metrics;
+pub mod panda;
 pub mod sensor;

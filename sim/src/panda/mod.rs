@@ -1,0 +1,19 @@
+//! The Franka Emika Panda (issue "Rapier Panda simulator"; in progress): the arm
+//! model read from assets/panda/panda.urdf and its kinematics. The rapier world,
+//! the 1 kHz impedance loop and the scenes come next.
+
+pub mod kinematics;
+pub mod model;
+
+pub use model::{ArmModel, JointKind, Limits};
+
+/// The ready pose q = [0, -pi/4, 0, -3pi/4, 0, pi/2, pi/4] [rad].
+pub const READY_POSE: [f64; 7] = [
+    0.0,
+    -std::f64::consts::FRAC_PI_4,
+    0.0,
+    -3.0 * std::f64::consts::FRAC_PI_4,
+    0.0,
+    std::f64::consts::FRAC_PI_2,
+    std::f64::consts::FRAC_PI_4,
+];
