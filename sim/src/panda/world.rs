@@ -1,0 +1,246 @@
+//! The Panda in rapier: the URDF loaded as one multibody with a fixed base, in a
+//! z-up world stepped at 1 kHz, joint motors in position mode and gravity
+//! compensation.
+//!
+//! Choices (see DESIGN.md, section 4, for the loader's gotchas):
+//! * Gravity compensation is ideal: the arm's own links have gravity scale 0, which is
+//!   what the Panda's model-based compensation g(q) achieves on the robot. Payloads and
+//!   tools attached later keep their weight unless the scene says the controller knows it.
+//! * Joint motors: rapier's acceleration-based position motors (mass-independent gains)
+//!   with natural frequency 20 Hz and damping ratio 1, force-limited to the URDF's
+//!   effort limits (87 Nm joints 1-4, 12 Nm joints 5-7; the loader ignores them).
+//! * Joints start at q = 0, outside joint 4's limits: [`PandaWorld::set_joint_positions`]
+//!   places the ready pose before the first step.
+
+use std::path::Path;
+
+use nalgebra::{Isometry3, Quaternion, Translation3, UnitQuaternion};
+use rapier3d::prelude::*;
+use rapier3d_urdf::{UrdfLoaderOptions, UrdfMultibodyOptions, UrdfRobot};
+
+use super::model::{ArmModel, JointKind};
+
+/// Motor natural frequency [Hz] and damping ratio.
+pub const MOTOR_HZ: f64 = 20.0;
+pub const MOTOR_DAMPING_RATIO: f64 = 1.0;
+
+pub struct PandaWorld {
+    pub world: PhysicsWorld,
+    pub model: ArmModel,
+    /// The rigid body of each link of `model.links`.
+    chain: Vec<RigidBodyHandle>,
+    /// For each actuated joint, the rigid body of its child link.
+    actuated: Vec<RigidBodyHandle>,
+    effort: Vec<f64>,
+    /// Every rigid body of the robot (chain, hand, fingers).
+    bodies: Vec<RigidBodyHandle>,
+}
+
+fn to_na(p: &Pose) -> Isometry3<f64> {
+    let (t, r) = (p.translation, p.rotation);
+    Isometry3::from_parts(
+        Translation3::new(t.x as f64, t.y as f64, t.z as f64),
+        UnitQuaternion::from_quaternion(Quaternion::new(r.w as f64, r.x as f64, r.y as f64, r.z as f64)),
+    )
+}
+
+impl PandaWorld {
+    /// Loads `urdf` (the same file `model` was read from) into a fresh world with time
+    /// step `dt` [s]. Every link of the model's chain must become a rigid body.
+    pub fn load(urdf: &Path, model: ArmModel, dt: f64) -> Result<Self, String> {
+        let options = UrdfLoaderOptions {
+            create_colliders_from_collision_shapes: true,
+            create_colliders_from_visual_shapes: false,
+            apply_imported_mass_props: true,
+            make_roots_fixed: true,
+            // Named frames (flange, TCP) must stay links of their own.
+            squeeze_empty_fixed_links: false,
+            ..UrdfLoaderOptions::default()
+        };
+        let (robot, description) =
+            UrdfRobot::from_file(urdf, options, None).map_err(|e| format!("{}: {e}", urdf.display()))?;
+        let names: Vec<String> = robot.links.iter().map(|l| description.links[l.urdf_link_index].name.clone()).collect();
+        let mut world = PhysicsWorld::new();
+        world.gravity = Vector::new(0.0, 0.0, -9.81);
+        world.integration_parameters.dt = dt as Real;
+        let handles = robot.insert_using_multibody_joints(
+            &mut world.bodies,
+            &mut world.colliders,
+            &mut world.multibody_joints,
+            UrdfMultibodyOptions::DISABLE_SELF_CONTACTS,
+        );
+        let body_of = |name: &str| -> Result<RigidBodyHandle, String> {
+            names
+                .iter()
+                .position(|n| n == name)
+                .map(|i| handles.links[i].body)
+                .ok_or_else(|| format!("{}: link '{name}' did not become a rigid body", urdf.display()))
+        };
+        let chain = model.links.iter().map(|l| body_of(l)).collect::<Result<Vec<_>, _>>()?;
+        let mut actuated = Vec::new();
+        let mut effort = Vec::new();
+        for (j, body) in model.joints.iter().zip(&chain) {
+            if let JointKind::Revolute { limits, .. } = &j.kind {
+                actuated.push(*body);
+                effort.push(limits.effort);
+            }
+        }
+        let bodies = handles.links.iter().map(|l| l.body).collect();
+        let mut w = PandaWorld { world, model, chain, actuated, effort, bodies };
+        w.set_gravity_compensation(true);
+        let n = w.model.dof();
+        w.set_joint_positions(&vec![0.0; n]);
+        Ok(w)
+    }
+
+    /// Ideal gravity compensation of the robot's own links on or off.
+    pub fn set_gravity_compensation(&mut self, on: bool) {
+        for h in &self.bodies {
+            if let Some(b) = self.world.bodies.get_mut(*h) {
+                b.set_gravity_scale(if on { 0.0 } else { 1.0 }, true);
+            }
+        }
+    }
+
+    fn with_joint<R>(&mut self, k: usize, f: impl FnOnce(&mut MultibodyJoint) -> R) -> R {
+        let id = *self.world.multibody_joints.rigid_body_link(self.actuated[k]).expect("actuated link is in the multibody");
+        let mb = self.world.multibody_joints.get_multibody_mut(id.multibody).expect("multibody");
+        f(&mut mb.link_mut(id.id).expect("link").joint)
+    }
+
+    fn refresh(&mut self) {
+        let id = *self.world.multibody_joints.rigid_body_link(self.actuated[0]).expect("multibody link");
+        let mb = self.world.multibody_joints.get_multibody_mut(id.multibody).expect("multibody");
+        mb.forward_kinematics(&self.world.bodies, false);
+        mb.update_rigid_bodies(&mut self.world.bodies, false);
+    }
+
+    /// Places the arm at `q` (at rest) and holds it there with the motors.
+    pub fn set_joint_positions(&mut self, q: &[f64]) {
+        assert_eq!(q.len(), self.actuated.len());
+        for (k, &qk) in q.iter().enumerate() {
+            self.with_joint(k, |j| {
+                let now = j.coords()[3];
+                j.apply_displacement(&[qk as Real - now]);
+            });
+        }
+        {
+            let id = *self.world.multibody_joints.rigid_body_link(self.actuated[0]).expect("multibody link");
+            let mb = self.world.multibody_joints.get_multibody_mut(id.multibody).expect("multibody");
+            mb.generalized_velocity_mut().fill(0.0);
+        }
+        self.refresh();
+        self.set_targets(q);
+    }
+
+    /// Motor position targets [rad].
+    pub fn set_targets(&mut self, q: &[f64]) {
+        let w = 2.0 * std::f64::consts::PI * MOTOR_HZ;
+        let (k, d) = ((w * w) as Real, (2.0 * MOTOR_DAMPING_RATIO * w) as Real);
+        for (i, &qi) in q.iter().enumerate() {
+            let effort = self.effort[i] as Real;
+            self.with_joint(i, |j| {
+                j.data.set_motor_position(JointAxis::AngX, qi as Real, k, d);
+                j.data.set_motor_max_force(JointAxis::AngX, effort);
+            });
+        }
+    }
+
+    pub fn joint_positions(&mut self) -> Vec<f64> {
+        (0..self.actuated.len()).map(|k| self.with_joint(k, |j| j.coords()[3] as f64)).collect()
+    }
+
+    /// Pose of link `i` of the chain (`model.links[i]`) in the world.
+    pub fn link_pose(&self, i: usize) -> Isometry3<f64> {
+        to_na(self.world.bodies[self.chain[i]].position())
+    }
+
+    /// The tool pose (last link of the chain).
+    pub fn tool_pose(&self) -> Isometry3<f64> {
+        self.link_pose(self.chain.len() - 1)
+    }
+
+    pub fn step(&mut self) {
+        self.world.step();
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::panda::kinematics::link_poses;
+    use crate::panda::READY_POSE;
+
+    fn assets() -> std::path::PathBuf {
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("../assets")
+    }
+
+    fn load() -> PandaWorld {
+        let model = ArmModel::panda(&assets()).unwrap();
+        PandaWorld::load(&assets().join("panda/panda.urdf"), model, 1e-3).unwrap()
+    }
+
+    #[test]
+    fn forward_kinematics_matches_rapier_link_poses() {
+        let mut w = load();
+        let mut rng = qlmpvic_control::rng::Rng::new(8);
+        let limits = w.model.limits();
+        let mut worst: f64 = 0.0;
+        for _ in 0..20 {
+            let q: Vec<f64> = limits.iter().map(|l| rng.range(l.lower, l.upper)).collect();
+            w.set_joint_positions(&q);
+            let ours = link_poses(&w.model, &q);
+            for (i, p) in ours.iter().enumerate() {
+                let theirs = w.link_pose(i);
+                worst = worst.max((theirs.translation.vector - p.translation.vector).norm());
+                assert!(theirs.rotation.angle_to(&p.rotation) < 1e-5, "link {i} rotation");
+            }
+        }
+        // rapier3d is f32: 1e-6 m is a few ulps at 1 m.
+        assert!(worst < 1e-6, "worst position difference {worst} m");
+    }
+
+    #[test]
+    fn with_gravity_compensation_and_no_human_the_tcp_stays_put() {
+        let mut w = load();
+        w.set_joint_positions(&READY_POSE);
+        let start = w.tool_pose().translation.vector;
+        for _ in 0..10_000 {
+            w.step();
+        }
+        let drift = (w.tool_pose().translation.vector - start).norm();
+        assert!(drift < 1e-3, "TCP drifted {drift} m in 10 s");
+        let q = w.joint_positions();
+        assert!(q.iter().zip(&READY_POSE).all(|(a, b)| (a - b).abs() < 1e-3), "{q:?}");
+        // Without the compensation the same motors let the arm sag measurably.
+        let mut w = load();
+        w.set_joint_positions(&READY_POSE);
+        w.set_gravity_compensation(false);
+        for _ in 0..2_000 {
+            w.step();
+        }
+        let sag = (w.tool_pose().translation.vector - start).norm();
+        assert!(sag > 2e-4 && sag > 10.0 * drift, "sag {sag} m vs drift {drift} m");
+    }
+
+    #[test]
+    fn motors_move_the_arm_to_new_targets_within_their_limits() {
+        let mut w = load();
+        w.set_joint_positions(&READY_POSE);
+        let mut target = READY_POSE;
+        target[0] += 0.3;
+        target[3] += 0.2;
+        target[6] -= 0.4;
+        w.set_targets(&target);
+        let t0 = w.tool_pose().translation.vector;
+        for _ in 0..1000 {
+            w.step();
+        }
+        let q = w.joint_positions();
+        for k in 0..7 {
+            assert!((q[k] - target[k]).abs() < 2e-3, "joint {}: {} vs {}", k + 1, q[k], target[k]);
+        }
+        let moved = (w.tool_pose().translation.vector - t0).norm();
+        assert!(moved > 0.05, "the TCP moved only {moved} m");
+    }
+}
