@@ -48,6 +48,71 @@ pub fn jacobian(model: &ArmModel, q: &[f64]) -> Matrix6xX<f64> {
     jac
 }
 
+/// Settings of the damped-least-squares IK step.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct IkSettings {
+    /// Damping lambda of (J J^T + lambda^2 I)^-1 [m].
+    pub damping: f64,
+    /// Gain of the null-space pull toward the rest pose, per step.
+    pub null_gain: f64,
+    /// Distance kept from the joint limits [rad].
+    pub limit_margin: f64,
+}
+
+impl Default for IkSettings {
+    fn default() -> Self {
+        IkSettings { damping: 0.02, null_gain: 2e-3, limit_margin: 0.02 }
+    }
+}
+
+/// One damped-least-squares step from `q` toward the tool pose `target`:
+/// dq = J^T (J J^T + lambda^2 I)^-1 e + (I - J+ J) k (q_rest - q), each joint's change
+/// limited to `max_step[i]` and the result kept inside the limits (minus the margin).
+/// The error e stacks the position error and the rotation error as a rotation vector.
+pub fn dls_step(model: &ArmModel, q: &[f64], target: &Isometry3<f64>, rest: &[f64], max_step: &[f64], s: &IkSettings) -> Vec<f64> {
+    use nalgebra::{DMatrix, DVector, Matrix6, Vector6};
+    let cur = tool_pose(model, q);
+    let dp = target.translation.vector - cur.translation.vector;
+    let dr = (target.rotation * cur.rotation.inverse()).scaled_axis();
+    let e = Vector6::new(dp.x, dp.y, dp.z, dr.x, dr.y, dr.z);
+    let jac = jacobian(model, q);
+    let a: Matrix6<f64> = &jac * jac.transpose() + Matrix6::identity() * (s.damping * s.damping);
+    let Some(a_inv) = a.try_inverse() else {
+        return q.to_vec();
+    };
+    let pinv: DMatrix<f64> = jac.transpose() * DMatrix::from_column_slice(6, 6, a_inv.as_slice());
+    let n = q.len();
+    let mut dq: DVector<f64> = &pinv * DVector::from_column_slice(e.as_slice());
+    let null = DMatrix::<f64>::identity(n, n) - &pinv * &jac;
+    let pull = DVector::from_iterator(n, (0..n).map(|i| s.null_gain * (rest[i] - q[i])));
+    dq += null * pull;
+    let limits = model.limits();
+    (0..n)
+        .map(|i| {
+            let step = dq[i].clamp(-max_step[i], max_step[i]);
+            (q[i] + step).clamp(limits[i].lower + s.limit_margin, limits[i].upper - s.limit_margin)
+        })
+        .collect()
+}
+
+/// Joint positions that put the tool at `target`, from `start` (offline: many steps).
+pub fn solve_ik(model: &ArmModel, start: &[f64], target: &Isometry3<f64>, rest: &[f64]) -> Result<Vec<f64>, String> {
+    // With the null-space pull first, then without it: with the damped pseudo-inverse
+    // the pull leaks slightly into the task and would leave a small residual.
+    let s = IkSettings::default();
+    let exact = IkSettings { null_gain: 0.0, ..s };
+    let big = vec![0.05; start.len()];
+    let mut q = start.to_vec();
+    for k in 0..5000 {
+        q = dls_step(model, &q, target, rest, &big, if k < 4000 { &s } else { &exact });
+    }
+    let err = (tool_pose(model, &q).translation.vector - target.translation.vector).norm();
+    if err > 1e-4 {
+        return Err(format!("the tool cannot reach {:?} (1e-4 m): {err:.4} m off", target.translation.vector.as_slice()));
+    }
+    Ok(q)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -95,6 +160,23 @@ mod tests {
                 }
             }
         }
+    }
+
+    #[test]
+    fn ik_reaches_poses_and_refuses_unreachable_ones() {
+        let m = panda();
+        let ready = tool_pose(&m, &READY);
+        let mut target = ready;
+        target.translation.vector += nalgebra::Vector3::new(0.1, -0.05, -0.15);
+        let q = solve_ik(&m, &READY, &target, &READY).unwrap();
+        let got = tool_pose(&m, &q);
+        assert!((got.translation.vector - target.translation.vector).norm() < 1e-6);
+        assert!(got.rotation.angle_to(&target.rotation) < 1e-5);
+        let limits = m.limits();
+        assert!(q.iter().zip(&limits).all(|(v, l)| *v > l.lower && *v < l.upper));
+        let mut far = ready;
+        far.translation.vector.x = 2.0;
+        assert!(solve_ik(&m, &READY, &far, &READY).is_err());
     }
 
     #[test]

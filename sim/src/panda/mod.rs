@@ -4,6 +4,7 @@
 
 pub mod kinematics;
 pub mod model;
+pub mod plant;
 pub mod scene;
 pub mod world;
 

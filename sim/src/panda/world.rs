@@ -7,8 +7,10 @@
 //!   what the Panda's model-based compensation g(q) achieves on the robot. Payloads and
 //!   tools attached later keep their weight unless the scene says the controller knows it.
 //! * Joint motors: rapier's acceleration-based position motors (mass-independent gains)
-//!   with natural frequency 20 Hz and damping ratio 1, force-limited to the URDF's
+//!   with natural frequency 50 Hz and damping ratio 1 (20 Hz let the human's force on the
+//!   hand and the delayed human feedback shake the arm apart), force-limited to the URDF's
 //!   effort limits (87 Nm joints 1-4, 12 Nm joints 5-7; the loader ignores them).
+//! * The arm's bodies never sleep: a resting arm must answer new motor targets.
 //! * Joints start at q = 0, outside joint 4's limits: [`PandaWorld::set_joint_positions`]
 //!   places the ready pose before the first step.
 
@@ -20,8 +22,11 @@ use rapier3d_urdf::{UrdfLoaderOptions, UrdfMultibodyOptions, UrdfRobot};
 
 use super::model::{ArmModel, JointKind};
 
+/// Finger opening at start [m].
+pub const FINGER_OPEN: f64 = 0.04;
+
 /// Motor natural frequency [Hz] and damping ratio.
-pub const MOTOR_HZ: f64 = 20.0;
+pub const MOTOR_HZ: f64 = 50.0;
 pub const MOTOR_DAMPING_RATIO: f64 = 1.0;
 
 pub struct PandaWorld {
@@ -32,8 +37,9 @@ pub struct PandaWorld {
     /// For each actuated joint, the rigid body of its child link.
     actuated: Vec<RigidBodyHandle>,
     effort: Vec<f64>,
-    /// Every rigid body of the robot (chain, hand, fingers).
+    /// Every rigid body of the robot (chain, hand, fingers), with its link name.
     bodies: Vec<RigidBodyHandle>,
+    names: Vec<String>,
 }
 
 fn to_na(p: &Pose) -> Isometry3<f64> {
@@ -85,12 +91,41 @@ impl PandaWorld {
                 effort.push(limits.effort);
             }
         }
-        let bodies = handles.links.iter().map(|l| l.body).collect();
-        let mut w = PandaWorld { world, model, chain, actuated, effort, bodies };
+        let bodies: Vec<RigidBodyHandle> = handles.links.iter().map(|l| l.body).collect();
+        // A resting arm must still answer new motor targets: it never sleeps.
+        for h in &bodies {
+            if let Some(b) = world.bodies.get_mut(*h) {
+                *b.activation_mut() = RigidBodyActivation::cannot_sleep();
+            }
+        }
+        let mut w = PandaWorld { world, model, chain, actuated, effort, bodies, names };
         w.set_gravity_compensation(true);
+        w.set_gripper(FINGER_OPEN);
         let n = w.model.dof();
         w.set_joint_positions(&vec![0.0; n]);
         Ok(w)
+    }
+
+    /// The rigid body of the link called `name`.
+    pub fn body(&self, name: &str) -> Option<RigidBodyHandle> {
+        self.names.iter().position(|n| n == name).map(|i| self.bodies[i])
+    }
+
+    /// Both fingers to `opening` [m] each (0 closed, 0.04 open) with position motors;
+    /// free fingers of 15 g rattling against their limits make the multibody stiff.
+    pub fn set_gripper(&mut self, opening: f64) {
+        let w = 2.0 * std::f64::consts::PI * MOTOR_HZ;
+        let (k, d) = ((w * w) as Real, (2.0 * MOTOR_DAMPING_RATIO * w) as Real);
+        for name in ["panda_leftfinger", "panda_rightfinger"] {
+            let Some(body) = self.body(name) else { continue };
+            let Some(id) = self.world.multibody_joints.rigid_body_link(body).copied() else { continue };
+            if let Some(mb) = self.world.multibody_joints.get_multibody_mut(id.multibody) {
+                if let Some(link) = mb.link_mut(id.id) {
+                    link.joint.data.set_motor_position(JointAxis::LinX, opening.clamp(0.0, 0.04) as Real, k, d);
+                    link.joint.data.set_motor_max_force(JointAxis::LinX, 20.0);
+                }
+            }
+        }
     }
 
     /// Ideal gravity compensation of the robot's own links on or off.
