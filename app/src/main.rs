@@ -4,6 +4,7 @@ mod bench;
 mod fmu;
 mod output;
 mod run;
+mod run_panda;
 
 use clap::{Parser, Subcommand};
 

@@ -4,7 +4,8 @@ use std::path::PathBuf;
 
 use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
-use qlmpvic_control::{ControllerKind, HighLevelController};
+use qlmpvic_control::{ControllerKind, ControllerStats, HighLevelController};
+use qlmpvic_sim::metrics::Metrics;
 use qlmpvic_sim::fmu::FmuController;
 use qlmpvic_sim::human::Subject;
 use qlmpvic_sim::lab::{self, LabOptions, LabScene};
@@ -15,12 +16,21 @@ use crate::{bounded_f64, CliError};
 
 #[derive(Args, Clone, Debug)]
 pub struct RunArgs {
-    /// Plant: `lab` (1-DoF pHRC model of the paper's section 2.2).
+    /// Plant: `lab` (1-DoF pHRC model of the paper's section 2.2) or `panda` (the
+    /// Franka Emika Panda in rapier, 1 kHz admittance and IK).
     #[arg(long, default_value = "lab")]
     pub plant: String,
-    /// Scene (task and virtual walls): `lift` (the paper's scenario i).
+    /// Scene: `lift` (the paper's scenario i); on the panda also `sealing-gun`
+    /// (scenario ii) or a scene file (.toml, see assets/scenes/).
     #[arg(long, default_value = "lift")]
     pub scene: String,
+    /// Panda: also apply the human's force to the hand body in rapier (experimental,
+    /// see sim/src/panda/plant.rs).
+    #[arg(long)]
+    pub human_force_on_arm: bool,
+    /// Folder with panda/panda.urdf and scenes/ (default: the checkout's assets/).
+    #[arg(long)]
+    pub assets: Option<PathBuf>,
     /// High-level controller: qlmpvic, mbrlc or fixed.
     #[arg(long, default_value = "qlmpvic")]
     pub controller: String,
@@ -58,7 +68,7 @@ pub struct RunArgs {
 }
 
 
-fn subject_of(a: &RunArgs) -> Subject {
+pub fn subject_of(a: &RunArgs) -> Subject {
     let mut s = Subject::default();
     if let Some(k) = a.human_stiffness {
         s.stiffness = k;
@@ -69,20 +79,23 @@ fn subject_of(a: &RunArgs) -> Subject {
     s
 }
 
-/// Builds the controller named in `a`, loading weights when asked.
+/// Builds the controller named in `a` for the lab scene, loading weights when asked.
 pub fn build_controller(a: &RunArgs, scene: &LabScene) -> Result<Box<dyn HighLevelController>, CliError> {
+    build_controller_with(a, scene.controller_config(a.seed))
+}
+
+/// Builds the controller named in `a` on `cfg`, loading weights when asked.
+pub fn build_controller_with(a: &RunArgs, cfg: qlmpvic_control::QlmpcConfig) -> Result<Box<dyn HighLevelController>, CliError> {
     if let Some(fmu) = &a.controller_fmu {
         if a.save_weights.is_some() {
             return Err(CliError::usage("--save-weights: the weights of an FMU controller stay inside the FMU"));
         }
-        let cfg = scene.controller_config(a.seed);
         let c = FmuController::load(fmu, &cfg, a.weights.as_deref())
             .map_err(|e| CliError::usage(format!("--controller-fmu {}: {e}", fmu.display())))?;
         return Ok(Box::new(c));
     }
     let kind = ControllerKind::parse(&a.controller)
         .ok_or_else(|| CliError::usage(format!("--controller: unknown controller '{}' (qlmpvic, mbrlc, fixed)", a.controller)))?;
-    let cfg = scene.controller_config(a.seed);
     if kind != ControllerKind::Qlmpvic && (a.weights.is_some() || a.save_weights.is_some()) {
         return Err(CliError::usage("--weights/--save-weights: only the qlmpvic controller has weights files"));
     }
@@ -94,23 +107,28 @@ pub fn build_controller(a: &RunArgs, scene: &LabScene) -> Result<Box<dyn HighLev
     Ok(c)
 }
 
-pub fn run(a: RunArgs) -> Result<(), CliError> {
-    if a.plant != "lab" {
-        return Err(CliError::usage(format!(
-            "--plant: unknown plant '{}' (available: lab; the rapier Panda plant is not built yet)",
-            a.plant
-        )));
-    }
-    let scene = LabScene::by_name(&a.scene).map_err(|e| CliError::usage(format!("--scene: {e}")))?;
-    let mut controller = build_controller(&a, &scene)?;
-    ensure_dir(&a.out)?;
-    let total = a.pretrain_seconds + a.seconds;
-    let bar = if total > 1.0 { ProgressBar::new(total.ceil() as u64) } else { ProgressBar::hidden() };
+/// The run's progress bar on stderr, hidden for runs of a second or less.
+pub fn progress_bar(total_seconds: f64) -> ProgressBar {
+    let bar = if total_seconds > 1.0 { ProgressBar::new(total_seconds.ceil() as u64) } else { ProgressBar::hidden() };
     bar.set_style(
         ProgressStyle::with_template("{msg:>10} [{bar:40}] {pos}/{len} sim s  {elapsed} elapsed, eta {eta}")
             .unwrap()
             .progress_chars("=> "),
     );
+    bar
+}
+
+pub fn run(a: RunArgs) -> Result<(), CliError> {
+    match a.plant.as_str() {
+        "lab" => {}
+        "panda" => return crate::run_panda::run(a),
+        other => return Err(CliError::usage(format!("--plant: unknown plant '{other}' (lab, panda)"))),
+    }
+    let scene = LabScene::by_name(&a.scene).map_err(|e| CliError::usage(format!("--scene: {e}")))?;
+    let mut controller = build_controller(&a, &scene)?;
+    ensure_dir(&a.out)?;
+    let total = a.pretrain_seconds + a.seconds;
+    let bar = progress_bar(total);
     let subject = subject_of(&a);
     if a.pretrain_seconds > 0.0 {
         bar.set_message("pretrain");
@@ -129,16 +147,33 @@ pub fn run(a: RunArgs) -> Result<(), CliError> {
         // build_controller checked that the kind has weights.
         write_atomic(p, &controller.weights().unwrap_or_default())?;
     }
-    let m = &out.metrics;
-    let st = &out.stats;
-    let run_json = json!({
-        "scene": scene.name,
+    let run_json = summary_json(&a, &scene.name, controller.name(), out.sim_seconds, out.wall_seconds, &out.metrics, &out.stats, &out.subject);
+    write_atomic(&a.out.join("trace.csv"), &trace_csv(&out.trace, None))?;
+    write_atomic(&a.out.join("run.json"), serde_json::to_string_pretty(&run_json).unwrap().as_bytes())?;
+    report(&a, &scene.name, controller.name(), &out.metrics, &out.stats);
+    Ok(())
+}
+
+/// run.json's fields, common to every plant.
+#[allow(clippy::too_many_arguments)]
+pub fn summary_json(
+    a: &RunArgs,
+    scene: &str,
+    controller: &str,
+    sim_seconds: f64,
+    wall_seconds: f64,
+    m: &Metrics,
+    st: &ControllerStats,
+    subject: &Subject,
+) -> serde_json::Value {
+    json!({
+        "scene": scene,
         "plant": a.plant,
-        "controller": controller.name(),
+        "controller": controller,
         "seed": a.seed,
-        "sim_seconds": out.sim_seconds,
+        "sim_seconds": sim_seconds,
         "pretrain_seconds": a.pretrain_seconds,
-        "wall_seconds": out.wall_seconds,
+        "wall_seconds": wall_seconds,
         "learning": !a.freeze,
         "rms_force_n": m.rms_force_n,
         "mean_abs_force_n": m.mean_abs_force_n,
@@ -154,19 +189,19 @@ pub fn run(a: RunArgs) -> Result<(), CliError> {
         "unsafe_input_events": st.unsafe_input_events,
         "fallback_events": st.fallback_events,
         "subject": {
-            "stiffness": out.subject.stiffness, "damping": out.subject.damping, "mass": out.subject.mass,
-            "reaction_delay_s": out.subject.reaction_delay, "fatigue_per_min": out.subject.fatigue_per_min,
-            "tempo": out.subject.tempo, "dwell_scale": out.subject.dwell_scale,
+            "stiffness": subject.stiffness, "damping": subject.damping, "mass": subject.mass,
+            "reaction_delay_s": subject.reaction_delay, "fatigue_per_min": subject.fatigue_per_min,
+            "tempo": subject.tempo, "dwell_scale": subject.dwell_scale,
         },
         "version": env!("CARGO_PKG_VERSION"),
-    });
-    write_atomic(&a.out.join("trace.csv"), &trace_csv(&out.trace))?;
-    write_atomic(&a.out.join("run.json"), serde_json::to_string_pretty(&run_json).unwrap().as_bytes())?;
+    })
+}
+
+/// The one-line summary on stderr.
+pub fn report(a: &RunArgs, scene: &str, controller: &str, m: &Metrics, st: &ControllerStats) {
     eprintln!(
-        "{} on {}/{}: rms force {:.2} N, peak {:.1} N, oscillations {}, {} train events ({:.1} ms each) -> {}",
-        controller.name(),
+        "{controller} on {}/{scene}: rms force {:.2} N, peak {:.1} N, oscillations {}, {} train events ({:.1} ms each) -> {}",
         a.plant,
-        scene.name,
         m.rms_force_n,
         m.peak_force_n,
         m.oscillations,
@@ -174,6 +209,5 @@ pub fn run(a: RunArgs) -> Result<(), CliError> {
         st.mean_train_event_ms(),
         a.out.display()
     );
-    Ok(())
 }
 

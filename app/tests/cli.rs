@@ -78,3 +78,27 @@ fn weights_round_trip_through_the_cli() {
     assert_eq!(json["train_events"], 0);
     let _ = std::fs::remove_dir_all(&out);
 }
+
+#[test]
+fn run_on_the_panda_writes_the_arm_columns_and_reports_bad_scenes() {
+    let out = tmpdir("panda");
+    let st = qlmpvic().args(["run", "--plant", "panda", "--scene", "lift", "--controller", "fixed", "--seconds", "5", "--seed", "1"]).arg("--out").arg(&out).output().unwrap();
+    assert!(st.status.success(), "{}", String::from_utf8_lossy(&st.stderr));
+    let csv = std::fs::read_to_string(out.join("trace.csv")).unwrap();
+    assert!(csv.lines().next().unwrap().ends_with("tcp_x,tcp_y,tcp_z,q1,q2,q3,q4,q5,q6,q7"));
+    assert_eq!(csv.lines().count(), 1 + 500);
+    let json: serde_json::Value = serde_json::from_slice(&std::fs::read(out.join("run.json")).unwrap()).unwrap();
+    assert_eq!(json["plant"], "panda");
+    assert_eq!(json["control_steps"], 30);
+    assert!(json["max_wall_violation_m"].as_f64().unwrap() < 0.005);
+    assert!(json["real_time_factor"].as_f64().unwrap() > 0.0);
+    // A scene file with a bad key: one line naming the file and the key, exit code 2.
+    let bad = out.join("bad.toml");
+    let good = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../assets/scenes/lift.toml")).unwrap();
+    std::fs::write(&bad, good.replace("fov_deg = 40.0", "fov_deg = 400.0")).unwrap();
+    let st = qlmpvic().args(["run", "--plant", "panda", "--seconds", "1", "--scene"]).arg(&bad).output().unwrap();
+    let err = String::from_utf8_lossy(&st.stderr);
+    assert_eq!(st.status.code(), Some(2), "{err}");
+    assert!(err.contains("bad.toml") && err.contains("camera.fov_deg") && err.trim().lines().count() == 1, "{err}");
+    let _ = std::fs::remove_dir_all(&out);
+}

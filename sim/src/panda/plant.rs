@@ -2,8 +2,13 @@
 //! admittance at 1 kHz, the high-level controllers at their own period.
 //!
 //! Each 1 ms step:
-//!   the human's force on the hand  f_h = K_h (x_h - x) + D_h (xdot_h - xdot) - M_h a_ref,
-//!     applied to the hand body in rapier at the TCP (the position motors resist it);
+//!   the human's force on the hand  f_h = K_h (x_h - x) + D_h (xdot_h - xdot) - M_h a_ref;
+//!     the arm is position-controlled (50 Hz joint motors), so the force reaches the
+//!     controller through the force sensor. Applying it also to the hand body in rapier
+//!     (`PandaOptions::human_force_on_arm`, at the flange where the handle is) makes joint 6
+//!     run away from its command within seconds for some subjects (seed 1 of `lift` at
+//!     2 s, also with force-based motors of 2000 Nm/rad or 3x the motor damping): an open
+//!     problem, so it is off by default;
 //!   the force sensor per axis      f_s = sensor(f_h) (noise, 30 Hz low-pass, 2 N dead-band);
 //!     the controller sees this, not joint torques;
 //!   the admittance (eq. 1-2)       M xdd + D (xd - xd_d) + K (x - x_d) = f_s, 6 DoF;
@@ -33,6 +38,9 @@ use crate::human::{IntentPath, ScriptedHuman, Subject};
 use crate::metrics::{compute, Metrics, TraceRow};
 use crate::sensor::{ForceSensor, SensorSpec};
 
+/// Joint tracking error that stops a run [rad].
+pub const REFLEX_TRACKING_RAD: f64 = 0.1;
+
 /// How to run the Panda.
 #[derive(Clone, Debug, PartialEq)]
 pub struct PandaOptions {
@@ -43,6 +51,10 @@ pub struct PandaOptions {
     pub dt: f64,
     pub trace_every: usize,
     pub control_period: f64,
+    /// Also apply the human's force to the hand body in rapier (against the position
+    /// motors). Off by default: on some subjects it shakes joint 6 past its 12 Nm within
+    /// seconds (the reflex stops the run); see the module doc.
+    pub human_force_on_arm: bool,
 }
 
 impl Default for PandaOptions {
@@ -55,6 +67,7 @@ impl Default for PandaOptions {
             dt: 1e-3,
             trace_every: 10,
             control_period: 1.0 / 6.0,
+            human_force_on_arm: false,
         }
     }
 }
@@ -158,6 +171,15 @@ pub fn simulate(
     for k in 0..steps {
         let t = k as f64 * opts.dt;
         let q = panda.world.joint_positions();
+        // Reflex, as the real arm's: a joint far from its command (or not finite) means
+        // the loads exceeded the torque limits; stop rather than simulate a wreck.
+        if let Some(j) = (0..q.len()).find(|&j| !((q[j] - q_cmd[j]).abs() < REFLEX_TRACKING_RAD)) {
+            return Err(format!(
+                "reflex at t = {t:.3} s: joint {} is {:.3} rad from its command (torque limit exceeded?)",
+                j + 1,
+                q[j] - q_cmd[j]
+            ));
+        }
         let tcp_pose = tool_pose(&model, &q);
         let tcp = [tcp_pose.translation.x, tcp_pose.translation.y, tcp_pose.translation.z];
         let tcp_vel = [0, 1, 2].map(|i| if k == 0 { 0.0 } else { (tcp[i] - tcp_prev[i]) / opts.dt });
@@ -189,8 +211,11 @@ pub fn simulate(
         {
             let body = &mut panda.world.world.bodies[hand];
             body.reset_forces(false);
-            let at = RVec::new(tcp[0] as f32, tcp[1] as f32, tcp[2] as f32);
-            body.add_force_at_point(RVec::new(f_h[0] as f32, f_h[1] as f32, f_h[2] as f32), at, true);
+            // The human holds the handle on the hand, at the flange.
+            let at = body.position().translation;
+            if opts.human_force_on_arm {
+                body.add_force_at_point(RVec::new(f_h[0] as f32, f_h[1] as f32, f_h[2] as f32), at, true);
+            }
             if gun_weight > 0.0 {
                 let com = body.mass_properties().world_com;
                 body.add_force_at_point(RVec::new(0.0, 0.0, -gun_weight as f32), com, true);

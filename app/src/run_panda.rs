@@ -1,0 +1,85 @@
+//! `qlmpvic run --plant panda`: the controllers on the rapier Panda, one per controlled
+//! axis of the scene, with the same outputs as the lab plus the arm's columns.
+
+use std::path::{Path, PathBuf};
+
+use qlmpvic_control::{ControllerStats, HighLevelController, Interval, QlmpcConfig};
+use qlmpvic_sim::panda::plant::{simulate, PandaOptions};
+use qlmpvic_sim::panda::scene::PandaScene;
+
+use crate::output::{ensure_dir, trace_csv, write_atomic};
+use crate::run::{build_controller_with, progress_bar, report, subject_of, summary_json, RunArgs};
+use crate::CliError;
+
+/// The assets folder: --assets, else the checkout's assets/, else ./assets.
+pub fn assets_dir(given: Option<&Path>) -> Result<PathBuf, CliError> {
+    let dir = match given {
+        Some(d) => d.to_path_buf(),
+        None => {
+            let checkout = Path::new(env!("CARGO_MANIFEST_DIR")).join("../assets");
+            if checkout.is_dir() { checkout } else { PathBuf::from("assets") }
+        }
+    };
+    if !dir.join("panda/panda.urdf").is_file() {
+        return Err(CliError::usage(format!("--assets {}: no panda/panda.urdf there", dir.display())));
+    }
+    Ok(dir)
+}
+
+/// Sums the axes' counters, keeps the largest step time.
+fn combined(stats: &[ControllerStats]) -> ControllerStats {
+    let mut c = ControllerStats::default();
+    for s in stats {
+        c.control_steps += s.control_steps;
+        c.train_events += s.train_events;
+        c.train_ms_total += s.train_ms_total;
+        c.unsafe_input_events += s.unsafe_input_events;
+        c.fallback_events += s.fallback_events;
+        c.max_control_step_ms = c.max_control_step_ms.max(s.max_control_step_ms);
+    }
+    c
+}
+
+pub fn run(a: RunArgs) -> Result<(), CliError> {
+    let assets = assets_dir(a.assets.as_deref())?;
+    let scene = PandaScene::load(&assets, &a.scene).map_err(|e| CliError::usage(format!("--scene: {e}")))?;
+    let axes = scene.axis_indices().map_err(|e| CliError::usage(format!("--scene: {e}")))?;
+    if a.save_weights.is_some() && axes.len() > 1 {
+        return Err(CliError::usage("--save-weights: the scene controls several axes; save them one scene axis at a time"));
+    }
+    let mut controllers: Vec<Box<dyn HighLevelController>> = Vec::with_capacity(axes.len());
+    for (k, &i) in axes.iter().enumerate() {
+        let w = &scene.walls;
+        // Each axis its own networks: seeds differ per axis.
+        let cfg = QlmpcConfig { setpoint_bounds: Interval::new(w.min[i], w.max[i]), seed: a.seed.wrapping_add(1000 * k as u64), ..QlmpcConfig::default() };
+        controllers.push(build_controller_with(&a, cfg)?);
+    }
+    ensure_dir(&a.out)?;
+    let bar = progress_bar(a.pretrain_seconds + a.seconds);
+    let subject = subject_of(&a);
+    let fail = |e: String| CliError::io(format!("panda: {e}"));
+    if a.pretrain_seconds > 0.0 {
+        bar.set_message("pretrain");
+        let opts = PandaOptions { seconds: a.pretrain_seconds, seed: a.seed.wrapping_add(7919), subject, human_force_on_arm: a.human_force_on_arm, ..PandaOptions::default() };
+        simulate(&assets, &scene, &opts, &mut controllers, &mut |t| bar.set_position(t as u64)).map_err(fail)?;
+    }
+    if a.freeze {
+        controllers.iter_mut().for_each(|c| c.set_learning(false));
+    }
+    bar.set_message("run");
+    let opts = PandaOptions { seconds: a.seconds, seed: a.seed, subject, human_force_on_arm: a.human_force_on_arm, ..PandaOptions::default() };
+    let base = a.pretrain_seconds;
+    let out = simulate(&assets, &scene, &opts, &mut controllers, &mut |t| bar.set_position((base + t) as u64)).map_err(fail)?;
+    bar.finish_and_clear();
+    if let Some(p) = &a.save_weights {
+        write_atomic(p, &controllers[0].weights().unwrap_or_default())?;
+    }
+    let st = combined(&out.stats);
+    let mut json = summary_json(&a, &scene.name, controllers[0].name(), out.sim_seconds, out.wall_seconds, &out.metrics, &st, &out.subject);
+    json["axes"] = serde_json::json!(scene.controller.axes);
+    json["real_time_factor"] = serde_json::json!(out.sim_seconds / out.wall_seconds.max(1e-9));
+    write_atomic(&a.out.join("trace.csv"), &trace_csv(&out.trace, Some(&out.arm)))?;
+    write_atomic(&a.out.join("run.json"), serde_json::to_string_pretty(&json).unwrap().as_bytes())?;
+    report(&a, &scene.name, controllers[0].name(), &out.metrics, &st);
+    Ok(())
+}
