@@ -78,6 +78,7 @@ pub fn bench(a: BenchArgs) -> Result<(), CliError> {
     println!("  CEM call (1 state, 15 x 7 x 4, both members): {:>8.2} ms", t1 * 1e3);
     println!("  CEM for a training event (5 states batched):  {:>8.2} ms", t5 * 1e3);
     fmu_overhead(&scene, a.seed);
+    panda_rtf(a.seed);
     // The full online loop on the lab plant, as fast as it runs.
     let mut q = Qlmpc::new(scene.controller_config(a.seed));
     let opts = LabOptions { seconds: a.loop_seconds, seed: a.seed, ..LabOptions::default() };
@@ -151,4 +152,30 @@ fn fmu_overhead(scene: &LabScene, seed: u64) {
         (via - direct) * 1e6
     );
     println!("  FMU doStep with no action due (the C API glue alone):  {:>8.3} us", glue * 1e6);
+}
+
+/// Real-time factor of the Panda closed loop (physics, admittance and IK at 1 kHz, the
+/// controller at 6 Hz) on the lift scene: with learning frozen and with learning on.
+fn panda_rtf(seed: u64) {
+    use qlmpvic_sim::panda::plant::{simulate, PandaOptions};
+    use qlmpvic_sim::panda::scene::PandaScene;
+    let Ok(assets) = crate::run_panda::assets_dir(None) else {
+        println!("  panda real-time factor: skipped (no assets/ found)");
+        return;
+    };
+    let Ok(scene) = PandaScene::load(&assets, "lift") else { return };
+    let cfg = qlmpvic_control::QlmpcConfig { setpoint_bounds: qlmpvic_control::Interval::new(0.3, 0.7), seed, ..Default::default() };
+    for (label, learning, seconds) in [("frozen", false, 30.0), ("learning", true, 30.0)] {
+        let mut c: Vec<Box<dyn HighLevelController>> = vec![Box::new(Qlmpc::new(qlmpvic_control::QlmpcConfig { learning, ..cfg.clone() }))];
+        let opts = PandaOptions { seconds, seed, ..PandaOptions::default() };
+        match simulate(&assets, &scene, &opts, &mut c, &mut |_| {}) {
+            Ok(out) => println!("  panda closed loop, Q-LMPVIC {label}: {:.1}x real time ({seconds} sim s in {:.2} s)", out.sim_seconds / out.wall_seconds, out.wall_seconds),
+            Err(e) => println!("  panda closed loop, Q-LMPVIC {label}: failed: {e}"),
+        }
+    }
+    let mut c: Vec<Box<dyn HighLevelController>> = vec![qlmpvic_control::ControllerKind::Fixed.build(cfg)];
+    let opts = PandaOptions { seconds: 30.0, seed, ..PandaOptions::default() };
+    if let Ok(out) = simulate(&assets, &scene, &opts, &mut c, &mut |_| {}) {
+        println!("  panda closed loop, fixed impedance (physics + admittance + IK alone): {:.1}x real time", out.sim_seconds / out.wall_seconds);
+    }
 }
