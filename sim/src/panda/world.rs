@@ -22,6 +22,12 @@ use rapier3d_urdf::{UrdfLoaderOptions, UrdfMultibodyOptions, UrdfRobot};
 
 use super::model::{ArmModel, JointKind};
 
+/// Solver iterations per step. The multibody's joints are exact (reduced coordinates);
+/// the iterations only serve the motors and joint limits, and one keeps the TCP within
+/// 1 mm of the reference (tests) at a sixth of the cost of rapier's default 4 (34 against
+/// 220 us per step here). Contact-rich use-cases may need more.
+pub const SOLVER_ITERATIONS: usize = 1;
+
 /// Finger opening at start [m].
 pub const FINGER_OPEN: f64 = 0.04;
 
@@ -69,6 +75,7 @@ impl PandaWorld {
         let mut world = PhysicsWorld::new();
         world.gravity = Vector::new(0.0, 0.0, -9.81);
         world.integration_parameters.dt = dt as Real;
+        world.integration_parameters.num_solver_iterations = SOLVER_ITERATIONS;
         let handles = robot.insert_using_multibody_joints(
             &mut world.bodies,
             &mut world.colliders,
