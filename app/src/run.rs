@@ -16,9 +16,9 @@ use crate::{bounded_f64, CliError};
 
 #[derive(Args, Clone, Debug)]
 pub struct RunArgs {
-    /// Plant: `lab` (1-DoF pHRC model of the paper's section 2.2) or `panda` (the
-    /// Franka Emika Panda in rapier, 1 kHz admittance and IK).
-    #[arg(long, default_value = "lab")]
+    /// Plant: `panda` (the Franka Emika Panda in rapier, 1 kHz admittance and IK) or
+    /// `lab` (the 1-DoF pHRC model of the paper's section 2.2).
+    #[arg(long, default_value = "panda")]
     pub plant: String,
     /// Scene: `lift` (the paper's scenario i); on the panda also `sealing-gun`
     /// (scenario ii) or a scene file (.toml, see assets/scenes/).
