@@ -31,11 +31,15 @@ pub fn tool_pose(model: &ArmModel, q: &[f64]) -> Isometry3<f64> {
 /// Geometric Jacobian of the tool: rows 0-2 linear velocity, rows 3-5 angular
 /// velocity, both in the base frame, per unit joint velocity.
 pub fn jacobian(model: &ArmModel, q: &[f64]) -> Matrix6xX<f64> {
-    let poses = link_poses(model, q);
+    jacobian_at(model, &link_poses(model, q))
+}
+
+/// The Jacobian from the link poses of [`link_poses`] (no second FK pass).
+pub fn jacobian_at(model: &ArmModel, poses: &[Isometry3<f64>]) -> Matrix6xX<f64> {
     let p_tool = poses.last().map(|p| p.translation.vector).unwrap_or_default();
     let mut jac = Matrix6xX::zeros(model.dof());
     let mut k = 0;
-    for (j, pose) in model.joints.iter().zip(&poses) {
+    for (j, pose) in model.joints.iter().zip(poses) {
         if let JointKind::Revolute { axis, .. } = &j.kind {
             // The joint frame after its rotation: the axis and origin are unchanged by it.
             let z = pose.rotation * axis;
@@ -71,11 +75,12 @@ impl Default for IkSettings {
 /// The error e stacks the position error and the rotation error as a rotation vector.
 pub fn dls_step(model: &ArmModel, q: &[f64], target: &Isometry3<f64>, rest: &[f64], max_step: &[f64], s: &IkSettings) -> Vec<f64> {
     use nalgebra::{DMatrix, DVector, Matrix6, Vector6};
-    let cur = tool_pose(model, q);
+    let poses = link_poses(model, q);
+    let cur = poses.last().copied().unwrap_or_else(Isometry3::identity);
     let dp = target.translation.vector - cur.translation.vector;
     let dr = (target.rotation * cur.rotation.inverse()).scaled_axis();
     let e = Vector6::new(dp.x, dp.y, dp.z, dr.x, dr.y, dr.z);
-    let jac = jacobian(model, q);
+    let jac = jacobian_at(model, &poses);
     let a: Matrix6<f64> = &jac * jac.transpose() + Matrix6::identity() * (s.damping * s.damping);
     let Some(a_inv) = a.try_inverse() else {
         return q.to_vec();
@@ -86,7 +91,7 @@ pub fn dls_step(model: &ArmModel, q: &[f64], target: &Isometry3<f64>, rest: &[f6
     let null = DMatrix::<f64>::identity(n, n) - &pinv * &jac;
     let pull = DVector::from_iterator(n, (0..n).map(|i| s.null_gain * (rest[i] - q[i])));
     dq += null * pull;
-    let limits = model.limits();
+    let limits = &model.limits;
     (0..n)
         .map(|i| {
             let step = dq[i].clamp(-max_step[i], max_step[i]);

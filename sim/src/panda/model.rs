@@ -43,6 +43,8 @@ pub struct ArmModel {
     pub joints: Vec<ChainJoint>,
     /// Names of the links after each joint of `joints`.
     pub links: Vec<String>,
+    /// Limits of the actuated joints, in order.
+    pub limits: Vec<Limits>,
 }
 
 /// The URDF origin (xyz, rpy with R = Rz(yaw) Ry(pitch) Rx(roll)) as an isometry.
@@ -107,22 +109,23 @@ impl ArmModel {
             joints.push(ChainJoint { name: j.name.clone(), origin, kind });
             links.push(j.child.link.clone());
         }
-        Ok(ArmModel { base: base.into(), tool: tool.into(), joints, links })
-    }
-
-    /// Number of actuated (revolute) joints.
-    pub fn dof(&self) -> usize {
-        self.joints.iter().filter(|j| matches!(j.kind, JointKind::Revolute { .. })).count()
-    }
-
-    /// Limits of the actuated joints, in order.
-    pub fn limits(&self) -> Vec<Limits> {
-        self.joints
+        let limits = joints
             .iter()
             .filter_map(|j| match &j.kind {
                 JointKind::Revolute { limits, .. } => Some(*limits),
                 JointKind::Fixed => None,
             })
-            .collect()
+            .collect();
+        Ok(ArmModel { base: base.into(), tool: tool.into(), joints, links, limits })
+    }
+
+    /// Number of actuated (revolute) joints.
+    pub fn dof(&self) -> usize {
+        self.limits.len()
+    }
+
+    /// Limits of the actuated joints, in order.
+    pub fn limits(&self) -> Vec<Limits> {
+        self.limits.clone()
     }
 }
