@@ -24,10 +24,10 @@ pub struct RunArgs {
     /// (scenario ii) or a scene file (.toml, see assets/scenes/).
     #[arg(long, default_value = "lift")]
     pub scene: String,
-    /// Panda: also apply the human's force to the hand body in rapier (experimental,
-    /// see sim/src/panda/plant.rs).
+    /// Panda: do not apply the human's force to the hand body in rapier (it then only
+    /// reaches the controller through the force sensor).
     #[arg(long)]
-    pub human_force_on_arm: bool,
+    pub no_human_force_on_arm: bool,
     /// Folder with panda/panda.urdf and scenes/ (default: the checkout's assets/).
     #[arg(long)]
     pub assets: Option<PathBuf>,

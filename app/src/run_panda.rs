@@ -60,14 +60,14 @@ pub fn run(a: RunArgs) -> Result<(), CliError> {
     let fail = |e: String| CliError::io(format!("panda: {e}"));
     if a.pretrain_seconds > 0.0 {
         bar.set_message("pretrain");
-        let opts = PandaOptions { seconds: a.pretrain_seconds, seed: a.seed.wrapping_add(7919), subject, human_force_on_arm: a.human_force_on_arm, ..PandaOptions::default() };
+        let opts = PandaOptions { seconds: a.pretrain_seconds, seed: a.seed.wrapping_add(7919), subject, human_force_on_arm: !a.no_human_force_on_arm, ..PandaOptions::default() };
         simulate(&assets, &scene, &opts, &mut controllers, &mut |t| bar.set_position(t as u64)).map_err(fail)?;
     }
     if a.freeze {
         controllers.iter_mut().for_each(|c| c.set_learning(false));
     }
     bar.set_message("run");
-    let opts = PandaOptions { seconds: a.seconds, seed: a.seed, subject, human_force_on_arm: a.human_force_on_arm, ..PandaOptions::default() };
+    let opts = PandaOptions { seconds: a.seconds, seed: a.seed, subject, human_force_on_arm: !a.no_human_force_on_arm, ..PandaOptions::default() };
     let base = a.pretrain_seconds;
     let out = simulate(&assets, &scene, &opts, &mut controllers, &mut |t| bar.set_position((base + t) as u64)).map_err(fail)?;
     bar.finish_and_clear();

@@ -2,13 +2,11 @@
 //! admittance at 1 kHz, the high-level controllers at their own period.
 //!
 //! Each 1 ms step:
-//!   the human's force on the hand  f_h = K_h (x_h - x) + D_h (xdot_h - xdot) - M_h a_ref;
-//!     the arm is position-controlled (50 Hz joint motors), so the force reaches the
-//!     controller through the force sensor. Applying it also to the hand body in rapier
-//!     (`PandaOptions::human_force_on_arm`, at the flange where the handle is) makes joint 6
-//!     run away from its command within seconds for some subjects (seed 1 of `lift` at
-//!     2 s, also with force-based motors of 2000 Nm/rad or 3x the motor damping): an open
-//!     problem, so it is off by default;
+//!   the human's force on the hand  f_h = K_h (x_h - x) + D_h (xdot_h - xdot) - M_h a_ref,
+//!     applied to the hand body in rapier at its centre of mass (the position motors
+//!     resist it; the controller sees it through the force sensor). Applied at the flange
+//!     with `add_force_at_point` instead, it made joint 6 run away from its command within
+//!     seconds on some subjects (lift, seed 1, at 2 s), with any motor gains we tried;
 //!   the force sensor per axis      f_s = sensor(f_h) (noise, 30 Hz low-pass, 2 N dead-band);
 //!     the controller sees this, not joint torques;
 //!   the admittance (eq. 1-2)       M xdd + D (xd - xd_d) + K (x - x_d) = f_s, 6 DoF;
@@ -51,9 +49,8 @@ pub struct PandaOptions {
     pub dt: f64,
     pub trace_every: usize,
     pub control_period: f64,
-    /// Also apply the human's force to the hand body in rapier (against the position
-    /// motors). Off by default: on some subjects it shakes joint 6 past its 12 Nm within
-    /// seconds (the reflex stops the run); see the module doc.
+    /// Apply the human's force to the hand body in rapier (against the position motors);
+    /// off, the force only reaches the controller through the sensor.
     pub human_force_on_arm: bool,
 }
 
@@ -67,7 +64,7 @@ impl Default for PandaOptions {
             dt: 1e-3,
             trace_every: 10,
             control_period: 1.0 / 6.0,
-            human_force_on_arm: false,
+            human_force_on_arm: true,
         }
     }
 }
@@ -211,10 +208,8 @@ pub fn simulate(
         {
             let body = &mut panda.world.world.bodies[hand];
             body.reset_forces(false);
-            // The human holds the handle on the hand, at the flange.
-            let at = body.position().translation;
             if opts.human_force_on_arm {
-                body.add_force_at_point(RVec::new(f_h[0] as f32, f_h[1] as f32, f_h[2] as f32), at, true);
+                body.add_force(RVec::new(f_h[0] as f32, f_h[1] as f32, f_h[2] as f32), true);
             }
             if gun_weight > 0.0 {
                 let com = body.mass_properties().world_com;
@@ -335,5 +330,12 @@ mod tests {
         let again = run(2);
         assert!(again.trace == out.trace && again.arm == out.arm, "same seed, other trace");
         assert!(run(3).trace != out.trace);
+        // The human's force acts on the arm body: the motors hold it, but it shows as a
+        // (sub-millimetre) tracking error that the sensor-only run does not have.
+        let lag = |o: &PandaRunOutput| o.trace.iter().zip(&o.arm).map(|(r, a)| (a.tcp[2] - r.x).abs()).fold(0.0, f64::max);
+        let mut c = fixed_for(&scene, 2);
+        let sensor_only = simulate(&assets(), &scene, &PandaOptions { human_force_on_arm: false, ..opts.clone() }, &mut c, &mut |_| {}).unwrap();
+        assert!(lag(&out) < 3e-3 && lag(&sensor_only) < 3e-3, "{} {}", lag(&out), lag(&sensor_only));
+        assert!(out.arm != sensor_only.arm, "the force on the arm changed nothing");
     }
 }
