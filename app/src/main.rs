@@ -30,8 +30,10 @@ impl CliError {
     version,
     about = "Q-Learning-based Model Predictive Variable Impedance Control (Roveda, Testa et al. 2022) on simulated pHRC",
     long_about = "Runs the Q-LMPVIC controller and its baselines (MBRLC of reference [20], fixed impedance) \
-on a simulated human-robot collaboration plant guided by a scripted human, and benchmarks the controller.\n\n\
-Examples:\n  qlmpvic run --controller qlmpvic --seconds 300 --seed 1 --out out/lab\n  qlmpvic bench\n  \
+on a simulated Franka Emika Panda (rapier) or a 1-DoF lab plant, guided by a scripted human; packs the \
+controller as FMI 2.0/3.0 FMUs; benchmarks it.\n\n\
+Examples:\n  qlmpvic run --scene sealing-gun --pretrain-seconds 300 --seconds 60 --out out/gun\n  \
+qlmpvic run --plant lab --controller qlmpvic --seconds 300 --seed 1 --out out/lab\n  qlmpvic bench\n  \
 qlmpvic fmu --out out/fmu"
 )]
 struct Cli {
