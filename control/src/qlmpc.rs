@@ -261,9 +261,8 @@ impl Qlmpc {
         let actor_ok = self.actor.is_finite();
         let warmup = self.cfg.learning && !self.pretrained && self.buffer.len() < self.cfg.warmup_transitions;
         let u_actor = if warmup {
-            let (sp, dr) = (self.cfg.setpoint_bounds, self.cfg.damping_bounds);
+            let sp = self.cfg.setpoint_bounds;
             let law = crate::baselines::setpoint_law(z[1], z[2], self.cfg.impedance.stiffness, sp);
-            let _ = dr;
             [law + self.cfg.warmup_setpoint_std * self.rng.normal(), self.warmup_damping()]
         } else if actor_ok {
             self.actor_action(z)

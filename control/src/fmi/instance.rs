@@ -84,6 +84,17 @@ pub struct Instance {
     pub states: std::collections::HashSet<usize>,
 }
 
+/// The configuration described by the parameter values in `values` (one per variable).
+fn config_of(values: &[Value]) -> QlmpcConfig {
+    let mut cfg = QlmpcConfig::default();
+    for (v, value) in VARIABLES.iter().zip(values) {
+        if v.causality == Causality::Parameter {
+            v.field.set(&mut cfg, value);
+        }
+    }
+    cfg
+}
+
 fn time_tolerance(t: f64) -> f64 {
     1e-9 * t.abs().max(1.0)
 }
@@ -130,13 +141,7 @@ impl Instance {
 
     /// The configuration the parameters describe.
     pub fn config(&self) -> QlmpcConfig {
-        let mut cfg = QlmpcConfig::default();
-        for (v, value) in VARIABLES.iter().zip(&self.values) {
-            if v.causality == Causality::Parameter {
-                v.field.set(&mut cfg, value);
-            }
-        }
-        cfg
+        config_of(&self.values)
     }
 
     fn value_of(&self, field: Field) -> &Value {
@@ -451,16 +456,14 @@ impl Instance {
         if rest.len() != n || has_controller != (n > 0) {
             return Err("controller state length does not match".into());
         }
-        let mut trial = Instance { values, ..Instance::new(&self.name, self.resources.clone(), Box::new(|_, _, _| {}), false) };
         let controller = if has_controller {
-            let mut c = Qlmpc::new(trial.config());
+            let mut c = Qlmpc::new(config_of(&values));
             c.load_state(rest)?;
             Some(c)
         } else {
             None
         };
-        trial.values.truncate(VARIABLES.len());
-        self.values = std::mem::take(&mut trial.values);
+        self.values = values;
         self.controller = controller;
         self.mode = mode;
         self.start_time = start_time;

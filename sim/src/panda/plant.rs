@@ -124,6 +124,24 @@ impl Panda {
         }
         Ok(Panda { start_pose: tool_pose(&model, &start_q), model, world, start_q })
     }
+
+    /// The default 6-DoF admittance, at rest on the start pose.
+    pub fn admittance(&self) -> CartesianAdmittance {
+        let (roll, pitch, yaw) = self.start_pose.rotation.euler_angles();
+        let p = self.start_pose.translation.vector;
+        CartesianAdmittance::new(CartesianImpedance::default(), [p.x, p.y, p.z, roll, pitch, yaw])
+    }
+
+    /// Largest joint change per step of `dt` the IK may command (95 % of the limits).
+    pub fn max_joint_steps(&self, dt: f64) -> Vec<f64> {
+        self.model.limits.iter().map(|l| 0.95 * l.velocity * dt).collect()
+    }
+
+    /// One IK step of `q_cmd` toward the compliant `reference` pose, sent to the motors.
+    pub fn command(&mut self, q_cmd: &mut Vec<f64>, reference: &[f64; 6], max_step: &[f64]) {
+        *q_cmd = dls_step(&self.model, q_cmd, &pose_of(reference), &self.start_q, max_step, &IkSettings::default());
+        self.world.set_targets(q_cmd);
+    }
 }
 
 /// Runs `controllers` (one per axis of `scene.controller.axes`) on the Panda.
@@ -140,11 +158,10 @@ pub fn simulate(
         return Err(format!("scene {} controls {} axes but {} controllers were given", scene.name, axes.len(), controllers.len()));
     }
     let mut panda = Panda::load(assets, scene, opts.dt)?;
-    let (model, start_q) = (panda.model.clone(), panda.start_q.clone());
+    let model = panda.model.clone();
     let hand = panda.world.body("panda_hand").ok_or("the URDF has no panda_hand link")?;
-    let (roll, pitch, yaw) = panda.start_pose.rotation.euler_angles();
     let p0 = panda.start_pose.translation.vector;
-    let mut adm = CartesianAdmittance::new(CartesianImpedance::default(), [p0.x, p0.y, p0.z, roll, pitch, yaw]);
+    let mut adm = panda.admittance();
     let subject = Subject::sample(&opts.subject, opts.seed);
     let path = IntentPath::new(scene.start.position, &scene.waypoints(), &subject, scene.human.repeat);
     let mut human = ScriptedHuman::new(subject, path, opts.dt);
@@ -152,11 +169,10 @@ pub fn simulate(
     for c in controllers.iter_mut() {
         c.begin_episode();
     }
-    let max_step: Vec<f64> = model.limits().iter().map(|l| 0.95 * l.velocity * opts.dt).collect();
-    let ik = IkSettings::default();
+    let max_step = panda.max_joint_steps(opts.dt);
     let walls = &scene.walls;
     let gun_weight = if scene.payload.compensated { 0.0 } else { scene.payload.mass * 9.81 };
-    let mut q_cmd = start_q.clone();
+    let mut q_cmd = panda.start_q.clone();
     let mut tcp_prev = [p0.x, p0.y, p0.z];
     let mut acc = [0.0; 6];
     let mut next_control = 0.0;
@@ -203,8 +219,7 @@ pub fn simulate(
                 acc[i] = 0.0;
             }
         }
-        q_cmd = dls_step(&model, &q_cmd, &pose_of(&adm.pose), &start_q, &max_step, &ik);
-        panda.world.set_targets(&q_cmd);
+        panda.command(&mut q_cmd, &adm.pose, &max_step);
         {
             let body = &mut panda.world.world.bodies[hand];
             body.reset_forces(false);
@@ -260,21 +275,19 @@ pub fn simulate(
 pub fn push_response(assets: &Path, scene: &PandaScene, phases: &[(Vector3<f64>, f64)]) -> Result<Vec<Vector3<f64>>, String> {
     let dt = 1e-3;
     let mut panda = Panda::load(assets, scene, dt)?;
-    let (model, start_q) = (panda.model.clone(), panda.start_q.clone());
-    let (roll, pitch, yaw) = panda.start_pose.rotation.euler_angles();
     let p0 = panda.start_pose.translation.vector;
-    let mut adm = CartesianAdmittance::new(CartesianImpedance::default(), [p0.x, p0.y, p0.z, roll, pitch, yaw]);
-    let max_step: Vec<f64> = model.limits().iter().map(|l| 0.95 * l.velocity * dt).collect();
-    let mut q_cmd = start_q.clone();
+    let mut adm = panda.admittance();
+    let max_step = panda.max_joint_steps(dt);
+    let mut q_cmd = panda.start_q.clone();
     let mut out = vec![p0];
     for (force, seconds) in phases {
         for _ in 0..(seconds / dt).round() as usize {
             adm.step([force.x, force.y, force.z, 0.0, 0.0, 0.0], dt);
-            q_cmd = dls_step(&model, &q_cmd, &pose_of(&adm.pose), &start_q, &max_step, &IkSettings::default());
-            panda.world.set_targets(&q_cmd);
+            panda.command(&mut q_cmd, &adm.pose, &max_step);
             panda.world.step();
         }
-        out.push(tool_pose(&model, &panda.world.joint_positions()).translation.vector);
+        let q = panda.world.joint_positions();
+        out.push(tool_pose(&panda.model, &q).translation.vector);
     }
     Ok(out)
 }
