@@ -3,6 +3,8 @@
 mod bench;
 mod fmu;
 mod output;
+mod render;
+mod render_cmd;
 mod run;
 mod run_panda;
 
@@ -49,6 +51,8 @@ enum Command {
     Bench(bench::BenchArgs),
     /// Pack the controller as FMI 2.0 and 3.0 co-simulation FMUs (with trained weights).
     Fmu(fmu::FmuArgs),
+    /// Simulate a Panda scene and draw it offscreen: frame_NNNNN.png, run.json, trace.csv.
+    Render(render_cmd::RenderArgs),
 }
 
 fn main() {
@@ -71,6 +75,7 @@ fn main() {
         Command::Run(a) => run::run(a),
         Command::Bench(a) => bench::bench(a),
         Command::Fmu(a) => fmu::fmu(a),
+        Command::Render(a) => render_cmd::render(a),
     };
     if let Err(e) = res {
         eprintln!("error: {}", e.message);

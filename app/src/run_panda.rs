@@ -3,8 +3,9 @@
 
 use std::path::{Path, PathBuf};
 
+use indicatif::ProgressBar;
 use qlmpvic_control::{ControllerStats, HighLevelController, Interval, QlmpcConfig};
-use qlmpvic_sim::panda::plant::{simulate, PandaOptions};
+use qlmpvic_sim::panda::plant::{simulate, PandaOptions, PandaRunOutput};
 use qlmpvic_sim::panda::scene::PandaScene;
 
 use crate::output::{ensure_dir, trace_csv, write_atomic};
@@ -40,7 +41,18 @@ fn combined(stats: &[ControllerStats]) -> ControllerStats {
     c
 }
 
-pub fn run(a: RunArgs) -> Result<(), CliError> {
+/// What a measured Panda run needs, ready: the scene, its controllers (built, loaded,
+/// pre-trained and frozen as `a` says) and the options of the measured run.
+pub struct PandaSetup {
+    pub assets: PathBuf,
+    pub scene: PandaScene,
+    pub controllers: Vec<Box<dyn HighLevelController>>,
+    pub opts: PandaOptions,
+}
+
+/// Builds the controllers (one per controlled axis) and runs the pre-training, showing it
+/// on `bar`.
+pub fn prepare(a: &RunArgs, bar: &ProgressBar) -> Result<PandaSetup, CliError> {
     let assets = assets_dir(a.assets.as_deref())?;
     let scene = PandaScene::load(&assets, &a.scene).map_err(|e| CliError::usage(format!("--scene: {e}")))?;
     let axes = scene.axis_indices().map_err(|e| CliError::usage(format!("--scene: {e}")))?;
@@ -52,34 +64,56 @@ pub fn run(a: RunArgs) -> Result<(), CliError> {
         let w = &scene.walls;
         // Each axis its own networks: seeds differ per axis.
         let cfg = QlmpcConfig { setpoint_bounds: Interval::new(w.min[i], w.max[i]), seed: a.seed.wrapping_add(1000 * k as u64), ..QlmpcConfig::default() };
-        controllers.push(build_controller_with(&a, cfg)?);
+        controllers.push(build_controller_with(a, cfg)?);
     }
-    ensure_dir(&a.out)?;
-    let bar = progress_bar(a.pretrain_seconds + a.seconds);
-    let subject = subject_of(&a);
-    let fail = |e: String| CliError::io(format!("panda: {e}"));
+    let subject = subject_of(a);
+    let opts = PandaOptions { seconds: a.seconds, seed: a.seed, subject, human_force_on_arm: !a.no_human_force_on_arm, ..PandaOptions::default() };
     if a.pretrain_seconds > 0.0 {
         bar.set_message("pretrain");
-        let opts = PandaOptions { seconds: a.pretrain_seconds, seed: a.seed.wrapping_add(7919), subject, human_force_on_arm: !a.no_human_force_on_arm, ..PandaOptions::default() };
-        simulate(&assets, &scene, &opts, &mut controllers, &mut |t| bar.set_position(t as u64)).map_err(fail)?;
+        let pre = PandaOptions { seconds: a.pretrain_seconds, seed: a.seed.wrapping_add(7919), ..opts.clone() };
+        simulate(&assets, &scene, &pre, &mut controllers, &mut |t| bar.set_position(t as u64)).map_err(panda_failed)?;
     }
     if a.freeze {
         controllers.iter_mut().for_each(|c| c.set_learning(false));
     }
-    bar.set_message("run");
-    let opts = PandaOptions { seconds: a.seconds, seed: a.seed, subject, human_force_on_arm: !a.no_human_force_on_arm, ..PandaOptions::default() };
-    let base = a.pretrain_seconds;
-    let out = simulate(&assets, &scene, &opts, &mut controllers, &mut |t| bar.set_position((base + t) as u64)).map_err(fail)?;
-    bar.finish_and_clear();
-    if let Some(p) = &a.save_weights {
-        write_atomic(p, &controllers[0].weights().unwrap_or_default())?;
-    }
+    Ok(PandaSetup { assets, scene, controllers, opts })
+}
+
+pub fn panda_failed(e: String) -> CliError {
+    CliError::io(format!("panda: {e}"))
+}
+
+/// run.json of a Panda run: the common fields, the axes and the real-time factor.
+pub fn panda_json(a: &RunArgs, setup: &PandaSetup, out: &PandaRunOutput) -> serde_json::Value {
     let st = combined(&out.stats);
-    let mut json = summary_json(&a, &scene.name, controllers[0].name(), out.sim_seconds, out.wall_seconds, &out.metrics, &st, &out.subject);
-    json["axes"] = serde_json::json!(scene.controller.axes);
+    let mut json = summary_json(a, &setup.scene.name, setup.controllers[0].name(), out.sim_seconds, out.wall_seconds, &out.metrics, &st, &out.subject);
+    json["axes"] = serde_json::json!(setup.scene.controller.axes);
     json["real_time_factor"] = serde_json::json!(out.sim_seconds / out.wall_seconds.max(1e-9));
-    write_atomic(&a.out.join("trace.csv"), &trace_csv(&out.trace, Some(&out.arm)))?;
-    write_atomic(&a.out.join("run.json"), serde_json::to_string_pretty(&json).unwrap().as_bytes())?;
-    report(&a, &scene.name, controllers[0].name(), &out.metrics, &st);
+    json
+}
+
+/// Saves the weights when asked, writes trace.csv and run.json into `dir`, reports.
+pub fn write_panda_outputs(a: &RunArgs, setup: &PandaSetup, out: &PandaRunOutput, json: &serde_json::Value, dir: &Path) -> Result<(), CliError> {
+    if let Some(p) = &a.save_weights {
+        write_atomic(p, &setup.controllers[0].weights().unwrap_or_default())?;
+    }
+    write_atomic(&dir.join("trace.csv"), &trace_csv(&out.trace, Some(&out.arm)))?;
+    write_atomic(&dir.join("run.json"), serde_json::to_string_pretty(json).unwrap().as_bytes())?;
+    let mut shown = a.clone();
+    shown.out = dir.to_path_buf();
+    report(&shown, &setup.scene.name, setup.controllers[0].name(), &out.metrics, &combined(&out.stats));
     Ok(())
+}
+
+pub fn run(a: RunArgs) -> Result<(), CliError> {
+    ensure_dir(&a.out)?;
+    let bar = progress_bar(a.pretrain_seconds + a.seconds);
+    let mut setup = prepare(&a, &bar)?;
+    bar.set_message("run");
+    let base = a.pretrain_seconds;
+    let out = simulate(&setup.assets, &setup.scene, &setup.opts, &mut setup.controllers, &mut |t| bar.set_position((base + t) as u64))
+        .map_err(panda_failed)?;
+    bar.finish_and_clear();
+    let json = panda_json(&a, &setup, &out);
+    write_panda_outputs(&a, &setup, &out, &json, &a.out)
 }

@@ -52,8 +52,10 @@ def seg(a, b, r, mat, rounded=True):
 
 
 def cap(xyz, axis, r, l):
+    """A dark joint cap, 3 mm proud of the white link it sits on (no coincident surfaces
+    for the renderer's depth test to flicker between)."""
     rpy = {"x": (0, pi / 2, 0), "y": (pi / 2, 0, 0), "z": (0, 0, 0)}[axis]
-    return cyl(xyz, rpy, r, l, D)
+    return cyl(xyz, rpy, round(r + 0.003, 4), l, D)
 
 
 def inertial(m, com, r, h):

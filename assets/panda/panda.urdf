@@ -49,7 +49,7 @@
     </visual>
     <visual>
       <origin xyz="0.0000 0.0000 0.0000" rpy="1.570796 0.000000 0.000000"/>
-      <geometry><cylinder radius="0.065" length="0.14"/></geometry>
+      <geometry><cylinder radius="0.068" length="0.14"/></geometry>
       <material name="panda_dark"/>
     </visual>
   </link>
@@ -76,7 +76,7 @@
     </visual>
     <visual>
       <origin xyz="0.0000 0.0000 0.0000" rpy="0.000000 0.000000 0.000000"/>
-      <geometry><cylinder radius="0.062" length="0.12"/></geometry>
+      <geometry><cylinder radius="0.065" length="0.12"/></geometry>
       <material name="panda_dark"/>
     </visual>
   </link>
@@ -118,7 +118,7 @@
     </visual>
     <visual>
       <origin xyz="0.0825 0.0000 0.0000" rpy="1.570796 0.000000 0.000000"/>
-      <geometry><cylinder radius="0.058" length="0.13"/></geometry>
+      <geometry><cylinder radius="0.061" length="0.13"/></geometry>
       <material name="panda_dark"/>
     </visual>
   </link>
@@ -130,7 +130,7 @@
     </inertial>
     <visual>
       <origin xyz="0.0000 0.0000 0.0000" rpy="0.000000 0.000000 0.000000"/>
-      <geometry><cylinder radius="0.058" length="0.12"/></geometry>
+      <geometry><cylinder radius="0.061" length="0.12"/></geometry>
       <material name="panda_dark"/>
     </visual>
     <visual>
@@ -202,7 +202,7 @@
     </visual>
     <visual>
       <origin xyz="0.0000 0.0000 0.0000" rpy="1.570796 0.000000 0.000000"/>
-      <geometry><cylinder radius="0.05" length="0.11"/></geometry>
+      <geometry><cylinder radius="0.053" length="0.11"/></geometry>
       <material name="panda_dark"/>
     </visual>
   </link>
@@ -214,7 +214,7 @@
     </inertial>
     <visual>
       <origin xyz="0.0000 0.0000 0.0000" rpy="0.000000 0.000000 0.000000"/>
-      <geometry><cylinder radius="0.05" length="0.1"/></geometry>
+      <geometry><cylinder radius="0.053" length="0.1"/></geometry>
       <material name="panda_dark"/>
     </visual>
     <visual>
@@ -234,7 +234,7 @@
     </visual>
     <visual>
       <origin xyz="0.0880 0.0000 0.0000" rpy="1.570796 0.000000 0.000000"/>
-      <geometry><cylinder radius="0.045" length="0.1"/></geometry>
+      <geometry><cylinder radius="0.048" length="0.1"/></geometry>
       <material name="panda_dark"/>
     </visual>
   </link>

@@ -4,6 +4,9 @@
 //! human ([`human`]), the force sensor ([`sensor`]) and the objective measures of a
 //! run ([`metrics`]).
 
+/// The nalgebra the simulator's poses are in.
+pub use nalgebra;
+
 pub mod fmu;
 pub mod human;
 pub mod lab;

@@ -2,10 +2,12 @@
 //! model read from assets/panda/panda.urdf and its kinematics. The rapier world,
 //! the 1 kHz impedance loop and the scenes come next.
 
+pub mod closed_loop;
 pub mod kinematics;
 pub mod model;
 pub mod plant;
 pub mod scene;
+pub mod visuals;
 pub mod world;
 
 pub use model::{ArmModel, JointKind, Limits};

@@ -21,20 +21,20 @@
 //! stiffness.
 
 use std::path::Path;
-use std::time::Instant;
 
 use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
 use qlmpvic_control::impedance::{CartesianAdmittance, CartesianImpedance};
-use qlmpvic_control::{ControllerStats, HighLevelController, Interval, Measurement};
+use qlmpvic_control::{ControllerStats, HighLevelController};
 use rapier3d::prelude::{MassProperties, Vector as RVec};
 
+pub use super::closed_loop::ClosedLoop;
 use super::kinematics::{dls_step, solve_ik, tool_pose, IkSettings};
 use super::scene::PandaScene;
 use super::world::PandaWorld;
 use super::{ArmModel, READY_POSE};
-use crate::human::{IntentPath, ScriptedHuman, Subject};
-use crate::metrics::{compute, Metrics, TraceRow};
-use crate::sensor::{ForceSensor, SensorSpec};
+use crate::human::Subject;
+use crate::metrics::{Metrics, TraceRow};
+use crate::sensor::SensorSpec;
 
 /// Joint tracking error that stops a run [rad].
 pub const REFLEX_TRACKING_RAD: f64 = 0.1;
@@ -152,121 +152,14 @@ pub fn simulate(
     controllers: &mut [Box<dyn HighLevelController>],
     progress: &mut dyn FnMut(f64),
 ) -> Result<PandaRunOutput, String> {
-    let wall0 = Instant::now();
-    let axes = scene.axis_indices()?;
-    if controllers.len() != axes.len() {
-        return Err(format!("scene {} controls {} axes but {} controllers were given", scene.name, axes.len(), controllers.len()));
-    }
-    let mut panda = Panda::load(assets, scene, opts.dt)?;
-    let model = panda.model.clone();
-    let hand = panda.world.body("panda_hand").ok_or("the URDF has no panda_hand link")?;
-    let p0 = panda.start_pose.translation.vector;
-    let mut adm = panda.admittance();
-    let subject = Subject::sample(&opts.subject, opts.seed);
-    let path = IntentPath::new(scene.start.position, &scene.waypoints(), &subject, scene.human.repeat);
-    let mut human = ScriptedHuman::new(subject, path, opts.dt);
-    let mut sensors: Vec<ForceSensor> = (0..3).map(|i| ForceSensor::new(opts.sensor, opts.seed.wrapping_add(i))).collect();
-    for c in controllers.iter_mut() {
-        c.begin_episode();
-    }
-    let max_step = panda.max_joint_steps(opts.dt);
-    let walls = &scene.walls;
-    let gun_weight = if scene.payload.compensated { 0.0 } else { scene.payload.mass * 9.81 };
-    let mut q_cmd = panda.start_q.clone();
-    let mut tcp_prev = [p0.x, p0.y, p0.z];
-    let mut acc = [0.0; 6];
-    let mut next_control = 0.0;
-    let mut max_violation: f64 = 0.0;
-    let steps = (opts.seconds / opts.dt).round() as u64;
-    let mut trace = Vec::with_capacity(steps as usize / opts.trace_every.max(1) + 1);
-    let mut arm = Vec::with_capacity(trace.capacity());
-    let first = axes[0];
-    for k in 0..steps {
-        let t = k as f64 * opts.dt;
-        let q = panda.world.joint_positions();
-        // Reflex, as the real arm's: a joint far from its command (or not finite) means
-        // the loads exceeded the torque limits; stop rather than simulate a wreck.
-        if let Some(j) = (0..q.len()).find(|&j| !((q[j] - q_cmd[j]).abs() < REFLEX_TRACKING_RAD)) {
-            return Err(format!(
-                "reflex at t = {t:.3} s: joint {} is {:.3} rad from its command (torque limit exceeded?)",
-                j + 1,
-                q[j] - q_cmd[j]
-            ));
-        }
-        let tcp_pose = tool_pose(&model, &q);
-        let tcp = [tcp_pose.translation.x, tcp_pose.translation.y, tcp_pose.translation.z];
-        let tcp_vel = [0, 1, 2].map(|i| if k == 0 { 0.0 } else { (tcp[i] - tcp_prev[i]) / opts.dt });
-        tcp_prev = tcp;
-        max_violation = max_violation.max(walls.violation(tcp));
-        let (f_m, intent) = human.force(t, tcp, tcp_vel);
-        let f_h = [0, 1, 2].map(|i| f_m[i] - subject.mass * acc[i]);
-        let f_s = [0, 1, 2].map(|i| sensors[i].measure(f_h[i], opts.dt));
-        if t + 1e-9 >= next_control {
-            for (c, &i) in controllers.iter_mut().zip(&axes) {
-                let u = c.act(Measurement::new(adm.velocity[i], adm.pose[i], f_s[i]));
-                adm.setpoint[i] = u.setpoint;
-                adm.params.damping_ratio[i] = u.damping_ratio;
-                adm.params.stiffness[i] = u.stiffness;
-            }
-            next_control += opts.control_period;
-        }
-        acc = adm.step([f_s[0], f_s[1], f_s[2], 0.0, 0.0, 0.0], opts.dt);
-        for i in 0..3 {
-            let clamped = adm.pose[i].clamp(walls.min[i], walls.max[i]);
-            if clamped != adm.pose[i] {
-                adm.pose[i] = clamped;
-                adm.velocity[i] = 0.0;
-                acc[i] = 0.0;
-            }
-        }
-        panda.command(&mut q_cmd, &adm.pose, &max_step);
-        {
-            let body = &mut panda.world.world.bodies[hand];
-            body.reset_forces(false);
-            if opts.human_force_on_arm {
-                body.add_force(RVec::new(f_h[0] as f32, f_h[1] as f32, f_h[2] as f32), true);
-            }
-            if gun_weight > 0.0 {
-                let com = body.mass_properties().world_com;
-                body.add_force_at_point(RVec::new(0.0, 0.0, -gun_weight as f32), com, true);
-            }
-        }
-        panda.world.step();
-        if k % opts.trace_every as u64 == 0 {
-            trace.push(TraceRow {
-                t,
-                x: adm.pose[first],
-                xdot: adm.velocity[first],
-                f_h: f_h[first],
-                f_sensed: f_s[first],
-                x_h: intent.position[first],
-                setpoint: adm.setpoint[first],
-                damping_ratio: adm.params.damping_ratio[first],
-                stiffness: adm.params.stiffness[first],
-                dwelling: intent.dwelling,
-            });
-            let mut qa = [0.0; 7];
-            qa.copy_from_slice(&q[..7]);
-            arm.push(ArmSample { tcp, q: qa });
-        }
-        if k % 1000 == 0 {
-            progress(t);
+    let mut run = ClosedLoop::new(assets, scene, opts, controllers)?;
+    while !run.done() {
+        run.step()?;
+        if run.steps_taken() % 1000 == 0 {
+            progress(run.time());
         }
     }
-    if trace.iter().any(|r| !(r.x.is_finite() && r.f_h.is_finite())) {
-        return Err(format!("scene {}: the simulation produced NaN", scene.name));
-    }
-    let mut metrics = compute(&trace, opts.dt * opts.trace_every as f64, Interval::new(walls.min[first], walls.max[first]));
-    metrics.max_wall_violation_m = max_violation;
-    Ok(PandaRunOutput {
-        trace,
-        arm,
-        metrics,
-        stats: controllers.iter().map(|c| c.stats()).collect(),
-        subject,
-        sim_seconds: steps as f64 * opts.dt,
-        wall_seconds: wall0.elapsed().as_secs_f64(),
-    })
+    run.finish().map(|(out, _)| out)
 }
 
 /// The tool's measured position at the start and at the end of each phase of constant
@@ -295,7 +188,7 @@ pub fn push_response(assets: &Path, scene: &PandaScene, phases: &[(Vector3<f64>,
 #[cfg(test)]
 mod tests {
     use super::*;
-    use qlmpvic_control::{ControllerKind, QlmpcConfig};
+    use qlmpvic_control::{ControllerKind, Interval, QlmpcConfig};
 
     fn assets() -> std::path::PathBuf {
         Path::new(env!("CARGO_MANIFEST_DIR")).join("../assets")

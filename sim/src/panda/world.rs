@@ -197,6 +197,11 @@ impl PandaWorld {
         to_na(self.world.bodies[self.chain[i]].position())
     }
 
+    /// Every rigid body of the robot with its URDF link name, posed in the world.
+    pub fn robot_poses(&self) -> Vec<(String, Isometry3<f64>)> {
+        self.names.iter().zip(&self.bodies).map(|(n, h)| (n.clone(), to_na(self.world.bodies[*h].position()))).collect()
+    }
+
     /// The tool pose (last link of the chain).
     pub fn tool_pose(&self) -> Isometry3<f64> {
         self.link_pose(self.chain.len() - 1)

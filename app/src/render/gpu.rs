@@ -1,0 +1,110 @@
+//! The wgpu device every front-end shares: a real GPU when there is one, else Mesa's
+//! llvmpipe (GL/EGL) or lavapipe (Vulkan).
+
+use std::fmt;
+
+/// Which wgpu backend to ask for (`--backend`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Backend {
+    /// Vulkan, then GL (wgpu's order), honouring WGPU_BACKEND when set.
+    Auto,
+    Vulkan,
+    Gl,
+}
+
+impl Backend {
+    pub fn parse(s: &str) -> Result<Self, String> {
+        match s {
+            "auto" => Ok(Backend::Auto),
+            "vulkan" => Ok(Backend::Vulkan),
+            "gl" => Ok(Backend::Gl),
+            other => Err(format!("unknown backend '{other}' (auto, vulkan, gl)")),
+        }
+    }
+
+    fn backends(self) -> wgpu::Backends {
+        match self {
+            Backend::Auto => wgpu::Backends::VULKAN | wgpu::Backends::GL,
+            Backend::Vulkan => wgpu::Backends::VULKAN,
+            Backend::Gl => wgpu::Backends::GL,
+        }
+    }
+
+    /// The Debian package that provides an adapter for this backend on a machine
+    /// without a GPU.
+    fn package_hint(self) -> &'static str {
+        match self {
+            Backend::Vulkan => "install Mesa's lavapipe: apt-get install mesa-vulkan-drivers",
+            Backend::Gl => "install Mesa's llvmpipe: apt-get install libegl1 libegl-mesa0 libgl1-mesa-dri",
+            Backend::Auto => "install Mesa's software drivers: apt-get install mesa-vulkan-drivers libegl-mesa0 libgl1-mesa-dri",
+        }
+    }
+}
+
+/// What was found, for run.json and the HUD.
+#[derive(Clone, Debug)]
+pub struct AdapterInfo {
+    pub backend: String,
+    pub name: String,
+    pub driver: String,
+}
+
+impl fmt::Display for AdapterInfo {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(f, "{} on {} ({})", self.name, self.backend, self.driver)
+    }
+}
+
+pub struct Gpu {
+    pub instance: wgpu::Instance,
+    pub adapter: wgpu::Adapter,
+    pub device: wgpu::Device,
+    pub queue: wgpu::Queue,
+    pub info: AdapterInfo,
+}
+
+impl Gpu {
+    /// An instance for `backend`; `display` (a window's display handle) is needed by GL
+    /// in a window.
+    pub fn instance<D>(backend: Backend, display: Option<D>) -> wgpu::Instance
+    where
+        D: wgpu::rwh::HasDisplayHandle + fmt::Debug + Send + Sync + 'static,
+    {
+        let mut desc = match display {
+            Some(d) => wgpu::InstanceDescriptor::new_with_display_handle(Box::new(d)),
+            None => wgpu::InstanceDescriptor::new_without_display_handle(),
+        };
+        desc.backends = backend.backends();
+        if backend == Backend::Auto {
+            desc = desc.with_env();
+        }
+        wgpu::Instance::new(desc)
+    }
+
+    /// Finds an adapter (compatible with `surface` when given) and opens a device.
+    pub fn new(backend: Backend, instance: wgpu::Instance, surface: Option<&wgpu::Surface<'_>>) -> Result<Self, String> {
+        let adapter = pollster::block_on(instance.request_adapter(&wgpu::RequestAdapterOptions {
+            power_preference: wgpu::PowerPreference::HighPerformance,
+            force_fallback_adapter: false,
+            compatible_surface: surface,
+            ..Default::default()
+        }))
+        .map_err(|e| format!("no graphics adapter for backend {backend:?} ({e}); {}", backend.package_hint()))?;
+        let ai = adapter.get_info();
+        let info = AdapterInfo { backend: format!("{:?}", ai.backend).to_lowercase(), name: ai.name.clone(), driver: ai.driver_info.clone() };
+        let (device, queue) = pollster::block_on(adapter.request_device(&wgpu::DeviceDescriptor {
+            label: Some("qlmpvic"),
+            required_features: wgpu::Features::empty(),
+            required_limits: wgpu::Limits::downlevel_defaults().using_resolution(adapter.limits()),
+            ..Default::default()
+        }))
+        .map_err(|e| format!("{info}: cannot open the device: {e}"))?;
+        Ok(Gpu { instance, adapter, device, queue, info })
+    }
+
+    /// A device for offscreen work.
+    pub fn headless(backend: Backend) -> Result<Self, String> {
+        let instance = Self::instance::<winit::event_loop::OwnedDisplayHandle>(backend, None);
+        Self::new(backend, instance, None)
+    }
+}

@@ -1,0 +1,177 @@
+//! The HUD, drawn with egui in the scene's pass (offscreen and in the window alike):
+//! sim time, controller, f_h, setpoint and damping ratio along the first controlled axis,
+//! and a scrolling plot of f_h and the setpoint over the last 10 s (the paper's Fig. 10
+//! as it happens).
+//!
+//! Everything is painted on one foreground layer with fixed geometry, so the first frame
+//! is complete (egui's windows skip their first frame to measure themselves) and the same
+//! state gives the same pixels.
+
+use std::collections::VecDeque;
+
+use egui::{Align2, Color32, FontId, Id, LayerId, Order, Pos2, Rect, Stroke, Vec2};
+use qlmpvic_sim::panda::closed_loop::LoopView;
+
+pub use super::renderer::HudPaint;
+
+/// Seconds of history in the plot.
+pub const PLOT_SECONDS: f64 = 10.0;
+/// History sample spacing [s].
+pub const SAMPLE_EVERY: f64 = 0.02;
+
+const AXES: [&str; 3] = ["x", "y", "z"];
+const FORCE_COLOUR: Color32 = Color32::from_rgb(245, 110, 40);
+const SETPOINT_COLOUR: Color32 = Color32::from_rgb(70, 190, 255);
+
+/// egui's own fonts (Hack for numbers, Ubuntu-Light for labels) from
+/// epaint_default_fonts.
+fn fonts() -> egui::FontDefinitions {
+    use std::sync::Arc;
+    let mut f = egui::FontDefinitions::empty();
+    for (name, bytes) in [("Hack", epaint_default_fonts::HACK_REGULAR), ("Ubuntu-Light", epaint_default_fonts::UBUNTU_LIGHT)] {
+        f.font_data.insert(name.into(), Arc::new(egui::FontData::from_static(bytes)));
+    }
+    f.families.insert(egui::FontFamily::Monospace, vec!["Hack".into(), "Ubuntu-Light".into()]);
+    f.families.insert(egui::FontFamily::Proportional, vec!["Ubuntu-Light".into(), "Hack".into()]);
+    f
+}
+
+pub struct Hud {
+    ctx: egui::Context,
+    controller: String,
+    scene: String,
+    /// (t, f_h, setpoint) along the first controlled axis.
+    history: VecDeque<(f64, f32, f32)>,
+    next_sample: f64,
+    /// The setpoint's range (the walls along that axis), for the plot's right scale.
+    setpoint_range: (f32, f32),
+}
+
+impl Hud {
+    pub fn new(controller: &str, scene: &str, setpoint_range: (f64, f64)) -> Self {
+        let ctx = egui::Context::default();
+        ctx.set_visuals(egui::Visuals::dark());
+        ctx.set_fonts(fonts());
+        Hud {
+            ctx,
+            controller: controller.into(),
+            scene: scene.into(),
+            history: VecDeque::new(),
+            next_sample: 0.0,
+            setpoint_range: (setpoint_range.0 as f32, setpoint_range.1 as f32),
+        }
+    }
+
+    /// Adds `view` to the plot's history when a sample is due (call after every step).
+    pub fn record(&mut self, view_t: f64, f_h: f64, setpoint: f64) {
+        if view_t + 1e-9 < self.next_sample {
+            return;
+        }
+        self.next_sample = view_t + SAMPLE_EVERY;
+        self.history.push_back((view_t, f_h as f32, setpoint as f32));
+        while self.history.front().is_some_and(|h| h.0 < view_t - PLOT_SECONDS) {
+            self.history.pop_front();
+        }
+    }
+
+    /// Forgets the history (the window's reset).
+    pub fn clear(&mut self) {
+        self.history.clear();
+        self.next_sample = 0.0;
+    }
+
+    /// The HUD of `view` for an image of `size` pixels; `status` is an extra line
+    /// (e.g. "paused").
+    pub fn paint(&mut self, view: &LoopView, size: (u32, u32), status: &str) -> HudPaint {
+        // Scale with the image height: 720 px is 1 pixel per point.
+        let ppp = (size.1 as f32 / 720.0).clamp(0.35, 4.0);
+        let mut raw = egui::RawInput {
+            screen_rect: Some(Rect::from_min_size(Pos2::ZERO, Vec2::new(size.0 as f32 / ppp, size.1 as f32 / ppp))),
+            time: Some(view.t),
+            max_texture_side: Some(4096),
+            ..Default::default()
+        };
+        if let Some(v) = raw.viewports.get_mut(&egui::ViewportId::ROOT) {
+            v.native_pixels_per_point = Some(ppp);
+        } else {
+            let info = egui::ViewportInfo { native_pixels_per_point: Some(ppp), ..Default::default() };
+            raw.viewports.insert(egui::ViewportId::ROOT, info);
+        }
+        self.ctx.begin_pass(raw);
+        self.draw(view, status);
+        let out = self.ctx.end_pass();
+        let primitives = self.ctx.tessellate(out.shapes, out.pixels_per_point);
+        HudPaint { primitives, textures: out.textures_delta, pixels_per_point: out.pixels_per_point }
+    }
+
+    fn draw(&self, view: &LoopView, status: &str) {
+        let painter = self.ctx.layer_painter(LayerId::new(Order::Foreground, Id::unique("qlmpvic hud")));
+        let screen = self.ctx.content_rect();
+        let panel_bg = Color32::from_rgba_unmultiplied(18, 20, 24, 200);
+        let text = Color32::from_rgb(235, 235, 235);
+        let dim = Color32::from_rgb(170, 175, 185);
+        let font = FontId::monospace(14.0);
+        let axis = view.axes.first().copied().unwrap_or(2);
+        let a = AXES[axis];
+        let lines = [
+            (format!("t {:>8.2} s", view.t), text),
+            (format!("{} / {}", self.controller, self.scene), text),
+            (format!("f_h,{a}      {:>7.2} N", view.f_h[axis]), FORCE_COLOUR),
+            (format!("setpoint {a}  {:>7.3} m", view.setpoint[axis]), SETPOINT_COLOUR),
+            (format!("damping ratio {:>6.3}", view.damping_ratio[axis]), text),
+            (format!("stiffness  {:>6.0} N/m", view.stiffness[axis]), dim),
+        ];
+        let panel = Rect::from_min_size(Pos2::new(12.0, 12.0), Vec2::new(238.0, 20.0 * lines.len() as f32 + 14.0 + if status.is_empty() { 0.0 } else { 20.0 }));
+        painter.rect_filled(panel, 6.0, panel_bg);
+        for (k, (s, c)) in lines.iter().enumerate() {
+            painter.text(Pos2::new(24.0, 20.0 + 20.0 * k as f32), Align2::LEFT_TOP, s, font.clone(), *c);
+        }
+        if !status.is_empty() {
+            painter.text(Pos2::new(24.0, 20.0 + 20.0 * lines.len() as f32), Align2::LEFT_TOP, status, font.clone(), dim);
+        }
+
+        // The plot along the bottom.
+        let w = (screen.width() - 24.0).min(560.0);
+        let plot = Rect::from_min_size(Pos2::new(12.0, screen.bottom() - 170.0), Vec2::new(w, 158.0));
+        painter.rect_filled(plot, 6.0, panel_bg);
+        let inner = Rect::from_min_max(plot.min + Vec2::new(46.0, 24.0), plot.max - Vec2::new(52.0, 22.0));
+        painter.text(plot.min + Vec2::new(10.0, 5.0), Align2::LEFT_TOP, format!("f_h,{a} [N]"), FontId::proportional(12.0), FORCE_COLOUR);
+        painter.text(Pos2::new(plot.max.x - 10.0, plot.min.y + 5.0), Align2::RIGHT_TOP, format!("setpoint {a} [m]"), FontId::proportional(12.0), SETPOINT_COLOUR);
+        let grid = Stroke::new(1.0, Color32::from_rgba_unmultiplied(255, 255, 255, 30));
+        for k in 0..=4 {
+            let y = inner.top() + inner.height() * k as f32 / 4.0;
+            painter.line_segment([Pos2::new(inner.left(), y), Pos2::new(inner.right(), y)], grid);
+        }
+        let t1 = view.t;
+        let t0 = t1 - PLOT_SECONDS;
+        for s in 0..=10 {
+            let ts = (t0.max(0.0) / 1.0).floor() + s as f64;
+            if ts < t0 || ts > t1 {
+                continue;
+            }
+            let x = inner.left() + inner.width() * ((ts - t0) / PLOT_SECONDS) as f32;
+            painter.line_segment([Pos2::new(x, inner.top()), Pos2::new(x, inner.bottom())], grid);
+            if (ts as i64) % 2 == 0 {
+                painter.text(Pos2::new(x, inner.bottom() + 3.0), Align2::CENTER_TOP, format!("{ts:.0}"), FontId::proportional(11.0), dim);
+            }
+        }
+        // Force scale: symmetric, at least 10 N, rounded up to 10 N.
+        let fmax = self.history.iter().map(|h| h.1.abs()).fold(10.0f32, f32::max);
+        let fmax = (fmax / 10.0).ceil() * 10.0;
+        let (s_lo, s_hi) = self.setpoint_range;
+        for (k, (fv, sv)) in [(fmax, s_hi), (0.0, 0.5 * (s_lo + s_hi)), (-fmax, s_lo)].into_iter().enumerate() {
+            let y = inner.top() + inner.height() * k as f32 / 2.0;
+            painter.text(Pos2::new(inner.left() - 6.0, y), Align2::RIGHT_CENTER, format!("{fv:.0}"), FontId::proportional(11.0), FORCE_COLOUR);
+            painter.text(Pos2::new(inner.right() + 6.0, y), Align2::LEFT_CENTER, format!("{sv:.2}"), FontId::proportional(11.0), SETPOINT_COLOUR);
+        }
+        let x_of = |t: f64| inner.left() + inner.width() * ((t - t0) / PLOT_SECONDS).clamp(0.0, 1.0) as f32;
+        let y_force = |f: f32| inner.center().y - 0.5 * inner.height() * (f / fmax).clamp(-1.0, 1.0);
+        let y_set = |s: f32| inner.bottom() - inner.height() * ((s - s_lo) / (s_hi - s_lo).max(1e-6)).clamp(0.0, 1.0);
+        let force: Vec<Pos2> = self.history.iter().map(|h| Pos2::new(x_of(h.0), y_force(h.1))).collect();
+        let setpoint: Vec<Pos2> = self.history.iter().map(|h| Pos2::new(x_of(h.0), y_set(h.2))).collect();
+        if force.len() >= 2 {
+            painter.line(setpoint, Stroke::new(2.0, SETPOINT_COLOUR));
+            painter.line(force, Stroke::new(2.0, FORCE_COLOUR));
+        }
+    }
+}

@@ -1,0 +1,72 @@
+//! A scene ready to show: the closed loop (what changes), its look and HUD (what is
+//! drawn), the camera. The offscreen writer and the window both hold one.
+
+use std::path::Path;
+
+use qlmpvic_control::HighLevelController;
+use qlmpvic_sim::panda::closed_loop::{ClosedLoop, LoopView};
+use qlmpvic_sim::panda::plant::{PandaOptions, PandaRunOutput};
+use qlmpvic_sim::panda::scene::PandaScene;
+use qlmpvic_sim::panda::visuals::load_visuals;
+
+use super::camera::Camera;
+use super::hud::{Hud, HudPaint};
+use super::look::{DrawList, Look, Overlays};
+use super::renderer::{Frame, Lighting};
+
+pub type Controllers = Vec<Box<dyn HighLevelController>>;
+
+pub struct Stage {
+    pub run: ClosedLoop<Controllers>,
+    pub look: Look,
+    pub hud: Hud,
+    pub camera: Camera,
+    pub overlays: Overlays,
+    pub lighting: Lighting,
+    axis: usize,
+}
+
+/// The robot's look for `scene`: our URDF's visuals, or the franka_description meshes
+/// under `mesh_root`.
+pub fn look_of(assets: &Path, scene: &PandaScene, mesh_root: Option<&Path>) -> Result<Look, String> {
+    let visuals = load_visuals(&assets.join("panda/panda.urdf"), mesh_root)?;
+    Look::new(&visuals, scene).map_err(|e| format!("scene {}: {e}", scene.name))
+}
+
+impl Stage {
+    pub fn new(assets: &Path, scene: &PandaScene, opts: &PandaOptions, controllers: Controllers, look: Look) -> Result<Self, String> {
+        let name = controllers.first().map(|c| c.name().to_string()).unwrap_or_default();
+        let run = ClosedLoop::new(assets, scene, opts, controllers)?;
+        let axis = scene.axis_indices()?[0];
+        let hud = Hud::new(&name, &scene.name, (scene.walls.min[axis], scene.walls.max[axis]));
+        Ok(Stage { run, look, hud, camera: Camera::from_scene(&scene.camera), overlays: Overlays::default(), lighting: Lighting::default(), axis })
+    }
+
+    /// Steps the loop until its time reaches `t` (or its end), feeding the HUD's plot.
+    pub fn advance_to(&mut self, t: f64) -> Result<(), String> {
+        while self.run.time() < t - 1e-9 && !self.run.done() {
+            self.run.step()?;
+            let v = self.run.view_scalars(self.axis);
+            self.hud.record(v.0, v.1, v.2);
+        }
+        Ok(())
+    }
+
+    /// The loop's state now, its drawables and its HUD for an image of `size`.
+    pub fn draw(&mut self, size: (u32, u32), status: &str) -> (LoopView, DrawList, HudPaint) {
+        let view = self.run.view();
+        let list = self.look.draw_list(&view, &self.overlays);
+        let hud = self.hud.paint(&view, size, status);
+        (view, list, hud)
+    }
+
+    pub fn frame<'a>(&self, list: &'a DrawList) -> Frame<'a> {
+        Frame { camera: self.camera, draw: list, lighting: self.lighting }
+    }
+
+    /// Runs the loop to its end and returns its outputs and the controllers.
+    pub fn finish(mut self) -> Result<(PandaRunOutput, Controllers), String> {
+        self.advance_to(f64::INFINITY)?;
+        self.run.finish()
+    }
+}

@@ -1,0 +1,216 @@
+//! `qlmpvic render`: the Panda scene simulated and drawn offscreen into an image
+//! sequence, with run.json and trace.csv as `run` writes them.
+//!
+//! Frames are written as frame_NNNNN.png.tmp and renamed, by a pool of encoder threads
+//! that overlaps the rendering; an interrupted render leaves only whole frames, and
+//! `--resume` re-simulates (the same seed gives the same loop) and draws only the frames
+//! that are missing.
+
+use std::path::{Path, PathBuf};
+use std::sync::mpsc;
+use std::time::Instant;
+
+use clap::Args;
+
+use crate::output::{ensure_dir, write_atomic};
+use crate::render::gpu::{Backend, Gpu};
+use crate::render::offscreen::{Offscreen, FORMAT};
+use crate::render::renderer::Renderer;
+use crate::render::stage::{look_of, Stage};
+use crate::run::{progress_bar, RunArgs};
+use crate::run_panda::{panda_failed, panda_json, prepare, write_panda_outputs, PandaSetup};
+use crate::{bounded_f64, CliError};
+
+#[derive(Args, Clone, Debug)]
+pub struct RenderArgs {
+    #[command(flatten)]
+    pub run: RunArgs,
+    /// Video frames per simulated second.
+    #[arg(long, default_value_t = 30.0, value_parser = bounded_f64(0.1, 240.0))]
+    pub fps: f64,
+    /// Image width [px].
+    #[arg(long, default_value_t = 1280, value_parser = clap::value_parser!(u32).range(16..=8192))]
+    pub width: u32,
+    /// Image height [px].
+    #[arg(long, default_value_t = 720, value_parser = clap::value_parser!(u32).range(16..=8192))]
+    pub height: u32,
+    /// Graphics backend: auto (a GPU, else Mesa's lavapipe or llvmpipe), vulkan or gl.
+    #[arg(long, default_value = "auto")]
+    pub backend: String,
+    /// Draw the robot with the franka_description meshes under DIR (package:// paths
+    /// resolved against it; STL, DAE, OBJ) instead of our own geometry.
+    #[arg(long)]
+    pub mesh_root: Option<PathBuf>,
+    /// Continue an interrupted render in the same folder: keep its whole frames, draw the rest.
+    #[arg(long)]
+    pub resume: bool,
+    /// Also encode DIR/<scene>/<scene>.mp4 with ffmpeg (when it is installed).
+    #[arg(long)]
+    pub mp4: bool,
+    /// PNG encoder threads (default: the number of cores).
+    #[arg(long, value_parser = clap::value_parser!(u32).range(1..=64))]
+    pub encoders: Option<u32>,
+}
+
+pub fn frame_name(i: usize) -> String {
+    format!("frame_{i:05}.png")
+}
+
+/// The number of whole frames at the start of `dir` (frame_00000.png, ... without gaps).
+fn whole_frames(dir: &Path) -> usize {
+    (0..).take_while(|&i| dir.join(frame_name(i)).is_file()).count()
+}
+
+/// Deletes frames and leftovers of an earlier render in `dir`.
+fn clear_frames(dir: &Path) -> Result<(), CliError> {
+    let Ok(entries) = std::fs::read_dir(dir) else { return Ok(()) };
+    for e in entries.flatten() {
+        let name = e.file_name().to_string_lossy().to_string();
+        if name.starts_with("frame_") && (name.ends_with(".png") || name.ends_with(".png.tmp")) {
+            std::fs::remove_file(e.path()).map_err(|err| CliError::io(format!("{}: cannot remove: {err}", e.path().display())))?;
+        }
+    }
+    Ok(())
+}
+
+/// Encodes RGBA8 `pixels` as a PNG at `path` (through `path.tmp` and a rename).
+pub fn write_png(path: &Path, size: (u32, u32), pixels: &[u8]) -> Result<(), CliError> {
+    use image::codecs::png::{CompressionType, FilterType, PngEncoder};
+    use image::ImageEncoder;
+    let mut bytes = Vec::with_capacity(pixels.len() / 3);
+    PngEncoder::new_with_quality(&mut bytes, CompressionType::Fast, FilterType::Sub)
+        .write_image(pixels, size.0, size.1, image::ExtendedColorType::Rgba8)
+        .map_err(|e| CliError::io(format!("{}: cannot encode: {e}", path.display())))?;
+    write_atomic(path, &bytes)
+}
+
+/// A pool of PNG encoders fed through a bounded queue.
+struct Encoders {
+    tx: Option<mpsc::SyncSender<(PathBuf, Vec<u8>)>>,
+    workers: Vec<std::thread::JoinHandle<Result<(), CliError>>>,
+}
+
+impl Encoders {
+    fn new(n: usize, size: (u32, u32)) -> Self {
+        let (tx, rx) = mpsc::sync_channel::<(PathBuf, Vec<u8>)>(2 * n);
+        let rx = std::sync::Arc::new(std::sync::Mutex::new(rx));
+        let workers = (0..n)
+            .map(|_| {
+                let rx = rx.clone();
+                std::thread::spawn(move || loop {
+                    let job = rx.lock().map_err(|_| CliError::io("PNG encoder: poisoned queue"))?.recv();
+                    match job {
+                        Ok((path, pixels)) => write_png(&path, size, &pixels)?,
+                        Err(_) => return Ok(()),
+                    }
+                })
+            })
+            .collect();
+        Encoders { tx: Some(tx), workers }
+    }
+
+    fn send(&self, path: PathBuf, pixels: Vec<u8>) -> Result<(), CliError> {
+        self.tx.as_ref().expect("open").send((path, pixels)).map_err(|_| CliError::io("PNG encoder stopped (see the error above)"))
+    }
+
+    fn finish(mut self) -> Result<(), CliError> {
+        drop(self.tx.take());
+        for w in self.workers.drain(..) {
+            w.join().map_err(|_| CliError::io("PNG encoder panicked"))??;
+        }
+        Ok(())
+    }
+}
+
+pub fn render(a: RenderArgs) -> Result<(), CliError> {
+    if a.run.plant != "panda" {
+        return Err(CliError::usage(format!("--plant {}: render draws the Panda only", a.run.plant)));
+    }
+    let backend = Backend::parse(&a.backend).map_err(|e| CliError::usage(format!("--backend: {e}")))?;
+    let size = (a.width, a.height);
+    let gpu = Gpu::headless(backend).map_err(CliError::io)?;
+    let bar = progress_bar(a.run.pretrain_seconds + a.run.seconds);
+    let setup = prepare(&a.run, &bar)?;
+    let look = look_of(&setup.assets, &setup.scene, a.mesh_root.as_deref()).map_err(CliError::usage)?;
+    let dir = a.run.out.join(&setup.scene.name);
+    ensure_dir(&dir)?;
+    let done_before = if a.resume { whole_frames(&dir) } else { clear_frames(&dir).map(|_| 0)? };
+    let frames = ((a.run.seconds * a.fps) - 1e-9).ceil().max(1.0) as usize;
+    let mut renderer = Renderer::new(&gpu, FORMAT, &look.meshes);
+    let mut target = Offscreen::new(&gpu, size);
+    let controllers = setup.controllers;
+    let (assets, scene, opts) = (setup.assets.clone(), setup.scene.clone(), setup.opts.clone());
+    let mut stage = Stage::new(&assets, &scene, &opts, controllers, look).map_err(panda_failed)?;
+    let threads = a.encoders.map(|n| n as usize).unwrap_or_else(|| std::thread::available_parallelism().map_or(2, |n| n.get()));
+    let encoders = Encoders::new(threads, size);
+    bar.set_message("render");
+    let base = a.run.pretrain_seconds;
+    let wall0 = Instant::now();
+    let mut drawn = 0usize;
+    let mut render_wall = 0.0;
+    for i in 0..frames {
+        stage.advance_to(i as f64 / a.fps).map_err(panda_failed)?;
+        bar.set_position((base + stage.run.time()) as u64);
+        if i < done_before {
+            continue;
+        }
+        let t0 = Instant::now();
+        let (_, list, hud) = stage.draw(size, "");
+        let pixels = target.render(&gpu, &mut renderer, &stage.frame(&list), Some(&hud)).map_err(CliError::io)?;
+        encoders.send(dir.join(frame_name(i)), pixels)?;
+        render_wall += t0.elapsed().as_secs_f64();
+        drawn += 1;
+    }
+    encoders.finish()?;
+    let frames_wall = wall0.elapsed().as_secs_f64();
+    let (out, controllers) = stage.finish().map_err(panda_failed)?;
+    bar.finish_and_clear();
+    let setup = PandaSetup { assets, scene, controllers, opts };
+    let mut json = panda_json(&a.run, &setup, &out);
+    json["frames"] = serde_json::json!(frames);
+    json["frames_drawn"] = serde_json::json!(drawn);
+    json["fps"] = serde_json::json!(a.fps);
+    json["width"] = serde_json::json!(a.width);
+    json["height"] = serde_json::json!(a.height);
+    json["backend"] = serde_json::json!(gpu.info.backend);
+    json["adapter"] = serde_json::json!(gpu.info.name);
+    json["driver"] = serde_json::json!(gpu.info.driver);
+    // Frames drawn per second of wall time, readback and PNG writing included.
+    json["render_fps"] = serde_json::json!(if frames_wall > 0.0 { drawn as f64 / frames_wall } else { 0.0 });
+    json["render_ms_per_frame"] = serde_json::json!(if drawn > 0 { 1e3 * render_wall / drawn as f64 } else { 0.0 });
+    if a.mp4 {
+        json["video"] = match encode_mp4(&dir, &setup.scene.name, a.fps)? {
+            Some(p) => serde_json::json!(p.file_name().map(|f| f.to_string_lossy().to_string())),
+            None => serde_json::Value::Null,
+        };
+    }
+    write_panda_outputs(&a.run, &setup, &out, &json, &dir)?;
+    eprintln!("{drawn} frames ({frames} in all) at {}x{} on {} -> {}", a.width, a.height, gpu.info, dir.display());
+    Ok(())
+}
+
+/// Encodes the frames in `dir` into `<scene>.mp4` with ffmpeg; says so and returns None
+/// when ffmpeg is not installed.
+fn encode_mp4(dir: &Path, scene: &str, fps: f64) -> Result<Option<PathBuf>, CliError> {
+    let have = std::process::Command::new("ffmpeg").arg("-version").output().is_ok_and(|o| o.status.success());
+    if !have {
+        eprintln!("--mp4: ffmpeg is not installed, no video written (Debian: apt-get install ffmpeg); the frames are in {}", dir.display());
+        return Ok(None);
+    }
+    let video = dir.join(format!("{scene}.mp4"));
+    let tmp = dir.join(format!("{scene}.tmp.mp4"));
+    let out = std::process::Command::new("ffmpeg")
+        .args(["-y", "-loglevel", "error", "-framerate", &format!("{fps}"), "-i"])
+        .arg(dir.join("frame_%05d.png"))
+        .args(["-c:v", "libx264", "-pix_fmt", "yuv420p", "-vf", "pad=ceil(iw/2)*2:ceil(ih/2)*2"])
+        .arg(&tmp)
+        .output()
+        .map_err(|e| CliError::io(format!("ffmpeg: {e}")))?;
+    if !out.status.success() {
+        let _ = std::fs::remove_file(&tmp);
+        let msg = String::from_utf8_lossy(&out.stderr);
+        return Err(CliError::io(format!("ffmpeg failed: {}", msg.lines().next().unwrap_or("no message"))));
+    }
+    std::fs::rename(&tmp, &video).map_err(|e| CliError::io(format!("{}: {e}", video.display())))?;
+    Ok(Some(video))
+}

@@ -1,0 +1,149 @@
+// The scene pass: lit meshes (Blinn-Phong) with a filtered shadow map from one key
+// light and hemisphere ambient; unlit markers; the floor with a subtle grid; the same
+// entry points serve the opaque and the translucent pipelines (alpha from the
+// instance colour). Lighting is computed in linear light and encoded to sRGB here: the
+// target is a plain 8-bit format, shared with the egui HUD, which blends in sRGB space.
+
+struct Globals {
+    view_proj: mat4x4<f32>,
+    light_view_proj: mat4x4<f32>,
+    eye: vec4<f32>,
+    // Direction toward the key light (xyz), its intensity (w).
+    light_dir: vec4<f32>,
+    sky: vec4<f32>,
+    ground: vec4<f32>,
+    // 1 / shadow map size, depth bias, shadows on (1) or off (0), key light on (1) or off (0).
+    shadow: vec4<f32>,
+};
+
+@group(0) @binding(0) var<uniform> g: Globals;
+@group(0) @binding(1) var shadow_map: texture_depth_2d;
+@group(0) @binding(2) var shadow_sampler: sampler_comparison;
+
+struct VertexIn {
+    @location(0) position: vec3<f32>,
+    @location(1) normal: vec3<f32>,
+};
+
+struct InstanceIn {
+    @location(2) m0: vec4<f32>,
+    @location(3) m1: vec4<f32>,
+    @location(4) m2: vec4<f32>,
+    @location(5) m3: vec4<f32>,
+    @location(6) n0: vec3<f32>,
+    @location(7) n1: vec3<f32>,
+    @location(8) n2: vec3<f32>,
+    @location(9) color: vec4<f32>,
+    // x: 0 lit, 1 unlit, 2 floor grid; y: specular strength.
+    @location(10) params: vec4<f32>,
+};
+
+struct VertexOut {
+    @builtin(position) clip: vec4<f32>,
+    @location(0) world: vec3<f32>,
+    @location(1) normal: vec3<f32>,
+    @location(2) color: vec4<f32>,
+    @location(3) @interpolate(flat) params: vec4<f32>,
+};
+
+@vertex
+fn vs_main(v: VertexIn, i: InstanceIn) -> VertexOut {
+    let model = mat4x4<f32>(i.m0, i.m1, i.m2, i.m3);
+    let normal_matrix = mat3x3<f32>(i.n0, i.n1, i.n2);
+    let world = model * vec4<f32>(v.position, 1.0);
+    var out: VertexOut;
+    out.clip = g.view_proj * world;
+    out.world = world.xyz;
+    out.normal = normalize(normal_matrix * v.normal);
+    out.color = i.color;
+    out.params = i.params;
+    return out;
+}
+
+@vertex
+fn vs_shadow(v: VertexIn, i: InstanceIn) -> @builtin(position) vec4<f32> {
+    let model = mat4x4<f32>(i.m0, i.m1, i.m2, i.m3);
+    return g.light_view_proj * model * vec4<f32>(v.position, 1.0);
+}
+
+// Percentage-closer filtering over the comparison sampler's bilinear taps.
+fn shadow_factor(world: vec3<f32>, n: vec3<f32>) -> f32 {
+    if (g.shadow.z < 0.5) {
+        return 1.0;
+    }
+    let p = g.light_view_proj * vec4<f32>(world + n * 0.004, 1.0);
+    let ndc = p.xyz / p.w;
+    let uv = vec2<f32>(ndc.x * 0.5 + 0.5, 0.5 - ndc.y * 0.5);
+    if (uv.x < 0.0 || uv.x > 1.0 || uv.y < 0.0 || uv.y > 1.0 || ndc.z > 1.0) {
+        return 1.0;
+    }
+    let depth = ndc.z - g.shadow.y;
+    // Four bilinear comparison taps a texel apart: a 4x4-texel tent filter.
+    let o = g.shadow.x;
+    var sum = textureSampleCompareLevel(shadow_map, shadow_sampler, uv + vec2<f32>(-o, -o), depth);
+    sum += textureSampleCompareLevel(shadow_map, shadow_sampler, uv + vec2<f32>(o, -o), depth);
+    sum += textureSampleCompareLevel(shadow_map, shadow_sampler, uv + vec2<f32>(-o, o), depth);
+    sum += textureSampleCompareLevel(shadow_map, shadow_sampler, uv + vec2<f32>(o, o), depth);
+    return sum * 0.25;
+}
+
+fn grid_line(coord: vec2<f32>, spacing: f32, width: f32) -> f32 {
+    let c = coord / spacing;
+    let d = abs(fract(c - 0.5) - 0.5) * spacing;
+    let w = width;
+    return 1.0 - min(smoothstep(0.0, w, d.x), smoothstep(0.0, w, d.y));
+}
+
+fn srgb(c: vec3<f32>) -> vec3<f32> {
+    let x = clamp(c, vec3<f32>(0.0), vec3<f32>(1.0));
+    return select(1.055 * pow(x, vec3<f32>(1.0 / 2.4)) - 0.055, x * 12.92, x <= vec3<f32>(0.0031308));
+}
+
+@fragment
+fn fs_main(in: VertexOut) -> @location(0) vec4<f32> {
+    let mode = in.params.x;
+    if (mode > 0.5 && mode < 1.5) {
+        return vec4<f32>(srgb(in.color.rgb), in.color.a);
+    }
+    var albedo = in.color.rgb;
+    if (mode > 1.5) {
+        // The floor: 10 cm grid, stronger every metre, fading with distance.
+        let fade = clamp(1.0 - length(in.world.xy) / 3.0, 0.0, 1.0);
+        let fine = grid_line(in.world.xy, 0.1, 0.004) * 0.10;
+        let coarse = grid_line(in.world.xy, 1.0, 0.008) * 0.22;
+        albedo = albedo * (1.0 - max(fine, coarse) * fade);
+    }
+    let n = normalize(in.normal);
+    let l = normalize(g.light_dir.xyz);
+    let v = normalize(g.eye.xyz - in.world);
+    let h = normalize(l + v);
+    let hemi = mix(g.ground.rgb, g.sky.rgb, n.z * 0.5 + 0.5);
+    let lit = g.shadow.w * shadow_factor(in.world, n);
+    let diffuse = max(dot(n, l), 0.0) * g.light_dir.w * lit;
+    let spec = pow(max(dot(n, h), 0.0), 48.0) * in.params.y * g.light_dir.w * lit;
+    let rgb = albedo * (hemi + vec3<f32>(diffuse)) + vec3<f32>(spec);
+    return vec4<f32>(srgb(rgb), in.color.a);
+}
+
+// The sky behind everything: a full-screen triangle, horizon to zenith.
+struct SkyOut {
+    @builtin(position) clip: vec4<f32>,
+    @location(0) y: f32,
+};
+
+@vertex
+fn vs_sky(@builtin(vertex_index) i: u32) -> SkyOut {
+    let x = f32(i32(i & 1u) * 4 - 1);
+    let y = f32(i32(i >> 1u) * 4 - 1);
+    var out: SkyOut;
+    out.clip = vec4<f32>(x, y, 1.0, 1.0);
+    out.y = y * 0.5 + 0.5;
+    return out;
+}
+
+@fragment
+fn fs_sky(in: SkyOut) -> @location(0) vec4<f32> {
+    let horizon = vec3<f32>(0.62, 0.66, 0.70);
+    let zenith = vec3<f32>(0.20, 0.30, 0.45);
+    return vec4<f32>(srgb(mix(horizon, zenith, clamp(in.y, 0.0, 1.0))), 1.0);
+}

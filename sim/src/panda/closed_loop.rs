@@ -1,0 +1,290 @@
+//! The closed loop on the Panda as a value that steps (what changes each step, apart
+//! from the loaded [`Panda`] and scene): [`simulate`](super::plant::simulate) runs it to
+//! the end, the renderer steps it between video frames and reads a [`LoopView`].
+//!
+//! The order within one step of `dt` is the one documented in [`super::plant`].
+
+use std::borrow::BorrowMut;
+use std::path::Path;
+use std::time::Instant;
+
+use nalgebra::Isometry3;
+use qlmpvic_control::impedance::CartesianAdmittance;
+use qlmpvic_control::{HighLevelController, Interval, Measurement};
+use rapier3d::prelude::{RigidBodyHandle, Vector as RVec};
+
+use super::kinematics::tool_pose;
+use super::plant::{ArmSample, Panda, PandaOptions, PandaRunOutput, REFLEX_TRACKING_RAD};
+use super::scene::PandaScene;
+use crate::human::{IntentPath, ScriptedHuman, Subject};
+use crate::metrics::{compute, TraceRow};
+use crate::sensor::ForceSensor;
+
+/// What the renderer and the HUD read of the loop at one instant.
+#[derive(Clone, Debug)]
+pub struct LoopView {
+    pub t: f64,
+    /// Every rigid body of the robot with its URDF link name, posed in the world.
+    pub links: Vec<(String, Isometry3<f64>)>,
+    /// Measured TCP position [m].
+    pub tcp: [f64; 3],
+    /// The human's force on the hand [N].
+    pub f_h: [f64; 3],
+    /// The force the controller measured [N].
+    pub f_sensed: [f64; 3],
+    /// The human's intent point [m].
+    pub intent: [f64; 3],
+    /// The impedance setpoint (x_d of eq. 1) and the compliant reference [m].
+    pub setpoint: [f64; 3],
+    pub reference: [f64; 3],
+    pub damping_ratio: [f64; 3],
+    pub stiffness: [f64; 3],
+    /// Indices 0-2 of the controlled axes.
+    pub axes: Vec<usize>,
+    pub dwelling: bool,
+}
+
+/// The controllers of a loop: borrowed (`&mut [Box<dyn HighLevelController>]`) or owned
+/// (`Vec<..>`).
+pub trait Controllers: BorrowMut<[Box<dyn HighLevelController>]> {}
+impl<T: BorrowMut<[Box<dyn HighLevelController>]>> Controllers for T {}
+
+/// The Panda, the human, the sensors and the controllers, one `dt` at a time.
+pub struct ClosedLoop<C: Controllers> {
+    scene: PandaScene,
+    opts: PandaOptions,
+    controllers: C,
+    axes: Vec<usize>,
+    panda: Panda,
+    hand: RigidBodyHandle,
+    adm: CartesianAdmittance,
+    subject: Subject,
+    human: ScriptedHuman,
+    sensors: Vec<ForceSensor>,
+    max_step: Vec<f64>,
+    gun_weight: f64,
+    q_cmd: Vec<f64>,
+    tcp: [f64; 3],
+    acc: [f64; 6],
+    f_h: [f64; 3],
+    f_s: [f64; 3],
+    intent: [f64; 3],
+    dwelling: bool,
+    next_control: f64,
+    max_violation: f64,
+    k: u64,
+    steps: u64,
+    trace: Vec<TraceRow>,
+    arm: Vec<ArmSample>,
+    wall0: Instant,
+}
+
+impl<C: Controllers> ClosedLoop<C> {
+    /// Loads the arm for `scene` and begins an episode of each controller (one per axis of
+    /// `scene.controller.axes`).
+    pub fn new(
+        assets: &Path,
+        scene: &PandaScene,
+        opts: &PandaOptions,
+        mut controllers: C,
+    ) -> Result<Self, String> {
+        let wall0 = Instant::now();
+        let axes = scene.axis_indices()?;
+        let n = controllers.borrow().len();
+        if n != axes.len() {
+            return Err(format!("scene {} controls {} axes but {n} controllers were given", scene.name, axes.len()));
+        }
+        let panda = Panda::load(assets, scene, opts.dt)?;
+        let hand = panda.world.body("panda_hand").ok_or("the URDF has no panda_hand link")?;
+        let p0 = panda.start_pose.translation.vector;
+        let adm = panda.admittance();
+        let subject = Subject::sample(&opts.subject, opts.seed);
+        let path = IntentPath::new(scene.start.position, &scene.waypoints(), &subject, scene.human.repeat);
+        let human = ScriptedHuman::new(subject, path, opts.dt);
+        let sensors = (0..3).map(|i| ForceSensor::new(opts.sensor, opts.seed.wrapping_add(i))).collect();
+        for c in controllers.borrow_mut().iter_mut() {
+            c.begin_episode();
+        }
+        let steps = (opts.seconds / opts.dt).round() as u64;
+        let samples = steps as usize / opts.trace_every.max(1) + 1;
+        Ok(ClosedLoop {
+            max_step: panda.max_joint_steps(opts.dt),
+            gun_weight: if scene.payload.compensated { 0.0 } else { scene.payload.mass * 9.81 },
+            q_cmd: panda.start_q.clone(),
+            tcp: [p0.x, p0.y, p0.z],
+            intent: [p0.x, p0.y, p0.z],
+            scene: scene.clone(),
+            opts: opts.clone(),
+            controllers,
+            axes,
+            panda,
+            hand,
+            adm,
+            subject,
+            human,
+            sensors,
+            acc: [0.0; 6],
+            f_h: [0.0; 3],
+            f_s: [0.0; 3],
+            dwelling: true,
+            next_control: 0.0,
+            max_violation: 0.0,
+            k: 0,
+            steps,
+            trace: Vec::with_capacity(samples),
+            arm: Vec::with_capacity(samples),
+            wall0,
+        })
+    }
+
+    /// Simulated time of the next step [s].
+    pub fn time(&self) -> f64 {
+        self.k as f64 * self.opts.dt
+    }
+
+    pub fn steps_taken(&self) -> u64 {
+        self.k
+    }
+
+    /// Whether `opts.seconds` have been simulated.
+    pub fn done(&self) -> bool {
+        self.k >= self.steps
+    }
+
+    pub fn scene(&self) -> &PandaScene {
+        &self.scene
+    }
+
+    pub fn controllers(&self) -> &[Box<dyn HighLevelController>] {
+        self.controllers.borrow()
+    }
+
+    pub fn subject(&self) -> &Subject {
+        &self.subject
+    }
+
+    /// One step of `opts.dt`: sensing, the controllers when their period is due, the
+    /// admittance, the walls, the IK and the physics.
+    pub fn step(&mut self) -> Result<(), String> {
+        let (dt, k) = (self.opts.dt, self.k);
+        let t = self.time();
+        let q = self.panda.world.joint_positions();
+        // Reflex, as the real arm's: a joint far from its command (or not finite) means
+        // the loads exceeded the torque limits; stop rather than simulate a wreck.
+        if let Some(j) = (0..q.len()).find(|&j| !((q[j] - self.q_cmd[j]).abs() < REFLEX_TRACKING_RAD)) {
+            return Err(format!(
+                "reflex at t = {t:.3} s: joint {} is {:.3} rad from its command (torque limit exceeded?)",
+                j + 1,
+                q[j] - self.q_cmd[j]
+            ));
+        }
+        let tcp_pose = tool_pose(&self.panda.model, &q);
+        let tcp = [tcp_pose.translation.x, tcp_pose.translation.y, tcp_pose.translation.z];
+        let tcp_vel = [0, 1, 2].map(|i| if k == 0 { 0.0 } else { (tcp[i] - self.tcp[i]) / dt });
+        self.tcp = tcp;
+        let walls = &self.scene.walls;
+        self.max_violation = self.max_violation.max(walls.violation(tcp));
+        let (f_m, intent) = self.human.force(t, tcp, tcp_vel);
+        let f_h = [0, 1, 2].map(|i| f_m[i] - self.subject.mass * self.acc[i]);
+        let f_s = [0, 1, 2].map(|i| self.sensors[i].measure(f_h[i], dt));
+        (self.f_h, self.f_s, self.intent, self.dwelling) = (f_h, f_s, intent.position, intent.dwelling);
+        let adm = &mut self.adm;
+        if t + 1e-9 >= self.next_control {
+            for (c, &i) in self.controllers.borrow_mut().iter_mut().zip(&self.axes) {
+                let u = c.act(Measurement::new(adm.velocity[i], adm.pose[i], f_s[i]));
+                adm.setpoint[i] = u.setpoint;
+                adm.params.damping_ratio[i] = u.damping_ratio;
+                adm.params.stiffness[i] = u.stiffness;
+            }
+            self.next_control += self.opts.control_period;
+        }
+        self.acc = adm.step([f_s[0], f_s[1], f_s[2], 0.0, 0.0, 0.0], dt);
+        for i in 0..3 {
+            let clamped = adm.pose[i].clamp(walls.min[i], walls.max[i]);
+            if clamped != adm.pose[i] {
+                adm.pose[i] = clamped;
+                adm.velocity[i] = 0.0;
+                self.acc[i] = 0.0;
+            }
+        }
+        self.panda.command(&mut self.q_cmd, &self.adm.pose, &self.max_step);
+        {
+            let body = &mut self.panda.world.world.bodies[self.hand];
+            body.reset_forces(false);
+            if self.opts.human_force_on_arm {
+                body.add_force(RVec::new(f_h[0] as f32, f_h[1] as f32, f_h[2] as f32), true);
+            }
+            if self.gun_weight > 0.0 {
+                let com = body.mass_properties().world_com;
+                body.add_force_at_point(RVec::new(0.0, 0.0, -self.gun_weight as f32), com, true);
+            }
+        }
+        self.panda.world.step();
+        if k % self.opts.trace_every as u64 == 0 {
+            let (first, adm) = (self.axes[0], &self.adm);
+            self.trace.push(TraceRow {
+                t,
+                x: adm.pose[first],
+                xdot: adm.velocity[first],
+                f_h: f_h[first],
+                f_sensed: f_s[first],
+                x_h: intent.position[first],
+                setpoint: adm.setpoint[first],
+                damping_ratio: adm.params.damping_ratio[first],
+                stiffness: adm.params.stiffness[first],
+                dwelling: intent.dwelling,
+            });
+            let mut qa = [0.0; 7];
+            qa.copy_from_slice(&q[..7]);
+            self.arm.push(ArmSample { tcp, q: qa });
+        }
+        self.k += 1;
+        Ok(())
+    }
+
+    /// (t, f_h, setpoint) along `axis` after the last step, without the allocation of
+    /// [`Self::view`] (the HUD's plot samples it every step).
+    pub fn view_scalars(&self, axis: usize) -> (f64, f64, f64) {
+        (self.time(), self.f_h[axis], self.adm.setpoint[axis])
+    }
+
+    /// The loop now, for the renderer and the HUD.
+    pub fn view(&self) -> LoopView {
+        let a = &self.adm;
+        LoopView {
+            t: self.time(),
+            links: self.panda.world.robot_poses(),
+            tcp: self.tcp,
+            f_h: self.f_h,
+            f_sensed: self.f_s,
+            intent: self.intent,
+            setpoint: [a.setpoint[0], a.setpoint[1], a.setpoint[2]],
+            reference: [a.pose[0], a.pose[1], a.pose[2]],
+            damping_ratio: [a.params.damping_ratio[0], a.params.damping_ratio[1], a.params.damping_ratio[2]],
+            stiffness: [a.params.stiffness[0], a.params.stiffness[1], a.params.stiffness[2]],
+            axes: self.axes.clone(),
+            dwelling: self.dwelling,
+        }
+    }
+
+    /// The trace, the metrics and the controllers' counters of the steps taken, and the
+    /// controllers back.
+    pub fn finish(self) -> Result<(PandaRunOutput, C), String> {
+        if self.trace.iter().any(|r| !(r.x.is_finite() && r.f_h.is_finite())) {
+            return Err(format!("scene {}: the simulation produced NaN", self.scene.name));
+        }
+        let (first, walls) = (self.axes[0], &self.scene.walls);
+        let mut metrics = compute(&self.trace, self.opts.dt * self.opts.trace_every as f64, Interval::new(walls.min[first], walls.max[first]));
+        metrics.max_wall_violation_m = self.max_violation;
+        let out = PandaRunOutput {
+            stats: self.controllers.borrow().iter().map(|c| c.stats()).collect(),
+            trace: self.trace,
+            arm: self.arm,
+            metrics,
+            subject: self.subject,
+            sim_seconds: self.k as f64 * self.opts.dt,
+            wall_seconds: self.wall0.elapsed().as_secs_f64(),
+        };
+        Ok((out, self.controllers))
+    }
+}
