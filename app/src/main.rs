@@ -1,6 +1,7 @@
 //! `qlmpvic`: the command line of the Q-LMPVIC project.
 
 mod bench;
+mod demo;
 mod fmu;
 mod output;
 mod render;
@@ -53,6 +54,9 @@ enum Command {
     Fmu(fmu::FmuArgs),
     /// Simulate a Panda scene and draw it offscreen: frame_NNNNN.png, run.json, trace.csv.
     Render(render_cmd::RenderArgs),
+    /// Show a Panda scene in a window in real time (drag orbit, wheel zoom, space pause,
+    /// R reset, P screenshot).
+    Demo(demo::DemoArgs),
 }
 
 fn main() {
@@ -76,6 +80,7 @@ fn main() {
         Command::Bench(a) => bench::bench(a),
         Command::Fmu(a) => fmu::fmu(a),
         Command::Render(a) => render_cmd::render(a),
+        Command::Demo(a) => demo::demo(a),
     };
     if let Err(e) = res {
         eprintln!("error: {}", e.message);

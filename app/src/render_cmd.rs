@@ -18,7 +18,9 @@ use crate::render::offscreen::{Offscreen, FORMAT};
 use crate::render::renderer::Renderer;
 use crate::render::stage::{look_of, Stage};
 use crate::run::{progress_bar, RunArgs};
-use crate::run_panda::{panda_failed, panda_json, prepare, write_panda_outputs, PandaSetup};
+use qlmpvic_sim::panda::scene::PandaScene;
+
+use crate::run_panda::{assets_dir, panda_failed, panda_json, prepare, write_panda_outputs, PandaSetup};
 use crate::{bounded_f64, CliError};
 
 #[derive(Args, Clone, Debug)]
@@ -128,16 +130,19 @@ pub fn render(a: RenderArgs) -> Result<(), CliError> {
     }
     let backend = Backend::parse(&a.backend).map_err(|e| CliError::usage(format!("--backend: {e}")))?;
     let size = (a.width, a.height);
+    // Bad scene or meshes are reported before any pre-training.
+    let assets = assets_dir(a.run.assets.as_deref())?;
+    let scene = PandaScene::load(&assets, &a.run.scene).map_err(|e| CliError::usage(format!("--scene: {e}")))?;
+    let look = look_of(&assets, &scene, a.mesh_root.as_deref()).map_err(CliError::usage)?;
     let gpu = Gpu::headless(backend).map_err(CliError::io)?;
     let bar = progress_bar(a.run.pretrain_seconds + a.run.seconds);
     let setup = prepare(&a.run, &bar)?;
-    let look = look_of(&setup.assets, &setup.scene, a.mesh_root.as_deref()).map_err(CliError::usage)?;
     let dir = a.run.out.join(&setup.scene.name);
     ensure_dir(&dir)?;
     let done_before = if a.resume { whole_frames(&dir) } else { clear_frames(&dir).map(|_| 0)? };
     let frames = ((a.run.seconds * a.fps) - 1e-9).ceil().max(1.0) as usize;
     let mut renderer = Renderer::new(&gpu, FORMAT, &look.meshes);
-    let mut target = Offscreen::new(&gpu, size);
+    let mut target = Offscreen::new(&gpu, size, FORMAT);
     let controllers = setup.controllers;
     let (assets, scene, opts) = (setup.assets.clone(), setup.scene.clone(), setup.opts.clone());
     let mut stage = Stage::new(&assets, &scene, &opts, controllers, look).map_err(panda_failed)?;

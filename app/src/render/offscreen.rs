@@ -4,7 +4,8 @@
 use super::gpu::Gpu;
 use super::renderer::{Frame, HudPaint, Renderer};
 
-/// The colour format offscreen images are rendered in (the shaders encode sRGB).
+/// The colour format offscreen images are rendered in (the shaders encode sRGB); the
+/// window's screenshots use the surface's format (Bgra8Unorm is read back swizzled).
 pub const FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Rgba8Unorm;
 
 pub struct Offscreen {
@@ -13,17 +14,19 @@ pub struct Offscreen {
     view: wgpu::TextureView,
     readback: wgpu::Buffer,
     padded_row: u32,
+    bgra: bool,
 }
 
 impl Offscreen {
-    pub fn new(gpu: &Gpu, size: (u32, u32)) -> Self {
+    /// A target of `size` in `format` (Rgba8Unorm or Bgra8Unorm, the renderer's).
+    pub fn new(gpu: &Gpu, size: (u32, u32), format: wgpu::TextureFormat) -> Self {
         let texture = gpu.device.create_texture(&wgpu::TextureDescriptor {
             label: Some("offscreen"),
             size: wgpu::Extent3d { width: size.0, height: size.1, depth_or_array_layers: 1 },
             mip_level_count: 1,
             sample_count: 1,
             dimension: wgpu::TextureDimension::D2,
-            format: FORMAT,
+            format,
             usage: wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::COPY_SRC,
             view_formats: &[],
         });
@@ -35,7 +38,8 @@ impl Offscreen {
             usage: wgpu::BufferUsages::COPY_DST | wgpu::BufferUsages::MAP_READ,
             mapped_at_creation: false,
         });
-        Offscreen { size, texture, view, readback, padded_row }
+        let bgra = matches!(format, wgpu::TextureFormat::Bgra8Unorm | wgpu::TextureFormat::Bgra8UnormSrgb);
+        Offscreen { size, texture, view, readback, padded_row, bgra }
     }
 
     /// Renders `frame` (and `hud`) and returns its pixels, rows top to bottom.
@@ -68,6 +72,9 @@ impl Offscreen {
             }
         }
         self.readback.unmap();
+        if self.bgra {
+            out.chunks_exact_mut(4).for_each(|p| p.swap(0, 2));
+        }
         Ok(out)
     }
 }

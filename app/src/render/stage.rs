@@ -7,7 +7,7 @@ use qlmpvic_control::HighLevelController;
 use qlmpvic_sim::panda::closed_loop::{ClosedLoop, LoopView};
 use qlmpvic_sim::panda::plant::{PandaOptions, PandaRunOutput};
 use qlmpvic_sim::panda::scene::PandaScene;
-use qlmpvic_sim::panda::visuals::load_visuals;
+use qlmpvic_sim::panda::visuals::{load_visuals, with_franka_meshes};
 
 use super::camera::Camera;
 use super::hud::{Hud, HudPaint};
@@ -29,7 +29,10 @@ pub struct Stage {
 /// The robot's look for `scene`: our URDF's visuals, or the franka_description meshes
 /// under `mesh_root`.
 pub fn look_of(assets: &Path, scene: &PandaScene, mesh_root: Option<&Path>) -> Result<Look, String> {
-    let visuals = load_visuals(&assets.join("panda/panda.urdf"), mesh_root)?;
+    let mut visuals = load_visuals(&assets.join("panda/panda.urdf"), mesh_root)?;
+    if let Some(root) = mesh_root {
+        visuals = with_franka_meshes(visuals, root)?;
+    }
     Look::new(&visuals, scene).map_err(|e| format!("scene {}: {e}", scene.name))
 }
 
@@ -62,6 +65,11 @@ impl Stage {
 
     pub fn frame<'a>(&self, list: &'a DrawList) -> Frame<'a> {
         Frame { camera: self.camera, draw: list, lighting: self.lighting }
+    }
+
+    /// The look and the controllers (for a fresh loop of the same scene).
+    pub fn into_parts(self) -> (Look, Controllers) {
+        (self.look, self.run.into_controllers())
     }
 
     /// Runs the loop to its end and returns its outputs and the controllers.

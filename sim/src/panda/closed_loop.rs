@@ -267,6 +267,11 @@ impl<C: Controllers> ClosedLoop<C> {
         }
     }
 
+    /// The controllers, the loop dropped.
+    pub fn into_controllers(self) -> C {
+        self.controllers
+    }
+
     /// The trace, the metrics and the controllers' counters of the steps taken, and the
     /// controllers back.
     pub fn finish(self) -> Result<(PandaRunOutput, C), String> {

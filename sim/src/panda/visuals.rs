@@ -85,6 +85,44 @@ pub fn load_visuals(urdf: &Path, mesh_root: Option<&Path>) -> Result<Vec<LinkVis
     Ok(out)
 }
 
+/// The links that franka_description gives meshes for, the mesh's base name, and the
+/// mesh's rotation in the link frame (the right finger is the left one turned about z).
+pub const FRANKA_MESHES: [(&str, &str, [f64; 3]); 11] = [
+    ("panda_link0", "link0", [0.0; 3]),
+    ("panda_link1", "link1", [0.0; 3]),
+    ("panda_link2", "link2", [0.0; 3]),
+    ("panda_link3", "link3", [0.0; 3]),
+    ("panda_link4", "link4", [0.0; 3]),
+    ("panda_link5", "link5", [0.0; 3]),
+    ("panda_link6", "link6", [0.0; 3]),
+    ("panda_link7", "link7", [0.0; 3]),
+    ("panda_hand", "hand", [0.0; 3]),
+    ("panda_leftfinger", "finger", [0.0; 3]),
+    ("panda_rightfinger", "finger", [0.0, 0.0, std::f64::consts::PI]),
+];
+
+/// Our visuals with the arm's links drawn by the franka_description meshes under
+/// `mesh_root` instead (franka_ros layout: franka_description/meshes/visual/<link>.dae,
+/// else .stl there or in meshes/collision/; `mesh_root` may be the package folder or the
+/// folder above it). Our link frames are franka_description's (the published joint
+/// origins), so the meshes sit on them as they are. The physics keeps our collision
+/// shapes. A link whose mesh is not there is an error naming the link and the paths tried.
+pub fn with_franka_meshes(ours: Vec<LinkVisual>, mesh_root: &Path) -> Result<Vec<LinkVisual>, String> {
+    if !mesh_root.is_dir() {
+        return Err(format!("--mesh-root {}: not a folder", mesh_root.display()));
+    }
+    let mut out: Vec<LinkVisual> = ours.into_iter().filter(|v| !FRANKA_MESHES.iter().any(|m| m.0 == v.link)).collect();
+    for (link, mesh, rpy) in FRANKA_MESHES {
+        let tried = [format!("meshes/visual/{mesh}.dae"), format!("meshes/visual/{mesh}.stl"), format!("meshes/collision/{mesh}.stl")];
+        let found = tried.iter().find_map(|t| resolve_mesh(&format!("package://franka_description/{t}"), mesh_root, Some(mesh_root)).ok());
+        let path = found.ok_or_else(|| {
+            format!("--mesh-root {}: no mesh for link '{link}' (looked for franka_description/{})", mesh_root.display(), tried.join(", "))
+        })?;
+        out.push(LinkVisual { link: link.into(), origin: origin_pose([0.0; 3], rpy), shape: Shape::Mesh { path, scale: [1.0; 3] }, rgba: DEFAULT_RGBA });
+    }
+    Ok(out)
+}
+
 /// The file a URDF mesh name points at; it must exist and be STL, DAE or OBJ.
 pub fn resolve_mesh(filename: &str, urdf_dir: &Path, mesh_root: Option<&Path>) -> Result<PathBuf, String> {
     let path = if let Some(rest) = filename.strip_prefix("package://") {
@@ -127,6 +165,28 @@ mod tests {
         for f in ["panda_leftfinger", "panda_rightfinger", "panda_hand", "panda_link0"] {
             assert!(v.iter().any(|x| x.link == f), "{f} has no visual");
         }
+    }
+
+    #[test]
+    fn franka_meshes_replace_our_arm_links_and_a_missing_one_is_named() {
+        let dir = std::env::temp_dir().join(format!("qlmpvic-franka-{}", std::process::id()));
+        let meshes = dir.join("franka_description/meshes/visual");
+        std::fs::create_dir_all(&meshes).unwrap();
+        for (_, m, _) in FRANKA_MESHES {
+            std::fs::write(meshes.join(format!("{m}.stl")), b"solid x\nendsolid x\n").unwrap();
+        }
+        let ours = load_visuals(&assets().join("panda/panda.urdf"), None).unwrap();
+        let v = with_franka_meshes(ours.clone(), &dir).unwrap();
+        assert_eq!(v.iter().filter(|x| matches!(x.shape, Shape::Mesh { .. })).count(), 11);
+        assert!(!v.iter().any(|x| x.link == "panda_link3" && !matches!(x.shape, Shape::Mesh { .. })), "our link3 geometry stayed");
+        // The package folder itself works as the root too.
+        assert!(with_franka_meshes(ours.clone(), &dir.join("franka_description")).is_ok());
+        std::fs::remove_file(meshes.join("link4.stl")).unwrap();
+        let e = with_franka_meshes(ours.clone(), &dir).unwrap_err();
+        assert!(e.contains("link 'panda_link4'") && e.contains("meshes/visual/link4.dae"), "{e}");
+        let e = with_franka_meshes(ours, &dir.join("nope")).unwrap_err();
+        assert!(e.contains("--mesh-root") && e.contains("not a folder"), "{e}");
+        std::fs::remove_dir_all(&dir).ok();
     }
 
     #[test]
