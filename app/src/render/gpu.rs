@@ -70,6 +70,12 @@ impl Gpu {
     where
         D: wgpu::rwh::HasDisplayHandle + fmt::Debug + Send + Sync + 'static,
     {
+        // Mesa's Vulkan device-select layer connects to Wayland to find the default GPU and
+        // prints "XDG_RUNTIME_DIR is invalid" where there is none; without a Wayland
+        // session it has nothing to choose by (wgpu chooses by power preference).
+        if std::env::var_os("WAYLAND_DISPLAY").is_none() && std::env::var_os("NODEVICE_SELECT").is_none() {
+            std::env::set_var("NODEVICE_SELECT", "1");
+        }
         let mut desc = match display {
             Some(d) => wgpu::InstanceDescriptor::new_with_display_handle(Box::new(d)),
             None => wgpu::InstanceDescriptor::new_without_display_handle(),
@@ -102,9 +108,16 @@ impl Gpu {
         Ok(Gpu { instance, adapter, device, queue, info })
     }
 
-    /// A device for offscreen work.
+    /// A device for offscreen work. `Auto` tries Vulkan alone first and GL only when that
+    /// finds nothing (probing GL's EGL platforms prints warnings on machines without
+    /// Wayland), unless WGPU_BACKEND chooses.
     pub fn headless(backend: Backend) -> Result<Self, String> {
-        let instance = Self::instance::<winit::event_loop::OwnedDisplayHandle>(backend, None);
-        Self::new(backend, instance, None)
+        let make = |b| Self::new(b, Self::instance::<winit::event_loop::OwnedDisplayHandle>(b, None), None);
+        match backend {
+            Backend::Auto if std::env::var_os("WGPU_BACKEND").is_none() => make(Backend::Vulkan).or_else(|_| make(Backend::Gl)).map_err(|_| {
+                format!("no graphics adapter for backend Auto; {}", Backend::Auto.package_hint())
+            }),
+            b => make(b),
+        }
     }
 }

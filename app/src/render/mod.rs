@@ -11,4 +11,8 @@ pub mod look;
 pub mod mesh_file;
 pub mod offscreen;
 pub mod renderer;
+pub mod snapshot;
 pub mod stage;
+
+#[cfg(test)]
+mod golden_tests;

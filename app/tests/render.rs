@@ -1,0 +1,161 @@
+//! `qlmpvic render` and `qlmpvic demo` from the command line: outputs, resume, errors,
+//! and the window under Xvfb.
+
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command};
+
+fn qlmpvic() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_qlmpvic"))
+}
+
+fn tmpdir(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("qlmpvic-render-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    d
+}
+
+fn render(out: &Path, extra: &[&str]) -> std::process::Output {
+    qlmpvic()
+        .args(["render", "--controller", "fixed", "--seconds", "1", "--fps", "6", "--width", "160", "--height", "90", "--seed", "3"])
+        .args(extra)
+        .arg("--out")
+        .arg(out)
+        .output()
+        .unwrap()
+}
+
+#[test]
+fn render_writes_whole_frames_run_json_and_trace_and_resumes() {
+    let out = tmpdir("frames");
+    let st = render(&out, &[]);
+    assert!(st.status.success(), "{}", String::from_utf8_lossy(&st.stderr));
+    let dir = out.join("lift");
+    let frames: Vec<Vec<u8>> = (0..6).map(|i| std::fs::read(dir.join(format!("frame_{i:05}.png"))).unwrap()).collect();
+    assert!(!dir.join("frame_00006.png").exists());
+    let leftovers: Vec<_> = std::fs::read_dir(&dir).unwrap().flatten().filter(|e| e.file_name().to_string_lossy().contains(".tmp")).collect();
+    assert!(leftovers.is_empty(), "{leftovers:?}");
+    let img = image::load_from_memory(&frames[3]).unwrap();
+    assert_eq!((img.width(), img.height()), (160, 90));
+    let json: serde_json::Value = serde_json::from_slice(&std::fs::read(dir.join("run.json")).unwrap()).unwrap();
+    assert_eq!(json["frames"], 6);
+    assert_eq!(json["frames_drawn"], 6);
+    assert_eq!((json["width"].as_u64(), json["height"].as_u64()), (Some(160), Some(90)));
+    for key in ["backend", "adapter", "render_fps", "rms_force_n", "real_time_factor"] {
+        assert!(json.get(key).is_some(), "run.json lacks {key}");
+    }
+    assert!(json["render_fps"].as_f64().unwrap() > 0.0);
+    let csv = std::fs::read_to_string(dir.join("trace.csv")).unwrap();
+    assert!(csv.lines().next().unwrap().contains("tcp_z"));
+    assert_eq!(csv.lines().count(), 1 + 100);
+    // An interrupted render: the last two frames are missing and a temporary is left.
+    std::fs::remove_file(dir.join("frame_00004.png")).unwrap();
+    std::fs::remove_file(dir.join("frame_00005.png")).unwrap();
+    std::fs::write(dir.join("frame_00004.png.tmp"), b"half").unwrap();
+    let st = render(&out, &["--resume"]);
+    assert!(st.status.success(), "{}", String::from_utf8_lossy(&st.stderr));
+    let json: serde_json::Value = serde_json::from_slice(&std::fs::read(dir.join("run.json")).unwrap()).unwrap();
+    assert_eq!(json["frames_drawn"], 2);
+    for (i, before) in frames.iter().enumerate() {
+        let now = std::fs::read(dir.join(format!("frame_{i:05}.png"))).unwrap();
+        assert!(&now == before, "frame {i} differs after --resume");
+    }
+    // Without --resume the folder starts over (and the stray temporary is gone).
+    let st = render(&out, &[]);
+    assert!(st.status.success());
+    assert!(!dir.join("frame_00004.png.tmp").exists());
+    let _ = std::fs::remove_dir_all(&out);
+}
+
+#[test]
+fn mp4_is_encoded_or_its_absence_is_said() {
+    let out = tmpdir("mp4");
+    let st = render(&out, &["--mp4"]);
+    assert!(st.status.success(), "{}", String::from_utf8_lossy(&st.stderr));
+    let have_ffmpeg = Command::new("ffmpeg").arg("-version").output().is_ok_and(|o| o.status.success());
+    let video = out.join("lift/lift.mp4");
+    if have_ffmpeg {
+        assert!(std::fs::metadata(&video).unwrap().len() > 1000);
+    } else {
+        assert!(!video.exists());
+        assert!(String::from_utf8_lossy(&st.stderr).contains("ffmpeg is not installed"), "{}", String::from_utf8_lossy(&st.stderr));
+    }
+    let _ = std::fs::remove_dir_all(&out);
+}
+
+#[test]
+fn bad_render_arguments_exit_2_naming_them() {
+    let out = tmpdir("bad");
+    for (args, expect) in [
+        (vec!["--mesh-root", "/nonexistent/franka"], "--mesh-root"),
+        (vec!["--backend", "metal9"], "--backend"),
+        (vec!["--scene", "nope"], "unknown scene 'nope'"),
+        (vec!["--plant", "lab"], "--plant lab"),
+        (vec!["--width", "0"], "--width"),
+    ] {
+        let st = render(&out, &args);
+        let err = String::from_utf8_lossy(&st.stderr);
+        assert_eq!(st.status.code(), Some(2), "{args:?}: {err}");
+        let last = err.lines().filter(|l| !l.contains("XDG_RUNTIME_DIR")).collect::<Vec<_>>();
+        assert_eq!(last.len(), 1, "{args:?}: not one line: {err}");
+        assert!(last[0].contains(expect), "{args:?}: {err}");
+    }
+    assert!(!out.join("lift").exists(), "a bad render left output behind");
+}
+
+/// An X display: $DISPLAY, or an Xvfb started for the test (killed on drop).
+struct Display {
+    name: String,
+    server: Option<Child>,
+}
+
+impl Drop for Display {
+    fn drop(&mut self) {
+        if let Some(c) = self.server.as_mut() {
+            let _ = c.kill();
+            let _ = c.wait();
+        }
+    }
+}
+
+fn display() -> Display {
+    if let Ok(d) = std::env::var("DISPLAY") {
+        if !d.is_empty() {
+            return Display { name: d, server: None };
+        }
+    }
+    let name = format!(":{}", 90 + std::process::id() % 9);
+    let server = Command::new("Xvfb")
+        .args([name.as_str(), "-screen", "0", "1280x800x24", "-nolisten", "tcp"])
+        .spawn()
+        .expect("no $DISPLAY and no Xvfb to start (apt-get install xvfb)");
+    std::thread::sleep(std::time::Duration::from_millis(800));
+    Display { name, server: Some(server) }
+}
+
+#[test]
+fn demo_under_xvfb_writes_a_screenshot_of_the_scene_with_its_hud() {
+    let display = display();
+    let dir = tmpdir("demo");
+    std::fs::create_dir_all(&dir).unwrap();
+    let shot = dir.join("shot.png");
+    let st = qlmpvic()
+        .env("DISPLAY", &display.name)
+        .args(["demo", "--controller", "fixed", "--width", "640", "--height", "360", "--exit-after", "2", "--screenshot"])
+        .arg(&shot)
+        .output()
+        .unwrap();
+    assert!(st.status.success(), "{}", String::from_utf8_lossy(&st.stderr));
+    let img = image::open(&shot).unwrap().to_rgba8();
+    assert_eq!(img.dimensions(), (640, 360));
+    // Not blank: many distinct colours, the HUD's dark panel in the top-left corner, the
+    // white arm in the middle.
+    let mut colours: Vec<[u8; 4]> = img.pixels().map(|p| p.0).collect();
+    colours.sort_unstable();
+    colours.dedup();
+    assert!(colours.len() > 500, "{} colours", colours.len());
+    let panel = img.get_pixel(16, 60).0;
+    assert!(panel[0] < 70 && panel[1] < 70 && panel[2] < 80, "no HUD panel at (16, 60): {panel:?}");
+    let bright = (180..460).flat_map(|x| (60..300).map(move |y| (x, y))).filter(|&(x, y)| img.get_pixel(x, y).0[..3].iter().all(|&c| c > 200)).count();
+    assert!(bright > 500, "only {bright} white pixels where the arm should be");
+    let _ = std::fs::remove_dir_all(&dir);
+}
