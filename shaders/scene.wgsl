@@ -66,25 +66,21 @@ fn vs_shadow(v: VertexIn, i: InstanceIn) -> @builtin(position) vec4<f32> {
     return g.light_view_proj * model * vec4<f32>(v.position, 1.0);
 }
 
-// Percentage-closer filtering over the comparison sampler's bilinear taps.
+// Percentage-closer filtering by the comparison sampler.
 fn shadow_factor(world: vec3<f32>, n: vec3<f32>) -> f32 {
     if (g.shadow.z < 0.5) {
         return 1.0;
     }
-    let p = g.light_view_proj * vec4<f32>(world + n * 0.004, 1.0);
+    let p = g.light_view_proj * vec4<f32>(world + n * 0.006, 1.0);
     let ndc = p.xyz / p.w;
     let uv = vec2<f32>(ndc.x * 0.5 + 0.5, 0.5 - ndc.y * 0.5);
     if (uv.x < 0.0 || uv.x > 1.0 || uv.y < 0.0 || uv.y > 1.0 || ndc.z > 1.0) {
         return 1.0;
     }
     let depth = ndc.z - g.shadow.y;
-    // Four bilinear comparison taps a texel apart: a 4x4-texel tent filter.
-    let o = g.shadow.x;
-    var sum = textureSampleCompareLevel(shadow_map, shadow_sampler, uv + vec2<f32>(-o, -o), depth);
-    sum += textureSampleCompareLevel(shadow_map, shadow_sampler, uv + vec2<f32>(o, -o), depth);
-    sum += textureSampleCompareLevel(shadow_map, shadow_sampler, uv + vec2<f32>(-o, o), depth);
-    sum += textureSampleCompareLevel(shadow_map, shadow_sampler, uv + vec2<f32>(o, o), depth);
-    return sum * 0.25;
+    // One bilinear comparison tap: 2x2 percentage-closer filtering by the sampler, on a
+    // map fine enough (1.4 mm a texel) for that to read as a soft edge.
+    return textureSampleCompareLevel(shadow_map, shadow_sampler, uv, depth);
 }
 
 fn grid_line(coord: vec2<f32>, spacing: f32, width: f32) -> f32 {
@@ -94,9 +90,16 @@ fn grid_line(coord: vec2<f32>, spacing: f32, width: f32) -> f32 {
     return 1.0 - min(smoothstep(0.0, w, d.x), smoothstep(0.0, w, d.y));
 }
 
+// Linear to sRGB within a quarter of an 8-bit level of the exact curve, with square
+// roots instead of pow (three times cheaper on Mesa's llvmpipe, where pow was a fifth of
+// the frame).
 fn srgb(c: vec3<f32>) -> vec3<f32> {
     let x = clamp(c, vec3<f32>(0.0), vec3<f32>(1.0));
-    return select(1.055 * pow(x, vec3<f32>(1.0 / 2.4)) - 0.055, x * 12.92, x <= vec3<f32>(0.0031308));
+    let s1 = sqrt(x);
+    let s2 = sqrt(s1);
+    let s3 = sqrt(s2);
+    let curve = 0.662002687 * s1 + 0.684122060 * s2 - 0.323583601 * s3 - 0.0225411470 * x;
+    return select(curve, x * 12.92, x <= vec3<f32>(0.0031308));
 }
 
 @fragment
@@ -118,9 +121,20 @@ fn fs_main(in: VertexOut) -> @location(0) vec4<f32> {
     let v = normalize(g.eye.xyz - in.world);
     let h = normalize(l + v);
     let hemi = mix(g.ground.rgb, g.sky.rgb, n.z * 0.5 + 0.5);
-    let lit = g.shadow.w * shadow_factor(in.world, n);
-    let diffuse = max(dot(n, l), 0.0) * g.light_dir.w * lit;
-    let spec = pow(max(dot(n, h), 0.0), 48.0) * in.params.y * g.light_dir.w * lit;
+    let ndl = dot(n, l);
+    // Surfaces turned away from the light are in their own shadow: no map lookup.
+    var lit = 0.0;
+    if (ndl > 0.0) {
+        lit = g.shadow.w * shadow_factor(in.world, n);
+    }
+    let diffuse = max(ndl, 0.0) * g.light_dir.w * lit;
+    // Blinn-Phong exponent 48 by squaring (x^16 x^32): pow is slow on software renderers.
+    let x1 = max(dot(n, h), 0.0);
+    let x2 = x1 * x1;
+    let x4 = x2 * x2;
+    let x8 = x4 * x4;
+    let x16 = x8 * x8;
+    let spec = x16 * x16 * x16 * in.params.y * g.light_dir.w * lit;
     let rgb = albedo * (hemi + vec3<f32>(diffuse)) + vec3<f32>(spec);
     return vec4<f32>(srgb(rgb), in.color.a);
 }

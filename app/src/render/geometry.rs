@@ -93,11 +93,11 @@ impl MeshSet {
         let mut set = MeshSet::default();
         let (v, i) = cube();
         let cube = set.add(&v, &i);
-        let (v, i) = cylinder(40);
+        let (v, i) = cylinder(28);
         let cylinder = set.add(&v, &i);
-        let (v, i) = sphere(32, 20);
+        let (v, i) = sphere(24, 14);
         let sphere = set.add(&v, &i);
-        let (v, i) = cone(40);
+        let (v, i) = cone(24);
         let cone = set.add(&v, &i);
         (set, Primitives { cube, cylinder, sphere, cone })
     }

@@ -55,8 +55,9 @@ impl fmt::Display for AdapterInfo {
     }
 }
 
+/// The adapter and device (the instance that found them may be dropped: wgpu's objects
+/// keep what they need alive).
 pub struct Gpu {
-    pub instance: wgpu::Instance,
     pub adapter: wgpu::Adapter,
     pub device: wgpu::Device,
     pub queue: wgpu::Queue,
@@ -105,7 +106,7 @@ impl Gpu {
             ..Default::default()
         }))
         .map_err(|e| format!("{info}: cannot open the device: {e}"))?;
-        Ok(Gpu { instance, adapter, device, queue, info })
+        Ok(Gpu { adapter, device, queue, info })
     }
 
     /// A device for offscreen work. `Auto` tries Vulkan alone first and GL only when that

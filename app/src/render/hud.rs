@@ -74,12 +74,6 @@ impl Hud {
         }
     }
 
-    /// Forgets the history (the window's reset).
-    pub fn clear(&mut self) {
-        self.history.clear();
-        self.next_sample = 0.0;
-    }
-
     /// The HUD of `view` for an image of `size` pixels; `status` is an extra line
     /// (e.g. "paused").
     pub fn paint(&mut self, view: &LoopView, size: (u32, u32), status: &str) -> HudPaint {

@@ -15,8 +15,12 @@ use super::look::{DrawList, Item};
 
 pub const MSAA_SAMPLES: u32 = 4;
 pub const DEPTH_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Depth32Float;
-/// 1024 texels over the light's 2.8 m box: 2.7 mm a texel, softened by the 4-tap filter.
+/// 1024 texels over the light's 2 m box: 2 mm a texel, softened by the sampler's 2x2
+/// comparison filter (2048 cost a sixth more frame time on llvmpipe for little to see).
 pub const SHADOW_MAP_SIZE: u32 = 1024;
+
+/// `params.x` of the floor's instances (geometry::Shading::Floor).
+const FLOOR_MODE: f32 = 2.0;
 
 /// The key light comes from above, front left of the robot.
 pub const KEY_LIGHT_DIR: Vec3 = Vec3::new(0.55, -0.45, 1.0);
@@ -275,7 +279,7 @@ impl Renderer {
                 msaa_samples: MSAA_SAMPLES,
                 depth_stencil_format: Some(DEPTH_FORMAT),
                 dithering: false,
-                predictable_texture_filtering: true,
+                predictable_texture_filtering: false,
             },
         );
         Renderer {
@@ -307,10 +311,6 @@ impl Renderer {
         })
     }
 
-    pub fn format(&self) -> wgpu::TextureFormat {
-        self.format
-    }
-
     fn attachments(&mut self, device: &wgpu::Device, size: (u32, u32)) -> &Attachments {
         if self.attachments.as_ref().is_none_or(|a| a.size != size) {
             let make = |label, format| {
@@ -332,12 +332,13 @@ impl Renderer {
         self.attachments.as_ref().expect("just made")
     }
 
-    /// The light's view-projection: an orthographic box around the work cell.
+    /// The light's view-projection: an orthographic box around the arm's reach and the
+    /// shadows it casts (outside it nothing is shadowed).
     fn light_view_proj() -> Mat4 {
-        let centre = Vec3::new(0.3, 0.0, 0.35);
+        let centre = Vec3::new(0.2, 0.05, 0.35);
         let dir = KEY_LIGHT_DIR.normalize();
         let view = glam::camera::rh::view::look_at_mat4(centre + dir * 3.0, centre, Vec3::Z);
-        glam::camera::rh::proj::directx::orthographic(-1.4, 1.4, -1.4, 1.4, 0.5, 6.0) * view
+        glam::camera::rh::proj::directx::orthographic(-1.0, 1.0, -1.0, 1.0, 1.0, 5.0) * view
     }
 
     /// Records the frame into `encoder`, resolving into `output` (a `size` texture of
@@ -366,7 +367,7 @@ impl Renderer {
         queue.write_buffer(&self.globals, 0, bytemuck::bytes_of(&globals));
         // Opaque items batched by mesh, translucent ones back to front.
         let mut opaque: Vec<&Item> = frame.draw.opaque.iter().collect();
-        opaque.sort_by_key(|i| i.mesh);
+        opaque.sort_by_key(|i| (is_floor(i), i.mesh));
         let mut translucent: Vec<&Item> = frame.draw.translucent.iter().collect();
         let dist = |i: &Item| (Vec3::from_slice(&i.instance.model[3][..3]) - eye).length_squared();
         translucent.sort_by(|a, b| dist(b).total_cmp(&dist(a)));
@@ -377,6 +378,8 @@ impl Renderer {
         }
         queue.write_buffer(&self.instances, 0, bytemuck::cast_slice(&all));
         let batches = batches(&opaque);
+        // The floor only receives shadows: it would fill the whole shadow map for nothing.
+        let casters: Vec<_> = batches.iter().copied().filter(|b| !is_floor(opaque[b.1 as usize])).collect();
 
         if let Some(h) = hud {
             for (id, deltas) in &h.textures.set {
@@ -406,7 +409,7 @@ impl Renderer {
             });
             if l.shadows && l.key_light {
                 pass.set_pipeline(&self.shadow);
-                self.draw_batches(&mut pass, &self.shadow_bind_group, &batches);
+                self.draw_batches(&mut pass, &self.shadow_bind_group, &casters);
             }
         }
         self.attachments(device, size);
@@ -463,12 +466,16 @@ impl Renderer {
     }
 }
 
-/// Runs of equal meshes in `sorted`: (mesh, first instance, end).
+fn is_floor(i: &Item) -> bool {
+    i.instance.params[0] == FLOOR_MODE
+}
+
+/// Runs of equal meshes (the floor apart) in `sorted`: (mesh, first instance, end).
 fn batches(sorted: &[&Item]) -> Vec<(super::geometry::MeshId, u32, u32)> {
     let mut out: Vec<(super::geometry::MeshId, u32, u32)> = Vec::new();
     for (k, item) in sorted.iter().enumerate() {
         match out.last_mut() {
-            Some(last) if last.0 == item.mesh => last.2 = k as u32 + 1,
+            Some(last) if last.0 == item.mesh && is_floor(sorted[last.1 as usize]) == is_floor(item) => last.2 = k as u32 + 1,
             _ => out.push((item.mesh, k as u32, k as u32 + 1)),
         }
     }
