@@ -20,6 +20,10 @@ pub struct BenchArgs {
     pub loop_seconds: f64,
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
+    /// Simulated seconds of the render measurement (1280x720 at 30 frames/s, 4x MSAA,
+    /// shadows, HUD, readback and PNG writing); 0 skips it.
+    #[arg(long, default_value_t = 10.0, value_parser = bounded_f64(0.0, 600.0))]
+    pub render_seconds: f64,
 }
 
 fn time_per_call(n: usize, mut f: impl FnMut()) -> f64 {
@@ -79,6 +83,9 @@ pub fn bench(a: BenchArgs) -> Result<(), CliError> {
     println!("  CEM for a training event (5 states batched):  {:>8.2} ms", t5 * 1e3);
     fmu_overhead(&scene, a.seed);
     panda_rtf(a.seed);
+    if a.render_seconds > 0.0 {
+        render_fps(a.render_seconds, a.seed)?;
+    }
     // The full online loop on the lab plant, as fast as it runs.
     let mut q = Qlmpc::new(scene.controller_config(a.seed));
     let opts = LabOptions { seconds: a.loop_seconds, seed: a.seed, ..LabOptions::default() };
@@ -178,4 +185,42 @@ fn panda_rtf(seed: u64) {
     if let Ok(out) = simulate(&assets, &scene, &opts, &mut c, &mut |_| {}) {
         println!("  panda closed loop, fixed impedance (physics + admittance + IK alone): {:.1}x real time", out.sim_seconds / out.wall_seconds);
     }
+}
+
+/// Frames per second of `qlmpvic render` itself (its own code path, PNG encoders on their
+/// threads) at 1280x720 with the fixed controller, from the run.json it writes.
+fn render_fps(seconds: f64, seed: u64) -> Result<(), CliError> {
+    use clap::Parser;
+    #[derive(Parser)]
+    struct Wrap {
+        #[command(flatten)]
+        r: crate::render_cmd::RenderArgs,
+    }
+    let out = std::env::temp_dir().join(format!("qlmpvic-bench-render-{}", std::process::id()));
+    let args = [
+        "render".to_string(),
+        "--controller".into(),
+        "fixed".into(),
+        "--seconds".into(),
+        format!("{seconds}"),
+        "--seed".into(),
+        format!("{seed}"),
+        "--out".into(),
+        out.display().to_string(),
+    ];
+    let w = Wrap::try_parse_from(args).map_err(|e| CliError::usage(e.to_string()))?;
+    crate::render_cmd::render(w.r)?;
+    let json: serde_json::Value = std::fs::read(out.join("lift/run.json"))
+        .ok()
+        .and_then(|b| serde_json::from_slice(&b).ok())
+        .ok_or_else(|| CliError::io("render bench: no run.json"))?;
+    println!(
+        "  render 1280x720, 4x MSAA, shadows, HUD, readback and PNG (all cores): {:.1} frames/s ({:.0} ms to draw and read back a frame) on {} ({})",
+        json["render_fps"].as_f64().unwrap_or(0.0),
+        json["render_ms_per_frame"].as_f64().unwrap_or(0.0),
+        json["adapter"].as_str().unwrap_or("?"),
+        json["backend"].as_str().unwrap_or("?"),
+    );
+    let _ = std::fs::remove_dir_all(&out);
+    Ok(())
 }
