@@ -12,7 +12,7 @@ use qlmpvic_sim::panda::scene::PandaScene;
 fn pretrained_qlmpvic_lifts_ten_times_with_less_force_than_fixed() {
     let assets = Path::new(env!("CARGO_MANIFEST_DIR")).join("assets");
     let scene = PandaScene::load(&assets, "lift").unwrap();
-    let cfg = QlmpcConfig { setpoint_bounds: Interval::new(0.3, 0.7), seed: 1, ..QlmpcConfig::default() };
+    let cfg = QlmpcConfig { setpoint_bounds: Interval::new(0.3, 0.7), seed: 1, diagnostics: false, ..QlmpcConfig::default() };
     let mut q: Vec<Box<dyn HighLevelController>> = vec![ControllerKind::Qlmpvic.build(cfg.clone())];
     // Pre-training with another subject, as `run --pretrain-seconds 300` does.
     let pre = PandaOptions { seconds: 300.0, seed: 1 + 7919, ..PandaOptions::default() };

@@ -172,8 +172,10 @@ fn panda_rtf(seed: u64) {
     };
     let Ok(scene) = PandaScene::load(&assets, "lift") else { return };
     let cfg = qlmpvic_control::QlmpcConfig { setpoint_bounds: qlmpvic_control::Interval::new(0.3, 0.7), seed, ..Default::default() };
-    for (label, learning, seconds) in [("frozen", false, 30.0), ("learning", true, 30.0)] {
-        let mut c: Vec<Box<dyn HighLevelController>> = vec![Box::new(Qlmpc::new(qlmpvic_control::QlmpcConfig { learning, ..cfg.clone() }))];
+    // As `run --plant panda` builds it: no per-action diagnostics (QlmpcConfig::diagnostics).
+    for (label, learning, diagnostics) in [("frozen", false, false), ("frozen, with diagnostics", false, true), ("learning", true, false)] {
+        let seconds = 30.0;
+        let mut c: Vec<Box<dyn HighLevelController>> = vec![Box::new(Qlmpc::new(qlmpvic_control::QlmpcConfig { learning, diagnostics, ..cfg.clone() }))];
         let opts = PandaOptions { seconds, seed, ..PandaOptions::default() };
         match simulate(&assets, &scene, &opts, &mut c, &mut |_| {}) {
             Ok(out) => println!("  panda closed loop, Q-LMPVIC {label}: {:.1}x real time ({seconds} sim s in {:.2} s)", out.sim_seconds / out.wall_seconds, out.wall_seconds),

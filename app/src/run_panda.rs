@@ -62,8 +62,14 @@ pub fn prepare(a: &RunArgs, bar: &ProgressBar) -> Result<PandaSetup, CliError> {
     let mut controllers: Vec<Box<dyn HighLevelController>> = Vec::with_capacity(axes.len());
     for (k, &i) in axes.iter().enumerate() {
         let w = &scene.walls;
-        // Each axis its own networks: seeds differ per axis.
-        let cfg = QlmpcConfig { setpoint_bounds: Interval::new(w.min[i], w.max[i]), seed: a.seed.wrapping_add(1000 * k as u64), ..QlmpcConfig::default() };
+        // Each axis its own networks: seeds differ per axis. The Panda runs read no
+        // per-action diagnostics (QlmpcConfig::diagnostics): they cost a model rollout.
+        let cfg = QlmpcConfig {
+            setpoint_bounds: Interval::new(w.min[i], w.max[i]),
+            seed: a.seed.wrapping_add(1000 * k as u64),
+            diagnostics: false,
+            ..QlmpcConfig::default()
+        };
         controllers.push(build_controller_with(a, cfg)?);
     }
     let subject = subject_of(a);

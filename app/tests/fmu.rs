@@ -152,6 +152,23 @@ fn run_with_the_fmu_gives_the_same_trace_as_in_process() {
 }
 
 #[test]
+fn render_with_the_fmu_draws_the_same_run_as_in_process() {
+    let b = built();
+    let common = ["render", "--seconds", "2", "--seed", "5", "--fps", "4", "--width", "160", "--height", "90"];
+    let direct = b.dir.join("render-direct");
+    run_ok(qlmpvic().args(common).arg("--weights").arg(&b.weights).arg("--out").arg(&direct));
+    let via = b.dir.join("render-fmu");
+    run_ok(qlmpvic().args(common).arg("--controller-fmu").arg(b.fmu(3)).arg("--weights").arg(&b.weights).arg("--out").arg(&via));
+    let trace = |d: &Path| std::fs::read(d.join("lift/trace.csv")).unwrap();
+    assert!(trace(&direct) == trace(&via), "the rendered run through the FMU differs from the in-process one");
+    for i in 0..8 {
+        assert!(via.join(format!("lift/frame_{i:05}.png")).is_file(), "frame {i} missing");
+    }
+    let json: serde_json::Value = serde_json::from_slice(&std::fs::read(via.join("lift/run.json")).unwrap()).unwrap();
+    assert_eq!(json["controller"], "qlmpvic-fmu");
+}
+
+#[test]
 fn controller_fmu_errors_are_one_line_with_exit_code_2() {
     let dir = PathBuf::from(env!("CARGO_TARGET_TMPDIR"));
     let bogus = dir.join("not-an.fmu");

@@ -102,6 +102,24 @@ fn bad_render_arguments_exit_2_naming_them() {
     assert!(!out.join("lift").exists(), "a bad render left output behind");
 }
 
+#[test]
+fn no_adapter_is_an_error_naming_the_debian_package() {
+    let out = tmpdir("noadapter");
+    // A Vulkan loader that finds no driver.
+    let st = qlmpvic()
+        .env("VK_ICD_FILENAMES", "/nonexistent/icd.json")
+        .env("VK_DRIVER_FILES", "/nonexistent/icd.json")
+        .args(["render", "--backend", "vulkan", "--controller", "fixed", "--seconds", "1", "--width", "64", "--height", "64"])
+        .arg("--out")
+        .arg(&out)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&st.stderr);
+    assert!(!st.status.success(), "rendered without a Vulkan driver: {err}");
+    assert!(err.contains("no graphics adapter") && err.contains("apt-get install mesa-vulkan-drivers"), "{err}");
+    assert!(!out.join("lift").exists());
+}
+
 /// An X display: $DISPLAY, or an Xvfb started for the test (killed on drop).
 struct Display {
     name: String,

@@ -110,6 +110,14 @@ pub struct QlmpcConfig {
     /// pinned the setpoint at a wall while the human pulled the other way with 77 N.
     /// Bounds from a learned model must not be able to lock the robot against the human.
     pub bound_actor: bool,
+    /// Compute the per-action diagnostics (Sontag's law h, the Lyapunov value V, the
+    /// predicted f_h and the ensemble's disagreement; `ControllerStats`) at every action.
+    /// They cost a 7-period model rollout (about 3 ms here) and change nothing the
+    /// actor does unless `bound_actor` is on, so a plant that never reads them may turn
+    /// them off (the Panda runs do); the rollout then only happens when the actor's
+    /// output is not finite and the Sontag fallback needs it. The FMU keeps them on: they
+    /// are its outputs.
+    pub diagnostics: bool,
     /// Lyapunov weights P1 (velocity) and P2 (force), eq. 32.
     pub p1: f64,
     pub p2: f64,
@@ -165,6 +173,7 @@ impl Default for QlmpcConfig {
             lie_periods: 7,
             lyapunov_region_force: 15.0,
             bound_actor: false,
+            diagnostics: true,
             p1: 1e-5,
             p2: 4e-4,
             cem: CemConfig::default(),

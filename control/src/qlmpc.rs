@@ -271,12 +271,22 @@ impl Qlmpc {
         };
         // Diagnostics and fallback need the model at z: f, g (eq. 11-13) and the
         // prediction under the proposal (two small batches: 3 rows, then 1).
-        let models = self.ensemble.affine_over(&[z], self.cfg.lie_periods);
-        let a = self.analyse(z, &models[0]);
-        self.stats.sontag_h = a.sontag_u;
-        self.stats.lyapunov_value = a.value;
+        let actor_finite = u_actor[0].is_finite() && u_actor[1].is_finite();
+        let needed = self.cfg.diagnostics || !actor_finite || (!warmup && self.cfg.bound_actor);
+        let a = if needed {
+            let models = self.ensemble.affine_over(&[z], self.cfg.lie_periods);
+            let a = self.analyse(z, &models[0]);
+            self.stats.sontag_h = a.sontag_u;
+            self.stats.lyapunov_value = a.value;
+            Some(a)
+        } else {
+            self.stats.sontag_h = [f64::NAN; 2];
+            self.stats.lyapunov_value = f64::NAN;
+            None
+        };
         let mut u = u_actor;
-        if !(u[0].is_finite() && u[1].is_finite()) {
+        if !actor_finite {
+            let a = a.as_ref().expect("analysed when the actor is not finite");
             self.stats.fallback_events += 1;
             u = [a.bounds[0].clamp(a.sontag_u[0]), a.bounds[1].clamp(a.sontag_u[1])];
         } else if self.cfg.learning && !warmup {
@@ -287,9 +297,14 @@ impl Qlmpc {
                 u[i] += scale * self.cfg.exploration_std[i] * self.rng.normal();
             }
         }
-        if !warmup && self.cfg.bound_actor {
+        if let (false, true, Some(a)) = (warmup, self.cfg.bound_actor, a.as_ref()) {
             // U-bar bounds the executed input too, not only the MPC's first input.
             u = [a.bounds[0].clamp(u[0]), a.bounds[1].clamp(u[1])];
+        }
+        if !self.cfg.diagnostics {
+            self.stats.predicted_f_h = f64::NAN;
+            self.stats.ensemble_disagreement = f64::NAN;
+            return u;
         }
         let mut d = [[0.0; 3]];
         let mut dis = [0.0];
@@ -406,6 +421,22 @@ mod tests {
 
     fn small(seed: u64) -> QlmpcConfig {
         QlmpcConfig { ensemble_width: 32, ensemble_hidden_layers: 2, seed, ..QlmpcConfig::default() }
+    }
+
+    #[test]
+    fn diagnostics_off_changes_no_action_and_leaves_the_stats_nan() {
+        let cfg = QlmpcConfig { warmup_transitions: 20, train_every: 5, ..small(6) };
+        let mut on = Qlmpc::new(cfg.clone());
+        let mut off = Qlmpc::new(QlmpcConfig { diagnostics: false, ..cfg });
+        for k in 0..90 {
+            let t = k as f64 * 0.17;
+            let z = Measurement::new(0.2 * t.cos(), 0.5 + 0.15 * t.sin(), 12.0 * (0.7 * t).sin());
+            let (a, b) = (on.act(z), off.act(z));
+            assert_eq!(a, b, "step {k}");
+        }
+        assert!(on.stats().train_events > 10, "{}", on.stats().train_events);
+        assert!(on.stats().lyapunov_value.is_finite() && on.stats().predicted_f_h.is_finite());
+        assert!(off.stats().lyapunov_value.is_nan() && off.stats().predicted_f_h.is_nan() && off.stats().sontag_h[0].is_nan());
     }
 
     #[test]
