@@ -136,7 +136,7 @@ pub fn render(a: RenderArgs) -> Result<(), CliError> {
     let look = look_of(&assets, &scene, a.mesh_root.as_deref()).map_err(CliError::usage)?;
     let gpu = Gpu::headless(backend).map_err(CliError::io)?;
     let bar = progress_bar(a.run.pretrain_seconds + a.run.seconds);
-    let setup = prepare(&a.run, &bar)?;
+    let setup = prepare(&a.run, &bar, false)?;
     let dir = a.run.out.join(&setup.scene.name);
     ensure_dir(&dir)?;
     let done_before = if a.resume { whole_frames(&dir) } else { clear_frames(&dir).map(|_| 0)? };

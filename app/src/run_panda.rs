@@ -51,8 +51,9 @@ pub struct PandaSetup {
 }
 
 /// Builds the controllers (one per controlled axis) and runs the pre-training, showing it
-/// on `bar`.
-pub fn prepare(a: &RunArgs, bar: &ProgressBar) -> Result<PandaSetup, CliError> {
+/// on `bar`. `diagnostics`: whether the Q-LMPVIC controllers compute their per-action
+/// diagnostics (the demo plots the Lyapunov value; runs and renders read none).
+pub fn prepare(a: &RunArgs, bar: &ProgressBar, diagnostics: bool) -> Result<PandaSetup, CliError> {
     let assets = assets_dir(a.assets.as_deref())?;
     let scene = PandaScene::load(&assets, &a.scene).map_err(|e| CliError::usage(format!("--scene: {e}")))?;
     let axes = scene.axis_indices().map_err(|e| CliError::usage(format!("--scene: {e}")))?;
@@ -62,12 +63,12 @@ pub fn prepare(a: &RunArgs, bar: &ProgressBar) -> Result<PandaSetup, CliError> {
     let mut controllers: Vec<Box<dyn HighLevelController>> = Vec::with_capacity(axes.len());
     for (k, &i) in axes.iter().enumerate() {
         let w = &scene.walls;
-        // Each axis its own networks: seeds differ per axis. The Panda runs read no
-        // per-action diagnostics (QlmpcConfig::diagnostics): they cost a model rollout.
+        // Each axis its own networks: seeds differ per axis. Diagnostics cost a model
+        // rollout per action (QlmpcConfig::diagnostics).
         let cfg = QlmpcConfig {
             setpoint_bounds: Interval::new(w.min[i], w.max[i]),
             seed: a.seed.wrapping_add(1000 * k as u64),
-            diagnostics: false,
+            diagnostics,
             ..QlmpcConfig::default()
         };
         controllers.push(build_controller_with(a, cfg)?);
@@ -114,7 +115,7 @@ pub fn write_panda_outputs(a: &RunArgs, setup: &PandaSetup, out: &PandaRunOutput
 pub fn run(a: RunArgs) -> Result<(), CliError> {
     ensure_dir(&a.out)?;
     let bar = progress_bar(a.pretrain_seconds + a.seconds);
-    let mut setup = prepare(&a, &bar)?;
+    let mut setup = prepare(&a, &bar, false)?;
     bar.set_message("run");
     let base = a.pretrain_seconds;
     let out = simulate(&setup.assets, &setup.scene, &setup.opts, &mut setup.controllers, &mut |t| bar.set_position((base + t) as u64))

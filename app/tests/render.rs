@@ -135,13 +135,14 @@ impl Drop for Display {
     }
 }
 
-fn display() -> Display {
+fn display(k: u32) -> Display {
     if let Ok(d) = std::env::var("DISPLAY") {
         if !d.is_empty() {
             return Display { name: d, server: None };
         }
     }
-    let name = format!(":{}", 90 + std::process::id() % 9);
+    // One server per test (tests run in parallel in one process).
+    let name = format!(":{}", 100 + (std::process::id() % 400) * 4 + k);
     let server = Command::new("Xvfb")
         .args([name.as_str(), "-screen", "0", "1280x800x24", "-nolisten", "tcp"])
         .spawn()
@@ -152,7 +153,7 @@ fn display() -> Display {
 
 #[test]
 fn demo_under_xvfb_writes_a_screenshot_of_the_scene_with_its_hud() {
-    let display = display();
+    let display = display(0);
     let dir = tmpdir("demo");
     std::fs::create_dir_all(&dir).unwrap();
     let shot = dir.join("shot.png");
@@ -175,5 +176,55 @@ fn demo_under_xvfb_writes_a_screenshot_of_the_scene_with_its_hud() {
     assert!(panel[0] < 70 && panel[1] < 70 && panel[2] < 80, "no HUD panel at (16, 60): {panel:?}");
     let bright = (180..460).flat_map(|x| (60..300).map(move |y| (x, y))).filter(|&(x, y)| img.get_pixel(x, y).0[..3].iter().all(|&c| c > 200)).count();
     assert!(bright > 500, "only {bright} white pixels where the arm should be");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn demo_drag_script_pushes_the_hand_up_through_the_mouse_path() {
+    let display = display(1);
+    let dir = tmpdir("drag");
+    std::fs::create_dir_all(&dir).unwrap();
+    let script = dir.join("drag.txt");
+    // Grab the hand at 0.5 s and pull the cursor 200 px up (about 40 cm on the drag plane,
+    // past the upper wall at 0.7 m) over 1.5 s; hold: the spring keeps pulling at the wall.
+    std::fs::write(&script, "0.5 @ 0 0\n0.8 @ 0 -50\n1.1 @ 0 -100\n1.4 @ 0 -150\n1.7 @ 0 -200\n9 @ 0 -200\n").unwrap();
+    let shot = dir.join("shot.png");
+    let (w, h) = (1024u32, 576u32);
+    let st = qlmpvic()
+        .env("DISPLAY", &display.name)
+        .args(["demo", "--controller", "fixed", "--width", &w.to_string(), "--height", &h.to_string(), "--exit-after", "3.5"])
+        .arg("--drag-script")
+        .arg(&script)
+        .arg("--screenshot")
+        .arg(&shot)
+        .arg("--out")
+        .arg(dir.join("run"))
+        .output()
+        .unwrap();
+    assert!(st.status.success(), "{}", String::from_utf8_lossy(&st.stderr));
+    let csv = std::fs::read_to_string(dir.join("run/trace.csv")).unwrap();
+    let mut lines = csv.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    let col = |name: &str| header.iter().position(|h| *h == name).unwrap();
+    let (zc, fc) = (col("tcp_z"), col("f_h"));
+    let rows: Vec<Vec<f64>> = lines.map(|l| l.split(',').map(|v| v.parse().unwrap()).collect()).collect();
+    let z0 = rows[0][zc];
+    let z_end = rows.last().unwrap()[zc];
+    assert!(z_end - z0 > 0.10, "the hand rose {:.3} m", z_end - z0);
+    assert!(rows.iter().any(|r| r[fc] > 20.0), "no upward pull in the trace");
+    let img = image::open(&shot).unwrap().to_rgba8();
+    assert_eq!(img.dimensions(), (w, h));
+    // The panel on the right: egui's dark grey.
+    let panel = img.get_pixel(w - 20, h / 2).0;
+    assert!(panel[0] < 60 && panel[1] < 60 && panel[2] < 60, "no panel at the right edge: {panel:?}");
+    // The force arrow (unlit orange) in the 3D view, away from the HUD's orange text.
+    let orange = (260..w - 300)
+        .flat_map(|x| (0..h - 180).map(move |y| (x, y)))
+        .filter(|&(x, y)| {
+            let p = img.get_pixel(x, y).0;
+            p[0] > 200 && (40..120).contains(&p[1]) && p[2] < 70
+        })
+        .count();
+    assert!(orange > 40, "only {orange} force-arrow pixels");
     let _ = std::fs::remove_dir_all(&dir);
 }

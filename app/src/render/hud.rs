@@ -36,12 +36,22 @@ fn fonts() -> egui::FontDefinitions {
     f
 }
 
+/// One sample of the plots' history, along the first controlled axis.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Sample {
+    pub t: f64,
+    pub f_h: f32,
+    pub setpoint: f32,
+    pub damping_ratio: f32,
+    /// The Lyapunov value V (eq. 31) of the first controller, NaN when it has none.
+    pub lyapunov: f32,
+}
+
 pub struct Hud {
     ctx: egui::Context,
     controller: String,
     scene: String,
-    /// (t, f_h, setpoint) along the first controlled axis.
-    history: VecDeque<(f64, f32, f32)>,
+    history: VecDeque<Sample>,
     next_sample: f64,
     /// The setpoint's range (the walls along that axis), for the plot's right scale.
     setpoint_range: (f32, f32),
@@ -62,14 +72,26 @@ impl Hud {
         }
     }
 
-    /// Adds `view` to the plot's history when a sample is due (call after every step).
-    pub fn record(&mut self, view_t: f64, f_h: f64, setpoint: f64) {
-        if view_t + 1e-9 < self.next_sample {
-            return;
-        }
-        self.next_sample = view_t + SAMPLE_EVERY;
-        self.history.push_back((view_t, f_h as f32, setpoint as f32));
-        while self.history.front().is_some_and(|h| h.0 < view_t - PLOT_SECONDS) {
+    /// The egui context (the window's input state is bound to it).
+    pub fn context(&self) -> &egui::Context {
+        &self.ctx
+    }
+
+    /// Draws into `ctx` from now on (a window keeps one context across scene changes).
+    pub fn set_context(&mut self, ctx: egui::Context) {
+        self.ctx = ctx;
+    }
+
+    /// Whether a history sample is due at `t` (call after every step).
+    pub fn sample_due(&self, t: f64) -> bool {
+        t + 1e-9 >= self.next_sample
+    }
+
+    /// Adds a sample to the plots' history.
+    pub fn record(&mut self, s: Sample) {
+        self.next_sample = s.t + SAMPLE_EVERY;
+        self.history.push_back(s);
+        while self.history.front().is_some_and(|h| h.t < s.t - PLOT_SECONDS) {
             self.history.pop_front();
         }
     }
@@ -77,11 +99,36 @@ impl Hud {
     /// The HUD of `view` for an image of `size` pixels; `status` is an extra line
     /// (e.g. "paused").
     pub fn paint(&mut self, view: &LoopView, size: (u32, u32), status: &str) -> HudPaint {
+        self.paint_with(view, size, status, None, |_, _| {}).0
+    }
+
+    /// The HUD with `extra` ui (the window's panel) in the same egui pass, on `input`
+    /// from the window (pointer, keys, its pixels per point) or, without it, on a fixed
+    /// input for an image of `size`.
+    pub fn paint_with(
+        &mut self,
+        view: &LoopView,
+        size: (u32, u32),
+        status: &str,
+        input: Option<egui::RawInput>,
+        extra: impl FnOnce(&egui::Context, &VecDeque<Sample>),
+    ) -> (HudPaint, egui::PlatformOutput) {
+        let raw = input.unwrap_or_else(|| Self::fixed_input(view.t, size));
+        self.ctx.begin_pass(raw);
+        extra(&self.ctx, &self.history);
+        self.draw(view, status);
+        let out = self.ctx.end_pass();
+        let primitives = self.ctx.tessellate(out.shapes, out.pixels_per_point);
+        (HudPaint { primitives, textures: out.textures_delta, pixels_per_point: out.pixels_per_point }, out.platform_output)
+    }
+
+    /// The input of an image of `size` at time `t`: no pointer, 720 px is a point a pixel.
+    fn fixed_input(t: f64, size: (u32, u32)) -> egui::RawInput {
         // Scale with the image height: 720 px is 1 pixel per point.
         let ppp = (size.1 as f32 / 720.0).clamp(0.35, 4.0);
         let mut raw = egui::RawInput {
             screen_rect: Some(Rect::from_min_size(Pos2::ZERO, Vec2::new(size.0 as f32 / ppp, size.1 as f32 / ppp))),
-            time: Some(view.t),
+            time: Some(t),
             max_texture_side: Some(4096),
             ..Default::default()
         };
@@ -91,11 +138,7 @@ impl Hud {
             let info = egui::ViewportInfo { native_pixels_per_point: Some(ppp), ..Default::default() };
             raw.viewports.insert(egui::ViewportId::ROOT, info);
         }
-        self.ctx.begin_pass(raw);
-        self.draw(view, status);
-        let out = self.ctx.end_pass();
-        let primitives = self.ctx.tessellate(out.shapes, out.pixels_per_point);
-        HudPaint { primitives, textures: out.textures_delta, pixels_per_point: out.pixels_per_point }
+        raw
     }
 
     fn draw(&self, view: &LoopView, status: &str) {
@@ -150,7 +193,7 @@ impl Hud {
             }
         }
         // Force scale: symmetric, at least 10 N, rounded up to 10 N.
-        let fmax = self.history.iter().map(|h| h.1.abs()).fold(10.0f32, f32::max);
+        let fmax = self.history.iter().map(|h| h.f_h.abs()).fold(10.0f32, f32::max);
         let fmax = (fmax / 10.0).ceil() * 10.0;
         let (s_lo, s_hi) = self.setpoint_range;
         for (k, (fv, sv)) in [(fmax, s_hi), (0.0, 0.5 * (s_lo + s_hi)), (-fmax, s_lo)].into_iter().enumerate() {
@@ -161,8 +204,8 @@ impl Hud {
         let x_of = |t: f64| inner.left() + inner.width() * ((t - t0) / PLOT_SECONDS).clamp(0.0, 1.0) as f32;
         let y_force = |f: f32| inner.center().y - 0.5 * inner.height() * (f / fmax).clamp(-1.0, 1.0);
         let y_set = |s: f32| inner.bottom() - inner.height() * ((s - s_lo) / (s_hi - s_lo).max(1e-6)).clamp(0.0, 1.0);
-        let force: Vec<Pos2> = self.history.iter().map(|h| Pos2::new(x_of(h.0), y_force(h.1))).collect();
-        let setpoint: Vec<Pos2> = self.history.iter().map(|h| Pos2::new(x_of(h.0), y_set(h.2))).collect();
+        let force: Vec<Pos2> = self.history.iter().map(|h| Pos2::new(x_of(h.t), y_force(h.f_h))).collect();
+        let setpoint: Vec<Pos2> = self.history.iter().map(|h| Pos2::new(x_of(h.t), y_set(h.setpoint))).collect();
         if force.len() >= 2 {
             painter.line(setpoint, Stroke::new(2.0, SETPOINT_COLOUR));
             painter.line(force, Stroke::new(2.0, FORCE_COLOUR));

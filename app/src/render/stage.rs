@@ -10,7 +10,7 @@ use qlmpvic_sim::panda::scene::PandaScene;
 use qlmpvic_sim::panda::visuals::{load_visuals, with_franka_meshes};
 
 use super::camera::Camera;
-use super::hud::{Hud, HudPaint};
+use super::hud::{Hud, HudPaint, Sample};
 use super::look::{DrawList, Look, Overlays};
 use super::renderer::{Frame, Lighting};
 
@@ -23,7 +23,8 @@ pub struct Stage {
     pub camera: Camera,
     pub overlays: Overlays,
     pub lighting: Lighting,
-    axis: usize,
+    /// The first controlled axis (the HUD's).
+    pub axis: usize,
 }
 
 /// The robot's look for `scene`: our URDF's visuals, or the franka_description meshes
@@ -49,8 +50,11 @@ impl Stage {
     pub fn advance_to(&mut self, t: f64) -> Result<(), String> {
         while self.run.time() < t - 1e-9 && !self.run.done() {
             self.run.step()?;
-            let v = self.run.view_scalars(self.axis);
-            self.hud.record(v.0, v.1, v.2);
+            if self.hud.sample_due(self.run.time()) {
+                let (t, f_h, setpoint, damping) = self.run.view_scalars(self.axis);
+                let lyapunov = self.run.controllers().first().map_or(f64::NAN, |c| c.stats().lyapunov_value);
+                self.hud.record(Sample { t, f_h: f_h as f32, setpoint: setpoint as f32, damping_ratio: damping as f32, lyapunov: lyapunov as f32 });
+            }
         }
         Ok(())
     }
@@ -65,11 +69,6 @@ impl Stage {
 
     pub fn frame<'a>(&self, list: &'a DrawList) -> Frame<'a> {
         Frame { camera: self.camera, draw: list, lighting: self.lighting }
-    }
-
-    /// The look and the controllers (for a fresh loop of the same scene).
-    pub fn into_parts(self) -> (Look, Controllers) {
-        (self.look, self.run.into_controllers())
     }
 
     /// Runs the loop to its end and returns its outputs and the controllers.

@@ -16,7 +16,7 @@ use rapier3d::prelude::{RigidBodyHandle, Vector as RVec};
 use super::kinematics::tool_pose;
 use super::plant::{ArmSample, Panda, PandaOptions, PandaRunOutput, REFLEX_TRACKING_RAD};
 use super::scene::PandaScene;
-use crate::human::{IntentPath, ScriptedHuman, Subject};
+use crate::human::{Intent, IntentPath, ScriptedHuman, Subject};
 use crate::metrics::{compute, TraceRow};
 use crate::sensor::ForceSensor;
 
@@ -42,6 +42,17 @@ pub struct LoopView {
     /// Indices 0-2 of the controlled axes.
     pub axes: Vec<usize>,
     pub dwelling: bool,
+}
+
+/// Who pushes the hand.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum HumanInput {
+    /// The scene's scripted human (intent path, delayed spring-damper, M_h).
+    Scripted,
+    /// A spring-damper from `anchor` to the TCP, evaluated every step and limited to
+    /// `max_force` [N]: the demo's mouse, the user being the human. Applied and sensed
+    /// exactly as the scripted human's force; `anchor` is shown as the intent.
+    Spring { anchor: [f64; 3], stiffness: f64, damping: f64, max_force: f64 },
 }
 
 /// The controllers of a loop: borrowed (`&mut [Box<dyn HighLevelController>]`) or owned
@@ -70,6 +81,7 @@ pub struct ClosedLoop<C: Controllers> {
     f_s: [f64; 3],
     intent: [f64; 3],
     dwelling: bool,
+    input: HumanInput,
     next_control: f64,
     max_violation: f64,
     k: u64,
@@ -127,6 +139,7 @@ impl<C: Controllers> ClosedLoop<C> {
             f_h: [0.0; 3],
             f_s: [0.0; 3],
             dwelling: true,
+            input: HumanInput::Scripted,
             next_control: 0.0,
             max_violation: 0.0,
             k: 0,
@@ -163,6 +176,34 @@ impl<C: Controllers> ClosedLoop<C> {
         &self.subject
     }
 
+    /// Switches who pushes the hand from the next step on.
+    pub fn set_human_input(&mut self, input: HumanInput) {
+        self.input = input;
+    }
+
+    pub fn human_input(&self) -> HumanInput {
+        self.input
+    }
+
+    /// The scripted human's arm stiffness K_h [N/m] and damping D_h [N s/m] from now on
+    /// (the subject's sampled values replaced).
+    pub fn set_human_gains(&mut self, stiffness: f64, damping: f64) {
+        self.human.subject.stiffness = stiffness;
+        self.human.subject.damping = damping;
+        self.subject.stiffness = stiffness;
+        self.subject.damping = damping;
+    }
+
+    pub fn controllers_mut(&mut self) -> &mut [Box<dyn HighLevelController>] {
+        self.controllers.borrow_mut()
+    }
+
+    /// The controllers' owner itself (to take owned controllers out of a loop that is
+    /// about to be replaced).
+    pub fn controllers_owner_mut(&mut self) -> &mut C {
+        &mut self.controllers
+    }
+
     /// One step of `opts.dt`: sensing, the controllers when their period is due, the
     /// admittance, the walls, the IK and the physics.
     pub fn step(&mut self) -> Result<(), String> {
@@ -184,8 +225,18 @@ impl<C: Controllers> ClosedLoop<C> {
         self.tcp = tcp;
         let walls = &self.scene.walls;
         self.max_violation = self.max_violation.max(walls.violation(tcp));
-        let (f_m, intent) = self.human.force(t, tcp, tcp_vel);
-        let f_h = [0, 1, 2].map(|i| f_m[i] - self.subject.mass * self.acc[i]);
+        let (f_h, intent) = match self.input {
+            HumanInput::Scripted => {
+                let (f_m, intent) = self.human.force(t, tcp, tcp_vel);
+                ([0, 1, 2].map(|i| f_m[i] - self.subject.mass * self.acc[i]), intent)
+            }
+            HumanInput::Spring { anchor, stiffness, damping, max_force } => {
+                let f = [0, 1, 2].map(|i| stiffness * (anchor[i] - tcp[i]) - damping * tcp_vel[i]);
+                let n = (f[0] * f[0] + f[1] * f[1] + f[2] * f[2]).sqrt();
+                let scale = if n > max_force { max_force / n } else { 1.0 };
+                (f.map(|v| v * scale), Intent { position: anchor, velocity: [0.0; 3], dwelling: false, segment: 0 })
+            }
+        };
         let f_s = [0, 1, 2].map(|i| self.sensors[i].measure(f_h[i], dt));
         (self.f_h, self.f_s, self.intent, self.dwelling) = (f_h, f_s, intent.position, intent.dwelling);
         let adm = &mut self.adm;
@@ -242,10 +293,10 @@ impl<C: Controllers> ClosedLoop<C> {
         Ok(())
     }
 
-    /// (t, f_h, setpoint) along `axis` after the last step, without the allocation of
-    /// [`Self::view`] (the HUD's plot samples it every step).
-    pub fn view_scalars(&self, axis: usize) -> (f64, f64, f64) {
-        (self.time(), self.f_h[axis], self.adm.setpoint[axis])
+    /// (t, f_h, setpoint, damping ratio) along `axis` after the last step, without the
+    /// allocation of [`Self::view`] (the HUD's plot samples it).
+    pub fn view_scalars(&self, axis: usize) -> (f64, f64, f64, f64) {
+        (self.time(), self.f_h[axis], self.adm.setpoint[axis], self.adm.params.damping_ratio[axis])
     }
 
     /// The loop now, for the renderer and the HUD.
@@ -267,11 +318,6 @@ impl<C: Controllers> ClosedLoop<C> {
         }
     }
 
-    /// The controllers, the loop dropped.
-    pub fn into_controllers(self) -> C {
-        self.controllers
-    }
-
     /// The trace, the metrics and the controllers' counters of the steps taken, and the
     /// controllers back.
     pub fn finish(self) -> Result<(PandaRunOutput, C), String> {
@@ -291,5 +337,34 @@ impl<C: Controllers> ClosedLoop<C> {
             wall_seconds: self.wall0.elapsed().as_secs_f64(),
         };
         Ok((out, self.controllers))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use qlmpvic_control::{ControllerKind, QlmpcConfig};
+
+    #[test]
+    fn a_spring_from_an_anchor_above_lifts_the_tcp_through_the_sensor_and_the_admittance() {
+        let assets = Path::new(env!("CARGO_MANIFEST_DIR")).join("../assets");
+        let scene = PandaScene::load(&assets, "lift").unwrap();
+        let cfg = QlmpcConfig { setpoint_bounds: Interval::new(0.3, 0.7), ..QlmpcConfig::default() };
+        let controllers = vec![ControllerKind::Fixed.build(cfg)];
+        let opts = PandaOptions { seconds: 4.0, ..PandaOptions::default() };
+        let mut run = ClosedLoop::new(&assets, &scene, &opts, controllers).unwrap();
+        let z0 = run.view().tcp[2];
+        let anchor = [0.4, 0.0, z0 + 0.2];
+        run.set_human_input(HumanInput::Spring { anchor, stiffness: 800.0, damping: 40.0, max_force: 80.0 });
+        while !run.done() {
+            run.step().unwrap();
+        }
+        let v = run.view();
+        assert!(v.tcp[2] - z0 > 0.1, "rose {} m", v.tcp[2] - z0);
+        assert_eq!(v.intent, anchor);
+        let f = v.f_h[2];
+        assert!(f > 0.0 && f <= 80.0, "{f}");
+        // The force is the spring's: stiffness times the remaining gap (damping ~0 at rest).
+        assert!((f - 800.0 * (anchor[2] - v.tcp[2])).abs() < 3.0, "{f} vs {}", 800.0 * (anchor[2] - v.tcp[2]));
     }
 }
