@@ -73,7 +73,13 @@ pub fn prepare(a: &RunArgs, bar: &ProgressBar, diagnostics: bool) -> Result<Pand
         };
         controllers.push(build_controller_with(a, cfg)?);
     }
-    let subject = subject_of(a);
+    let mut subject = subject_of(a);
+    if a.human_stiffness.is_none() {
+        subject.stiffness = scene.human.stiffness.unwrap_or(subject.stiffness);
+    }
+    if a.human_damping.is_none() {
+        subject.damping = scene.human.damping.unwrap_or(subject.damping);
+    }
     let opts = PandaOptions { seconds: a.seconds, seed: a.seed, subject, human_force_on_arm: !a.no_human_force_on_arm, ..PandaOptions::default() };
     if a.pretrain_seconds > 0.0 {
         bar.set_message("pretrain");
@@ -96,6 +102,9 @@ pub fn panda_json(a: &RunArgs, setup: &PandaSetup, out: &PandaRunOutput) -> serd
     let mut json = summary_json(a, &setup.scene.name, setup.controllers[0].name(), out.sim_seconds, out.wall_seconds, &out.metrics, &st, &out.subject);
     json["axes"] = serde_json::json!(setup.scene.controller.axes);
     json["real_time_factor"] = serde_json::json!(out.sim_seconds / out.wall_seconds.max(1e-9));
+    for (name, v) in &out.task {
+        json[name.as_str()] = if v.is_finite() { serde_json::json!(v) } else { serde_json::Value::Null };
+    }
     json
 }
 

@@ -7,7 +7,11 @@
 //! The arm's own mass M_h is not part of this force: the plant couples it, since the
 //! hand moves with the robot's handle (f_h = f_muscle - M_h a, see `lab`).
 
+use std::sync::Arc;
+
 use qlmpvic_control::rng::Rng;
+
+pub use crate::polyline::Polyline;
 
 /// x0 + (xf - x0) s(tau): the minimum-jerk profile 10 tau^3 - 15 tau^4 + 6 tau^5 and its rate.
 pub fn minimum_jerk(tau: f64) -> (f64, f64) {
@@ -61,21 +65,32 @@ impl Subject {
     }
 }
 
-/// A task waypoint: go there in `move_time` seconds, then stay `dwell` seconds.
-#[derive(Clone, Copy, Debug, PartialEq)]
+/// A task waypoint: go there in `move_time` seconds, then stay `dwell` seconds. With
+/// `via`, the move follows that path (from its start, where the previous waypoint
+/// should be, to its end, which is `position`) with minimum-jerk timing of its arc
+/// length, instead of the straight line.
+#[derive(Clone, Debug, PartialEq)]
 pub struct Waypoint {
     pub position: [f64; 3],
     pub move_time: f64,
     pub dwell: f64,
+    pub via: Option<Arc<Polyline>>,
 }
 
-#[derive(Clone, Copy, Debug, PartialEq)]
+impl Waypoint {
+    pub fn new(position: [f64; 3], move_time: f64, dwell: f64) -> Self {
+        Waypoint { position, move_time, dwell, via: None }
+    }
+}
+
+#[derive(Clone, Debug, PartialEq)]
 struct Segment {
     from: [f64; 3],
     to: [f64; 3],
     start: f64,
     move_end: f64,
     end: f64,
+    via: Option<Arc<Polyline>>,
 }
 
 /// The intent x_h(t): minimum-jerk moves between waypoints, each followed by a dwell;
@@ -95,6 +110,8 @@ pub struct Intent {
     pub dwelling: bool,
     /// Index of the current segment since the start (counts on over repeats).
     pub segment: usize,
+    /// True while moving along a `via` path (the deposition's trigger is pulled).
+    pub following: bool,
 }
 
 impl IntentPath {
@@ -106,7 +123,7 @@ impl IntentPath {
         for w in waypoints {
             let mv = (w.move_time * subject.tempo).max(1e-3);
             let dw = (w.dwell * subject.dwell_scale).max(0.0);
-            segments.push(Segment { from, to: w.position, start: t, move_end: t + mv, end: t + mv + dw });
+            segments.push(Segment { from, to: w.position, start: t, move_end: t + mv, end: t + mv + dw, via: w.via.clone() });
             t += mv + dw;
             from = w.position;
         }
@@ -121,7 +138,7 @@ impl IntentPath {
     pub fn at(&self, t: f64) -> Intent {
         let n = self.segments.len();
         if n == 0 {
-            return Intent { position: [0.0; 3], velocity: [0.0; 3], dwelling: true, segment: 0 };
+            return Intent { position: [0.0; 3], velocity: [0.0; 3], dwelling: true, segment: 0, following: false };
         }
         let d = self.duration();
         let (pass, local) = if self.repeat && d > 0.0 && t >= d {
@@ -137,17 +154,27 @@ impl IntentPath {
             // After the last segment of a non-repeating path the hand stays.
             let end_path = !self.repeat && t >= d;
             let to = if end_path { self.segments[n - 1].to } else { s.to };
-            return Intent { position: to, velocity: [0.0; 3], dwelling: true, segment: seg_no };
+            // The dwell after a path move still follows it (the nozzle catches up to the
+            // seam's end with the trigger pulled).
+            let following = s.via.is_some() && local < s.end;
+            return Intent { position: to, velocity: [0.0; 3], dwelling: true, segment: seg_no, following };
         }
         let tm = s.move_end - s.start;
         let (p, dp) = minimum_jerk((local - s.start) / tm);
+        if let Some(via) = &s.via {
+            let len = via.length();
+            let (position, tangent) = via.at(p * len);
+            let speed = len * dp / tm;
+            let velocity = tangent.map(|u| u * speed);
+            return Intent { position, velocity, dwelling: false, segment: seg_no, following: true };
+        }
         let mut position = [0.0; 3];
         let mut velocity = [0.0; 3];
         for i in 0..3 {
             position[i] = s.from[i] + (s.to[i] - s.from[i]) * p;
             velocity[i] = (s.to[i] - s.from[i]) * dp / tm;
         }
-        Intent { position, velocity, dwelling: false, segment: seg_no }
+        Intent { position, velocity, dwelling: false, segment: seg_no, following: false }
     }
 }
 
@@ -206,8 +233,8 @@ mod tests {
     #[test]
     fn path_moves_dwells_and_repeats() {
         let wp = [
-            Waypoint { position: [0.0, 0.0, 1.0], move_time: 2.0, dwell: 1.0 },
-            Waypoint { position: [0.0, 0.0, 0.0], move_time: 2.0, dwell: 1.0 },
+            Waypoint::new([0.0, 0.0, 1.0], 2.0, 1.0),
+            Waypoint::new([0.0, 0.0, 0.0], 2.0, 1.0),
         ];
         let p = IntentPath::new([0.0; 3], &wp, &Subject::default(), true);
         assert_eq!(p.duration(), 6.0);
@@ -221,9 +248,26 @@ mod tests {
     }
 
     #[test]
+    fn a_via_move_follows_the_path_by_arc_length() {
+        let via = Arc::new(Polyline::new(vec![[0.0; 3], [1.0, 0.0, 0.0], [1.0, 1.0, 0.0]]).unwrap());
+        let wp = [Waypoint { position: [1.0, 1.0, 0.0], move_time: 4.0, dwell: 1.0, via: Some(via) }];
+        let s = Subject { tempo: 1.0, dwell_scale: 1.0, ..Subject::default() };
+        let p = IntentPath::new([0.0; 3], &wp, &s, false);
+        let mid = p.at(2.0);
+        // Half the arc length at half time: the corner, moving along +y then.
+        assert!((mid.position[0] - 1.0).abs() < 1e-9 && mid.position[1].abs() < 1e-9 && mid.following);
+        assert!((mid.velocity[0].hypot(mid.velocity[1]) - 2.0 * 1.875 / 4.0).abs() < 1e-9);
+        let q = p.at(3.0);
+        assert!((q.position[0] - 1.0).abs() < 1e-12 && q.position[1] > 0.0 && q.velocity[0] == 0.0);
+        let dwell = p.at(4.5);
+        assert!(dwell.dwelling && dwell.following && dwell.position == [1.0, 1.0, 0.0]);
+        assert!(!p.at(5.5).following);
+    }
+
+    #[test]
     fn delayed_spring_damper_force() {
         let s = Subject { reaction_delay: 0.01, fatigue_per_min: 0.0, ..Subject::default() };
-        let wp = [Waypoint { position: [0.0, 0.0, 0.1], move_time: 1e-3, dwell: 100.0 }];
+        let wp = [Waypoint::new([0.0, 0.0, 0.1], 1e-3, 100.0)];
         let mut h = ScriptedHuman::new(s, IntentPath::new([0.0; 3], &wp, &s, false), 1e-3);
         let mut f = [0.0; 3];
         for _ in 0..5 {

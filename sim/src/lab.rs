@@ -40,8 +40,8 @@ impl LabScene {
         let (lo, hi) = (walls.lo + 0.02, walls.hi - 0.02);
         let mut waypoints = Vec::new();
         for _ in 0..10 {
-            waypoints.push(Waypoint { position: [0.0, 0.0, hi], move_time: 2.5, dwell: 1.5 });
-            waypoints.push(Waypoint { position: [0.0, 0.0, lo], move_time: 2.5, dwell: 1.5 });
+            waypoints.push(Waypoint::new([0.0, 0.0, hi], 2.5, 1.5));
+            waypoints.push(Waypoint::new([0.0, 0.0, lo], 2.5, 1.5));
         }
         LabScene { name: "lift".into(), walls, start: lo, waypoints }
     }

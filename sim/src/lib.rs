@@ -12,4 +12,5 @@ pub mod human;
 pub mod lab;
 pub mod metrics;
 pub mod panda;
+pub mod polyline;
 pub mod sensor;

@@ -22,6 +22,9 @@ const INTENT: Vec4 = Vec4::new(1.0, 0.80, 0.10, 1.0);
 const GHOST: Vec4 = Vec4::new(0.20, 0.75, 1.0, 0.35);
 const WALL: Vec4 = Vec4::new(0.35, 0.60, 0.95, 0.12);
 const WALL_EDGE: Vec4 = Vec4::new(0.30, 0.55, 0.95, 0.70);
+const PANEL: Vec4 = Vec4::new(0.55, 0.58, 0.62, 1.0);
+const SEAM: Vec4 = Vec4::new(1.0, 0.85, 0.15, 1.0);
+const BEAD: Vec4 = Vec4::new(0.92, 0.92, 0.88, 1.0);
 
 /// One drawable: a mesh and its instance data.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -139,7 +142,9 @@ impl Look {
             ),
         };
         let walls_translucent = wall_items(scene, &prim);
-        Ok(Look { meshes, prim, parts, statics: vec![floor], walls_translucent })
+        let mut statics = vec![floor];
+        statics.extend(work_piece_items(scene, &prim));
+        Ok(Look { meshes, prim, parts, statics, walls_translucent })
     }
 
     /// The drawables of the loop's state `view`.
@@ -182,6 +187,18 @@ impl Look {
         if overlays.walls {
             list.translucent.extend_from_slice(&self.walls_translucent);
         }
+        // The bead: a flattened tube through the laid points, as wide as laid.
+        for w in view.bead.windows(2) {
+            let (a, b) = (v3(w[0].position), v3(w[1].position));
+            let d = b - a;
+            if d.length() < 1e-6 || d.length() > 0.02 {
+                continue;
+            }
+            let r = 0.25 * (w[0].width + w[1].width) as f32;
+            let rot = Quat::from_rotation_arc(Vec3::Z, d.normalize());
+            let m = Mat4::from_translation((a + b) * 0.5 + Vec3::Z * 0.3 * r) * Mat4::from_quat(rot) * Mat4::from_scale(Vec3::new(r, r, d.length()));
+            list.opaque.push(Item { mesh: self.prim.cylinder, instance: Instance::new(m, lin(BEAD), Shading::Lit { specular: 0.5 }) });
+        }
         list
     }
 
@@ -207,6 +224,32 @@ impl Look {
         let tip = Mat4::from_rotation_translation(rot, from + dir * shaft_len) * Mat4::from_scale(Vec3::new(3.0 * r, 3.0 * r, head));
         out.push(Item { mesh: self.prim.cone, instance: Instance::new(tip, color, Shading::Unlit) });
     }
+}
+
+/// The scene's work piece: the panel and its seam, drawn as a thin highlighted line.
+fn work_piece_items(scene: &PandaScene, prim: &Primitives) -> Vec<Item> {
+    let mut out = Vec::new();
+    let Some(panel) = &scene.panel else { return out };
+    let (c, s) = (panel.top_centre.map(|x| x as f32), panel.size.map(|x| x as f32));
+    let m = Mat4::from_translation(Vec3::new(c[0], c[1], c[2] - 0.5 * s[2])) * Mat4::from_scale(Vec3::from_array(s));
+    out.push(Item { mesh: prim.cube, instance: Instance::new(m, lin(PANEL), Shading::Lit { specular: 0.4 }) });
+    // The panel's stand, down to the floor.
+    let h = c[2] - s[2];
+    if h > 0.01 {
+        let m = Mat4::from_translation(Vec3::new(c[0], c[1], 0.5 * h)) * Mat4::from_scale(Vec3::new(0.5 * s[0], 0.5 * s[1], h));
+        out.push(Item { mesh: prim.cube, instance: Instance::new(m, lin(Vec4::new(0.25, 0.26, 0.28, 1.0)), Shading::Lit { specular: 0.1 }) });
+    }
+    if let Ok(seam) = scene.seam_polyline() {
+        for w in seam.points().windows(2) {
+            let a = Vec3::new(w[0][0] as f32, w[0][1] as f32, w[0][2] as f32 + 0.0004);
+            let b = Vec3::new(w[1][0] as f32, w[1][1] as f32, w[1][2] as f32 + 0.0004);
+            let d = b - a;
+            let rot = Quat::from_rotation_arc(Vec3::X, d.normalize());
+            let m = Mat4::from_translation((a + b) * 0.5) * Mat4::from_quat(rot) * Mat4::from_scale(Vec3::new(d.length() + 0.0015, 0.0015, 0.0008));
+            out.push(Item { mesh: prim.cube, instance: Instance::new(m, lin(SEAM), Shading::Unlit) });
+        }
+    }
+    out
 }
 
 /// The translucent planes of the virtual walls along the controlled axes, and the box's

@@ -8,14 +8,15 @@ use std::borrow::BorrowMut;
 use std::path::Path;
 use std::time::Instant;
 
-use nalgebra::Isometry3;
+use nalgebra::{Isometry3, Point3, Vector3};
 use qlmpvic_control::impedance::CartesianAdmittance;
 use qlmpvic_control::{HighLevelController, Interval, Measurement};
 use rapier3d::prelude::{RigidBodyHandle, Vector as RVec};
 
+use super::deposition::{BeadPoint, Deposition};
 use super::kinematics::tool_pose;
 use super::plant::{ArmSample, Panda, PandaOptions, PandaRunOutput, REFLEX_TRACKING_RAD};
-use super::scene::PandaScene;
+use super::scene::{PandaScene, HAND_TCP_Z};
 use crate::human::{Intent, IntentPath, ScriptedHuman, Subject};
 use crate::metrics::{compute, TraceRow};
 use crate::sensor::ForceSensor;
@@ -42,6 +43,8 @@ pub struct LoopView {
     /// Indices 0-2 of the controlled axes.
     pub axes: Vec<usize>,
     pub dwelling: bool,
+    /// The deposition's bead so far (empty in other scenes).
+    pub bead: Vec<BeadPoint>,
 }
 
 /// Who pushes the hand.
@@ -82,6 +85,11 @@ pub struct ClosedLoop<C: Controllers> {
     intent: [f64; 3],
     dwelling: bool,
     input: HumanInput,
+    deposition: Option<Deposition>,
+    /// The tool tip in the TCP frame, and where it was a step ago.
+    tip_in_tcp: Vector3<f64>,
+    tip: [f64; 3],
+    cycle_time: f64,
     next_control: f64,
     max_violation: f64,
     k: u64,
@@ -111,7 +119,8 @@ impl<C: Controllers> ClosedLoop<C> {
         let p0 = panda.start_pose.translation.vector;
         let adm = panda.admittance();
         let subject = Subject::sample(&opts.subject, opts.seed);
-        let path = IntentPath::new(scene.start.position, &scene.waypoints(), &subject, scene.human.repeat);
+        let path = IntentPath::new(scene.start.position, &scene.waypoints_with(scene.tip_below_tcp()), &subject, scene.human.repeat);
+        let cycle_time = path.duration();
         let human = ScriptedHuman::new(subject, path, opts.dt);
         let sensors = (0..3).map(|i| ForceSensor::new(opts.sensor, opts.seed.wrapping_add(i))).collect();
         for c in controllers.borrow_mut().iter_mut() {
@@ -140,6 +149,10 @@ impl<C: Controllers> ClosedLoop<C> {
             f_s: [0.0; 3],
             dwelling: true,
             input: HumanInput::Scripted,
+            deposition: Deposition::of(scene),
+            tip_in_tcp: scene.tool.tip.map_or(Vector3::zeros(), |t| Vector3::new(t[0], t[1], t[2] - HAND_TCP_Z)),
+            tip: [p0.x, p0.y, p0.z],
+            cycle_time,
             next_control: 0.0,
             max_violation: 0.0,
             k: 0,
@@ -234,11 +247,18 @@ impl<C: Controllers> ClosedLoop<C> {
                 let f = [0, 1, 2].map(|i| stiffness * (anchor[i] - tcp[i]) - damping * tcp_vel[i]);
                 let n = (f[0] * f[0] + f[1] * f[1] + f[2] * f[2]).sqrt();
                 let scale = if n > max_force { max_force / n } else { 1.0 };
-                (f.map(|v| v * scale), Intent { position: anchor, velocity: [0.0; 3], dwelling: false, segment: 0 })
+                (f.map(|v| v * scale), Intent { position: anchor, velocity: [0.0; 3], dwelling: false, segment: 0, following: false })
             }
         };
         let f_s = [0, 1, 2].map(|i| self.sensors[i].measure(f_h[i], dt));
         (self.f_h, self.f_s, self.intent, self.dwelling) = (f_h, f_s, intent.position, intent.dwelling);
+        if let Some(dep) = self.deposition.as_mut() {
+            let tip = tcp_pose * Point3::from(self.tip_in_tcp);
+            let tip = [tip.x, tip.y, tip.z];
+            let speed = if k == 0 { 0.0 } else { (0..3).map(|i| (tip[i] - self.tip[i]).powi(2)).sum::<f64>().sqrt() / dt };
+            self.tip = tip;
+            dep.step(tip, speed, intent.following && self.input == HumanInput::Scripted);
+        }
         let adm = &mut self.adm;
         if t + 1e-9 >= self.next_control {
             for (c, &i) in self.controllers.borrow_mut().iter_mut().zip(&self.axes) {
@@ -315,6 +335,7 @@ impl<C: Controllers> ClosedLoop<C> {
             stiffness: [a.params.stiffness[0], a.params.stiffness[1], a.params.stiffness[2]],
             axes: self.axes.clone(),
             dwelling: self.dwelling,
+            bead: self.deposition.as_ref().map(|d| d.bead.clone()).unwrap_or_default(),
         }
     }
 
@@ -327,7 +348,14 @@ impl<C: Controllers> ClosedLoop<C> {
         let (first, walls) = (self.axes[0], &self.scene.walls);
         let mut metrics = compute(&self.trace, self.opts.dt * self.opts.trace_every as f64, Interval::new(walls.min[first], walls.max[first]));
         metrics.max_wall_violation_m = self.max_violation;
+        let mut task = Vec::new();
+        if let Some(d) = &self.deposition {
+            task = d.metrics();
+            task.push(("cycle_time_s".into(), self.cycle_time));
+            task.push(("task_complete".into(), if self.time() + 1e-9 >= self.cycle_time { 1.0 } else { 0.0 }));
+        }
         let out = PandaRunOutput {
+            task,
             stats: self.controllers.borrow().iter().map(|c| c.stats()).collect(),
             trace: self.trace,
             arm: self.arm,

@@ -3,6 +3,7 @@
 //! the 1 kHz impedance loop and the scenes come next.
 
 pub mod closed_loop;
+pub mod deposition;
 pub mod kinematics;
 pub mod model;
 pub mod plant;

@@ -89,6 +89,8 @@ pub struct PandaRunOutput {
     pub subject: Subject,
     pub sim_seconds: f64,
     pub wall_seconds: f64,
+    /// The use-case's own measures (deposition: path error, coverage, ...), by name.
+    pub task: Vec<(String, f64)>,
 }
 
 fn pose_of(p: &[f64; 6]) -> Isometry3<f64> {

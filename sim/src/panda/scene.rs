@@ -3,10 +3,15 @@
 //! error naming the file and the key.
 
 use std::path::{Path, PathBuf};
+use std::sync::Arc;
 
 use serde::Deserialize;
 
 use crate::human::Waypoint;
+use crate::polyline::Polyline;
+
+/// The TCP's offset along the panda_hand z axis [m] (franka_description, our URDF).
+pub const HAND_TCP_Z: f64 = 0.1034;
 
 #[derive(Clone, Debug, Deserialize, PartialEq)]
 #[serde(deny_unknown_fields)]
@@ -47,14 +52,62 @@ pub struct Payload {
 #[serde(deny_unknown_fields)]
 pub struct Tool {
     pub name: String,
+    /// The tool's working point (a nozzle's tip) in the panda_hand frame [m]; the
+    /// deposition's bead and path error are measured there.
+    #[serde(default)]
+    pub tip: Option<[f64; 3]>,
 }
 
 #[derive(Clone, Debug, Deserialize, PartialEq)]
 #[serde(deny_unknown_fields)]
 pub struct WaypointSpec {
-    pub position: [f64; 3],
+    /// Where the TCP goes; absent with `along`.
+    #[serde(default)]
+    pub position: Option<[f64; 3]>,
+    /// "seam": follow the seam (at the seam's height, the nozzle tip on it) to its end.
+    #[serde(default)]
+    pub along: Option<String>,
     pub move_time: f64,
     pub dwell: f64,
+}
+
+/// A work piece: a box whose top surface is centred at `top_centre` [m].
+#[derive(Clone, Debug, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct PanelSpec {
+    pub top_centre: [f64; 3],
+    pub size: [f64; 3],
+}
+
+/// One piece of a seam: a straight line to `line`, or an arc about `centre` to `to`
+/// (the shorter way round), in the panel's top plane [m].
+#[derive(Clone, Debug, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct SeamPiece {
+    #[serde(default)]
+    pub line: Option<[f64; 2]>,
+    #[serde(default)]
+    pub arc: Option<ArcSpec>,
+}
+
+#[derive(Clone, Debug, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct ArcSpec {
+    pub centre: [f64; 2],
+    pub to: [f64; 2],
+}
+
+/// The deposition seam on the panel's top surface.
+#[derive(Clone, Debug, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct SeamSpec {
+    pub start: [f64; 2],
+    pub path: Vec<SeamPiece>,
+    /// Nozzle height above the surface the human holds [m].
+    pub height: f64,
+    /// Bead width at `nominal_speed` [m]; the flow is constant, so slower is wider.
+    pub bead_width: f64,
+    pub nominal_speed: f64,
 }
 
 #[derive(Clone, Debug, Deserialize, PartialEq)]
@@ -62,6 +115,13 @@ pub struct WaypointSpec {
 pub struct HumanSpec {
     pub repeat: bool,
     pub waypoints: Vec<WaypointSpec>,
+    /// The task's arm stiffness K_h [N/m] and damping D_h [N s/m] before per-subject
+    /// variation (a precise task stiffens the arm); the subject defaults otherwise, and
+    /// --human-stiffness/--human-damping override both.
+    #[serde(default)]
+    pub stiffness: Option<f64>,
+    #[serde(default)]
+    pub damping: Option<f64>,
 }
 
 #[derive(Clone, Debug, Deserialize, PartialEq)]
@@ -91,10 +151,14 @@ pub struct PandaScene {
     pub human: HumanSpec,
     pub controller: ControllerSpec,
     pub camera: Camera,
+    #[serde(default)]
+    pub panel: Option<PanelSpec>,
+    #[serde(default)]
+    pub seam: Option<SeamSpec>,
 }
 
 impl PandaScene {
-    pub const NAMES: [&'static str; 2] = ["lift", "sealing-gun"];
+    pub const NAMES: [&'static str; 3] = ["lift", "sealing-gun", "deposition"];
 
     /// The file of a built-in scene.
     pub fn path_of(assets: &Path, name: &str) -> PathBuf {
@@ -140,12 +204,42 @@ impl PandaScene {
         if self.human.waypoints.is_empty() {
             return Err("human.waypoints is empty".into());
         }
+        if self.human.stiffness.is_some_and(|k| !(k > 0.0 && k < 1e5)) || self.human.damping.is_some_and(|d| !(d >= 0.0 && d < 1e4)) {
+            return Err("human.stiffness must be in (0, 1e5) N/m and human.damping in [0, 1e4) N s/m".into());
+        }
+        let seam_path = self.seam.as_ref().map(|_| self.seam_polyline()).transpose()?;
+        if seam_path.is_some() && self.panel.is_none() {
+            return Err("seam: a seam needs a [panel]".into());
+        }
+        if seam_path.is_some() && self.tool.tip.is_none() {
+            return Err("seam: a seam needs tool.tip (the nozzle's tip in the hand frame)".into());
+        }
         for (i, wp) in self.human.waypoints.iter().enumerate() {
             if !(wp.move_time > 0.0) || !(wp.dwell >= 0.0) {
                 return Err(format!("human.waypoints[{i}]: move_time must be > 0 and dwell >= 0"));
             }
-            if !w.contains(wp.position) {
-                return Err(format!("human.waypoints[{i}].position {:?} is outside the walls", wp.position));
+            match (&wp.position, wp.along.as_deref()) {
+                (Some(p), None) if !w.contains(*p) => return Err(format!("human.waypoints[{i}].position {p:?} is outside the walls")),
+                (Some(_), None) => {}
+                (None, Some("seam")) if seam_path.is_none() => return Err(format!("human.waypoints[{i}].along: the scene has no [seam]")),
+                (None, Some("seam")) => {
+                    let start = self.seam_tcp_path(self.tip_below_tcp())?.start();
+                    let before = if i == 0 { Some(self.start.position) } else { self.human.waypoints[i - 1].position };
+                    let gap = before.map_or(f64::INFINITY, |b| (0..3).map(|k| (b[k] - start[k]).powi(2)).sum::<f64>().sqrt());
+                    if gap > 0.01 {
+                        return Err(format!(
+                            "human.waypoints[{i}]: the seam starts (TCP {start:.3?}) {gap:.3} m from the waypoint before; put that waypoint there"
+                        ));
+                    }
+                    for p in self.seam_tcp_path(self.tip_below_tcp())?.points() {
+                        if !w.contains(*p) {
+                            return Err(format!("seam: the TCP path passes {p:.3?}, outside the walls"));
+                        }
+                    }
+                }
+                (None, Some(other)) => return Err(format!("human.waypoints[{i}].along: unknown path '{other}' (seam)")),
+                (None, None) => return Err(format!("human.waypoints[{i}]: needs `position` or `along`")),
+                (Some(_), Some(_)) => return Err(format!("human.waypoints[{i}]: `position` and `along` exclude each other")),
             }
         }
         let axes = self.axis_indices()?;
@@ -176,8 +270,77 @@ impl PandaScene {
         Ok(out)
     }
 
+    /// The seam on the panel's top surface (world frame), arcs sampled every 5 mm.
+    pub fn seam_polyline(&self) -> Result<Polyline, String> {
+        let seam = self.seam.as_ref().ok_or("the scene has no [seam]")?;
+        let z = self.panel.as_ref().map_or(0.0, |p| p.top_centre[2]);
+        if seam.path.is_empty() {
+            return Err("seam.path is empty".into());
+        }
+        if !(seam.height >= 0.0 && seam.height < 0.05) || !(seam.bead_width > 0.0 && seam.bead_width < 0.05) || !(seam.nominal_speed > 0.0) {
+            return Err("seam: height in [0, 0.05) m, bead_width in (0, 0.05) m and nominal_speed > 0 m/s".into());
+        }
+        let mut pts = vec![[seam.start[0], seam.start[1], z]];
+        for (i, piece) in seam.path.iter().enumerate() {
+            let at = *pts.last().unwrap();
+            match (&piece.line, &piece.arc) {
+                (Some(to), None) => pts.push([to[0], to[1], z]),
+                (None, Some(arc)) => {
+                    let (c, to) = (arc.centre, arc.to);
+                    let (r0, r1) = ((at[0] - c[0]).hypot(at[1] - c[1]), (to[0] - c[0]).hypot(to[1] - c[1]));
+                    if !(r0 > 1e-3) || (r0 - r1).abs() > 1e-3 {
+                        return Err(format!("seam.path[{i}].arc: the start and `to` must be at the same radius (> 1 mm) from `centre` ({r0:.4} and {r1:.4} m)"));
+                    }
+                    let a0 = (at[1] - c[1]).atan2(at[0] - c[0]);
+                    let mut da = (to[1] - c[1]).atan2(to[0] - c[0]) - a0;
+                    while da > std::f64::consts::PI {
+                        da -= std::f64::consts::TAU;
+                    }
+                    while da < -std::f64::consts::PI {
+                        da += std::f64::consts::TAU;
+                    }
+                    let n = ((r0 * da.abs()) / 0.005).ceil().max(2.0) as usize;
+                    for k in 1..=n {
+                        let a = a0 + da * k as f64 / n as f64;
+                        pts.push([c[0] + r0 * a.cos(), c[1] + r0 * a.sin(), z]);
+                    }
+                }
+                _ => return Err(format!("seam.path[{i}]: exactly one of `line` and `arc`")),
+            }
+        }
+        Polyline::new(pts).map_err(|e| format!("seam.path: {e}"))
+    }
+
+    /// The TCP's path while the nozzle tip follows the seam at its height (the tool
+    /// pointing straight down, as the scenes hold it).
+    pub fn seam_tcp_path(&self, tip_below_tcp: f64) -> Result<Polyline, String> {
+        let h = self.seam.as_ref().map_or(0.0, |s| s.height);
+        Ok(self.seam_polyline()?.shifted([0.0, 0.0, h + tip_below_tcp]))
+    }
+
+    /// The human's waypoints; a seam move follows `seam_tcp_path(tip_below_tcp)`.
+    pub fn waypoints_with(&self, tip_below_tcp: f64) -> Vec<Waypoint> {
+        let via = self.seam.as_ref().and_then(|_| self.seam_tcp_path(tip_below_tcp).ok()).map(Arc::new);
+        self.human
+            .waypoints
+            .iter()
+            .map(|w| match (w.position, &via) {
+                (Some(p), _) => Waypoint::new(p, w.move_time, w.dwell),
+                (None, Some(v)) => Waypoint { position: v.end(), move_time: w.move_time, dwell: w.dwell, via: Some(v.clone()) },
+                (None, None) => Waypoint::new(self.start.position, w.move_time, w.dwell),
+            })
+            .collect()
+    }
+
+    /// How far below the TCP the tool's tip is when the tool points down [m] (the
+    /// Panda's TCP is `HAND_TCP_Z` along the hand's z axis).
+    pub fn tip_below_tcp(&self) -> f64 {
+        self.tool.tip.map_or(0.0, |t| t[2] - HAND_TCP_Z)
+    }
+
+    /// The human's waypoints for a scene without a seam.
     pub fn waypoints(&self) -> Vec<Waypoint> {
-        self.human.waypoints.iter().map(|w| Waypoint { position: w.position, move_time: w.move_time, dwell: w.dwell }).collect()
+        self.waypoints_with(0.0)
     }
 }
 
@@ -190,13 +353,22 @@ mod tests {
     }
 
     #[test]
-    fn the_two_scenes_load() {
+    fn the_scenes_load() {
         let lift = PandaScene::load(&assets(), "lift").unwrap();
         assert_eq!((lift.walls.min[2], lift.walls.max[2]), (0.3, 0.7));
         assert_eq!(lift.axis_indices().unwrap(), vec![2]);
         let gun = PandaScene::load(&assets(), "sealing-gun").unwrap();
         assert_eq!(gun.payload.mass, 2.5);
         assert!(!gun.payload.compensated);
+        let dep = PandaScene::load(&assets(), "deposition").unwrap();
+        assert_eq!(dep.axis_indices().unwrap(), vec![0, 1, 2]);
+        let seam = dep.seam_polyline().unwrap();
+        // 16 cm, a quarter arc of 8 cm radius, 14 cm.
+        let expect = 0.16 + 0.25 * std::f64::consts::TAU * 0.08 + 0.14;
+        assert!((seam.length() - expect).abs() < 1e-3, "{} vs {expect}", seam.length());
+        let tcp = dep.seam_tcp_path(dep.tip_below_tcp()).unwrap();
+        assert!((tcp.start()[2] - (0.10 + 0.003 + 0.32 - HAND_TCP_Z)).abs() < 1e-12);
+        assert!(dep.waypoints_with(dep.tip_below_tcp())[1].via.is_some());
     }
 
     #[test]
@@ -208,6 +380,21 @@ mod tests {
         assert!(bad("axes = [\"z\"]", "axes = [\"w\"]").contains("controller.axes"));
         assert!(bad("position = [0.40, 0.0, 0.32]", "position = [0.40, 0.0, 0.9]").contains("start.position"));
         assert!(bad("move_time = 2.5", "move_time = 0.0").contains("human.waypoints[0]"));
+        let dep = std::fs::read_to_string(PandaScene::path_of(&assets(), "deposition")).unwrap();
+        let bad_dep = |from: &str, to: &str| {
+            assert!(dep.contains(from), "{from}");
+            PandaScene::parse(&dep.replacen(from, to, 1)).unwrap_err()
+        };
+        let empty = bad_dep("path = [\n  { line = [0.40, 0.02] },\n  { arc = { centre = [0.48, 0.02], to = [0.48, 0.10] } },\n  { line = [0.62, 0.10] },\n]", "path = []");
+        assert!(empty.contains("seam.path is empty"), "{empty}");
+        let e = bad_dep("to = [0.48, 0.10]", "to = [0.48, 0.12]");
+        assert!(e.contains("seam.path[1].arc") && e.contains("same radius"), "{e}");
+        let e = bad_dep("tip = [0.0, 0.0, 0.32]", "");
+        assert!(e.contains("tool.tip"), "{e}");
+        let e = bad_dep("position = [0.40, -0.14, 0.3196]", "position = [0.40, -0.10, 0.3196]");
+        assert!(e.contains("human.waypoints[1]") && e.contains("seam starts"), "{e}");
+        let e = PandaScene::parse(&good.replacen("{ position = [0.40, 0.0, 0.68]", "{ along = \"seam\"", 1)).unwrap_err();
+        assert!(e.contains("no [seam]"), "{e}");
         let e = PandaScene::load(&assets(), "nope").unwrap_err();
         assert!(e.contains("unknown scene 'nope'"), "{e}");
     }

@@ -1,0 +1,151 @@
+//! The sealant deposition use-case (the paper's section 3.6, ii): the nozzle of the
+//! sealing gun guided along a seam on a panel; a bead is laid where the nozzle passes
+//! with the trigger pulled (the human following the seam) and the tip within
+//! `LAY_HEIGHT` of the surface.
+//!
+//! Bead: the flow is constant, so the laid cross-section is flow / nozzle speed and the
+//! width goes with 1/sqrt(speed): `seam.bead_width` at `seam.nominal_speed`, clamped to
+//! a third and three times that. A bead point every `BEAD_SPACING` of nozzle travel.
+//! Measures (run.json): the path error is the tip's distance from where it should be
+//! (on the seam, `seam.height` above the surface) while the trigger is pulled, RMS and
+//! maximum; coverage is the share of the seam (sampled every 2 mm) within half a bead
+//! width of a laid bead point; `bead_width_cv` the widths' coefficient of variation.
+
+use super::scene::PandaScene;
+use crate::polyline::Polyline;
+
+/// The tip must be this close to the surface for the bead to land [m].
+pub const LAY_HEIGHT: f64 = 0.005;
+/// Nozzle travel between bead points [m].
+pub const BEAD_SPACING: f64 = 0.002;
+
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct BeadPoint {
+    /// On the surface [m].
+    pub position: [f64; 3],
+    pub width: f64,
+}
+
+#[derive(Clone, Debug)]
+pub struct Deposition {
+    seam: Polyline,
+    surface_z: f64,
+    height: f64,
+    width: f64,
+    speed: f64,
+    pub bead: Vec<BeadPoint>,
+    last_lay: Option<[f64; 3]>,
+    err2: f64,
+    err_max: f64,
+    samples: usize,
+}
+
+impl Deposition {
+    /// The task of `scene`, if it has a seam.
+    pub fn of(scene: &PandaScene) -> Option<Self> {
+        let spec = scene.seam.as_ref()?;
+        let seam = scene.seam_polyline().ok()?;
+        let surface_z = scene.panel.as_ref()?.top_centre[2];
+        Some(Deposition {
+            seam,
+            surface_z,
+            height: spec.height,
+            width: spec.bead_width,
+            speed: spec.nominal_speed,
+            bead: Vec::new(),
+            last_lay: None,
+            err2: 0.0,
+            err_max: 0.0,
+            samples: 0,
+        })
+    }
+
+    pub fn seam(&self) -> &Polyline {
+        &self.seam
+    }
+
+    /// One step: the tip's position and speed, and whether the trigger is pulled.
+    pub fn step(&mut self, tip: [f64; 3], speed: f64, trigger: bool) {
+        if !trigger {
+            self.last_lay = None;
+            return;
+        }
+        let on_surface = [tip[0], tip[1], self.surface_z];
+        let (d_xy, _) = self.seam.nearest(on_surface);
+        let dz = tip[2] - (self.surface_z + self.height);
+        let e = (d_xy * d_xy + dz * dz).sqrt();
+        self.err2 += e * e;
+        self.err_max = self.err_max.max(e);
+        self.samples += 1;
+        if tip[2] - self.surface_z > LAY_HEIGHT {
+            self.last_lay = None;
+            return;
+        }
+        let due = self.last_lay.is_none_or(|l| ((l[0] - tip[0]).powi(2) + (l[1] - tip[1]).powi(2)).sqrt() >= BEAD_SPACING);
+        if due {
+            let width = (self.width * (self.speed / speed.max(1e-4)).sqrt()).clamp(self.width / 3.0, 3.0 * self.width);
+            self.bead.push(BeadPoint { position: on_surface, width });
+            self.last_lay = Some(tip);
+        }
+    }
+
+    /// (name, value) pairs for run.json.
+    pub fn metrics(&self) -> Vec<(String, f64)> {
+        let n = (self.seam.length() / 0.002).ceil().max(1.0) as usize;
+        let covered = (0..=n)
+            .filter(|&k| {
+                let (p, _) = self.seam.at(self.seam.length() * k as f64 / n as f64);
+                self.bead.iter().any(|b| (b.position[0] - p[0]).hypot(b.position[1] - p[1]) <= 0.5 * b.width)
+            })
+            .count();
+        let widths: Vec<f64> = self.bead.iter().map(|b| b.width).collect();
+        let mean = widths.iter().sum::<f64>() / widths.len().max(1) as f64;
+        let var = widths.iter().map(|w| (w - mean).powi(2)).sum::<f64>() / widths.len().max(1) as f64;
+        let rms = if self.samples > 0 { (self.err2 / self.samples as f64).sqrt() } else { f64::NAN };
+        vec![
+            ("path_error_rms_m".into(), rms),
+            ("path_error_max_m".into(), if self.samples > 0 { self.err_max } else { f64::NAN }),
+            ("coverage_fraction".into(), covered as f64 / (n + 1) as f64),
+            ("bead_width_cv".into(), if mean > 0.0 { var.sqrt() / mean } else { f64::NAN }),
+            ("bead_points".into(), self.bead.len() as f64),
+        ]
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::path::Path;
+
+    #[test]
+    fn a_nozzle_on_the_seam_at_nominal_speed_covers_it_with_an_even_bead() {
+        let assets = Path::new(env!("CARGO_MANIFEST_DIR")).join("../assets");
+        let scene = PandaScene::load(&assets, "deposition").unwrap();
+        let mut d = Deposition::of(&scene).unwrap();
+        let seam = d.seam().clone();
+        let h = scene.seam.as_ref().unwrap().height;
+        let v = scene.seam.as_ref().unwrap().nominal_speed;
+        let steps = (seam.length() / v / 1e-3) as usize;
+        for k in 0..=steps {
+            let (p, _) = seam.at(v * k as f64 * 1e-3);
+            d.step([p[0], p[1], p[2] + h], v, true);
+        }
+        let m: std::collections::HashMap<String, f64> = d.metrics().into_iter().collect();
+        assert!(m["path_error_rms_m"] < 1e-6, "{m:?}");
+        assert!(m["coverage_fraction"] > 0.99, "{m:?}");
+        assert!(m["bead_width_cv"] < 1e-9, "{m:?}");
+        // 5 mm to the side: the error shows, half the bead misses the seam.
+        let mut off = Deposition::of(&scene).unwrap();
+        for k in 0..=steps {
+            let (p, _) = seam.at(v * k as f64 * 1e-3);
+            off.step([p[0] + 0.005, p[1] + 0.005, p[2] + h], v, true);
+        }
+        let m: std::collections::HashMap<String, f64> = off.metrics().into_iter().collect();
+        assert!(m["path_error_rms_m"] > 0.004, "{m:?}");
+        assert!(m["coverage_fraction"] < 0.6, "{m:?}");
+        // Too high: no bead at all.
+        let mut high = Deposition::of(&scene).unwrap();
+        high.step([seam.start()[0], seam.start()[1], seam.start()[2] + 0.02], v, true);
+        assert!(high.bead.is_empty());
+    }
+}
