@@ -83,7 +83,7 @@ pub fn prepare(a: &RunArgs, bar: &ProgressBar, diagnostics: bool) -> Result<Pand
     let opts = PandaOptions { seconds: a.seconds, seed: a.seed, subject, human_force_on_arm: !a.no_human_force_on_arm, ..PandaOptions::default() };
     if a.pretrain_seconds > 0.0 {
         bar.set_message("pretrain");
-        let pre = PandaOptions { seconds: a.pretrain_seconds, seed: a.seed.wrapping_add(7919), ..opts.clone() };
+        let pre = PandaOptions { seconds: a.pretrain_seconds, seed: a.seed.wrapping_add(7919), repeat_task: true, ..opts.clone() };
         simulate(&assets, &scene, &pre, &mut controllers, &mut |t| bar.set_position(t as u64)).map_err(panda_failed)?;
     }
     if a.freeze {

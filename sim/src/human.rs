@@ -186,12 +186,14 @@ pub struct ScriptedHuman {
     /// Robot hand states seen so far, newest last, for the reaction delay.
     history: std::collections::VecDeque<([f64; 3], [f64; 3])>,
     delay_steps: usize,
+    /// The most force the human applies [N] (a delicate tool is not yanked); none by default.
+    pub max_force: f64,
 }
 
 impl ScriptedHuman {
     pub fn new(subject: Subject, path: IntentPath, dt: f64) -> Self {
         let delay_steps = (subject.reaction_delay / dt).round().max(0.0) as usize;
-        ScriptedHuman { subject, path, history: std::collections::VecDeque::with_capacity(delay_steps + 2), delay_steps }
+        ScriptedHuman { subject, path, history: std::collections::VecDeque::with_capacity(delay_steps + 2), delay_steps, max_force: f64::INFINITY }
     }
 
     /// Stiffness and damping after `t` seconds of work (fatigue), floored at 70 %.
@@ -213,6 +215,10 @@ impl ScriptedHuman {
         let mut f = [0.0; 3];
         for i in 0..3 {
             f[i] = k * (intent.position[i] - xs[i]) + d * (intent.velocity[i] - vs[i]);
+        }
+        let n = (f[0] * f[0] + f[1] * f[1] + f[2] * f[2]).sqrt();
+        if n > self.max_force {
+            f = f.map(|v| v * self.max_force / n);
         }
         (f, intent)
     }

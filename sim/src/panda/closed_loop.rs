@@ -119,9 +119,11 @@ impl<C: Controllers> ClosedLoop<C> {
         let p0 = panda.start_pose.translation.vector;
         let adm = panda.admittance();
         let subject = Subject::sample(&opts.subject, opts.seed);
-        let path = IntentPath::new(scene.start.position, &scene.waypoints_with(scene.tip_below_tcp()), &subject, scene.human.repeat);
+        let repeat = opts.repeat_task || scene.human.repeat;
+        let path = IntentPath::new(scene.start.position, &scene.waypoints_with(scene.tip_below_tcp()), &subject, repeat);
         let cycle_time = path.duration();
-        let human = ScriptedHuman::new(subject, path, opts.dt);
+        let mut human = ScriptedHuman::new(subject, path, opts.dt);
+        human.max_force = scene.human.max_force.unwrap_or(f64::INFINITY);
         let sensors = (0..3).map(|i| ForceSensor::new(opts.sensor, opts.seed.wrapping_add(i))).collect();
         for c in controllers.borrow_mut().iter_mut() {
             c.begin_episode();

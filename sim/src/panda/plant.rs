@@ -52,6 +52,9 @@ pub struct PandaOptions {
     /// Apply the human's force to the hand body in rapier (against the position motors);
     /// off, the force only reaches the controller through the sensor.
     pub human_force_on_arm: bool,
+    /// Repeat the human's task for as long as the run lasts even where the scene does it
+    /// once (pre-training on a use-case).
+    pub repeat_task: bool,
 }
 
 impl Default for PandaOptions {
@@ -65,6 +68,7 @@ impl Default for PandaOptions {
             trace_every: 10,
             control_period: 1.0 / 6.0,
             human_force_on_arm: true,
+            repeat_task: false,
         }
     }
 }

@@ -122,6 +122,9 @@ pub struct HumanSpec {
     pub stiffness: Option<f64>,
     #[serde(default)]
     pub damping: Option<f64>,
+    /// The most force the operator applies [N] (on a delicate tool); unlimited if absent.
+    #[serde(default)]
+    pub max_force: Option<f64>,
 }
 
 #[derive(Clone, Debug, Deserialize, PartialEq)]

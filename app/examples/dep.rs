@@ -1,0 +1,58 @@
+//! Developer probe: Q-LMPVIC on the deposition scene after pre-training; prints the
+//! nozzle's z, the intent, setpoints, damping ratios and forces along the way.
+//! QL_PRE (pre-training seconds, default 120), QL_SEED.
+use std::path::Path;
+
+use qlmpvic_control::{ControllerKind, HighLevelController, Interval, QlmpcConfig};
+use qlmpvic_sim::panda::closed_loop::ClosedLoop;
+use qlmpvic_sim::panda::plant::{simulate, PandaOptions};
+use qlmpvic_sim::panda::scene::PandaScene;
+
+fn env(name: &str, d: f64) -> f64 {
+    std::env::var(name).ok().and_then(|v| v.parse().ok()).unwrap_or(d)
+}
+
+fn main() {
+    let assets = Path::new(env!("CARGO_MANIFEST_DIR")).join("../assets");
+    let scene = PandaScene::load(&assets, "deposition").unwrap();
+    let seed = env("QL_SEED", 1.0) as u64;
+    let mut controllers: Vec<Box<dyn HighLevelController>> = scene
+        .axis_indices()
+        .unwrap()
+        .into_iter()
+        .enumerate()
+        .map(|(k, i)| {
+            let cfg = QlmpcConfig {
+                setpoint_bounds: Interval::new(scene.walls.min[i], scene.walls.max[i]),
+                seed: seed + 1000 * k as u64,
+                diagnostics: false,
+                ..QlmpcConfig::default()
+            };
+            ControllerKind::parse(&std::env::var("QL_CTRL").unwrap_or("qlmpvic".into())).unwrap().build(cfg)
+        })
+        .collect();
+    let mut subject = qlmpvic_sim::human::Subject::default();
+    subject.stiffness = scene.human.stiffness.unwrap();
+    subject.damping = scene.human.damping.unwrap();
+    let pre = env("QL_PRE", 120.0);
+    if pre > 0.0 {
+        let o = PandaOptions { seconds: pre, seed: seed + 7919, subject, repeat_task: true, ..PandaOptions::default() };
+        let out = simulate(&assets, &scene, &o, &mut controllers, &mut |_| {}).unwrap();
+        println!("pretrain: {:?}", out.task);
+    }
+    let opts = PandaOptions { seconds: 31.0, seed, subject, ..PandaOptions::default() };
+    let mut run = ClosedLoop::new(&assets, &scene, &opts, &mut controllers[..]).unwrap();
+    while !run.done() {
+        run.step().unwrap();
+        if run.steps_taken() % 500 == 0 {
+            let v = run.view();
+            println!(
+                "t {:5.1} tcp [{:.4} {:.4} {:.4}] x_h [{:.4} {:.4} {:.4}] sp [{:.4} {:.4} {:.4}] zeta [{:.2} {:.2} {:.2}] f [{:5.1} {:5.1} {:5.1}]",
+                v.t, v.tcp[0], v.tcp[1], v.tcp[2], v.intent[0], v.intent[1], v.intent[2], v.setpoint[0], v.setpoint[1], v.setpoint[2],
+                v.damping_ratio[0], v.damping_ratio[1], v.damping_ratio[2], v.f_h[0], v.f_h[1], v.f_h[2]
+            );
+        }
+    }
+    let (out, _) = run.finish().unwrap();
+    println!("{:?}", out.task);
+}
