@@ -8,6 +8,7 @@ mod render;
 mod render_cmd;
 mod run;
 mod run_panda;
+mod train;
 
 use clap::{Parser, Subcommand};
 
@@ -54,6 +55,8 @@ enum Command {
     Fmu(fmu::FmuArgs),
     /// Simulate a Panda scene and draw it offscreen: frame_NNNNN.png, run.json, trace.csv.
     Render(render_cmd::RenderArgs),
+    /// Pre-train Q-LMPVIC on a Panda scene: one weights file per controlled axis.
+    Train(train::TrainArgs),
     /// Show a Panda scene in a window in real time (drag orbit, wheel zoom, space pause,
     /// R reset, P screenshot).
     Demo(demo::DemoArgs),
@@ -81,6 +84,7 @@ fn main() {
         Command::Fmu(a) => fmu::fmu(a),
         Command::Render(a) => render_cmd::render(a),
         Command::Demo(a) => demo::demo(a),
+        Command::Train(a) => train::train(a),
     };
     if let Err(e) = res {
         eprintln!("error: {}", e.message);

@@ -57,8 +57,13 @@ pub fn prepare(a: &RunArgs, bar: &ProgressBar, diagnostics: bool) -> Result<Pand
     let assets = assets_dir(a.assets.as_deref())?;
     let scene = PandaScene::load(&assets, &a.scene).map_err(|e| CliError::usage(format!("--scene: {e}")))?;
     let axes = scene.axis_indices().map_err(|e| CliError::usage(format!("--scene: {e}")))?;
-    if a.save_weights.is_some() && axes.len() > 1 {
-        return Err(CliError::usage("--save-weights: the scene controls several axes; save them one scene axis at a time"));
+    let names: Vec<&str> = scene.controller.axes.iter().map(|s| s.as_str()).collect();
+    let weights = axis_weight_files(a.weights.as_deref(), &scene.name, &names, "--weights")?;
+    if let Some(p) = &a.weights {
+        if weights.iter().any(|w| w.as_ref().is_some_and(|w| !w.is_file())) {
+            let missing: Vec<String> = weights.iter().flatten().filter(|w| !w.is_file()).map(|w| w.display().to_string()).collect();
+            return Err(CliError::usage(format!("--weights {}: missing {}", p.display(), missing.join(", "))));
+        }
     }
     let mut controllers: Vec<Box<dyn HighLevelController>> = Vec::with_capacity(axes.len());
     for (k, &i) in axes.iter().enumerate() {
@@ -71,7 +76,8 @@ pub fn prepare(a: &RunArgs, bar: &ProgressBar, diagnostics: bool) -> Result<Pand
             diagnostics,
             ..QlmpcConfig::default()
         };
-        controllers.push(build_controller_with(a, cfg)?);
+        let per_axis = RunArgs { weights: weights[k].clone(), ..a.clone() };
+        controllers.push(build_controller_with(&per_axis, cfg)?);
     }
     let mut subject = subject_of(a);
     if a.human_stiffness.is_none() {
@@ -96,6 +102,40 @@ pub fn panda_failed(e: String) -> CliError {
     CliError::io(format!("panda: {e}"))
 }
 
+/// The weights file of each controlled axis: `path` itself for a one-axis scene given a
+/// file, else `path/<scene>-<axis>.weights` (the folder `qlmpvic train` writes).
+pub fn axis_weight_files(path: Option<&Path>, scene: &str, axes: &[&str], arg: &str) -> Result<Vec<Option<PathBuf>>, CliError> {
+    let Some(p) = path else { return Ok(vec![None; axes.len()]) };
+    if p.is_dir() || (axes.len() > 1 && p.extension().is_none()) {
+        return Ok(axes.iter().map(|ax| Some(p.join(format!("{scene}-{ax}.weights")))).collect());
+    }
+    if axes.len() > 1 {
+        return Err(CliError::usage(format!(
+            "{arg} {}: the scene controls {} axes; give a folder (one <scene>-<axis>.weights per axis)",
+            p.display(),
+            axes.join(", ")
+        )));
+    }
+    Ok(vec![Some(p.to_path_buf())])
+}
+
+/// Saves each axis's learned weights where `--save-weights` says (a file for one axis,
+/// a folder of <scene>-<axis>.weights otherwise); returns the files written.
+pub fn save_weights(a: &RunArgs, setup: &PandaSetup) -> Result<Vec<PathBuf>, CliError> {
+    let names: Vec<&str> = setup.scene.controller.axes.iter().map(|s| s.as_str()).collect();
+    let files = axis_weight_files(a.save_weights.as_deref(), &setup.scene.name, &names, "--save-weights")?;
+    let mut written = Vec::new();
+    for (c, f) in setup.controllers.iter().zip(files) {
+        let Some(f) = f else { continue };
+        if let Some(dir) = f.parent().filter(|d| !d.as_os_str().is_empty()) {
+            ensure_dir(dir)?;
+        }
+        write_atomic(&f, &c.weights().unwrap_or_default())?;
+        written.push(f);
+    }
+    Ok(written)
+}
+
 /// run.json of a Panda run: the common fields, the axes and the real-time factor.
 pub fn panda_json(a: &RunArgs, setup: &PandaSetup, out: &PandaRunOutput) -> serde_json::Value {
     let st = combined(&out.stats);
@@ -110,9 +150,7 @@ pub fn panda_json(a: &RunArgs, setup: &PandaSetup, out: &PandaRunOutput) -> serd
 
 /// Saves the weights when asked, writes trace.csv and run.json into `dir`, reports.
 pub fn write_panda_outputs(a: &RunArgs, setup: &PandaSetup, out: &PandaRunOutput, json: &serde_json::Value, dir: &Path) -> Result<(), CliError> {
-    if let Some(p) = &a.save_weights {
-        write_atomic(p, &setup.controllers[0].weights().unwrap_or_default())?;
-    }
+    save_weights(a, setup)?;
     write_atomic(&dir.join("trace.csv"), &trace_csv(&out.trace, Some(&out.arm)))?;
     write_atomic(&dir.join("run.json"), serde_json::to_string_pretty(json).unwrap().as_bytes())?;
     let mut shown = a.clone();

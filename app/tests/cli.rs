@@ -102,3 +102,32 @@ fn run_on_the_panda_writes_the_arm_columns_and_reports_bad_scenes() {
     assert!(err.contains("bad.toml") && err.contains("camera.fov_deg") && err.trim().lines().count() == 1, "{err}");
     let _ = std::fs::remove_dir_all(&out);
 }
+
+#[test]
+fn train_writes_one_weights_file_per_axis_that_run_takes_back() {
+    let out = tmpdir("train");
+    let st = qlmpvic().args(["train", "--scene", "deposition", "--seconds", "3", "--seed", "5", "--out"]).arg(&out).output().unwrap();
+    assert!(st.status.success(), "{}", String::from_utf8_lossy(&st.stderr));
+    for ax in ["x", "y", "z"] {
+        assert!(std::fs::metadata(out.join(format!("deposition-{ax}.weights"))).unwrap().len() > 100_000, "axis {ax}");
+    }
+    let json: serde_json::Value = serde_json::from_slice(&std::fs::read(out.join("deposition-train.json")).unwrap()).unwrap();
+    assert_eq!(json["seed"], 5);
+    assert!(json["command"].as_str().unwrap().contains("qlmpvic train --scene deposition"));
+    for key in ["path_error_rms_m", "coverage_fraction", "bead_width_cv", "cycle_time_s"] {
+        assert!(json.get(key).is_some(), "train.json lacks {key}");
+    }
+    let run = out.join("run");
+    let st = qlmpvic().args(["run", "--scene", "deposition", "--seconds", "2", "--weights"]).arg(&out).arg("--out").arg(&run).output().unwrap();
+    assert!(st.status.success(), "{}", String::from_utf8_lossy(&st.stderr));
+    // One file for three axes, and a folder that lacks an axis, are one-line errors.
+    let one = out.join("deposition-x.weights");
+    let st = qlmpvic().args(["run", "--scene", "deposition", "--seconds", "1", "--weights"]).arg(&one).output().unwrap();
+    assert_eq!(st.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&st.stderr).contains("give a folder"), "{}", String::from_utf8_lossy(&st.stderr));
+    std::fs::remove_file(out.join("deposition-y.weights")).unwrap();
+    let st = qlmpvic().args(["run", "--scene", "deposition", "--seconds", "1", "--weights"]).arg(&out).output().unwrap();
+    assert_eq!(st.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&st.stderr).contains("deposition-y.weights"), "{}", String::from_utf8_lossy(&st.stderr));
+    let _ = std::fs::remove_dir_all(&out);
+}

@@ -1,0 +1,80 @@
+//! `qlmpvic train`: pre-training in simulation, as the paper does before its experiments.
+//! Q-LMPVIC learns on a Panda scene (its task repeated for the whole run, one controller
+//! per controlled axis) and the weights are written as DIR/<scene>-<axis>.weights, which
+//! `run`, `render` and `demo` take with `--weights DIR`; DIR/<scene>-train.json records
+//! how they were made (scene, seconds, seed, version, the run's measures).
+
+use std::path::PathBuf;
+
+use clap::Args;
+
+use crate::output::{ensure_dir, write_atomic};
+use crate::run::{progress_bar, RunArgs};
+use crate::run_panda::{panda_failed, panda_json, prepare, save_weights};
+use crate::{bounded_f64, CliError};
+
+#[derive(Args, Clone, Debug)]
+pub struct TrainArgs {
+    /// Scene: lift, sealing-gun, deposition or a scene file (.toml).
+    #[arg(long, default_value = "lift")]
+    pub scene: String,
+    /// Simulated seconds of learning.
+    #[arg(long, default_value_t = 300.0, value_parser = bounded_f64(1.0, 1e6))]
+    pub seconds: f64,
+    /// Seed of the subject, the sensor noise and the networks.
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Continue from the weights in this folder (or file, for a one-axis scene).
+    #[arg(long)]
+    pub weights: Option<PathBuf>,
+    /// Folder with panda/panda.urdf and scenes/ (default: the checkout's assets/).
+    #[arg(long)]
+    pub assets: Option<PathBuf>,
+    /// Output folder for the weights.
+    #[arg(long, default_value = "weights")]
+    pub out: PathBuf,
+}
+
+pub fn train(a: TrainArgs) -> Result<(), CliError> {
+    ensure_dir(&a.out)?;
+    let run = RunArgs {
+        plant: "panda".into(),
+        scene: a.scene.clone(),
+        no_human_force_on_arm: false,
+        assets: a.assets.clone(),
+        controller: "qlmpvic".into(),
+        seconds: a.seconds,
+        seed: a.seed,
+        human_stiffness: None,
+        human_damping: None,
+        pretrain_seconds: 0.0,
+        controller_fmu: None,
+        weights: a.weights.clone(),
+        save_weights: Some(a.out.clone()),
+        freeze: false,
+        out: a.out.clone(),
+    };
+    let bar = progress_bar(a.seconds);
+    let mut setup = prepare(&run, &bar, false)?;
+    setup.opts.repeat_task = true;
+    bar.set_message("train");
+    let out = qlmpvic_sim::panda::plant::simulate(&setup.assets, &setup.scene, &setup.opts, &mut setup.controllers, &mut |t| bar.set_position(t as u64))
+        .map_err(panda_failed)?;
+    bar.finish_and_clear();
+    // A one-axis scene given no file name still gets the folder layout.
+    let files = save_weights(&RunArgs { save_weights: Some(a.out.clone()), ..run.clone() }, &setup)?;
+    let mut json = panda_json(&run, &setup, &out);
+    json["trained"] = serde_json::json!(files.iter().map(|f| f.file_name().map(|n| n.to_string_lossy().to_string())).collect::<Vec<_>>());
+    json["command"] = serde_json::json!(format!("qlmpvic train --scene {} --seconds {} --seed {}", a.scene, a.seconds, a.seed));
+    let report = a.out.join(format!("{}-train.json", setup.scene.name));
+    write_atomic(&report, serde_json::to_string_pretty(&json).unwrap().as_bytes())?;
+    eprintln!(
+        "trained {} s on {} (rms force {:.2} N, {} train events) -> {}",
+        a.seconds,
+        setup.scene.name,
+        out.metrics.rms_force_n,
+        json["train_events"],
+        files.iter().map(|f| f.display().to_string()).collect::<Vec<_>>().join(", ")
+    );
+    Ok(())
+}
