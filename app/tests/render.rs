@@ -159,22 +159,22 @@ fn demo_under_xvfb_writes_a_screenshot_of_the_scene_with_its_hud() {
     let shot = dir.join("shot.png");
     let st = qlmpvic()
         .env("DISPLAY", &display.name)
-        .args(["demo", "--controller", "fixed", "--width", "640", "--height", "360", "--exit-after", "2", "--screenshot"])
+        .args(["demo", "--controller", "fixed", "--width", "960", "--height", "540", "--exit-after", "2", "--screenshot"])
         .arg(&shot)
         .output()
         .unwrap();
     assert!(st.status.success(), "{}", String::from_utf8_lossy(&st.stderr));
     let img = image::open(&shot).unwrap().to_rgba8();
-    assert_eq!(img.dimensions(), (640, 360));
+    assert_eq!(img.dimensions(), (960, 540));
     // Not blank: many distinct colours, the HUD's dark panel in the top-left corner, the
-    // white arm in the middle.
+    // white arm left of the side panel.
     let mut colours: Vec<[u8; 4]> = img.pixels().map(|p| p.0).collect();
     colours.sort_unstable();
     colours.dedup();
     assert!(colours.len() > 500, "{} colours", colours.len());
     let panel = img.get_pixel(16, 60).0;
     assert!(panel[0] < 70 && panel[1] < 70 && panel[2] < 80, "no HUD panel at (16, 60): {panel:?}");
-    let bright = (180..460).flat_map(|x| (60..300).map(move |y| (x, y))).filter(|&(x, y)| img.get_pixel(x, y).0[..3].iter().all(|&c| c > 200)).count();
+    let bright = (150..650).flat_map(|x| (40..360).map(move |y| (x, y))).filter(|&(x, y)| img.get_pixel(x, y).0[..3].iter().all(|&c| c > 200)).count();
     assert!(bright > 500, "only {bright} white pixels where the arm should be");
     let _ = std::fs::remove_dir_all(&dir);
 }

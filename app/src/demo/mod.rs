@@ -168,6 +168,9 @@ impl Demo {
 /// Draws one frame into the window (and into `shot` as a PNG); returns the panel's changes.
 fn draw(session: &mut Session, gfx: &mut Gfx, shot: Option<&Path>) -> Result<Vec<Change>, CliError> {
     let size = (gfx.config.width, gfx.config.height);
+    // Centre the scene in the part of the window left of the panel.
+    let panel_px = panel::PANEL_WIDTH * gfx.window.scale_factor() as f32;
+    session.stage.camera.ndc_shift_x = -(panel_px / size.0.max(1) as f32).min(0.5);
     let view = session.stage.run.view();
     let list = session.stage.look.draw_list(&view, &session.stage.overlays);
     let raw = gfx.input.take_egui_input(&gfx.window);

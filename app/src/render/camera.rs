@@ -12,6 +12,9 @@ pub struct Camera {
     pub pitch: f32,
     pub distance: f32,
     pub fov_deg: f32,
+    /// Horizontal shift of the image centre in normalized device units (the window moves
+    /// the scene left of its side panel); 0 centres it.
+    pub ndc_shift_x: f32,
 }
 
 impl Camera {
@@ -20,7 +23,7 @@ impl Camera {
         let target = Vec3::from_array(c.target.map(|x| x as f32));
         let d = eye - target;
         let distance = d.length().max(0.05);
-        Camera { target, yaw: d.y.atan2(d.x), pitch: (d.z / distance).asin(), distance, fov_deg: c.fov_deg as f32 }
+        Camera { target, yaw: d.y.atan2(d.x), pitch: (d.z / distance).asin(), distance, fov_deg: c.fov_deg as f32, ndc_shift_x: 0.0 }
     }
 
     pub fn eye(&self) -> Vec3 {
@@ -43,7 +46,8 @@ impl Camera {
     pub fn view_proj(&self, aspect: f32) -> Mat4 {
         // wgpu's depth range is 0..1, as Direct3D's.
         let proj = glam::camera::rh::proj::directx::perspective(self.fov_deg.to_radians(), aspect.max(1e-3), 0.05, 30.0);
-        proj * glam::camera::rh::view::look_at_mat4(self.eye(), self.target, Vec3::Z)
+        let shift = Mat4::from_translation(Vec3::new(self.ndc_shift_x, 0.0, 0.0));
+        shift * proj * glam::camera::rh::view::look_at_mat4(self.eye(), self.target, Vec3::Z)
     }
 }
 

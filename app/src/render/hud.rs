@@ -143,7 +143,8 @@ impl Hud {
 
     fn draw(&self, view: &LoopView, status: &str) {
         let painter = self.ctx.layer_painter(LayerId::new(Order::Foreground, Id::unique("qlmpvic hud")));
-        let screen = self.ctx.content_rect();
+        // What the window's side panel leaves (all of it offscreen).
+        let screen = self.ctx.root_ui(|ui| ui.available_rect_before_wrap());
         let panel_bg = Color32::from_rgba_unmultiplied(18, 20, 24, 200);
         let text = Color32::from_rgb(235, 235, 235);
         let dim = Color32::from_rgb(170, 175, 185);
