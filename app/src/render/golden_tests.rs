@@ -1,5 +1,5 @@
-//! Screenshot regression: the lift and sealing-gun scenes at fixed simulated times
-//! against tests/golden/*.png.
+//! Screenshot regression: the lift and sealing-gun scenes and the deposition use-case at
+//! fixed simulated times against tests/golden/*.png.
 //!
 //! Re-bless after an intended change of the picture:
 //!   QLMPVIC_BLESS=1 cargo test --release -p qlmpvic golden
@@ -14,6 +14,8 @@ use crate::render_cmd::write_png;
 
 const SIZE: (u32, u32) = (480, 270);
 const SHOTS: [(&str, f64); 2] = [("lift", 2.0), ("sealing-gun", 3.0)];
+/// The deposition use-case before, during and after the seam (bead growing).
+const USE_CASE_SHOTS: [(&str, f64); 3] = [("deposition", 2.0), ("deposition", 12.0), ("deposition", 24.0)];
 
 fn root() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("..")
@@ -55,11 +57,11 @@ fn report(name: &str, actual: &[u8], diff: &[u8], c: &Comparison) -> String {
 }
 
 #[test]
-fn golden_lift_and_sealing_gun_match() {
+fn golden_lift_sealing_gun_and_deposition_match() {
     let gpu = gpu();
     let bless = std::env::var_os("QLMPVIC_BLESS").is_some();
     let mut failures = Vec::new();
-    for (scene, t) in SHOTS {
+    for (scene, t) in SHOTS.into_iter().chain(USE_CASE_SHOTS) {
         let actual = snapshot(&gpu, &assets(), scene, 1, t, SIZE, |_, _| {}).unwrap();
         let path = golden_path(scene, t);
         if bless {
