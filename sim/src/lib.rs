@@ -7,6 +7,7 @@
 /// The nalgebra the simulator's poses are in.
 pub use nalgebra;
 
+pub mod criteria;
 pub mod fmu;
 pub mod human;
 pub mod lab;
