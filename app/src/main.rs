@@ -1,6 +1,7 @@
 //! `qlmpvic`: the command line of the Q-LMPVIC project.
 
 mod bench;
+mod compare;
 mod demo;
 mod fmu;
 mod output;
@@ -55,6 +56,8 @@ enum Command {
     Fmu(fmu::FmuArgs),
     /// Simulate a Panda scene and draw it offscreen: frame_NNNNN.png, run.json, trace.csv.
     Render(render_cmd::RenderArgs),
+    /// Compare qlmpvic, mbrlc and fixed on simulated subjects: results.json, report.md/.html, figures.
+    Compare(compare::CompareArgs),
     /// Pre-train Q-LMPVIC on a Panda scene: one weights file per controlled axis.
     Train(train::TrainArgs),
     /// Show a Panda scene in a window in real time (drag orbit, wheel zoom, space pause,
@@ -85,6 +88,7 @@ fn main() {
         Command::Render(a) => render_cmd::render(a),
         Command::Demo(a) => demo::demo(a),
         Command::Train(a) => train::train(a),
+        Command::Compare(a) => compare::compare(a),
     };
     if let Err(e) = res {
         eprintln!("error: {}", e.message);

@@ -1,0 +1,163 @@
+//! The comparison's figures, drawn once for both backends: PNG (plotters' bitmap, written
+//! with our PNG encoder) and SVG. Text uses the HUD's font (registered with ab_glyph), so
+//! no system fonts are needed and every machine draws the same pixels.
+
+use std::path::Path;
+
+use plotters::coord::Shift;
+use plotters::prelude::*;
+
+use crate::output::write_atomic;
+use crate::render_cmd::write_png;
+use crate::CliError;
+
+/// Controller colours, in the order of `super::CONTROLLERS`.
+pub const COLOURS: [RGBColor; 3] = [RGBColor(220, 90, 30), RGBColor(60, 120, 200), RGBColor(120, 120, 120)];
+
+fn register_font() {
+    static ONCE: std::sync::Once = std::sync::Once::new();
+    ONCE.call_once(|| {
+        let _ = plotters::style::register_font("sans-serif", FontStyle::Normal, epaint_default_fonts::UBUNTU_LIGHT);
+    });
+}
+
+/// A figure that can draw itself on any plotters backend.
+pub trait Figure {
+    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Result<(), String>;
+}
+
+/// Draws `fig` into `stem.png` and `stem.svg` of `size`.
+pub fn both(stem: &Path, size: (u32, u32), fig: &impl Figure) -> Result<(), CliError> {
+    register_font();
+    let mut rgb = vec![0u8; (size.0 * size.1 * 3) as usize];
+    {
+        let root = BitMapBackend::with_buffer(&mut rgb, size).into_drawing_area();
+        root.fill(&WHITE).map_err(|e| CliError::io(e.to_string()))?;
+        fig.draw(&root).map_err(|e| CliError::io(format!("{}: {e}", stem.display())))?;
+        root.present().map_err(|e| CliError::io(e.to_string()))?;
+    }
+    let rgba: Vec<u8> = rgb.chunks_exact(3).flat_map(|p| [p[0], p[1], p[2], 255]).collect();
+    write_png(&stem.with_extension("png"), size, &rgba)?;
+    let mut svg = String::new();
+    {
+        let root = SVGBackend::with_string(&mut svg, size).into_drawing_area();
+        root.fill(&WHITE).map_err(|e| CliError::io(e.to_string()))?;
+        fig.draw(&root).map_err(|e| CliError::io(format!("{}: {e}", stem.display())))?;
+        root.present().map_err(|e| CliError::io(e.to_string()))?;
+    }
+    write_atomic(&stem.with_extension("svg"), svg.as_bytes())
+}
+
+/// A tick label with as many digits as its size needs.
+fn short(v: f64) -> String {
+    match v.abs() {
+        a if a == 0.0 => "0".into(),
+        a if a >= 100.0 => format!("{v:.0}"),
+        a if a >= 1.0 => format!("{v:.1}"),
+        a if a >= 0.01 => format!("{v:.3}"),
+        _ => format!("{v:.1e}"),
+    }
+}
+
+/// One bar chart per criterion: mean and standard deviation per controller (the paper's
+/// Figs. 8 and 11, with measures instead of scores). `stats[k][c]` = (mean, std).
+pub struct CriteriaBars<'a> {
+    pub criteria: &'a [(&'a str, bool)],
+    pub controllers: &'a [&'a str],
+    pub stats: &'a [Vec<(f64, f64)>],
+}
+
+impl Figure for CriteriaBars<'_> {
+    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Result<(), String> {
+        let (criteria, controllers) = (self.criteria, self.controllers);
+        let stats = |k: usize, c: usize| self.stats[k][c];
+    let cols = 4;
+    let rows = criteria.len().div_ceil(cols);
+    let cells = root.split_evenly((rows, cols));
+    for (k, (name, lower_better)) in criteria.iter().enumerate() {
+        let area = &cells[k];
+        let values: Vec<(f64, f64)> = (0..controllers.len()).map(|c| stats(k, c)).collect();
+        let top = values.iter().map(|(m, s)| if m.is_finite() { m + s.max(0.0) } else { 0.0 }).fold(0.0f64, f64::max);
+        let bottom = values.iter().map(|(m, s)| if m.is_finite() { m - s.max(0.0) } else { 0.0 }).fold(0.0f64, f64::min);
+        let (lo, hi) = (bottom.min(0.0) * 1.1, if top > 0.0 { top * 1.15 } else { 1.0 });
+        let caption = format!("{name} ({})", if *lower_better { "lower is better" } else { "higher is better" });
+        let mut chart = ChartBuilder::on(area)
+            .caption(caption, ("sans-serif", 15))
+            .margin(8)
+            .x_label_area_size(22)
+            .y_label_area_size(48)
+            .build_cartesian_2d(-0.5f64..controllers.len() as f64 - 0.5, lo..hi)
+            .map_err(|e| e.to_string())?;
+        chart
+            .configure_mesh()
+            .disable_x_mesh()
+            .x_labels(controllers.len())
+            .x_label_formatter(&|x| controllers.get(x.round() as usize).map_or(String::new(), |s| s.to_string()))
+            .y_label_formatter(&|y| short(*y))
+            .label_style(("sans-serif", 12))
+            .draw()
+            .map_err(|e| e.to_string())?;
+        for (c, (m, s)) in values.iter().enumerate() {
+            if !m.is_finite() {
+                continue;
+            }
+            let x = c as f64;
+            chart
+                .draw_series(std::iter::once(Rectangle::new([(x - 0.3, 0.0), (x + 0.3, *m)], COLOURS[c % 3].filled())))
+                .map_err(|e| e.to_string())?;
+            chart
+                .draw_series(std::iter::once(ErrorBar::new_vertical(x, m - s, *m, m + s, BLACK.stroke_width(1), 8)))
+                .map_err(|e| e.to_string())?;
+        }
+    }
+    Ok(())
+    }
+}
+
+/// Force and setpoint over time of one subject under each controller (the paper's Fig. 10):
+/// per controller (t, f_h, setpoint, x_h).
+pub struct ForceAndSetpoint<'a> {
+    pub controllers: &'a [&'a str],
+    pub traces: &'a [Vec<(f64, f64, f64, f64)>],
+}
+
+impl Figure for ForceAndSetpoint<'_> {
+    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Result<(), String> {
+        let (controllers, traces) = (self.controllers, self.traces);
+    let (upper, lower) = root.split_vertically(root.dim_in_pixel().1 / 2);
+    let t1 = traces.iter().flat_map(|t| t.last().map(|r| r.0)).fold(1.0f64, f64::max);
+    let fmax = traces.iter().flatten().map(|r| r.1.abs()).fold(1.0f64, f64::max) * 1.1;
+    let mut f = ChartBuilder::on(&upper)
+        .caption("human force f_h [N]", ("sans-serif", 16))
+        .margin(10)
+        .x_label_area_size(24)
+        .y_label_area_size(50)
+        .build_cartesian_2d(0.0..t1, -fmax..fmax)
+        .map_err(|e| e.to_string())?;
+    f.configure_mesh().label_style(("sans-serif", 12)).draw().map_err(|e| e.to_string())?;
+    for (c, tr) in traces.iter().enumerate() {
+        f.draw_series(LineSeries::new(tr.iter().map(|r| (r.0, r.1)), COLOURS[c % 3].stroke_width(2)))
+            .map_err(|e| e.to_string())?
+            .label(controllers[c])
+            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], COLOURS[c % 3].stroke_width(2)));
+    }
+    f.configure_series_labels().label_font(("sans-serif", 13)).background_style(WHITE.mix(0.8)).border_style(BLACK).draw().map_err(|e| e.to_string())?;
+    let (lo, hi) = traces.iter().flatten().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), r| (a.min(r.2.min(r.3)), b.max(r.2.max(r.3))));
+    let pad = 0.05 * (hi - lo).max(1e-3);
+    let mut s = ChartBuilder::on(&lower)
+        .caption("setpoint (solid) and human intent (dotted) [m]", ("sans-serif", 16))
+        .margin(10)
+        .x_label_area_size(30)
+        .y_label_area_size(50)
+        .build_cartesian_2d(0.0..t1, lo - pad..hi + pad)
+        .map_err(|e| e.to_string())?;
+    s.configure_mesh().x_desc("t [s]").label_style(("sans-serif", 12)).draw().map_err(|e| e.to_string())?;
+    if let Some(tr) = traces.first() {
+        s.draw_series(tr.iter().step_by(4).map(|r| Circle::new((r.0, r.3), 1, BLACK.filled()))).map_err(|e| e.to_string())?;
+    }
+    for (c, tr) in traces.iter().enumerate() {
+        s.draw_series(LineSeries::new(tr.iter().map(|r| (r.0, r.2)), COLOURS[c % 3].stroke_width(2))).map_err(|e| e.to_string())?;
+    }
+    Ok(())
+    }
+}

@@ -1,0 +1,197 @@
+//! `qlmpvic compare`: the paper's user study in simulation (section 3.5, Figs. 8-12) with
+//! objective criteria (`qlmpvic_sim::criteria`) instead of questionnaires. Every
+//! controller (qlmpvic, mbrlc, fixed) meets the same simulated subjects with the same
+//! protocol: `--pretrain-seconds` of learning with another subject, then the measured
+//! run of `--seconds` with this subject (learning on, as in the paper's sessions). The
+//! runs go in a seeded random order over all cores; each run's numbers depend only on its
+//! own seeds, so results.json is the same for the same seed whatever the order and the
+//! number of threads. Writes DIR/results.json, DIR/report.md, DIR/report.html and the
+//! figures DIR/criteria.{png,svg} and DIR/force_setpoint.{png,svg}.
+
+mod figures;
+mod report;
+mod stats;
+
+use std::path::PathBuf;
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::Mutex;
+
+use clap::Args;
+use qlmpvic_control::rng::Rng;
+use qlmpvic_control::{ControllerKind, HighLevelController, Interval, QlmpcConfig};
+use qlmpvic_sim::criteria::{criteria, Criteria};
+use qlmpvic_sim::human::Subject;
+use qlmpvic_sim::lab::{self, LabOptions, LabScene};
+use qlmpvic_sim::metrics::TraceRow;
+use qlmpvic_sim::panda::plant::{simulate, PandaOptions};
+use qlmpvic_sim::panda::scene::PandaScene;
+use serde_json::json;
+
+use crate::output::{ensure_dir, write_atomic};
+use crate::run::progress_bar;
+use crate::run_panda::assets_dir;
+use crate::{bounded_f64, CliError};
+
+pub const CONTROLLERS: [&str; 3] = ["qlmpvic", "mbrlc", "fixed"];
+
+#[derive(Args, Clone, Debug)]
+pub struct CompareArgs {
+    /// Scene: lift (lab and panda) or sealing-gun (panda).
+    #[arg(long, default_value = "lift")]
+    pub scene: String,
+    /// Plant: lab or panda.
+    #[arg(long, default_value = "lab")]
+    pub plant: String,
+    /// Simulated subjects (drawn from the seed).
+    #[arg(long, default_value_t = 10, value_parser = clap::value_parser!(u32).range(1..=200))]
+    pub subjects: u32,
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Seconds of learning with another subject before each measured run.
+    #[arg(long, default_value_t = 300.0, value_parser = bounded_f64(0.0, 1e5))]
+    pub pretrain_seconds: f64,
+    /// Seconds of each measured run.
+    #[arg(long, default_value_t = 60.0, value_parser = bounded_f64(1.0, 1e5))]
+    pub seconds: f64,
+    /// Parallel runs (default: the number of cores).
+    #[arg(long, value_parser = clap::value_parser!(u32).range(1..=256))]
+    pub jobs: Option<u32>,
+    #[arg(long)]
+    pub assets: Option<PathBuf>,
+    #[arg(long, default_value = "out/compare")]
+    pub out: PathBuf,
+}
+
+/// One measured run's outcome.
+#[derive(Clone, Debug)]
+pub struct RunResult {
+    pub subject: usize,
+    pub controller: usize,
+    pub criteria: Criteria,
+    pub params: Subject,
+    pub trace: Vec<TraceRow>,
+}
+
+enum Plant {
+    Lab(LabScene),
+    Panda(PathBuf, PandaScene),
+}
+
+impl Plant {
+    fn walls(&self) -> Interval {
+        match self {
+            Plant::Lab(s) => s.walls,
+            Plant::Panda(_, s) => {
+                let i = s.axis_indices().map(|a| a[0]).unwrap_or(2);
+                Interval::new(s.walls.min[i], s.walls.max[i])
+            }
+        }
+    }
+
+    fn controllers(&self, kind: ControllerKind, seed: u64) -> Vec<Box<dyn HighLevelController>> {
+        match self {
+            Plant::Lab(s) => vec![kind.build(s.controller_config(seed))],
+            Plant::Panda(_, s) => s
+                .axis_indices()
+                .unwrap_or_default()
+                .into_iter()
+                .enumerate()
+                .map(|(k, i)| {
+                    let cfg = QlmpcConfig {
+                        setpoint_bounds: Interval::new(s.walls.min[i], s.walls.max[i]),
+                        seed: seed.wrapping_add(1000 * k as u64),
+                        diagnostics: false,
+                        ..QlmpcConfig::default()
+                    };
+                    kind.build(cfg)
+                })
+                .collect(),
+        }
+    }
+
+    /// Pre-training then the measured run of one subject; the trace of the measured run.
+    fn run(&self, kind: ControllerKind, subject_seed: u64, pretrain: f64, seconds: f64) -> Result<(Vec<TraceRow>, Subject, f64), String> {
+        let mut c = self.controllers(kind, subject_seed);
+        match self {
+            Plant::Lab(scene) => {
+                if pretrain > 0.0 {
+                    let o = LabOptions { seconds: pretrain, seed: subject_seed.wrapping_add(7919), ..LabOptions::default() };
+                    lab::simulate(scene, &o, c[0].as_mut(), &mut |_| {});
+                }
+                let o = LabOptions { seconds, seed: subject_seed, ..LabOptions::default() };
+                let out = lab::simulate(scene, &o, c[0].as_mut(), &mut |_| {});
+                Ok((out.trace, out.subject, o.dt * o.trace_every as f64))
+            }
+            Plant::Panda(assets, scene) => {
+                if pretrain > 0.0 {
+                    let o = PandaOptions { seconds: pretrain, seed: subject_seed.wrapping_add(7919), repeat_task: true, ..PandaOptions::default() };
+                    simulate(assets, scene, &o, &mut c, &mut |_| {})?;
+                }
+                let o = PandaOptions { seconds, seed: subject_seed, ..PandaOptions::default() };
+                let out = simulate(assets, scene, &o, &mut c, &mut |_| {})?;
+                Ok((out.trace, out.subject, o.dt * o.trace_every as f64))
+            }
+        }
+    }
+}
+
+pub fn compare(a: CompareArgs) -> Result<(), CliError> {
+    let plant = match a.plant.as_str() {
+        "lab" => Plant::Lab(LabScene::by_name(&a.scene).map_err(|e| CliError::usage(format!("--scene: {e}")))?),
+        "panda" => {
+            let assets = assets_dir(a.assets.as_deref())?;
+            let scene = PandaScene::load(&assets, &a.scene).map_err(|e| CliError::usage(format!("--scene: {e}")))?;
+            Plant::Panda(assets, scene)
+        }
+        other => return Err(CliError::usage(format!("--plant: unknown plant '{other}' (lab, panda)"))),
+    };
+    ensure_dir(&a.out)?;
+    let n = a.subjects as usize;
+    // Every (subject, controller) pair, in a seeded random order.
+    let mut jobs: Vec<(usize, usize)> = (0..n).flat_map(|s| (0..CONTROLLERS.len()).map(move |c| (s, c))).collect();
+    let mut rng = Rng::new(a.seed ^ 0x5eed);
+    for i in (1..jobs.len()).rev() {
+        let j = (rng.uniform() * (i + 1) as f64) as usize;
+        jobs.swap(i, j.min(i));
+    }
+    let threads = a.jobs.map(|j| j as usize).unwrap_or_else(|| std::thread::available_parallelism().map_or(2, |p| p.get())).min(jobs.len());
+    let bar = progress_bar(2.0 * jobs.len() as f64);
+    bar.set_message("compare");
+    bar.set_length(jobs.len() as u64);
+    let next = AtomicUsize::new(0);
+    let results: Mutex<Vec<Option<Result<RunResult, String>>>> = Mutex::new(vec![None; jobs.len()]);
+    let walls = plant.walls();
+    std::thread::scope(|scope| {
+        for _ in 0..threads {
+            scope.spawn(|| loop {
+                let k = next.fetch_add(1, Ordering::SeqCst);
+                let Some(&(s, c)) = jobs.get(k) else { break };
+                let kind = ControllerKind::parse(CONTROLLERS[c]).expect("known controller");
+                let subject_seed = a.seed.wrapping_mul(1_000_003).wrapping_add(s as u64 + 1);
+                let r = plant.run(kind, subject_seed, a.pretrain_seconds, a.seconds).map(|(trace, params, dt)| RunResult {
+                    subject: s,
+                    controller: c,
+                    criteria: criteria(&trace, dt, walls),
+                    params,
+                    trace,
+                });
+                results.lock().expect("results")[k] = Some(r);
+                bar.inc(1);
+            });
+        }
+    });
+    bar.finish_and_clear();
+    let mut runs = Vec::with_capacity(jobs.len());
+    for r in results.into_inner().expect("results").into_iter().flatten() {
+        runs.push(r.map_err(|e| CliError::io(format!("compare: {e}")))?);
+    }
+    runs.sort_by_key(|r| (r.subject, r.controller));
+    let order: Vec<String> = jobs.iter().map(|&(s, c)| format!("{}:{}", s, CONTROLLERS[c])).collect();
+    let results = report::results_json(&a, &runs, &order);
+    write_atomic(&a.out.join("results.json"), serde_json::to_string_pretty(&results).unwrap().as_bytes())?;
+    report::write_figures(&a.out, &runs)?;
+    report::write_reports(&a, &results)?;
+    let _ = json!(null);
+    eprintln!("{} runs ({} subjects x {} controllers) -> {}", runs.len(), n, CONTROLLERS.len(), a.out.display());
+    Ok(())
+}

@@ -1,0 +1,146 @@
+//! results.json (every number, nothing that depends on the machine), report.md and
+//! report.html (the table and the figures), and the figures themselves.
+
+use std::path::Path;
+
+use serde_json::{json, Value};
+
+use super::figures::{both, CriteriaBars, ForceAndSetpoint};
+use super::stats::{mean_std, paired_sign_flip};
+use super::{CompareArgs, RunResult, CONTROLLERS};
+use crate::output::write_atomic;
+use crate::CliError;
+
+/// Where the simulation departs from the paper's experiments (written into the reports).
+pub const DEPARTURES: &str = "The paper asked 10 people per scenario to rate each controller from 0 to 4 on seven \
+items; here scripted humans (a delayed spring-damper pulling toward a minimum-jerk intent, subjects drawn from the \
+seed: K_h, D_h and M_h within 15 % of 400 N/m, 25 N s/m and 1.5 kg, reaction delay 0.08-0.18 s, fatigue 0-2 %/min, \
+tempo and dwells within 10 %) meet the controllers, and each item is a measured criterion. A scripted human does \
+not adapt to the robot, does not learn the task, and feels nothing: naturalness, in particular, is our composite of \
+effort, reversals and overshoot, not a perception.";
+
+fn criterion_names(runs: &[RunResult]) -> Vec<(&'static str, bool)> {
+    runs.first().map(|r| r.criteria.named().iter().map(|(n, _, lb)| (*n, *lb)).collect()).unwrap_or_default()
+}
+
+fn values(runs: &[RunResult], controller: usize, k: usize) -> Vec<f64> {
+    runs.iter().filter(|r| r.controller == controller).map(|r| r.criteria.named()[k].1).collect()
+}
+
+fn num(v: f64) -> Value {
+    if v.is_finite() { json!(v) } else { Value::Null }
+}
+
+pub fn results_json(a: &CompareArgs, runs: &[RunResult], order: &[String]) -> Value {
+    let names = criterion_names(runs);
+    let mut summary = serde_json::Map::new();
+    for (c, cname) in CONTROLLERS.iter().enumerate() {
+        let mut m = serde_json::Map::new();
+        for (k, (n, _)) in names.iter().enumerate() {
+            let (mean, std) = mean_std(&values(runs, c, k));
+            m.insert(n.to_string(), json!({ "mean": num(mean), "std": num(std) }));
+        }
+        summary.insert(cname.to_string(), Value::Object(m));
+    }
+    let mut paired = serde_json::Map::new();
+    for (k, (n, lower_better)) in names.iter().enumerate() {
+        let (q, b) = (values(runs, 0, k), values(runs, 1, k));
+        let (d, p) = paired_sign_flip(&q, &b, a.seed);
+        let better = if !(p < 0.05) || !d.is_finite() || d == 0.0 {
+            "neither (p >= 0.05)"
+        } else if (d < 0.0) == *lower_better {
+            "qlmpvic"
+        } else {
+            "mbrlc"
+        };
+        paired.insert(n.to_string(), json!({ "mean_difference_qlmpvic_minus_mbrlc": num(d), "p_value": num(p), "better": better }));
+    }
+    let run_list: Vec<Value> = runs
+        .iter()
+        .map(|r| {
+            let crit: serde_json::Map<String, Value> = r.criteria.named().iter().map(|(n, v, _)| (n.to_string(), num(*v))).collect();
+            json!({
+                "subject": r.subject,
+                "controller": CONTROLLERS[r.controller],
+                "criteria": crit,
+                "subject_params": {
+                    "stiffness": r.params.stiffness, "damping": r.params.damping, "mass": r.params.mass,
+                    "reaction_delay_s": r.params.reaction_delay, "fatigue_per_min": r.params.fatigue_per_min,
+                    "tempo": r.params.tempo, "dwell_scale": r.params.dwell_scale,
+                },
+            })
+        })
+        .collect();
+    json!({
+        "scene": a.scene,
+        "plant": a.plant,
+        "seed": a.seed,
+        "subjects": a.subjects,
+        "controllers": CONTROLLERS,
+        "protocol": { "pretrain_seconds": a.pretrain_seconds, "seconds": a.seconds, "learning_in_measured_run": true },
+        "run_order": order,
+        "criteria": names.iter().map(|(n, lb)| json!({ "name": n, "lower_is_better": lb })).collect::<Vec<_>>(),
+        "summary": summary,
+        "paired_qlmpvic_vs_mbrlc": paired,
+        "runs": run_list,
+        "version": env!("CARGO_PKG_VERSION"),
+    })
+}
+
+pub fn write_figures(dir: &Path, runs: &[RunResult]) -> Result<(), CliError> {
+    let names = criterion_names(runs);
+    let stats: Vec<Vec<(f64, f64)>> = (0..names.len()).map(|k| (0..CONTROLLERS.len()).map(|c| mean_std(&values(runs, c, k))).collect()).collect();
+    both(&dir.join("criteria"), (1600, 1250), &CriteriaBars { criteria: &names, controllers: &CONTROLLERS, stats: &stats })?;
+    let traces: Vec<Vec<(f64, f64, f64, f64)>> = (0..CONTROLLERS.len())
+        .map(|c| runs.iter().find(|r| r.subject == 0 && r.controller == c).map(|r| r.trace.iter().map(|t| (t.t, t.f_h, t.setpoint, t.x_h)).collect()).unwrap_or_default())
+        .collect();
+    both(&dir.join("force_setpoint"), (1400, 800), &ForceAndSetpoint { controllers: &CONTROLLERS, traces: &traces })
+}
+
+fn fmt(v: &Value) -> String {
+    match v.as_f64() {
+        Some(x) if x.abs() >= 100.0 => format!("{x:.1}"),
+        Some(x) if x.abs() >= 1.0 => format!("{x:.3}"),
+        Some(x) => format!("{x:.4}"),
+        None => "n/a".into(),
+    }
+}
+
+/// (criterion, [mean ± std per controller], p, better) rows of the headline table.
+fn table(results: &Value) -> Vec<(String, Vec<String>, String, String)> {
+    let mut rows = Vec::new();
+    for c in results["criteria"].as_array().into_iter().flatten() {
+        let n = c["name"].as_str().unwrap_or("?");
+        let cells = CONTROLLERS.iter().map(|k| format!("{} ± {}", fmt(&results["summary"][k][n]["mean"]), fmt(&results["summary"][k][n]["std"]))).collect();
+        let p = &results["paired_qlmpvic_vs_mbrlc"][n];
+        rows.push((n.to_string(), cells, fmt(&p["p_value"]), p["better"].as_str().unwrap_or("").to_string()));
+    }
+    rows
+}
+
+pub fn write_reports(a: &CompareArgs, results: &Value) -> Result<(), CliError> {
+    let rows = table(results);
+    let head = format!(
+        "Q-LMPVIC against MBRLC and fixed impedance: {} simulated subjects on {}/{}, seed {}, {} s of pre-training with another subject, then {} s measured with learning on.",
+        a.subjects, a.plant, a.scene, a.seed, a.pretrain_seconds, a.seconds
+    );
+    let mut md = format!("# Controller comparison\n\n{head}\n\n| criterion | qlmpvic | mbrlc | fixed | p (qlmpvic vs mbrlc) | better |\n|---|---|---|---|---|---|\n");
+    for (n, cells, p, b) in &rows {
+        md.push_str(&format!("| {n} | {} | {} | {} | {p} | {b} |\n", cells[0], cells[1], cells[2]));
+    }
+    md.push_str("\nMean ± standard deviation over subjects; p from an exact paired sign-flip test. The criteria are defined in `sim/src/criteria.rs`.\n\n");
+    md.push_str("![criteria](criteria.png)\n\n![force and setpoint of subject 0](force_setpoint.png)\n\n## Where this departs from the paper\n\n");
+    md.push_str(DEPARTURES);
+    md.push('\n');
+    write_atomic(&a.out.join("report.md"), md.as_bytes())?;
+    let mut html = format!(
+        "<!doctype html><html><head><meta charset=\"utf-8\"><title>qlmpvic compare</title><style>body{{font-family:sans-serif;max-width:1100px;margin:2em auto}}table{{border-collapse:collapse}}td,th{{border:1px solid #ccc;padding:4px 8px;text-align:right}}td:first-child{{text-align:left}}img{{max-width:100%}}</style></head><body><h1>Controller comparison</h1><p>{head}</p><table><tr><th>criterion</th><th>qlmpvic</th><th>mbrlc</th><th>fixed</th><th>p (qlmpvic vs mbrlc)</th><th>better</th></tr>"
+    );
+    for (n, cells, p, b) in &rows {
+        html.push_str(&format!("<tr><td>{n}</td><td>{}</td><td>{}</td><td>{}</td><td>{p}</td><td>{b}</td></tr>", cells[0], cells[1], cells[2]));
+    }
+    html.push_str("</table><p>Mean ± standard deviation over subjects; p from an exact paired sign-flip test.</p><img src=\"criteria.svg\" alt=\"criteria\"><img src=\"force_setpoint.svg\" alt=\"force and setpoint\"><h2>Where this departs from the paper</h2><p>");
+    html.push_str(DEPARTURES);
+    html.push_str("</p></body></html>\n");
+    write_atomic(&a.out.join("report.html"), html.as_bytes())
+}

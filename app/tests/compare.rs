@@ -1,0 +1,43 @@
+//! `qlmpvic compare` end to end on the lab plant: every file, determinism, figure sizes.
+
+use std::process::Command;
+
+fn compare(out: &std::path::Path, jobs: &str) -> std::process::Output {
+    Command::new(env!("CARGO_BIN_EXE_qlmpvic"))
+        .args(["compare", "--plant", "lab", "--subjects", "2", "--pretrain-seconds", "0", "--seconds", "15", "--seed", "9", "--jobs", jobs])
+        .arg("--out")
+        .arg(out)
+        .output()
+        .unwrap()
+}
+
+#[test]
+fn a_two_subject_lab_comparison_writes_every_file_and_repeats_exactly() {
+    let base = std::env::temp_dir().join(format!("qlmpvic-compare-{}", std::process::id()));
+    let (a, b) = (base.join("a"), base.join("b"));
+    let st = compare(&a, "2");
+    assert!(st.status.success(), "{}", String::from_utf8_lossy(&st.stderr));
+    for f in ["results.json", "report.md", "report.html", "criteria.png", "criteria.svg", "force_setpoint.png", "force_setpoint.svg"] {
+        assert!(std::fs::metadata(a.join(f)).map(|m| m.len() > 500).unwrap_or(false), "{f} missing or empty");
+    }
+    for (f, size) in [("criteria.png", (1600, 1250)), ("force_setpoint.png", (1400, 800))] {
+        let img = image::open(a.join(f)).unwrap().to_rgba8();
+        assert_eq!(img.dimensions(), size, "{f}");
+        // Not blank: the bars and lines put many non-white pixels on the page.
+        let ink = img.pixels().filter(|p| p.0[..3].iter().any(|&c| c < 200)).count();
+        assert!(ink > 20_000, "{f}: only {ink} drawn pixels");
+    }
+    let json: serde_json::Value = serde_json::from_slice(&std::fs::read(a.join("results.json")).unwrap()).unwrap();
+    assert_eq!(json["runs"].as_array().unwrap().len(), 6);
+    for c in ["qlmpvic", "mbrlc", "fixed"] {
+        assert!(json["summary"][c]["effort_rms_n"]["mean"].as_f64().unwrap() > 1.0, "{c}");
+    }
+    assert!(json["paired_qlmpvic_vs_mbrlc"]["effort_rms_n"]["p_value"].as_f64().is_some());
+    let md = std::fs::read_to_string(a.join("report.md")).unwrap();
+    assert!(md.contains("| effort_rms_n |") && md.contains("departs from the paper"), "{md}");
+    // One thread instead of two: the same numbers, byte for byte.
+    let st = compare(&b, "1");
+    assert!(st.status.success());
+    assert!(std::fs::read(a.join("results.json")).unwrap() == std::fs::read(b.join("results.json")).unwrap(), "results.json differs");
+    let _ = std::fs::remove_dir_all(&base);
+}
