@@ -4,7 +4,7 @@ use std::process::Command;
 
 fn compare(out: &std::path::Path, jobs: &str) -> std::process::Output {
     Command::new(env!("CARGO_BIN_EXE_qlmpvic"))
-        .args(["compare", "--plant", "lab", "--subjects", "2", "--pretrain-seconds", "0", "--seconds", "15", "--seed", "9", "--jobs", jobs])
+        .args(["compare", "--plant", "lab", "--subjects", "2", "--pretrain-seconds", "0", "--seconds", "15", "--seed", "9", "--model-minutes", "0.5", "--jobs", jobs])
         .arg("--out")
         .arg(out)
         .output()
@@ -17,10 +17,19 @@ fn a_two_subject_lab_comparison_writes_every_file_and_repeats_exactly() {
     let (a, b) = (base.join("a"), base.join("b"));
     let st = compare(&a, "2");
     assert!(st.status.success(), "{}", String::from_utf8_lossy(&st.stderr));
-    for f in ["results.json", "report.md", "report.html", "criteria.png", "criteria.svg", "force_setpoint.png", "force_setpoint.svg"] {
+    for f in [
+        "results.json", "report.md", "report.html", "criteria.png", "criteria.svg", "force_setpoint.png", "force_setpoint.svg",
+        "model_fit.png", "model_fit.svg", "sontag.png", "sontag.svg", "closed_loop_field.png", "closed_loop_field.svg",
+    ] {
         assert!(std::fs::metadata(a.join(f)).map(|m| m.len() > 500).unwrap_or(false), "{f} missing or empty");
     }
-    for (f, size) in [("criteria.png", (1600, 1250)), ("force_setpoint.png", (1400, 800))] {
+    for (f, size) in [
+        ("criteria.png", (1600, 1250)),
+        ("force_setpoint.png", (1400, 800)),
+        ("model_fit.png", (1400, 600)),
+        ("sontag.png", (1300, 600)),
+        ("closed_loop_field.png", (900, 700)),
+    ] {
         let img = image::open(a.join(f)).unwrap().to_rgba8();
         assert_eq!(img.dimensions(), size, "{f}");
         // Not blank: the bars and lines put many non-white pixels on the page.
@@ -33,6 +42,7 @@ fn a_two_subject_lab_comparison_writes_every_file_and_repeats_exactly() {
         assert!(json["summary"][c]["effort_rms_n"]["mean"].as_f64().unwrap() > 1.0, "{c}");
     }
     assert!(json["paired_qlmpvic_vs_mbrlc"]["effort_rms_n"]["p_value"].as_f64().is_some());
+    assert!(json["model"]["losses"][0]["test"].as_f64().is_some_and(|v| v > 0.0));
     let md = std::fs::read_to_string(a.join("report.md")).unwrap();
     assert!(md.contains("| effort_rms_n |") && md.contains("departs from the paper"), "{md}");
     // One thread instead of two: the same numbers, byte for byte.

@@ -161,3 +161,127 @@ impl Figure for ForceAndSetpoint<'_> {
     Ok(())
     }
 }
+
+/// The ensemble's one-step errors over learning time and the measured against the
+/// predicted next force on held-out data (the paper's Figs. 6 and 7).
+pub struct ModelFit<'a>(pub &'a super::model_study::ModelStudy);
+
+impl Figure for ModelFit<'_> {
+    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Result<(), String> {
+        let s = self.0;
+        let (left, right) = root.split_horizontally(root.dim_in_pixel().0 / 2);
+        let t1 = s.losses.last().map_or(1.0, |l| l.0).max(0.5);
+        let top = s.losses.iter().flat_map(|l| [l.1, l.2]).filter(|v| v.is_finite()).fold(1e-6f64, f64::max) * 1.1;
+        let mut c = ChartBuilder::on(&left)
+            .caption("ensemble one-step error (Fig. 6)", ("sans-serif", 16))
+            .margin(10)
+            .x_label_area_size(30)
+            .y_label_area_size(55)
+            .build_cartesian_2d(0.0..t1, 0.0..top)
+            .map_err(|e| e.to_string())?;
+        c.configure_mesh().x_desc("minutes of learning").y_label_formatter(&|y| short(*y)).label_style(("sans-serif", 12)).draw().map_err(|e| e.to_string())?;
+        for (k, (label, colour)) in [("train (own recent data)", COLOURS[0]), ("test (held out)", COLOURS[1])].into_iter().enumerate() {
+            c.draw_series(LineSeries::new(s.losses.iter().map(|l| (l.0, if k == 0 { l.1 } else { l.2 })), colour.stroke_width(2)))
+                .map_err(|e| e.to_string())?
+                .label(label)
+                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], colour.stroke_width(2)));
+        }
+        c.configure_series_labels().label_font(("sans-serif", 13)).background_style(WHITE.mix(0.8)).border_style(BLACK).draw().map_err(|e| e.to_string())?;
+        let t1 = s.prediction.last().map_or(1.0, |p| p.0).max(1.0);
+        let fmax = s.prediction.iter().flat_map(|p| [p.1.abs(), p.2.abs()]).filter(|v| v.is_finite()).fold(1.0f64, f64::max) * 1.1;
+        let mut c = ChartBuilder::on(&right)
+            .caption("next f_h on held-out data (Fig. 7)", ("sans-serif", 16))
+            .margin(10)
+            .x_label_area_size(30)
+            .y_label_area_size(50)
+            .build_cartesian_2d(0.0..t1, -fmax..fmax)
+            .map_err(|e| e.to_string())?;
+        c.configure_mesh().x_desc("t [s]").y_desc("N").label_style(("sans-serif", 12)).draw().map_err(|e| e.to_string())?;
+        for (k, (label, colour)) in [("measured", BLACK), ("predicted", COLOURS[0])].into_iter().enumerate() {
+            c.draw_series(LineSeries::new(s.prediction.iter().map(|p| (p.0, if k == 0 { p.1 } else { p.2 })), colour.stroke_width(if k == 0 { 2 } else { 1 })))
+                .map_err(|e| e.to_string())?
+                .label(label)
+                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], colour.stroke_width(2)));
+        }
+        c.configure_series_labels().label_font(("sans-serif", 13)).background_style(WHITE.mix(0.8)).border_style(BLACK).draw().map_err(|e| e.to_string())?;
+        Ok(())
+    }
+}
+
+/// Blue (negative) - white - red (positive), by `v / scale` in [-1, 1].
+fn diverging(v: f64, scale: f64) -> RGBColor {
+    let t = (v / scale.max(1e-12)).clamp(-1.0, 1.0);
+    let mix = |a: u8, b: u8, w: f64| (a as f64 + (b as f64 - a as f64) * w) as u8;
+    if t >= 0.0 {
+        RGBColor(mix(255, 200, t), mix(255, 40, t), mix(255, 30, t))
+    } else {
+        RGBColor(mix(255, 30, -t), mix(255, 90, -t), mix(255, 200, -t))
+    }
+}
+
+/// Sontag's law h1 (setpoint) and h2 (damping ratio) over (xdot, x) (the paper's Figs. 2-3).
+pub struct SontagMaps<'a>(pub &'a super::model_study::ModelStudy);
+
+impl Figure for SontagMaps<'_> {
+    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Result<(), String> {
+        let s = self.0;
+        let (Some(&x0), Some(&x1), Some(&v0), Some(&v1)) = (s.xs.first(), s.xs.last(), s.vs.first(), s.vs.last()) else { return Ok(()) };
+        let (dx, dv) = ((x1 - x0) / (s.xs.len().max(2) - 1) as f64, (v1 - v0) / (s.vs.len().max(2) - 1) as f64);
+        let halves = root.split_evenly((1, 2));
+        for (k, (grid, name)) in [(&s.h1, "h1: setpoint correction [m]"), (&s.h2, "h2: damping-ratio correction")].into_iter().enumerate() {
+            let scale = grid.iter().flatten().filter(|v| v.is_finite()).fold(0.0f64, |m, v| m.max(v.abs()));
+            let mut c = ChartBuilder::on(&halves[k])
+                .caption(format!("{name}, max |h| {}", short(scale)), ("sans-serif", 16))
+                .margin(10)
+                .x_label_area_size(30)
+                .y_label_area_size(50)
+                .build_cartesian_2d(v0 - dv / 2.0..v1 + dv / 2.0, x0 - dx / 2.0..x1 + dx / 2.0)
+                .map_err(|e| e.to_string())?;
+            c.configure_mesh().x_desc("xdot [m/s]").y_desc("x [m]").label_style(("sans-serif", 12)).draw().map_err(|e| e.to_string())?;
+            c.draw_series(s.xs.iter().enumerate().flat_map(|(i, &x)| {
+                s.vs.iter().enumerate().map(move |(j, &v)| {
+                    let h = grid[i][j];
+                    Rectangle::new([(v - dv / 2.0, x - dx / 2.0), (v + dv / 2.0, x + dx / 2.0)], diverging(if h.is_finite() { h } else { 0.0 }, scale).filled())
+                })
+            }))
+            .map_err(|e| e.to_string())?;
+        }
+        Ok(())
+    }
+}
+
+/// The closed loop of the actor on the learned model: one-period steps over (x, xdot)
+/// and streamlines (the paper's Fig. 4).
+pub struct ClosedLoopField<'a>(pub &'a super::model_study::ModelStudy);
+
+impl Figure for ClosedLoopField<'_> {
+    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Result<(), String> {
+        let s = self.0;
+        let (Some(&x0), Some(&x1)) = (s.xs.first(), s.xs.last()) else { return Ok(()) };
+        let mut c = ChartBuilder::on(root)
+            .caption(format!("closed loop on the model at f_h = {} N (Fig. 4)", super::model_study::MAP_FORCE), ("sans-serif", 16))
+            .margin(12)
+            .x_label_area_size(30)
+            .y_label_area_size(50)
+            .build_cartesian_2d(x0..x1, -0.5f64..0.5)
+            .map_err(|e| e.to_string())?;
+        c.configure_mesh().x_desc("x [m]").y_desc("xdot [m/s]").label_style(("sans-serif", 12)).draw().map_err(|e| e.to_string())?;
+        // Arrows scaled together so the longest spans most of a grid cell (in axis fractions).
+        let (lx, lv) = (x1 - x0, 1.0);
+        let longest = s.field.iter().map(|(_, d)| (d.0 / lx).hypot(d.1 / lv)).fold(1e-9f64, f64::max);
+        let cell = 0.8 / (s.xs.len().max(2) as f64 / 2.0);
+        for ((x, v), (dx, dv)) in &s.field {
+            let k = cell / longest;
+            let (ex, ev) = (x + dx * k, v + dv * k);
+            c.draw_series(std::iter::once(PathElement::new(vec![(*x, *v), (ex, ev)], COLOURS[2].stroke_width(1)))).map_err(|e| e.to_string())?;
+            c.draw_series(std::iter::once(Circle::new((ex, ev), 2, COLOURS[2].filled()))).map_err(|e| e.to_string())?;
+        }
+        for line in &s.streams {
+            c.draw_series(LineSeries::new(line.iter().copied(), COLOURS[0].stroke_width(2))).map_err(|e| e.to_string())?;
+            if let Some(&p) = line.first() {
+                c.draw_series(std::iter::once(Circle::new(p, 4, COLOURS[1].filled()))).map_err(|e| e.to_string())?;
+            }
+        }
+        Ok(())
+    }
+}

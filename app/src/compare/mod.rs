@@ -9,6 +9,7 @@
 //! figures DIR/criteria.{png,svg} and DIR/force_setpoint.{png,svg}.
 
 mod figures;
+mod model_study;
 mod report;
 mod stats;
 
@@ -25,7 +26,6 @@ use qlmpvic_sim::lab::{self, LabOptions, LabScene};
 use qlmpvic_sim::metrics::TraceRow;
 use qlmpvic_sim::panda::plant::{simulate, PandaOptions};
 use qlmpvic_sim::panda::scene::PandaScene;
-use serde_json::json;
 
 use crate::output::{ensure_dir, write_atomic};
 use crate::run::progress_bar;
@@ -56,6 +56,9 @@ pub struct CompareArgs {
     /// Parallel runs (default: the number of cores).
     #[arg(long, value_parser = clap::value_parser!(u32).range(1..=256))]
     pub jobs: Option<u32>,
+    /// Minutes of learning on the lab for the model figures (Figs. 2-4, 6, 7).
+    #[arg(long, default_value_t = 5.0, value_parser = bounded_f64(0.5, 600.0))]
+    pub model_minutes: f64,
     #[arg(long)]
     pub assets: Option<PathBuf>,
     #[arg(long, default_value = "out/compare")]
@@ -187,11 +190,13 @@ pub fn compare(a: CompareArgs) -> Result<(), CliError> {
     }
     runs.sort_by_key(|r| (r.subject, r.controller));
     let order: Vec<String> = jobs.iter().map(|&(s, c)| format!("{}:{}", s, CONTROLLERS[c])).collect();
-    let results = report::results_json(&a, &runs, &order);
+    let model = model_study::study(&LabScene::lift(), a.seed, a.model_minutes);
+    let mut results = report::results_json(&a, &runs, &order);
+    results["model"] = report::model_json(&model);
     write_atomic(&a.out.join("results.json"), serde_json::to_string_pretty(&results).unwrap().as_bytes())?;
     report::write_figures(&a.out, &runs)?;
+    report::write_model_figures(&a.out, &model)?;
     report::write_reports(&a, &results)?;
-    let _ = json!(null);
     eprintln!("{} runs ({} subjects x {} controllers) -> {}", runs.len(), n, CONTROLLERS.len(), a.out.display());
     Ok(())
 }

@@ -5,7 +5,8 @@ use std::path::Path;
 
 use serde_json::{json, Value};
 
-use super::figures::{both, CriteriaBars, ForceAndSetpoint};
+use super::figures::{both, ClosedLoopField, CriteriaBars, ForceAndSetpoint, ModelFit, SontagMaps};
+use super::model_study::ModelStudy;
 use super::stats::{mean_std, paired_sign_flip};
 use super::{CompareArgs, RunResult, CONTROLLERS};
 use crate::output::write_atomic;
@@ -97,6 +98,22 @@ pub fn write_figures(dir: &Path, runs: &[RunResult]) -> Result<(), CliError> {
     both(&dir.join("force_setpoint"), (1400, 800), &ForceAndSetpoint { controllers: &CONTROLLERS, traces: &traces })
 }
 
+pub fn write_model_figures(dir: &Path, m: &ModelStudy) -> Result<(), CliError> {
+    both(&dir.join("model_fit"), (1400, 600), &ModelFit(m))?;
+    both(&dir.join("sontag"), (1300, 600), &SontagMaps(m))?;
+    both(&dir.join("closed_loop_field"), (900, 700), &ClosedLoopField(m))
+}
+
+/// The model study's numbers for results.json.
+pub fn model_json(m: &ModelStudy) -> Value {
+    json!({
+        "losses": m.losses.iter().map(|l| json!({ "minutes": l.0, "train": num(l.1), "test": num(l.2) })).collect::<Vec<_>>(),
+        "prediction_rms_error_n": num((m.prediction.iter().map(|p| (p.1 - p.2).powi(2)).sum::<f64>() / m.prediction.len().max(1) as f64).sqrt()),
+        "sontag_h1_max_abs": num(m.h1.iter().flatten().fold(0.0f64, |a, v| a.max(v.abs()))),
+        "sontag_h2_max_abs": num(m.h2.iter().flatten().fold(0.0f64, |a, v| a.max(v.abs()))),
+    })
+}
+
 fn fmt(v: &Value) -> String {
     match v.as_f64() {
         Some(x) if x.abs() >= 100.0 => format!("{x:.1}"),
@@ -129,7 +146,8 @@ pub fn write_reports(a: &CompareArgs, results: &Value) -> Result<(), CliError> {
         md.push_str(&format!("| {n} | {} | {} | {} | {p} | {b} |\n", cells[0], cells[1], cells[2]));
     }
     md.push_str("\nMean ± standard deviation over subjects; p from an exact paired sign-flip test. The criteria are defined in `sim/src/criteria.rs`.\n\n");
-    md.push_str("![criteria](criteria.png)\n\n![force and setpoint of subject 0](force_setpoint.png)\n\n## Where this departs from the paper\n\n");
+    md.push_str("![criteria](criteria.png)\n\n![force and setpoint of subject 0](force_setpoint.png)\n\n");
+    md.push_str("## The model (Q-LMPVIC on the lab)\n\n![ensemble error and prediction](model_fit.png)\n\n![Sontag law](sontag.png)\n\n![closed-loop field](closed_loop_field.png)\n\n## Where this departs from the paper\n\n");
     md.push_str(DEPARTURES);
     md.push('\n');
     write_atomic(&a.out.join("report.md"), md.as_bytes())?;
@@ -139,7 +157,7 @@ pub fn write_reports(a: &CompareArgs, results: &Value) -> Result<(), CliError> {
     for (n, cells, p, b) in &rows {
         html.push_str(&format!("<tr><td>{n}</td><td>{}</td><td>{}</td><td>{}</td><td>{p}</td><td>{b}</td></tr>", cells[0], cells[1], cells[2]));
     }
-    html.push_str("</table><p>Mean ± standard deviation over subjects; p from an exact paired sign-flip test.</p><img src=\"criteria.svg\" alt=\"criteria\"><img src=\"force_setpoint.svg\" alt=\"force and setpoint\"><h2>Where this departs from the paper</h2><p>");
+    html.push_str("</table><p>Mean ± standard deviation over subjects; p from an exact paired sign-flip test.</p><img src=\"criteria.svg\" alt=\"criteria\"><img src=\"force_setpoint.svg\" alt=\"force and setpoint\"><h2>The model (Q-LMPVIC on the lab)</h2><img src=\"model_fit.svg\" alt=\"model fit\"><img src=\"sontag.svg\" alt=\"Sontag law\"><img src=\"closed_loop_field.svg\" alt=\"closed-loop field\"><h2>Where this departs from the paper</h2><p>");
     html.push_str(DEPARTURES);
     html.push_str("</p></body></html>\n");
     write_atomic(&a.out.join("report.html"), html.as_bytes())
