@@ -51,3 +51,26 @@ fn a_two_subject_lab_comparison_writes_every_file_and_repeats_exactly() {
     assert!(std::fs::read(a.join("results.json")).unwrap() == std::fs::read(b.join("results.json")).unwrap(), "results.json differs");
     let _ = std::fs::remove_dir_all(&base);
 }
+
+#[test]
+fn training_validation_writes_a_curve_per_minute_and_the_catch_up_time() {
+    let out = std::env::temp_dir().join(format!("qlmpvic-training-{}", std::process::id()));
+    let st = Command::new(env!("CARGO_BIN_EXE_qlmpvic"))
+        .args(["compare", "--training", "--subjects", "2", "--seconds", "60", "--pretrain-seconds", "20", "--seed", "4"])
+        .arg("--out")
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(st.status.success(), "{}", String::from_utf8_lossy(&st.stderr));
+    let json: serde_json::Value = serde_json::from_slice(&std::fs::read(out.join("training.json")).unwrap()).unwrap();
+    assert_eq!(json["per_minute"].as_array().unwrap().len(), 1);
+    assert!(json["per_minute"][0]["effort_rms_n"]["mean"].as_f64().unwrap() > 1.0);
+    assert_eq!(json["minutes_until_effort_within_10_percent"].as_array().unwrap().len(), 2);
+    assert!(json["pretrained_effort_rms_n"].as_f64().unwrap() > 1.0);
+    let img = image::open(out.join("training.png")).unwrap();
+    assert_eq!((img.width(), img.height()), (1000, 600));
+    assert!(std::fs::read_to_string(out.join("training.md")).unwrap().contains("| 1 |"));
+    let st = Command::new(env!("CARGO_BIN_EXE_qlmpvic")).args(["compare", "--training", "--plant", "panda", "--subjects", "1"]).arg("--out").arg(&out).output().unwrap();
+    assert_eq!(st.status.code(), Some(2), "the training validation is on the lab");
+    let _ = std::fs::remove_dir_all(&out);
+}

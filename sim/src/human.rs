@@ -48,8 +48,18 @@ impl Default for Subject {
 }
 
 impl Subject {
-    /// A subject drawn around `base` from `seed`: +-15 % on K_h, D_h, M_h, delay 0.08-0.18 s,
-    /// fatigue 0-2 %/min, tempo and dwell +-10 %.
+    /// A subject drawn around `base` from `seed` (the evaluation's population generator):
+    /// +-15 % on K_h, D_h, M_h, delay 0.08-0.18 s, fatigue 0-2 %/min, tempo and dwell
+    /// +-10 %.
+    ///
+    /// Where the ranges come from: the base values (400 N/m, 25 N s/m, 1.5 kg) are the
+    /// issue's; hand stiffness of a few hundred N/m for a relaxed arm guiding a handle is
+    /// the order measured in arm-stiffness studies (Mussa-Ivaldi, Hogan and Bizzi 1985
+    /// report hundreds of N/m at the hand); 1.5 kg is the forearm and hand of a 70 kg adult
+    /// in the usual anthropometric tables (about 2.2 % of body mass, Winter); 80-180 ms
+    /// spans human reaction latencies to a felt or seen change; the +-15 % spread,
+    /// fatigue and tempo ranges are our choice, not measured. A task may stiffen the arm
+    /// (the scenes' `human.stiffness`).
     pub fn sample(base: &Subject, seed: u64) -> Subject {
         let mut r = Rng::new(seed ^ 0x5355_424A);
         let j = |r: &mut Rng, v: f64, f: f64| v * r.range(1.0 - f, 1.0 + f);

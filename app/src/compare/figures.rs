@@ -285,3 +285,41 @@ impl Figure for ClosedLoopField<'_> {
         Ok(())
     }
 }
+
+/// Effort over training minutes, mean and spread over subjects, against the pre-trained
+/// controller's (the paper's Fig. 14 with a measure instead of scores).
+pub struct TrainingCurve<'a> {
+    /// (minute, mean, std).
+    pub effort: &'a [(f64, f64, f64)],
+    pub pretrained: f64,
+}
+
+impl Figure for TrainingCurve<'_> {
+    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Result<(), String> {
+        let t1 = self.effort.last().map_or(1.0, |e| e.0) + 0.5;
+        let top = self.effort.iter().map(|e| e.1 + e.2).chain([self.pretrained]).filter(|v| v.is_finite()).fold(1.0f64, f64::max) * 1.15;
+        let mut c = ChartBuilder::on(root)
+            .caption("effort while learning from scratch (Fig. 14)", ("sans-serif", 16))
+            .margin(12)
+            .x_label_area_size(30)
+            .y_label_area_size(50)
+            .build_cartesian_2d(0.5..t1, 0.0..top)
+            .map_err(|e| e.to_string())?;
+        c.configure_mesh().x_desc("minute of training").y_desc("RMS f_h [N]").label_style(("sans-serif", 12)).draw().map_err(|e| e.to_string())?;
+        c.draw_series(self.effort.iter().map(|e| ErrorBar::new_vertical(e.0, e.1 - e.2, e.1, e.1 + e.2, COLOURS[0].stroke_width(2), 10)))
+            .map_err(|e| e.to_string())?;
+        c.draw_series(LineSeries::new(self.effort.iter().map(|e| (e.0, e.1)), COLOURS[0].stroke_width(2)))
+            .map_err(|e| e.to_string())?
+            .label("naive Q-LMPVIC")
+            .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], COLOURS[0].stroke_width(2)));
+        if self.pretrained.is_finite() {
+            let p = self.pretrained;
+            c.draw_series(LineSeries::new([(0.5, p), (t1, p)], COLOURS[1].stroke_width(2)))
+                .map_err(|e| e.to_string())?
+                .label("pre-trained")
+                .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], COLOURS[1].stroke_width(2)));
+        }
+        c.configure_series_labels().label_font(("sans-serif", 13)).background_style(WHITE.mix(0.8)).border_style(BLACK).draw().map_err(|e| e.to_string())?;
+        Ok(())
+    }
+}

@@ -12,6 +12,7 @@ mod figures;
 mod model_study;
 mod report;
 mod stats;
+mod training;
 
 use std::path::PathBuf;
 use std::sync::atomic::{AtomicUsize, Ordering};
@@ -56,6 +57,10 @@ pub struct CompareArgs {
     /// Parallel runs (default: the number of cores).
     #[arg(long, value_parser = clap::value_parser!(u32).range(1..=256))]
     pub jobs: Option<u32>,
+    /// Training validation instead (the paper's Fig. 14): naive Q-LMPVIC controllers learn
+    /// from scratch for `--seconds`, measured minute by minute against a pre-trained one.
+    #[arg(long)]
+    pub training: bool,
     /// Minutes of learning on the lab for the model figures (Figs. 2-4, 6, 7).
     #[arg(long, default_value_t = 5.0, value_parser = bounded_f64(0.5, 600.0))]
     pub model_minutes: f64,
@@ -139,6 +144,9 @@ impl Plant {
 }
 
 pub fn compare(a: CompareArgs) -> Result<(), CliError> {
+    if a.training {
+        return training::training(&a);
+    }
     let plant = match a.plant.as_str() {
         "lab" => Plant::Lab(LabScene::by_name(&a.scene).map_err(|e| CliError::usage(format!("--scene: {e}")))?),
         "panda" => {
