@@ -23,17 +23,13 @@ use qlmpvic_sim::panda::scene::PandaScene;
 use crate::run_panda::{assets_dir, panda_failed, panda_json, prepare, write_panda_outputs, PandaSetup};
 use crate::{bounded_f64, CliError};
 
+/// What every front-end of the renderer takes: image size, backend, meshes.
 #[derive(Args, Clone, Debug)]
-pub struct RenderArgs {
-    #[command(flatten)]
-    pub run: RunArgs,
-    /// Video frames per simulated second.
-    #[arg(long, default_value_t = 30.0, value_parser = bounded_f64(0.1, 240.0))]
-    pub fps: f64,
-    /// Image width [px].
+pub struct ViewArgs {
+    /// Image (or window) width [px].
     #[arg(long, default_value_t = 1280, value_parser = clap::value_parser!(u32).range(16..=8192))]
     pub width: u32,
-    /// Image height [px].
+    /// Image (or window) height [px].
     #[arg(long, default_value_t = 720, value_parser = clap::value_parser!(u32).range(16..=8192))]
     pub height: u32,
     /// Graphics backend: auto (a GPU, else Mesa's lavapipe or llvmpipe), vulkan or gl.
@@ -43,6 +39,23 @@ pub struct RenderArgs {
     /// resolved against it; STL, DAE, OBJ) instead of our own geometry.
     #[arg(long)]
     pub mesh_root: Option<PathBuf>,
+}
+
+impl ViewArgs {
+    pub fn backend(&self) -> Result<Backend, CliError> {
+        Backend::parse(&self.backend).map_err(|e| CliError::usage(format!("--backend: {e}")))
+    }
+}
+
+#[derive(Args, Clone, Debug)]
+pub struct RenderArgs {
+    #[command(flatten)]
+    pub run: RunArgs,
+    /// Video frames per simulated second.
+    #[arg(long, default_value_t = 30.0, value_parser = bounded_f64(0.1, 240.0))]
+    pub fps: f64,
+    #[command(flatten)]
+    pub view: ViewArgs,
     /// Continue an interrupted render in the same folder: keep its whole frames, draw the rest.
     #[arg(long)]
     pub resume: bool,
@@ -128,12 +141,12 @@ pub fn render(a: RenderArgs) -> Result<(), CliError> {
     if a.run.plant != "panda" {
         return Err(CliError::usage(format!("--plant {}: render draws the Panda only", a.run.plant)));
     }
-    let backend = Backend::parse(&a.backend).map_err(|e| CliError::usage(format!("--backend: {e}")))?;
-    let size = (a.width, a.height);
+    let backend = a.view.backend()?;
+    let size = (a.view.width, a.view.height);
     // Bad scene or meshes are reported before any pre-training.
     let assets = assets_dir(a.run.assets.as_deref())?;
     let scene = PandaScene::load(&assets, &a.run.scene).map_err(|e| CliError::usage(format!("--scene: {e}")))?;
-    let look = look_of(&assets, &scene, a.mesh_root.as_deref()).map_err(CliError::usage)?;
+    let look = look_of(&assets, &scene, a.view.mesh_root.as_deref()).map_err(CliError::usage)?;
     let gpu = Gpu::headless(backend).map_err(CliError::io)?;
     let bar = progress_bar(a.run.pretrain_seconds + a.run.seconds);
     let setup = prepare(&a.run, &bar, false)?;
@@ -175,8 +188,8 @@ pub fn render(a: RenderArgs) -> Result<(), CliError> {
     json["frames"] = serde_json::json!(frames);
     json["frames_drawn"] = serde_json::json!(drawn);
     json["fps"] = serde_json::json!(a.fps);
-    json["width"] = serde_json::json!(a.width);
-    json["height"] = serde_json::json!(a.height);
+    json["width"] = serde_json::json!(a.view.width);
+    json["height"] = serde_json::json!(a.view.height);
     json["backend"] = serde_json::json!(gpu.info.backend);
     json["adapter"] = serde_json::json!(gpu.info.name);
     json["driver"] = serde_json::json!(gpu.info.driver);
@@ -190,7 +203,7 @@ pub fn render(a: RenderArgs) -> Result<(), CliError> {
         };
     }
     write_panda_outputs(&a.run, &setup, &out, &json, &dir)?;
-    eprintln!("{drawn} frames ({frames} in all) at {}x{} on {} -> {}", a.width, a.height, gpu.info, dir.display());
+    eprintln!("{drawn} frames ({frames} in all) at {}x{} on {} -> {}", a.view.width, a.view.height, gpu.info, dir.display());
     Ok(())
 }
 

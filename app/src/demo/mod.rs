@@ -29,7 +29,7 @@ use self::session::Session;
 use crate::render::gpu::{Backend, Gpu};
 use crate::render::offscreen::Offscreen;
 use crate::render::renderer::Renderer;
-use crate::render_cmd::write_png;
+use crate::render_cmd::{write_png, ViewArgs};
 use crate::run::{progress_bar, RunArgs};
 use crate::{bounded_f64, CliError};
 
@@ -37,17 +37,8 @@ use crate::{bounded_f64, CliError};
 pub struct DemoArgs {
     #[command(flatten)]
     pub run: RunArgs,
-    /// Window width and height [px].
-    #[arg(long, default_value_t = 1280, value_parser = clap::value_parser!(u32).range(64..=8192))]
-    pub width: u32,
-    #[arg(long, default_value_t = 720, value_parser = clap::value_parser!(u32).range(64..=8192))]
-    pub height: u32,
-    /// Graphics backend: auto, vulkan or gl.
-    #[arg(long, default_value = "auto")]
-    pub backend: String,
-    /// Draw the robot with the franka_description meshes under DIR.
-    #[arg(long)]
-    pub mesh_root: Option<PathBuf>,
+    #[command(flatten)]
+    pub view: ViewArgs,
     /// Write the window's image here when exiting (with --exit-after) or on P.
     #[arg(long)]
     pub screenshot: Option<PathBuf>,
@@ -89,7 +80,7 @@ impl Demo {
         let session = self.session.as_mut().expect("made before the window");
         let attrs = Window::default_attributes()
             .with_title("qlmpvic demo")
-            .with_inner_size(PhysicalSize::new(session.args.width, session.args.height));
+            .with_inner_size(PhysicalSize::new(session.args.view.width, session.args.view.height));
         let window = Arc::new(el.create_window(attrs).map_err(|e| CliError::io(format!("cannot open a window: {e} (is DISPLAY set?)")))?);
         let instance = Gpu::instance(self.backend, Some(el.owned_display_handle()));
         let surface = instance.create_surface(window.clone()).map_err(|e| CliError::io(format!("cannot draw into the window: {e}")))?;
@@ -283,7 +274,7 @@ pub fn demo(a: DemoArgs) -> Result<(), CliError> {
     if a.run.plant != "panda" {
         return Err(CliError::usage(format!("--plant {}: the demo shows the Panda only", a.run.plant)));
     }
-    let backend = Backend::parse(&a.backend).map_err(|e| CliError::usage(format!("--backend: {e}")))?;
+    let backend = a.view.backend()?;
     if a.screenshot.is_some() && a.exit_after.is_none() {
         eprintln!("--screenshot without --exit-after: P writes it");
     }

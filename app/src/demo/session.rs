@@ -61,7 +61,7 @@ impl Session {
             scenes.push(run.scene.clone());
         }
         let scene = PandaScene::load(&assets, &run.scene).map_err(|e| CliError::usage(format!("--scene: {e}")))?;
-        let look = look_of(&assets, &scene, args.mesh_root.as_deref()).map_err(CliError::usage)?;
+        let look = look_of(&assets, &scene, args.view.mesh_root.as_deref()).map_err(CliError::usage)?;
         let mut setup = prepare(&run, bar, true)?;
         let controllers = std::mem::take(&mut setup.controllers);
         let stage = Stage::new(&setup.assets, &setup.scene, &setup.opts, controllers, look).map_err(panda_failed)?;
@@ -87,7 +87,7 @@ impl Session {
             frame_ms: 0.0,
             sim_time: 0.0,
         };
-        let size = (args.width, args.height);
+        let size = (args.view.width, args.view.height);
         let mut s = Session { args, run, stage, panel, size, setup, drag: None, cursor: (0.0, 0.0), script, script_next: 0, script_origin: (0.0, 0.0) };
         s.sync_human();
         Ok(s)
@@ -98,7 +98,7 @@ impl Session {
     fn rebuild(&mut self, keep: bool) -> Result<(), CliError> {
         let assets = self.setup.assets.clone();
         let scene = PandaScene::load(&assets, &self.panel.scene).map_err(|e| CliError::usage(format!("scene: {e}")))?;
-        let look = look_of(&assets, &scene, self.args.mesh_root.as_deref()).map_err(CliError::usage)?;
+        let look = look_of(&assets, &scene, self.args.view.mesh_root.as_deref()).map_err(CliError::usage)?;
         let camera = self.stage.camera;
         let controllers = if keep && scene.name == self.setup.scene.name {
             // The old loop is replaced below; its controllers move to the new one.
