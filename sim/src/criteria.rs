@@ -11,8 +11,9 @@
 //!   within 1 mm of a virtual wall);
 //! * detection of intention: the lag maximising the cross-correlation of the sensed
 //!   force with the setpoint's velocity (how soon the setpoint answers a push) [s];
-//! * performance: the time to complete 10 motions [s] (NaN when fewer were done) and
-//!   the RMS distance to the intent while dwelling [m];
+//! * performance: the time by which the robot has arrived (within 1 cm of the intent,
+//!   while the human dwells) at the end of 10 motions [s] (NaN when fewer were done),
+//!   and the RMS distance to the intent while dwelling [m];
 //! * naturalness (our composite; the paper asked it as one question): 1 / (1 + effort
 //!   RMS / 10 N + reversals per minute / 10 + overshoot / 1 cm), so 1 is effortless,
 //!   still and exact, and each term counts as much as 10 N of effort.
@@ -105,14 +106,27 @@ pub fn wall_contacts(x: &[f64], walls: Interval) -> u64 {
     count
 }
 
-/// The time at which the `n`-th motion of the intent ends (the `n`-th start of a dwell).
+/// How near the intent the robot must come for a motion to count as done [m].
+pub const ARRIVAL_M: f64 = 0.01;
+
+/// The time at which the robot completes its `n`-th motion: it comes within `ARRIVAL_M`
+/// of the intent while the human dwells there (a motion it never completes does not
+/// count). NaN when fewer were done.
 pub fn motions_done_at(rows: &[TraceRow], n: usize) -> f64 {
     let mut seen = 0;
-    for w in rows.windows(2) {
-        if w[1].dwelling && !w[0].dwelling {
+    let mut waiting = false;
+    for (i, r) in rows.iter().enumerate() {
+        if r.dwelling && (i == 0 || !rows[i - 1].dwelling) {
+            waiting = true;
+        }
+        if !r.dwelling {
+            waiting = false;
+        }
+        if waiting && (r.x - r.x_h).abs() < ARRIVAL_M {
+            waiting = false;
             seen += 1;
             if seen == n {
-                return w[1].t;
+                return r.t;
             }
         }
     }
@@ -215,10 +229,19 @@ mod tests {
     }
 
     #[test]
-    fn ten_motions_are_timed() {
+    fn ten_motions_are_timed_by_the_robot_s_arrival() {
         let dt = 0.1;
-        let rows: Vec<TraceRow> = (0..400).map(|i| row(i as f64 * dt, 0.0, 0.0, (i / 20) % 2 == 1)).collect();
-        // Dwells start at 2.0, 6.0, 10.0, ... s: the tenth at 38.0 s.
-        assert!((motions_done_at(&rows, 10) - 38.0).abs() < 1e-9);
+        // Dwells start at 2.0, 6.0, 10.0, ... s; the robot arrives 0.5 s into each.
+        let rows: Vec<TraceRow> = (0..400)
+            .map(|i| {
+                let dwelling = (i / 20) % 2 == 1;
+                let late = dwelling && i % 20 < 5;
+                row(i as f64 * dt, if late { 0.05 } else { 0.0 }, 0.0, dwelling)
+            })
+            .collect();
+        assert!((motions_done_at(&rows, 10) - 38.5).abs() < 1e-9, "{}", motions_done_at(&rows, 10));
+        // A robot that never arrives has done nothing.
+        let away: Vec<TraceRow> = rows.iter().map(|r| TraceRow { x: 0.05, ..*r }).collect();
+        assert!(motions_done_at(&away, 1).is_nan());
     }
 }
