@@ -228,6 +228,7 @@ impl ApplicationHandler for Demo {
             }
             WindowEvent::RedrawRequested => self.redraw(el),
             _ if consumed => Ok(()),
+            WindowEvent::MouseInput { .. } | WindowEvent::CursorMoved { .. } if self.session.as_ref().is_some_and(|s| s.scripted()) => Ok(()),
             WindowEvent::MouseInput { state, button, .. } => {
                 let Some(session) = self.session.as_mut() else { return };
                 match (button, state) {

@@ -255,6 +255,12 @@ impl Session {
         self.cursor
     }
 
+    /// Whether a drag script drives the mouse (the window's own pointer is then ignored,
+    /// so a pointer resting over the window cannot move the scripted drag).
+    pub fn scripted(&self) -> bool {
+        !self.script.is_empty()
+    }
+
     /// Advances the simulation by `wall_dt` wall seconds times the speed (none when
     /// paused), firing the drag script's entries at their simulated times; the scene
     /// restarts when its run ends.
