@@ -21,6 +21,16 @@ pub fn minimum_jerk(tau: f64) -> (f64, f64) {
     (s, ds)
 }
 
+/// `f` scaled down to length `max` when longer (a human's force limit).
+pub fn limit_norm(f: [f64; 3], max: f64) -> [f64; 3] {
+    let n = (f[0] * f[0] + f[1] * f[1] + f[2] * f[2]).sqrt();
+    if n > max {
+        f.map(|v| v * max / n)
+    } else {
+        f
+    }
+}
+
 /// One subject's parameters.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Subject {
@@ -226,11 +236,7 @@ impl ScriptedHuman {
         for i in 0..3 {
             f[i] = k * (intent.position[i] - xs[i]) + d * (intent.velocity[i] - vs[i]);
         }
-        let n = (f[0] * f[0] + f[1] * f[1] + f[2] * f[2]).sqrt();
-        if n > self.max_force {
-            f = f.map(|v| v * self.max_force / n);
-        }
-        (f, intent)
+        (limit_norm(f, self.max_force), intent)
     }
 }
 

@@ -143,6 +143,39 @@ impl Plant {
     }
 }
 
+/// The seed of subject `s` of a comparison seeded `seed` (the same in every mode).
+pub fn subject_seed(seed: u64, s: usize) -> u64 {
+    seed.wrapping_mul(1_000_003).wrapping_add(s as u64 + 1)
+}
+
+/// `f(k)` for every k in 0..n on `jobs` threads (default: one per core), each taking the
+/// next k as it is free; the results in the order of k, whatever the threads did. A
+/// progress bar labelled `what` counts them.
+pub fn parallel_map<T: Send>(n: usize, jobs: Option<u32>, what: &str, f: impl Fn(usize) -> T + Sync) -> Vec<T> {
+    let threads = jobs.map(|j| j as usize).unwrap_or_else(|| std::thread::available_parallelism().map_or(2, |p| p.get())).clamp(1, n.max(1));
+    // progress_bar hides totals of a second or less: size it as two units, then count.
+    let bar = progress_bar(2.0 * n as f64);
+    bar.set_length(n as u64);
+    bar.set_message(what.to_string());
+    let next = AtomicUsize::new(0);
+    let out: Mutex<Vec<Option<T>>> = Mutex::new((0..n).map(|_| None).collect());
+    std::thread::scope(|scope| {
+        for _ in 0..threads {
+            scope.spawn(|| loop {
+                let k = next.fetch_add(1, Ordering::SeqCst);
+                if k >= n {
+                    break;
+                }
+                let r = f(k);
+                out.lock().expect("results")[k] = Some(r);
+                bar.inc(1);
+            });
+        }
+    });
+    bar.finish_and_clear();
+    out.into_inner().expect("results").into_iter().map(|r| r.expect("every job ran")).collect()
+}
+
 pub fn compare(a: CompareArgs) -> Result<(), CliError> {
     if a.training {
         return training::training(&a);
@@ -165,35 +198,20 @@ pub fn compare(a: CompareArgs) -> Result<(), CliError> {
         let j = (rng.uniform() * (i + 1) as f64) as usize;
         jobs.swap(i, j.min(i));
     }
-    let threads = a.jobs.map(|j| j as usize).unwrap_or_else(|| std::thread::available_parallelism().map_or(2, |p| p.get())).min(jobs.len());
-    let bar = progress_bar(2.0 * jobs.len() as f64);
-    bar.set_message("compare");
-    bar.set_length(jobs.len() as u64);
-    let next = AtomicUsize::new(0);
-    let results: Mutex<Vec<Option<Result<RunResult, String>>>> = Mutex::new(vec![None; jobs.len()]);
     let walls = plant.walls();
-    std::thread::scope(|scope| {
-        for _ in 0..threads {
-            scope.spawn(|| loop {
-                let k = next.fetch_add(1, Ordering::SeqCst);
-                let Some(&(s, c)) = jobs.get(k) else { break };
-                let kind = ControllerKind::parse(CONTROLLERS[c]).expect("known controller");
-                let subject_seed = a.seed.wrapping_mul(1_000_003).wrapping_add(s as u64 + 1);
-                let r = plant.run(kind, subject_seed, a.pretrain_seconds, a.seconds).map(|(trace, params, dt)| RunResult {
-                    subject: s,
-                    controller: c,
-                    criteria: criteria(&trace, dt, walls),
-                    params,
-                    trace,
-                });
-                results.lock().expect("results")[k] = Some(r);
-                bar.inc(1);
-            });
-        }
+    let results = parallel_map(jobs.len(), a.jobs, "compare", |k| {
+        let (s, c) = jobs[k];
+        let kind = ControllerKind::parse(CONTROLLERS[c]).expect("known controller");
+        plant.run(kind, subject_seed(a.seed, s), a.pretrain_seconds, a.seconds).map(|(trace, params, dt)| RunResult {
+            subject: s,
+            controller: c,
+            criteria: criteria(&trace, dt, walls),
+            params,
+            trace,
+        })
     });
-    bar.finish_and_clear();
     let mut runs = Vec::with_capacity(jobs.len());
-    for r in results.into_inner().expect("results").into_iter().flatten() {
+    for r in results {
         runs.push(r.map_err(|e| CliError::io(format!("compare: {e}")))?);
     }
     runs.sort_by_key(|r| (r.subject, r.controller));

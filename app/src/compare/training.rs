@@ -7,9 +7,6 @@
 //! and the minutes until the naive controller's effort comes within 10 % of the
 //! pre-trained one's. Lab plant (the Panda's learning runs at 6.6x real time only).
 
-use std::sync::atomic::{AtomicUsize, Ordering};
-use std::sync::Mutex;
-
 use qlmpvic_control::Qlmpc;
 use qlmpvic_sim::criteria::{criteria, Criteria};
 use qlmpvic_sim::lab::{self, LabOptions, LabScene};
@@ -17,9 +14,8 @@ use serde_json::{json, Value};
 
 use super::figures::{both, TrainingCurve};
 use super::stats::mean_std;
-use super::CompareArgs;
+use super::{parallel_map, subject_seed, CompareArgs};
 use crate::output::{ensure_dir, write_atomic};
-use crate::run::progress_bar;
 use crate::CliError;
 
 /// Effort within this factor of the pre-trained controller's counts as caught up.
@@ -53,28 +49,8 @@ pub fn training(a: &CompareArgs) -> Result<(), CliError> {
     ensure_dir(&a.out)?;
     let n = a.subjects as usize;
     let minutes = (a.seconds / 60.0).ceil().max(1.0) as usize;
-    let bar = progress_bar(2.0 * n as f64);
-    bar.set_length(n as u64);
-    bar.set_message("training");
-    let next = AtomicUsize::new(0);
-    let out: Mutex<Vec<Option<SubjectTraining>>> = Mutex::new((0..n).map(|_| None).collect());
-    let threads = a.jobs.map(|j| j as usize).unwrap_or_else(|| std::thread::available_parallelism().map_or(2, |p| p.get())).min(n);
-    std::thread::scope(|scope| {
-        for _ in 0..threads {
-            scope.spawn(|| loop {
-                let k = next.fetch_add(1, Ordering::SeqCst);
-                if k >= n {
-                    break;
-                }
-                let seed = a.seed.wrapping_mul(1_000_003).wrapping_add(k as u64 + 1);
-                let r = one_subject(&scene, seed, minutes, a.pretrain_seconds);
-                out.lock().expect("results")[k] = Some(r);
-                bar.inc(1);
-            });
-        }
-    });
-    bar.finish_and_clear();
-    let subjects: Vec<SubjectTraining> = out.into_inner().expect("results").into_iter().flatten().collect();
+    let subjects: Vec<SubjectTraining> =
+        parallel_map(n, a.jobs, "training", |k| one_subject(&scene, subject_seed(a.seed, k), minutes, a.pretrain_seconds));
     let names: Vec<&str> = Criteria::default().named().iter().map(|c| c.0).collect();
     let num = |v: f64| if v.is_finite() { json!(v) } else { Value::Null };
     let curve: Vec<Value> = (0..minutes)

@@ -5,7 +5,7 @@
 
 use std::path::PathBuf;
 
-use glam::{Vec3, Vec4};
+use glam::Vec3;
 use indicatif::ProgressBar;
 use qlmpvic_sim::panda::closed_loop::HumanInput;
 use qlmpvic_sim::panda::scene::PandaScene;
@@ -192,11 +192,17 @@ impl Session {
         self.size.0 as f32 / self.size.1.max(1) as f32
     }
 
+    /// Where the hand body is in the world (the TCP if the robot has none).
+    fn hand(&self) -> Vec3 {
+        let v = self.stage.run.view();
+        let p = v.links.iter().find(|(n, _)| n == "panda_hand").map_or(v.tcp, |(_, p)| p.translation.vector.into());
+        Vec3::new(p[0] as f32, p[1] as f32, p[2] as f32)
+    }
+
     /// Where the hand is in the window [px], if in front of the camera.
     pub fn hand_on_screen(&self) -> Option<(f64, f64)> {
-        let v = self.stage.run.view();
-        let p = v.links.iter().find(|(n, _)| n == "panda_hand").map(|(_, p)| p.translation.vector).unwrap_or(nalgebra_tcp(&v.tcp));
-        let clip = self.stage.camera.view_proj(self.aspect()) * Vec4::new(p.x as f32, p.y as f32, p.z as f32, 1.0);
+        let p = self.hand();
+        let clip = self.stage.camera.view_proj(self.aspect()) * p.extend(1.0);
         if clip.w <= 0.0 {
             return None;
         }
@@ -229,9 +235,7 @@ impl Session {
         if ((hx - self.cursor.0).powi(2) + (hy - self.cursor.1).powi(2)).sqrt() > GRAB_RADIUS_PX {
             return false;
         }
-        let v = self.stage.run.view();
-        let hand = v.links.iter().find(|(n, _)| n == "panda_hand").map(|(_, p)| p.translation.vector).unwrap_or(nalgebra_tcp(&v.tcp));
-        let point = Vec3::new(hand.x as f32, hand.y as f32, hand.z as f32);
+        let point = self.hand();
         let normal = (self.stage.camera.eye() - self.stage.camera.target).normalize();
         // Grabbing at the hand's projection: the plane point is the hand itself.
         self.drag = Some(Drag { point, normal });
@@ -321,8 +325,4 @@ impl Session {
         write_panda_outputs(&run, &setup, &out, &json, &dir)?;
         Ok(dir)
     }
-}
-
-fn nalgebra_tcp(tcp: &[f64; 3]) -> qlmpvic_sim::nalgebra::Vector3<f64> {
-    qlmpvic_sim::nalgebra::Vector3::new(tcp[0], tcp[1], tcp[2])
 }

@@ -17,7 +17,7 @@ use super::deposition::{BeadPoint, Deposition};
 use super::kinematics::tool_pose;
 use super::plant::{ArmSample, Panda, PandaOptions, PandaRunOutput, REFLEX_TRACKING_RAD};
 use super::scene::{PandaScene, HAND_TCP_Z};
-use crate::human::{Intent, IntentPath, ScriptedHuman, Subject};
+use crate::human::{limit_norm, Intent, IntentPath, ScriptedHuman, Subject};
 use crate::metrics::{compute, TraceRow};
 use crate::sensor::ForceSensor;
 
@@ -247,9 +247,7 @@ impl<C: Controllers> ClosedLoop<C> {
             }
             HumanInput::Spring { anchor, stiffness, damping, max_force } => {
                 let f = [0, 1, 2].map(|i| stiffness * (anchor[i] - tcp[i]) - damping * tcp_vel[i]);
-                let n = (f[0] * f[0] + f[1] * f[1] + f[2] * f[2]).sqrt();
-                let scale = if n > max_force { max_force / n } else { 1.0 };
-                (f.map(|v| v * scale), Intent { position: anchor, velocity: [0.0; 3], dwelling: false, segment: 0, following: false })
+                (limit_norm(f, max_force), Intent { position: anchor, velocity: [0.0; 3], dwelling: false, segment: 0, following: false })
             }
         };
         let f_s = [0, 1, 2].map(|i| self.sensors[i].measure(f_h[i], dt));

@@ -226,7 +226,8 @@ impl PandaScene {
                 (Some(_), None) => {}
                 (None, Some("seam")) if seam_path.is_none() => return Err(format!("human.waypoints[{i}].along: the scene has no [seam]")),
                 (None, Some("seam")) => {
-                    let start = self.seam_tcp_path(self.tip_below_tcp())?.start();
+                    let tcp_path = self.seam_tcp_path(self.tip_below_tcp())?;
+                    let start = tcp_path.start();
                     let before = if i == 0 { Some(self.start.position) } else { self.human.waypoints[i - 1].position };
                     let gap = before.map_or(f64::INFINITY, |b| (0..3).map(|k| (b[k] - start[k]).powi(2)).sum::<f64>().sqrt());
                     if gap > 0.01 {
@@ -234,7 +235,7 @@ impl PandaScene {
                             "human.waypoints[{i}]: the seam starts (TCP {start:.3?}) {gap:.3} m from the waypoint before; put that waypoint there"
                         ));
                     }
-                    for p in self.seam_tcp_path(self.tip_below_tcp())?.points() {
+                    for p in tcp_path.points() {
                         if !w.contains(*p) {
                             return Err(format!("seam: the TCP path passes {p:.3?}, outside the walls"));
                         }
