@@ -208,12 +208,41 @@ pub struct ScriptedHuman {
     delay_steps: usize,
     /// The most force the human applies [N] (a delicate tool is not yanked); none by default.
     pub max_force: f64,
+    /// Visual correction (a precise task): see [`Aim`]; none by default.
+    pub aim: Option<Aim>,
+    /// The aim's current offset of the hand's target from the intent [m].
+    aim_offset: [f64; 3],
+    dt: f64,
+}
+
+/// A person placing a tool precisely looks at it and corrects: while dwelling at a
+/// waypoint or following a path, the hand's target x_h is moved by the integral of the
+/// (delayed) position error, `offset' = (intent - x) / time`, so a robot that stops short
+/// is pushed on until it gets there, at the price of more force. Between waypoints the
+/// offset decays with the same time constant; it is capped at `max_offset` and does not
+/// grow while the force is at the human's limit (no wind-up). Our model, not the paper's:
+/// its subjects did this by themselves.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Aim {
+    /// Time constant of the correction [s].
+    pub time: f64,
+    /// Largest offset [m].
+    pub max_offset: f64,
 }
 
 impl ScriptedHuman {
     pub fn new(subject: Subject, path: IntentPath, dt: f64) -> Self {
         let delay_steps = (subject.reaction_delay / dt).round().max(0.0) as usize;
-        ScriptedHuman { subject, path, history: std::collections::VecDeque::with_capacity(delay_steps + 2), delay_steps, max_force: f64::INFINITY }
+        ScriptedHuman {
+            subject,
+            path,
+            history: std::collections::VecDeque::with_capacity(delay_steps + 2),
+            delay_steps,
+            max_force: f64::INFINITY,
+            aim: None,
+            aim_offset: [0.0; 3],
+            dt,
+        }
     }
 
     /// Stiffness and damping after `t` seconds of work (fatigue), floored at 70 %.
@@ -232,11 +261,34 @@ impl ScriptedHuman {
         let (xs, vs) = self.history[0];
         let intent = self.path.at(t);
         let (k, d) = self.gains(t);
+        let o = self.aim_offset;
         let mut f = [0.0; 3];
         for i in 0..3 {
-            f[i] = k * (intent.position[i] - xs[i]) + d * (intent.velocity[i] - vs[i]);
+            f[i] = k * (intent.position[i] + o[i] - xs[i]) + d * (intent.velocity[i] - vs[i]);
         }
-        (limit_norm(f, self.max_force), intent)
+        let limited = limit_norm(f, self.max_force);
+        if let Some(aim) = self.aim {
+            let a = self.dt / aim.time.max(self.dt);
+            let saturated = limited != f;
+            for i in 0..3 {
+                let rate = if intent.dwelling || intent.following {
+                    if saturated { 0.0 } else { intent.position[i] - xs[i] }
+                } else {
+                    -o[i]
+                };
+                self.aim_offset[i] += a * rate;
+            }
+            let n = self.aim_offset.iter().map(|v| v * v).sum::<f64>().sqrt();
+            if n > aim.max_offset {
+                self.aim_offset = self.aim_offset.map(|v| v * aim.max_offset / n);
+            }
+        }
+        (limited, intent)
+    }
+
+    /// The aim's offset of the hand's target from the intent now [m].
+    pub fn aim_offset(&self) -> [f64; 3] {
+        self.aim_offset
     }
 }
 
@@ -308,5 +360,31 @@ mod tests {
         let a = Subject::sample(&Subject::default(), 3);
         assert_eq!(a, Subject::sample(&Subject::default(), 3));
         assert!(a != Subject::sample(&Subject::default(), 4));
+    }
+
+    #[test]
+    fn the_aim_pushes_a_robot_that_stops_short_on_to_the_target() {
+        let s = Subject { reaction_delay: 0.0, fatigue_per_min: 0.0, ..Subject::default() };
+        let wp = [Waypoint::new([0.0, 0.0, 0.1], 1e-3, 100.0)];
+        let path = IntentPath::new([0.0; 3], &wp, &s, false);
+        // A robot spring of 400 N/m at z = 0 against the human: it stops halfway without aim.
+        let settle = |aim: Option<Aim>| {
+            let mut h = ScriptedHuman::new(s, path.clone(), 1e-3);
+            h.aim = aim;
+            let mut z = 0.0;
+            for _ in 0..20000 {
+                let f = h.force(1.0, [0.0, 0.0, z], [0.0; 3]).0;
+                z = 0.5 * z + 0.5 * f[2] / 400.0;
+            }
+            (z, h.aim_offset()[2])
+        };
+        let (z0, o0) = settle(None);
+        assert!((z0 - 0.05).abs() < 1e-6 && o0 == 0.0, "{z0}");
+        let (z1, o1) = settle(Some(Aim { time: 0.5, max_offset: 0.2 }));
+        assert!((z1 - 0.1).abs() < 1e-3, "aimed hand at {z1}");
+        assert!((o1 - 0.1).abs() < 2e-3, "offset {o1}");
+        // Capped: a 3 cm offset leaves the hand at (0.1 + 0.03) / 2.
+        let (z2, _) = settle(Some(Aim { time: 0.5, max_offset: 0.03 }));
+        assert!((z2 - 0.065).abs() < 1e-3, "{z2}");
     }
 }

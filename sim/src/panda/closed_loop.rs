@@ -17,7 +17,10 @@ use super::deposition::{BeadPoint, Deposition};
 use super::kinematics::tool_pose;
 use super::plant::{ArmSample, Panda, PandaOptions, PandaRunOutput, REFLEX_TRACKING_RAD};
 use super::scene::{PandaScene, HAND_TCP_Z};
-use crate::human::{limit_norm, Intent, IntentPath, ScriptedHuman, Subject};
+use crate::human::{limit_norm, Aim, Intent, IntentPath, ScriptedHuman, Subject};
+
+/// The largest visual correction of a scene's operator [m] (`HumanSpec::aim_time`).
+pub const AIM_MAX_OFFSET: f64 = 0.05;
 use crate::metrics::{compute, TraceRow};
 use crate::sensor::ForceSensor;
 
@@ -124,6 +127,7 @@ impl<C: Controllers> ClosedLoop<C> {
         let cycle_time = path.duration();
         let mut human = ScriptedHuman::new(subject, path, opts.dt);
         human.max_force = scene.human.max_force.unwrap_or(f64::INFINITY);
+        human.aim = scene.human.aim_time.map(|time| Aim { time, max_offset: AIM_MAX_OFFSET });
         let sensors = (0..3).map(|i| ForceSensor::new(opts.sensor, opts.seed.wrapping_add(i))).collect();
         for c in controllers.borrow_mut().iter_mut() {
             c.begin_episode();

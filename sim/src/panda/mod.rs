@@ -4,6 +4,8 @@
 
 pub mod closed_loop;
 pub mod deposition;
+pub mod gear;
+pub mod gear_fit;
 pub mod kinematics;
 pub mod model;
 pub mod plant;

@@ -125,6 +125,10 @@ pub struct HumanSpec {
     /// The most force the operator applies [N] (on a delicate tool); unlimited if absent.
     #[serde(default)]
     pub max_force: Option<f64>,
+    /// The operator's visual correction time constant [s] (`human::Aim`, offset capped at
+    /// 5 cm) for a precise task; none if absent.
+    #[serde(default)]
+    pub aim_time: Option<f64>,
 }
 
 #[derive(Clone, Debug, Deserialize, PartialEq)]
