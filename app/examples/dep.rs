@@ -14,7 +14,7 @@ fn env(name: &str, d: f64) -> f64 {
 
 fn main() {
     let assets = Path::new(env!("CARGO_MANIFEST_DIR")).join("../assets");
-    let scene = PandaScene::load(&assets, "deposition").unwrap();
+    let scene = PandaScene::load(&assets, &std::env::var("QL_SCENE").unwrap_or("deposition".into())).unwrap();
     let seed = env("QL_SEED", 1.0) as u64;
     let mut controllers: Vec<Box<dyn HighLevelController>> = scene
         .axis_indices()
@@ -40,16 +40,16 @@ fn main() {
         let out = simulate(&assets, &scene, &o, &mut controllers, &mut |_| {}).unwrap();
         println!("pretrain: {:?}", out.task);
     }
-    let opts = PandaOptions { seconds: 31.0, seed, subject, ..PandaOptions::default() };
+    let opts = PandaOptions { seconds: env("QL_SECONDS", 31.0), seed, subject, ..PandaOptions::default() };
     let mut run = ClosedLoop::new(&assets, &scene, &opts, &mut controllers[..]).unwrap();
     while !run.done() {
         run.step().unwrap();
-        if run.steps_taken() % 500 == 0 {
+        if run.steps_taken() % env("QL_EVERY", 500.0) as u64 == 0 {
             let v = run.view();
             println!(
-                "t {:5.1} tcp [{:.4} {:.4} {:.4}] x_h [{:.4} {:.4} {:.4}] sp [{:.4} {:.4} {:.4}] zeta [{:.2} {:.2} {:.2}] f [{:5.1} {:5.1} {:5.1}]",
+                "t {:5.1} tcp [{:.4} {:.4} {:.4}] x_h [{:.4} {:.4} {:.4}] sp [{:.4} {:.4} {:.4}] zeta [{:.2} {:.2} {:.2}] fs [{:5.1} {:5.1} {:5.1}] gear {:?}",
                 v.t, v.tcp[0], v.tcp[1], v.tcp[2], v.intent[0], v.intent[1], v.intent[2], v.setpoint[0], v.setpoint[1], v.setpoint[2],
-                v.damping_ratio[0], v.damping_ratio[1], v.damping_ratio[2], v.f_h[0], v.f_h[1], v.f_h[2]
+                v.damping_ratio[0], v.damping_ratio[1], v.damping_ratio[2], v.f_sensed[0], v.f_sensed[1], v.f_sensed[2], v.gear.map(|g| [g.translation.x, g.translation.y, g.translation.z])
             );
         }
     }

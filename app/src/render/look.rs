@@ -10,7 +10,7 @@ use qlmpvic_sim::panda::closed_loop::LoopView;
 use qlmpvic_sim::panda::scene::PandaScene;
 use qlmpvic_sim::panda::visuals::{LinkVisual, Shape};
 
-use super::geometry::{Instance, MeshId, MeshSet, Primitives, Shading};
+use super::geometry::{Instance, MeshId, MeshSet, Primitives, Shading, Vertex};
 use super::mesh_file;
 
 /// Arrow length per newton of human force [m/N].
@@ -25,6 +25,10 @@ const WALL_EDGE: Vec4 = Vec4::new(0.30, 0.55, 0.95, 0.70);
 const PANEL: Vec4 = Vec4::new(0.55, 0.58, 0.62, 1.0);
 const SEAM: Vec4 = Vec4::new(1.0, 0.85, 0.15, 1.0);
 const BEAD: Vec4 = Vec4::new(0.92, 0.92, 0.88, 1.0);
+const GEAR: Vec4 = Vec4::new(0.82, 0.62, 0.22, 1.0);
+const SHAFT: Vec4 = Vec4::new(0.72, 0.74, 0.78, 1.0);
+const COLLAR: Vec4 = Vec4::new(0.45, 0.47, 0.50, 1.0);
+const FIXTURE: Vec4 = Vec4::new(0.22, 0.30, 0.40, 1.0);
 
 /// One drawable: a mesh and its instance data.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -70,6 +74,8 @@ pub struct Look {
     parts: Vec<Part>,
     statics: Vec<Item>,
     walls_translucent: Vec<Item>,
+    /// The gear-assembly's gear, generated from the scene's `[gear]`.
+    gear: Option<MeshId>,
 }
 
 pub fn mat4_of(p: &qlmpvic_sim::nalgebra::Isometry3<f64>) -> Mat4 {
@@ -144,7 +150,13 @@ impl Look {
         let walls_translucent = wall_items(scene, &prim);
         let mut statics = vec![floor];
         statics.extend(work_piece_items(scene, &prim));
-        Ok(Look { meshes, prim, parts, statics, walls_translucent })
+        statics.extend(shaft_items(scene, &prim));
+        let gear = scene.gear.as_ref().map(|g| {
+            let m = g.mesh();
+            let vs: Vec<Vertex> = m.positions.iter().zip(&m.normals).map(|(p, n)| Vertex { position: *p, normal: *n }).collect();
+            meshes.add(&vs, &m.indices)
+        });
+        Ok(Look { meshes, prim, parts, statics, walls_translucent, gear })
     }
 
     /// The drawables of the loop's state `view`.
@@ -186,6 +198,9 @@ impl Look {
         }
         if overlays.walls {
             list.translucent.extend_from_slice(&self.walls_translucent);
+        }
+        if let (Some(mesh), Some(pose)) = (self.gear, &view.gear) {
+            list.opaque.push(Item { mesh, instance: Instance::new(mat4_of(pose), lin(GEAR), Shading::Lit { specular: 0.7 }) });
         }
         // The bead: a flattened tube through the laid points, as wide as laid.
         for w in view.bead.windows(2) {
@@ -250,6 +265,27 @@ fn work_piece_items(scene: &PandaScene, prim: &Primitives) -> Vec<Item> {
         }
     }
     out
+}
+
+/// The gear-assembly's shaft on its collar on a fixture block down to the floor.
+fn shaft_items(scene: &PandaScene, prim: &Primitives) -> Vec<Item> {
+    let Some(shaft) = &scene.shaft else { return Vec::new() };
+    let b = Vec3::from_array(shaft.base.map(|x| x as f32));
+    let (r, len) = (shaft.diameter as f32 / 2.0, shaft.length as f32);
+    let (rc, hc) = (shaft.collar_diameter as f32 / 2.0, shaft.collar_height as f32);
+    let block = b.z - hc;
+    let lit = |m: Mat4, c: Vec4, spec: f32| Item { mesh: prim.cylinder, instance: Instance::new(m, lin(c), Shading::Lit { specular: spec }) };
+    let mut fixture = lit(
+        Mat4::from_translation(Vec3::new(b.x, b.y, block / 2.0)) * Mat4::from_scale(Vec3::new(0.09, 0.09, block)),
+        FIXTURE,
+        0.15,
+    );
+    fixture.mesh = prim.cube;
+    vec![
+        lit(Mat4::from_translation(b + Vec3::Z * (len / 2.0)) * Mat4::from_scale(Vec3::new(r, r, len)), SHAFT, 0.8),
+        lit(Mat4::from_translation(b - Vec3::Z * (hc / 2.0)) * Mat4::from_scale(Vec3::new(rc, rc, hc)), COLLAR, 0.5),
+        fixture,
+    ]
 }
 
 /// The translucent planes of the virtual walls along the controlled axes, and the box's

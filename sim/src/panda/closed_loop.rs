@@ -17,12 +17,14 @@ use super::deposition::{BeadPoint, Deposition};
 use super::kinematics::tool_pose;
 use super::plant::{ArmSample, Panda, PandaOptions, PandaRunOutput, REFLEX_TRACKING_RAD};
 use super::scene::{PandaScene, HAND_TCP_Z};
+use super::gear_fit::{GearFit, GripReaction};
+use super::world::FINGER_OPEN;
 use crate::human::{limit_norm, Aim, Intent, IntentPath, ScriptedHuman, Subject};
+use crate::metrics::{compute, TraceRow};
+use crate::sensor::ForceSensor;
 
 /// The largest visual correction of a scene's operator [m] (`HumanSpec::aim_time`).
 pub const AIM_MAX_OFFSET: f64 = 0.05;
-use crate::metrics::{compute, TraceRow};
-use crate::sensor::ForceSensor;
 
 /// What the renderer and the HUD read of the loop at one instant.
 #[derive(Clone, Debug)]
@@ -48,6 +50,8 @@ pub struct LoopView {
     pub dwelling: bool,
     /// The deposition's bead so far (empty in other scenes).
     pub bead: Vec<BeadPoint>,
+    /// The gear-assembly's gear (lower face centre, z along its axis) [m].
+    pub gear: Option<Isometry3<f64>>,
 }
 
 /// Who pushes the hand.
@@ -89,6 +93,7 @@ pub struct ClosedLoop<C: Controllers> {
     dwelling: bool,
     input: HumanInput,
     deposition: Option<Deposition>,
+    assembly: Option<Assembly>,
     /// The tool tip in the TCP frame, and where it was a step ago.
     tip_in_tcp: Vector3<f64>,
     tip: [f64; 3],
@@ -129,6 +134,8 @@ impl<C: Controllers> ClosedLoop<C> {
         human.max_force = scene.human.max_force.unwrap_or(f64::INFINITY);
         human.aim = scene.human.aim_time.map(|time| Aim { time, max_offset: AIM_MAX_OFFSET });
         let sensors = (0..3).map(|i| ForceSensor::new(opts.sensor, opts.seed.wrapping_add(i))).collect();
+        let mut panda = panda;
+        let assembly = Assembly::of(scene, &mut panda, opts.dt)?;
         for c in controllers.borrow_mut().iter_mut() {
             c.begin_episode();
         }
@@ -156,6 +163,7 @@ impl<C: Controllers> ClosedLoop<C> {
             dwelling: true,
             input: HumanInput::Scripted,
             deposition: Deposition::of(scene),
+            assembly,
             tip_in_tcp: scene.tool.tip.map_or(Vector3::zeros(), |t| Vector3::new(t[0], t[1], t[2] - HAND_TCP_Z)),
             tip: [p0.x, p0.y, p0.z],
             cycle_time,
@@ -254,7 +262,11 @@ impl<C: Controllers> ClosedLoop<C> {
                 (limit_norm(f, max_force), Intent { position: anchor, velocity: [0.0; 3], dwelling: false, segment: 0, following: false })
             }
         };
-        let f_s = [0, 1, 2].map(|i| self.sensors[i].measure(f_h[i], dt));
+        let contact = match self.assembly.as_mut() {
+            Some(a) => a.step(&tcp_pose, intent.segment, t, &mut self.panda),
+            None => [0.0; 3],
+        };
+        let f_s = [0, 1, 2].map(|i| self.sensors[i].measure(f_h[i] + contact[i], dt));
         (self.f_h, self.f_s, self.intent, self.dwelling) = (f_h, f_s, intent.position, intent.dwelling);
         if let Some(dep) = self.deposition.as_mut() {
             let tip = tcp_pose * Point3::from(self.tip_in_tcp);
@@ -288,6 +300,12 @@ impl<C: Controllers> ClosedLoop<C> {
             body.reset_forces(false);
             if self.opts.human_force_on_arm {
                 body.add_force(RVec::new(f_h[0] as f32, f_h[1] as f32, f_h[2] as f32), true);
+            }
+            if let Some(a) = &self.assembly {
+                let r = a.reaction;
+                let p = |x: [f64; 3]| RVec::new(x[0] as f32, x[1] as f32, x[2] as f32);
+                body.add_force_at_point(p(r.force), p(r.point), true);
+                body.add_torque(p(r.torque), true);
             }
             if self.gun_weight > 0.0 {
                 let com = body.mass_properties().world_com;
@@ -340,6 +358,7 @@ impl<C: Controllers> ClosedLoop<C> {
             axes: self.axes.clone(),
             dwelling: self.dwelling,
             bead: self.deposition.as_ref().map(|d| d.bead.clone()).unwrap_or_default(),
+            gear: self.assembly.as_ref().map(|a| a.fit.pose()),
         }
     }
 
@@ -358,6 +377,9 @@ impl<C: Controllers> ClosedLoop<C> {
             task.push(("cycle_time_s".into(), self.cycle_time));
             task.push(("task_complete".into(), if self.time() + 1e-9 >= self.cycle_time { 1.0 } else { 0.0 }));
         }
+        if let Some(a) = &self.assembly {
+            task = a.metrics(self.time());
+        }
         let out = PandaRunOutput {
             task,
             stats: self.controllers.borrow().iter().map(|c| c.stats()).collect(),
@@ -369,6 +391,76 @@ impl<C: Controllers> ClosedLoop<C> {
             wall_seconds: self.wall0.elapsed().as_secs_f64(),
         };
         Ok((out, self.controllers))
+    }
+}
+
+/// The gear-assembly's part of the loop: the contact world, when to let go, and what
+/// the task measures (run.json): `insertion_success` (1 when the gear ends seated, see
+/// [`GearFit::seated`]), `final_depth_error_m` (its lower face above the collar),
+/// `final_radial_error_m`, `cycle_time_s` (from the start until the gear first sat seated;
+/// the run's length when it never did) and `peak_contact_force_n` (the largest force the
+/// tared wrist sensor felt from the gear).
+struct Assembly {
+    fit: GearFit,
+    release_at: Option<usize>,
+    waypoints: usize,
+    pass: usize,
+    grip_opening: f64,
+    reaction: GripReaction,
+    seated_at: Option<f64>,
+    peak_contact: f64,
+}
+
+impl Assembly {
+    fn of(scene: &PandaScene, panda: &mut Panda, dt: f64) -> Result<Option<Self>, String> {
+        let (Some(gear), Some(shaft)) = (&scene.gear, &scene.shaft) else { return Ok(None) };
+        let tcp = panda.world.tool_pose();
+        let grip_opening = (gear.outer_diameter / 2.0).min(FINGER_OPEN);
+        panda.world.set_gripper(grip_opening);
+        Ok(Some(Assembly {
+            fit: GearFit::new(gear, shaft, &tcp, dt)?,
+            release_at: scene.release_waypoint(),
+            waypoints: scene.human.waypoints.len().max(1),
+            pass: 0,
+            grip_opening,
+            reaction: GripReaction::default(),
+            seated_at: None,
+            peak_contact: 0.0,
+        }))
+    }
+
+    /// One step at TCP pose `tcp` during intent segment `segment`; returns the contact
+    /// force the wrist sensor adds to the human's [N].
+    fn step(&mut self, tcp: &Isometry3<f64>, segment: usize, t: f64, panda: &mut Panda) -> [f64; 3] {
+        let (pass, idx) = (segment / self.waypoints, segment % self.waypoints);
+        if pass > self.pass {
+            self.pass = pass;
+            self.fit.regrip(tcp);
+            self.seated_at = None;
+            panda.world.set_gripper(self.grip_opening);
+        }
+        if self.fit.gripped() && self.release_at == Some(idx) {
+            self.fit.release();
+            panda.world.set_gripper(FINGER_OPEN);
+        }
+        self.reaction = self.fit.step(tcp);
+        let s = self.reaction.sensed;
+        self.peak_contact = self.peak_contact.max((s[0] * s[0] + s[1] * s[1] + s[2] * s[2]).sqrt());
+        if self.seated_at.is_none() && self.fit.seated() {
+            self.seated_at = Some(t);
+        }
+        s
+    }
+
+    fn metrics(&self, t_end: f64) -> Vec<(String, f64)> {
+        let f = &self.fit;
+        vec![
+            ("insertion_success".into(), if f.seated() { 1.0 } else { 0.0 }),
+            ("final_depth_error_m".into(), f.depth_error()),
+            ("final_radial_error_m".into(), f.radial_error()),
+            ("cycle_time_s".into(), self.seated_at.unwrap_or(t_end)),
+            ("peak_contact_force_n".into(), self.peak_contact),
+        ]
     }
 }
 

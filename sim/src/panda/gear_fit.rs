@@ -13,9 +13,10 @@
 //! 10 Nm/rad, critically damped (finger compliance and friction). Its reaction acts on the
 //! hand body of the arm's world. The wrist sensor sees that reaction less the gear's
 //! weight (tared with the gear in the hand, as one does): a jammed gear pushes back on the
-//! controller, a gear in free air does not. Opening the gripper removes the spring.
+//! controller, a gear in free air does not. Beyond `SLIP_FORCE`/`SLIP_TORQUE` the gear
+//! slips in the fingers (the grip moves). Opening the gripper removes the spring.
 
-use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
+use nalgebra::{Isometry3, Point3, Translation3, UnitQuaternion, Vector3};
 use rapier3d::prelude::*;
 
 use super::gear::{GearSpec, ShaftSpec};
@@ -25,20 +26,29 @@ pub const MM: f64 = 1000.0;
 /// Gripper spring: translation [N/m] and rotation [Nm/rad].
 pub const GRIP_STIFFNESS: f64 = 5000.0;
 pub const GRIP_ROT_STIFFNESS: f64 = 10.0;
+/// The most the fingers hold before the gear slips in them: force [N] (70 N grasp, two
+/// fingers, friction 0.3) and torque [Nm]. A slip moves the grip, not the force.
+pub const SLIP_FORCE: f64 = 40.0;
+pub const SLIP_TORQUE: f64 = 1.5;
 /// Contact wedges of the gear's rim.
 pub const WEDGES: usize = 32;
 /// Steel on steel, lightly oiled.
 pub const FRICTION: f32 = 0.2;
 /// The gear is at rest below this speed [m/s].
 pub const REST_SPEED: f64 = 0.005;
+/// Seated: within 2 mm of full depth (the criterion), the axes within 2 mm
+/// (a gear around the shaft cannot be further off than its clearance and a tilt).
+pub const SEATED_DEPTH: f64 = 0.002;
+pub const SEATED_RADIAL: f64 = 0.002;
 
 pub struct GearFit {
     world: PhysicsWorld,
     gear: RigidBodyHandle,
     /// The shaft's base (collar top centre) in the arm's world [m]: the contact world's origin.
     origin: Vector3<f64>,
-    /// The gear's frame in the TCP frame while gripped.
+    /// The gear's frame in the TCP frame while gripped (moved by slips), and as picked.
     in_tcp: Isometry3<f64>,
+    held: Isometry3<f64>,
     gripped: bool,
     mass: f64,
     inertia: f64,
@@ -115,6 +125,7 @@ impl GearFit {
             gear: gear_body,
             origin,
             in_tcp,
+            held: in_tcp,
             gripped: true,
             mass: gear.mass,
             inertia: gear.mass * (ro * ro + ri * ri) / 4.0,
@@ -125,6 +136,24 @@ impl GearFit {
 
     pub fn gripped(&self) -> bool {
         self.gripped
+    }
+
+    /// A new gear in the hand at `tcp` (pre-training's next pass picks one): placed
+    /// where the fingers hold it, at rest, gripped.
+    pub fn regrip(&mut self, tcp: &Isometry3<f64>) {
+        let body = &mut self.world.bodies[self.gear];
+        body.set_position(to_pose(&(tcp * self.held), &self.origin), true);
+        body.set_linvel(Vector::ZERO, true);
+        body.set_angvel(Vector::ZERO, true);
+        self.gripped = true;
+        self.last_target = None;
+        self.in_tcp = self.held;
+    }
+
+    /// Whether the gear sits at full depth around the shaft and at rest, let go: within
+    /// `SEATED_DEPTH` of the collar, its axis within `SEATED_RADIAL` of the shaft's.
+    pub fn seated(&self) -> bool {
+        !self.gripped && self.depth_error().abs() < SEATED_DEPTH && self.radial_error() < SEATED_RADIAL && self.speed() < REST_SPEED
     }
 
     /// Opens the gripper: the spring is gone from the next step on.
@@ -153,8 +182,20 @@ impl GearFit {
             self.last_target = Some(target);
             let (vg, wg) = (na(body.linvel()) / MM, na(body.angvel()));
             let d = 2.0 * (GRIP_STIFFNESS * self.mass).sqrt();
-            let f = GRIP_STIFFNESS * (target.translation.vector - pose.translation.vector) + d * (vt - vg);
-            let err = (target.rotation * pose.rotation.inverse()).scaled_axis();
+            let mut e = target.translation.vector - pose.translation.vector;
+            if GRIP_STIFFNESS * e.norm() > SLIP_FORCE {
+                // Slip: the fingers now hold the gear where the spring pulls with SLIP_FORCE.
+                e *= SLIP_FORCE / (GRIP_STIFFNESS * e.norm());
+                let held = tcp.inverse() * Point3::from(pose.translation.vector + e);
+                self.in_tcp.translation.vector = held.coords;
+            }
+            let f = GRIP_STIFFNESS * e + d * (vt - vg);
+            let mut err = (target.rotation * pose.rotation.inverse()).scaled_axis();
+            if GRIP_ROT_STIFFNESS * err.norm() > SLIP_TORQUE {
+                err *= SLIP_TORQUE / (GRIP_ROT_STIFFNESS * err.norm());
+                let held = UnitQuaternion::from_scaled_axis(err) * pose.rotation;
+                self.in_tcp.rotation = tcp.rotation.inverse() * held;
+            }
             let dr = 2.0 * (GRIP_ROT_STIFFNESS * self.inertia).sqrt();
             let tau = GRIP_ROT_STIFFNESS * err + dr * (wt - wg);
             body.add_force(v(f * MM), true);
@@ -267,7 +308,7 @@ mod tests {
         // it tips off (and is nowhere near full depth).
         let (fit, peak, held_at) = insert(0.01);
         assert!(held_at > 0.012, "10 mm off: held {held_at} above full depth");
-        assert!(peak > 5.0, "jam force {peak}");
+        assert!(peak > 5.0 && peak < SLIP_FORCE + 5.0, "jam force {peak}");
         assert!(fit.depth_error().abs() > 0.002 || fit.radial_error() > 0.005);
     }
 

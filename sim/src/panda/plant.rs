@@ -250,4 +250,37 @@ mod tests {
         assert!(lag(&out) < 3e-3 && lag(&sensor_only) < 3e-3, "{} {}", lag(&out), lag(&sensor_only));
         assert!(out.arm != sensor_only.arm, "the force on the arm changed nothing");
     }
+
+    fn task(out: &PandaRunOutput, key: &str) -> f64 {
+        out.task.iter().find(|(k, _)| k == key).map(|(_, v)| *v).unwrap_or_else(|| panic!("no {key} in {:?}", out.task))
+    }
+
+    #[test]
+    fn the_gear_goes_onto_the_shaft_for_three_subjects_and_a_10_mm_misaligned_push_jams() {
+        let scene = PandaScene::load(&assets(), "gear-assembly").unwrap();
+        let opts = PandaOptions { seconds: 18.0, ..PandaOptions::default() };
+        for seed in 0..3 {
+            let mut c = fixed_for(&scene, seed);
+            let out = simulate(&assets(), &scene, &PandaOptions { seed, ..opts.clone() }, &mut c, &mut |_| {}).unwrap();
+            assert_eq!(task(&out, "insertion_success"), 1.0, "seed {seed}: {:?}", out.task);
+            assert!(task(&out, "final_depth_error_m").abs() < 0.002 && task(&out, "final_radial_error_m") < 0.002, "{:?}", out.task);
+            assert!(task(&out, "cycle_time_s") < 13.0 && task(&out, "peak_contact_force_n") > 1.0, "{:?}", out.task);
+        }
+        // The test-only misalignment: every waypoint over the shaft 10 mm off along x.
+        let mut off = scene.clone();
+        for w in off.human.waypoints.iter_mut().take(3) {
+            if let Some(p) = w.position.as_mut() {
+                p[0] += 0.01;
+            }
+        }
+        let mut c = fixed_for(&off, 0);
+        match simulate(&assets(), &off, &PandaOptions { seed: 0, ..opts.clone() }, &mut c, &mut |_| {}) {
+            // Jammed on the shaft's top, the push loads the wrist past its torque limit.
+            Err(e) => assert!(e.contains("reflex"), "{e}"),
+            Ok(out) => {
+                assert_eq!(task(&out, "insertion_success"), 0.0, "{:?}", out.task);
+                assert!(task(&out, "final_depth_error_m").abs() > 0.005, "{:?}", out.task);
+            }
+        }
+    }
 }

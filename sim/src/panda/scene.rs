@@ -10,6 +10,8 @@ use serde::Deserialize;
 use crate::human::Waypoint;
 use crate::polyline::Polyline;
 
+pub use super::gear::{GearSpec, ShaftSpec};
+
 /// The TCP's offset along the panda_hand z axis [m] (franka_description, our URDF).
 pub const HAND_TCP_Z: f64 = 0.1034;
 
@@ -69,6 +71,9 @@ pub struct WaypointSpec {
     pub along: Option<String>,
     pub move_time: f64,
     pub dwell: f64,
+    /// Open the gripper as this move begins (the gear-assembly's release).
+    #[serde(default)]
+    pub release: bool,
 }
 
 /// A work piece: a box whose top surface is centred at `top_centre` [m].
@@ -162,10 +167,15 @@ pub struct PandaScene {
     pub panel: Option<PanelSpec>,
     #[serde(default)]
     pub seam: Option<SeamSpec>,
+    /// The gear the hand holds and the shaft it goes onto (gear-assembly).
+    #[serde(default)]
+    pub gear: Option<GearSpec>,
+    #[serde(default)]
+    pub shaft: Option<ShaftSpec>,
 }
 
 impl PandaScene {
-    pub const NAMES: [&'static str; 3] = ["lift", "sealing-gun", "deposition"];
+    pub const NAMES: [&'static str; 4] = ["lift", "sealing-gun", "deposition", "gear-assembly"];
 
     /// The file of a built-in scene.
     pub fn path_of(assets: &Path, name: &str) -> PathBuf {
@@ -249,6 +259,15 @@ impl PandaScene {
                 (None, None) => return Err(format!("human.waypoints[{i}]: needs `position` or `along`")),
                 (Some(_), Some(_)) => return Err(format!("human.waypoints[{i}]: `position` and `along` exclude each other")),
             }
+        }
+        match (&self.gear, &self.shaft) {
+            (Some(g), Some(s)) => g.check(s)?,
+            (None, None) => {}
+            _ => return Err("gear and shaft: a [gear] needs a [shaft] and a [shaft] a [gear]".into()),
+        }
+        let releases = self.human.waypoints.iter().filter(|w| w.release).count();
+        if releases > 1 || (releases == 1 && self.gear.is_none()) {
+            return Err("human.waypoints: `release` opens the gripper on a [gear], once".into());
         }
         let axes = self.axis_indices()?;
         if axes.is_empty() {
@@ -346,6 +365,11 @@ impl PandaScene {
         self.tool.tip.map_or(0.0, |t| t[2] - HAND_TCP_Z)
     }
 
+    /// Index of the waypoint whose move opens the gripper.
+    pub fn release_waypoint(&self) -> Option<usize> {
+        self.human.waypoints.iter().position(|w| w.release)
+    }
+
     /// The human's waypoints for a scene without a seam.
     pub fn waypoints(&self) -> Vec<Waypoint> {
         self.waypoints_with(0.0)
@@ -377,6 +401,9 @@ mod tests {
         let tcp = dep.seam_tcp_path(dep.tip_below_tcp()).unwrap();
         assert!((tcp.start()[2] - (0.10 + 0.003 + 0.32 - HAND_TCP_Z)).abs() < 1e-12);
         assert!(dep.waypoints_with(dep.tip_below_tcp())[1].via.is_some());
+        let gear = PandaScene::load(&assets(), "gear-assembly").unwrap();
+        assert_eq!(gear.release_waypoint(), Some(2));
+        assert_eq!(gear.gear.as_ref().unwrap().teeth, 20);
     }
 
     #[test]
@@ -401,6 +428,13 @@ mod tests {
         assert!(e.contains("tool.tip"), "{e}");
         let e = bad_dep("position = [0.40, -0.14, 0.3196]", "position = [0.40, -0.10, 0.3196]");
         assert!(e.contains("human.waypoints[1]") && e.contains("seam starts"), "{e}");
+        let gear = std::fs::read_to_string(PandaScene::path_of(&assets(), "gear-assembly")).unwrap();
+        let e = PandaScene::parse(&gear.replacen("bore_diameter = 0.020", "bore_diameter = 0.018", 1)).unwrap_err();
+        assert!(e.contains("gear.bore_diameter") && e.contains("shaft.diameter"), "{e}");
+        let e = PandaScene::parse(&gear.replacen("[shaft]", "[shaft_]", 1)).unwrap_err();
+        assert!(e.contains("shaft"), "{e}");
+        let e = PandaScene::parse(&good.replacen("move_time = 2.5", "move_time = 2.5, release = true", 1)).unwrap_err();
+        assert!(e.contains("release"), "{e}");
         let e = PandaScene::parse(&good.replacen("{ position = [0.40, 0.0, 0.68]", "{ along = \"seam\"", 1)).unwrap_err();
         assert!(e.contains("no [seam]"), "{e}");
         let e = PandaScene::load(&assets(), "nope").unwrap_err();
