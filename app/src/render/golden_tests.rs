@@ -1,4 +1,4 @@
-//! Screenshot regression: the lift and sealing-gun scenes and the deposition use-case at
+//! Screenshot regression: the lift and sealing-gun scenes and the two use-cases at
 //! fixed simulated times against tests/golden/*.png.
 //!
 //! Re-bless after an intended change of the picture:
@@ -15,7 +15,9 @@ use crate::render_cmd::write_png;
 const SIZE: (u32, u32) = (480, 270);
 const SHOTS: [(&str, f64); 2] = [("lift", 2.0), ("sealing-gun", 3.0)];
 /// The deposition use-case before, during and after the seam (bead growing).
-const USE_CASE_SHOTS: [(&str, f64); 3] = [("deposition", 2.0), ("deposition", 12.0), ("deposition", 24.0)];
+/// The gear-assembly over the shaft, pushed on, let go.
+const USE_CASE_SHOTS: [(&str, f64); 6] =
+    [("deposition", 2.0), ("deposition", 12.0), ("deposition", 24.0), ("gear-assembly", 5.0), ("gear-assembly", 8.5), ("gear-assembly", 12.0)];
 
 fn root() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("..")
@@ -57,7 +59,7 @@ fn report(name: &str, actual: &[u8], diff: &[u8], c: &Comparison) -> String {
 }
 
 #[test]
-fn golden_lift_sealing_gun_and_deposition_match() {
+fn golden_lift_sealing_gun_deposition_and_gear_assembly_match() {
     let gpu = gpu();
     let bless = std::env::var_os("QLMPVIC_BLESS").is_some();
     let mut failures = Vec::new();
