@@ -21,7 +21,8 @@ pub struct RunArgs {
     #[arg(long, default_value = "panda")]
     pub plant: String,
     /// Scene: `lift` (the paper's scenario i); on the panda also `sealing-gun`
-    /// (scenario ii) or a scene file (.toml, see assets/scenes/).
+    /// (scenario ii), the use-cases `deposition` and `gear-assembly`, or a scene file
+    /// (.toml, see assets/scenes/).
     #[arg(long, default_value = "lift")]
     pub scene: String,
     /// Panda: do not apply the human's force to the hand body in rapier (it then only
