@@ -297,7 +297,9 @@ impl<C: Controllers> ClosedLoop<C> {
         self.panda.command(&mut self.q_cmd, &self.adm.pose, &self.max_step);
         {
             let body = &mut self.panda.world.world.bodies[self.hand];
+            // Both: rapier keeps user torques (add_force_at_point's too) until reset.
             body.reset_forces(false);
+            body.reset_torques(false);
             if self.opts.human_force_on_arm {
                 body.add_force(RVec::new(f_h[0] as f32, f_h[1] as f32, f_h[2] as f32), true);
             }
@@ -398,8 +400,10 @@ impl<C: Controllers> ClosedLoop<C> {
 /// the task measures (run.json): `insertion_success` (1 when the gear ends seated, see
 /// [`GearFit::seated`]), `final_depth_error_m` (its lower face above the collar),
 /// `final_radial_error_m`, `cycle_time_s` (from the start until the gear first sat seated;
-/// the run's length when it never did) and `peak_contact_force_n` (the largest force the
-/// tared wrist sensor felt from the gear).
+/// the run's length when it never did), `peak_contact_force_n` (the largest force the
+/// tared wrist sensor felt from the gear) and `released_depth_error_m` (how far above full
+/// depth the gear was when the gripper opened: about the face width when it jammed on the
+/// shaft's top; NaN before the release).
 struct Assembly {
     fit: GearFit,
     release_at: Option<usize>,
@@ -409,6 +413,7 @@ struct Assembly {
     reaction: GripReaction,
     seated_at: Option<f64>,
     peak_contact: f64,
+    held_depth: Option<f64>,
 }
 
 impl Assembly {
@@ -426,6 +431,7 @@ impl Assembly {
             reaction: GripReaction::default(),
             seated_at: None,
             peak_contact: 0.0,
+            held_depth: None,
         }))
     }
 
@@ -440,6 +446,7 @@ impl Assembly {
             panda.world.set_gripper(self.grip_opening);
         }
         if self.fit.gripped() && self.release_at == Some(idx) {
+            self.held_depth = Some(self.fit.depth_error());
             self.fit.release();
             panda.world.set_gripper(FINGER_OPEN);
         }
@@ -460,6 +467,7 @@ impl Assembly {
             ("final_radial_error_m".into(), f.radial_error()),
             ("cycle_time_s".into(), self.seated_at.unwrap_or(t_end)),
             ("peak_contact_force_n".into(), self.peak_contact),
+            ("released_depth_error_m".into(), self.held_depth.unwrap_or(f64::NAN)),
         ]
     }
 }

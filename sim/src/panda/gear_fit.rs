@@ -189,7 +189,8 @@ impl GearFit {
                 let held = tcp.inverse() * Point3::from(pose.translation.vector + e);
                 self.in_tcp.translation.vector = held.coords;
             }
-            let f = GRIP_STIFFNESS * e + d * (vt - vg);
+            // The fingers pass no more than the slip limits, damping included.
+            let f = clamp_norm(GRIP_STIFFNESS * e + d * (vt - vg), SLIP_FORCE);
             let mut err = (target.rotation * pose.rotation.inverse()).scaled_axis();
             if GRIP_ROT_STIFFNESS * err.norm() > SLIP_TORQUE {
                 err *= SLIP_TORQUE / (GRIP_ROT_STIFFNESS * err.norm());
@@ -197,7 +198,7 @@ impl GearFit {
                 self.in_tcp.rotation = tcp.rotation.inverse() * held;
             }
             let dr = 2.0 * (GRIP_ROT_STIFFNESS * self.inertia).sqrt();
-            let tau = GRIP_ROT_STIFFNESS * err + dr * (wt - wg);
+            let tau = clamp_norm(GRIP_ROT_STIFFNESS * err + dr * (wt - wg), SLIP_TORQUE);
             body.add_force(v(f * MM), true);
             body.add_torque(v(tau * MM * MM), true);
             let weight = Vector3::new(0.0, 0.0, -9.81 * self.mass);
@@ -251,6 +252,15 @@ pub struct GripReaction {
     pub point: [f64; 3],
     pub torque: [f64; 3],
     pub sensed: [f64; 3],
+}
+
+fn clamp_norm(x: Vector3<f64>, max: f64) -> Vector3<f64> {
+    let n = x.norm();
+    if n > max {
+        x * (max / n)
+    } else {
+        x
+    }
 }
 
 fn to_pose(p: &Isometry3<f64>, origin: &Vector3<f64>) -> Pose {

@@ -274,13 +274,11 @@ mod tests {
             }
         }
         let mut c = fixed_for(&off, 0);
-        match simulate(&assets(), &off, &PandaOptions { seed: 0, ..opts.clone() }, &mut c, &mut |_| {}) {
-            // Jammed on the shaft's top, the push loads the wrist past its torque limit.
-            Err(e) => assert!(e.contains("reflex"), "{e}"),
-            Ok(out) => {
-                assert_eq!(task(&out, "insertion_success"), 0.0, "{:?}", out.task);
-                assert!(task(&out, "final_depth_error_m").abs() > 0.005, "{:?}", out.task);
-            }
-        }
+        let out = simulate(&assets(), &off, &PandaOptions { seed: 0, ..opts.clone() }, &mut c, &mut |_| {}).unwrap();
+        assert_eq!(task(&out, "insertion_success"), 0.0, "{:?}", out.task);
+        // When the gripper opened the gear sat on the shaft's top, not around it.
+        let held = task(&out, "released_depth_error_m");
+        assert!(held > 0.01, "released {held} m above full depth: {:?}", out.task);
+        assert!(task(&out, "peak_contact_force_n") > 10.0, "{:?}", out.task);
     }
 }
