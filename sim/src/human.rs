@@ -215,13 +215,14 @@ pub struct ScriptedHuman {
     dt: f64,
 }
 
-/// A person placing a tool precisely looks at it and corrects: while dwelling at a
-/// waypoint or following a path, the hand's target x_h is moved by the integral of the
-/// (delayed) position error, `offset' = (intent - x) / time`, so a robot that stops short
-/// is pushed on until it gets there, at the price of more force. Between waypoints the
-/// offset decays with the same time constant; it is capped at `max_offset` and does not
-/// grow while the force is at the human's limit (no wind-up). Our model, not the paper's:
-/// its subjects did this by themselves.
+/// A person placing a tool precisely looks at it and corrects: the hand's target x_h is
+/// moved by the integral of the (delayed) position error, `offset' = (intent - x) / time`,
+/// so a robot that stops short is pushed on until it gets there, at the price of more
+/// force. While the intent moves only the cross-track error is integrated (pushing a gear
+/// down, the person keeps it over the shaft) and the offset's along-track part decays
+/// with the same time constant (lagging a moving intent is the person's own timing). The
+/// offset is capped at `max_offset` and does not grow while the force is at the human's
+/// limit (no wind-up). Our model, not the paper's: its subjects did this by themselves.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Aim {
     /// Time constant of the correction [s].
@@ -270,13 +271,21 @@ impl ScriptedHuman {
         if let Some(aim) = self.aim {
             let a = self.dt / aim.time.max(self.dt);
             let saturated = limited != f;
-            for i in 0..3 {
-                let rate = if intent.dwelling || intent.following {
-                    if saturated { 0.0 } else { intent.position[i] - xs[i] }
-                } else {
-                    -o[i]
-                };
-                self.aim_offset[i] += a * rate;
+            let e = [0, 1, 2].map(|i| intent.position[i] - xs[i]);
+            let speed = intent.velocity.iter().map(|v| v * v).sum::<f64>().sqrt();
+            if intent.dwelling || speed < 1e-6 {
+                if !saturated {
+                    (0..3).for_each(|i| self.aim_offset[i] += a * e[i]);
+                }
+            } else {
+                // Moving: the cross-track error is corrected, the along-track part of the
+                // offset decays (the lag behind a moving intent is the person's timing).
+                let u = intent.velocity.map(|v| v / speed);
+                let (e_along, o_along) = ((0..3).map(|i| e[i] * u[i]).sum::<f64>(), (0..3).map(|i| o[i] * u[i]).sum::<f64>());
+                for i in 0..3 {
+                    let cross = if saturated { 0.0 } else { e[i] - e_along * u[i] };
+                    self.aim_offset[i] += a * (cross - o_along * u[i]);
+                }
             }
             let n = self.aim_offset.iter().map(|v| v * v).sum::<f64>().sqrt();
             if n > aim.max_offset {
@@ -383,6 +392,18 @@ mod tests {
         let (z1, o1) = settle(Some(Aim { time: 0.5, max_offset: 0.2 }));
         assert!((z1 - 0.1).abs() < 1e-3, "aimed hand at {z1}");
         assert!((o1 - 0.1).abs() < 2e-3, "offset {o1}");
+        // While the intent moves along z, a sideways error is corrected, the lag is not.
+        let wp = [Waypoint::new([0.0, 0.0, 1.0], 100.0, 0.0)];
+        let mut h = ScriptedHuman::new(s, IntentPath::new([0.0; 3], &wp, &s, false), 1e-3);
+        h.aim = Some(Aim { time: 0.5, max_offset: 0.2 });
+        for k in 0..3000 {
+            let t = 40.0 + k as f64 * 1e-3;
+            let z = h.path.at(t).position[2] - 0.01;
+            h.force(t, [0.005, 0.0, z], [0.0; 3]);
+        }
+        let o = h.aim_offset();
+        // (the test robot does not respond: the sideways offset keeps growing, 5 mm / 0.5 s)
+        assert!((o[0] + 0.03).abs() < 1e-3 && o[2].abs() < 1e-3, "{o:?}");
         // Capped: a 3 cm offset leaves the hand at (0.1 + 0.03) / 2.
         let (z2, _) = settle(Some(Aim { time: 0.5, max_offset: 0.03 }));
         assert!((z2 - 0.065).abs() < 1e-3, "{z2}");
