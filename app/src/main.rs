@@ -11,7 +11,7 @@ mod run;
 mod run_panda;
 mod train;
 
-use clap::{Parser, Subcommand};
+use clap::{CommandFactory, FromArgMatches, Parser, Subcommand};
 
 /// A failure the user can act on: one line, and the exit code (2 for bad input).
 #[derive(Debug)]
@@ -55,6 +55,8 @@ enum Command {
     /// Pack the controller as FMI 2.0 and 3.0 co-simulation FMUs (with trained weights).
     Fmu(fmu::FmuArgs),
     /// Simulate a Panda scene and draw it offscreen: frame_NNNNN.png, run.json, trace.csv.
+    /// With no --scene: both use-cases (gear-assembly, deposition), each after 120 s of
+    /// pre-training, into out/<use-case>/.
     Render(render_cmd::RenderArgs),
     /// Compare qlmpvic, mbrlc and fixed on simulated subjects: results.json, report.md/.html, figures.
     Compare(compare::CompareArgs),
@@ -70,7 +72,8 @@ fn main() {
         .with_env_filter(tracing_subscriber::EnvFilter::try_from_env("QLMPVIC_LOG").unwrap_or_else(|_| "warn".into()))
         .with_writer(std::io::stderr)
         .init();
-    let cli = match Cli::try_parse() {
+    let parsed = Cli::command().try_get_matches().and_then(|m| Cli::from_arg_matches(&m).map(|c| (c, m)));
+    let (cli, matches) = match parsed {
         Ok(c) => c,
         Err(e) if !e.use_stderr() => e.exit(),
         Err(e) => {
@@ -85,7 +88,13 @@ fn main() {
         Command::Run(a) => run::run(a),
         Command::Bench(a) => bench::bench(a),
         Command::Fmu(a) => fmu::fmu(a),
-        Command::Render(a) => render_cmd::render(a),
+        Command::Render(a) => {
+            let given = |id: &str| {
+                matches.subcommand_matches("render").and_then(|m| m.value_source(id)) == Some(clap::parser::ValueSource::CommandLine)
+            };
+            let defaults = render_cmd::Given { scene: given("scene"), seconds: given("seconds"), pretrain: given("pretrain_seconds"), out: given("out") };
+            render_cmd::render_main(a, defaults)
+        }
         Command::Demo(a) => demo::demo(a),
         Command::Train(a) => train::train(a),
         Command::Compare(a) => compare::compare(a),

@@ -137,6 +137,47 @@ impl Encoders {
     }
 }
 
+/// Which of the run's options the user gave (the rest take the use-cases' defaults when
+/// no scene is named).
+#[derive(Clone, Copy, Debug, Default)]
+pub struct Given {
+    pub scene: bool,
+    pub seconds: bool,
+    pub pretrain: bool,
+    pub out: bool,
+}
+
+/// The main job: the two use-cases of the paper's section 3.6, each (scene, simulated
+/// seconds of the measured run: its whole task and a moment after).
+pub const USE_CASES: [(&str, f64); 2] = [("gear-assembly", 20.0), ("deposition", 32.0)];
+/// Pre-training before each use-case's render [s]: the paper pre-trains in simulation;
+/// 120 s is what the use-case tests use.
+pub const USE_CASE_PRETRAIN_S: f64 = 120.0;
+
+/// `qlmpvic render`: one scene, or with no `--scene` both use-cases, each after
+/// `USE_CASE_PRETRAIN_S` of learning on its own task, into `out/<use-case>/`.
+pub fn render_main(a: RenderArgs, given: Given) -> Result<(), CliError> {
+    if given.scene {
+        return render(a);
+    }
+    for (scene, seconds) in USE_CASES {
+        let mut b = a.clone();
+        b.run.scene = scene.to_string();
+        if !given.seconds {
+            b.run.seconds = seconds;
+        }
+        if !given.pretrain {
+            b.run.pretrain_seconds = USE_CASE_PRETRAIN_S;
+        }
+        if !given.out {
+            b.run.out = PathBuf::from("out");
+        }
+        eprintln!("use-case {scene}: {} s of pre-training, {} s rendered", b.run.pretrain_seconds, b.run.seconds);
+        render(b)?;
+    }
+    Ok(())
+}
+
 pub fn render(a: RenderArgs) -> Result<(), CliError> {
     if a.run.plant != "panda" {
         return Err(CliError::usage(format!("--plant {}: render draws the Panda only", a.run.plant)));

@@ -154,7 +154,7 @@ fn run_with_the_fmu_gives_the_same_trace_as_in_process() {
 #[test]
 fn render_with_the_fmu_draws_the_same_run_as_in_process() {
     let b = built();
-    let common = ["render", "--seconds", "2", "--seed", "5", "--fps", "4", "--width", "160", "--height", "90"];
+    let common = ["render", "--scene", "lift", "--seconds", "2", "--seed", "5", "--fps", "4", "--width", "160", "--height", "90"];
     let direct = b.dir.join("render-direct");
     run_ok(qlmpvic().args(common).arg("--weights").arg(&b.weights).arg("--out").arg(&direct));
     let via = b.dir.join("render-fmu");

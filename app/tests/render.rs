@@ -15,8 +15,10 @@ fn tmpdir(name: &str) -> PathBuf {
 }
 
 fn render(out: &Path, extra: &[&str]) -> std::process::Output {
+    let scene: &[&str] = if extra.contains(&"--scene") { &[] } else { &["--scene", "lift"] };
     qlmpvic()
         .args(["render", "--controller", "fixed", "--seconds", "1", "--fps", "6", "--width", "160", "--height", "90", "--seed", "3"])
+        .args(scene)
         .args(extra)
         .arg("--out")
         .arg(out)
@@ -67,6 +69,31 @@ fn render_writes_whole_frames_run_json_and_trace_and_resumes() {
 }
 
 #[test]
+fn render_with_no_scene_draws_both_use_cases_after_pre_training() {
+    let out = tmpdir("use-cases");
+    // What `qlmpvic render` does with no arguments, shortened (the real one: 120 s of
+    // pre-training, 20 and 32 s at 1280x720).
+    let st = qlmpvic()
+        .args(["render", "--seconds", "0.5", "--pretrain-seconds", "1", "--fps", "4", "--width", "96", "--height", "54"])
+        .arg("--out")
+        .arg(&out)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&st.stderr);
+    assert!(st.status.success(), "{err}");
+    for scene in ["gear-assembly", "deposition"] {
+        assert!(err.contains(&format!("use-case {scene}: 1 s of pre-training")), "{err}");
+        let dir = out.join(scene);
+        assert!(dir.join("frame_00001.png").is_file() && !dir.join("frame_00002.png").exists(), "{scene}");
+        let json: serde_json::Value = serde_json::from_slice(&std::fs::read(dir.join("run.json")).unwrap()).unwrap();
+        assert_eq!((json["scene"].as_str(), json["controller"].as_str(), json["pretrain_seconds"].as_f64()), (Some(scene), Some("qlmpvic"), Some(1.0)));
+    }
+    let gear: serde_json::Value = serde_json::from_slice(&std::fs::read(out.join("gear-assembly/run.json")).unwrap()).unwrap();
+    assert!(gear["insertion_success"].is_number() && gear["final_depth_error_m"].as_f64().unwrap() > 0.01, "{gear}");
+    assert!(!out.join("lift").exists());
+}
+
+#[test]
 fn mp4_is_encoded_or_its_absence_is_said() {
     let out = tmpdir("mp4");
     let st = render(&out, &["--mp4"]);
@@ -109,7 +136,7 @@ fn no_adapter_is_an_error_naming_the_debian_package() {
     let st = qlmpvic()
         .env("VK_ICD_FILENAMES", "/nonexistent/icd.json")
         .env("VK_DRIVER_FILES", "/nonexistent/icd.json")
-        .args(["render", "--backend", "vulkan", "--controller", "fixed", "--seconds", "1", "--width", "64", "--height", "64"])
+        .args(["render", "--scene", "lift", "--backend", "vulkan", "--controller", "fixed", "--seconds", "1", "--width", "64", "--height", "64"])
         .arg("--out")
         .arg(&out)
         .output()

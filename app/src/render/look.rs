@@ -76,6 +76,9 @@ pub struct Look {
     walls_translucent: Vec<Item>,
     /// The gear-assembly's gear, generated from the scene's `[gear]`.
     gear: Option<MeshId>,
+    /// Scale of the intent point and the setpoint ghost: smaller in the millimetre task,
+    /// where the usual 1.4 and 3.5 cm would hide the gear.
+    marker_scale: f32,
 }
 
 pub fn mat4_of(p: &qlmpvic_sim::nalgebra::Isometry3<f64>) -> Mat4 {
@@ -156,7 +159,8 @@ impl Look {
             let vs: Vec<Vertex> = m.positions.iter().zip(&m.normals).map(|(p, n)| Vertex { position: *p, normal: *n }).collect();
             meshes.add(&vs, &m.indices)
         });
-        Ok(Look { meshes, prim, parts, statics, walls_translucent, gear })
+        let marker_scale = if gear.is_some() { 0.3 } else { 1.0 };
+        Ok(Look { meshes, prim, parts, statics, walls_translucent, gear, marker_scale })
     }
 
     /// The drawables of the loop's state `view`.
@@ -185,7 +189,7 @@ impl Look {
             }
         }
         if overlays.intent {
-            let m = Mat4::from_translation(v3(view.intent)) * Mat4::from_scale(Vec3::splat(0.014));
+            let m = Mat4::from_translation(v3(view.intent)) * Mat4::from_scale(Vec3::splat(0.014 * self.marker_scale));
             list.opaque.push(Item { mesh: self.prim.sphere, instance: Instance::new(m, lin(INTENT), Shading::Unlit) });
         }
         if overlays.setpoint {
@@ -193,7 +197,7 @@ impl Look {
             for &i in &view.axes {
                 p[i] = view.setpoint[i];
             }
-            let m = Mat4::from_translation(v3(p)) * Mat4::from_scale(Vec3::splat(0.035));
+            let m = Mat4::from_translation(v3(p)) * Mat4::from_scale(Vec3::splat(0.035 * self.marker_scale));
             list.translucent.push(Item { mesh: self.prim.sphere, instance: Instance::new(m, lin(GHOST), Shading::Lit { specular: 0.6 }) });
         }
         if overlays.walls {
