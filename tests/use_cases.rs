@@ -1,0 +1,70 @@
+//! The two industrial use-cases with Q-LMPVIC (issue "The two industrial use-cases"),
+//! each after 120 s of pre-training on its own task, as `qlmpvic render` does: the gear
+//! goes onto its shaft for three seeds; the deposition's bar (path error below 5 mm,
+//! coverage above 95 %) is not met yet and its test is ignored (README, Status).
+
+use std::path::{Path, PathBuf};
+
+use qlmpvic_control::{ControllerKind, HighLevelController, Interval, QlmpcConfig};
+use qlmpvic_sim::human::Subject;
+use qlmpvic_sim::panda::plant::{simulate, PandaOptions, PandaRunOutput};
+use qlmpvic_sim::panda::scene::PandaScene;
+
+fn assets() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("assets")
+}
+
+/// `qlmpvic run --scene <scene> --seed <seed> --pretrain-seconds 120 --seconds <seconds>`.
+fn pretrained_run(scene: &str, seed: u64, seconds: f64) -> PandaRunOutput {
+    let scene = PandaScene::load(&assets(), scene).unwrap();
+    let mut controllers: Vec<Box<dyn HighLevelController>> = scene
+        .axis_indices()
+        .unwrap()
+        .into_iter()
+        .enumerate()
+        .map(|(k, i)| {
+            let cfg = QlmpcConfig {
+                setpoint_bounds: Interval::new(scene.walls.min[i], scene.walls.max[i]),
+                seed: seed + 1000 * k as u64,
+                diagnostics: false,
+                ..QlmpcConfig::default()
+            };
+            ControllerKind::Qlmpvic.build(cfg)
+        })
+        .collect();
+    let subject = Subject { stiffness: scene.human.stiffness.unwrap(), damping: scene.human.damping.unwrap(), ..Subject::default() };
+    let pre = PandaOptions { seconds: 120.0, seed: seed + 7919, subject, repeat_task: true, ..PandaOptions::default() };
+    simulate(&assets(), &scene, &pre, &mut controllers, &mut |_| {}).unwrap();
+    let opts = PandaOptions { seconds, seed, subject, ..PandaOptions::default() };
+    simulate(&assets(), &scene, &opts, &mut controllers, &mut |_| {}).unwrap()
+}
+
+fn task(out: &PandaRunOutput, key: &str) -> f64 {
+    out.task.iter().find(|(k, _)| k == key).map(|(_, v)| *v).unwrap_or_else(|| panic!("no {key} in {:?}", out.task))
+}
+
+fn three_seeds(scene: &str, seconds: f64) -> Vec<PandaRunOutput> {
+    std::thread::scope(|s| {
+        let runs: Vec<_> = (0..3).map(|seed| s.spawn(move || pretrained_run(scene, seed, seconds))).collect();
+        runs.into_iter().map(|h| h.join().unwrap()).collect()
+    })
+}
+
+#[test]
+fn pretrained_qlmpvic_puts_the_gear_on_its_shaft_for_three_seeds() {
+    for (seed, out) in three_seeds("gear-assembly", 20.0).iter().enumerate() {
+        assert_eq!(task(out, "insertion_success"), 1.0, "seed {seed}: {:?}", out.task);
+        assert!(task(out, "final_depth_error_m").abs() < 0.002, "seed {seed}: {:?}", out.task);
+        assert!(task(out, "cycle_time_s") < 15.0, "seed {seed}: {:?}", out.task);
+        assert!(out.metrics.max_wall_violation_m < 0.005, "seed {seed}: {}", out.metrics.max_wall_violation_m);
+    }
+}
+
+#[test]
+#[ignore = "Q-LMPVIC does not yet lay the bead well enough (README, Status)"]
+fn pretrained_qlmpvic_lays_the_bead_along_the_seam_for_three_seeds() {
+    for (seed, out) in three_seeds("deposition", 32.0).iter().enumerate() {
+        assert!(task(out, "path_error_rms_m") < 0.005, "seed {seed}: {:?}", out.task);
+        assert!(task(out, "coverage_fraction") > 0.95, "seed {seed}: {:?}", out.task);
+    }
+}
