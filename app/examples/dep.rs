@@ -1,6 +1,8 @@
-//! Developer probe: Q-LMPVIC on the deposition scene after pre-training; prints the
-//! nozzle's z, the intent, setpoints, damping ratios and forces along the way.
-//! QL_PRE (pre-training seconds, default 120), QL_SEED.
+//! Developer probe: Q-LMPVIC on a use-case scene after pre-training; prints the TCP, the
+//! intent, setpoints, damping ratios, sensed forces and the gear along the way.
+//! QL_SCENE (default deposition), QL_PRE (pre-training seconds, default 120), QL_SEED,
+//! QL_CTRL (qlmpvic, mbrlc, fixed), QL_SECONDS, QL_EVERY (steps between lines), QL_RATE
+//! (setpoint rate limit per control step, default 0.04 m).
 use std::path::Path;
 
 use qlmpvic_control::{ControllerKind, HighLevelController, Interval, QlmpcConfig};
@@ -26,6 +28,7 @@ fn main() {
                 setpoint_bounds: Interval::new(scene.walls.min[i], scene.walls.max[i]),
                 seed: seed + 1000 * k as u64,
                 diagnostics: false,
+                setpoint_rate_limit: env("QL_RATE", 0.04),
                 ..QlmpcConfig::default()
             };
             ControllerKind::parse(&std::env::var("QL_CTRL").unwrap_or("qlmpvic".into())).unwrap().build(cfg)
