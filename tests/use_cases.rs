@@ -5,7 +5,7 @@
 
 use std::path::{Path, PathBuf};
 
-use qlmpvic_control::{ControllerKind, HighLevelController, Interval, QlmpcConfig};
+use qlmpvic_control::{ControllerKind, HighLevelController, QlmpcConfig};
 use qlmpvic_sim::human::Subject;
 use qlmpvic_sim::panda::plant::{simulate, PandaOptions, PandaRunOutput};
 use qlmpvic_sim::panda::scene::PandaScene;
@@ -17,22 +17,10 @@ fn assets() -> PathBuf {
 /// `qlmpvic run --scene <scene> --seed <seed> --pretrain-seconds 120 --seconds <seconds>`.
 fn pretrained_run(scene: &str, seed: u64, seconds: f64) -> PandaRunOutput {
     let scene = PandaScene::load(&assets(), scene).unwrap();
-    let mut controllers: Vec<Box<dyn HighLevelController>> = scene
-        .axis_indices()
-        .unwrap()
-        .into_iter()
-        .enumerate()
-        .map(|(k, i)| {
-            let cfg = QlmpcConfig {
-                setpoint_bounds: Interval::new(scene.walls.min[i], scene.walls.max[i]),
-                seed: seed + 1000 * k as u64,
-                diagnostics: false,
-                ..QlmpcConfig::default()
-            };
-            ControllerKind::Qlmpvic.build(cfg)
-        })
-        .collect();
-    let subject = Subject { stiffness: scene.human.stiffness.unwrap(), damping: scene.human.damping.unwrap(), ..Subject::default() };
+    let base = QlmpcConfig { diagnostics: false, ..QlmpcConfig::default() };
+    let configs = scene.axis_configs(&base, seed).unwrap();
+    let mut controllers: Vec<Box<dyn HighLevelController>> = configs.into_iter().map(|c| ControllerKind::Qlmpvic.build(c)).collect();
+    let subject = scene.task_subject(Subject::default());
     let pre = PandaOptions { seconds: 120.0, seed: seed + 7919, subject, repeat_task: true, ..PandaOptions::default() };
     simulate(&assets(), &scene, &pre, &mut controllers, &mut |_| {}).unwrap();
     let opts = PandaOptions { seconds, seed, subject, ..PandaOptions::default() };

@@ -5,7 +5,7 @@
 //! (setpoint rate limit per control step, default 0.04 m).
 use std::path::Path;
 
-use qlmpvic_control::{ControllerKind, HighLevelController, Interval, QlmpcConfig};
+use qlmpvic_control::{ControllerKind, HighLevelController, QlmpcConfig};
 use qlmpvic_sim::panda::closed_loop::ClosedLoop;
 use qlmpvic_sim::panda::plant::{simulate, PandaOptions};
 use qlmpvic_sim::panda::scene::PandaScene;
@@ -18,25 +18,10 @@ fn main() {
     let assets = Path::new(env!("CARGO_MANIFEST_DIR")).join("../assets");
     let scene = PandaScene::load(&assets, &std::env::var("QL_SCENE").unwrap_or("deposition".into())).unwrap();
     let seed = env("QL_SEED", 1.0) as u64;
-    let mut controllers: Vec<Box<dyn HighLevelController>> = scene
-        .axis_indices()
-        .unwrap()
-        .into_iter()
-        .enumerate()
-        .map(|(k, i)| {
-            let cfg = QlmpcConfig {
-                setpoint_bounds: Interval::new(scene.walls.min[i], scene.walls.max[i]),
-                seed: seed + 1000 * k as u64,
-                diagnostics: false,
-                setpoint_rate_limit: env("QL_RATE", 0.04),
-                ..QlmpcConfig::default()
-            };
-            ControllerKind::parse(&std::env::var("QL_CTRL").unwrap_or("qlmpvic".into())).unwrap().build(cfg)
-        })
-        .collect();
-    let mut subject = qlmpvic_sim::human::Subject::default();
-    subject.stiffness = scene.human.stiffness.unwrap();
-    subject.damping = scene.human.damping.unwrap();
+    let base = QlmpcConfig { diagnostics: false, setpoint_rate_limit: env("QL_RATE", 0.04), ..QlmpcConfig::default() };
+    let kind = ControllerKind::parse(&std::env::var("QL_CTRL").unwrap_or("qlmpvic".into())).unwrap();
+    let mut controllers: Vec<Box<dyn HighLevelController>> = scene.axis_configs(&base, seed).unwrap().into_iter().map(|c| kind.build(c)).collect();
+    let subject = scene.task_subject(qlmpvic_sim::human::Subject::default());
     let pre = env("QL_PRE", 120.0);
     if pre > 0.0 {
         let o = PandaOptions { seconds: pre, seed: seed + 7919, subject, repeat_task: true, ..PandaOptions::default() };

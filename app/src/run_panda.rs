@@ -4,7 +4,7 @@
 use std::path::{Path, PathBuf};
 
 use indicatif::ProgressBar;
-use qlmpvic_control::{ControllerStats, HighLevelController, Interval, QlmpcConfig};
+use qlmpvic_control::{ControllerStats, HighLevelController, QlmpcConfig};
 use qlmpvic_sim::panda::plant::{simulate, PandaOptions, PandaRunOutput};
 use qlmpvic_sim::panda::scene::PandaScene;
 
@@ -65,26 +65,21 @@ pub fn prepare(a: &RunArgs, bar: &ProgressBar, diagnostics: bool) -> Result<Pand
             return Err(CliError::usage(format!("--weights {}: missing {}", p.display(), missing.join(", "))));
         }
     }
+    // Each axis its own networks (seeds differ per axis). Diagnostics cost a model rollout
+    // per action (QlmpcConfig::diagnostics).
+    let base = QlmpcConfig { diagnostics, ..QlmpcConfig::default() };
+    let configs = scene.axis_configs(&base, a.seed).map_err(|e| CliError::usage(format!("--scene: {e}")))?;
     let mut controllers: Vec<Box<dyn HighLevelController>> = Vec::with_capacity(axes.len());
-    for (k, &i) in axes.iter().enumerate() {
-        let w = &scene.walls;
-        // Each axis its own networks: seeds differ per axis. Diagnostics cost a model
-        // rollout per action (QlmpcConfig::diagnostics).
-        let cfg = QlmpcConfig {
-            setpoint_bounds: Interval::new(w.min[i], w.max[i]),
-            seed: a.seed.wrapping_add(1000 * k as u64),
-            diagnostics,
-            ..QlmpcConfig::default()
-        };
+    for (k, cfg) in configs.into_iter().enumerate() {
         let per_axis = RunArgs { weights: weights[k].clone(), ..a.clone() };
         controllers.push(build_controller_with(&per_axis, cfg)?);
     }
     let mut subject = subject_of(a);
     if a.human_stiffness.is_none() {
-        subject.stiffness = scene.human.stiffness.unwrap_or(subject.stiffness);
+        subject.stiffness = scene.task_subject(subject).stiffness;
     }
     if a.human_damping.is_none() {
-        subject.damping = scene.human.damping.unwrap_or(subject.damping);
+        subject.damping = scene.task_subject(subject).damping;
     }
     let opts = PandaOptions { seconds: a.seconds, seed: a.seed, subject, human_force_on_arm: !a.no_human_force_on_arm, ..PandaOptions::default() };
     if a.pretrain_seconds > 0.0 {

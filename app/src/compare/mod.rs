@@ -99,21 +99,10 @@ impl Plant {
     fn controllers(&self, kind: ControllerKind, seed: u64) -> Vec<Box<dyn HighLevelController>> {
         match self {
             Plant::Lab(s) => vec![kind.build(s.controller_config(seed))],
-            Plant::Panda(_, s) => s
-                .axis_indices()
-                .unwrap_or_default()
-                .into_iter()
-                .enumerate()
-                .map(|(k, i)| {
-                    let cfg = QlmpcConfig {
-                        setpoint_bounds: Interval::new(s.walls.min[i], s.walls.max[i]),
-                        seed: seed.wrapping_add(1000 * k as u64),
-                        diagnostics: false,
-                        ..QlmpcConfig::default()
-                    };
-                    kind.build(cfg)
-                })
-                .collect(),
+            Plant::Panda(_, s) => {
+                let base = QlmpcConfig { diagnostics: false, ..QlmpcConfig::default() };
+                s.axis_configs(&base, seed).unwrap_or_default().into_iter().map(|cfg| kind.build(cfg)).collect()
+            }
         }
     }
 

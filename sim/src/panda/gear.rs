@@ -52,6 +52,14 @@ impl TriangleMesh {
     }
 }
 
+/// A 20-tooth gear and its shaft (the scene's sizes, a lighter gear), for tests.
+#[cfg(test)]
+pub(crate) fn example() -> (GearSpec, ShaftSpec) {
+    let g = GearSpec { teeth: 20, outer_diameter: 0.06, face_width: 0.015, bore_diameter: 0.02, chamfer: 0.001, mass: 0.3 };
+    let s = ShaftSpec { base: [0.5, 0.1, 0.11], diameter: 0.019, length: 0.03, collar_diameter: 0.03, collar_height: 0.01 };
+    (g, s)
+}
+
 impl GearSpec {
     /// The checks a scene's `[gear]` and `[shaft]` must pass; the error names the key.
     pub fn check(&self, shaft: &ShaftSpec) -> Result<(), String> {
@@ -177,11 +185,7 @@ impl GearSpec {
 mod tests {
     use super::*;
 
-    fn gear() -> (GearSpec, ShaftSpec) {
-        let g = GearSpec { teeth: 20, outer_diameter: 0.06, face_width: 0.015, bore_diameter: 0.02, chamfer: 0.001, mass: 0.3 };
-        let s = ShaftSpec { base: [0.5, 0.1, 0.11], diameter: 0.019, length: 0.03, collar_diameter: 0.03, collar_height: 0.01 };
-        (g, s)
-    }
+    use super::example as gear;
 
     #[test]
     fn the_profile_and_the_contact_wedges_have_the_sizes_asked_for() {

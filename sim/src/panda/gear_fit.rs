@@ -273,11 +273,7 @@ fn to_pose(p: &Isometry3<f64>, origin: &Vector3<f64>) -> Pose {
 mod tests {
     use super::*;
 
-    fn parts() -> (GearSpec, ShaftSpec) {
-        let g = GearSpec { teeth: 20, outer_diameter: 0.06, face_width: 0.015, bore_diameter: 0.02, chamfer: 0.001, mass: 0.3 };
-        let s = ShaftSpec { base: [0.5, 0.1, 0.11], diameter: 0.019, length: 0.03, collar_diameter: 0.03, collar_height: 0.01 };
-        (g, s)
-    }
+    use crate::panda::gear::example as parts;
 
     /// A hand pointing down, its TCP at `p`.
     fn tcp(p: [f64; 3]) -> Isometry3<f64> {

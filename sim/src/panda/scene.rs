@@ -7,7 +7,9 @@ use std::sync::Arc;
 
 use serde::Deserialize;
 
-use crate::human::Waypoint;
+use qlmpvic_control::{Interval, QlmpcConfig};
+
+use crate::human::{Subject, Waypoint};
 use crate::polyline::Polyline;
 
 pub use super::gear::{GearSpec, ShaftSpec};
@@ -363,6 +365,24 @@ impl PandaScene {
     /// Panda's TCP is `HAND_TCP_Z` along the hand's z axis).
     pub fn tip_below_tcp(&self) -> f64 {
         self.tool.tip.map_or(0.0, |t| t[2] - HAND_TCP_Z)
+    }
+
+    /// The controller configuration of each controlled axis (`axis_indices` order): the
+    /// scene's walls bound the setpoint, and each axis's networks have their own seed,
+    /// `seed + 1000 k` for the k-th axis; the rest is `base`.
+    pub fn axis_configs(&self, base: &QlmpcConfig, seed: u64) -> Result<Vec<QlmpcConfig>, String> {
+        let w = &self.walls;
+        Ok(self
+            .axis_indices()?
+            .into_iter()
+            .enumerate()
+            .map(|(k, i)| QlmpcConfig { setpoint_bounds: Interval::new(w.min[i], w.max[i]), seed: seed.wrapping_add(1000 * k as u64), ..base.clone() })
+            .collect())
+    }
+
+    /// `base` with the task's arm stiffness and damping where the scene sets them.
+    pub fn task_subject(&self, base: Subject) -> Subject {
+        Subject { stiffness: self.human.stiffness.unwrap_or(base.stiffness), damping: self.human.damping.unwrap_or(base.damping), ..base }
     }
 
     /// Index of the waypoint whose move opens the gripper.
