@@ -210,7 +210,7 @@ impl Look {
         for w in view.bead.windows(2) {
             let (a, b) = (v3(w[0].position), v3(w[1].position));
             let d = b - a;
-            if d.length() < 1e-6 || d.length() > 0.02 {
+            if d.length() < 1e-6 || d.length() > qlmpvic_sim::panda::deposition::BEAD_JOIN as f32 {
                 continue;
             }
             let r = 0.25 * (w[0].width + w[1].width) as f32;

@@ -8,8 +8,9 @@
 //! a third and three times that. A bead point every `BEAD_SPACING` of nozzle travel.
 //! Measures (run.json): the path error is the tip's distance from where it should be
 //! (on the seam, `seam.height` above the surface) while the trigger is pulled, RMS and
-//! maximum; coverage is the share of the seam (sampled every 2 mm) within half a bead
-//! width of a laid bead point; `bead_width_cv` the widths' coefficient of variation.
+//! maximum; coverage is the share of the seam (sampled every 2 mm) under the bead: within
+//! half a bead width of its centreline, the tube through consecutive bead points (up to
+//! `BEAD_JOIN` apart, as drawn); `bead_width_cv` the widths' coefficient of variation.
 
 use super::scene::PandaScene;
 use crate::polyline::Polyline;
@@ -95,7 +96,8 @@ impl Deposition {
         let covered = (0..=n)
             .filter(|&k| {
                 let (p, _) = self.seam.at(self.seam.length() * k as f64 / n as f64);
-                self.bead.iter().any(|b| (b.position[0] - p[0]).hypot(b.position[1] - p[1]) <= 0.5 * b.width)
+                let near = |b: &BeadPoint| (b.position[0] - p[0]).hypot(b.position[1] - p[1]) <= 0.5 * b.width;
+                self.bead.iter().any(near) || self.bead.windows(2).any(|w| tube_covers(&w[0], &w[1], p))
             })
             .count();
         let widths: Vec<f64> = self.bead.iter().map(|b| b.width).collect();
@@ -110,6 +112,23 @@ impl Deposition {
             ("bead_points".into(), self.bead.len() as f64),
         ]
     }
+}
+
+/// Longest gap between two bead points that the bead still joins [m] (the renderer
+/// draws the tube through consecutive points up to this far apart).
+pub const BEAD_JOIN: f64 = 0.02;
+
+/// Whether the bead between consecutive points `a` and `b` (a tube, its width going
+/// linearly from one to the other) covers the surface point `p`.
+fn tube_covers(a: &BeadPoint, b: &BeadPoint, p: [f64; 3]) -> bool {
+    let (dx, dy) = (b.position[0] - a.position[0], b.position[1] - a.position[1]);
+    let len2 = dx * dx + dy * dy;
+    if len2 < 1e-12 || len2 > BEAD_JOIN * BEAD_JOIN {
+        return false;
+    }
+    let s = (((p[0] - a.position[0]) * dx + (p[1] - a.position[1]) * dy) / len2).clamp(0.0, 1.0);
+    let (cx, cy) = (a.position[0] + s * dx, a.position[1] + s * dy);
+    (p[0] - cx).hypot(p[1] - cy) <= 0.5 * (a.width + s * (b.width - a.width))
 }
 
 #[cfg(test)]
@@ -143,6 +162,15 @@ mod tests {
         let m: std::collections::HashMap<String, f64> = off.metrics().into_iter().collect();
         assert!(m["path_error_rms_m"] > 0.004, "{m:?}");
         assert!(m["coverage_fraction"] < 0.6, "{m:?}");
+        // Four times as fast (a 3 mm bead, points 2 mm apart) and 1.2 mm to the side:
+        // midway between two points no point is within half a width, the tube is.
+        let mut fast = Deposition::of(&scene).unwrap();
+        for k in 0..=steps / 4 {
+            let (p, _) = seam.at(4.0 * v * k as f64 * 1e-3);
+            fast.step([p[0], p[1] + 0.0012, p[2] + h], 4.0 * v, true);
+        }
+        let m: std::collections::HashMap<String, f64> = fast.metrics().into_iter().collect();
+        assert!(m["coverage_fraction"] > 0.95, "{m:?}");
         // Too high: no bead at all.
         let mut high = Deposition::of(&scene).unwrap();
         high.step([seam.start()[0], seam.start()[1], seam.start()[2] + 0.02], v, true);
