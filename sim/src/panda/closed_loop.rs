@@ -273,7 +273,8 @@ impl<C: Controllers> ClosedLoop<C> {
             let tip = [tip.x, tip.y, tip.z];
             let speed = if k == 0 { 0.0 } else { (0..3).map(|i| (tip[i] - self.tip[i]).powi(2)).sum::<f64>().sqrt() / dt };
             self.tip = tip;
-            dep.step(tip, speed, intent.following && self.input == HumanInput::Scripted);
+            let trigger = dep.trigger(intent.following && self.input == HumanInput::Scripted, tip);
+            dep.step(tip, speed, trigger);
         }
         let adm = &mut self.adm;
         if t + 1e-9 >= self.next_control {

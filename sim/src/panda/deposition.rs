@@ -39,7 +39,14 @@ pub struct Deposition {
     err2: f64,
     err_max: f64,
     samples: usize,
+    /// Steps the trigger has been held past the intent's end of the seam.
+    held_past: usize,
 }
+
+/// The operator keeps the trigger pulled past the end of their seam move, until the tip
+/// is within `FINISH_RADIUS` of the seam's end, for at most `FINISH_STEPS` steps [m, 1 ms].
+pub const FINISH_RADIUS: f64 = 0.003;
+pub const FINISH_STEPS: usize = 2000;
 
 impl Deposition {
     /// The task of `scene`, if it has a seam.
@@ -58,11 +65,29 @@ impl Deposition {
             err2: 0.0,
             err_max: 0.0,
             samples: 0,
+            held_past: 0,
         })
     }
 
     pub fn seam(&self) -> &Polyline {
         &self.seam
+    }
+
+    /// Whether the operator pulls the trigger: while following the seam, and after that
+    /// (see `FINISH_RADIUS`) until the nozzle has caught up with the seam's end.
+    pub fn trigger(&mut self, following: bool, tip: [f64; 3]) -> bool {
+        if following {
+            self.held_past = 0;
+            return true;
+        }
+        let end = self.seam.end();
+        let at_end = (tip[0] - end[0]).hypot(tip[1] - end[1]) < FINISH_RADIUS;
+        if self.last_lay.is_some() && !at_end && self.held_past < FINISH_STEPS {
+            self.held_past += 1;
+            return true;
+        }
+        self.held_past = FINISH_STEPS;
+        false
     }
 
     /// One step: the tip's position and speed, and whether the trigger is pulled.
@@ -171,6 +196,16 @@ mod tests {
         }
         let m: std::collections::HashMap<String, f64> = fast.metrics().into_iter().collect();
         assert!(m["coverage_fraction"] > 0.95, "{m:?}");
+        // The operator keeps the trigger pulled until the nozzle reaches the seam's end.
+        let mut late = Deposition::of(&scene).unwrap();
+        let (short, _) = seam.at(seam.length() - 0.01);
+        let tip = [short[0], short[1], short[2] + h];
+        assert!(late.trigger(true, tip));
+        late.step(tip, v, true);
+        assert!(late.trigger(false, tip), "released 1 cm short of the end");
+        let end = seam.end();
+        assert!(!late.trigger(false, [end[0], end[1], end[2] + h]));
+        assert!(!late.trigger(false, tip), "pulled again after the end");
         // Too high: no bead at all.
         let mut high = Deposition::of(&scene).unwrap();
         high.step([seam.start()[0], seam.start()[1], seam.start()[2] + 0.02], v, true);
