@@ -122,7 +122,7 @@ impl Plant {
             Plant::Panda(assets, scene) => {
                 if pretrain > 0.0 {
                     let o = PandaOptions { seconds: pretrain, seed: subject_seed.wrapping_add(7919), repeat_task: true, ..PandaOptions::default() };
-                    simulate(assets, scene, &o, &mut c, &mut |_| {})?;
+                    simulate(assets, scene, &o, &mut c, &mut |_| {}).map_err(|e| format!("pre-training: {e}"))?;
                 }
                 let o = PandaOptions { seconds, seed: subject_seed, ..PandaOptions::default() };
                 let out = simulate(assets, scene, &o, &mut c, &mut |_| {})?;
@@ -191,7 +191,8 @@ pub fn compare(a: CompareArgs) -> Result<(), CliError> {
     let results = parallel_map(jobs.len(), a.jobs, "compare", |k| {
         let (s, c) = jobs[k];
         let kind = ControllerKind::parse(CONTROLLERS[c]).expect("known controller");
-        plant.run(kind, subject_seed(a.seed, s), a.pretrain_seconds, a.seconds).map(|(trace, params, dt)| RunResult {
+        let run = plant.run(kind, subject_seed(a.seed, s), a.pretrain_seconds, a.seconds);
+        run.map_err(|e| format!("{} with subject {s}: {e}", CONTROLLERS[c])).map(|(trace, params, dt)| RunResult {
             subject: s,
             controller: c,
             criteria: criteria(&trace, dt, walls),
