@@ -349,6 +349,20 @@ mod tests {
     }
 
     #[test]
+    fn the_panel_starts_with_the_scenes_operator_and_a_new_scene_brings_its_own() {
+        let mut s = session(&["--controller", "fixed", "--seconds", "3", "--scene", "deposition"]);
+        assert_eq!((s.panel.stiffness, s.panel.damping), (1000.0, 50.0));
+        s.apply(Change::Reset).unwrap();
+        assert_eq!(s.stage.run.subject().stiffness, 1000.0);
+        s.apply(Change::Scene("lift".into())).unwrap();
+        assert_eq!((s.panel.stiffness, s.stage.run.subject().stiffness), (400.0, 400.0));
+        s.apply(Change::Scene("gear-assembly".into())).unwrap();
+        assert_eq!((s.panel.stiffness, s.stage.run.subject().damping), (1000.0, 50.0));
+        let given = session(&["--controller", "fixed", "--seconds", "3", "--scene", "deposition", "--human-stiffness", "700"]);
+        assert_eq!(given.panel.stiffness, 700.0);
+    }
+
+    #[test]
     fn a_mouse_drag_from_the_hand_pulls_it_up() {
         let mut s = session(&["--controller", "fixed", "--seconds", "6"]);
         s.apply(Change::MouseMode(true)).unwrap();

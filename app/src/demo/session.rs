@@ -72,7 +72,8 @@ impl Session {
         } else {
             run.controller.clone()
         };
-        let subject = crate::run::subject_of(&run);
+        // The scene's operator (its task stiffness and damping unless given on the command line).
+        let subject = setup.opts.subject;
         let panel = PanelState {
             scenes,
             scene: run.scene.clone(),
@@ -117,6 +118,10 @@ impl Session {
                 }
             }
             let setup = prepare(&run, &ProgressBar::hidden(), true)?;
+            if scene.name != self.setup.scene.name {
+                // Another scene brings its own operator's gains.
+                (self.panel.stiffness, self.panel.damping) = (setup.opts.subject.stiffness, setup.opts.subject.damping);
+            }
             setup.controllers
         };
         let mut stage = Stage::new(&assets, &scene, &self.setup.opts, controllers, look).map_err(panda_failed)?;
