@@ -5,11 +5,12 @@ use std::path::{Path, PathBuf};
 
 use indicatif::ProgressBar;
 use qlmpvic_control::{ControllerStats, HighLevelController, QlmpcConfig};
+use qlmpvic_sim::human::Subject;
 use qlmpvic_sim::panda::plant::{simulate, PandaOptions, PandaRunOutput};
 use qlmpvic_sim::panda::scene::PandaScene;
 
 use crate::output::{ensure_dir, trace_csv, write_atomic};
-use crate::run::{build_controller_with, progress_bar, report, subject_of, summary_json, RunArgs};
+use crate::run::{build_controller_with, progress_bar, report, summary_json, RunArgs};
 use crate::CliError;
 
 /// The assets folder: --assets, else the checkout's assets/, else ./assets.
@@ -74,13 +75,9 @@ pub fn prepare(a: &RunArgs, bar: &ProgressBar, diagnostics: bool) -> Result<Pand
         let per_axis = RunArgs { weights: weights[k].clone(), ..a.clone() };
         controllers.push(build_controller_with(&per_axis, cfg)?);
     }
-    let mut subject = subject_of(a);
-    if a.human_stiffness.is_none() {
-        subject.stiffness = scene.task_subject(subject).stiffness;
-    }
-    if a.human_damping.is_none() {
-        subject.damping = scene.task_subject(subject).damping;
-    }
+    // The scene's operator; the command line's gains win over the task's.
+    let task = scene.task_subject(Subject::default());
+    let subject = Subject { stiffness: a.human_stiffness.unwrap_or(task.stiffness), damping: a.human_damping.unwrap_or(task.damping), ..task };
     let opts = PandaOptions { seconds: a.seconds, seed: a.seed, subject, human_force_on_arm: !a.no_human_force_on_arm, ..PandaOptions::default() };
     if a.pretrain_seconds > 0.0 {
         bar.set_message("pretrain");

@@ -278,17 +278,11 @@ fn shaft_items(scene: &PandaScene, prim: &Primitives) -> Vec<Item> {
     let (r, len) = (shaft.diameter as f32 / 2.0, shaft.length as f32);
     let (rc, hc) = (shaft.collar_diameter as f32 / 2.0, shaft.collar_height as f32);
     let block = b.z - hc;
-    let lit = |m: Mat4, c: Vec4, spec: f32| Item { mesh: prim.cylinder, instance: Instance::new(m, lin(c), Shading::Lit { specular: spec }) };
-    let mut fixture = lit(
-        Mat4::from_translation(Vec3::new(b.x, b.y, block / 2.0)) * Mat4::from_scale(Vec3::new(0.09, 0.09, block)),
-        FIXTURE,
-        0.15,
-    );
-    fixture.mesh = prim.cube;
+    let lit = |mesh: MeshId, m: Mat4, c: Vec4, spec: f32| Item { mesh, instance: Instance::new(m, lin(c), Shading::Lit { specular: spec }) };
     vec![
-        lit(Mat4::from_translation(b + Vec3::Z * (len / 2.0)) * Mat4::from_scale(Vec3::new(r, r, len)), SHAFT, 0.8),
-        lit(Mat4::from_translation(b - Vec3::Z * (hc / 2.0)) * Mat4::from_scale(Vec3::new(rc, rc, hc)), COLLAR, 0.5),
-        fixture,
+        lit(prim.cylinder, Mat4::from_translation(b + Vec3::Z * (len / 2.0)) * Mat4::from_scale(Vec3::new(r, r, len)), SHAFT, 0.8),
+        lit(prim.cylinder, Mat4::from_translation(b - Vec3::Z * (hc / 2.0)) * Mat4::from_scale(Vec3::new(rc, rc, hc)), COLLAR, 0.5),
+        lit(prim.cube, Mat4::from_translation(Vec3::new(b.x, b.y, block / 2.0)) * Mat4::from_scale(Vec3::new(0.09, 0.09, block)), FIXTURE, 0.15),
     ]
 }
 

@@ -122,7 +122,7 @@ impl<C: Controllers> ClosedLoop<C> {
         if n != axes.len() {
             return Err(format!("scene {} controls {} axes but {n} controllers were given", scene.name, axes.len()));
         }
-        let panda = Panda::load(assets, scene, opts.dt)?;
+        let mut panda = Panda::load(assets, scene, opts.dt)?;
         let hand = panda.world.body("panda_hand").ok_or("the URDF has no panda_hand link")?;
         let p0 = panda.start_pose.translation.vector;
         let adm = panda.admittance();
@@ -134,7 +134,6 @@ impl<C: Controllers> ClosedLoop<C> {
         human.max_force = scene.human.max_force.unwrap_or(f64::INFINITY);
         human.aim = scene.human.aim_time.map(|time| Aim { time, max_offset: AIM_MAX_OFFSET });
         let sensors = (0..3).map(|i| ForceSensor::new(opts.sensor, opts.seed.wrapping_add(i))).collect();
-        let mut panda = panda;
         let assembly = Assembly::of(scene, &mut panda, opts.dt)?;
         for c in controllers.borrow_mut().iter_mut() {
             c.begin_episode();

@@ -20,6 +20,7 @@ use nalgebra::{Isometry3, Point3, Translation3, UnitQuaternion, Vector3};
 use rapier3d::prelude::*;
 
 use super::gear::{GearSpec, ShaftSpec};
+use super::world::to_na;
 
 /// Millimetres per metre: the contact world's length unit.
 pub const MM: f64 = 1000.0;
@@ -215,12 +216,9 @@ impl GearFit {
 
     /// The gear's frame (lower face centre, z along the axis) in the arm's world [m].
     pub fn pose(&self) -> Isometry3<f64> {
-        let p = self.world.bodies[self.gear].position();
-        let q = p.rotation;
-        Isometry3::from_parts(
-            Translation3::from(na(p.translation) / MM + self.origin),
-            UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(q.w as f64, q.x as f64, q.y as f64, q.z as f64)),
-        )
+        let mut p = to_na(self.world.bodies[self.gear].position());
+        p.translation.vector = p.translation.vector / MM + self.origin;
+        p
     }
 
     /// Height of the gear's lower face above the collar (full depth) [m].
@@ -232,11 +230,6 @@ impl GearFit {
     pub fn radial_error(&self) -> f64 {
         let p = self.pose().translation.vector - self.origin;
         p.x.hypot(p.y)
-    }
-
-    /// Tilt of the gear's axis from the shaft's [rad].
-    pub fn tilt(&self) -> f64 {
-        (self.pose().rotation * Vector3::z()).angle(&Vector3::z())
     }
 
     /// The gear's speed [m/s].

@@ -48,7 +48,7 @@ pub struct PandaWorld {
     names: Vec<String>,
 }
 
-fn to_na(p: &Pose) -> Isometry3<f64> {
+pub(super) fn to_na(p: &Pose) -> Isometry3<f64> {
     let (t, r) = (p.translation, p.rotation);
     Isometry3::from_parts(
         Translation3::new(t.x as f64, t.y as f64, t.z as f64),
