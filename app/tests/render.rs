@@ -188,6 +188,8 @@ fn demo_under_xvfb_writes_a_screenshot_of_the_scene_with_its_hud() {
         .env("DISPLAY", &display.name)
         .args(["demo", "--controller", "fixed", "--width", "960", "--height", "540", "--exit-after", "2", "--screenshot"])
         .arg(&shot)
+        .arg("--out")
+        .arg(dir.join("run"))
         .output()
         .unwrap();
     assert!(st.status.success(), "{}", String::from_utf8_lossy(&st.stderr));
