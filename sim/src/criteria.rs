@@ -45,6 +45,27 @@ pub struct Criteria {
 }
 
 impl Criteria {
+    /// Every criterion undefined (NaN): a run that did not finish, left out of means and
+    /// of the paired test.
+    pub fn undefined() -> Self {
+        let n = f64::NAN;
+        Criteria {
+            effort_rms_n: n,
+            effort_impulse_ns: n,
+            smoothness_rms_jerk: n,
+            motion_peak_velocity: n,
+            motion_peak_acceleration: n,
+            motion_velocity_ratio: n,
+            stability_reversals: n,
+            stability_overshoot_m: n,
+            stability_wall_contacts: n,
+            intention_lag_s: n,
+            performance_cycle_time_s: n,
+            performance_dwell_error_m: n,
+            naturalness: n,
+        }
+    }
+
     /// (name, value, lower is better) for tables and figures, in a fixed order.
     pub fn named(&self) -> [(&'static str, f64, bool); 13] {
         [

@@ -75,9 +75,15 @@ pub struct CompareArgs {
 pub struct RunResult {
     pub subject: usize,
     pub controller: usize,
+    /// `Criteria::undefined()` for a stopped run.
     pub criteria: Criteria,
     pub params: Subject,
     pub trace: Vec<TraceRow>,
+    /// Why the run stopped before its end (the Panda's reflex: a joint torque limit
+    /// exceeded, in pre-training or in the measured run); `None` for a finished run. A
+    /// stopped run counts against its controller's stability (`stopped_runs` in the
+    /// summary) and is left out of every other criterion's mean and of the paired test.
+    pub stopped: Option<String>,
 }
 
 enum Plant {
@@ -191,20 +197,27 @@ pub fn compare(a: CompareArgs) -> Result<(), CliError> {
     let results = parallel_map(jobs.len(), a.jobs, "compare", |k| {
         let (s, c) = jobs[k];
         let kind = ControllerKind::parse(CONTROLLERS[c]).expect("known controller");
-        let run = plant.run(kind, subject_seed(a.seed, s), a.pretrain_seconds, a.seconds);
-        run.map_err(|e| format!("{} with subject {s}: {e}", CONTROLLERS[c])).map(|(trace, params, dt)| RunResult {
-            subject: s,
-            controller: c,
-            criteria: criteria(&trace, dt, walls),
-            params,
-            trace,
-        })
+        let seed = subject_seed(a.seed, s);
+        match plant.run(kind, seed, a.pretrain_seconds, a.seconds) {
+            Ok((trace, params, dt)) => RunResult { subject: s, controller: c, criteria: criteria(&trace, dt, walls), params, trace, stopped: None },
+            Err(e) => RunResult {
+                subject: s,
+                controller: c,
+                criteria: Criteria::undefined(),
+                params: Subject::sample(&Subject::default(), seed),
+                trace: Vec::new(),
+                stopped: Some(e),
+            },
+        }
     });
-    let mut runs = Vec::with_capacity(jobs.len());
-    for r in results {
-        runs.push(r.map_err(|e| CliError::io(format!("compare: {e}")))?);
-    }
+    let mut runs = results;
     runs.sort_by_key(|r| (r.subject, r.controller));
+    for r in runs.iter().filter_map(|r| r.stopped.as_ref().map(|e| (r, e))) {
+        eprintln!("compare: {} with subject {} stopped: {}", CONTROLLERS[r.0.controller], r.0.subject, r.1);
+    }
+    if let Some(e) = runs.iter().all(|r| r.stopped.is_some()).then(|| runs[0].stopped.clone()).flatten() {
+        return Err(CliError::io(format!("compare: every run stopped; the first: {e}")));
+    }
     let order: Vec<String> = jobs.iter().map(|&(s, c)| format!("{}:{}", s, CONTROLLERS[c])).collect();
     let model = model_study::study(&LabScene::lift(), a.seed, a.model_minutes);
     let mut results = report::results_json(&a, &runs, &order);

@@ -41,6 +41,7 @@ pub fn results_json(a: &CompareArgs, runs: &[RunResult], order: &[String]) -> Va
             let (mean, std) = mean_std(&values(runs, c, k));
             m.insert(n.to_string(), json!({ "mean": num(mean), "std": num(std) }));
         }
+        m.insert("stopped_runs".into(), json!(runs.iter().filter(|r| r.controller == c && r.stopped.is_some()).count()));
         summary.insert(cname.to_string(), Value::Object(m));
     }
     let mut paired = serde_json::Map::new();
@@ -63,6 +64,7 @@ pub fn results_json(a: &CompareArgs, runs: &[RunResult], order: &[String]) -> Va
             json!({
                 "subject": r.subject,
                 "controller": CONTROLLERS[r.controller],
+                "stopped": r.stopped,
                 "criteria": crit,
                 "subject_params": {
                     "stiffness": r.params.stiffness, "damping": r.params.damping, "mass": r.params.mass,
@@ -132,6 +134,9 @@ fn table(results: &Value) -> Vec<(String, Vec<String>, String, String)> {
         let p = &results["paired_qlmpvic_vs_mbrlc"][n];
         rows.push((n.to_string(), cells, fmt(&p["p_value"]), p["better"].as_str().unwrap_or("").to_string()));
     }
+    let subjects = results["subjects"].as_u64().unwrap_or(0);
+    let stopped = CONTROLLERS.iter().map(|k| format!("{} of {subjects}", results["summary"][k]["stopped_runs"].as_u64().unwrap_or(0))).collect();
+    rows.push(("stability_stopped_runs (reflex)".into(), stopped, String::new(), String::new()));
     rows
 }
 
@@ -145,7 +150,7 @@ pub fn write_reports(a: &CompareArgs, results: &Value) -> Result<(), CliError> {
     for (n, cells, p, b) in &rows {
         md.push_str(&format!("| {n} | {} | {} | {} | {p} | {b} |\n", cells[0], cells[1], cells[2]));
     }
-    md.push_str("\nMean ± standard deviation over subjects; p from an exact paired sign-flip test. The criteria are defined in `sim/src/criteria.rs`.\n\n");
+    md.push_str("\nMean ± standard deviation over subjects; p from an exact paired sign-flip test. The criteria are defined in `sim/src/criteria.rs`. A run stopped by the Panda's reflex (a joint torque limit exceeded) counts in the last row and is left out of every mean and of the test.\n\n");
     md.push_str("![criteria](criteria.png)\n\n![force and setpoint of subject 0](force_setpoint.png)\n\n");
     md.push_str("## The model (Q-LMPVIC on the lab)\n\n![ensemble error and prediction](model_fit.png)\n\n![Sontag law](sontag.png)\n\n![closed-loop field](closed_loop_field.png)\n\n## Where this departs from the paper\n\n");
     md.push_str(DEPARTURES);
@@ -161,4 +166,56 @@ pub fn write_reports(a: &CompareArgs, results: &Value) -> Result<(), CliError> {
     html.push_str(DEPARTURES);
     html.push_str("</p></body></html>\n");
     write_atomic(&a.out.join("report.html"), html.as_bytes())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use qlmpvic_sim::criteria::Criteria;
+    use qlmpvic_sim::human::Subject;
+
+    fn args() -> CompareArgs {
+        CompareArgs {
+            scene: "lift".into(),
+            plant: "panda".into(),
+            subjects: 2,
+            seed: 1,
+            pretrain_seconds: 0.0,
+            seconds: 1.0,
+            jobs: None,
+            training: false,
+            model_minutes: 1.0,
+            assets: None,
+            out: "out/compare".into(),
+        }
+    }
+
+    fn run(subject: usize, controller: usize, effort: f64, stopped: Option<&str>) -> RunResult {
+        let criteria = if stopped.is_some() { Criteria::undefined() } else { Criteria { effort_rms_n: effort, ..Criteria::default() } };
+        RunResult { subject, controller, criteria, params: Subject::default(), trace: Vec::new(), stopped: stopped.map(String::from) }
+    }
+
+    #[test]
+    fn a_stopped_run_counts_as_stopped_and_stays_out_of_the_means() {
+        let runs = vec![
+            run(0, 0, 10.0, None),
+            run(0, 1, 12.0, None),
+            run(0, 2, 20.0, None),
+            run(1, 0, 14.0, None),
+            run(1, 1, 0.0, Some("reflex at t = 3.000 s: joint 6")),
+            run(1, 2, 22.0, None),
+        ];
+        let r = results_json(&args(), &runs, &[]);
+        assert_eq!(r["summary"]["mbrlc"]["stopped_runs"], 1);
+        assert_eq!(r["summary"]["qlmpvic"]["stopped_runs"], 0);
+        assert_eq!(r["summary"]["mbrlc"]["effort_rms_n"]["mean"], 12.0);
+        assert_eq!(r["summary"]["qlmpvic"]["effort_rms_n"]["mean"], 12.0);
+        // The paired test sees subject 0 alone: qlmpvic - mbrlc = -2.
+        assert_eq!(r["paired_qlmpvic_vs_mbrlc"]["effort_rms_n"]["mean_difference_qlmpvic_minus_mbrlc"], -2.0);
+        assert_eq!(r["runs"][4]["stopped"], "reflex at t = 3.000 s: joint 6");
+        assert!(r["runs"][4]["criteria"]["effort_rms_n"].is_null());
+        let rows = table(&r);
+        let last = rows.last().unwrap();
+        assert_eq!(last.1, vec!["0 of 2", "1 of 2", "0 of 2"]);
+    }
 }
