@@ -12,7 +12,7 @@ use std::time::Instant;
 
 use clap::Args;
 
-use crate::output::{ensure_dir, write_atomic};
+use crate::output::write_atomic;
 use crate::render::gpu::{Backend, Gpu};
 use crate::render::offscreen::{Offscreen, FORMAT};
 use crate::render::renderer::Renderer;
@@ -190,9 +190,8 @@ pub fn render(a: RenderArgs) -> Result<(), CliError> {
     let look = look_of(&assets, &scene, a.view.mesh_root.as_deref()).map_err(CliError::usage)?;
     let gpu = Gpu::headless(backend).map_err(CliError::io)?;
     let bar = progress_bar(a.run.pretrain_seconds + a.run.seconds);
-    let setup = prepare(&a.run, &bar, false)?;
-    let dir = a.run.out.join(&setup.scene.name);
-    ensure_dir(&dir)?;
+    let dir = a.run.out.join(&scene.name);
+    let setup = prepare(&a.run, &bar, false, Some(&dir))?;
     let done_before = if a.resume { whole_frames(&dir) } else { clear_frames(&dir).map(|_| 0)? };
     let frames = ((a.run.seconds * a.fps) - 1e-9).ceil().max(1.0) as usize;
     let mut renderer = Renderer::new(&gpu, FORMAT, &look.meshes);

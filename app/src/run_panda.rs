@@ -54,7 +54,10 @@ pub struct PandaSetup {
 /// Builds the controllers (one per controlled axis) and runs the pre-training, showing it
 /// on `bar`. `diagnostics`: whether the Q-LMPVIC controllers compute their per-action
 /// diagnostics (the demo plots the Lyapunov value; runs and renders read none).
-pub fn prepare(a: &RunArgs, bar: &ProgressBar, diagnostics: bool) -> Result<PandaSetup, CliError> {
+/// `out`: the output folder, created once the scene and weights are checked (a bad
+/// argument leaves nothing behind) and before the pre-training (an unwritable folder is
+/// found before minutes of work).
+pub fn prepare(a: &RunArgs, bar: &ProgressBar, diagnostics: bool, out: Option<&Path>) -> Result<PandaSetup, CliError> {
     let assets = assets_dir(a.assets.as_deref())?;
     let scene = PandaScene::load(&assets, &a.scene).map_err(|e| CliError::usage(format!("--scene: {e}")))?;
     let axes = scene.axis_indices().map_err(|e| CliError::usage(format!("--scene: {e}")))?;
@@ -79,6 +82,9 @@ pub fn prepare(a: &RunArgs, bar: &ProgressBar, diagnostics: bool) -> Result<Pand
     let task = scene.task_subject(Subject::default());
     let subject = Subject { stiffness: a.human_stiffness.unwrap_or(task.stiffness), damping: a.human_damping.unwrap_or(task.damping), ..task };
     let opts = PandaOptions { seconds: a.seconds, seed: a.seed, subject, human_force_on_arm: !a.no_human_force_on_arm, ..PandaOptions::default() };
+    if let Some(dir) = out {
+        ensure_dir(dir)?;
+    }
     if a.pretrain_seconds > 0.0 {
         bar.set_message("pretrain");
         let pre = PandaOptions { seconds: a.pretrain_seconds, seed: a.seed.wrapping_add(7919), repeat_task: true, ..opts.clone() };
@@ -152,9 +158,8 @@ pub fn write_panda_outputs(a: &RunArgs, setup: &PandaSetup, out: &PandaRunOutput
 }
 
 pub fn run(a: RunArgs) -> Result<(), CliError> {
-    ensure_dir(&a.out)?;
     let bar = progress_bar(a.pretrain_seconds + a.seconds);
-    let mut setup = prepare(&a, &bar, false)?;
+    let mut setup = prepare(&a, &bar, false, Some(&a.out))?;
     bar.set_message("run");
     let base = a.pretrain_seconds;
     let out = simulate(&setup.assets, &setup.scene, &setup.opts, &mut setup.controllers, &mut |t| bar.set_position((base + t) as u64))

@@ -8,7 +8,7 @@ use std::path::PathBuf;
 
 use clap::Args;
 
-use crate::output::{ensure_dir, write_atomic};
+use crate::output::write_atomic;
 use crate::run::{progress_bar, RunArgs};
 use crate::run_panda::{panda_failed, panda_json, prepare, save_weights};
 use crate::{bounded_f64, CliError};
@@ -36,7 +36,6 @@ pub struct TrainArgs {
 }
 
 pub fn train(a: TrainArgs) -> Result<(), CliError> {
-    ensure_dir(&a.out)?;
     let run = RunArgs {
         plant: "panda".into(),
         scene: a.scene.clone(),
@@ -55,7 +54,7 @@ pub fn train(a: TrainArgs) -> Result<(), CliError> {
         out: a.out.clone(),
     };
     let bar = progress_bar(a.seconds);
-    let mut setup = prepare(&run, &bar, false)?;
+    let mut setup = prepare(&run, &bar, false, Some(&a.out))?;
     setup.opts.repeat_task = true;
     bar.set_message("train");
     let out = qlmpvic_sim::panda::plant::simulate(&setup.assets, &setup.scene, &setup.opts, &mut setup.controllers, &mut |t| bar.set_position(t as u64))

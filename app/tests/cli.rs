@@ -49,11 +49,14 @@ fn bad_arguments_exit_2_with_one_line() {
         &["run", "--controller", "fixed", "--weights", "/nonexistent/w.bin"],
     ];
     for args in cases {
-        let st = qlmpvic().args(args).arg("--out").arg(tmpdir("bad")).output().unwrap();
+        let out = tmpdir("bad");
+        let st = qlmpvic().args(args).arg("--out").arg(&out).output().unwrap();
         assert_eq!(st.status.code(), Some(2), "{args:?}");
         let err = String::from_utf8_lossy(&st.stderr);
         assert!(!err.contains("panicked"), "{args:?}: {err}");
         assert_eq!(err.trim().lines().count(), 1, "{args:?}: {err}");
+        // Nothing half-made: not even the output folder.
+        assert!(!out.exists(), "{args:?}: {} left behind", out.display());
     }
     // A weights file that is not one: named in the error.
     let bad = tmpdir("weights");

@@ -62,7 +62,7 @@ impl Session {
         }
         let scene = PandaScene::load(&assets, &run.scene).map_err(|e| CliError::usage(format!("--scene: {e}")))?;
         let look = look_of(&assets, &scene, args.view.mesh_root.as_deref()).map_err(CliError::usage)?;
-        let mut setup = prepare(&run, bar, true)?;
+        let mut setup = prepare(&run, bar, true, None)?;
         let controllers = std::mem::take(&mut setup.controllers);
         let stage = Stage::new(&setup.assets, &setup.scene, &setup.opts, controllers, look).map_err(panda_failed)?;
         let mut controllers: Vec<String> = CONTROLLERS.iter().map(|s| s.to_string()).collect();
@@ -117,7 +117,7 @@ impl Session {
                     run.weights = None;
                 }
             }
-            let setup = prepare(&run, &ProgressBar::hidden(), true)?;
+            let setup = prepare(&run, &ProgressBar::hidden(), true, None)?;
             if scene.name != self.setup.scene.name {
                 // Another scene brings its own operator's gains.
                 (self.panel.stiffness, self.panel.damping) = (setup.opts.subject.stiffness, setup.opts.subject.damping);
