@@ -57,6 +57,7 @@ enum Command {
     /// Simulate a Panda scene and draw it offscreen: frame_NNNNN.png, run.json, trace.csv.
     /// With no --scene: both use-cases (gear-assembly, deposition), each after 120 s of
     /// pre-training, into out/<use-case>/.
+    #[command(mut_arg("out", |a| a.default_value("out").help("Output folder: each scene's frames, run.json and trace.csv go to OUT/<scene>/")))]
     Render(render_cmd::RenderArgs),
     /// Compare qlmpvic, mbrlc and fixed on simulated subjects: results.json, report.md/.html, figures.
     Compare(compare::CompareArgs),
@@ -92,7 +93,7 @@ fn main() {
             let given = |id: &str| {
                 matches.subcommand_matches("render").and_then(|m| m.value_source(id)) == Some(clap::parser::ValueSource::CommandLine)
             };
-            let defaults = render_cmd::Given { scene: given("scene"), seconds: given("seconds"), pretrain: given("pretrain_seconds"), out: given("out") };
+            let defaults = render_cmd::Given { scene: given("scene"), seconds: given("seconds"), pretrain: given("pretrain_seconds") };
             render_cmd::render_main(a, defaults)
         }
         Command::Demo(a) => demo::demo(a),

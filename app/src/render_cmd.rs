@@ -144,7 +144,6 @@ pub struct Given {
     pub scene: bool,
     pub seconds: bool,
     pub pretrain: bool,
-    pub out: bool,
 }
 
 /// The main job: the two use-cases of the paper's section 3.6, each (scene, simulated
@@ -155,7 +154,8 @@ pub const USE_CASES: [(&str, f64); 2] = [("gear-assembly", 20.0), ("deposition",
 pub const USE_CASE_PRETRAIN_S: f64 = 120.0;
 
 /// `qlmpvic render`: one scene, or with no `--scene` both use-cases, each after
-/// `USE_CASE_PRETRAIN_S` of learning on its own task, into `out/<use-case>/`.
+/// `USE_CASE_PRETRAIN_S` of learning on its own task; the frames of each scene into
+/// `<--out>/<scene>/` (default `out/<scene>/`).
 pub fn render_main(a: RenderArgs, given: Given) -> Result<(), CliError> {
     if given.scene {
         return render(a);
@@ -168,9 +168,6 @@ pub fn render_main(a: RenderArgs, given: Given) -> Result<(), CliError> {
         }
         if !given.pretrain {
             b.run.pretrain_seconds = USE_CASE_PRETRAIN_S;
-        }
-        if !given.out {
-            b.run.out = PathBuf::from("out");
         }
         eprintln!("use-case {scene}: {} s of pre-training, {} s rendered", b.run.pretrain_seconds, b.run.seconds);
         render(b)?;
