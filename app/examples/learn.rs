@@ -1,6 +1,9 @@
 //! Developer probe of the learning claim: per-minute RMS force, damping, lead and
 //! oscillations of Q-LMPVIC on the lab, with config overrides from the environment
 //! (QL_SEED, QL_SECONDS, QL_EXPLORE_SP, QL_EXPLORE_Z, QL_ENS_STEPS, QL_WARMUP, QL_NO_UBAR).
+//! QL_SAME: also a new minute with the same subject, learning on and frozen (session 5:
+//! frozen on the same subject wobbles as much as learning, 23 against 26 reversals; the
+//! frozen minute with another subject, 0-8, depends on that subject).
 use qlmpvic_control::{FixedImpedance, Qlmpc};
 use qlmpvic_sim::lab::{self, LabOptions, LabScene};
 use qlmpvic_sim::metrics::{rms_force_between, sign_changes, OSCILLATION_SPEED, TraceRow};
@@ -23,6 +26,20 @@ fn main() {
     let opts = LabOptions { seconds: secs, seed, ..LabOptions::default() };
     let mut q = Qlmpc::new(cfg.clone());
     let out = lab::simulate(&scene, &opts, &mut q, &mut |_| {});
+    if std::env::var("QL_SAME").is_ok() {
+        // The same subject again for a minute, learning on, then frozen.
+        let snap = q.save_state();
+        let mut q2 = Qlmpc::new(cfg.clone());
+        q2.load_state(&snap).unwrap();
+        let o = LabOptions { seconds: 60.0, seed, ..LabOptions::default() };
+        let on = lab::simulate(&scene, &o, &mut q2, &mut |_| {});
+        qlmpvic_control::HighLevelController::set_learning(&mut q2, false);
+        let mut q3 = Qlmpc::new(cfg.clone());
+        q3.load_state(&snap).unwrap();
+        qlmpvic_control::HighLevelController::set_learning(&mut q3, false);
+        let off = lab::simulate(&scene, &o, &mut q3, &mut |_| {});
+        println!("same subject, new run: learning {:.1}N osc{} | frozen {:.1}N osc{}", on.metrics.rms_force_n, on.metrics.oscillations, off.metrics.rms_force_n, off.metrics.oscillations);
+    }
     let mut f = FixedImpedance::new(cfg);
     let fixed = lab::simulate(&scene, &opts, &mut f, &mut |_| {});
     let osc = |rows: &[TraceRow], a: f64, b: f64| {
