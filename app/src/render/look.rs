@@ -293,14 +293,18 @@ fn wall_items(scene: &PandaScene, prim: &Primitives) -> Vec<Item> {
     let size = hi - lo;
     let centre = (lo + hi) * 0.5;
     let mut out = Vec::new();
-    for i in scene.axis_indices().unwrap_or_default() {
+    let axes = scene.axis_indices().unwrap_or_default();
+    // A box walled on every axis is seen through two or three planes at once: each is
+    // fainter there, so the view through the box keeps its colours (the edges mark it).
+    let fill = if axes.len() > 1 { Vec4::new(WALL.x, WALL.y, WALL.z, WALL.w * 0.4) } else { WALL };
+    for i in axes {
         for at in [lo[i], hi[i]] {
             let mut c = centre;
             c[i] = at;
             let mut s = size;
             s[i] = 0.002;
             let m = Mat4::from_translation(c) * Mat4::from_scale(s);
-            out.push(Item { mesh: prim.cube, instance: Instance::new(m, lin(WALL), Shading::Unlit) });
+            out.push(Item { mesh: prim.cube, instance: Instance::new(m, lin(fill), Shading::Unlit) });
         }
     }
     for axis in 0..3 {
