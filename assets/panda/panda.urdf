@@ -262,9 +262,21 @@
       <mass value="0.73"/>
       <inertia ixx="0.000681" ixy="0" ixz="0" iyy="0.000681" iyz="0" izz="0.000584"/>
     </inertial>
+    <!-- The hand's shell: a bar 0.2 m across with rounded ends (a box and two
+         cylinders along x), as the Franka hand looks from the front. -->
     <visual>
       <origin xyz="0.0000 0.0000 0.0350" rpy="0.000000 0.000000 0.000000"/>
-      <geometry><box size="0.05 0.2 0.065"/></geometry>
+      <geometry><box size="0.05 0.135 0.065"/></geometry>
+      <material name="panda_white"/>
+    </visual>
+    <visual>
+      <origin xyz="0.0000 0.0675 0.0350" rpy="0.000000 1.570796 0.000000"/>
+      <geometry><cylinder radius="0.0325" length="0.05"/></geometry>
+      <material name="panda_white"/>
+    </visual>
+    <visual>
+      <origin xyz="0.0000 -0.0675 0.0350" rpy="0.000000 1.570796 0.000000"/>
+      <geometry><cylinder radius="0.0325" length="0.05"/></geometry>
       <material name="panda_white"/>
     </visual>
     <visual>
