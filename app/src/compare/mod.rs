@@ -212,11 +212,14 @@ pub fn compare(a: CompareArgs) -> Result<(), CliError> {
     });
     let mut runs = results;
     runs.sort_by_key(|r| (r.subject, r.controller));
-    for r in runs.iter().filter_map(|r| r.stopped.as_ref().map(|e| (r, e))) {
-        eprintln!("compare: {} with subject {} stopped: {}", CONTROLLERS[r.0.controller], r.0.subject, r.1);
+    for r in &runs {
+        if let Some(e) = &r.stopped {
+            eprintln!("compare: {} with subject {} stopped: {e}", CONTROLLERS[r.controller], r.subject);
+        }
     }
-    if let Some(e) = runs.iter().all(|r| r.stopped.is_some()).then(|| runs[0].stopped.clone()).flatten() {
-        return Err(CliError::io(format!("compare: every run stopped; the first: {e}")));
+    if runs.iter().all(|r| r.stopped.is_some()) {
+        let first = runs[0].stopped.as_deref().unwrap_or_default();
+        return Err(CliError::io(format!("compare: every run stopped; the first: {first}")));
     }
     let order: Vec<String> = jobs.iter().map(|&(s, c)| format!("{}:{}", s, CONTROLLERS[c])).collect();
     let model = model_study::study(&LabScene::lift(), a.seed, a.model_minutes);
