@@ -91,9 +91,11 @@ fn qlmpvic_learns_to_need_less_force_than_fixed() {
 /// The oscillation half. It does not hold yet (see README, "Status"): in the last
 /// minute the velocity changes sign 22-28 times during dwells (about 1.5 per dwell,
 /// mostly one overshoot on arrival) against 0 for `fixed`, which lags the human and
-/// never overshoots. Run with `cargo test --release -- --ignored`.
+/// never overshoots. The learned model anticipates the scripted human's reversal from
+/// the position (`examples/anticipation.rs`), so the MPC starts toward the next move
+/// while the intent still dwells. Run with `cargo test --release -- --ignored`.
 #[test]
-#[ignore = "Q-LMPVIC still overshoots on arrival in dwells (README, Status)"]
+#[ignore = "Q-LMPVIC still overshoots and leaves early in dwells (README, Status)"]
 fn qlmpvic_does_not_buy_it_with_oscillation() {
     let osc = |rows: &[qlmpvic_sim::metrics::TraceRow]| {
         let tail: Vec<_> = rows.iter().filter(|r| r.t >= 240.0).collect();
