@@ -33,7 +33,6 @@ fn main() {
         q2.load_state(&snap).unwrap();
         let o = LabOptions { seconds: 60.0, seed, ..LabOptions::default() };
         let on = lab::simulate(&scene, &o, &mut q2, &mut |_| {});
-        qlmpvic_control::HighLevelController::set_learning(&mut q2, false);
         let mut q3 = Qlmpc::new(cfg.clone());
         q3.load_state(&snap).unwrap();
         qlmpvic_control::HighLevelController::set_learning(&mut q3, false);

@@ -194,7 +194,7 @@ pub fn compare(a: CompareArgs) -> Result<(), CliError> {
         jobs.swap(i, j.min(i));
     }
     let walls = plant.walls();
-    let results = parallel_map(jobs.len(), a.jobs, "compare", |k| {
+    let mut runs = parallel_map(jobs.len(), a.jobs, "compare", |k| {
         let (s, c) = jobs[k];
         let kind = ControllerKind::parse(CONTROLLERS[c]).expect("known controller");
         let seed = subject_seed(a.seed, s);
@@ -210,7 +210,6 @@ pub fn compare(a: CompareArgs) -> Result<(), CliError> {
             },
         }
     });
-    let mut runs = results;
     runs.sort_by_key(|r| (r.subject, r.controller));
     for r in &runs {
         if let Some(e) = &r.stopped {
