@@ -75,8 +75,8 @@ fn claim_runs() -> &'static [ClaimRun] {
 
 /// The force half of the learning claim: over the last 60 s of a 300 s run the
 /// Q-LMPVIC's RMS human force is below its first 60 s and below `fixed`'s, for three
-/// seeds. Measured: 17.1 / 17.4 / 16.4 N against 18.9 / 19.2 / 18.7 N (first minutes
-/// 28.0 / 26.7 / 24.8 N).
+/// seeds. Measured: 14.9 / 18.5 / 15.0 N against 18.9 / 19.2 / 18.7 N (first minutes
+/// 23.4 / 21.8 / 20.1 N).
 #[test]
 fn qlmpvic_learns_to_need_less_force_than_fixed() {
     for r in claim_runs() {
@@ -88,14 +88,15 @@ fn qlmpvic_learns_to_need_less_force_than_fixed() {
     }
 }
 
-/// The oscillation half. It does not hold yet (see README, "Status"): in the last
-/// minute the velocity changes sign 22-28 times during dwells (about 1.5 per dwell,
-/// mostly one overshoot on arrival) against 0 for `fixed`, which lags the human and
-/// never overshoots. The learned model anticipates the scripted human's reversal from
-/// the position (`examples/anticipation.rs`), so the MPC starts toward the next move
-/// while the intent still dwells. Run with `cargo test --release -- --ignored`.
+/// The oscillation half: in the last minute, while the human's intent dwells, the
+/// robot's velocity (above 5 mm/s) changes sign no more often than under `fixed` plus 2.
+/// Measured: 1 / 0 / 0 against 0 / 0 / 0. Without `QlmpcConfig::force_sign_bound` it
+/// was 28 / 22 / 26: the learned model anticipates the scripted human's next move
+/// from the position (`examples/anticipation.rs`), so the MPC led toward it while the
+/// intent still dwelt, against the human's force.
+/// The margin: 2 sign changes a minute is one small settling wobble every 7 dwells, as
+/// in seed 1 (an arrival at 1 cm/s that the human's resistance turns back).
 #[test]
-#[ignore = "Q-LMPVIC still overshoots and leaves early in dwells (README, Status)"]
 fn qlmpvic_does_not_buy_it_with_oscillation() {
     let osc = |rows: &[qlmpvic_sim::metrics::TraceRow]| {
         let tail: Vec<_> = rows.iter().filter(|r| r.t >= 240.0).collect();
@@ -104,7 +105,6 @@ fn qlmpvic_does_not_buy_it_with_oscillation() {
         sign_changes(&v, &m, OSCILLATION_SPEED)
     };
     for r in claim_runs() {
-        // Margin: 2 extra sign changes per minute (one small settling wobble every 7 dwells).
         assert!(osc(&r.learned) <= osc(&r.fixed) + 2, "seed {}: oscillations {} vs {}", r.seed, osc(&r.learned), osc(&r.fixed));
     }
 }

@@ -110,6 +110,22 @@ pub struct QlmpcConfig {
     /// pinned the setpoint at a wall while the human pulled the other way with 77 N.
     /// Bounds from a learned model must not be able to lock the robot against the human.
     pub bound_actor: bool,
+    /// Bound the executed setpoint by `lyapunov::structural_setpoint_bound`: U-bar's
+    /// setpoint case with b1's sign from the plant's structure (a setpoint raise lowers
+    /// f_h) rather than from the learned model, so it cannot lock the robot against the
+    /// human as `bound_actor` did: the setpoint may follow the measured force but not be
+    /// put against it, and stays at the position while there is no force. Our choice
+    /// where the paper is silent: V of eq. 32 has zero gradient at rest, so U-bar from
+    /// the model cannot stop the learned anticipation of the scripted human (the MPC
+    /// leads toward the next move while the human still dwells). Measured on the lab,
+    /// last minute of 300 s, seeds 1 / 2 / 3: dwell reversals 1 / 0 / 0 with it against
+    /// 28 / 22 / 26 without, RMS force 14.9 / 18.5 / 15.0 N against 17.1 / 17.4 / 16.4.
+    /// Bounding the MPC's first input by it as well made the reversals larger (8 / 6 /
+    /// 15): the actor then learned answers the model could not tell apart.
+    pub force_sign_bound: bool,
+    /// Sensed force below which the human is taken to hold still [N] (for
+    /// `force_sign_bound`; the sensor's dead-band already maps small forces to 0).
+    pub rest_force: f64,
     /// Compute the per-action diagnostics (Sontag's law h, the Lyapunov value V, the
     /// predicted f_h and the ensemble's disagreement; `ControllerStats`) at every action.
     /// They cost a 7-period model rollout (about 3 ms here) and change nothing the
@@ -173,6 +189,8 @@ impl Default for QlmpcConfig {
             lie_periods: 7,
             lyapunov_region_force: 15.0,
             bound_actor: false,
+            force_sign_bound: true,
+            rest_force: 0.5,
             diagnostics: true,
             p1: 1e-5,
             p2: 4e-4,

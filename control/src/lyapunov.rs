@@ -94,6 +94,29 @@ pub fn input_bounds(l: LieDerivatives, u0: [f64; 2], h: [f64; 2], saturation: [I
     out
 }
 
+/// U-bar's setpoint bound (eq. 85-87) with the sign of b1 taken from the plant's
+/// structure instead of the learned model (our choice, `QlmpcConfig::force_sign_bound`).
+///
+/// For the admittance of eq. 1-2 and a human who resists like a spring and damper
+/// (eq. 3-6), raising the setpoint moves the robot along +x and so lowers f_h over
+/// any horizon: dV/dz g1 = P2 f_h g1[2] has the sign of -f_h, whatever a learned model
+/// says at a state it has not seen (the velocity term P1 xdot g1[0] is neglected, P1 is
+/// 40 times smaller than P2). Eq. 87 then bounds the setpoint from one side at u0 + h1,
+/// taken here at the measured position `x`: a setpoint at x exerts no spring force, and
+/// Sontag's h vanishes as V does near rest. So the setpoint may follow the human's force
+/// as far as the other limits allow but may not be put against it, and with no force
+/// (|f_h| below `rest_force`, both sides) it stays at x: the robot does not move off on
+/// its own while the human holds still.
+pub fn structural_setpoint_bound(x: f64, f_h: f64, rest_force: f64) -> Interval {
+    if !(f_h.abs() >= rest_force) {
+        Interval::new(x, x)
+    } else if f_h > 0.0 {
+        Interval::new(x, f64::INFINITY)
+    } else {
+        Interval::new(f64::NEG_INFINITY, x)
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -158,6 +181,49 @@ mod tests {
         let u = input_bounds(l(1.0, -1.0), u0, [-0.4, 9.0], sat);
         assert_eq!(u[0], Interval::new(0.3, 0.3));
         assert_eq!(u[1], Interval::new(5.0, 5.0));
+    }
+
+    #[test]
+    fn structural_bound_lets_the_setpoint_follow_the_force_only() {
+        assert_eq!(structural_setpoint_bound(0.4, 0.2, 0.5), Interval::new(0.4, 0.4));
+        assert_eq!(structural_setpoint_bound(0.4, f64::NAN, 0.5), Interval::new(0.4, 0.4));
+        let up = structural_setpoint_bound(0.4, 8.0, 0.5);
+        assert!(up.contains(0.45) && !up.contains(0.399));
+        let down = structural_setpoint_bound(0.4, -8.0, 0.5);
+        assert!(down.contains(0.35) && !down.contains(0.401));
+    }
+
+    /// The sign the bound relies on: on the pHRC dynamics of eq. 3-6 (admittance, a
+    /// spring-damper human holding still), a setpoint put 1 cm against the force ends
+    /// the MPC's horizon (7 periods at 6 Hz) with a larger V than the setpoint held at
+    /// the position, and than one put 1 cm along the force, from any small-force state.
+    #[test]
+    fn a_setpoint_against_the_force_raises_v_on_the_phrc_model() {
+        let lyap = Lyapunov { p1: 1e-5, p2: 4e-4 };
+        let (m, k, kh, dh) = (10.0, 500.0, 400.0, 25.0);
+        let d = 2.0 * 0.7 * (k * m as f64).sqrt();
+        let v_after = |x0: f64, xh: f64, u: f64| {
+            let (mut x, mut xd) = (x0, 0.0);
+            for _ in 0..(7 * 1000 / 6) {
+                let fh = kh * (xh - x) - dh * xd;
+                let acc = (fh + k * (u - x) - d * xd) / m;
+                xd += acc * 1e-3;
+                x += xd * 1e-3;
+            }
+            lyap.value([xd, x, kh * (xh - x) - dh * xd])
+        };
+        let mut r = Rng::new(3);
+        for _ in 0..200 {
+            let x0 = r.range(0.35, 0.65);
+            let xh = x0 + r.range(-0.03, 0.03);
+            let f0 = kh * (xh - x0);
+            if f0.abs() < 1.0 {
+                continue;
+            }
+            let s = f0.signum();
+            let (against, held, along) = (v_after(x0, xh, x0 - 0.01 * s), v_after(x0, xh, x0), v_after(x0, xh, x0 + 0.01 * s));
+            assert!(against > held && against > along, "f0 {f0}: V {against} / {held} / {along}");
+        }
     }
 
     #[test]

@@ -10,8 +10,10 @@
 //!    at each state (eq. 11-13, 31, 85-87) bounding the first input,
 //! 4. the actor regresses toward those answers (eq. 72-75).
 //!
-//! Optionally (`QlmpcConfig::bound_actor`, off by default, see there) the actor's
-//! executed command is held inside U-bar at the current state too.
+//! The executed setpoint is held on the human's side of the position
+//! (`QlmpcConfig::force_sign_bound`, U-bar's setpoint case with the sign from the
+//! plant's structure). Optionally (`QlmpcConfig::bound_actor`, off by default, see
+//! there) the actor's executed command is held inside the learned U-bar too.
 //!
 //! The MPC cost of a sequence is sum_t gamma^t (f_h,t+1 / f_ref)^2 along the ensemble
 //! rollout plus gamma^H Q(z_H, pi(z_H)) (section 2.7). If the actor's output is not
@@ -27,7 +29,7 @@ use crate::controller::{Action, ControllerStats, HighLevelController, Measuremen
 use crate::critic::Critic;
 use crate::ensemble::{input_prior, AffineModel, Ensemble};
 use crate::io::{Reader, Writer};
-use crate::lyapunov::{input_bounds, sontag, LieDerivatives, Lyapunov};
+use crate::lyapunov::{input_bounds, sontag, structural_setpoint_bound, LieDerivatives, Lyapunov};
 use crate::replay::{Ring, Transition};
 use crate::rng::Rng;
 use crate::rollout::Rollout;
@@ -300,6 +302,9 @@ impl Qlmpc {
         if let (false, true, Some(a)) = (warmup, self.cfg.bound_actor, a.as_ref()) {
             // U-bar bounds the executed input too, not only the MPC's first input.
             u = [a.bounds[0].clamp(u[0]), a.bounds[1].clamp(u[1])];
+        }
+        if self.cfg.force_sign_bound {
+            u[0] = structural_setpoint_bound(z[1], z[2], self.cfg.rest_force).clamp(u[0]);
         }
         if !self.cfg.diagnostics {
             self.stats.predicted_f_h = f64::NAN;
