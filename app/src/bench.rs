@@ -47,6 +47,14 @@ pub fn bench(a: BenchArgs) -> Result<(), CliError> {
         let gflops = 2.0 * batch as f64 * (net.num_params() as f64) / t / 1e9;
         println!("  ensemble member forward, batch {batch:>3}: {:>8.3} ms  ({gflops:.0} GFLOP/s)", t * 1e3);
     }
+    let fast = net.bf16_weights();
+    let path = if qlmpvic_control::bf16::uses_amx() { "AMX tiles" } else { "f32 gemm of the rounded operands" };
+    for batch in [15, 75, 150] {
+        let x: Vec<f32> = (0..batch * 5).map(|_| rng.normal() as f32).collect();
+        let t = time_per_call(50, || net.forward_bf16(&fast, &x, batch, &mut tape));
+        let gflops = 2.0 * batch as f64 * (net.num_params() as f64) / t / 1e9;
+        println!("  ensemble member inference (bf16, {path}), batch {batch:>3}: {:>8.3} ms  ({gflops:.0} GFLOP/s)", t * 1e3);
+    }
     {
         let mut net = net.clone();
         let mut adam = Adam::new(net.num_params());

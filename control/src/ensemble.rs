@@ -13,6 +13,7 @@
 //! normalised input 0 and at the unit inputs, as in the paper, and mapped back to
 //! physical units.
 
+use crate::bf16::Bf16Weights;
 use crate::config::Interval;
 use crate::io::{Reader, Writer};
 use crate::mlp::{mse_loss, Activation, Mlp, Tape};
@@ -32,6 +33,9 @@ pub struct AffineModel {
 #[derive(Clone, Debug)]
 pub struct Ensemble {
     members: Vec<Mlp>,
+    /// The members' weights for bf16 inference (`crate::bf16`), rebuilt on the first
+    /// prediction after the members change (`None` then).
+    fast: Option<Vec<Vec<Option<Bf16Weights>>>>,
     adams: Vec<Adam>,
     tapes: Vec<Tape>,
     grad: Vec<f32>,
@@ -91,6 +95,7 @@ impl Ensemble {
             adams: members_v.iter().map(|_| Adam::new(n)).collect(),
             tapes: members_v.iter().map(|_| Tape::default()).collect(),
             members: members_v,
+            fast: None,
             grad: vec![0.0; n],
             d_out: Vec::new(),
             input_map: InputMap { norm: Normalizer::with_prior(&pm, &ps, 50.0, &min_in), relative_setpoint },
@@ -133,8 +138,9 @@ impl Ensemble {
         let n = rows.len();
         assert!(delta.len() >= n);
         self.fill_inputs(rows);
-        for (m, tape) in self.members.iter().zip(self.tapes.iter_mut()) {
-            m.forward(&self.x_buf, n, tape);
+        let fast = self.fast.get_or_insert_with(|| self.members.iter().map(Mlp::bf16_weights).collect());
+        for ((m, f), tape) in self.members.iter().zip(fast.iter()).zip(self.tapes.iter_mut()) {
+            m.forward_bf16(f, &self.x_buf, n, tape);
         }
         let k = self.members.len() as f32;
         for r in 0..n {
@@ -249,6 +255,7 @@ impl Ensemble {
                 count += 1;
             }
         }
+        self.fast = None;
         self.last_loss = if count > 0 { total / count as f64 } else { f64::NAN };
         self.last_loss
     }
@@ -314,6 +321,7 @@ impl Ensemble {
             self.rng = r.rng()?;
         }
         self.members = members;
+        self.fast = None;
         self.adams = adams;
         self.input_map = input_map;
         self.output_norm = output_norm;

@@ -20,6 +20,7 @@
 
 pub mod actor;
 pub mod baselines;
+pub mod bf16;
 pub mod cem;
 pub mod config;
 pub mod controller;

@@ -7,6 +7,7 @@
 //! one flat parameter vector, so optimizers ([`crate::optim`]) run one fused loop
 //! over every parameter and a snapshot is a single copy.
 
+use crate::bf16::{self, Bf16Weights};
 use crate::io::{Reader, Writer};
 use crate::linalg::{matmul, Strides};
 use crate::rng::Rng;
@@ -54,6 +55,7 @@ pub struct Tape {
     layers: Vec<Vec<f32>>,
     delta: Vec<f32>,
     delta_prev: Vec<f32>,
+    bf16: bf16::Scratch,
 }
 
 impl Tape {
@@ -128,6 +130,29 @@ impl Mlp {
     /// Forward pass of `batch` rows of `input` (`batch x in`, row-major); the result is
     /// `tape.output()`. The tape keeps every activation for [`Mlp::backward`].
     pub fn forward(&self, input: &[f32], batch: usize, tape: &mut Tape) {
+        self.forward_with(input, batch, tape, None);
+    }
+
+    /// The weights of the layers that [`Mlp::forward_bf16`] multiplies in bf16 (both
+    /// widths multiples of 32: the 512 x 512 hidden layers of the ensemble), `None` for
+    /// the others. Rebuild after the parameters change.
+    pub fn bf16_weights(&self) -> Vec<Option<Bf16Weights>> {
+        (0..self.acts.len())
+            .map(|l| {
+                let (i, o) = (self.sizes[l], self.sizes[l + 1]);
+                Bf16Weights::supports(i, o).then(|| Bf16Weights::new(self.layer(l).0, i, o))
+            })
+            .collect()
+    }
+
+    /// Inference: as [`Mlp::forward`], with the layers `fast` holds multiplied in bf16
+    /// (`crate::bf16`). Not for training: the tape's activations are the bf16 path's.
+    pub fn forward_bf16(&self, fast: &[Option<Bf16Weights>], input: &[f32], batch: usize, tape: &mut Tape) {
+        assert_eq!(fast.len(), self.acts.len(), "bf16 weights of another network");
+        self.forward_with(input, batch, tape, Some(fast));
+    }
+
+    fn forward_with(&self, input: &[f32], batch: usize, tape: &mut Tape, fast: Option<&[Option<Bf16Weights>]>) {
         let nl = self.acts.len();
         assert_eq!(input.len(), batch * self.sizes[0], "MLP input has the wrong length");
         tape.batch = batch;
@@ -144,7 +169,10 @@ impl Mlp {
             for row in y.chunks_exact_mut(o) {
                 row.copy_from_slice(b);
             }
-            matmul(batch, o, i, y, true, x, Strides::row_major(i), w, Strides::row_major(o));
+            match fast.and_then(|f| f[l].as_ref()) {
+                Some(w16) => w16.matmul_acc(batch, x, y, &mut tape.bf16),
+                None => matmul(batch, o, i, y, true, x, Strides::row_major(i), w, Strides::row_major(o)),
+            }
             activate(self.acts[l], y);
         }
     }
