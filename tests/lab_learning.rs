@@ -75,7 +75,7 @@ fn claim_runs() -> &'static [ClaimRun] {
 
 /// The force half of the learning claim: over the last 60 s of a 300 s run the
 /// Q-LMPVIC's RMS human force is below its first 60 s and below `fixed`'s, for three
-/// seeds. Measured: 14.9 / 18.5 / 15.0 N against 18.9 / 19.2 / 18.7 N (first minutes
+/// seeds. Measured: 15.1 / 18.7 / 14.2 N against 18.9 / 19.2 / 18.7 N (first minutes
 /// 23.4 / 21.8 / 20.1 N).
 #[test]
 fn qlmpvic_learns_to_need_less_force_than_fixed() {
@@ -90,12 +90,13 @@ fn qlmpvic_learns_to_need_less_force_than_fixed() {
 
 /// The oscillation half: in the last minute, while the human's intent dwells, the
 /// robot's velocity (above 5 mm/s) changes sign no more often than under `fixed` plus 2.
-/// Measured: 1 / 0 / 0 against 0 / 0 / 0. Without `QlmpcConfig::force_sign_bound` it
+/// Measured: 2 / 0 / 1 against 0 / 0 / 0. Without `QlmpcConfig::force_sign_bound` it
 /// was 28 / 22 / 26: the learned model anticipates the scripted human's next move
 /// from the position (`examples/anticipation.rs`), so the MPC led toward it while the
 /// intent still dwelt, against the human's force.
 /// The margin: 2 sign changes a minute is one small settling wobble every 7 dwells, as
-/// in seed 1 (an arrival at 1 cm/s that the human's resistance turns back).
+/// in seed 1 (an arrival overshoot of about 1 cm/s that the human's resistance turns
+/// back).
 #[test]
 fn qlmpvic_does_not_buy_it_with_oscillation() {
     let osc = |rows: &[qlmpvic_sim::metrics::TraceRow]| {

@@ -118,10 +118,14 @@ pub struct QlmpcConfig {
     /// where the paper is silent: V of eq. 32 has zero gradient at rest, so U-bar from
     /// the model cannot stop the learned anticipation of the scripted human (the MPC
     /// leads toward the next move while the human still dwells). Measured on the lab,
-    /// last minute of 300 s, seeds 1 / 2 / 3: dwell reversals 1 / 0 / 0 with it against
-    /// 28 / 22 / 26 without, RMS force 14.9 / 18.5 / 15.0 N against 17.1 / 17.4 / 16.4.
-    /// Bounding the MPC's first input by it as well made the reversals larger (8 / 6 /
-    /// 15): the actor then learned answers the model could not tell apart.
+    /// last minute of 300 s, seeds 1 / 2 / 3: dwell reversals 2 / 0 / 1 with it against
+    /// 28 / 22 / 26 without, RMS force 15.1 / 18.7 / 14.2 N against 17.1 / 17.4 / 16.4
+    /// (fixed: 18.9 / 19.2 / 18.7). It costs the Panda lift its head start out of the
+    /// dwells (seed 1: 19.2 N against 14.9 without; seeds 2 / 3: 14.8 / 13.3). Tried and
+    /// not kept: bounding the MPC's first input by it as well (reversals 6 / 0 / 2, force
+    /// 16.4 / 19.1 / 15.9 N: the actor then learns answers the model cannot tell apart),
+    /// and a tolerance of the dead-band's deflection, deadband / K = 4 mm, either side
+    /// (4 / 0 / 1 reversals: the robot creeps off at rest faster than 5 mm/s).
     pub force_sign_bound: bool,
     /// Sensed force below which the human is taken to hold still [N] (for
     /// `force_sign_bound`; the sensor's dead-band already maps small forces to 0).
