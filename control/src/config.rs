@@ -132,7 +132,7 @@ pub struct QlmpcConfig {
     pub rest_force: f64,
     /// Compute the per-action diagnostics (Sontag's law h, the Lyapunov value V, the
     /// predicted f_h and the ensemble's disagreement; `ControllerStats`) at every action.
-    /// They cost a 7-period model rollout (about 3 ms here) and change nothing the
+    /// They cost a 7-period model rollout (about 2 ms here) and change nothing the
     /// actor does unless `bound_actor` is on, so a plant that never reads them may turn
     /// them off (the Panda runs do); the rollout then only happens when the actor's
     /// output is not finite and the Sontag fallback needs it. The FMU keeps them on: they

@@ -5,7 +5,7 @@
 //! minute), and a pre-trained one (`--pretrain-seconds` with another subject) for one
 //! minute. Reported: every criterion per training minute (mean and spread over subjects)
 //! and the minutes until the naive controller's effort comes within 10 % of the
-//! pre-trained one's. Lab plant (the Panda's learning runs at 6.6x real time only).
+//! pre-trained one's. Lab plant.
 
 use qlmpvic_control::Qlmpc;
 use qlmpvic_sim::criteria::{criteria, Criteria};
