@@ -51,7 +51,11 @@ fn pretrained_qlmpvic_puts_the_gear_on_its_shaft_for_three_seeds() {
 #[test]
 #[ignore = "Q-LMPVIC does not yet lay the bead well enough (README, Status)"]
 fn pretrained_qlmpvic_lays_the_bead_along_the_seam_for_three_seeds() {
-    for (seed, out) in three_seeds("deposition", 32.0).iter().enumerate() {
+    let runs = three_seeds("deposition", 32.0);
+    for (seed, out) in runs.iter().enumerate() {
+        eprintln!("seed {seed}: {:?}", out.task);
+    }
+    for (seed, out) in runs.iter().enumerate() {
         assert!(task(out, "path_error_rms_m") < 0.005, "seed {seed}: {:?}", out.task);
         assert!(task(out, "coverage_fraction") > 0.95, "seed {seed}: {:?}", out.task);
     }
