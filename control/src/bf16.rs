@@ -11,7 +11,7 @@
 //!
 //! The two paths agree to about 1e-6 relative but not bit for bit: `TDPBF16PS` sums
 //! its 32 products per instruction in an internal order that no f32 emulation we tried
-//! reproduces (measured on this machine: 5-30 % of the outputs differ in the last bit
+//! reproduces (measured on this machine: 4-33 % of the outputs differ in the last bit
 //! from any sequential or tree-ordered f32 sum). Each path is deterministic, so the same
 //! seed gives the same numbers on the same kind of CPU; `QLMPVIC_NO_AMX=1` forces the
 //! f32 path (the tests pass on both).
