@@ -41,19 +41,21 @@ pub fn bench(a: BenchArgs) -> Result<(), CliError> {
     let mut rng = Rng::new(a.seed);
     let net = Mlp::new(&[5, 512, 512, 512, 512, 512, 3], Activation::Relu, Activation::Identity, &mut rng);
     let mut tape = Tape::default();
-    for batch in [15, 75, 150] {
-        let x: Vec<f32> = (0..batch * 5).map(|_| rng.normal() as f32).collect();
-        let t = time_per_call(50, || net.forward(&x, batch, &mut tape));
-        let gflops = 2.0 * batch as f64 * (net.num_params() as f64) / t / 1e9;
-        println!("  ensemble member forward, batch {batch:>3}: {:>8.3} ms  ({gflops:.0} GFLOP/s)", t * 1e3);
-    }
+    // The f32 forward (training) and the bf16 inference of `Ensemble::predict`.
     let fast = net.bf16_weights();
-    let path = if qlmpvic_control::bf16::uses_amx() { "AMX tiles" } else { "f32 gemm of the rounded operands" };
-    for batch in [15, 75, 150] {
-        let x: Vec<f32> = (0..batch * 5).map(|_| rng.normal() as f32).collect();
-        let t = time_per_call(50, || net.forward_bf16(&fast, &x, batch, &mut tape));
-        let gflops = 2.0 * batch as f64 * (net.num_params() as f64) / t / 1e9;
-        println!("  ensemble member inference (bf16, {path}), batch {batch:>3}: {:>8.3} ms  ({gflops:.0} GFLOP/s)", t * 1e3);
+    let bf16_path = if qlmpvic_control::bf16::uses_amx() { "AMX tiles" } else { "f32 gemm of the rounded operands" };
+    for bf16 in [false, true] {
+        for batch in [15, 75, 150] {
+            let x: Vec<f32> = (0..batch * 5).map(|_| rng.normal() as f32).collect();
+            let t = if bf16 {
+                time_per_call(50, || net.forward_bf16(&fast, &x, batch, &mut tape))
+            } else {
+                time_per_call(50, || net.forward(&x, batch, &mut tape))
+            };
+            let gflops = 2.0 * batch as f64 * (net.num_params() as f64) / t / 1e9;
+            let what = if bf16 { format!("inference (bf16, {bf16_path})") } else { "forward".to_string() };
+            println!("  ensemble member {what}, batch {batch:>3}: {:>8.3} ms  ({gflops:.0} GFLOP/s)", t * 1e3);
+        }
     }
     {
         let mut net = net.clone();

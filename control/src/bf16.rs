@@ -59,9 +59,16 @@ pub fn uses_amx() -> bool {
 pub struct Bf16Weights {
     k: usize,
     n: usize,
-    amx: bool,
-    pairs: Aligned<u16>,
-    rounded: Vec<f32>,
+    layout: Layout,
+}
+
+#[derive(Clone, Debug)]
+enum Layout {
+    /// AMX tiles; only built when `amx::available()`.
+    #[cfg(all(target_arch = "x86_64", target_os = "linux"))]
+    Tiles(Aligned<u16>),
+    /// Row-major f32 of the rounded weights, for `gemm`.
+    Rounded(Vec<f32>),
 }
 
 /// Reusable buffers of the bf16 products (what changes each call).
@@ -120,22 +127,20 @@ impl Bf16Weights {
 
     fn for_path(w: &[f32], k: usize, n: usize, amx: bool) -> Self {
         assert!(Self::supports(k, n) && w.len() >= k * n, "bf16 weights: bad shape {k} x {n}");
-        let (mut pairs, mut rounded) = (Aligned::default(), Vec::new());
+        #[cfg(all(target_arch = "x86_64", target_os = "linux"))]
         if amx {
+            let mut pairs = Aligned::default();
             pairs.zeroed(k * n);
-            #[cfg(all(target_arch = "x86_64", target_os = "linux"))]
-            {
-                let p = pairs.as_mut_slice();
-                for kk in 0..k {
-                    for j in 0..n {
-                        p[amx::b_index(k, kk, j)] = to_bf16(w[kk * n + j]);
-                    }
+            let p = pairs.as_mut_slice();
+            for kk in 0..k {
+                for j in 0..n {
+                    p[amx::b_index(k, kk, j)] = to_bf16(w[kk * n + j]);
                 }
             }
-        } else {
-            rounded = w[..k * n].iter().map(|&v| round_bf16(v)).collect();
+            return Bf16Weights { k, n, layout: Layout::Tiles(pairs) };
         }
-        Bf16Weights { k, n, amx, pairs, rounded }
+        let _ = amx;
+        Bf16Weights { k, n, layout: Layout::Rounded(w[..k * n].iter().map(|&v| round_bf16(v)).collect()) }
     }
 
     /// `y += round(x) * self` for `m` rows of `x` (`m x k`) and `y` (`m x n`, holding
@@ -146,33 +151,39 @@ impl Bf16Weights {
         if m == 0 {
             return;
         }
-        #[cfg(all(target_arch = "x86_64", target_os = "linux"))]
-        if self.amx {
-            let mp = m.div_ceil(ROW_BLOCK) * ROW_BLOCK;
-            s.a16.zeroed(mp * k);
-            let a16 = s.a16.as_mut_slice();
-            for (r, row) in x[..m * k].chunks_exact(k).enumerate() {
-                for (kb, part) in row.chunks_exact(32).enumerate() {
-                    let at = amx::a_index(k, r, kb * 32);
-                    for (o, &v) in a16[at..at + 32].iter_mut().zip(part) {
-                        *o = to_bf16(v);
-                    }
-                }
-            }
-            s.c.zeroed(mp * n);
-            s.c.as_mut_slice()[..m * n].copy_from_slice(&y[..m * n]);
-            // SAFETY: `self.amx` is only set when `amx::available()` (AMX enabled for this
-            // process); the shapes are tile multiples and the buffers hold mp x k,
-            // (k / 2) x n x 2 and mp x n elements.
-            unsafe {
-                amx::matmul_acc(mp, n, k, s.c.as_mut_slice().as_mut_ptr(), s.a16.as_slice().as_ptr(), self.pairs.as_slice().as_ptr())
-            };
-            y[..m * n].copy_from_slice(&s.c.as_slice()[..m * n]);
-            return;
-        }
+        let rounded = match &self.layout {
+            #[cfg(all(target_arch = "x86_64", target_os = "linux"))]
+            Layout::Tiles(pairs) => return self.tiles_acc(pairs, m, x, y, s),
+            Layout::Rounded(r) => r,
+        };
         s.a32.clear();
         s.a32.extend(x[..m * k].iter().map(|&v| round_bf16(v)));
-        matmul(m, n, k, y, true, &s.a32, Strides::row_major(k), &self.rounded, Strides::row_major(n));
+        matmul(m, n, k, y, true, &s.a32, Strides::row_major(k), rounded, Strides::row_major(n));
+    }
+
+    #[cfg(all(target_arch = "x86_64", target_os = "linux"))]
+    fn tiles_acc(&self, pairs: &Aligned<u16>, m: usize, x: &[f32], y: &mut [f32], s: &mut Scratch) {
+        let (k, n) = (self.k, self.n);
+        let mp = m.div_ceil(ROW_BLOCK) * ROW_BLOCK;
+        s.a16.zeroed(mp * k);
+        let a16 = s.a16.as_mut_slice();
+        for (r, row) in x[..m * k].chunks_exact(k).enumerate() {
+            for (kb, part) in row.chunks_exact(32).enumerate() {
+                let at = amx::a_index(k, r, kb * 32);
+                for (o, &v) in a16[at..at + 32].iter_mut().zip(part) {
+                    *o = to_bf16(v);
+                }
+            }
+        }
+        s.c.zeroed(mp * n);
+        s.c.as_mut_slice()[..m * n].copy_from_slice(&y[..m * n]);
+        // SAFETY: `Layout::Tiles` is only built when `amx::available()` (AMX enabled
+        // for this process); the shapes are tile multiples and the buffers hold
+        // mp x k, (k / 2) x n x 2 and mp x n elements.
+        unsafe {
+            amx::matmul_acc(mp, n, k, s.c.as_mut_slice().as_mut_ptr(), s.a16.as_slice().as_ptr(), pairs.as_slice().as_ptr())
+        };
+        y[..m * n].copy_from_slice(&s.c.as_slice()[..m * n]);
     }
 }
 
