@@ -4,7 +4,23 @@ use std::process::Command;
 
 fn compare(out: &std::path::Path, jobs: &str) -> std::process::Output {
     Command::new(env!("CARGO_BIN_EXE_qlmpvic"))
-        .args(["compare", "--plant", "lab", "--subjects", "2", "--pretrain-seconds", "0", "--seconds", "15", "--seed", "9", "--model-minutes", "0.5", "--jobs", jobs])
+        .args([
+            "compare",
+            "--plant",
+            "lab",
+            "--subjects",
+            "2",
+            "--pretrain-seconds",
+            "0",
+            "--seconds",
+            "15",
+            "--seed",
+            "9",
+            "--model-minutes",
+            "0.5",
+            "--jobs",
+            jobs,
+        ])
         .arg("--out")
         .arg(out)
         .output()
@@ -16,12 +32,32 @@ fn a_two_subject_lab_comparison_writes_every_file_and_repeats_exactly() {
     let base = std::env::temp_dir().join(format!("qlmpvic-compare-{}", std::process::id()));
     let (a, b) = (base.join("a"), base.join("b"));
     let st = compare(&a, "2");
-    assert!(st.status.success(), "{}", String::from_utf8_lossy(&st.stderr));
+    assert!(
+        st.status.success(),
+        "{}",
+        String::from_utf8_lossy(&st.stderr)
+    );
     for f in [
-        "results.json", "report.md", "report.html", "criteria.png", "criteria.svg", "force_setpoint.png", "force_setpoint.svg",
-        "model_fit.png", "model_fit.svg", "sontag.png", "sontag.svg", "closed_loop_field.png", "closed_loop_field.svg",
+        "results.json",
+        "report.md",
+        "report.html",
+        "criteria.png",
+        "criteria.svg",
+        "force_setpoint.png",
+        "force_setpoint.svg",
+        "model_fit.png",
+        "model_fit.svg",
+        "sontag.png",
+        "sontag.svg",
+        "closed_loop_field.png",
+        "closed_loop_field.svg",
     ] {
-        assert!(std::fs::metadata(a.join(f)).map(|m| m.len() > 500).unwrap_or(false), "{f} missing or empty");
+        assert!(
+            std::fs::metadata(a.join(f))
+                .map(|m| m.len() > 500)
+                .unwrap_or(false),
+            "{f} missing or empty"
+        );
     }
     for (f, size) in [
         ("criteria.png", (1600, 1250)),
@@ -33,22 +69,40 @@ fn a_two_subject_lab_comparison_writes_every_file_and_repeats_exactly() {
         let img = image::open(a.join(f)).unwrap().to_rgba8();
         assert_eq!(img.dimensions(), size, "{f}");
         // Not blank: the bars and lines put many non-white pixels on the page.
-        let ink = img.pixels().filter(|p| p.0[..3].iter().any(|&c| c < 200)).count();
+        let ink = img
+            .pixels()
+            .filter(|p| p.0[..3].iter().any(|&c| c < 200))
+            .count();
         assert!(ink > 20_000, "{f}: only {ink} drawn pixels");
     }
-    let json: serde_json::Value = serde_json::from_slice(&std::fs::read(a.join("results.json")).unwrap()).unwrap();
+    let json: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(a.join("results.json")).unwrap()).unwrap();
     assert_eq!(json["runs"].as_array().unwrap().len(), 6);
     for c in ["qlmpvic", "mbrlc", "fixed"] {
-        assert!(json["summary"][c]["effort_rms_n"]["mean"].as_f64().unwrap() > 1.0, "{c}");
+        assert!(
+            json["summary"][c]["effort_rms_n"]["mean"].as_f64().unwrap() > 1.0,
+            "{c}"
+        );
     }
-    assert!(json["paired_qlmpvic_vs_mbrlc"]["effort_rms_n"]["p_value"].as_f64().is_some());
-    assert!(json["model"]["losses"][0]["test"].as_f64().is_some_and(|v| v > 0.0));
+    assert!(json["paired_qlmpvic_vs_mbrlc"]["effort_rms_n"]["p_value"]
+        .as_f64()
+        .is_some());
+    assert!(json["model"]["losses"][0]["test"]
+        .as_f64()
+        .is_some_and(|v| v > 0.0));
     let md = std::fs::read_to_string(a.join("report.md")).unwrap();
-    assert!(md.contains("| effort_rms_n |") && md.contains("departs from the paper"), "{md}");
+    assert!(
+        md.contains("| effort_rms_n |") && md.contains("departs from the paper"),
+        "{md}"
+    );
     // One thread instead of two: the same numbers, byte for byte.
     let st = compare(&b, "1");
     assert!(st.status.success());
-    assert!(std::fs::read(a.join("results.json")).unwrap() == std::fs::read(b.join("results.json")).unwrap(), "results.json differs");
+    assert!(
+        std::fs::read(a.join("results.json")).unwrap()
+            == std::fs::read(b.join("results.json")).unwrap(),
+        "results.json differs"
+    );
     let _ = std::fs::remove_dir_all(&base);
 }
 
@@ -56,21 +110,66 @@ fn a_two_subject_lab_comparison_writes_every_file_and_repeats_exactly() {
 fn training_validation_writes_a_curve_per_minute_and_the_catch_up_time() {
     let out = std::env::temp_dir().join(format!("qlmpvic-training-{}", std::process::id()));
     let st = Command::new(env!("CARGO_BIN_EXE_qlmpvic"))
-        .args(["compare", "--training", "--subjects", "2", "--seconds", "60", "--pretrain-seconds", "20", "--seed", "4"])
+        .args([
+            "compare",
+            "--training",
+            "--subjects",
+            "2",
+            "--seconds",
+            "60",
+            "--pretrain-seconds",
+            "20",
+            "--seed",
+            "4",
+        ])
         .arg("--out")
         .arg(&out)
         .output()
         .unwrap();
-    assert!(st.status.success(), "{}", String::from_utf8_lossy(&st.stderr));
-    let json: serde_json::Value = serde_json::from_slice(&std::fs::read(out.join("training.json")).unwrap()).unwrap();
+    assert!(
+        st.status.success(),
+        "{}",
+        String::from_utf8_lossy(&st.stderr)
+    );
+    let json: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(out.join("training.json")).unwrap()).unwrap();
     assert_eq!(json["per_minute"].as_array().unwrap().len(), 1);
-    assert!(json["per_minute"][0]["effort_rms_n"]["mean"].as_f64().unwrap() > 1.0);
-    assert_eq!(json["minutes_until_effort_within_10_percent"].as_array().unwrap().len(), 2);
+    assert!(
+        json["per_minute"][0]["effort_rms_n"]["mean"]
+            .as_f64()
+            .unwrap()
+            > 1.0
+    );
+    assert_eq!(
+        json["minutes_until_effort_within_10_percent"]
+            .as_array()
+            .unwrap()
+            .len(),
+        2
+    );
     assert!(json["pretrained_effort_rms_n"].as_f64().unwrap() > 1.0);
     let img = image::open(out.join("training.png")).unwrap();
     assert_eq!((img.width(), img.height()), (1000, 600));
-    assert!(std::fs::read_to_string(out.join("training.md")).unwrap().contains("| 1 |"));
-    let st = Command::new(env!("CARGO_BIN_EXE_qlmpvic")).args(["compare", "--training", "--plant", "panda", "--subjects", "1"]).arg("--out").arg(&out).output().unwrap();
-    assert_eq!(st.status.code(), Some(2), "the training validation is on the lab");
+    assert!(std::fs::read_to_string(out.join("training.md"))
+        .unwrap()
+        .contains("| 1 |"));
+    let st = Command::new(env!("CARGO_BIN_EXE_qlmpvic"))
+        .args([
+            "compare",
+            "--training",
+            "--plant",
+            "panda",
+            "--subjects",
+            "1",
+        ])
+        .arg("--out")
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert_eq!(
+        st.status.code(),
+        Some(2),
+        "the training validation is on the lab"
+    );
     let _ = std::fs::remove_dir_all(&out);
 }

@@ -73,7 +73,13 @@ pub struct CartesianAdmittance {
 impl CartesianAdmittance {
     /// At rest on its setpoint `pose`.
     pub fn new(params: CartesianImpedance, pose: [f64; 6]) -> Self {
-        CartesianAdmittance { params, pose, velocity: [0.0; 6], setpoint: pose, setpoint_velocity: [0.0; 6] }
+        CartesianAdmittance {
+            params,
+            pose,
+            velocity: [0.0; 6],
+            setpoint: pose,
+            setpoint_velocity: [0.0; 6],
+        }
     }
 
     /// Generalised forces: the force as is, the torque mapped through S_omega^T (eq. 1).

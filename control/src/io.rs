@@ -132,7 +132,10 @@ impl<'a> Reader<'a> {
     pub fn f32s(&mut self) -> Result<Vec<f32>, String> {
         let n = self.len(4)?;
         let bytes = self.take(n * 4)?;
-        Ok(bytes.chunks_exact(4).map(|c| f32::from_le_bytes(c.try_into().unwrap())).collect())
+        Ok(bytes
+            .chunks_exact(4)
+            .map(|c| f32::from_le_bytes(c.try_into().unwrap()))
+            .collect())
     }
     pub fn bool(&mut self) -> Result<bool, String> {
         match self.u8()? {
@@ -159,6 +162,9 @@ impl<'a> Reader<'a> {
     pub fn f64s(&mut self) -> Result<Vec<f64>, String> {
         let n = self.len(8)?;
         let bytes = self.take(n * 8)?;
-        Ok(bytes.chunks_exact(8).map(|c| f64::from_le_bytes(c.try_into().unwrap())).collect())
+        Ok(bytes
+            .chunks_exact(8)
+            .map(|c| f64::from_le_bytes(c.try_into().unwrap()))
+            .collect())
     }
 }

@@ -17,11 +17,17 @@ pub struct Strides {
 impl Strides {
     /// A row-major `rows x cols` matrix.
     pub const fn row_major(cols: usize) -> Self {
-        Strides { row: cols as isize, col: 1 }
+        Strides {
+            row: cols as isize,
+            col: 1,
+        }
     }
     /// The transpose of a row-major matrix that has `cols` columns.
     pub const fn transposed(cols: usize) -> Self {
-        Strides { row: 1, col: cols as isize }
+        Strides {
+            row: 1,
+            col: cols as isize,
+        }
     }
 }
 
@@ -145,7 +151,15 @@ pub fn enable_flush_to_zero() {
 #[cfg(test)]
 mod tests {
     use super::*;
-    fn naive(m: usize, n: usize, k: usize, a: &[f32], sa: Strides, b: &[f32], sb: Strides) -> Vec<f32> {
+    fn naive(
+        m: usize,
+        n: usize,
+        k: usize,
+        a: &[f32],
+        sa: Strides,
+        b: &[f32],
+        sb: Strides,
+    ) -> Vec<f32> {
         let mut c = vec![0.0; m * n];
         for i in 0..m {
             for j in 0..n {
@@ -173,7 +187,10 @@ mod tests {
                 let mut c = vec![1.0; m * n];
                 matmul(m, n, k, &mut c, false, &a, sa, &b, sb);
                 for (x, y) in c.iter().zip(&want) {
-                    assert!((x - y).abs() < 1e-3 * (1.0 + y.abs()), "{m}x{n}x{k}: {x} vs {y}");
+                    assert!(
+                        (x - y).abs() < 1e-3 * (1.0 + y.abs()),
+                        "{m}x{n}x{k}: {x} vs {y}"
+                    );
                 }
                 matmul(m, n, k, &mut c, true, &a, sa, &b, sb);
                 for (x, y) in c.iter().zip(&want) {

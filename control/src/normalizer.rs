@@ -103,7 +103,15 @@ impl Normalizer {
         if mean.len() != d || m2.len() != d || min_std.len() != d || !(count > 0.0) {
             return Err("inconsistent normaliser section".into());
         }
-        let mut n = Normalizer { count, mean, m2, min_std, inv_std32: vec![], std32: vec![], mean32: vec![] };
+        let mut n = Normalizer {
+            count,
+            mean,
+            m2,
+            min_std,
+            inv_std32: vec![],
+            std32: vec![],
+            mean32: vec![],
+        };
         n.refresh();
         Ok(n)
     }
@@ -188,6 +196,9 @@ impl InputMap {
     pub fn read(r: &mut Reader) -> Result<Self, String> {
         let norm = Normalizer::read(r)?;
         let relative_setpoint = r.u8()? != 0;
-        Ok(InputMap { norm, relative_setpoint })
+        Ok(InputMap {
+            norm,
+            relative_setpoint,
+        })
     }
 }

@@ -41,7 +41,10 @@ pub enum Change {
     Controller(String),
     MouseMode(bool),
     /// The scripted human's K_h [N/m] and D_h [N s/m] (applied by a reset).
-    Subject { stiffness: f64, damping: f64 },
+    Subject {
+        stiffness: f64,
+        damping: f64,
+    },
     Learning(bool),
     Paused(bool),
     Reset,
@@ -122,24 +125,49 @@ pub fn ui(ctx: &egui::Context, s: &PanelState, history: &VecDeque<Sample>) -> Ve
 }
 
 /// A small auto-scaled plot of one series over the last `PLOT_SECONDS`.
-fn plot(ui: &mut egui::Ui, history: &VecDeque<Sample>, t1: f64, label: &str, colour: Color32, value: impl Fn(&Sample) -> f32) {
-    let (lo, hi) = history.iter().map(&value).filter(|v| v.is_finite()).fold((f32::INFINITY, f32::NEG_INFINITY), |(a, b), v| (a.min(v), b.max(v)));
+fn plot(
+    ui: &mut egui::Ui,
+    history: &VecDeque<Sample>,
+    t1: f64,
+    label: &str,
+    colour: Color32,
+    value: impl Fn(&Sample) -> f32,
+) {
+    let (lo, hi) = history
+        .iter()
+        .map(&value)
+        .filter(|v| v.is_finite())
+        .fold((f32::INFINITY, f32::NEG_INFINITY), |(a, b), v| {
+            (a.min(v), b.max(v))
+        });
     let last = history.back().map(&value).unwrap_or(f32::NAN);
     ui.label(egui::RichText::new(format!("{label}  {last:.3}")).color(colour));
     let (rect, _) = ui.allocate_exact_size(Vec2::new(ui.available_width(), 56.0), Sense::hover());
     let painter = ui.painter_at(rect);
     painter.rect_filled(rect, 3.0, Color32::from_rgb(24, 26, 30));
     if !(lo.is_finite() && hi.is_finite()) {
-        painter.text(rect.center(), egui::Align2::CENTER_CENTER, "n/a", egui::FontId::proportional(11.0), Color32::GRAY);
+        painter.text(
+            rect.center(),
+            egui::Align2::CENTER_CENTER,
+            "n/a",
+            egui::FontId::proportional(11.0),
+            Color32::GRAY,
+        );
         return;
     }
     let span = (hi - lo).max(1e-6);
     let (lo, span) = (lo - 0.05 * span, 1.1 * span);
     let t0 = t1 - PLOT_SECONDS;
     let at = |h: &Sample, v: f32| {
-        Pos2::new(rect.left() + rect.width() * ((h.t - t0) / PLOT_SECONDS).clamp(0.0, 1.0) as f32, rect.bottom() - rect.height() * (v - lo) / span)
+        Pos2::new(
+            rect.left() + rect.width() * ((h.t - t0) / PLOT_SECONDS).clamp(0.0, 1.0) as f32,
+            rect.bottom() - rect.height() * (v - lo) / span,
+        )
     };
-    let points: Vec<Pos2> = history.iter().filter_map(|h| Some(value(h)).filter(|v| v.is_finite()).map(|v| at(h, v))).collect();
+    let points: Vec<Pos2> = history
+        .iter()
+        .filter_map(|h| Some(value(h)).filter(|v| v.is_finite()).map(|v| at(h, v)))
+        .collect();
     if points.len() >= 2 {
         painter.add(egui::Shape::line(points, Stroke::new(1.5, colour)));
     }

@@ -20,14 +20,28 @@ pub fn load(path: &Path) -> Result<(Vec<Vertex>, Vec<u32>), String> {
         for f in &mesh.faces {
             let p = f.map(|i| mesh.vertices.get(i as usize).copied());
             let [Some(a), Some(b), Some(c)] = p else {
-                return Err(format!("{}: a face refers to a vertex that is not there", path.display()));
+                return Err(format!(
+                    "{}: a face refers to a vertex that is not there",
+                    path.display()
+                ));
             };
-            let (a, b, c) = (Vec3::from_array(a), Vec3::from_array(b), Vec3::from_array(c));
+            let (a, b, c) = (
+                Vec3::from_array(a),
+                Vec3::from_array(b),
+                Vec3::from_array(c),
+            );
             let flat = (b - a).cross(c - a).normalize_or_zero();
             for (k, p) in [a, b, c].into_iter().enumerate() {
-                let n = if smooth { Vec3::from_array(mesh.normals[f[k] as usize]).normalize_or(flat) } else { flat };
+                let n = if smooth {
+                    Vec3::from_array(mesh.normals[f[k] as usize]).normalize_or(flat)
+                } else {
+                    flat
+                };
                 indices.push(vertices.len() as u32);
-                vertices.push(Vertex { position: p.to_array(), normal: n.to_array() });
+                vertices.push(Vertex {
+                    position: p.to_array(),
+                    normal: n.to_array(),
+                });
             }
         }
     }
@@ -53,7 +67,11 @@ mod tests {
         .unwrap();
         let (v, i) = load(&tri).unwrap();
         assert_eq!((v.len(), i.len()), (3, 3));
-        assert!((Vec3::from_array(v[0].normal) - Vec3::Z).length() < 1e-6, "{:?}", v[0].normal);
+        assert!(
+            (Vec3::from_array(v[0].normal) - Vec3::Z).length() < 1e-6,
+            "{:?}",
+            v[0].normal
+        );
         let empty = dir.join("empty.stl");
         std::fs::write(&empty, "solid e\nendsolid e\n").unwrap();
         assert!(load(&empty).unwrap_err().contains("no triangles"));

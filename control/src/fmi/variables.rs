@@ -137,7 +137,18 @@ const fn var(
         (Causality::Input | Causality::Independent, _) => Variability::Continuous,
         (Causality::Output, _) => Variability::Discrete,
     };
-    Variable { name, vr, ty, causality, variability, unit, min: range.0, max: range.1, field, description }
+    Variable {
+        name,
+        vr,
+        ty,
+        causality,
+        variability,
+        unit,
+        min: range.0,
+        max: range.1,
+        field,
+        description,
+    }
 }
 
 use Causality::{Independent, Input, Output, Parameter};
@@ -192,8 +203,15 @@ pub fn index_of(vr: u32) -> Option<usize> {
 }
 
 /// Units declared in the model descriptions: (name, exponents of kg, m, s).
-pub const UNITS: &[(&str, [i32; 3])] =
-    &[("m", [0, 1, 0]), ("m/s", [0, 1, -1]), ("N", [1, 1, -2]), ("N/m", [1, 0, -2]), ("kg", [1, 0, 0]), ("s", [0, 0, 1]), ("1", [0, 0, 0])];
+pub const UNITS: &[(&str, [i32; 3])] = &[
+    ("m", [0, 1, 0]),
+    ("m/s", [0, 1, -1]),
+    ("N", [1, 1, -2]),
+    ("N/m", [1, 0, -2]),
+    ("kg", [1, 0, 0]),
+    ("s", [0, 0, 1]),
+    ("1", [0, 0, 0]),
+];
 
 impl Field {
     /// The parameter's value in `cfg` (its start value when `cfg` is the default).
@@ -233,7 +251,13 @@ impl Field {
     /// The value's type has been checked against the table.
     pub fn set(self, cfg: &mut QlmpcConfig, v: &Value) {
         let r = || if let Value::Real(r) = v { *r } else { f64::NAN };
-        let n = || if let Value::Integer(i) = v { (*i).max(0) as usize } else { 0 };
+        let n = || {
+            if let Value::Integer(i) = v {
+                (*i).max(0) as usize
+            } else {
+                0
+            }
+        };
         match self {
             Field::ControlPeriod => cfg.control_period = r(),
             Field::SetpointMin => cfg.setpoint_bounds.lo = r(),
@@ -292,7 +316,10 @@ pub fn token() -> String {
     };
     eat(env!("CARGO_PKG_VERSION"));
     for v in VARIABLES {
-        eat(&format!("{}|{}|{:?}|{:?}|{:?}|{}", v.name, v.vr, v.ty, v.causality, v.variability, v.unit));
+        eat(&format!(
+            "{}|{}|{:?}|{:?}|{:?}|{}",
+            v.name, v.vr, v.ty, v.causality, v.variability, v.unit
+        ));
     }
     let a = h;
     let b = h.rotate_left(29).wrapping_mul(0x9E37_79B9_7F4A_7C15);
@@ -316,7 +343,12 @@ mod tests {
         let names: std::collections::HashSet<_> = VARIABLES.iter().map(|v| v.name).collect();
         assert_eq!(names.len(), VARIABLES.len());
         let def = QlmpcConfig::default();
-        let mut cfg = QlmpcConfig { seed: 5, learning: false, control_period: 1.0, ..QlmpcConfig::default() };
+        let mut cfg = QlmpcConfig {
+            seed: 5,
+            learning: false,
+            control_period: 1.0,
+            ..QlmpcConfig::default()
+        };
         for (v, start) in VARIABLES.iter().zip(start_values()) {
             assert_eq!(start.ty(), v.ty, "{}", v.name);
             if v.causality == Causality::Parameter {
@@ -327,6 +359,10 @@ mod tests {
         assert_eq!(index_of(122), Some(VARIABLES.len() - 1));
         assert_eq!(index_of(4), None);
         assert_eq!(index_of(0), Some(0));
-        assert!(token().starts_with('{') && token().len() == 38, "{}", token());
+        assert!(
+            token().starts_with('{') && token().len() == 38,
+            "{}",
+            token()
+        );
     }
 }
