@@ -102,6 +102,15 @@ impl Plant {
         }
     }
 
+    /// The subject population's base: the scene's task arm (stiffness, damping,
+    /// intrinsic share) on the Panda, the default on the lab.
+    fn subject(&self) -> Subject {
+        match self {
+            Plant::Lab(_) => Subject::default(),
+            Plant::Panda(_, s) => s.task_subject(Subject::default()),
+        }
+    }
+
     fn controllers(&self, kind: ControllerKind, seed: u64) -> Vec<Box<dyn HighLevelController>> {
         match self {
             Plant::Lab(s) => vec![kind.build(s.controller_config(seed))],
@@ -151,6 +160,7 @@ impl Plant {
                     let o = PandaOptions {
                         seconds: pretrain,
                         seed: subject_seed.wrapping_add(7919),
+                        subject: self.subject(),
                         repeat_task: true,
                         ..PandaOptions::default()
                     };
@@ -160,6 +170,7 @@ impl Plant {
                 let o = PandaOptions {
                     seconds,
                     seed: subject_seed,
+                    subject: self.subject(),
                     ..PandaOptions::default()
                 };
                 let out = simulate(assets, scene, &o, &mut c, &mut |_| {})?;
@@ -263,7 +274,7 @@ pub fn compare(a: CompareArgs) -> Result<(), CliError> {
                 subject: s,
                 controller: c,
                 criteria: Criteria::undefined(),
-                params: Subject::sample(&Subject::default(), seed),
+                params: Subject::sample(&plant.subject(), seed),
                 trace: Vec::new(),
                 stopped: Some(e),
             },
