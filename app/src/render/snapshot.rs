@@ -9,6 +9,7 @@
 use std::path::Path;
 
 use qlmpvic_control::{ControllerKind, Interval, QlmpcConfig};
+use qlmpvic_sim::human::Subject;
 use qlmpvic_sim::panda::closed_loop::LoopView;
 use qlmpvic_sim::panda::plant::PandaOptions;
 use qlmpvic_sim::panda::scene::PandaScene;
@@ -67,7 +68,8 @@ pub fn compare(expected: &[u8], actual: &[u8]) -> (Comparison, Vec<u8>) {
     )
 }
 
-/// One frame of `scene` (fixed impedance, `seed`) at simulated time `t`, `size` pixels;
+/// One frame of `scene` (fixed impedance, the scene's task arm, `seed`) at simulated time
+/// `t`, `size` pixels;
 /// `tweak` may change the loop's view and the lights before drawing (the tests shift the
 /// pose or switch the key light off).
 pub fn snapshot(
@@ -96,6 +98,7 @@ pub fn snapshot(
     let opts = PandaOptions {
         seconds: t + 1.0,
         seed,
+        subject: scene.task_subject(Subject::default()),
         ..PandaOptions::default()
     };
     let mut renderer = Renderer::new(gpu, FORMAT, &look.meshes);
