@@ -1,20 +1,11 @@
 //! The `qlmpvic` command line: outputs and error handling.
 
-use std::process::Command;
-
-fn qlmpvic() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_qlmpvic"))
-}
-
-fn tmpdir(name: &str) -> std::path::PathBuf {
-    let d = std::env::temp_dir().join(format!("qlmpvic-test-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    d
-}
+mod common;
+use common::{assert_ok, qlmpvic, read_json, tmpdir};
 
 #[test]
 fn run_writes_run_json_and_trace_csv() {
-    let out = tmpdir("run");
+    let out = tmpdir("test", "run");
     let st = qlmpvic()
         .args([
             "run",
@@ -33,13 +24,8 @@ fn run_writes_run_json_and_trace_csv() {
         .arg(&out)
         .output()
         .unwrap();
-    assert!(
-        st.status.success(),
-        "{}",
-        String::from_utf8_lossy(&st.stderr)
-    );
-    let json: serde_json::Value =
-        serde_json::from_slice(&std::fs::read(out.join("run.json")).unwrap()).unwrap();
+    assert_ok(&st);
+    let json = read_json(&out.join("run.json"));
     for key in [
         "scene",
         "plant",
@@ -87,7 +73,7 @@ fn bad_arguments_exit_2_with_one_line() {
         ],
     ];
     for args in cases {
-        let out = tmpdir("bad");
+        let out = tmpdir("test", "bad");
         let st = qlmpvic()
             .args(args)
             .arg("--out")
@@ -102,7 +88,7 @@ fn bad_arguments_exit_2_with_one_line() {
         assert!(!out.exists(), "{args:?}: {} left behind", out.display());
     }
     // A weights file that is not one: named in the error.
-    let bad = tmpdir("weights");
+    let bad = tmpdir("test", "weights");
     std::fs::create_dir_all(&bad).unwrap();
     let f = bad.join("w.bin");
     std::fs::write(&f, b"not weights").unwrap();
@@ -119,7 +105,7 @@ fn bad_arguments_exit_2_with_one_line() {
 
 #[test]
 fn weights_round_trip_through_the_cli() {
-    let out = tmpdir("weights-rt");
+    let out = tmpdir("test", "weights-rt");
     let w = out.join("w.qlmv");
     std::fs::create_dir_all(&out).unwrap();
     let st = qlmpvic()
@@ -129,11 +115,7 @@ fn weights_round_trip_through_the_cli() {
         .arg(&out)
         .output()
         .unwrap();
-    assert!(
-        st.status.success(),
-        "{}",
-        String::from_utf8_lossy(&st.stderr)
-    );
+    assert_ok(&st);
     let st = qlmpvic()
         .args(["run", "--seconds", "2", "--freeze", "--weights"])
         .arg(&w)
@@ -141,20 +123,15 @@ fn weights_round_trip_through_the_cli() {
         .arg(&out)
         .output()
         .unwrap();
-    assert!(
-        st.status.success(),
-        "{}",
-        String::from_utf8_lossy(&st.stderr)
-    );
-    let json: serde_json::Value =
-        serde_json::from_slice(&std::fs::read(out.join("run.json")).unwrap()).unwrap();
+    assert_ok(&st);
+    let json = read_json(&out.join("run.json"));
     assert_eq!(json["train_events"], 0);
     let _ = std::fs::remove_dir_all(&out);
 }
 
 #[test]
 fn run_on_the_panda_writes_the_arm_columns_and_reports_bad_scenes() {
-    let out = tmpdir("panda");
+    let out = tmpdir("test", "panda");
     let st = qlmpvic()
         .args([
             "run",
@@ -173,11 +150,7 @@ fn run_on_the_panda_writes_the_arm_columns_and_reports_bad_scenes() {
         .arg(&out)
         .output()
         .unwrap();
-    assert!(
-        st.status.success(),
-        "{}",
-        String::from_utf8_lossy(&st.stderr)
-    );
+    assert_ok(&st);
     let csv = std::fs::read_to_string(out.join("trace.csv")).unwrap();
     assert!(csv
         .lines()
@@ -185,8 +158,7 @@ fn run_on_the_panda_writes_the_arm_columns_and_reports_bad_scenes() {
         .unwrap()
         .ends_with("tcp_x,tcp_y,tcp_z,q1,q2,q3,q4,q5,q6,q7"));
     assert_eq!(csv.lines().count(), 1 + 500);
-    let json: serde_json::Value =
-        serde_json::from_slice(&std::fs::read(out.join("run.json")).unwrap()).unwrap();
+    let json = read_json(&out.join("run.json"));
     assert_eq!(json["plant"], "panda");
     assert_eq!(json["control_steps"], 30);
     assert!(json["max_wall_violation_m"].as_f64().unwrap() < 0.005);
@@ -217,7 +189,7 @@ fn run_on_the_panda_writes_the_arm_columns_and_reports_bad_scenes() {
 
 #[test]
 fn train_writes_one_weights_file_per_axis_that_run_takes_back() {
-    let out = tmpdir("train");
+    let out = tmpdir("test", "train");
     let st = qlmpvic()
         .args([
             "train",
@@ -232,11 +204,7 @@ fn train_writes_one_weights_file_per_axis_that_run_takes_back() {
         .arg(&out)
         .output()
         .unwrap();
-    assert!(
-        st.status.success(),
-        "{}",
-        String::from_utf8_lossy(&st.stderr)
-    );
+    assert_ok(&st);
     for ax in ["x", "y", "z"] {
         assert!(
             std::fs::metadata(out.join(format!("deposition-{ax}.weights")))
@@ -246,8 +214,7 @@ fn train_writes_one_weights_file_per_axis_that_run_takes_back() {
             "axis {ax}"
         );
     }
-    let json: serde_json::Value =
-        serde_json::from_slice(&std::fs::read(out.join("deposition-train.json")).unwrap()).unwrap();
+    let json = read_json(&out.join("deposition-train.json"));
     assert_eq!(json["seed"], 5);
     assert!(json["command"]
         .as_str()
@@ -276,11 +243,7 @@ fn train_writes_one_weights_file_per_axis_that_run_takes_back() {
         .arg(&run)
         .output()
         .unwrap();
-    assert!(
-        st.status.success(),
-        "{}",
-        String::from_utf8_lossy(&st.stderr)
-    );
+    assert_ok(&st);
     // One file for three axes, and a folder that lacks an axis, are one-line errors.
     let one = out.join("deposition-x.weights");
     let st = qlmpvic()

@@ -1,9 +1,10 @@
 //! `qlmpvic compare` end to end on the lab plant: every file, determinism, figure sizes.
 
-use std::process::Command;
+mod common;
+use common::{assert_ok, qlmpvic, read_json};
 
 fn compare(out: &std::path::Path, jobs: &str) -> std::process::Output {
-    Command::new(env!("CARGO_BIN_EXE_qlmpvic"))
+    qlmpvic()
         .args([
             "compare",
             "--plant",
@@ -32,11 +33,7 @@ fn a_two_subject_lab_comparison_writes_every_file_and_repeats_exactly() {
     let base = std::env::temp_dir().join(format!("qlmpvic-compare-{}", std::process::id()));
     let (a, b) = (base.join("a"), base.join("b"));
     let st = compare(&a, "2");
-    assert!(
-        st.status.success(),
-        "{}",
-        String::from_utf8_lossy(&st.stderr)
-    );
+    assert_ok(&st);
     for f in [
         "results.json",
         "report.md",
@@ -75,8 +72,7 @@ fn a_two_subject_lab_comparison_writes_every_file_and_repeats_exactly() {
             .count();
         assert!(ink > 20_000, "{f}: only {ink} drawn pixels");
     }
-    let json: serde_json::Value =
-        serde_json::from_slice(&std::fs::read(a.join("results.json")).unwrap()).unwrap();
+    let json = read_json(&a.join("results.json"));
     assert_eq!(json["runs"].as_array().unwrap().len(), 6);
     for c in ["qlmpvic", "mbrlc", "fixed"] {
         assert!(
@@ -109,7 +105,7 @@ fn a_two_subject_lab_comparison_writes_every_file_and_repeats_exactly() {
 #[test]
 fn training_validation_writes_a_curve_per_minute_and_the_catch_up_time() {
     let out = std::env::temp_dir().join(format!("qlmpvic-training-{}", std::process::id()));
-    let st = Command::new(env!("CARGO_BIN_EXE_qlmpvic"))
+    let st = qlmpvic()
         .args([
             "compare",
             "--training",
@@ -126,13 +122,8 @@ fn training_validation_writes_a_curve_per_minute_and_the_catch_up_time() {
         .arg(&out)
         .output()
         .unwrap();
-    assert!(
-        st.status.success(),
-        "{}",
-        String::from_utf8_lossy(&st.stderr)
-    );
-    let json: serde_json::Value =
-        serde_json::from_slice(&std::fs::read(out.join("training.json")).unwrap()).unwrap();
+    assert_ok(&st);
+    let json = read_json(&out.join("training.json"));
     assert_eq!(json["per_minute"].as_array().unwrap().len(), 1);
     assert!(
         json["per_minute"][0]["effort_rms_n"]["mean"]
@@ -153,7 +144,7 @@ fn training_validation_writes_a_curve_per_minute_and_the_catch_up_time() {
     assert!(std::fs::read_to_string(out.join("training.md"))
         .unwrap()
         .contains("| 1 |"));
-    let st = Command::new(env!("CARGO_BIN_EXE_qlmpvic"))
+    let st = qlmpvic()
         .args([
             "compare",
             "--training",

@@ -8,6 +8,8 @@ use std::path::{Path, PathBuf};
 use std::process::Command;
 use std::sync::OnceLock;
 
+mod common;
+use common::{qlmpvic, read_json};
 use qlmpvic_control::{HighLevelController, Measurement, Qlmpc, QlmpcConfig};
 
 fn workspace() -> PathBuf {
@@ -15,10 +17,6 @@ fn workspace() -> PathBuf {
         .parent()
         .unwrap()
         .to_path_buf()
-}
-
-fn qlmpvic() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_qlmpvic"))
 }
 
 fn run_ok(cmd: &mut Command) -> String {
@@ -213,8 +211,7 @@ fn run_with_the_fmu_gives_the_same_trace_as_in_process() {
             trace == reference,
             "FMI {v}: the trace differs from the in-process controller's"
         );
-        let json: serde_json::Value =
-            serde_json::from_slice(&std::fs::read(out.join("run.json")).unwrap()).unwrap();
+        let json = read_json(&out.join("run.json"));
         assert_eq!(json["controller"], "qlmpvic-fmu");
         assert_eq!(json["control_steps"], 48);
     }
@@ -269,8 +266,7 @@ fn render_with_the_fmu_draws_the_same_run_as_in_process() {
             "frame {i} missing"
         );
     }
-    let json: serde_json::Value =
-        serde_json::from_slice(&std::fs::read(via.join("lift/run.json")).unwrap()).unwrap();
+    let json = read_json(&via.join("lift/run.json"));
     assert_eq!(json["controller"], "qlmpvic-fmu");
 }
 

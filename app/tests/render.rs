@@ -1,18 +1,11 @@
 //! `qlmpvic render` and `qlmpvic demo` from the command line: outputs, resume, errors,
 //! and the window under Xvfb.
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::process::{Child, Command};
 
-fn qlmpvic() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_qlmpvic"))
-}
-
-fn tmpdir(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("qlmpvic-render-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    d
-}
+mod common;
+use common::{assert_ok, qlmpvic, read_json, tmpdir};
 
 fn render(out: &Path, extra: &[&str]) -> std::process::Output {
     let scene: &[&str] = if extra.contains(&"--scene") {
@@ -46,13 +39,9 @@ fn render(out: &Path, extra: &[&str]) -> std::process::Output {
 
 #[test]
 fn render_writes_whole_frames_run_json_and_trace_and_resumes() {
-    let out = tmpdir("frames");
+    let out = tmpdir("render", "frames");
     let st = render(&out, &[]);
-    assert!(
-        st.status.success(),
-        "{}",
-        String::from_utf8_lossy(&st.stderr)
-    );
+    assert_ok(&st);
     let dir = out.join("lift");
     let frames: Vec<Vec<u8>> = (0..6)
         .map(|i| std::fs::read(dir.join(format!("frame_{i:05}.png"))).unwrap())
@@ -66,8 +55,7 @@ fn render_writes_whole_frames_run_json_and_trace_and_resumes() {
     assert!(leftovers.is_empty(), "{leftovers:?}");
     let img = image::load_from_memory(&frames[3]).unwrap();
     assert_eq!((img.width(), img.height()), (160, 90));
-    let json: serde_json::Value =
-        serde_json::from_slice(&std::fs::read(dir.join("run.json")).unwrap()).unwrap();
+    let json = read_json(&dir.join("run.json"));
     assert_eq!(json["frames"], 6);
     assert_eq!(json["frames_drawn"], 6);
     assert_eq!(
@@ -92,13 +80,8 @@ fn render_writes_whole_frames_run_json_and_trace_and_resumes() {
     std::fs::remove_file(dir.join("frame_00005.png")).unwrap();
     std::fs::write(dir.join("frame_00004.png.tmp"), b"half").unwrap();
     let st = render(&out, &["--resume"]);
-    assert!(
-        st.status.success(),
-        "{}",
-        String::from_utf8_lossy(&st.stderr)
-    );
-    let json: serde_json::Value =
-        serde_json::from_slice(&std::fs::read(dir.join("run.json")).unwrap()).unwrap();
+    assert_ok(&st);
+    let json = read_json(&dir.join("run.json"));
     assert_eq!(json["frames_drawn"], 2);
     for (i, before) in frames.iter().enumerate() {
         let now = std::fs::read(dir.join(format!("frame_{i:05}.png"))).unwrap();
@@ -113,7 +96,7 @@ fn render_writes_whole_frames_run_json_and_trace_and_resumes() {
 
 #[test]
 fn render_with_no_scene_draws_both_use_cases_after_pre_training() {
-    let out = tmpdir("use-cases");
+    let out = tmpdir("render", "use-cases");
     // What `qlmpvic render` does with no arguments, shortened (the real one: 120 s of
     // pre-training, 20 and 32 s at 1280x720).
     let st = qlmpvic()
@@ -146,8 +129,7 @@ fn render_with_no_scene_draws_both_use_cases_after_pre_training() {
             dir.join("frame_00001.png").is_file() && !dir.join("frame_00002.png").exists(),
             "{scene}"
         );
-        let json: serde_json::Value =
-            serde_json::from_slice(&std::fs::read(dir.join("run.json")).unwrap()).unwrap();
+        let json = read_json(&dir.join("run.json"));
         assert_eq!(
             (
                 json["scene"].as_str(),
@@ -170,13 +152,9 @@ fn render_with_no_scene_draws_both_use_cases_after_pre_training() {
 
 #[test]
 fn mp4_is_encoded_or_its_absence_is_said() {
-    let out = tmpdir("mp4");
+    let out = tmpdir("render", "mp4");
     let st = render(&out, &["--mp4"]);
-    assert!(
-        st.status.success(),
-        "{}",
-        String::from_utf8_lossy(&st.stderr)
-    );
+    assert_ok(&st);
     let have_ffmpeg = Command::new("ffmpeg")
         .arg("-version")
         .output()
@@ -197,7 +175,7 @@ fn mp4_is_encoded_or_its_absence_is_said() {
 
 #[test]
 fn bad_render_arguments_exit_2_naming_them() {
-    let out = tmpdir("bad");
+    let out = tmpdir("render", "bad");
     for (args, expect) in [
         (vec!["--mesh-root", "/nonexistent/franka"], "--mesh-root"),
         (vec!["--backend", "metal9"], "--backend"),
@@ -223,7 +201,7 @@ fn bad_render_arguments_exit_2_naming_them() {
 
 #[test]
 fn no_adapter_is_an_error_naming_the_debian_package() {
-    let out = tmpdir("noadapter");
+    let out = tmpdir("render", "noadapter");
     // A Vulkan loader that finds no driver.
     let st = qlmpvic()
         .env("VK_ICD_FILENAMES", "/nonexistent/icd.json")
@@ -306,7 +284,7 @@ fn display(k: u32) -> Display {
 #[test]
 fn demo_under_xvfb_writes_a_screenshot_of_the_scene_with_its_hud() {
     let display = display(0);
-    let dir = tmpdir("demo");
+    let dir = tmpdir("render", "demo");
     std::fs::create_dir_all(&dir).unwrap();
     let shot = dir.join("shot.png");
     let st = qlmpvic()
@@ -328,11 +306,7 @@ fn demo_under_xvfb_writes_a_screenshot_of_the_scene_with_its_hud() {
         .arg(dir.join("run"))
         .output()
         .unwrap();
-    assert!(
-        st.status.success(),
-        "{}",
-        String::from_utf8_lossy(&st.stderr)
-    );
+    assert_ok(&st);
     let img = image::open(&shot).unwrap().to_rgba8();
     assert_eq!(img.dimensions(), (960, 540));
     // Not blank: many distinct colours, the HUD's dark panel in the top-left corner, the
@@ -360,7 +334,7 @@ fn demo_under_xvfb_writes_a_screenshot_of_the_scene_with_its_hud() {
 #[test]
 fn demo_drag_script_pushes_the_hand_up_through_the_mouse_path() {
     let display = display(1);
-    let dir = tmpdir("drag");
+    let dir = tmpdir("render", "drag");
     std::fs::create_dir_all(&dir).unwrap();
     let script = dir.join("drag.txt");
     // Grab the hand at 0.5 s and pull the cursor 200 px up (about 40 cm on the drag plane,
@@ -393,11 +367,7 @@ fn demo_drag_script_pushes_the_hand_up_through_the_mouse_path() {
         .arg(dir.join("run"))
         .output()
         .unwrap();
-    assert!(
-        st.status.success(),
-        "{}",
-        String::from_utf8_lossy(&st.stderr)
-    );
+    assert_ok(&st);
     let csv = std::fs::read_to_string(dir.join("run/trace.csv")).unwrap();
     let mut lines = csv.lines();
     let header: Vec<&str> = lines.next().unwrap().split(',').collect();
