@@ -180,30 +180,12 @@ impl PandaWorld {
     }
 
     fn with_joint<R>(&mut self, k: usize, f: impl FnOnce(&mut MultibodyJoint) -> R) -> R {
-        let id = *self
-            .world
-            .multibody_joints
-            .rigid_body_link(self.actuated[k])
-            .expect("actuated link is in the multibody");
-        let mb = self
-            .world
-            .multibody_joints
-            .get_multibody_mut(id.multibody)
-            .expect("multibody");
-        f(&mut mb.link_mut(id.id).expect("link").joint)
+        let (mb, link) = arm_multibody(&mut self.world.multibody_joints, self.actuated[k]);
+        f(&mut mb.link_mut(link).expect("link").joint)
     }
 
     fn refresh(&mut self) {
-        let id = *self
-            .world
-            .multibody_joints
-            .rigid_body_link(self.actuated[0])
-            .expect("multibody link");
-        let mb = self
-            .world
-            .multibody_joints
-            .get_multibody_mut(id.multibody)
-            .expect("multibody");
+        let (mb, _) = arm_multibody(&mut self.world.multibody_joints, self.actuated[0]);
         mb.forward_kinematics(&self.world.bodies, false);
         mb.update_rigid_bodies(&mut self.world.bodies, false);
     }
@@ -217,19 +199,10 @@ impl PandaWorld {
                 j.apply_displacement(&[qk as Real - now]);
             });
         }
-        {
-            let id = *self
-                .world
-                .multibody_joints
-                .rigid_body_link(self.actuated[0])
-                .expect("multibody link");
-            let mb = self
-                .world
-                .multibody_joints
-                .get_multibody_mut(id.multibody)
-                .expect("multibody");
-            mb.generalized_velocity_mut().fill(0.0);
-        }
+        arm_multibody(&mut self.world.multibody_joints, self.actuated[0])
+            .0
+            .generalized_velocity_mut()
+            .fill(0.0);
         self.refresh();
         self.set_targets(q);
     }
@@ -275,6 +248,17 @@ impl PandaWorld {
     pub fn step(&mut self) {
         self.world.step();
     }
+}
+
+/// The arm's multibody and the index of `body`'s link in it (`body` one of its links).
+fn arm_multibody(joints: &mut MultibodyJointSet, body: RigidBodyHandle) -> (&mut Multibody, usize) {
+    let id = *joints
+        .rigid_body_link(body)
+        .expect("actuated link is in the multibody");
+    (
+        joints.get_multibody_mut(id.multibody).expect("multibody"),
+        id.id,
+    )
 }
 
 #[cfg(test)]
