@@ -196,16 +196,9 @@ impl Figure for ForceAndSetpoint<'_> {
             ))
             .map_err(|e| e.to_string())?
             .label(controllers[c])
-            .legend(move |(x, y)| {
-                PathElement::new(vec![(x, y), (x + 18, y)], COLOURS[c % 3].stroke_width(2))
-            });
+            .legend(legend_line(COLOURS[c % 3]));
         }
-        f.configure_series_labels()
-            .label_font(("sans-serif", 13))
-            .background_style(WHITE.mix(0.8))
-            .border_style(BLACK)
-            .draw()
-            .map_err(|e| e.to_string())?;
+        draw_legend(&mut f, SeriesLabelPosition::MiddleRight)?;
         let (lo, hi) = traces
             .iter()
             .flatten()
@@ -291,16 +284,9 @@ impl Figure for ModelFit<'_> {
             ))
             .map_err(|e| e.to_string())?
             .label(label)
-            .legend(move |(x, y)| {
-                PathElement::new(vec![(x, y), (x + 18, y)], colour.stroke_width(2))
-            });
+            .legend(legend_line(colour));
         }
-        c.configure_series_labels()
-            .label_font(("sans-serif", 13))
-            .background_style(WHITE.mix(0.8))
-            .border_style(BLACK)
-            .draw()
-            .map_err(|e| e.to_string())?;
+        draw_legend(&mut c, SeriesLabelPosition::MiddleRight)?;
         let t1 = s.prediction.last().map_or(1.0, |p| p.0).max(1.0);
         let fmax = s
             .prediction
@@ -334,18 +320,30 @@ impl Figure for ModelFit<'_> {
             ))
             .map_err(|e| e.to_string())?
             .label(label)
-            .legend(move |(x, y)| {
-                PathElement::new(vec![(x, y), (x + 18, y)], colour.stroke_width(2))
-            });
+            .legend(legend_line(colour));
         }
-        c.configure_series_labels()
-            .label_font(("sans-serif", 13))
-            .background_style(WHITE.mix(0.8))
-            .border_style(BLACK)
-            .draw()
-            .map_err(|e| e.to_string())?;
+        draw_legend(&mut c, SeriesLabelPosition::MiddleRight)?;
         Ok(())
     }
+}
+
+/// The legend box every figure here draws, at `at`.
+fn draw_legend<'a, DB: DrawingBackend + 'a, CT: CoordTranslate>(
+    c: &mut ChartContext<'a, DB, CT>,
+    at: SeriesLabelPosition,
+) -> Result<(), String> {
+    c.configure_series_labels()
+        .position(at)
+        .label_font(("sans-serif", 13))
+        .background_style(WHITE.mix(0.8))
+        .border_style(BLACK)
+        .draw()
+        .map_err(|e| e.to_string())
+}
+
+/// A legend entry: a short line in `colour`.
+fn legend_line(colour: RGBColor) -> impl Fn((i32, i32)) -> PathElement<(i32, i32)> {
+    move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], colour.stroke_width(2))
 }
 
 /// Blue (negative) - white - red (positive), by `v / scale` in [-1, 1].
@@ -546,18 +544,10 @@ impl Figure for TrainingCurve<'_> {
             ))
             .map_err(|e| e.to_string())?
             .label("pre-trained")
-            .legend(|(x, y)| {
-                PathElement::new(vec![(x, y), (x + 18, y)], COLOURS[1].stroke_width(2))
-            });
+            .legend(legend_line(COLOURS[1]));
         }
         // Top right: the curve falls from the top left and ends low.
-        c.configure_series_labels()
-            .position(SeriesLabelPosition::UpperRight)
-            .label_font(("sans-serif", 13))
-            .background_style(WHITE.mix(0.8))
-            .border_style(BLACK)
-            .draw()
-            .map_err(|e| e.to_string())?;
+        draw_legend(&mut c, SeriesLabelPosition::UpperRight)?;
         Ok(())
     }
 }
