@@ -162,21 +162,12 @@ pub fn solve_ik(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::panda::READY_POSE as READY;
     use std::path::Path;
 
     fn panda() -> ArmModel {
         ArmModel::panda(&Path::new(env!("CARGO_MANIFEST_DIR")).join("../assets")).unwrap()
     }
-
-    const READY: [f64; 7] = [
-        0.0,
-        -std::f64::consts::FRAC_PI_4,
-        0.0,
-        -3.0 * std::f64::consts::FRAC_PI_4,
-        0.0,
-        std::f64::consts::FRAC_PI_2,
-        std::f64::consts::FRAC_PI_4,
-    ];
 
     #[test]
     fn the_ready_pose_puts_the_tcp_where_franka_says() {
