@@ -234,6 +234,12 @@ mod tests {
         Path::new(env!("CARGO_MANIFEST_DIR")).join("../assets")
     }
 
+    /// `scene` under `opts` with the fixed impedance on every controlled axis.
+    fn run_fixed(scene: &PandaScene, opts: &PandaOptions) -> PandaRunOutput {
+        let mut c = fixed_for(scene, opts.seed);
+        simulate(&assets(), scene, opts, &mut c, &mut |_| {}).unwrap()
+    }
+
     fn fixed_for(scene: &PandaScene, seed: u64) -> Vec<Box<dyn HighLevelController>> {
         let w = &scene.walls;
         scene
@@ -282,18 +288,13 @@ mod tests {
             ..PandaOptions::default()
         };
         let run = |seed| {
-            let mut c = fixed_for(&scene, seed);
-            simulate(
-                &assets(),
+            run_fixed(
                 &scene,
                 &PandaOptions {
                     seed,
                     ..opts.clone()
                 },
-                &mut c,
-                &mut |_| {},
             )
-            .unwrap()
         };
         let out = run(2);
         // The first move goes up to 0.68 m in 2.5 s (after the reaction delay), dwells 1.5 s.
@@ -332,18 +333,13 @@ mod tests {
                 .map(|(r, a)| (a.tcp[2] - r.x).abs())
                 .fold(0.0, f64::max)
         };
-        let mut c = fixed_for(&scene, 2);
-        let sensor_only = simulate(
-            &assets(),
+        let sensor_only = run_fixed(
             &scene,
             &PandaOptions {
                 human_force_on_arm: false,
                 ..opts.clone()
             },
-            &mut c,
-            &mut |_| {},
-        )
-        .unwrap();
+        );
         assert!(
             lag(&out) < 3e-3 && lag(&sensor_only) < 3e-3,
             "{} {}",
@@ -372,18 +368,13 @@ mod tests {
             ..PandaOptions::default()
         };
         for seed in 0..3 {
-            let mut c = fixed_for(&scene, seed);
-            let out = simulate(
-                &assets(),
+            let out = run_fixed(
                 &scene,
                 &PandaOptions {
                     seed,
                     ..opts.clone()
                 },
-                &mut c,
-                &mut |_| {},
-            )
-            .unwrap();
+            );
             assert_eq!(
                 task(&out, "insertion_success"),
                 1.0,
@@ -409,18 +400,13 @@ mod tests {
                 p[0] += 0.01;
             }
         }
-        let mut c = fixed_for(&off, 0);
-        let out = simulate(
-            &assets(),
+        let out = run_fixed(
             &off,
             &PandaOptions {
                 seed: 0,
                 ..opts.clone()
             },
-            &mut c,
-            &mut |_| {},
-        )
-        .unwrap();
+        );
         assert_eq!(task(&out, "insertion_success"), 0.0, "{:?}", out.task);
         // When the gripper opened the gear sat on the shaft's top, not around it.
         let held = task(&out, "released_depth_error_m");
