@@ -479,16 +479,19 @@ mod tests {
         assert_eq!((s.panel.stiffness, s.panel.damping), (1000.0, 50.0));
         s.apply(Change::Reset).unwrap();
         assert_eq!(s.stage.run.subject().stiffness, 1000.0);
+        assert_eq!(s.stage.run.subject().intrinsic_share, 0.6);
         s.apply(Change::Scene("lift".into())).unwrap();
         assert_eq!(
             (s.panel.stiffness, s.stage.run.subject().stiffness),
             (400.0, 400.0)
         );
+        assert_eq!(s.stage.run.subject().intrinsic_share, 0.0);
         s.apply(Change::Scene("gear-assembly".into())).unwrap();
         assert_eq!(
             (s.panel.stiffness, s.stage.run.subject().damping),
             (1000.0, 50.0)
         );
+        assert_eq!(s.stage.run.subject().intrinsic_share, 0.6);
         let given = session(&[
             "--controller",
             "fixed",

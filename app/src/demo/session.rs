@@ -7,7 +7,9 @@ use std::path::PathBuf;
 
 use glam::Vec3;
 use indicatif::ProgressBar;
+use qlmpvic_sim::human::Subject;
 use qlmpvic_sim::panda::closed_loop::HumanInput;
+use qlmpvic_sim::panda::plant::PandaOptions;
 use qlmpvic_sim::panda::scene::PandaScene;
 
 use super::panel::{Change, PanelState, CONTROLLERS, FMU_CONTROLLER};
@@ -144,8 +146,13 @@ impl Session {
             }
             setup.controllers
         };
-        let mut stage = Stage::new(&assets, &scene, &self.setup.opts, controllers, look)
-            .map_err(panda_failed)?;
+        // The scene's own operator (its intrinsic share; the gains are the panel's, below).
+        let opts = PandaOptions {
+            subject: scene.task_subject(Subject::default()),
+            ..self.setup.opts.clone()
+        };
+        let mut stage =
+            Stage::new(&assets, &scene, &opts, controllers, look).map_err(panda_failed)?;
         if scene.name == self.setup.scene.name {
             stage.camera = camera;
         }
