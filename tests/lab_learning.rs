@@ -10,27 +10,9 @@ fn ensemble_beats_predicting_no_change_on_held_out_lab_data() {
     let scene = LabScene::lift();
     // Training data: 70 s with Q-LMPVIC learning (its warm-up explores); held out: another subject.
     let mut q = Qlmpc::new(scene.controller_config(5));
-    simulate(
-        &scene,
-        &LabOptions {
-            seconds: 70.0,
-            seed: 5,
-            ..LabOptions::default()
-        },
-        &mut q,
-        &mut |_| {},
-    );
+    simulate(&scene, &LabOptions { seconds: 70.0, seed: 5, ..LabOptions::default() }, &mut q, &mut |_| {});
     let mut probe = Qlmpc::new(scene.controller_config(6));
-    simulate(
-        &scene,
-        &LabOptions {
-            seconds: 40.0,
-            seed: 99,
-            ..LabOptions::default()
-        },
-        &mut probe,
-        &mut |_| {},
-    );
+    simulate(&scene, &LabOptions { seconds: 40.0, seed: 99, ..LabOptions::default() }, &mut probe, &mut |_| {});
     let held: Vec<Transition> = probe.buffer().iter().copied().collect();
     assert!(held.len() > 200);
     let scale = [0.1, 0.05, 10.0];
@@ -43,10 +25,7 @@ fn ensemble_beats_predicting_no_change_on_held_out_lab_data() {
         })
         .sum::<f64>()
         / held.len() as f64;
-    assert!(
-        model < 0.5 * no_change,
-        "model error {model} vs no-change {no_change}"
-    );
+    assert!(model < 0.5 * no_change, "model error {model} vs no-change {no_change}");
 }
 
 #[test]
@@ -54,37 +33,14 @@ fn same_seed_gives_an_identical_trace() {
     let scene = LabScene::lift();
     let run = || {
         let mut q = Qlmpc::new(scene.controller_config(11));
-        simulate(
-            &scene,
-            &LabOptions {
-                seconds: 20.0,
-                seed: 11,
-                ..LabOptions::default()
-            },
-            &mut q,
-            &mut |_| {},
-        )
-        .trace
+        simulate(&scene, &LabOptions { seconds: 20.0, seed: 11, ..LabOptions::default() }, &mut q, &mut |_| {}).trace
     };
     let (a, b) = (run(), run());
     assert_eq!(a.len(), b.len());
     assert!(a.iter().zip(&b).all(|(r, s)| r == s), "traces differ");
     let mut q = Qlmpc::new(scene.controller_config(12));
-    let c = simulate(
-        &scene,
-        &LabOptions {
-            seconds: 20.0,
-            seed: 12,
-            ..LabOptions::default()
-        },
-        &mut q,
-        &mut |_| {},
-    )
-    .trace;
-    assert!(
-        a.iter().zip(&c).any(|(r, s)| r != s),
-        "another seed must give another trace"
-    );
+    let c = simulate(&scene, &LabOptions { seconds: 20.0, seed: 12, ..LabOptions::default() }, &mut q, &mut |_| {}).trace;
+    assert!(a.iter().zip(&c).any(|(r, s)| r != s), "another seed must give another trace");
 }
 
 /// One 300 s learning run and one fixed-impedance run per seed, shared by the two
@@ -104,20 +60,12 @@ fn claim_runs() -> &'static [ClaimRun] {
             .map(|seed| {
                 let scene = scene.clone();
                 std::thread::spawn(move || {
-                    let opts = LabOptions {
-                        seconds: 300.0,
-                        seed,
-                        ..LabOptions::default()
-                    };
+                    let opts = LabOptions { seconds: 300.0, seed, ..LabOptions::default() };
                     let mut q = Qlmpc::new(scene.controller_config(seed));
                     let learned = simulate(&scene, &opts, &mut q, &mut |_| {}).trace;
                     let mut f = FixedImpedance::new(scene.controller_config(seed));
                     let fixed = simulate(&scene, &opts, &mut f, &mut |_| {}).trace;
-                    ClaimRun {
-                        seed,
-                        learned,
-                        fixed,
-                    }
+                    ClaimRun { seed, learned, fixed }
                 })
             })
             .collect();
@@ -136,11 +84,7 @@ fn qlmpvic_learns_to_need_less_force_than_fixed() {
         let last = rms_force_between(&r.learned, 240.0, 300.0);
         let fixed_last = rms_force_between(&r.fixed, 240.0, 300.0);
         assert!(last < first, "seed {}: last {last} first {first}", r.seed);
-        assert!(
-            last < fixed_last,
-            "seed {}: last {last} fixed {fixed_last}",
-            r.seed
-        );
+        assert!(last < fixed_last, "seed {}: last {last} fixed {fixed_last}", r.seed);
     }
 }
 
@@ -162,12 +106,6 @@ fn qlmpvic_does_not_buy_it_with_oscillation() {
         sign_changes(&v, &m, OSCILLATION_SPEED)
     };
     for r in claim_runs() {
-        assert!(
-            osc(&r.learned) <= osc(&r.fixed) + 2,
-            "seed {}: oscillations {} vs {}",
-            r.seed,
-            osc(&r.learned),
-            osc(&r.fixed)
-        );
+        assert!(osc(&r.learned) <= osc(&r.fixed) + 2, "seed {}: oscillations {} vs {}", r.seed, osc(&r.learned), osc(&r.fixed));
     }
 }

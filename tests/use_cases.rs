@@ -17,46 +17,23 @@ fn assets() -> PathBuf {
 /// `qlmpvic run --scene <scene> --seed <seed> --pretrain-seconds 120 --seconds <seconds>`.
 fn pretrained_run(scene: &str, seed: u64, seconds: f64) -> PandaRunOutput {
     let scene = PandaScene::load(&assets(), scene).unwrap();
-    let base = QlmpcConfig {
-        diagnostics: false,
-        ..QlmpcConfig::default()
-    };
+    let base = QlmpcConfig { diagnostics: false, ..QlmpcConfig::default() };
     let configs = scene.axis_configs(&base, seed).unwrap();
-    let mut controllers: Vec<Box<dyn HighLevelController>> = configs
-        .into_iter()
-        .map(|c| ControllerKind::Qlmpvic.build(c))
-        .collect();
+    let mut controllers: Vec<Box<dyn HighLevelController>> = configs.into_iter().map(|c| ControllerKind::Qlmpvic.build(c)).collect();
     let subject = scene.task_subject(Subject::default());
-    let pre = PandaOptions {
-        seconds: 120.0,
-        seed: seed + 7919,
-        subject,
-        repeat_task: true,
-        ..PandaOptions::default()
-    };
+    let pre = PandaOptions { seconds: 120.0, seed: seed + 7919, subject, repeat_task: true, ..PandaOptions::default() };
     simulate(&assets(), &scene, &pre, &mut controllers, &mut |_| {}).unwrap();
-    let opts = PandaOptions {
-        seconds,
-        seed,
-        subject,
-        ..PandaOptions::default()
-    };
+    let opts = PandaOptions { seconds, seed, subject, ..PandaOptions::default() };
     simulate(&assets(), &scene, &opts, &mut controllers, &mut |_| {}).unwrap()
 }
 
 fn task(out: &PandaRunOutput, key: &str) -> f64 {
-    out.task
-        .iter()
-        .find(|(k, _)| k == key)
-        .map(|(_, v)| *v)
-        .unwrap_or_else(|| panic!("no {key} in {:?}", out.task))
+    out.task.iter().find(|(k, _)| k == key).map(|(_, v)| *v).unwrap_or_else(|| panic!("no {key} in {:?}", out.task))
 }
 
 fn three_seeds(scene: &str, seconds: f64) -> Vec<PandaRunOutput> {
     std::thread::scope(|s| {
-        let runs: Vec<_> = (0..3)
-            .map(|seed| s.spawn(move || pretrained_run(scene, seed, seconds)))
-            .collect();
+        let runs: Vec<_> = (0..3).map(|seed| s.spawn(move || pretrained_run(scene, seed, seconds))).collect();
         runs.into_iter().map(|h| h.join().unwrap()).collect()
     })
 }
@@ -64,27 +41,10 @@ fn three_seeds(scene: &str, seconds: f64) -> Vec<PandaRunOutput> {
 #[test]
 fn pretrained_qlmpvic_puts_the_gear_on_its_shaft_for_three_seeds() {
     for (seed, out) in three_seeds("gear-assembly", 20.0).iter().enumerate() {
-        assert_eq!(
-            task(out, "insertion_success"),
-            1.0,
-            "seed {seed}: {:?}",
-            out.task
-        );
-        assert!(
-            task(out, "final_depth_error_m").abs() < 0.002,
-            "seed {seed}: {:?}",
-            out.task
-        );
-        assert!(
-            task(out, "cycle_time_s") < 15.0,
-            "seed {seed}: {:?}",
-            out.task
-        );
-        assert!(
-            out.metrics.max_wall_violation_m < 0.005,
-            "seed {seed}: {}",
-            out.metrics.max_wall_violation_m
-        );
+        assert_eq!(task(out, "insertion_success"), 1.0, "seed {seed}: {:?}", out.task);
+        assert!(task(out, "final_depth_error_m").abs() < 0.002, "seed {seed}: {:?}", out.task);
+        assert!(task(out, "cycle_time_s") < 15.0, "seed {seed}: {:?}", out.task);
+        assert!(out.metrics.max_wall_violation_m < 0.005, "seed {seed}: {}", out.metrics.max_wall_violation_m);
     }
 }
 
@@ -95,15 +55,7 @@ fn pretrained_qlmpvic_lays_the_bead_along_the_seam_for_three_seeds() {
         eprintln!("seed {seed}: {:?}", out.task);
     }
     for (seed, out) in runs.iter().enumerate() {
-        assert!(
-            task(out, "path_error_rms_m") < 0.005,
-            "seed {seed}: {:?}",
-            out.task
-        );
-        assert!(
-            task(out, "coverage_fraction") > 0.95,
-            "seed {seed}: {:?}",
-            out.task
-        );
+        assert!(task(out, "path_error_rms_m") < 0.005, "seed {seed}: {:?}", out.task);
+        assert!(task(out, "coverage_fraction") > 0.95, "seed {seed}: {:?}", out.task);
     }
 }

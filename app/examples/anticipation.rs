@@ -10,39 +10,17 @@
 use qlmpvic_control::Qlmpc;
 use qlmpvic_sim::lab::{self, LabOptions, LabScene};
 fn main() {
-    let secs: f64 = std::env::args()
-        .nth(1)
-        .map(|s| s.parse().unwrap())
-        .unwrap_or(300.0);
-    let seed: u64 = std::env::args()
-        .nth(2)
-        .map(|s| s.parse().unwrap())
-        .unwrap_or(1);
-    let dwell: f64 = std::env::args()
-        .nth(3)
-        .map(|s| s.parse().unwrap())
-        .unwrap_or(1.0);
+    let secs: f64 = std::env::args().nth(1).map(|s| s.parse().unwrap()).unwrap_or(300.0);
+    let seed: u64 = std::env::args().nth(2).map(|s| s.parse().unwrap()).unwrap_or(1);
+    let dwell: f64 = std::env::args().nth(3).map(|s| s.parse().unwrap()).unwrap_or(1.0);
     let scene = LabScene::lift();
     let mut q = Qlmpc::new(scene.controller_config(seed));
-    let mut opts = LabOptions {
-        seconds: secs,
-        seed,
-        ..LabOptions::default()
-    };
+    let mut opts = LabOptions { seconds: secs, seed, ..LabOptions::default() };
     opts.subject.dwell_scale = dwell;
     let out = lab::simulate(&scene, &opts, &mut q, &mut |_| {});
-    println!(
-        "rms {:.2} osc {}",
-        out.metrics.rms_force_n, out.metrics.oscillations
-    );
+    println!("rms {:.2} osc {}", out.metrics.rms_force_n, out.metrics.oscillations);
     for z0 in [[0.0, 0.322, -1.0], [0.0, 0.5, 0.0], [0.0, 0.678, 1.0]] {
-        for (lead, zeta) in [
-            (-0.03, 1.0),
-            (0.0, 1.0),
-            (0.03, 1.0),
-            (0.0, 0.3),
-            (0.0, 3.0),
-        ] {
+        for (lead, zeta) in [(-0.03, 1.0), (0.0, 1.0), (0.03, 1.0), (0.0, 0.3), (0.0, 3.0)] {
             let e = q.ensemble_mut();
             let mut z = z0;
             let mut fs = vec![];
@@ -54,10 +32,7 @@ fn main() {
                 fs.push(z[2]);
                 cost += 0.9f64.powi(t) * (z[2] / 10.0).powi(2);
             }
-            println!(
-                "z0 {z0:?} lead {lead:+.2} zeta {zeta}: f {:+.1?} cost {cost:.2}",
-                fs
-            );
+            println!("z0 {z0:?} lead {lead:+.2} zeta {zeta}: f {:+.1?} cost {cost:.2}", fs);
         }
         let a = q.actor_action(z0);
         let p: Vec<_> = (0..3).map(|_| q.plan(&[(z0, [z0[1], 1.0])])[0]).collect();

@@ -5,17 +5,10 @@ use qlmpvic_control::replay::Transition;
 use qlmpvic_control::{HighLevelController, Qlmpc};
 use qlmpvic_sim::lab::{self, LabOptions, LabScene};
 fn main() {
-    let secs: f64 = std::env::args()
-        .nth(1)
-        .map(|s| s.parse().unwrap())
-        .unwrap_or(120.0);
+    let secs: f64 = std::env::args().nth(1).map(|s| s.parse().unwrap()).unwrap_or(120.0);
     let scene = LabScene::lift();
     let mut q = Qlmpc::new(scene.controller_config(1));
-    let opts = LabOptions {
-        seconds: secs,
-        seed: 1,
-        ..LabOptions::default()
-    };
+    let opts = LabOptions { seconds: secs, seed: 1, ..LabOptions::default() };
     let out = lab::simulate(&scene, &opts, &mut q, &mut |_| {});
     println!("rms {}", out.metrics.rms_force_n);
     let data: Vec<Transition> = {
@@ -33,13 +26,7 @@ fn main() {
         .sum::<f64>()
         / data.len() as f64;
     println!("pred err {e:.4} vs no-change {e0:.4}");
-    for z in [
-        [0.044, 0.327, -2.0],
-        [0.05, 0.668, 5.5],
-        [-0.03, 0.691, -4.0],
-        [0.2, 0.5, 30.0],
-        [0.0, 0.5, 0.0],
-    ] {
+    for z in [[0.044, 0.327, -2.0], [0.05, 0.668, 5.5], [-0.03, 0.691, -4.0], [0.2, 0.5, 30.0], [0.0, 0.5, 0.0]] {
         let a = q.actor_action(z);
         let p = q.plan(&[(z, [z[1], 1.0])]);
         let p2: Vec<_> = (0..4).map(|_| q.plan(&[(z, [z[1], 1.0])])[0]).collect();
@@ -64,10 +51,7 @@ fn dump(q: &Qlmpc) {
     let b = q.buffer();
     let mut s = String::new();
     for t in b.iter() {
-        s += &format!(
-            "{},{},{},{},{},{},{},{}\n",
-            t.z[0], t.z[1], t.z[2], t.u[0], t.u[1], t.z_next[0], t.z_next[1], t.z_next[2]
-        );
+        s += &format!("{},{},{},{},{},{},{},{}\n", t.z[0], t.z[1], t.z[2], t.u[0], t.u[1], t.z_next[0], t.z_next[1], t.z_next[2]);
     }
     std::fs::create_dir_all("out").unwrap();
     std::fs::write("out/diag_buffer.csv", s).unwrap();
@@ -76,17 +60,7 @@ fn dump(q: &Qlmpc) {
 #[allow(dead_code)]
 pub fn responses(q: &mut Qlmpc) {
     let z0 = [0.2, 0.5, 30.0];
-    for (lead, zeta) in [
-        (0.0, 0.1),
-        (0.0, 0.4),
-        (0.0, 0.7),
-        (0.0, 1.5),
-        (0.0, 3.0),
-        (0.0, 5.0),
-        (-0.04, 0.7),
-        (0.04, 0.7),
-        (0.04, 0.2),
-    ] {
+    for (lead, zeta) in [(0.0, 0.1), (0.0, 0.4), (0.0, 0.7), (0.0, 1.5), (0.0, 3.0), (0.0, 5.0), (-0.04, 0.7), (0.04, 0.7), (0.04, 0.2)] {
         let e = q.ensemble_mut();
         let mut z = z0;
         let mut cost = 0.0;
@@ -100,9 +74,6 @@ pub fn responses(q: &mut Qlmpc) {
             z = [z[0] + d[0][0], z[1] + d[0][1], z[2] + d[0][2]];
             cost += 0.9f64.powi(t) * (z[2] / 10.0).powi(2);
         }
-        println!(
-            "lead {lead:+.2} zeta {zeta:.1}: 1-step d {:+.3?}  7-step f_end {:+.1} cost {:.2}",
-            first, z[2], cost
-        );
+        println!("lead {lead:+.2} zeta {zeta:.1}: 1-step d {:+.3?}  7-step f_end {:+.1} cost {:.2}", first, z[2], cost);
     }
 }

@@ -14,11 +14,7 @@ impl HighLevelController for P {
     fn act(&mut self, z: Measurement) -> Action {
         self.steps += 1;
         let sp = (z.x + self.gain * z.f_h / 500.0).clamp(0.3, 0.7);
-        Action {
-            setpoint: sp,
-            damping_ratio: self.zeta,
-            stiffness: 500.0,
-        }
+        Action { setpoint: sp, damping_ratio: self.zeta, stiffness: 500.0 }
     }
     fn set_learning(&mut self, _: bool) {}
     fn stats(&self) -> ControllerStats {
@@ -29,21 +25,8 @@ fn main() {
     let scene = LabScene::lift();
     for zeta in [0.1, 0.2, 0.3, 0.5, 0.7] {
         for gain in [0.1, 0.3, 0.6, 1.0] {
-            let mut p = P {
-                zeta,
-                gain,
-                steps: 0,
-            };
-            let out = lab::simulate(
-                &scene,
-                &LabOptions {
-                    seconds: 60.0,
-                    seed: 1,
-                    ..LabOptions::default()
-                },
-                &mut p,
-                &mut |_| {},
-            );
+            let mut p = P { zeta, gain, steps: 0 };
+            let out = lab::simulate(&scene, &LabOptions { seconds: 60.0, seed: 1, ..LabOptions::default() }, &mut p, &mut |_| {});
             println!(
                 "zeta {zeta:.1} gain {gain:.1}: rms {:.2} osc {} wall {:.4}",
                 rms_force_between(&out.trace, 0.0, 60.0),

@@ -39,20 +39,11 @@ pub fn bench(a: BenchArgs) -> Result<(), CliError> {
     qlmpvic_control::linalg::enable_flush_to_zero();
     println!("qlmpvic bench (one core, release build)");
     let mut rng = Rng::new(a.seed);
-    let net = Mlp::new(
-        &[5, 512, 512, 512, 512, 512, 3],
-        Activation::Relu,
-        Activation::Identity,
-        &mut rng,
-    );
+    let net = Mlp::new(&[5, 512, 512, 512, 512, 512, 3], Activation::Relu, Activation::Identity, &mut rng);
     let mut tape = Tape::default();
     // The f32 forward (training) and the bf16 inference of `Ensemble::predict`.
     let fast = net.bf16_weights();
-    let bf16_path = if qlmpvic_control::bf16::uses_amx() {
-        "AMX tiles"
-    } else {
-        "f32 gemm of the rounded operands"
-    };
+    let bf16_path = if qlmpvic_control::bf16::uses_amx() { "AMX tiles" } else { "f32 gemm of the rounded operands" };
     for bf16 in [false, true] {
         for batch in [15, 75, 150] {
             let x: Vec<f32> = (0..batch * 5).map(|_| rng.normal() as f32).collect();
@@ -62,15 +53,8 @@ pub fn bench(a: BenchArgs) -> Result<(), CliError> {
                 time_per_call(50, || net.forward(&x, batch, &mut tape))
             };
             let gflops = 2.0 * batch as f64 * (net.num_params() as f64) / t / 1e9;
-            let what = if bf16 {
-                format!("inference (bf16, {bf16_path})")
-            } else {
-                "forward".to_string()
-            };
-            println!(
-                "  ensemble member {what}, batch {batch:>3}: {:>8.3} ms  ({gflops:.0} GFLOP/s)",
-                t * 1e3
-            );
+            let what = if bf16 { format!("inference (bf16, {bf16_path})") } else { "forward".to_string() };
+            println!("  ensemble member {what}, batch {batch:>3}: {:>8.3} ms  ({gflops:.0} GFLOP/s)", t * 1e3);
         }
     }
     {
@@ -86,19 +70,12 @@ pub fn bench(a: BenchArgs) -> Result<(), CliError> {
             net.backward(&mut tape, &d, &mut grad);
             adam.step(net.params_mut(), &grad, 1e-3);
         });
-        println!(
-            "  ensemble member train step (fwd+bwd+Adam), batch 32: {:>8.3} ms",
-            t * 1e3
-        );
+        println!("  ensemble member train step (fwd+bwd+Adam), batch 32: {:>8.3} ms", t * 1e3);
     }
     // A controller with some experience, from a short lab run.
     let scene = LabScene::lift();
     let mut q = Qlmpc::new(scene.controller_config(a.seed));
-    let warm = LabOptions {
-        seconds: 20.0,
-        seed: a.seed,
-        ..LabOptions::default()
-    };
+    let warm = LabOptions { seconds: 20.0, seed: a.seed, ..LabOptions::default() };
     lab::simulate(&scene, &warm, &mut q, &mut |_| {});
     let z = [0.1, 0.5, 8.0];
     let t = time_per_call(100_000, || {
@@ -112,14 +89,8 @@ pub fn bench(a: BenchArgs) -> Result<(), CliError> {
     let t5 = time_per_call(10, || {
         q.plan(&states);
     });
-    println!(
-        "  CEM call (1 state, 15 x 7 x 4, both members): {:>8.2} ms",
-        t1 * 1e3
-    );
-    println!(
-        "  CEM for a training event (5 states batched):  {:>8.2} ms",
-        t5 * 1e3
-    );
+    println!("  CEM call (1 state, 15 x 7 x 4, both members): {:>8.2} ms", t1 * 1e3);
+    println!("  CEM for a training event (5 states batched):  {:>8.2} ms", t5 * 1e3);
     fmu_overhead(&scene, a.seed);
     panda_rtf(a.seed);
     if a.render_seconds > 0.0 {
@@ -127,17 +98,10 @@ pub fn bench(a: BenchArgs) -> Result<(), CliError> {
     }
     // The full online loop on the lab plant, as fast as it runs.
     let mut q = Qlmpc::new(scene.controller_config(a.seed));
-    let opts = LabOptions {
-        seconds: a.loop_seconds,
-        seed: a.seed,
-        ..LabOptions::default()
-    };
+    let opts = LabOptions { seconds: a.loop_seconds, seed: a.seed, ..LabOptions::default() };
     let out = lab::simulate(&scene, &opts, &mut q, &mut |_| {});
     let st = q.stats();
-    println!(
-        "  training event (ensemble + critic + 5 CEM + actor): {:>8.2} ms mean",
-        st.mean_train_event_ms()
-    );
+    println!("  training event (ensemble + critic + 5 CEM + actor): {:>8.2} ms mean", st.mean_train_event_ms());
     println!(
         "  full online loop, {} sim s in {:.2} s wall: {:.1} Hz control, {:.1} Hz training ({:.1}x the paper's 6 Hz / 1.2 Hz)",
         out.sim_seconds,
@@ -157,10 +121,7 @@ fn fmu_overhead(scene: &LabScene, seed: u64) {
     use qlmpvic_control::fmi::fmi2::*;
     use qlmpvic_control::Measurement;
     let n = 400;
-    let mut q = Qlmpc::new(qlmpvic_control::QlmpcConfig {
-        learning: false,
-        ..scene.controller_config(seed)
-    });
+    let mut q = Qlmpc::new(qlmpvic_control::QlmpcConfig { learning: false, ..scene.controller_config(seed) });
     let z = |k: usize| Measurement::new(0.05, 0.45 + 1e-5 * (k % 1000) as f64, 6.0);
     let tok = std::ffi::CString::new(qlmpvic_control::fmi::token()).unwrap();
     let empty = std::ffi::CString::new("").unwrap();
@@ -169,15 +130,7 @@ fn fmu_overhead(scene: &LabScene, seed: u64) {
     let mut out = [0.0f64; 2];
     let (mut direct, mut via, mut glue) = (f64::INFINITY, f64::INFINITY, f64::INFINITY);
     unsafe {
-        let c = fmi2Instantiate(
-            c"bench".as_ptr(),
-            1,
-            tok.as_ptr(),
-            std::ptr::null(),
-            std::ptr::null(),
-            0,
-            0,
-        );
+        let c = fmi2Instantiate(c"bench".as_ptr(), 1, tok.as_ptr(), std::ptr::null(), std::ptr::null(), 0, 0);
         fmi2SetString(c, &122, 1, [empty.as_ptr()].as_ptr());
         fmi2SetBoolean(c, &120, 1, &0);
         fmi2SetupExperiment(c, 0, 0.0, 0.0, 0, 0.0);
@@ -215,10 +168,7 @@ fn fmu_overhead(scene: &LabScene, seed: u64) {
         direct * 1e6,
         (via - direct) * 1e6
     );
-    println!(
-        "  FMU doStep with no action due (the C API glue alone):  {:>8.3} us",
-        glue * 1e6
-    );
+    println!("  FMU doStep with no action due (the C API glue alone):  {:>8.3} us", glue * 1e6);
 }
 
 /// Real-time factor of the Panda closed loop (physics, admittance and IK at 1 kHz, the
@@ -233,41 +183,23 @@ fn panda_rtf(seed: u64) {
     let Ok(scene) = PandaScene::load(&assets, "lift") else {
         return;
     };
-    let cfg = qlmpvic_control::QlmpcConfig {
-        setpoint_bounds: qlmpvic_control::Interval::new(0.3, 0.7),
-        seed,
-        ..Default::default()
-    };
+    let cfg = qlmpvic_control::QlmpcConfig { setpoint_bounds: qlmpvic_control::Interval::new(0.3, 0.7), seed, ..Default::default() };
     // As `run --plant panda` builds it: no per-action diagnostics (QlmpcConfig::diagnostics).
-    for (label, learning, diagnostics) in [
-        ("frozen", false, false),
-        ("frozen, with diagnostics", false, true),
-        ("learning", true, false),
-    ] {
+    for (label, learning, diagnostics) in [("frozen", false, false), ("frozen, with diagnostics", false, true), ("learning", true, false)] {
         let seconds = 30.0;
-        let mut c: Vec<Box<dyn HighLevelController>> =
-            vec![Box::new(Qlmpc::new(qlmpvic_control::QlmpcConfig {
-                learning,
-                diagnostics,
-                ..cfg.clone()
-            }))];
-        let opts = PandaOptions {
-            seconds,
-            seed,
-            ..PandaOptions::default()
-        };
+        let mut c: Vec<Box<dyn HighLevelController>> = vec![Box::new(Qlmpc::new(qlmpvic_control::QlmpcConfig { learning, diagnostics, ..cfg.clone() }))];
+        let opts = PandaOptions { seconds, seed, ..PandaOptions::default() };
         match simulate(&assets, &scene, &opts, &mut c, &mut |_| {}) {
-            Ok(out) => println!("  panda closed loop, Q-LMPVIC {label}: {:.1}x real time ({seconds} sim s in {:.2} s)", out.sim_seconds / out.wall_seconds, out.wall_seconds),
+            Ok(out) => println!(
+                "  panda closed loop, Q-LMPVIC {label}: {:.1}x real time ({seconds} sim s in {:.2} s)",
+                out.sim_seconds / out.wall_seconds,
+                out.wall_seconds
+            ),
             Err(e) => println!("  panda closed loop, Q-LMPVIC {label}: failed: {e}"),
         }
     }
-    let mut c: Vec<Box<dyn HighLevelController>> =
-        vec![qlmpvic_control::ControllerKind::Fixed.build(cfg)];
-    let opts = PandaOptions {
-        seconds: 30.0,
-        seed,
-        ..PandaOptions::default()
-    };
+    let mut c: Vec<Box<dyn HighLevelController>> = vec![qlmpvic_control::ControllerKind::Fixed.build(cfg)];
+    let opts = PandaOptions { seconds: 30.0, seed, ..PandaOptions::default() };
     if let Ok(out) = simulate(&assets, &scene, &opts, &mut c, &mut |_| {}) {
         println!("  panda closed loop, fixed impedance (physics + admittance + IK alone): {:.1}x real time", out.sim_seconds / out.wall_seconds);
     }
@@ -296,10 +228,8 @@ fn render_fps(seconds: f64, seed: u64) -> Result<(), CliError> {
     ];
     let w = Wrap::try_parse_from(args).map_err(|e| CliError::usage(e.to_string()))?;
     crate::render_cmd::render(w.r)?;
-    let json: serde_json::Value = std::fs::read(out.join("lift/run.json"))
-        .ok()
-        .and_then(|b| serde_json::from_slice(&b).ok())
-        .ok_or_else(|| CliError::io("render bench: no run.json"))?;
+    let json: serde_json::Value =
+        std::fs::read(out.join("lift/run.json")).ok().and_then(|b| serde_json::from_slice(&b).ok()).ok_or_else(|| CliError::io("render bench: no run.json"))?;
     println!(
         "  render 1280x720, 4x MSAA, shadows, HUD, readback and PNG (all cores): {:.1} frames/s ({:.0} ms to draw and read back a frame) on {} ({})",
         json["render_fps"].as_f64().unwrap_or(0.0),

@@ -42,26 +42,17 @@ pub struct FmuArgs {
 /// archive never ships a library older than this program's variable table; an
 /// installed program uses the libqlmpvic_control.so beside it.
 fn find_library() -> Result<PathBuf, CliError> {
-    let exe = std::env::current_exe()
-        .map_err(|e| CliError::io(format!("cannot locate this program: {e}")))?;
+    let exe = std::env::current_exe().map_err(|e| CliError::io(format!("cannot locate this program: {e}")))?;
     let dir = exe.parent().map(Path::to_path_buf).unwrap_or_default();
     // Test binaries live in target/<profile>/deps; the library is one level up.
-    let dir = if dir.ends_with("deps") {
-        dir.parent().map(Path::to_path_buf).unwrap_or(dir)
-    } else {
-        dir
-    };
+    let dir = if dir.ends_with("deps") { dir.parent().map(Path::to_path_buf).unwrap_or(dir) } else { dir };
     let lib = dir.join("libqlmpvic_control.so");
-    let workspace = Path::new(env!("CARGO_MANIFEST_DIR"))
-        .parent()
-        .map(Path::to_path_buf)
-        .unwrap_or_default();
+    let workspace = Path::new(env!("CARGO_MANIFEST_DIR")).parent().map(Path::to_path_buf).unwrap_or_default();
     if workspace.join("control/Cargo.toml").is_file() {
         let release = dir.file_name().is_some_and(|n| n == "release");
         let cargo = std::env::var_os("CARGO").unwrap_or_else(|| "cargo".into());
         let mut cmd = std::process::Command::new(cargo);
-        cmd.current_dir(&workspace)
-            .args(["build", "--quiet", "-p", "qlmpvic-control", "--lib"]);
+        cmd.current_dir(&workspace).args(["build", "--quiet", "-p", "qlmpvic-control", "--lib"]);
         if release {
             cmd.arg("--release");
         }
@@ -70,27 +61,13 @@ fn find_library() -> Result<PathBuf, CliError> {
         }
         match cmd.status() {
             Ok(s) if s.success() => {}
-            Ok(_) => {
-                return Err(CliError::io(
-                    "cargo build -p qlmpvic-control (the FMU library) failed",
-                ))
-            }
-            Err(e) if lib.is_file() => eprintln!(
-                "warning: cannot run cargo ({e}); shipping {} as it is",
-                lib.display()
-            ),
-            Err(e) => {
-                return Err(CliError::io(format!(
-                    "cannot run cargo to build the FMU library: {e}"
-                )))
-            }
+            Ok(_) => return Err(CliError::io("cargo build -p qlmpvic-control (the FMU library) failed")),
+            Err(e) if lib.is_file() => eprintln!("warning: cannot run cargo ({e}); shipping {} as it is", lib.display()),
+            Err(e) => return Err(CliError::io(format!("cannot run cargo to build the FMU library: {e}"))),
         }
     }
     if !lib.is_file() {
-        return Err(CliError::usage(format!(
-            "--library: {} not found; pass the FMU library's path",
-            lib.display()
-        )));
+        return Err(CliError::usage(format!("--library: {} not found; pass the FMU library's path", lib.display())));
     }
     Ok(lib)
 }
@@ -99,23 +76,13 @@ fn trained_weights(a: &FmuArgs) -> Result<Vec<u8>, CliError> {
     let scene = LabScene::lift();
     let mut c = Qlmpc::new(scene.controller_config(a.seed));
     if let Some(p) = &a.weights {
-        let bytes = std::fs::read(p)
-            .map_err(|e| CliError::usage(format!("--weights {}: {e}", p.display())))?;
-        c.load_weights(&bytes)
-            .map_err(|e| CliError::usage(format!("--weights {}: {e}", p.display())))?;
+        let bytes = std::fs::read(p).map_err(|e| CliError::usage(format!("--weights {}: {e}", p.display())))?;
+        c.load_weights(&bytes).map_err(|e| CliError::usage(format!("--weights {}: {e}", p.display())))?;
         return Ok(bytes);
     }
     let bar = ProgressBar::new(a.train_seconds.ceil() as u64);
-    bar.set_style(
-        ProgressStyle::with_template("train weights [{bar:40}] {pos}/{len} sim s, eta {eta}")
-            .unwrap()
-            .progress_chars("=> "),
-    );
-    let opts = LabOptions {
-        seconds: a.train_seconds,
-        seed: a.seed,
-        ..LabOptions::default()
-    };
+    bar.set_style(ProgressStyle::with_template("train weights [{bar:40}] {pos}/{len} sim s, eta {eta}").unwrap().progress_chars("=> "));
+    let opts = LabOptions { seconds: a.train_seconds, seed: a.seed, ..LabOptions::default() };
     lab::simulate(&scene, &opts, &mut c, &mut |t| bar.set_position(t as u64));
     bar.finish_and_clear();
     Ok(c.save_weights())
@@ -128,19 +95,12 @@ fn archive(xml: &str, platform: &str, library: &[u8], weights: &[u8]) -> Result<
     {
         let mut z = zip::ZipWriter::new(&mut buf);
         // A fixed timestamp keeps the archive the same bytes for the same inputs.
-        let opts = zip::write::SimpleFileOptions::default()
-            .compression_method(zip::CompressionMethod::Deflated)
-            .last_modified_time(zip::DateTime::default());
+        let opts = zip::write::SimpleFileOptions::default().compression_method(zip::CompressionMethod::Deflated).last_modified_time(zip::DateTime::default());
         let so = format!("binaries/{platform}/{MODEL_IDENTIFIER}.so");
         let res = format!("resources/{DEFAULT_WEIGHTS}");
-        for (name, bytes) in [
-            ("modelDescription.xml", xml.as_bytes()),
-            (so.as_str(), library),
-            (res.as_str(), weights),
-        ] {
+        for (name, bytes) in [("modelDescription.xml", xml.as_bytes()), (so.as_str(), library), (res.as_str(), weights)] {
             z.start_file(name, opts).map_err(zerr)?;
-            z.write_all(bytes)
-                .map_err(|e| CliError::io(format!("packing the FMU: {e}")))?;
+            z.write_all(bytes).map_err(|e| CliError::io(format!("packing the FMU: {e}")))?;
         }
         z.finish().map_err(zerr)?;
     }
@@ -150,40 +110,23 @@ fn archive(xml: &str, platform: &str, library: &[u8], weights: &[u8]) -> Result<
 pub fn fmu(a: FmuArgs) -> Result<(), CliError> {
     let library_path = match &a.library {
         Some(p) if p.is_file() => p.clone(),
-        Some(p) => {
-            return Err(CliError::usage(format!(
-                "--library {}: no such file",
-                p.display()
-            )))
-        }
+        Some(p) => return Err(CliError::usage(format!("--library {}: no such file", p.display()))),
         None => find_library()?,
     };
-    let library = std::fs::read(&library_path)
-        .map_err(|e| CliError::io(format!("{}: {e}", library_path.display())))?;
+    let library = std::fs::read(&library_path).map_err(|e| CliError::io(format!("{}: {e}", library_path.display())))?;
     let weights = trained_weights(&a)?;
     ensure_dir(&a.out)?;
     let two = a.out.join(format!("{MODEL_IDENTIFIER}.fmu"));
     let three = a.out.join(format!("{MODEL_IDENTIFIER}-fmi3.fmu"));
-    write_atomic(
-        &two,
-        &archive(&description::fmi2(), "linux64", &library, &weights)?,
-    )?;
-    write_atomic(
-        &three,
-        &archive(&description::fmi3(), "x86_64-linux", &library, &weights)?,
-    )?;
+    write_atomic(&two, &archive(&description::fmi2(), "linux64", &library, &weights)?)?;
+    write_atomic(&three, &archive(&description::fmi3(), "x86_64-linux", &library, &weights)?)?;
     // Self-check: both archives load and initialise through the simulator's master.
     for f in [&two, &three] {
-        qlmpvic_sim::fmu::FmuController::load(f, &LabScene::lift().controller_config(a.seed), None)
-            .map_err(|e| {
-                let _ = (std::fs::remove_file(&two), std::fs::remove_file(&three));
-                CliError::io(format!("{} does not load: {e}", f.display()))
-            })?;
+        qlmpvic_sim::fmu::FmuController::load(f, &LabScene::lift().controller_config(a.seed), None).map_err(|e| {
+            let _ = (std::fs::remove_file(&two), std::fs::remove_file(&three));
+            CliError::io(format!("{} does not load: {e}", f.display()))
+        })?;
     }
-    eprintln!(
-        "wrote {} (FMI 2.0) and {} (FMI 3.0); both load and initialise",
-        two.display(),
-        three.display()
-    );
+    eprintln!("wrote {} (FMI 2.0) and {} (FMI 3.0); both load and initialise", two.display(), three.display());
     Ok(())
 }

@@ -22,16 +22,10 @@ pub struct CliError {
 
 impl CliError {
     pub fn usage(message: impl Into<String>) -> Self {
-        CliError {
-            message: message.into(),
-            code: 2,
-        }
+        CliError { message: message.into(), code: 2 }
     }
     pub fn io(message: impl Into<String>) -> Self {
-        CliError {
-            message: message.into(),
-            code: 1,
-        }
+        CliError { message: message.into(), code: 1 }
     }
 }
 
@@ -76,25 +70,17 @@ enum Command {
 
 fn main() {
     tracing_subscriber::fmt()
-        .with_env_filter(
-            tracing_subscriber::EnvFilter::try_from_env("QLMPVIC_LOG")
-                .unwrap_or_else(|_| "warn".into()),
-        )
+        .with_env_filter(tracing_subscriber::EnvFilter::try_from_env("QLMPVIC_LOG").unwrap_or_else(|_| "warn".into()))
         .with_writer(std::io::stderr)
         .init();
-    let parsed = Cli::command()
-        .try_get_matches()
-        .and_then(|m| Cli::from_arg_matches(&m).map(|c| (c, m)));
+    let parsed = Cli::command().try_get_matches().and_then(|m| Cli::from_arg_matches(&m).map(|c| (c, m)));
     let (cli, matches) = match parsed {
         Ok(c) => c,
         Err(e) if !e.use_stderr() => e.exit(),
         Err(e) => {
             // One line: clap's first line names the argument and what is wrong.
             let msg = e.to_string();
-            let first = msg
-                .lines()
-                .find(|l| !l.trim().is_empty())
-                .unwrap_or("bad arguments");
+            let first = msg.lines().find(|l| !l.trim().is_empty()).unwrap_or("bad arguments");
             eprintln!("{} (see qlmpvic --help)", first.trim());
             std::process::exit(2);
         }
@@ -104,17 +90,8 @@ fn main() {
         Command::Bench(a) => bench::bench(a),
         Command::Fmu(a) => fmu::fmu(a),
         Command::Render(a) => {
-            let given = |id: &str| {
-                matches
-                    .subcommand_matches("render")
-                    .and_then(|m| m.value_source(id))
-                    == Some(clap::parser::ValueSource::CommandLine)
-            };
-            let defaults = render_cmd::Given {
-                scene: given("scene"),
-                seconds: given("seconds"),
-                pretrain: given("pretrain_seconds"),
-            };
+            let given = |id: &str| matches.subcommand_matches("render").and_then(|m| m.value_source(id)) == Some(clap::parser::ValueSource::CommandLine);
+            let defaults = render_cmd::Given { scene: given("scene"), seconds: given("seconds"), pretrain: given("pretrain_seconds") };
             render_cmd::render_main(a, defaults)
         }
         Command::Demo(a) => demo::demo(a),
@@ -130,10 +107,7 @@ fn main() {
 /// A clap parser for a finite number in [lo, hi].
 pub fn bounded_f64(lo: f64, hi: f64) -> impl Fn(&str) -> Result<f64, String> + Clone {
     move |s: &str| {
-        let v: f64 = s
-            .trim()
-            .parse()
-            .map_err(|_| format!("'{s}' is not a number"))?;
+        let v: f64 = s.trim().parse().map_err(|_| format!("'{s}' is not a number"))?;
         if !v.is_finite() || v < lo || v > hi {
             return Err(format!("{v} is outside [{lo}, {hi}]"));
         }

@@ -11,12 +11,7 @@ use crate::CliError;
 
 /// Creates `dir` (and parents) or fails naming it.
 pub fn ensure_dir(dir: &Path) -> Result<(), CliError> {
-    std::fs::create_dir_all(dir).map_err(|e| {
-        CliError::usage(format!(
-            "--out {}: cannot create folder: {e}",
-            dir.display()
-        ))
-    })?;
+    std::fs::create_dir_all(dir).map_err(|e| CliError::usage(format!("--out {}: cannot create folder: {e}", dir.display())))?;
     Ok(())
 }
 
@@ -53,16 +48,7 @@ pub fn trace_csv(rows: &[TraceRow], arm: Option<&[ArmSample]>) -> Vec<u8> {
         let _ = write!(
             s,
             "{:.3},{:.6},{:.6},{:.4},{:.6},{:.6},{:.5},{:.3},{:.4},{}",
-            r.t,
-            r.x,
-            r.xdot,
-            r.f_h,
-            r.x_h,
-            r.setpoint,
-            r.damping_ratio,
-            r.stiffness,
-            r.f_sensed,
-            r.dwelling as u8
+            r.t, r.x, r.xdot, r.f_h, r.x_h, r.setpoint, r.damping_ratio, r.stiffness, r.f_sensed, r.dwelling as u8
         );
         if let Some(a) = arm.and_then(|a| a.get(i)) {
             for v in a.tcp.iter().chain(&a.q) {

@@ -20,9 +20,7 @@ use crate::render::stage::{look_of, Stage};
 use crate::run::{progress_bar, RunArgs};
 use qlmpvic_sim::panda::scene::PandaScene;
 
-use crate::run_panda::{
-    assets_dir, panda_failed, panda_json, prepare, write_panda_outputs, PandaSetup,
-};
+use crate::run_panda::{assets_dir, panda_failed, panda_json, prepare, write_panda_outputs, PandaSetup};
 use crate::{bounded_f64, CliError};
 
 /// What every front-end of the renderer takes: image size, backend, meshes.
@@ -75,9 +73,7 @@ pub fn frame_name(i: usize) -> String {
 
 /// The number of whole frames at the start of `dir` (frame_00000.png, ... without gaps).
 fn whole_frames(dir: &Path) -> usize {
-    (0..)
-        .take_while(|&i| dir.join(frame_name(i)).is_file())
-        .count()
+    (0..).take_while(|&i| dir.join(frame_name(i)).is_file()).count()
 }
 
 /// Deletes frames and leftovers of an earlier render in `dir`.
@@ -88,9 +84,7 @@ fn clear_frames(dir: &Path) -> Result<(), CliError> {
     for e in entries.flatten() {
         let name = e.file_name().to_string_lossy().to_string();
         if name.starts_with("frame_") && (name.ends_with(".png") || name.ends_with(".png.tmp")) {
-            std::fs::remove_file(e.path()).map_err(|err| {
-                CliError::io(format!("{}: cannot remove: {err}", e.path().display()))
-            })?;
+            std::fs::remove_file(e.path()).map_err(|err| CliError::io(format!("{}: cannot remove: {err}", e.path().display())))?;
         }
     }
     Ok(())
@@ -121,10 +115,7 @@ impl Encoders {
             .map(|_| {
                 let rx = rx.clone();
                 std::thread::spawn(move || loop {
-                    let job = rx
-                        .lock()
-                        .map_err(|_| CliError::io("PNG encoder: poisoned queue"))?
-                        .recv();
+                    let job = rx.lock().map_err(|_| CliError::io("PNG encoder: poisoned queue"))?.recv();
                     match job {
                         Ok((path, pixels)) => write_png(&path, size, &pixels)?,
                         Err(_) => return Ok(()),
@@ -132,25 +123,17 @@ impl Encoders {
                 })
             })
             .collect();
-        Encoders {
-            tx: Some(tx),
-            workers,
-        }
+        Encoders { tx: Some(tx), workers }
     }
 
     fn send(&self, path: PathBuf, pixels: Vec<u8>) -> Result<(), CliError> {
-        self.tx
-            .as_ref()
-            .expect("open")
-            .send((path, pixels))
-            .map_err(|_| CliError::io("PNG encoder stopped (see the error above)"))
+        self.tx.as_ref().expect("open").send((path, pixels)).map_err(|_| CliError::io("PNG encoder stopped (see the error above)"))
     }
 
     fn finish(mut self) -> Result<(), CliError> {
         drop(self.tx.take());
         for w in self.workers.drain(..) {
-            w.join()
-                .map_err(|_| CliError::io("PNG encoder panicked"))??;
+            w.join().map_err(|_| CliError::io("PNG encoder panicked"))??;
         }
         Ok(())
     }
@@ -188,10 +171,7 @@ pub fn render_main(a: RenderArgs, given: Given) -> Result<(), CliError> {
         if !given.pretrain {
             b.run.pretrain_seconds = USE_CASE_PRETRAIN_S;
         }
-        eprintln!(
-            "use-case {scene}: {} s of pre-training, {} s rendered",
-            b.run.pretrain_seconds, b.run.seconds
-        );
+        eprintln!("use-case {scene}: {} s of pre-training, {} s rendered", b.run.pretrain_seconds, b.run.seconds);
         render(b)?;
     }
     Ok(())
@@ -199,41 +179,26 @@ pub fn render_main(a: RenderArgs, given: Given) -> Result<(), CliError> {
 
 pub fn render(a: RenderArgs) -> Result<(), CliError> {
     if a.run.plant != "panda" {
-        return Err(CliError::usage(format!(
-            "--plant {}: render draws the Panda only",
-            a.run.plant
-        )));
+        return Err(CliError::usage(format!("--plant {}: render draws the Panda only", a.run.plant)));
     }
     let backend = a.view.backend()?;
     let size = (a.view.width, a.view.height);
     // Bad scene or meshes are reported before any pre-training.
     let assets = assets_dir(a.run.assets.as_deref())?;
-    let scene = PandaScene::load(&assets, &a.run.scene)
-        .map_err(|e| CliError::usage(format!("--scene: {e}")))?;
+    let scene = PandaScene::load(&assets, &a.run.scene).map_err(|e| CliError::usage(format!("--scene: {e}")))?;
     let look = look_of(&assets, &scene, a.view.mesh_root.as_deref()).map_err(CliError::usage)?;
     let gpu = Gpu::headless(backend).map_err(CliError::io)?;
     let bar = progress_bar(a.run.pretrain_seconds + a.run.seconds);
     let dir = a.run.out.join(&scene.name);
     let setup = prepare(&a.run, &bar, false, Some(&dir))?;
-    let done_before = if a.resume {
-        whole_frames(&dir)
-    } else {
-        clear_frames(&dir).map(|_| 0)?
-    };
+    let done_before = if a.resume { whole_frames(&dir) } else { clear_frames(&dir).map(|_| 0)? };
     let frames = ((a.run.seconds * a.fps) - 1e-9).ceil().max(1.0) as usize;
     let mut renderer = Renderer::new(&gpu, FORMAT, &look.meshes);
     let mut target = Offscreen::new(&gpu, size, FORMAT);
     let controllers = setup.controllers;
-    let (assets, scene, opts) = (
-        setup.assets.clone(),
-        setup.scene.clone(),
-        setup.opts.clone(),
-    );
+    let (assets, scene, opts) = (setup.assets.clone(), setup.scene.clone(), setup.opts.clone());
     let mut stage = Stage::new(&assets, &scene, &opts, controllers, look).map_err(panda_failed)?;
-    let threads = a
-        .encoders
-        .map(|n| n as usize)
-        .unwrap_or_else(|| std::thread::available_parallelism().map_or(2, |n| n.get()));
+    let threads = a.encoders.map(|n| n as usize).unwrap_or_else(|| std::thread::available_parallelism().map_or(2, |n| n.get()));
     let encoders = Encoders::new(threads, size);
     bar.set_message("render");
     let base = a.run.pretrain_seconds;
@@ -248,9 +213,7 @@ pub fn render(a: RenderArgs) -> Result<(), CliError> {
         }
         let t0 = Instant::now();
         let (_, list, hud) = stage.draw(size, "");
-        let pixels = target
-            .render(&gpu, &mut renderer, &stage.frame(&list), Some(&hud))
-            .map_err(CliError::io)?;
+        let pixels = target.render(&gpu, &mut renderer, &stage.frame(&list), Some(&hud)).map_err(CliError::io)?;
         encoders.send(dir.join(frame_name(i)), pixels)?;
         render_wall += t0.elapsed().as_secs_f64();
         drawn += 1;
@@ -259,12 +222,7 @@ pub fn render(a: RenderArgs) -> Result<(), CliError> {
     let frames_wall = wall0.elapsed().as_secs_f64();
     let (out, controllers) = stage.finish().map_err(panda_failed)?;
     bar.finish_and_clear();
-    let setup = PandaSetup {
-        assets,
-        scene,
-        controllers,
-        opts,
-    };
+    let setup = PandaSetup { assets, scene, controllers, opts };
     let mut json = panda_json(&a.run, &setup, &out);
     json["frames"] = serde_json::json!(frames);
     json["frames_drawn"] = serde_json::json!(drawn);
@@ -275,16 +233,8 @@ pub fn render(a: RenderArgs) -> Result<(), CliError> {
     json["adapter"] = serde_json::json!(gpu.info.name);
     json["driver"] = serde_json::json!(gpu.info.driver);
     // Frames drawn per second of wall time, readback and PNG writing included.
-    json["render_fps"] = serde_json::json!(if frames_wall > 0.0 {
-        drawn as f64 / frames_wall
-    } else {
-        0.0
-    });
-    json["render_ms_per_frame"] = serde_json::json!(if drawn > 0 {
-        1e3 * render_wall / drawn as f64
-    } else {
-        0.0
-    });
+    json["render_fps"] = serde_json::json!(if frames_wall > 0.0 { drawn as f64 / frames_wall } else { 0.0 });
+    json["render_ms_per_frame"] = serde_json::json!(if drawn > 0 { 1e3 * render_wall / drawn as f64 } else { 0.0 });
     if a.mp4 {
         json["video"] = match encode_mp4(&dir, &setup.scene.name, a.fps)? {
             Some(p) => serde_json::json!(p.file_name().map(|f| f.to_string_lossy().to_string())),
@@ -292,23 +242,14 @@ pub fn render(a: RenderArgs) -> Result<(), CliError> {
         };
     }
     write_panda_outputs(&a.run, &setup, &out, &json, &dir)?;
-    eprintln!(
-        "{drawn} frames ({frames} in all) at {}x{} on {} -> {}",
-        a.view.width,
-        a.view.height,
-        gpu.info,
-        dir.display()
-    );
+    eprintln!("{drawn} frames ({frames} in all) at {}x{} on {} -> {}", a.view.width, a.view.height, gpu.info, dir.display());
     Ok(())
 }
 
 /// Encodes the frames in `dir` into `<scene>.mp4` with ffmpeg; says so and returns None
 /// when ffmpeg is not installed.
 fn encode_mp4(dir: &Path, scene: &str, fps: f64) -> Result<Option<PathBuf>, CliError> {
-    let have = std::process::Command::new("ffmpeg")
-        .arg("-version")
-        .output()
-        .is_ok_and(|o| o.status.success());
+    let have = std::process::Command::new("ffmpeg").arg("-version").output().is_ok_and(|o| o.status.success());
     if !have {
         eprintln!("--mp4: ffmpeg is not installed, no video written (Debian: apt-get install ffmpeg); the frames are in {}", dir.display());
         return Ok(None);
@@ -316,33 +257,16 @@ fn encode_mp4(dir: &Path, scene: &str, fps: f64) -> Result<Option<PathBuf>, CliE
     let video = dir.join(format!("{scene}.mp4"));
     let tmp = dir.join(format!("{scene}.tmp.mp4"));
     let out = std::process::Command::new("ffmpeg")
-        .args([
-            "-y",
-            "-loglevel",
-            "error",
-            "-framerate",
-            &format!("{fps}"),
-            "-i",
-        ])
+        .args(["-y", "-loglevel", "error", "-framerate", &format!("{fps}"), "-i"])
         .arg(dir.join("frame_%05d.png"))
-        .args([
-            "-c:v",
-            "libx264",
-            "-pix_fmt",
-            "yuv420p",
-            "-vf",
-            "pad=ceil(iw/2)*2:ceil(ih/2)*2",
-        ])
+        .args(["-c:v", "libx264", "-pix_fmt", "yuv420p", "-vf", "pad=ceil(iw/2)*2:ceil(ih/2)*2"])
         .arg(&tmp)
         .output()
         .map_err(|e| CliError::io(format!("ffmpeg: {e}")))?;
     if !out.status.success() {
         let _ = std::fs::remove_file(&tmp);
         let msg = String::from_utf8_lossy(&out.stderr);
-        return Err(CliError::io(format!(
-            "ffmpeg failed: {}",
-            msg.lines().next().unwrap_or("no message")
-        )));
+        return Err(CliError::io(format!("ffmpeg failed: {}", msg.lines().next().unwrap_or("no message"))));
     }
     std::fs::rename(&tmp, &video).map_err(|e| CliError::io(format!("{}: {e}", video.display())))?;
     Ok(Some(video))

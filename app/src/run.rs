@@ -80,63 +80,36 @@ pub fn subject_of(a: &RunArgs) -> Subject {
 }
 
 /// Builds the controller named in `a` for the lab scene, loading weights when asked.
-pub fn build_controller(
-    a: &RunArgs,
-    scene: &LabScene,
-) -> Result<Box<dyn HighLevelController>, CliError> {
+pub fn build_controller(a: &RunArgs, scene: &LabScene) -> Result<Box<dyn HighLevelController>, CliError> {
     build_controller_with(a, scene.controller_config(a.seed))
 }
 
 /// Builds the controller named in `a` on `cfg`, loading weights when asked.
-pub fn build_controller_with(
-    a: &RunArgs,
-    cfg: qlmpvic_control::QlmpcConfig,
-) -> Result<Box<dyn HighLevelController>, CliError> {
+pub fn build_controller_with(a: &RunArgs, cfg: qlmpvic_control::QlmpcConfig) -> Result<Box<dyn HighLevelController>, CliError> {
     if let Some(fmu) = &a.controller_fmu {
         if a.save_weights.is_some() {
-            return Err(CliError::usage(
-                "--save-weights: the weights of an FMU controller stay inside the FMU",
-            ));
+            return Err(CliError::usage("--save-weights: the weights of an FMU controller stay inside the FMU"));
         }
-        let c = FmuController::load(fmu, &cfg, a.weights.as_deref())
-            .map_err(|e| CliError::usage(format!("--controller-fmu {}: {e}", fmu.display())))?;
+        let c = FmuController::load(fmu, &cfg, a.weights.as_deref()).map_err(|e| CliError::usage(format!("--controller-fmu {}: {e}", fmu.display())))?;
         return Ok(Box::new(c));
     }
-    let kind = ControllerKind::parse(&a.controller).ok_or_else(|| {
-        CliError::usage(format!(
-            "--controller: unknown controller '{}' (qlmpvic, mbrlc, fixed)",
-            a.controller
-        ))
-    })?;
+    let kind = ControllerKind::parse(&a.controller)
+        .ok_or_else(|| CliError::usage(format!("--controller: unknown controller '{}' (qlmpvic, mbrlc, fixed)", a.controller)))?;
     if kind != ControllerKind::Qlmpvic && (a.weights.is_some() || a.save_weights.is_some()) {
-        return Err(CliError::usage(
-            "--weights/--save-weights: only the qlmpvic controller has weights files",
-        ));
+        return Err(CliError::usage("--weights/--save-weights: only the qlmpvic controller has weights files"));
     }
     let mut c = kind.build(cfg);
     if let Some(p) = &a.weights {
-        let bytes = std::fs::read(p)
-            .map_err(|e| CliError::usage(format!("--weights {}: {e}", p.display())))?;
-        c.load_weights(&bytes)
-            .map_err(|e| CliError::usage(format!("--weights {}: {e}", p.display())))?;
+        let bytes = std::fs::read(p).map_err(|e| CliError::usage(format!("--weights {}: {e}", p.display())))?;
+        c.load_weights(&bytes).map_err(|e| CliError::usage(format!("--weights {}: {e}", p.display())))?;
     }
     Ok(c)
 }
 
 /// The run's progress bar on stderr, hidden for runs of a second or less.
 pub fn progress_bar(total_seconds: f64) -> ProgressBar {
-    let bar = if total_seconds > 1.0 {
-        ProgressBar::new(total_seconds.ceil() as u64)
-    } else {
-        ProgressBar::hidden()
-    };
-    bar.set_style(
-        ProgressStyle::with_template(
-            "{msg:>10} [{bar:40}] {pos}/{len} sim s  {elapsed} elapsed, eta {eta}",
-        )
-        .unwrap()
-        .progress_chars("=> "),
-    );
+    let bar = if total_seconds > 1.0 { ProgressBar::new(total_seconds.ceil() as u64) } else { ProgressBar::hidden() };
+    bar.set_style(ProgressStyle::with_template("{msg:>10} [{bar:40}] {pos}/{len} sim s  {elapsed} elapsed, eta {eta}").unwrap().progress_chars("=> "));
     bar
 }
 
@@ -144,14 +117,9 @@ pub fn run(a: RunArgs) -> Result<(), CliError> {
     match a.plant.as_str() {
         "lab" => {}
         "panda" => return crate::run_panda::run(a),
-        other => {
-            return Err(CliError::usage(format!(
-                "--plant: unknown plant '{other}' (lab, panda)"
-            )))
-        }
+        other => return Err(CliError::usage(format!("--plant: unknown plant '{other}' (lab, panda)"))),
     }
-    let scene =
-        LabScene::by_name(&a.scene).map_err(|e| CliError::usage(format!("--scene: {e}")))?;
+    let scene = LabScene::by_name(&a.scene).map_err(|e| CliError::usage(format!("--scene: {e}")))?;
     let mut controller = build_controller(&a, &scene)?;
     ensure_dir(&a.out)?;
     let total = a.pretrain_seconds + a.seconds;
@@ -159,50 +127,24 @@ pub fn run(a: RunArgs) -> Result<(), CliError> {
     let subject = subject_of(&a);
     if a.pretrain_seconds > 0.0 {
         bar.set_message("pretrain");
-        let opts = LabOptions {
-            seconds: a.pretrain_seconds,
-            seed: a.seed.wrapping_add(7919),
-            subject,
-            ..LabOptions::default()
-        };
-        lab::simulate(&scene, &opts, controller.as_mut(), &mut |t| {
-            bar.set_position(t as u64)
-        });
+        let opts = LabOptions { seconds: a.pretrain_seconds, seed: a.seed.wrapping_add(7919), subject, ..LabOptions::default() };
+        lab::simulate(&scene, &opts, controller.as_mut(), &mut |t| bar.set_position(t as u64));
     }
     if a.freeze {
         controller.set_learning(false);
     }
     bar.set_message("run");
-    let opts = LabOptions {
-        seconds: a.seconds,
-        seed: a.seed,
-        subject,
-        ..LabOptions::default()
-    };
+    let opts = LabOptions { seconds: a.seconds, seed: a.seed, subject, ..LabOptions::default() };
     let base = a.pretrain_seconds;
-    let out = lab::simulate(&scene, &opts, controller.as_mut(), &mut |t| {
-        bar.set_position((base + t) as u64)
-    });
+    let out = lab::simulate(&scene, &opts, controller.as_mut(), &mut |t| bar.set_position((base + t) as u64));
     bar.finish_and_clear();
     if let Some(p) = &a.save_weights {
         // build_controller checked that the kind has weights.
         write_atomic(p, &controller.weights().unwrap_or_default())?;
     }
-    let run_json = summary_json(
-        &a,
-        &scene.name,
-        controller.name(),
-        out.sim_seconds,
-        out.wall_seconds,
-        &out.metrics,
-        &out.stats,
-        &out.subject,
-    );
+    let run_json = summary_json(&a, &scene.name, controller.name(), out.sim_seconds, out.wall_seconds, &out.metrics, &out.stats, &out.subject);
     write_atomic(&a.out.join("trace.csv"), &trace_csv(&out.trace, None))?;
-    write_atomic(
-        &a.out.join("run.json"),
-        serde_json::to_string_pretty(&run_json).unwrap().as_bytes(),
-    )?;
+    write_atomic(&a.out.join("run.json"), serde_json::to_string_pretty(&run_json).unwrap().as_bytes())?;
     report(&a, &scene.name, controller.name(), &out.metrics, &out.stats);
     Ok(())
 }

@@ -7,19 +7,7 @@ use common::{assert_ok, qlmpvic, read_json, tmpdir};
 fn run_writes_run_json_and_trace_csv() {
     let out = tmpdir("test", "run");
     let st = qlmpvic()
-        .args([
-            "run",
-            "--plant",
-            "lab",
-            "--scene",
-            "lift",
-            "--controller",
-            "fixed",
-            "--seconds",
-            "12",
-            "--seed",
-            "4",
-        ])
+        .args(["run", "--plant", "lab", "--scene", "lift", "--controller", "fixed", "--seconds", "12", "--seed", "4"])
         .arg("--out")
         .arg(&out)
         .output()
@@ -64,22 +52,11 @@ fn bad_arguments_exit_2_with_one_line() {
         &["run", "--scene", "moon"],
         &["run", "--seconds=-3"],
         &["run", "--plant", "mars"],
-        &[
-            "run",
-            "--controller",
-            "fixed",
-            "--weights",
-            "/nonexistent/w.bin",
-        ],
+        &["run", "--controller", "fixed", "--weights", "/nonexistent/w.bin"],
     ];
     for args in cases {
         let out = tmpdir("test", "bad");
-        let st = qlmpvic()
-            .args(args)
-            .arg("--out")
-            .arg(&out)
-            .output()
-            .unwrap();
+        let st = qlmpvic().args(args).arg("--out").arg(&out).output().unwrap();
         assert_eq!(st.status.code(), Some(2), "{args:?}");
         let err = String::from_utf8_lossy(&st.stderr);
         assert!(!err.contains("panicked"), "{args:?}: {err}");
@@ -92,13 +69,7 @@ fn bad_arguments_exit_2_with_one_line() {
     std::fs::create_dir_all(&bad).unwrap();
     let f = bad.join("w.bin");
     std::fs::write(&f, b"not weights").unwrap();
-    let st = qlmpvic()
-        .args(["run", "--seconds", "1", "--weights"])
-        .arg(&f)
-        .arg("--out")
-        .arg(&bad)
-        .output()
-        .unwrap();
+    let st = qlmpvic().args(["run", "--seconds", "1", "--weights"]).arg(&f).arg("--out").arg(&bad).output().unwrap();
     assert_eq!(st.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&st.stderr).contains("w.bin"));
 }
@@ -108,21 +79,9 @@ fn weights_round_trip_through_the_cli() {
     let out = tmpdir("test", "weights-rt");
     let w = out.join("w.qlmv");
     std::fs::create_dir_all(&out).unwrap();
-    let st = qlmpvic()
-        .args(["run", "--seconds", "5", "--seed", "2", "--save-weights"])
-        .arg(&w)
-        .arg("--out")
-        .arg(&out)
-        .output()
-        .unwrap();
+    let st = qlmpvic().args(["run", "--seconds", "5", "--seed", "2", "--save-weights"]).arg(&w).arg("--out").arg(&out).output().unwrap();
     assert_ok(&st);
-    let st = qlmpvic()
-        .args(["run", "--seconds", "2", "--freeze", "--weights"])
-        .arg(&w)
-        .arg("--out")
-        .arg(&out)
-        .output()
-        .unwrap();
+    let st = qlmpvic().args(["run", "--seconds", "2", "--freeze", "--weights"]).arg(&w).arg("--out").arg(&out).output().unwrap();
     assert_ok(&st);
     let json = read_json(&out.join("run.json"));
     assert_eq!(json["train_events"], 0);
@@ -133,30 +92,14 @@ fn weights_round_trip_through_the_cli() {
 fn run_on_the_panda_writes_the_arm_columns_and_reports_bad_scenes() {
     let out = tmpdir("test", "panda");
     let st = qlmpvic()
-        .args([
-            "run",
-            "--plant",
-            "panda",
-            "--scene",
-            "lift",
-            "--controller",
-            "fixed",
-            "--seconds",
-            "5",
-            "--seed",
-            "1",
-        ])
+        .args(["run", "--plant", "panda", "--scene", "lift", "--controller", "fixed", "--seconds", "5", "--seed", "1"])
         .arg("--out")
         .arg(&out)
         .output()
         .unwrap();
     assert_ok(&st);
     let csv = std::fs::read_to_string(out.join("trace.csv")).unwrap();
-    assert!(csv
-        .lines()
-        .next()
-        .unwrap()
-        .ends_with("tcp_x,tcp_y,tcp_z,q1,q2,q3,q4,q5,q6,q7"));
+    assert!(csv.lines().next().unwrap().ends_with("tcp_x,tcp_y,tcp_z,q1,q2,q3,q4,q5,q6,q7"));
     assert_eq!(csv.lines().count(), 1 + 500);
     let json = read_json(&out.join("run.json"));
     assert_eq!(json["plant"], "panda");
@@ -165,123 +108,40 @@ fn run_on_the_panda_writes_the_arm_columns_and_reports_bad_scenes() {
     assert!(json["real_time_factor"].as_f64().unwrap() > 0.0);
     // A scene file with a bad key: one line naming the file and the key, exit code 2.
     let bad = out.join("bad.toml");
-    let good = std::fs::read_to_string(concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/../assets/scenes/lift.toml"
-    ))
-    .unwrap();
+    let good = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../assets/scenes/lift.toml")).unwrap();
     std::fs::write(&bad, good.replace("fov_deg = 40.0", "fov_deg = 400.0")).unwrap();
-    let st = qlmpvic()
-        .args(["run", "--plant", "panda", "--seconds", "1", "--scene"])
-        .arg(&bad)
-        .output()
-        .unwrap();
+    let st = qlmpvic().args(["run", "--plant", "panda", "--seconds", "1", "--scene"]).arg(&bad).output().unwrap();
     let err = String::from_utf8_lossy(&st.stderr);
     assert_eq!(st.status.code(), Some(2), "{err}");
-    assert!(
-        err.contains("bad.toml")
-            && err.contains("camera.fov_deg")
-            && err.trim().lines().count() == 1,
-        "{err}"
-    );
+    assert!(err.contains("bad.toml") && err.contains("camera.fov_deg") && err.trim().lines().count() == 1, "{err}");
     let _ = std::fs::remove_dir_all(&out);
 }
 
 #[test]
 fn train_writes_one_weights_file_per_axis_that_run_takes_back() {
     let out = tmpdir("test", "train");
-    let st = qlmpvic()
-        .args([
-            "train",
-            "--scene",
-            "deposition",
-            "--seconds",
-            "3",
-            "--seed",
-            "5",
-            "--out",
-        ])
-        .arg(&out)
-        .output()
-        .unwrap();
+    let st = qlmpvic().args(["train", "--scene", "deposition", "--seconds", "3", "--seed", "5", "--out"]).arg(&out).output().unwrap();
     assert_ok(&st);
     for ax in ["x", "y", "z"] {
-        assert!(
-            std::fs::metadata(out.join(format!("deposition-{ax}.weights")))
-                .unwrap()
-                .len()
-                > 100_000,
-            "axis {ax}"
-        );
+        assert!(std::fs::metadata(out.join(format!("deposition-{ax}.weights"))).unwrap().len() > 100_000, "axis {ax}");
     }
     let json = read_json(&out.join("deposition-train.json"));
     assert_eq!(json["seed"], 5);
-    assert!(json["command"]
-        .as_str()
-        .unwrap()
-        .contains("qlmpvic train --scene deposition"));
-    for key in [
-        "path_error_rms_m",
-        "coverage_fraction",
-        "bead_width_cv",
-        "cycle_time_s",
-    ] {
+    assert!(json["command"].as_str().unwrap().contains("qlmpvic train --scene deposition"));
+    for key in ["path_error_rms_m", "coverage_fraction", "bead_width_cv", "cycle_time_s"] {
         assert!(json.get(key).is_some(), "train.json lacks {key}");
     }
     let run = out.join("run");
-    let st = qlmpvic()
-        .args([
-            "run",
-            "--scene",
-            "deposition",
-            "--seconds",
-            "2",
-            "--weights",
-        ])
-        .arg(&out)
-        .arg("--out")
-        .arg(&run)
-        .output()
-        .unwrap();
+    let st = qlmpvic().args(["run", "--scene", "deposition", "--seconds", "2", "--weights"]).arg(&out).arg("--out").arg(&run).output().unwrap();
     assert_ok(&st);
     // One file for three axes, and a folder that lacks an axis, are one-line errors.
     let one = out.join("deposition-x.weights");
-    let st = qlmpvic()
-        .args([
-            "run",
-            "--scene",
-            "deposition",
-            "--seconds",
-            "1",
-            "--weights",
-        ])
-        .arg(&one)
-        .output()
-        .unwrap();
+    let st = qlmpvic().args(["run", "--scene", "deposition", "--seconds", "1", "--weights"]).arg(&one).output().unwrap();
     assert_eq!(st.status.code(), Some(2));
-    assert!(
-        String::from_utf8_lossy(&st.stderr).contains("give a folder"),
-        "{}",
-        String::from_utf8_lossy(&st.stderr)
-    );
+    assert!(String::from_utf8_lossy(&st.stderr).contains("give a folder"), "{}", String::from_utf8_lossy(&st.stderr));
     std::fs::remove_file(out.join("deposition-y.weights")).unwrap();
-    let st = qlmpvic()
-        .args([
-            "run",
-            "--scene",
-            "deposition",
-            "--seconds",
-            "1",
-            "--weights",
-        ])
-        .arg(&out)
-        .output()
-        .unwrap();
+    let st = qlmpvic().args(["run", "--scene", "deposition", "--seconds", "1", "--weights"]).arg(&out).output().unwrap();
     assert_eq!(st.status.code(), Some(2));
-    assert!(
-        String::from_utf8_lossy(&st.stderr).contains("deposition-y.weights"),
-        "{}",
-        String::from_utf8_lossy(&st.stderr)
-    );
+    assert!(String::from_utf8_lossy(&st.stderr).contains("deposition-y.weights"), "{}", String::from_utf8_lossy(&st.stderr));
     let _ = std::fs::remove_dir_all(&out);
 }

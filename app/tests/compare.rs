@@ -49,12 +49,7 @@ fn a_two_subject_lab_comparison_writes_every_file_and_repeats_exactly() {
         "closed_loop_field.png",
         "closed_loop_field.svg",
     ] {
-        assert!(
-            std::fs::metadata(a.join(f))
-                .map(|m| m.len() > 500)
-                .unwrap_or(false),
-            "{f} missing or empty"
-        );
+        assert!(std::fs::metadata(a.join(f)).map(|m| m.len() > 500).unwrap_or(false), "{f} missing or empty");
     }
     for (f, size) in [
         ("criteria.png", (1600, 1250)),
@@ -66,39 +61,22 @@ fn a_two_subject_lab_comparison_writes_every_file_and_repeats_exactly() {
         let img = image::open(a.join(f)).unwrap().to_rgba8();
         assert_eq!(img.dimensions(), size, "{f}");
         // Not blank: the bars and lines put many non-white pixels on the page.
-        let ink = img
-            .pixels()
-            .filter(|p| p.0[..3].iter().any(|&c| c < 200))
-            .count();
+        let ink = img.pixels().filter(|p| p.0[..3].iter().any(|&c| c < 200)).count();
         assert!(ink > 20_000, "{f}: only {ink} drawn pixels");
     }
     let json = read_json(&a.join("results.json"));
     assert_eq!(json["runs"].as_array().unwrap().len(), 6);
     for c in ["qlmpvic", "mbrlc", "fixed"] {
-        assert!(
-            json["summary"][c]["effort_rms_n"]["mean"].as_f64().unwrap() > 1.0,
-            "{c}"
-        );
+        assert!(json["summary"][c]["effort_rms_n"]["mean"].as_f64().unwrap() > 1.0, "{c}");
     }
-    assert!(json["paired_qlmpvic_vs_mbrlc"]["effort_rms_n"]["p_value"]
-        .as_f64()
-        .is_some());
-    assert!(json["model"]["losses"][0]["test"]
-        .as_f64()
-        .is_some_and(|v| v > 0.0));
+    assert!(json["paired_qlmpvic_vs_mbrlc"]["effort_rms_n"]["p_value"].as_f64().is_some());
+    assert!(json["model"]["losses"][0]["test"].as_f64().is_some_and(|v| v > 0.0));
     let md = std::fs::read_to_string(a.join("report.md")).unwrap();
-    assert!(
-        md.contains("| effort_rms_n |") && md.contains("departs from the paper"),
-        "{md}"
-    );
+    assert!(md.contains("| effort_rms_n |") && md.contains("departs from the paper"), "{md}");
     // One thread instead of two: the same numbers, byte for byte.
     let st = compare(&b, "1");
     assert!(st.status.success());
-    assert!(
-        std::fs::read(a.join("results.json")).unwrap()
-            == std::fs::read(b.join("results.json")).unwrap(),
-        "results.json differs"
-    );
+    assert!(std::fs::read(a.join("results.json")).unwrap() == std::fs::read(b.join("results.json")).unwrap(), "results.json differs");
     let _ = std::fs::remove_dir_all(&base);
 }
 
@@ -106,18 +84,7 @@ fn a_two_subject_lab_comparison_writes_every_file_and_repeats_exactly() {
 fn training_validation_writes_a_curve_per_minute_and_the_catch_up_time() {
     let out = std::env::temp_dir().join(format!("qlmpvic-training-{}", std::process::id()));
     let st = qlmpvic()
-        .args([
-            "compare",
-            "--training",
-            "--subjects",
-            "2",
-            "--seconds",
-            "60",
-            "--pretrain-seconds",
-            "20",
-            "--seed",
-            "4",
-        ])
+        .args(["compare", "--training", "--subjects", "2", "--seconds", "60", "--pretrain-seconds", "20", "--seed", "4"])
         .arg("--out")
         .arg(&out)
         .output()
@@ -125,42 +92,13 @@ fn training_validation_writes_a_curve_per_minute_and_the_catch_up_time() {
     assert_ok(&st);
     let json = read_json(&out.join("training.json"));
     assert_eq!(json["per_minute"].as_array().unwrap().len(), 1);
-    assert!(
-        json["per_minute"][0]["effort_rms_n"]["mean"]
-            .as_f64()
-            .unwrap()
-            > 1.0
-    );
-    assert_eq!(
-        json["minutes_until_effort_within_10_percent"]
-            .as_array()
-            .unwrap()
-            .len(),
-        2
-    );
+    assert!(json["per_minute"][0]["effort_rms_n"]["mean"].as_f64().unwrap() > 1.0);
+    assert_eq!(json["minutes_until_effort_within_10_percent"].as_array().unwrap().len(), 2);
     assert!(json["pretrained_effort_rms_n"].as_f64().unwrap() > 1.0);
     let img = image::open(out.join("training.png")).unwrap();
     assert_eq!((img.width(), img.height()), (1000, 600));
-    assert!(std::fs::read_to_string(out.join("training.md"))
-        .unwrap()
-        .contains("| 1 |"));
-    let st = qlmpvic()
-        .args([
-            "compare",
-            "--training",
-            "--plant",
-            "panda",
-            "--subjects",
-            "1",
-        ])
-        .arg("--out")
-        .arg(&out)
-        .output()
-        .unwrap();
-    assert_eq!(
-        st.status.code(),
-        Some(2),
-        "the training validation is on the lab"
-    );
+    assert!(std::fs::read_to_string(out.join("training.md")).unwrap().contains("| 1 |"));
+    let st = qlmpvic().args(["compare", "--training", "--plant", "panda", "--subjects", "1"]).arg("--out").arg(&out).output().unwrap();
+    assert_eq!(st.status.code(), Some(2), "the training validation is on the lab");
     let _ = std::fs::remove_dir_all(&out);
 }

@@ -13,19 +13,12 @@ use common::{qlmpvic, read_json};
 use qlmpvic_control::{HighLevelController, Measurement, Qlmpc, QlmpcConfig};
 
 fn workspace() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR"))
-        .parent()
-        .unwrap()
-        .to_path_buf()
+    Path::new(env!("CARGO_MANIFEST_DIR")).parent().unwrap().to_path_buf()
 }
 
 fn run_ok(cmd: &mut Command) -> String {
     let out = cmd.output().unwrap_or_else(|e| panic!("{cmd:?}: {e}"));
-    let text = format!(
-        "{}{}",
-        String::from_utf8_lossy(&out.stdout),
-        String::from_utf8_lossy(&out.stderr)
-    );
+    let text = format!("{}{}", String::from_utf8_lossy(&out.stdout), String::from_utf8_lossy(&out.stderr));
     assert!(out.status.success(), "{cmd:?} failed:\n{text}");
     text
 }
@@ -39,21 +32,12 @@ fn python() -> &'static Path {
         }
         let venv = workspace().join(".venv");
         let py = venv.join("bin/python");
-        let has_fmpy = |py: &Path| {
-            Command::new(py)
-                .args(["-c", "import fmpy"])
-                .output()
-                .is_ok_and(|o| o.status.success())
-        };
+        let has_fmpy = |py: &Path| Command::new(py).args(["-c", "import fmpy"]).output().is_ok_and(|o| o.status.success());
         if !has_fmpy(&py) {
             run_ok(Command::new("python3").args(["-m", "venv"]).arg(&venv));
             run_ok(Command::new(venv.join("bin/pip")).args(["install", "--quiet", "fmpy==0.3.32"]));
         }
-        assert!(
-            has_fmpy(&py),
-            "FMPy is not importable from {}",
-            py.display()
-        );
+        assert!(has_fmpy(&py), "FMPy is not importable from {}", py.display());
         py
     })
 }
@@ -65,11 +49,7 @@ struct Built {
 
 impl Built {
     fn fmu(&self, version: u32) -> PathBuf {
-        self.dir.join(if version == 2 {
-            "qlmpvic.fmu"
-        } else {
-            "qlmpvic-fmi3.fmu"
-        })
+        self.dir.join(if version == 2 { "qlmpvic.fmu" } else { "qlmpvic-fmi3.fmu" })
     }
 }
 
@@ -77,24 +57,11 @@ impl Built {
 fn built() -> &'static Built {
     static B: OnceLock<Built> = OnceLock::new();
     B.get_or_init(|| {
-        let dir =
-            PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join(format!("fmu-{}", std::process::id()));
+        let dir = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join(format!("fmu-{}", std::process::id()));
         let _ = std::fs::remove_dir_all(&dir);
         let weights = dir.join("trained.weights");
-        run_ok(
-            qlmpvic()
-                .args(["run", "--seconds", "20", "--seed", "2", "--save-weights"])
-                .arg(&weights)
-                .arg("--out")
-                .arg(dir.join("train")),
-        );
-        run_ok(
-            qlmpvic()
-                .args(["fmu", "--weights"])
-                .arg(&weights)
-                .arg("--out")
-                .arg(&dir),
-        );
+        run_ok(qlmpvic().args(["run", "--seconds", "20", "--seed", "2", "--save-weights"]).arg(&weights).arg("--out").arg(dir.join("train")));
+        run_ok(qlmpvic().args(["fmu", "--weights"]).arg(&weights).arg("--out").arg(&dir));
         Built { dir, weights }
     })
 }
@@ -127,10 +94,7 @@ fn get_state_step_set_state_replays_through_fmpy() {
 /// The in-process controller on the inputs FMPy gave the FMU, acting at the same
 /// times (the FMU's rule: every t_k = k T inside the step [t, t + h)).
 fn in_process_outputs(rows: &[Vec<f64>], h: f64, seed: u64, weights: &Path) -> Vec<[f64; 2]> {
-    let cfg = QlmpcConfig {
-        seed,
-        ..QlmpcConfig::default()
-    };
+    let cfg = QlmpcConfig { seed, ..QlmpcConfig::default() };
     let mut c = Qlmpc::new(cfg.clone());
     c.load_weights(&std::fs::read(weights).unwrap()).unwrap();
     let mut actions = 0u64;
@@ -154,29 +118,16 @@ fn fmu_driven_by_fmpy_matches_the_in_process_controller() {
     for v in [2, 3] {
         let csv = b.dir.join(format!("drive-{v}.csv"));
         // 0.05 s steps: not the control period, so actions fall inside steps.
-        fmpy(&[
-            "drive",
-            b.fmu(v).to_str().unwrap(),
-            "0.05",
-            "7",
-            csv.to_str().unwrap(),
-        ]);
+        fmpy(&["drive", b.fmu(v).to_str().unwrap(), "0.05", "7", csv.to_str().unwrap()]);
         let text = std::fs::read_to_string(&csv).unwrap();
-        let rows: Vec<Vec<f64>> = text
-            .lines()
-            .skip(1)
-            .map(|l| l.split(',').map(|x| x.parse().unwrap()).collect())
-            .collect();
+        let rows: Vec<Vec<f64>> = text.lines().skip(1).map(|l| l.split(',').map(|x| x.parse().unwrap()).collect()).collect();
         assert_eq!(rows.len(), 240);
         let expected = in_process_outputs(&rows, 0.05, 7, &b.weights);
         for (k, (r, e)) in rows.iter().zip(&expected).enumerate() {
             assert_eq!([r[4], r[5]], *e, "FMI {v}, step {k} at t = {}", r[0]);
         }
         let moved = rows.iter().map(|r| r[4]).fold(f64::NEG_INFINITY, f64::max) - rows[0][4];
-        assert!(
-            moved > 0.05,
-            "the setpoint hardly moved ({moved} m): the comparison would be weak"
-        );
+        assert!(moved > 0.05, "the setpoint hardly moved ({moved} m): the comparison would be weak");
     }
 }
 
@@ -185,32 +136,13 @@ fn run_with_the_fmu_gives_the_same_trace_as_in_process() {
     let b = built();
     let common = ["run", "--seconds", "8", "--seed", "3"];
     let direct = b.dir.join("direct");
-    run_ok(
-        qlmpvic()
-            .args(common)
-            .arg("--weights")
-            .arg(&b.weights)
-            .arg("--out")
-            .arg(&direct),
-    );
+    run_ok(qlmpvic().args(common).arg("--weights").arg(&b.weights).arg("--out").arg(&direct));
     let reference = std::fs::read(direct.join("trace.csv")).unwrap();
     for v in [2, 3] {
         let out = b.dir.join(format!("via-fmu{v}"));
-        run_ok(
-            qlmpvic()
-                .args(common)
-                .arg("--controller-fmu")
-                .arg(b.fmu(v))
-                .arg("--weights")
-                .arg(&b.weights)
-                .arg("--out")
-                .arg(&out),
-        );
+        run_ok(qlmpvic().args(common).arg("--controller-fmu").arg(b.fmu(v)).arg("--weights").arg(&b.weights).arg("--out").arg(&out));
         let trace = std::fs::read(out.join("trace.csv")).unwrap();
-        assert!(
-            trace == reference,
-            "FMI {v}: the trace differs from the in-process controller's"
-        );
+        assert!(trace == reference, "FMI {v}: the trace differs from the in-process controller's");
         let json = read_json(&out.join("run.json"));
         assert_eq!(json["controller"], "qlmpvic-fmu");
         assert_eq!(json["control_steps"], 48);
@@ -220,51 +152,15 @@ fn run_with_the_fmu_gives_the_same_trace_as_in_process() {
 #[test]
 fn render_with_the_fmu_draws_the_same_run_as_in_process() {
     let b = built();
-    let common = [
-        "render",
-        "--scene",
-        "lift",
-        "--seconds",
-        "2",
-        "--seed",
-        "5",
-        "--fps",
-        "4",
-        "--width",
-        "160",
-        "--height",
-        "90",
-    ];
+    let common = ["render", "--scene", "lift", "--seconds", "2", "--seed", "5", "--fps", "4", "--width", "160", "--height", "90"];
     let direct = b.dir.join("render-direct");
-    run_ok(
-        qlmpvic()
-            .args(common)
-            .arg("--weights")
-            .arg(&b.weights)
-            .arg("--out")
-            .arg(&direct),
-    );
+    run_ok(qlmpvic().args(common).arg("--weights").arg(&b.weights).arg("--out").arg(&direct));
     let via = b.dir.join("render-fmu");
-    run_ok(
-        qlmpvic()
-            .args(common)
-            .arg("--controller-fmu")
-            .arg(b.fmu(3))
-            .arg("--weights")
-            .arg(&b.weights)
-            .arg("--out")
-            .arg(&via),
-    );
+    run_ok(qlmpvic().args(common).arg("--controller-fmu").arg(b.fmu(3)).arg("--weights").arg(&b.weights).arg("--out").arg(&via));
     let trace = |d: &Path| std::fs::read(d.join("lift/trace.csv")).unwrap();
-    assert!(
-        trace(&direct) == trace(&via),
-        "the rendered run through the FMU differs from the in-process one"
-    );
+    assert!(trace(&direct) == trace(&via), "the rendered run through the FMU differs from the in-process one");
     for i in 0..8 {
-        assert!(
-            via.join(format!("lift/frame_{i:05}.png")).is_file(),
-            "frame {i} missing"
-        );
+        assert!(via.join(format!("lift/frame_{i:05}.png")).is_file(), "frame {i} missing");
     }
     let json = read_json(&via.join("lift/run.json"));
     assert_eq!(json["controller"], "qlmpvic-fmu");
@@ -275,15 +171,8 @@ fn controller_fmu_errors_are_one_line_with_exit_code_2() {
     let dir = PathBuf::from(env!("CARGO_TARGET_TMPDIR"));
     let bogus = dir.join("not-an.fmu");
     std::fs::write(&bogus, b"hello").unwrap();
-    for (path, needle) in [
-        (bogus.clone(), "not an FMU archive"),
-        (dir.join("missing.fmu"), "missing.fmu"),
-    ] {
-        let out = qlmpvic()
-            .args(["run", "--seconds", "1", "--controller-fmu"])
-            .arg(&path)
-            .output()
-            .unwrap();
+    for (path, needle) in [(bogus.clone(), "not an FMU archive"), (dir.join("missing.fmu"), "missing.fmu")] {
+        let out = qlmpvic().args(["run", "--seconds", "1", "--controller-fmu"]).arg(&path).output().unwrap();
         let err = String::from_utf8_lossy(&out.stderr);
         assert_eq!(out.status.code(), Some(2), "{err}");
         assert_eq!(err.trim().lines().count(), 1, "{err}");
@@ -410,40 +299,23 @@ const FMI3_FUNCTIONS: [&str; 75] = [
 fn each_archive_holds_the_layout_and_exports_every_function() {
     use std::io::Read;
     let b = built();
-    for (v, platform, names) in [
-        (2, "linux64", &FMI2_FUNCTIONS[..]),
-        (3, "x86_64-linux", &FMI3_FUNCTIONS[..]),
-    ] {
+    for (v, platform, names) in [(2, "linux64", &FMI2_FUNCTIONS[..]), (3, "x86_64-linux", &FMI3_FUNCTIONS[..])] {
         let mut zip = zip::ZipArchive::new(std::fs::File::open(b.fmu(v)).unwrap()).unwrap();
         let mut files: Vec<String> = zip.file_names().map(String::from).collect();
         files.sort();
         let so = format!("binaries/{platform}/qlmpvic.so");
-        assert_eq!(
-            files,
-            [
-                "binaries/".to_string() + platform + "/qlmpvic.so",
-                "modelDescription.xml".into(),
-                "resources/qlmpvic.weights".into()
-            ]
-        );
+        assert_eq!(files, ["binaries/".to_string() + platform + "/qlmpvic.so", "modelDescription.xml".into(), "resources/qlmpvic.weights".into()]);
         let mut bytes = Vec::new();
         zip.by_name(&so).unwrap().read_to_end(&mut bytes).unwrap();
         let path = b.dir.join(format!("probe-{v}.so"));
         std::fs::write(&path, bytes).unwrap();
         let lib = unsafe { libloading::Library::new(&path) }.unwrap();
         for name in names {
-            let f: Result<libloading::Symbol<'_, unsafe extern "C" fn()>, _> =
-                unsafe { lib.get(name.as_bytes()) };
+            let f: Result<libloading::Symbol<'_, unsafe extern "C" fn()>, _> = unsafe { lib.get(name.as_bytes()) };
             assert!(f.is_ok(), "FMI {v}: {name} is not exported");
         }
         let mut shipped = Vec::new();
-        zip.by_name("resources/qlmpvic.weights")
-            .unwrap()
-            .read_to_end(&mut shipped)
-            .unwrap();
-        assert!(
-            shipped == std::fs::read(&b.weights).unwrap(),
-            "the shipped weights are not the ones given"
-        );
+        zip.by_name("resources/qlmpvic.weights").unwrap().read_to_end(&mut shipped).unwrap();
+        assert!(shipped == std::fs::read(&b.weights).unwrap(), "the shipped weights are not the ones given");
     }
 }

@@ -117,23 +117,13 @@ impl Actor {
         if f_abs < cfg.deadband {
             return cfg.actor_lr_idle;
         }
-        let w = ((f_abs - cfg.deadband) / (cfg.actor_lr_force - cfg.deadband).max(1e-9))
-            .clamp(0.0, 1.0) as f32;
+        let w = ((f_abs - cfg.deadband) / (cfg.actor_lr_force - cfg.deadband).max(1e-9)).clamp(0.0, 1.0) as f32;
         cfg.actor_lr_min + w * (cfg.actor_lr_max - cfg.actor_lr_min)
     }
 
     /// Regression toward the labels (eq. 72-74); returns the last loss.
     #[allow(clippy::too_many_arguments)]
-    pub fn train(
-        &mut self,
-        labels: &Ring<Label>,
-        norm: &InputMap,
-        steps: usize,
-        batch: usize,
-        recent: usize,
-        lr: f32,
-        rng: &mut Rng,
-    ) -> f64 {
+    pub fn train(&mut self, labels: &Ring<Label>, norm: &InputMap, steps: usize, batch: usize, recent: usize, lr: f32, rng: &mut Rng) -> f64 {
         if labels.is_empty() {
             return f64::NAN;
         }
@@ -149,14 +139,12 @@ impl Actor {
                     self.y_buf.push(y.clamp(-0.995, 0.995) as f32);
                 }
             }
-            self.net
-                .forward(&self.x_buf, self.idx.len(), &mut self.tape);
+            self.net.forward(&self.x_buf, self.idx.len(), &mut self.tape);
             let loss = mse_loss(self.tape.output(), &self.y_buf, &mut self.d_out);
             if !loss.is_finite() {
                 continue;
             }
-            self.net
-                .backward(&mut self.tape, &self.d_out, &mut self.grad);
+            self.net.backward(&mut self.tape, &self.d_out, &mut self.grad);
             self.adam.step(self.net.params_mut(), &self.grad, lr);
             self.last_loss = loss as f64;
         }
@@ -173,17 +161,9 @@ impl Actor {
     pub fn read_into(&mut self, r: &mut Reader, with_optimizer: bool) -> Result<(), String> {
         let net = Mlp::read(r)?;
         if net.sizes() != self.net.sizes() {
-            return Err(format!(
-                "actor has sizes {:?}, expected {:?}",
-                net.sizes(),
-                self.net.sizes()
-            ));
+            return Err(format!("actor has sizes {:?}, expected {:?}", net.sizes(), self.net.sizes()));
         }
-        self.adam = if with_optimizer {
-            Adam::read(r, net.num_params())?
-        } else {
-            Adam::new(net.num_params())
-        };
+        self.adam = if with_optimizer { Adam::read(r, net.num_params())? } else { Adam::new(net.num_params()) };
         self.net = net;
         Ok(())
     }

@@ -41,22 +41,14 @@ fn guard_for(cfg: &QlmpcConfig, stiffness: Interval) -> OutputGuard {
         cfg.damping_bounds,
         stiffness,
         cfg.setpoint_rate_limit,
-        Action {
-            setpoint: cfg.setpoint_bounds.mid(),
-            damping_ratio: cfg.impedance.damping_ratio,
-            stiffness: stiffness.clamp(cfg.impedance.stiffness),
-        },
+        Action { setpoint: cfg.setpoint_bounds.mid(), damping_ratio: cfg.impedance.damping_ratio, stiffness: stiffness.clamp(cfg.impedance.stiffness) },
     )
 }
 
 impl FixedImpedance {
     pub fn new(cfg: QlmpcConfig) -> Self {
         let k = cfg.impedance.stiffness;
-        FixedImpedance {
-            guard: guard_for(&cfg, Interval::new(k, k)),
-            cfg,
-            stats: ControllerStats::default(),
-        }
+        FixedImpedance { guard: guard_for(&cfg, Interval::new(k, k)), cfg, stats: ControllerStats::default() }
     }
 }
 
@@ -102,15 +94,7 @@ impl Default for MbrlcConfig {
     fn default() -> Self {
         MbrlcConfig {
             base: QlmpcConfig::default(),
-            cem: CemConfig {
-                samples: 16,
-                horizon: 7,
-                iterations: 5,
-                elites: 8,
-                smoothing: 0.9,
-                init_std_fraction: 0.35,
-                min_std_fraction: 0.05,
-            },
+            cem: CemConfig { samples: 16, horizon: 7, iterations: 5, elites: 8, smoothing: 0.9, init_std_fraction: 0.35, min_std_fraction: 0.05 },
             stiffness_bounds: Interval::new(50.0, 1000.0),
             force_weight: 3.0,
         }
@@ -138,20 +122,8 @@ impl Mbrlc {
         let b = &cfg.base;
         let mut rng = Rng::new(b.seed ^ 0x4D42_524C_43);
         let k = cfg.stiffness_bounds;
-        let prior = input_prior(
-            b.setpoint_bounds,
-            (k.mid(), k.width() / 2.0),
-            b.damping_bounds,
-        );
-        let ensemble = Ensemble::new(
-            b.ensemble_members,
-            b.ensemble_hidden_layers,
-            b.ensemble_width,
-            b.ensemble_lr,
-            prior,
-            false,
-            &mut rng,
-        );
+        let prior = input_prior(b.setpoint_bounds, (k.mid(), k.width() / 2.0), b.damping_bounds);
+        let ensemble = Ensemble::new(b.ensemble_members, b.ensemble_hidden_layers, b.ensemble_width, b.ensemble_lr, prior, false, &mut rng);
         let k0 = cfg.stiffness_bounds.clamp(b.impedance.stiffness);
         Mbrlc {
             guard: guard_for(b, cfg.stiffness_bounds),
@@ -172,41 +144,14 @@ impl Mbrlc {
     fn solve(&mut self, z: [f64; 3]) -> [f64; 2] {
         let b = &self.cfg.base;
         let sat = [self.cfg.stiffness_bounds, b.damping_bounds];
-        let warm = if self.plan.len() > 1 {
-            self.plan[1]
-        } else {
-            self.plan[0]
-        };
-        let prob = CemProblem {
-            first_bounds: sat,
-            bounds: sat,
-            rate_limit: [f64::INFINITY; 2],
-            previous: self.plan[0],
-            init_mean: warm,
-        };
-        let Mbrlc {
-            cfg,
-            ensemble,
-            cem,
-            rollout,
-            rng,
-            ..
-        } = self;
+        let warm = if self.plan.len() > 1 { self.plan[1] } else { self.plan[0] };
+        let prob = CemProblem { first_bounds: sat, bounds: sat, rate_limit: [f64::INFINITY; 2], previous: self.plan[0], init_mean: warm };
+        let Mbrlc { cfg, ensemble, cem, rollout, rng, .. } = self;
         let (w, f_ref) = (cfg.force_weight, cfg.base.force_ref);
         let stage = move |z: &[f64; 3]| w * z[2].abs() / f_ref;
         let (s_n, h_n) = (cfg.cem.samples, cfg.cem.horizon);
         let mut cost = |seqs: &[[f64; 2]], out: &mut [f64]| {
-            rollout.run(
-                ensemble,
-                &[z],
-                s_n,
-                h_n,
-                seqs,
-                1.0,
-                &stage,
-                &cfg.base.limits,
-                out,
-            );
+            rollout.run(ensemble, &[z], s_n, h_n, seqs, 1.0, &stage, &cfg.base.limits, out);
         };
         let sol = cem.solve(&cfg.cem, &[prob], rng, &mut cost);
         self.plan = sol[0].best.clone();
@@ -230,11 +175,7 @@ impl HighLevelController for Mbrlc {
         self.guard.start_at(z.x);
         let za = z.as_array();
         if let Some((zp, up)) = self.last {
-            let t = Transition {
-                z: zp,
-                u: up,
-                z_next: za,
-            };
+            let t = Transition { z: zp, u: up, z_next: za };
             self.ensemble.observe(&t);
             self.buffer.push(t);
             self.since_train += 1;
@@ -243,31 +184,20 @@ impl HighLevelController for Mbrlc {
             self.solve(za)
         } else {
             self.stats.fallback_events += 1;
-            [
-                self.cfg.base.impedance.stiffness,
-                self.cfg.base.impedance.damping_ratio,
-            ]
+            [self.cfg.base.impedance.stiffness, self.cfg.base.impedance.damping_ratio]
         };
         let walls = self.cfg.base.setpoint_bounds;
-        let out = self.guard.apply(Action {
-            setpoint: setpoint_law(z.x, z.f_h, u[0], walls),
-            damping_ratio: u[1],
-            stiffness: u[0],
-        });
+        let out = self.guard.apply(Action { setpoint: setpoint_law(z.x, z.f_h, u[0], walls), damping_ratio: u[1], stiffness: u[0] });
         self.last = Some((za, [out.stiffness, out.damping_ratio]));
         let b = &self.cfg.base;
         if b.learning && self.since_train >= b.train_every {
             let t1 = Instant::now();
-            self.ensemble
-                .train(&self.buffer, b.ensemble_steps, b.batch_size, b.train_every);
+            self.ensemble.train(&self.buffer, b.ensemble_steps, b.batch_size, b.train_every);
             self.since_train = 0;
             self.stats.train_events += 1;
             self.stats.train_ms_total += t1.elapsed().as_secs_f64() * 1e3;
         }
-        self.stats.max_control_step_ms = self
-            .stats
-            .max_control_step_ms
-            .max(t0.elapsed().as_secs_f64() * 1e3);
+        self.stats.max_control_step_ms = self.stats.max_control_step_ms.max(t0.elapsed().as_secs_f64() * 1e3);
         out
     }
 

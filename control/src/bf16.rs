@@ -126,10 +126,7 @@ impl Bf16Weights {
     }
 
     fn for_path(w: &[f32], k: usize, n: usize, amx: bool) -> Self {
-        assert!(
-            Self::supports(k, n) && w.len() >= k * n,
-            "bf16 weights: bad shape {k} x {n}"
-        );
+        assert!(Self::supports(k, n) && w.len() >= k * n, "bf16 weights: bad shape {k} x {n}");
         #[cfg(all(target_arch = "x86_64", target_os = "linux"))]
         if amx {
             let mut pairs = Aligned::default();
@@ -140,28 +137,17 @@ impl Bf16Weights {
                     p[amx::b_index(k, kk, j)] = to_bf16(w[kk * n + j]);
                 }
             }
-            return Bf16Weights {
-                k,
-                n,
-                layout: Layout::Tiles(pairs),
-            };
+            return Bf16Weights { k, n, layout: Layout::Tiles(pairs) };
         }
         let _ = amx;
-        Bf16Weights {
-            k,
-            n,
-            layout: Layout::Rounded(w[..k * n].iter().map(|&v| round_bf16(v)).collect()),
-        }
+        Bf16Weights { k, n, layout: Layout::Rounded(w[..k * n].iter().map(|&v| round_bf16(v)).collect()) }
     }
 
     /// `y += round(x) * self` for `m` rows of `x` (`m x k`) and `y` (`m x n`, holding
     /// the bias on entry), both row-major.
     pub fn matmul_acc(&self, m: usize, x: &[f32], y: &mut [f32], s: &mut Scratch) {
         let (k, n) = (self.k, self.n);
-        assert!(
-            x.len() >= m * k && y.len() >= m * n,
-            "bf16 matmul: operand too short"
-        );
+        assert!(x.len() >= m * k && y.len() >= m * n, "bf16 matmul: operand too short");
         if m == 0 {
             return;
         }
@@ -172,17 +158,7 @@ impl Bf16Weights {
         };
         s.a32.clear();
         s.a32.extend(x[..m * k].iter().map(|&v| round_bf16(v)));
-        matmul(
-            m,
-            n,
-            k,
-            y,
-            true,
-            &s.a32,
-            Strides::row_major(k),
-            rounded,
-            Strides::row_major(n),
-        );
+        matmul(m, n, k, y, true, &s.a32, Strides::row_major(k), rounded, Strides::row_major(n));
     }
 
     #[cfg(all(target_arch = "x86_64", target_os = "linux"))]
@@ -204,16 +180,7 @@ impl Bf16Weights {
         // SAFETY: `Layout::Tiles` is only built when `amx::available()` (AMX enabled
         // for this process); the shapes are tile multiples and the buffers hold
         // mp x k, (k / 2) x n x 2 and mp x n elements.
-        unsafe {
-            amx::matmul_acc(
-                mp,
-                n,
-                k,
-                s.c.as_mut_slice().as_mut_ptr(),
-                s.a16.as_slice().as_ptr(),
-                pairs.as_slice().as_ptr(),
-            )
-        };
+        unsafe { amx::matmul_acc(mp, n, k, s.c.as_mut_slice().as_mut_ptr(), s.a16.as_slice().as_ptr(), pairs.as_slice().as_ptr()) };
         y[..m * n].copy_from_slice(&s.c.as_slice()[..m * n]);
     }
 }
@@ -258,13 +225,7 @@ mod amx {
 
     /// Tiles 0-3: C (16 x 16 f32), 4-5: A (16 x 32 bf16), 6-7: B (16 pairs x 16 columns).
     fn config() -> TileConfig {
-        let mut c = TileConfig {
-            palette: 1,
-            start_row: 0,
-            reserved: [0; 14],
-            colsb: [0; 16],
-            rows: [0; 16],
-        };
+        let mut c = TileConfig { palette: 1, start_row: 0, reserved: [0; 14], colsb: [0; 16], rows: [0; 16] };
         for t in 0..8 {
             c.colsb[t] = 64;
             c.rows[t] = 16;
@@ -293,14 +254,7 @@ mod amx {
     /// # Safety
     /// AMX available; `m` a multiple of 32, `n` and `k` multiples of 32; `c`, `a`, `b`
     /// valid for m x n f32, m x k bf16 and k x n bf16.
-    pub unsafe fn matmul_acc(
-        m: usize,
-        n: usize,
-        k: usize,
-        c: *mut f32,
-        a: *const u16,
-        b: *const u16,
-    ) {
+    pub unsafe fn matmul_acc(m: usize, n: usize, k: usize, c: *mut f32, a: *const u16, b: *const u16) {
         let cfg = config();
         let (sc, st) = (n * 4, 64usize);
         let kbs = k / 32;
@@ -385,36 +339,18 @@ mod tests {
             let mut outs = Vec::new();
             for &amx in &paths {
                 let mut y = bias.clone();
-                Bf16Weights::for_path(&w, k, n, amx).matmul_acc(
-                    m,
-                    &x,
-                    &mut y,
-                    &mut Scratch::default(),
-                );
+                Bf16Weights::for_path(&w, k, n, amx).matmul_acc(m, &x, &mut y, &mut Scratch::default());
                 for i in 0..m {
                     for j in (0..n).step_by(3) {
-                        let exact = bias[i * n + j] as f64
-                            + (0..k)
-                                .map(|p| {
-                                    round_bf16(x[i * k + p]) as f64
-                                        * round_bf16(w[p * n + j]) as f64
-                                })
-                                .sum::<f64>();
+                        let exact = bias[i * n + j] as f64 + (0..k).map(|p| round_bf16(x[i * k + p]) as f64 * round_bf16(w[p * n + j]) as f64).sum::<f64>();
                         let e = (y[i * n + j] as f64 - exact).abs();
-                        assert!(
-                            e < 2e-6 * (k as f64).sqrt() * (1.0 + exact.abs()),
-                            "amx {amx} {m}x{k}x{n} ({i},{j}): {e}"
-                        );
+                        assert!(e < 2e-6 * (k as f64).sqrt() * (1.0 + exact.abs()), "amx {amx} {m}x{k}x{n} ({i},{j}): {e}");
                     }
                 }
                 outs.push(y);
             }
             if let [a, b] = &outs[..] {
-                let worst = a
-                    .iter()
-                    .zip(b)
-                    .map(|(p, q)| (p - q).abs() / (1.0 + q.abs()))
-                    .fold(0.0f32, f32::max);
+                let worst = a.iter().zip(b).map(|(p, q)| (p - q).abs() / (1.0 + q.abs())).fold(0.0f32, f32::max);
                 assert!(worst < 1e-5, "AMX and f32 paths differ by {worst}");
             }
         }

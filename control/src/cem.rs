@@ -41,15 +41,7 @@ pub struct CemConfig {
 impl Default for CemConfig {
     /// Q-LMPVIC's values (section 2.7): 15 samples, horizon 7, 4 iterations, 4 elites, 0.9.
     fn default() -> Self {
-        CemConfig {
-            samples: 15,
-            horizon: 7,
-            iterations: 4,
-            elites: 4,
-            smoothing: 0.9,
-            init_std_fraction: 0.35,
-            min_std_fraction: 0.05,
-        }
+        CemConfig { samples: 15, horizon: 7, iterations: 4, elites: 4, smoothing: 0.9, init_std_fraction: 0.35, min_std_fraction: 0.05 }
     }
 }
 
@@ -88,13 +80,7 @@ pub struct Cem {
 impl Cem {
     /// Solves every problem; `cost` receives all sequences (problem-major, then sample,
     /// then time: index `(p * samples + s) * horizon + t`) and writes one cost per sequence.
-    pub fn solve(
-        &mut self,
-        cfg: &CemConfig,
-        problems: &[CemProblem],
-        rng: &mut Rng,
-        cost: &mut dyn FnMut(&[[f64; 2]], &mut [f64]),
-    ) -> Vec<CemSolution> {
+    pub fn solve(&mut self, cfg: &CemConfig, problems: &[CemProblem], rng: &mut Rng, cost: &mut dyn FnMut(&[[f64; 2]], &mut [f64])) -> Vec<CemSolution> {
         let (s_n, h_n) = (cfg.samples.max(1), cfg.horizon.max(1));
         let elites = cfg.elites.clamp(1, s_n);
         let p_n = problems.len();
@@ -113,18 +99,10 @@ impl Cem {
                     }
                 }
                 self.mean.push(m);
-                self.std.push([
-                    cfg.init_std_fraction * p.bounds[0].width(),
-                    cfg.init_std_fraction * p.bounds[1].width(),
-                ]);
+                self.std.push([cfg.init_std_fraction * p.bounds[0].width(), cfg.init_std_fraction * p.bounds[1].width()]);
             }
         }
-        let mut best: Vec<CemSolution> = (0..p_n)
-            .map(|_| CemSolution {
-                best: self.mean[..h_n].to_vec(),
-                best_cost: f64::INFINITY,
-            })
-            .collect();
+        let mut best: Vec<CemSolution> = (0..p_n).map(|_| CemSolution { best: self.mean[..h_n].to_vec(), best_cost: f64::INFINITY }).collect();
         for it in 0..cfg.iterations.max(1) {
             for (p, prob) in problems.iter().enumerate() {
                 for s in 0..s_n {
@@ -132,18 +110,10 @@ impl Cem {
                     for t in 0..h_n {
                         let m = self.mean[p * h_n + t];
                         let sd = self.std[p * h_n + t];
-                        let b = if t == 0 {
-                            prob.first_bounds
-                        } else {
-                            prob.bounds
-                        };
+                        let b = if t == 0 { prob.first_bounds } else { prob.bounds };
                         let mut u = [0.0; 2];
                         for i in 0..2 {
-                            let raw = if it == 0 && s == 0 {
-                                m[i]
-                            } else {
-                                m[i] + sd[i] * rng.normal()
-                            };
+                            let raw = if it == 0 && s == 0 { m[i] } else { m[i] + sd[i] * rng.normal() };
                             let r = prob.rate_limit[i];
                             u[i] = b[i].clamp(raw);
                             if r.is_finite() {
@@ -173,9 +143,7 @@ impl Cem {
                 }
                 for t in 0..h_n {
                     for i in 0..2 {
-                        let vals = self.order[..elites]
-                            .iter()
-                            .map(|&s| self.seqs[(p * s_n + s) * h_n + t][i]);
+                        let vals = self.order[..elites].iter().map(|&s| self.seqs[(p * s_n + s) * h_n + t][i]);
                         let mu = vals.clone().sum::<f64>() / elites as f64;
                         let var = vals.map(|v| (v - mu) * (v - mu)).sum::<f64>() / elites as f64;
                         let a = cfg.smoothing;
@@ -205,22 +173,13 @@ mod tests {
 
     fn problem(init: [f64; 2]) -> CemProblem {
         let b = [Interval::new(0.3, 0.7), Interval::new(0.1, 5.0)];
-        CemProblem {
-            first_bounds: b,
-            bounds: b,
-            rate_limit: [f64::INFINITY; 2],
-            previous: init,
-            init_mean: init,
-        }
+        CemProblem { first_bounds: b, bounds: b, rate_limit: [f64::INFINITY; 2], previous: init, init_mean: init }
     }
 
     fn quadratic(horizon: usize, target: [f64; 2]) -> impl FnMut(&[[f64; 2]], &mut [f64]) {
         move |seqs: &[[f64; 2]], out: &mut [f64]| {
             for (c, seq) in out.iter_mut().zip(seqs.chunks(horizon)) {
-                *c = seq
-                    .iter()
-                    .map(|u| 100.0 * (u[0] - target[0]).powi(2) + (u[1] - target[1]).powi(2))
-                    .sum();
+                *c = seq.iter().map(|u| 100.0 * (u[0] - target[0]).powi(2) + (u[1] - target[1]).powi(2)).sum();
             }
         }
     }
@@ -230,10 +189,7 @@ mod tests {
         // One decision (horizon 1) with the paper's sample and iteration counts, from
         // warm starts 1 to 2 initial stds away. CEM is a stochastic search: at least
         // 90 % of the solves land within the tolerance, and every one improves.
-        let cfg = CemConfig {
-            horizon: 1,
-            ..CemConfig::default()
-        };
+        let cfg = CemConfig { horizon: 1, ..CemConfig::default() };
         let target = [0.42, 1.7];
         let starts = [[0.5, 3.0], [0.35, 0.8], [0.55, 2.5], [0.32, 1.0]];
         let (mut hits, mut total) = (0, 0);
@@ -244,10 +200,7 @@ mod tests {
             for (s, st) in sol.iter().zip(&starts) {
                 let start_cost = 100.0 * (st[0] - target[0]).powi(2) + (st[1] - target[1]).powi(2);
                 assert!(s.best_cost < start_cost);
-                let (e0, e1) = (
-                    (s.best[0][0] - target[0]).abs(),
-                    (s.best[0][1] - target[1]).abs(),
-                );
+                let (e0, e1) = ((s.best[0][0] - target[0]).abs(), (s.best[0][1] - target[1]).abs());
                 hits += (e0 < 0.03 && e1 < 0.5) as usize;
                 total += 1;
             }
@@ -264,17 +217,8 @@ mod tests {
         let warm_cost = 7.0 * (100.0 * 0.18f64.powi(2) + 2.3f64.powi(2));
         for seed in 0..10 {
             let mut rng = Rng::new(seed);
-            let sol = Cem::default().solve(
-                &cfg,
-                &[problem([0.6, 4.0])],
-                &mut rng,
-                &mut quadratic(7, target),
-            );
-            assert!(
-                sol[0].best_cost < 0.75 * warm_cost,
-                "seed {seed}: {} vs {warm_cost}",
-                sol[0].best_cost
-            );
+            let sol = Cem::default().solve(&cfg, &[problem([0.6, 4.0])], &mut rng, &mut quadratic(7, target));
+            assert!(sol[0].best_cost < 0.75 * warm_cost, "seed {seed}: {} vs {warm_cost}", sol[0].best_cost);
         }
     }
 
@@ -293,9 +237,7 @@ mod tests {
                 for w in seq.windows(2) {
                     assert!((w[1][0] - w[0][0]).abs() <= 0.04 + 1e-12);
                 }
-                assert!(seq
-                    .iter()
-                    .all(|u| (0.3..=0.7).contains(&u[0]) && (0.1..=5.0).contains(&u[1])));
+                assert!(seq.iter().all(|u| (0.3..=0.7).contains(&u[0]) && (0.1..=5.0).contains(&u[1])));
                 *c = -seq[6][0];
                 seen += 1;
             }

@@ -40,11 +40,7 @@ pub struct AxisImpedance {
 
 impl Default for AxisImpedance {
     fn default() -> Self {
-        AxisImpedance {
-            mass: 10.0,
-            stiffness: 500.0,
-            damping_ratio: 0.7,
-        }
+        AxisImpedance { mass: 10.0, stiffness: 500.0, damping_ratio: 0.7 }
     }
 }
 
@@ -58,11 +54,7 @@ pub struct MeasurementLimits {
 
 impl Default for MeasurementLimits {
     fn default() -> Self {
-        MeasurementLimits {
-            max_speed: 3.0,
-            position: Interval::new(-2.0, 2.0),
-            max_force: 400.0,
-        }
+        MeasurementLimits { max_speed: 3.0, position: Interval::new(-2.0, 2.0), max_force: 400.0 }
     }
 }
 

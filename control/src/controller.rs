@@ -20,11 +20,7 @@ impl Measurement {
         [self.xdot, self.x, self.f_h]
     }
     pub fn from_array(z: [f64; 3]) -> Self {
-        Measurement {
-            xdot: z[0],
-            x: z[1],
-            f_h: z[2],
-        }
+        Measurement { xdot: z[0], x: z[1], f_h: z[2] }
     }
 }
 

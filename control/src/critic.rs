@@ -30,24 +30,9 @@ pub struct Critic {
 
 impl Critic {
     pub fn new(scale: f64, rng: &mut Rng) -> Self {
-        let net = Mlp::new(
-            &[5, 128, 128, 1],
-            Activation::Relu,
-            Activation::Identity,
-            rng,
-        );
+        let net = Mlp::new(&[5, 128, 128, 1], Activation::Relu, Activation::Identity, rng);
         let n = net.num_params();
-        Critic {
-            net,
-            tape: Tape::default(),
-            grad: vec![0.0; n],
-            d_out: vec![],
-            x_buf: vec![],
-            y_buf: vec![],
-            idx: vec![],
-            scale,
-            last_loss: f64::NAN,
-        }
+        Critic { net, tape: Tape::default(), grad: vec![0.0; n], d_out: vec![], x_buf: vec![], y_buf: vec![], idx: vec![], scale, last_loss: f64::NAN }
     }
 
     pub fn is_finite(&self) -> bool {
@@ -95,12 +80,7 @@ impl Critic {
             next_states.extend(idx.iter().map(|&i| buffer.get(i).z_next));
             actor.act_batch(&next_states, norm, &mut next_u);
             next_rows.clear();
-            next_rows.extend(
-                next_states
-                    .iter()
-                    .zip(&next_u)
-                    .map(|(z, u)| [z[0], z[1], z[2], u[0], u[1]]),
-            );
+            next_rows.extend(next_states.iter().zip(&next_u).map(|(z, u)| [z[0], z[1], z[2], u[0], u[1]]));
             self.q_batch(&next_rows, norm, &mut q_next);
             targets.clear();
             for (k, &i) in idx.iter().enumerate() {
@@ -112,16 +92,14 @@ impl Critic {
                 norm.push_row(&buffer.get(i).input(), &mut self.x_buf);
             }
             self.y_buf.clear();
-            self.y_buf
-                .extend(targets.iter().map(|&y| (y / self.scale) as f32));
+            self.y_buf.extend(targets.iter().map(|&y| (y / self.scale) as f32));
             self.net.forward(&self.x_buf, idx.len(), &mut self.tape);
             let loss = mse_loss(self.tape.output(), &self.y_buf, &mut self.d_out);
             self.idx = idx;
             if !loss.is_finite() {
                 continue;
             }
-            self.net
-                .backward(&mut self.tape, &self.d_out, &mut self.grad);
+            self.net.backward(&mut self.tape, &self.d_out, &mut self.grad);
             sgd_step(self.net.params_mut(), &self.grad, lr);
             self.last_loss = loss as f64;
         }
@@ -135,11 +113,7 @@ impl Critic {
     pub fn read_into(&mut self, r: &mut Reader) -> Result<(), String> {
         let net = Mlp::read(r)?;
         if net.sizes() != self.net.sizes() {
-            return Err(format!(
-                "critic has sizes {:?}, expected {:?}",
-                net.sizes(),
-                self.net.sizes()
-            ));
+            return Err(format!("critic has sizes {:?}, expected {:?}", net.sizes(), self.net.sizes()));
         }
         self.net = net;
         Ok(())

@@ -73,21 +73,11 @@ impl Ensemble {
     /// `members` networks with `hidden` layers of `width` units, inputs [z (3), u (2)].
     /// `input_prior` gives the prior mean/std of the input features (see [`InputMap`]);
     /// the delta-z prior is derived from it.
-    pub fn new(
-        members: usize,
-        hidden: usize,
-        width: usize,
-        lr: f32,
-        input_prior: ([f64; 5], [f64; 5]),
-        relative_setpoint: bool,
-        rng: &mut Rng,
-    ) -> Self {
+    pub fn new(members: usize, hidden: usize, width: usize, lr: f32, input_prior: ([f64; 5], [f64; 5]), relative_setpoint: bool, rng: &mut Rng) -> Self {
         let mut sizes = vec![5];
         sizes.extend(std::iter::repeat(width).take(hidden));
         sizes.push(3);
-        let members_v: Vec<Mlp> = (0..members.max(1))
-            .map(|_| Mlp::new(&sizes, Activation::Relu, Activation::Identity, rng))
-            .collect();
+        let members_v: Vec<Mlp> = (0..members.max(1)).map(|_| Mlp::new(&sizes, Activation::Relu, Activation::Identity, rng)).collect();
         let n = members_v[0].num_params();
         let (pm, ps) = input_prior;
         let min_in = [1e-3, 1e-3, 0.1, 1e-3, 1e-2];
@@ -99,10 +89,7 @@ impl Ensemble {
             fast: None,
             grad: vec![0.0; n],
             d_out: Vec::new(),
-            input_map: InputMap {
-                norm: Normalizer::with_prior(&pm, &ps, 50.0, &min_in),
-                relative_setpoint,
-            },
+            input_map: InputMap { norm: Normalizer::with_prior(&pm, &ps, 50.0, &min_in), relative_setpoint },
             output_norm: Normalizer::with_prior(&[0.0; 3], &out_std, 50.0, &[1e-4, 1e-5, 0.05]),
             x_buf: Vec::new(),
             y_buf: Vec::new(),
@@ -138,24 +125,12 @@ impl Ensemble {
 
     /// Mean predicted delta z for each [z, u] row; optionally the members' disagreement
     /// per row (mean over the 3 outputs of the members' std, normalised units).
-    pub fn predict(
-        &mut self,
-        rows: &[[f64; 5]],
-        delta: &mut [[f64; 3]],
-        mut disagreement: Option<&mut [f64]>,
-    ) {
+    pub fn predict(&mut self, rows: &[[f64; 5]], delta: &mut [[f64; 3]], mut disagreement: Option<&mut [f64]>) {
         let n = rows.len();
         assert!(delta.len() >= n);
         self.fill_inputs(rows);
-        let fast = self
-            .fast
-            .get_or_insert_with(|| self.members.iter().map(Mlp::bf16_weights).collect());
-        for ((m, f), tape) in self
-            .members
-            .iter()
-            .zip(fast.iter())
-            .zip(self.tapes.iter_mut())
-        {
+        let fast = self.fast.get_or_insert_with(|| self.members.iter().map(Mlp::bf16_weights).collect());
+        for ((m, f), tape) in self.members.iter().zip(fast.iter()).zip(self.tapes.iter_mut()) {
             m.forward_bf16(f, &self.x_buf, n, tape);
         }
         let k = self.members.len() as f32;
@@ -227,21 +202,9 @@ impl Ensemble {
                 let end = |k: usize| [rows[3 * i + k][0], rows[3 * i + k][1], rows[3 * i + k][2]];
                 let (e0, e1, e2) = (end(0), end(1), end(2));
                 let f = [(e0[0] - z[0]) / n, (e0[1] - z[1]) / n, (e0[2] - z[2]) / n];
-                let g1 = [
-                    (e1[0] - e0[0]) / (n * s[0]),
-                    (e1[1] - e0[1]) / (n * s[0]),
-                    (e1[2] - e0[2]) / (n * s[0]),
-                ];
-                let g2 = [
-                    (e2[0] - e0[0]) / (n * s[1]),
-                    (e2[1] - e0[1]) / (n * s[1]),
-                    (e2[2] - e0[2]) / (n * s[1]),
-                ];
-                AffineModel {
-                    u0: u0s[i],
-                    f,
-                    g: [g1, g2],
-                }
+                let g1 = [(e1[0] - e0[0]) / (n * s[0]), (e1[1] - e0[1]) / (n * s[0]), (e1[2] - e0[2]) / (n * s[0])];
+                let g2 = [(e2[0] - e0[0]) / (n * s[1]), (e2[1] - e0[1]) / (n * s[1]), (e2[2] - e0[2]) / (n * s[1])];
+                AffineModel { u0: u0s[i], f, g: [g1, g2] }
             })
             .collect()
     }
@@ -249,13 +212,7 @@ impl Ensemble {
     /// `steps` Adam minibatch steps per member on `buffer` (the `recent` newest always
     /// in the batch). Steps with a non-finite loss are skipped, so one bad batch cannot
     /// poison the weights. Returns the mean loss.
-    pub fn train(
-        &mut self,
-        buffer: &Ring<Transition>,
-        steps: usize,
-        batch: usize,
-        recent: usize,
-    ) -> f64 {
+    pub fn train(&mut self, buffer: &Ring<Transition>, steps: usize, batch: usize, recent: usize) -> f64 {
         if buffer.is_empty() {
             return f64::NAN;
         }
@@ -290,11 +247,7 @@ impl Ensemble {
             }
         }
         self.fast = None;
-        self.last_loss = if count > 0 {
-            total / count as f64
-        } else {
-            f64::NAN
-        };
+        self.last_loss = if count > 0 { total / count as f64 } else { f64::NAN };
         self.last_loss
     }
 
@@ -337,10 +290,7 @@ impl Ensemble {
         r.expect_tag(b"ENS1")?;
         let n = r.u32()? as usize;
         if n != self.members.len() {
-            return Err(format!(
-                "weights hold {n} ensemble members, the controller has {}",
-                self.members.len()
-            ));
+            return Err(format!("weights hold {n} ensemble members, the controller has {}", self.members.len()));
         }
         let input_map = InputMap::read(r)?;
         let output_norm = Normalizer::read(r)?;
@@ -352,17 +302,9 @@ impl Ensemble {
         for i in 0..n {
             let m = Mlp::read(r)?;
             if m.sizes() != self.members[i].sizes() {
-                return Err(format!(
-                    "ensemble member {i} has sizes {:?}, expected {:?}",
-                    m.sizes(),
-                    self.members[i].sizes()
-                ));
+                return Err(format!("ensemble member {i} has sizes {:?}, expected {:?}", m.sizes(), self.members[i].sizes()));
             }
-            let a = if with_optimizer {
-                Adam::read(r, m.num_params())?
-            } else {
-                Adam::new(m.num_params())
-            };
+            let a = if with_optimizer { Adam::read(r, m.num_params())? } else { Adam::new(m.num_params()) };
             members.push(m);
             adams.push(a);
         }

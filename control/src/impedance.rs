@@ -14,16 +14,7 @@ pub fn damping(stiffness: f64, mass: f64, damping_ratio: f64) -> f64 {
 
 /// Acceleration of one admittance axis (eq. 1 along one coordinate).
 #[allow(clippy::too_many_arguments)]
-pub fn axis_acceleration(
-    mass: f64,
-    stiffness: f64,
-    damping_ratio: f64,
-    x: f64,
-    xdot: f64,
-    setpoint: f64,
-    setpoint_vel: f64,
-    force: f64,
-) -> f64 {
+pub fn axis_acceleration(mass: f64, stiffness: f64, damping_ratio: f64, x: f64, xdot: f64, setpoint: f64, setpoint_vel: f64, force: f64) -> f64 {
     let d = damping(stiffness, mass, damping_ratio);
     (force - d * (xdot - setpoint_vel) - stiffness * (x - setpoint)) / mass
 }
@@ -49,11 +40,7 @@ pub struct CartesianImpedance {
 impl Default for CartesianImpedance {
     /// The paper's defaults: M 10 kg, I 10 kg m^2, K 500 N/m, 50 Nm/rad, zeta 0.7.
     fn default() -> Self {
-        CartesianImpedance {
-            mass: [10.0; 6],
-            stiffness: [500.0, 500.0, 500.0, 50.0, 50.0, 50.0],
-            damping_ratio: [0.7; 6],
-        }
+        CartesianImpedance { mass: [10.0; 6], stiffness: [500.0, 500.0, 500.0, 50.0, 50.0, 50.0], damping_ratio: [0.7; 6] }
     }
 }
 
@@ -73,13 +60,7 @@ pub struct CartesianAdmittance {
 impl CartesianAdmittance {
     /// At rest on its setpoint `pose`.
     pub fn new(params: CartesianImpedance, pose: [f64; 6]) -> Self {
-        CartesianAdmittance {
-            params,
-            pose,
-            velocity: [0.0; 6],
-            setpoint: pose,
-            setpoint_velocity: [0.0; 6],
-        }
+        CartesianAdmittance { params, pose, velocity: [0.0; 6], setpoint: pose, setpoint_velocity: [0.0; 6] }
     }
 
     /// Generalised forces: the force as is, the torque mapped through S_omega^T (eq. 1).

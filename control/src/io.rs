@@ -102,11 +102,7 @@ impl<'a> Reader<'a> {
         let at = self.pos;
         let got = self.take(4)?;
         if got != t {
-            return Err(format!(
-                "expected section {:?} at byte {at}, found {:?}",
-                String::from_utf8_lossy(t),
-                String::from_utf8_lossy(got)
-            ));
+            return Err(format!("expected section {:?} at byte {at}, found {:?}", String::from_utf8_lossy(t), String::from_utf8_lossy(got)));
         }
         Ok(())
     }
@@ -132,10 +128,7 @@ impl<'a> Reader<'a> {
     pub fn f32s(&mut self) -> Result<Vec<f32>, String> {
         let n = self.len(4)?;
         let bytes = self.take(n * 4)?;
-        Ok(bytes
-            .chunks_exact(4)
-            .map(|c| f32::from_le_bytes(c.try_into().unwrap()))
-            .collect())
+        Ok(bytes.chunks_exact(4).map(|c| f32::from_le_bytes(c.try_into().unwrap())).collect())
     }
     pub fn bool(&mut self) -> Result<bool, String> {
         match self.u8()? {
@@ -162,9 +155,6 @@ impl<'a> Reader<'a> {
     pub fn f64s(&mut self) -> Result<Vec<f64>, String> {
         let n = self.len(8)?;
         let bytes = self.take(n * 8)?;
-        Ok(bytes
-            .chunks_exact(8)
-            .map(|c| f64::from_le_bytes(c.try_into().unwrap()))
-            .collect())
+        Ok(bytes.chunks_exact(8).map(|c| f64::from_le_bytes(c.try_into().unwrap())).collect())
     }
 }

@@ -54,11 +54,7 @@ pub enum ControllerKind {
 }
 
 impl ControllerKind {
-    pub const ALL: [ControllerKind; 3] = [
-        ControllerKind::Qlmpvic,
-        ControllerKind::Mbrlc,
-        ControllerKind::Fixed,
-    ];
+    pub const ALL: [ControllerKind; 3] = [ControllerKind::Qlmpvic, ControllerKind::Mbrlc, ControllerKind::Fixed];
 
     pub fn name(self) -> &'static str {
         match self {
@@ -77,10 +73,7 @@ impl ControllerKind {
         match self {
             ControllerKind::Qlmpvic => Box::new(Qlmpc::new(cfg)),
             ControllerKind::Fixed => Box::new(FixedImpedance::new(cfg)),
-            ControllerKind::Mbrlc => Box::new(Mbrlc::new(MbrlcConfig {
-                base: cfg,
-                ..MbrlcConfig::default()
-            })),
+            ControllerKind::Mbrlc => Box::new(Mbrlc::new(MbrlcConfig { base: cfg, ..MbrlcConfig::default() })),
         }
     }
 }

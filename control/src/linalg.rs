@@ -17,17 +17,11 @@ pub struct Strides {
 impl Strides {
     /// A row-major `rows x cols` matrix.
     pub const fn row_major(cols: usize) -> Self {
-        Strides {
-            row: cols as isize,
-            col: 1,
-        }
+        Strides { row: cols as isize, col: 1 }
     }
     /// The transpose of a row-major matrix that has `cols` columns.
     pub const fn transposed(cols: usize) -> Self {
-        Strides {
-            row: 1,
-            col: cols as isize,
-        }
+        Strides { row: 1, col: cols as isize }
     }
 }
 
@@ -36,17 +30,7 @@ impl Strides {
 /// # Panics
 /// If a slice is too short for the given shape and strides.
 #[allow(clippy::too_many_arguments)]
-pub fn matmul(
-    m: usize,
-    n: usize,
-    k: usize,
-    c: &mut [f32],
-    accumulate: bool,
-    a: &[f32],
-    sa: Strides,
-    b: &[f32],
-    sb: Strides,
-) {
+pub fn matmul(m: usize, n: usize, k: usize, c: &mut [f32], accumulate: bool, a: &[f32], sa: Strides, b: &[f32], sb: Strides) {
     assert!(c.len() >= m * n, "matmul: output too short");
     let need = |s: Strides, r: usize, cl: usize| {
         if r == 0 || cl == 0 {
@@ -98,17 +82,7 @@ pub fn matmul(
 }
 
 #[allow(clippy::too_many_arguments)]
-fn small_matmul(
-    m: usize,
-    n: usize,
-    k: usize,
-    c: &mut [f32],
-    accumulate: bool,
-    a: &[f32],
-    sa: Strides,
-    b: &[f32],
-    sb: Strides,
-) {
+fn small_matmul(m: usize, n: usize, k: usize, c: &mut [f32], accumulate: bool, a: &[f32], sa: Strides, b: &[f32], sb: Strides) {
     for i in 0..m {
         let row = &mut c[i * n..(i + 1) * n];
         if !accumulate {
@@ -151,22 +125,13 @@ pub fn enable_flush_to_zero() {
 #[cfg(test)]
 mod tests {
     use super::*;
-    fn naive(
-        m: usize,
-        n: usize,
-        k: usize,
-        a: &[f32],
-        sa: Strides,
-        b: &[f32],
-        sb: Strides,
-    ) -> Vec<f32> {
+    fn naive(m: usize, n: usize, k: usize, a: &[f32], sa: Strides, b: &[f32], sb: Strides) -> Vec<f32> {
         let mut c = vec![0.0; m * n];
         for i in 0..m {
             for j in 0..n {
                 let mut s = 0.0;
                 for p in 0..k {
-                    s += a[(i as isize * sa.row + p as isize * sa.col) as usize]
-                        * b[(p as isize * sb.row + j as isize * sb.col) as usize];
+                    s += a[(i as isize * sa.row + p as isize * sa.col) as usize] * b[(p as isize * sb.row + j as isize * sb.col) as usize];
                 }
                 c[i * n + j] = s;
             }
@@ -179,18 +144,12 @@ mod tests {
         for &(m, n, k) in &[(1, 2, 3), (5, 64, 3), (30, 512, 512), (7, 3, 512)] {
             let a: Vec<f32> = (0..m * k).map(|_| r.normal() as f32).collect();
             let b: Vec<f32> = (0..k * n).map(|_| r.normal() as f32).collect();
-            for (sa, sb) in [
-                (Strides::row_major(k), Strides::row_major(n)),
-                (Strides::transposed(m), Strides::transposed(k)),
-            ] {
+            for (sa, sb) in [(Strides::row_major(k), Strides::row_major(n)), (Strides::transposed(m), Strides::transposed(k))] {
                 let want = naive(m, n, k, &a, sa, &b, sb);
                 let mut c = vec![1.0; m * n];
                 matmul(m, n, k, &mut c, false, &a, sa, &b, sb);
                 for (x, y) in c.iter().zip(&want) {
-                    assert!(
-                        (x - y).abs() < 1e-3 * (1.0 + y.abs()),
-                        "{m}x{n}x{k}: {x} vs {y}"
-                    );
+                    assert!((x - y).abs() < 1e-3 * (1.0 + y.abs()), "{m}x{n}x{k}: {x} vs {y}");
                 }
                 matmul(m, n, k, &mut c, true, &a, sa, &b, sb);
                 for (x, y) in c.iter().zip(&want) {

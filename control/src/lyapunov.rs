@@ -57,10 +57,7 @@ impl Lyapunov {
     pub fn lie(&self, z: [f64; 3], f: [f64; 3], g: [[f64; 3]; 2]) -> LieDerivatives {
         let dv = self.gradient(z);
         let dot = |v: [f64; 3]| dv[0] * v[0] + dv[1] * v[1] + dv[2] * v[2];
-        LieDerivatives {
-            a: dot(f),
-            b: [dot(g[0]), dot(g[1])],
-        }
+        LieDerivatives { a: dot(f), b: [dot(g[0]), dot(g[1])] }
     }
 }
 
@@ -76,12 +73,7 @@ pub fn sontag(l: LieDerivatives) -> [f64; 2] {
 
 /// U-bar of eq. 85-87 for each input, intersected with the saturation limits.
 /// `u0` is the linearisation point, `h` the Sontag deviation from it.
-pub fn input_bounds(
-    l: LieDerivatives,
-    u0: [f64; 2],
-    h: [f64; 2],
-    saturation: [Interval; 2],
-) -> [Interval; 2] {
+pub fn input_bounds(l: LieDerivatives, u0: [f64; 2], h: [f64; 2], saturation: [Interval; 2]) -> [Interval; 2] {
     let mut out = saturation;
     for i in 0..2 {
         let sat = saturation[i];
@@ -162,31 +154,19 @@ mod tests {
             let vdot = l.a + l.b[0] * h[0] + l.b[1] * h[1];
             // dV/dt = -sqrt(a^2 + beta^2) <= -beta = -sigma
             let sigma = beta;
-            assert!(
-                vdot <= -sigma * (1.0 - 1e-9),
-                "vdot {vdot} sigma {sigma} at {z:?}"
-            );
+            assert!(vdot <= -sigma * (1.0 - 1e-9), "vdot {vdot} sigma {sigma} at {z:?}");
             assert!((vdot + (l.a * l.a + beta * beta).sqrt()).abs() <= 1e-9 * (1.0 + vdot.abs()));
             checked += 1;
         }
         assert!(checked > 9000);
-        assert_eq!(
-            sontag(LieDerivatives {
-                a: 1.0,
-                b: [0.0, 0.0]
-            }),
-            [0.0, 0.0]
-        );
+        assert_eq!(sontag(LieDerivatives { a: 1.0, b: [0.0, 0.0] }), [0.0, 0.0]);
     }
 
     #[test]
     fn input_bounds_follow_eq_87_case_by_case() {
         let sat = [Interval::new(0.3, 0.7), Interval::new(0.1, 5.0)];
         let u0 = [0.5, 2.5];
-        let l = |b0: f64, b1: f64| LieDerivatives {
-            a: 0.0,
-            b: [b0, b1],
-        };
+        let l = |b0: f64, b1: f64| LieDerivatives { a: 0.0, b: [b0, b1] };
         // b > 0: upper bound u0 + h inside the saturation.
         let u = input_bounds(l(1.0, 1.0), u0, [0.1, -1.0], sat);
         assert_eq!(u[0], Interval::new(0.3, 0.6));
@@ -209,14 +189,8 @@ mod tests {
 
     #[test]
     fn structural_bound_lets_the_setpoint_follow_the_force_only() {
-        assert_eq!(
-            structural_setpoint_bound(0.4, 0.2, 0.5),
-            Interval::new(0.4, 0.4)
-        );
-        assert_eq!(
-            structural_setpoint_bound(0.4, f64::NAN, 0.5),
-            Interval::new(0.4, 0.4)
-        );
+        assert_eq!(structural_setpoint_bound(0.4, 0.2, 0.5), Interval::new(0.4, 0.4));
+        assert_eq!(structural_setpoint_bound(0.4, f64::NAN, 0.5), Interval::new(0.4, 0.4));
         let up = structural_setpoint_bound(0.4, 8.0, 0.5);
         assert!(up.contains(0.45) && !up.contains(0.399));
         let down = structural_setpoint_bound(0.4, -8.0, 0.5);
@@ -251,15 +225,8 @@ mod tests {
                 continue;
             }
             let s = f0.signum();
-            let (against, held, along) = (
-                v_after(x0, xh, x0 - 0.01 * s),
-                v_after(x0, xh, x0),
-                v_after(x0, xh, x0 + 0.01 * s),
-            );
-            assert!(
-                against > held && against > along,
-                "f0 {f0}: V {against} / {held} / {along}"
-            );
+            let (against, held, along) = (v_after(x0, xh, x0 - 0.01 * s), v_after(x0, xh, x0), v_after(x0, xh, x0 + 0.01 * s));
+            assert!(against > held && against > along, "f0 {f0}: V {against} / {held} / {along}");
         }
     }
 

@@ -73,14 +73,9 @@ impl Mlp {
     /// output activation `output`, initialised from `rng`: He-uniform for ReLU layers,
     /// Glorot-uniform otherwise; biases zero.
     pub fn new(sizes: &[usize], hidden: Activation, output: Activation, rng: &mut Rng) -> Self {
-        assert!(
-            sizes.len() >= 2 && sizes.iter().all(|&s| s > 0),
-            "bad MLP sizes {sizes:?}"
-        );
+        assert!(sizes.len() >= 2 && sizes.iter().all(|&s| s > 0), "bad MLP sizes {sizes:?}");
         let nl = sizes.len() - 1;
-        let acts: Vec<Activation> = (0..nl)
-            .map(|l| if l + 1 == nl { output } else { hidden })
-            .collect();
+        let acts: Vec<Activation> = (0..nl).map(|l| if l + 1 == nl { output } else { hidden }).collect();
         let mut offsets = Vec::with_capacity(nl);
         let mut total = 0;
         for l in 0..nl {
@@ -90,22 +85,13 @@ impl Mlp {
         let mut params = vec![0.0f32; total];
         for l in 0..nl {
             let (fan_in, fan_out) = (sizes[l], sizes[l + 1]);
-            let limit = if acts[l] == Activation::Relu {
-                (6.0 / fan_in as f64).sqrt()
-            } else {
-                (6.0 / (fan_in + fan_out) as f64).sqrt()
-            };
+            let limit = if acts[l] == Activation::Relu { (6.0 / fan_in as f64).sqrt() } else { (6.0 / (fan_in + fan_out) as f64).sqrt() };
             let w = &mut params[offsets[l]..offsets[l] + fan_in * fan_out];
             for v in w.iter_mut() {
                 *v = rng.range(-limit, limit) as f32;
             }
         }
-        Mlp {
-            sizes: sizes.to_vec(),
-            acts,
-            offsets,
-            params,
-        }
+        Mlp { sizes: sizes.to_vec(), acts, offsets, params }
     }
 
     pub fn input_size(&self) -> usize {
@@ -134,10 +120,7 @@ impl Mlp {
     fn layer(&self, l: usize) -> (&[f32], &[f32]) {
         let (i, o) = (self.sizes[l], self.sizes[l + 1]);
         let off = self.offsets[l];
-        (
-            &self.params[off..off + i * o],
-            &self.params[off + i * o..off + i * o + o],
-        )
+        (&self.params[off..off + i * o], &self.params[off + i * o..off + i * o + o])
     }
 
     /// Forward pass of `batch` rows of `input` (`batch x in`, row-major); the result is
@@ -160,34 +143,14 @@ impl Mlp {
 
     /// Inference: as [`Mlp::forward`], with the layers `fast` holds multiplied in bf16
     /// (`crate::bf16`). Not for training: the tape's activations are the bf16 path's.
-    pub fn forward_bf16(
-        &self,
-        fast: &[Option<Bf16Weights>],
-        input: &[f32],
-        batch: usize,
-        tape: &mut Tape,
-    ) {
-        assert_eq!(
-            fast.len(),
-            self.acts.len(),
-            "bf16 weights of another network"
-        );
+    pub fn forward_bf16(&self, fast: &[Option<Bf16Weights>], input: &[f32], batch: usize, tape: &mut Tape) {
+        assert_eq!(fast.len(), self.acts.len(), "bf16 weights of another network");
         self.forward_with(input, batch, tape, Some(fast));
     }
 
-    fn forward_with(
-        &self,
-        input: &[f32],
-        batch: usize,
-        tape: &mut Tape,
-        fast: Option<&[Option<Bf16Weights>]>,
-    ) {
+    fn forward_with(&self, input: &[f32], batch: usize, tape: &mut Tape, fast: Option<&[Option<Bf16Weights>]>) {
         let nl = self.acts.len();
-        assert_eq!(
-            input.len(),
-            batch * self.sizes[0],
-            "MLP input has the wrong length"
-        );
+        assert_eq!(input.len(), batch * self.sizes[0], "MLP input has the wrong length");
         tape.batch = batch;
         tape.layers.resize_with(nl + 1, Vec::new);
         tape.layers[0].clear();
@@ -204,17 +167,7 @@ impl Mlp {
             }
             match fast.and_then(|f| f[l].as_ref()) {
                 Some(w16) => w16.matmul_acc(batch, x, y, &mut tape.bf16),
-                None => matmul(
-                    batch,
-                    o,
-                    i,
-                    y,
-                    true,
-                    x,
-                    Strides::row_major(i),
-                    w,
-                    Strides::row_major(o),
-                ),
+                None => matmul(batch, o, i, y, true, x, Strides::row_major(i), w, Strides::row_major(o)),
             }
             activate(self.acts[l], y);
         }
@@ -246,32 +199,12 @@ impl Mlp {
                 }
             }
             // dW = X^T delta : (i x batch) * (batch x o)
-            matmul(
-                i,
-                o,
-                batch,
-                gw,
-                false,
-                x,
-                Strides::transposed(i),
-                &delta,
-                Strides::row_major(o),
-            );
+            matmul(i, o, batch, gw, false, x, Strides::transposed(i), &delta, Strides::row_major(o));
             if l > 0 {
                 // dX = delta W^T : (batch x o) * (o x i)
                 let (w, _) = self.layer(l);
                 delta_prev.resize(batch * i, 0.0);
-                matmul(
-                    batch,
-                    i,
-                    o,
-                    &mut delta_prev,
-                    false,
-                    &delta,
-                    Strides::row_major(o),
-                    w,
-                    Strides::transposed(o),
-                );
+                matmul(batch, i, o, &mut delta_prev, false, &delta, Strides::row_major(o), w, Strides::transposed(o));
                 std::mem::swap(&mut delta, &mut delta_prev);
             }
         }
@@ -317,9 +250,7 @@ impl Mlp {
         let mut acts = Vec::with_capacity(n - 1);
         for _ in 0..n - 1 {
             let c = r.u8()?;
-            acts.push(
-                Activation::from_code(c).ok_or_else(|| format!("unknown activation code {c}"))?,
-            );
+            acts.push(Activation::from_code(c).ok_or_else(|| format!("unknown activation code {c}"))?);
         }
         let mut offsets = Vec::with_capacity(n - 1);
         let mut total = 0;
@@ -329,17 +260,9 @@ impl Mlp {
         }
         let params = r.f32s()?;
         if params.len() != total {
-            return Err(format!(
-                "network has {} parameters, its sizes need {total}",
-                params.len()
-            ));
+            return Err(format!("network has {} parameters, its sizes need {total}", params.len()));
         }
-        Ok(Mlp {
-            sizes,
-            acts,
-            offsets,
-            params,
-        })
+        Ok(Mlp { sizes, acts, offsets, params })
     }
 }
 
@@ -360,10 +283,7 @@ fn activation_backward(a: Activation, y: &[f32], delta: &mut [f32]) {
                 *d = 0.0
             }
         }),
-        Activation::Tanh => delta
-            .iter_mut()
-            .zip(y)
-            .for_each(|(d, &v)| *d *= 1.0 - v * v),
+        Activation::Tanh => delta.iter_mut().zip(y).for_each(|(d, &v)| *d *= 1.0 - v * v),
     }
 }
 
@@ -394,10 +314,7 @@ mod tests {
 
     #[test]
     fn gradients_match_finite_differences() {
-        for (hidden, out) in [
-            (Activation::Tanh, Activation::Tanh),
-            (Activation::Relu, Activation::Identity),
-        ] {
+        for (hidden, out) in [(Activation::Tanh, Activation::Tanh), (Activation::Relu, Activation::Identity)] {
             let mut rng = Rng::new(11);
             let mut net = Mlp::new(&[3, 7, 6, 2], hidden, out, &mut rng);
             // Biases away from zero so ReLU kinks are not hit by the probes.
@@ -421,38 +338,22 @@ mod tests {
                 net.params_mut()[p] = orig;
                 let fd = (lp - lm) / (2.0 * eps as f64);
                 let err = (fd - grad[p] as f64).abs() / (1e-3 + fd.abs().max(grad[p].abs() as f64));
-                worst = worst.max(if (fd - grad[p] as f64).abs() < 2e-4 {
-                    0.0
-                } else {
-                    err
-                });
+                worst = worst.max(if (fd - grad[p] as f64).abs() < 2e-4 { 0.0 } else { err });
             }
-            assert!(
-                worst < 0.05,
-                "{hidden:?}: worst relative gradient error {worst}"
-            );
+            assert!(worst < 0.05, "{hidden:?}: worst relative gradient error {worst}");
         }
     }
 
     #[test]
     fn save_load_round_trips_bit_exactly() {
         let mut rng = Rng::new(5);
-        let net = Mlp::new(
-            &[5, 16, 16, 3],
-            Activation::Relu,
-            Activation::Identity,
-            &mut rng,
-        );
+        let net = Mlp::new(&[5, 16, 16, 3], Activation::Relu, Activation::Identity, &mut rng);
         let mut w = Writer::default();
         net.write(&mut w);
         let bytes = w.into_bytes();
         let back = Mlp::read(&mut Reader::new(&bytes)).unwrap();
         assert_eq!(net, back);
-        assert!(net
-            .params()
-            .iter()
-            .zip(back.params())
-            .all(|(a, b)| a.to_bits() == b.to_bits()));
+        assert!(net.params().iter().zip(back.params()).all(|(a, b)| a.to_bits() == b.to_bits()));
         // A truncated stream is an error, not a panic.
         assert!(Mlp::read(&mut Reader::new(&bytes[..bytes.len() - 3])).is_err());
     }

@@ -25,15 +25,7 @@ impl Normalizer {
         assert_eq!(mean.len(), std.len());
         assert_eq!(mean.len(), min_std.len());
         let m2 = std.iter().map(|s| s * s * prior_count).collect();
-        let mut n = Normalizer {
-            count: prior_count,
-            mean: mean.to_vec(),
-            m2,
-            min_std: min_std.to_vec(),
-            inv_std32: vec![],
-            std32: vec![],
-            mean32: vec![],
-        };
+        let mut n = Normalizer { count: prior_count, mean: mean.to_vec(), m2, min_std: min_std.to_vec(), inv_std32: vec![], std32: vec![], mean32: vec![] };
         n.refresh();
         n
     }
@@ -103,15 +95,7 @@ impl Normalizer {
         if mean.len() != d || m2.len() != d || min_std.len() != d || !(count > 0.0) {
             return Err("inconsistent normaliser section".into());
         }
-        let mut n = Normalizer {
-            count,
-            mean,
-            m2,
-            min_std,
-            inv_std32: vec![],
-            std32: vec![],
-            mean32: vec![],
-        };
+        let mut n = Normalizer { count, mean, m2, min_std, inv_std32: vec![], std32: vec![], mean32: vec![] };
         n.refresh();
         Ok(n)
     }
@@ -196,9 +180,6 @@ impl InputMap {
     pub fn read(r: &mut Reader) -> Result<Self, String> {
         let norm = Normalizer::read(r)?;
         let relative_setpoint = r.u8()? != 0;
-        Ok(InputMap {
-            norm,
-            relative_setpoint,
-        })
+        Ok(InputMap { norm, relative_setpoint })
     }
 }

@@ -16,14 +16,7 @@ pub struct Adam {
 
 impl Adam {
     pub fn new(num_params: usize) -> Self {
-        Adam {
-            beta1: 0.9,
-            beta2: 0.999,
-            eps: 1e-8,
-            m: vec![0.0; num_params],
-            v: vec![0.0; num_params],
-            t: 0,
-        }
+        Adam { beta1: 0.9, beta2: 0.999, eps: 1e-8, m: vec![0.0; num_params], v: vec![0.0; num_params], t: 0 }
     }
 
     /// Number of steps taken so far.
@@ -41,12 +34,7 @@ impl Adam {
         let bc2 = 1.0 - b2.powi(self.t.min(i32::MAX as u64) as i32);
         let step = lr * bc2.sqrt() / bc1;
         let eps = self.eps * bc2.sqrt();
-        for (((p, &g), m), v) in params
-            .iter_mut()
-            .zip(grad)
-            .zip(self.m.iter_mut())
-            .zip(self.v.iter_mut())
-        {
+        for (((p, &g), m), v) in params.iter_mut().zip(grad).zip(self.m.iter_mut()).zip(self.v.iter_mut()) {
             *m = b1 * *m + (1.0 - b1) * g;
             *v = b2 * *v + (1.0 - b2) * g * g;
             *p -= step * *m / (v.sqrt() + eps);
@@ -68,14 +56,7 @@ impl Adam {
         if m.len() != num_params || v.len() != num_params {
             return Err("Adam state does not match its network".into());
         }
-        Ok(Adam {
-            beta1: 0.9,
-            beta2: 0.999,
-            eps: 1e-8,
-            m,
-            v,
-            t,
-        })
+        Ok(Adam { beta1: 0.9, beta2: 0.999, eps: 1e-8, m, v, t })
     }
 }
 
@@ -97,10 +78,7 @@ mod tests {
             let g = vec![2.0 * (p[0] - 1.0), 2.0 * (p[1] + 0.5)];
             adam.step(&mut p, &g, 1e-2);
         }
-        assert!(
-            (p[0] - 1.0).abs() < 1e-2 && (p[1] + 0.5).abs() < 1e-2,
-            "{p:?}"
-        );
+        assert!((p[0] - 1.0).abs() < 1e-2 && (p[1] + 0.5).abs() < 1e-2, "{p:?}");
         assert_eq!(adam.steps(), 2000);
     }
 }

@@ -76,44 +76,15 @@ impl Qlmpc {
         let mut rng = Rng::new(cfg.seed);
         // The prior's position follows the configured workspace; the setpoint feature
         // is the deflection u1 - x (see `InputMap`).
-        let prior = input_prior(
-            cfg.setpoint_bounds,
-            (0.0, cfg.setpoint_reach / 2.0),
-            cfg.damping_bounds,
-        );
-        let ensemble = Ensemble::new(
-            cfg.ensemble_members,
-            cfg.ensemble_hidden_layers,
-            cfg.ensemble_width,
-            cfg.ensemble_lr,
-            prior,
-            true,
-            &mut rng,
-        );
-        let actor = Actor::new(
-            [cfg.setpoint_bounds, cfg.damping_bounds],
-            Some(cfg.setpoint_reach),
-            &mut rng,
-        );
+        let prior = input_prior(cfg.setpoint_bounds, (0.0, cfg.setpoint_reach / 2.0), cfg.damping_bounds);
+        let ensemble = Ensemble::new(cfg.ensemble_members, cfg.ensemble_hidden_layers, cfg.ensemble_width, cfg.ensemble_lr, prior, true, &mut rng);
+        let actor = Actor::new([cfg.setpoint_bounds, cfg.damping_bounds], Some(cfg.setpoint_reach), &mut rng);
         let critic = Critic::new(cfg.critic_scale, &mut rng);
-        let initial = Action {
-            setpoint: cfg.setpoint_bounds.mid(),
-            damping_ratio: cfg.impedance.damping_ratio,
-            stiffness: cfg.impedance.stiffness,
-        };
+        let initial = Action { setpoint: cfg.setpoint_bounds.mid(), damping_ratio: cfg.impedance.damping_ratio, stiffness: cfg.impedance.stiffness };
         let k = cfg.impedance.stiffness;
-        let guard = OutputGuard::new(
-            cfg.setpoint_bounds,
-            cfg.damping_bounds,
-            Interval::new(k, k),
-            cfg.setpoint_rate_limit,
-            initial,
-        );
+        let guard = OutputGuard::new(cfg.setpoint_bounds, cfg.damping_bounds, Interval::new(k, k), cfg.setpoint_rate_limit, initial);
         Qlmpc {
-            lyapunov: Lyapunov {
-                p1: cfg.p1,
-                p2: cfg.p2,
-            },
+            lyapunov: Lyapunov { p1: cfg.p1, p2: cfg.p2 },
             buffer: Ring::new(cfg.replay_capacity),
             labels: Ring::new(cfg.label_capacity),
             pending: Vec::with_capacity(cfg.train_every),
@@ -152,25 +123,14 @@ impl Qlmpc {
     pub fn analyse(&self, z: [f64; 3], m: &AffineModel) -> LyapunovAnalysis {
         let dt = self.cfg.control_period;
         let rate = |v: [f64; 3]| [v[0] / dt, v[1] / dt, v[2] / dt];
-        let lie = self
-            .lyapunov
-            .lie(z, rate(m.f), [rate(m.g[0]), rate(m.g[1])]);
+        let lie = self.lyapunov.lie(z, rate(m.f), [rate(m.g[0]), rate(m.g[1])]);
         let h = sontag(lie);
         let sat = [self.cfg.setpoint_bounds, self.cfg.damping_bounds];
         let value = self.lyapunov.value(z);
         // Two-mode Lyapunov MPC: inside the level set V <= V(f_rho) the inputs are free.
         let rho = 0.5 * self.cfg.p2 * self.cfg.lyapunov_region_force.powi(2);
-        let bounds = if value <= rho {
-            sat
-        } else {
-            input_bounds(lie, m.u0, h, sat)
-        };
-        LyapunovAnalysis {
-            value,
-            lie,
-            sontag_u: [m.u0[0] + h[0], m.u0[1] + h[1]],
-            bounds,
-        }
+        let bounds = if value <= rho { sat } else { input_bounds(lie, m.u0, h, sat) };
+        LyapunovAnalysis { value, lie, sontag_u: [m.u0[0] + h[0], m.u0[1] + h[1]], bounds }
     }
 
     /// The actor's proposal at `z` (eq. 69-71), without safety processing.
@@ -186,8 +146,7 @@ impl Qlmpc {
         let zs: Vec<[f64; 3]> = states.iter().map(|s| s.0).collect();
         let models = self.ensemble.affine_over(&zs, self.cfg.lie_periods);
         let mut warm = vec![[0.0; 2]; zs.len()];
-        self.actor
-            .act_batch(&zs, self.ensemble.input_map(), &mut warm);
+        self.actor.act_batch(&zs, self.ensemble.input_map(), &mut warm);
         let sat = [self.cfg.setpoint_bounds, self.cfg.damping_bounds];
         let problems: Vec<CemProblem> = states
             .iter()
@@ -201,16 +160,7 @@ impl Qlmpc {
                 init_mean: w,
             })
             .collect();
-        let Qlmpc {
-            cfg,
-            ensemble,
-            actor,
-            critic,
-            cem,
-            rng,
-            rollout,
-            ..
-        } = self;
+        let Qlmpc { cfg, ensemble, actor, critic, cem, rng, rollout, .. } = self;
         let (s_n, h_n) = (cfg.cem.samples, cfg.cem.horizon);
         let rows = problems.len() * s_n;
         let mut terminal = vec![[0.0; 5]; rows];
@@ -218,17 +168,7 @@ impl Qlmpc {
         let mut q_end = vec![0.0; rows];
         let stage = Self::stage_cost(cfg.force_ref);
         let mut cost = |seqs: &[[f64; 2]], out: &mut [f64]| {
-            let disc = rollout.run(
-                ensemble,
-                &zs,
-                s_n,
-                h_n,
-                seqs,
-                cfg.discount,
-                &stage,
-                &cfg.limits,
-                out,
-            );
+            let disc = rollout.run(ensemble, &zs, s_n, h_n, seqs, cfg.discount, &stage, &cfg.limits, out);
             let z_end = rollout.terminal_states();
             actor.act_batch(z_end, ensemble.input_map(), &mut u_end);
             for r in 0..rows {
@@ -253,12 +193,7 @@ impl Qlmpc {
         let t0 = Instant::now();
         crate::linalg::enable_flush_to_zero();
         let recent = self.cfg.train_every;
-        self.ensemble.train(
-            &self.buffer,
-            self.cfg.ensemble_steps,
-            self.cfg.batch_size,
-            recent,
-        );
+        self.ensemble.train(&self.buffer, self.cfg.ensemble_steps, self.cfg.batch_size, recent);
         let stage = Self::stage_cost(self.cfg.force_ref);
         self.critic.train(
             &self.buffer,
@@ -279,15 +214,7 @@ impl Qlmpc {
             f_abs += z[2].abs() / pending.len() as f64;
         }
         let lr = Actor::learning_rate(&self.cfg, f_abs);
-        self.actor.train(
-            &self.labels,
-            self.ensemble.input_map(),
-            self.cfg.actor_steps,
-            self.cfg.batch_size,
-            pending.len(),
-            lr,
-            &mut self.rng,
-        );
+        self.actor.train(&self.labels, self.ensemble.input_map(), self.cfg.actor_steps, self.cfg.batch_size, pending.len(), lr, &mut self.rng);
         self.pending = pending;
         self.pending.clear();
         self.stats.train_events += 1;
@@ -300,27 +227,19 @@ impl Qlmpc {
     /// length and the seed (no state of its own).
     fn warmup_damping(&self) -> f64 {
         let segment = (self.buffer.len() / self.cfg.warmup_damping_hold.max(1)) as u64;
-        let mut r = Rng::new(
-            self.cfg.seed ^ segment.wrapping_mul(0x9E37_79B9_7F4A_7C15) ^ 0xD1B5_4A32_D192_ED03,
-        );
+        let mut r = Rng::new(self.cfg.seed ^ segment.wrapping_mul(0x9E37_79B9_7F4A_7C15) ^ 0xD1B5_4A32_D192_ED03);
         let b = self.cfg.damping_bounds;
-        r.range(b.lo.max(1e-6).ln(), b.hi.max(b.lo.max(1e-6)).ln())
-            .exp()
+        r.range(b.lo.max(1e-6).ln(), b.hi.max(b.lo.max(1e-6)).ln()).exp()
     }
 
     /// The proposal for `z` and the diagnostics that come with it.
     fn propose(&mut self, z: [f64; 3]) -> [f64; 2] {
         let actor_ok = self.actor.is_finite();
-        let warmup = self.cfg.learning
-            && !self.pretrained
-            && self.buffer.len() < self.cfg.warmup_transitions;
+        let warmup = self.cfg.learning && !self.pretrained && self.buffer.len() < self.cfg.warmup_transitions;
         let u_actor = if warmup {
             let sp = self.cfg.setpoint_bounds;
             let law = crate::baselines::setpoint_law(z[1], z[2], self.cfg.impedance.stiffness, sp);
-            [
-                law + self.cfg.warmup_setpoint_std * self.rng.normal(),
-                self.warmup_damping(),
-            ]
+            [law + self.cfg.warmup_setpoint_std * self.rng.normal(), self.warmup_damping()]
         } else if actor_ok {
             self.actor_action(z)
         } else {
@@ -345,10 +264,7 @@ impl Qlmpc {
         if !actor_finite {
             let a = a.as_ref().expect("analysed when the actor is not finite");
             self.stats.fallback_events += 1;
-            u = [
-                a.bounds[0].clamp(a.sontag_u[0]),
-                a.bounds[1].clamp(a.sontag_u[1]),
-            ];
+            u = [a.bounds[0].clamp(a.sontag_u[0]), a.bounds[1].clamp(a.sontag_u[1])];
         } else if self.cfg.learning && !warmup {
             // Exploration while learning (our addition, see QlmpcConfig::exploration_std).
             // Scaled by the interaction: no jitter while the human holds still.
@@ -371,8 +287,7 @@ impl Qlmpc {
         }
         let mut d = [[0.0; 3]];
         let mut dis = [0.0];
-        self.ensemble
-            .predict(&[[z[0], z[1], z[2], u[0], u[1]]], &mut d, Some(&mut dis));
+        self.ensemble.predict(&[[z[0], z[1], z[2], u[0], u[1]]], &mut d, Some(&mut dis));
         self.stats.predicted_f_h = z[2] + d[0][2];
         self.stats.ensemble_disagreement = dis[0];
         u
@@ -403,8 +318,7 @@ impl Qlmpc {
         if v != 1 {
             return Err(format!("weights format version {v}, this build reads 1"));
         }
-        r.expect_tag(b"QLMP")
-            .map_err(|e| format!("not Q-LMPVIC weights: {e}"))?;
+        r.expect_tag(b"QLMP").map_err(|e| format!("not Q-LMPVIC weights: {e}"))?;
         ens.read_into(&mut r, false)?;
         actor.read_into(&mut r, false)?;
         critic.read_into(&mut r)?;
@@ -436,21 +350,13 @@ impl HighLevelController for Qlmpc {
         self.guard.start_at(z.x);
         let z = z.as_array();
         if let Some((zp, up)) = self.last {
-            let t = Transition {
-                z: zp,
-                u: up,
-                z_next: z,
-            };
+            let t = Transition { z: zp, u: up, z_next: z };
             self.ensemble.observe(&t);
             self.buffer.push(t);
         }
         let prev = self.guard.last();
         let u = self.propose(z);
-        let out = self.guard.apply(Action {
-            setpoint: u[0],
-            damping_ratio: u[1],
-            stiffness: self.cfg.impedance.stiffness,
-        });
+        let out = self.guard.apply(Action { setpoint: u[0], damping_ratio: u[1], stiffness: self.cfg.impedance.stiffness });
         self.last = Some((z, [out.setpoint, out.damping_ratio]));
         if self.cfg.learning {
             self.pending.push((z, [prev.setpoint, prev.damping_ratio]));
@@ -458,10 +364,7 @@ impl HighLevelController for Qlmpc {
                 self.train_event();
             }
         }
-        self.stats.max_control_step_ms = self
-            .stats
-            .max_control_step_ms
-            .max(t0.elapsed().as_secs_f64() * 1e3);
+        self.stats.max_control_step_ms = self.stats.max_control_step_ms.max(t0.elapsed().as_secs_f64() * 1e3);
         out
     }
 
@@ -496,26 +399,14 @@ mod tests {
     use super::*;
 
     fn small(seed: u64) -> QlmpcConfig {
-        QlmpcConfig {
-            ensemble_width: 32,
-            ensemble_hidden_layers: 2,
-            seed,
-            ..QlmpcConfig::default()
-        }
+        QlmpcConfig { ensemble_width: 32, ensemble_hidden_layers: 2, seed, ..QlmpcConfig::default() }
     }
 
     #[test]
     fn diagnostics_off_changes_no_action_and_leaves_the_stats_nan() {
-        let cfg = QlmpcConfig {
-            warmup_transitions: 20,
-            train_every: 5,
-            ..small(6)
-        };
+        let cfg = QlmpcConfig { warmup_transitions: 20, train_every: 5, ..small(6) };
         let mut on = Qlmpc::new(cfg.clone());
-        let mut off = Qlmpc::new(QlmpcConfig {
-            diagnostics: false,
-            ..cfg
-        });
+        let mut off = Qlmpc::new(QlmpcConfig { diagnostics: false, ..cfg });
         for k in 0..90 {
             let t = k as f64 * 0.17;
             let z = Measurement::new(0.2 * t.cos(), 0.5 + 0.15 * t.sin(), 12.0 * (0.7 * t).sin());
@@ -524,11 +415,7 @@ mod tests {
         }
         assert!(on.stats().train_events > 10, "{}", on.stats().train_events);
         assert!(on.stats().lyapunov_value.is_finite() && on.stats().predicted_f_h.is_finite());
-        assert!(
-            off.stats().lyapunov_value.is_nan()
-                && off.stats().predicted_f_h.is_nan()
-                && off.stats().sontag_h[0].is_nan()
-        );
+        assert!(off.stats().lyapunov_value.is_nan() && off.stats().predicted_f_h.is_nan() && off.stats().sontag_h[0].is_nan());
     }
 
     #[test]
@@ -558,24 +445,12 @@ mod tests {
     fn lyapunov_bounds_apply_outside_the_region_only() {
         let q = Qlmpc::new(small(5));
         // A model in which a setpoint lead lowers the force and raising damping raises it.
-        let m = AffineModel {
-            u0: [0.5, 1.0],
-            f: [0.01, 0.002, 3.0],
-            g: [[2.0, 0.3, -150.0], [-0.02, 0.0, 2.0]],
-        };
+        let m = AffineModel { u0: [0.5, 1.0], f: [0.01, 0.002, 3.0], g: [[2.0, 0.3, -150.0], [-0.02, 0.0, 2.0]] };
         let sat = [q.cfg.setpoint_bounds, q.cfg.damping_bounds];
         let inside = q.analyse([0.05, 0.5, 10.0], &m);
         assert_eq!(inside.bounds, sat, "|f_h| = 10 N < f_rho = 15 N: free");
         let outside = q.analyse([0.2, 0.5, 30.0], &m);
-        assert!(
-            outside.bounds[0].lo > 0.5,
-            "pushed up hard: the setpoint must lead, {:?}",
-            outside.bounds
-        );
-        assert!(
-            outside.bounds[1].hi < sat[1].hi,
-            "and the damping may not rise, {:?}",
-            outside.bounds
-        );
+        assert!(outside.bounds[0].lo > 0.5, "pushed up hard: the setpoint must lead, {:?}", outside.bounds);
+        assert!(outside.bounds[1].hi < sat[1].hi, "and the damping may not rise, {:?}", outside.bounds);
     }
 }

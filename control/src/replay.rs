@@ -15,11 +15,7 @@ impl Transition {
     }
     /// Ensemble target delta z.
     pub fn delta(&self) -> [f64; 3] {
-        [
-            self.z_next[0] - self.z[0],
-            self.z_next[1] - self.z[1],
-            self.z_next[2] - self.z[2],
-        ]
+        [self.z_next[0] - self.z[0], self.z_next[1] - self.z[1], self.z_next[2] - self.z[2]]
     }
 }
 
@@ -33,11 +29,7 @@ pub struct Ring<T> {
 
 impl<T: Clone> Ring<T> {
     pub fn new(capacity: usize) -> Self {
-        Ring {
-            items: Vec::with_capacity(capacity.min(1 << 16)),
-            capacity: capacity.max(1),
-            head: 0,
-        }
+        Ring { items: Vec::with_capacity(capacity.min(1 << 16)), capacity: capacity.max(1), head: 0 }
     }
     pub fn len(&self) -> usize {
         self.items.len()
@@ -67,13 +59,7 @@ impl<T: Clone> Ring<T> {
 }
 
 /// Minibatch indices (0 = oldest): the `recent` newest items always, the rest uniform.
-pub fn minibatch(
-    len: usize,
-    batch: usize,
-    recent: usize,
-    rng: &mut crate::rng::Rng,
-    out: &mut Vec<usize>,
-) {
+pub fn minibatch(len: usize, batch: usize, recent: usize, rng: &mut crate::rng::Rng, out: &mut Vec<usize>) {
     out.clear();
     if len == 0 {
         return;

@@ -34,21 +34,8 @@ pub struct OutputGuard {
 }
 
 impl OutputGuard {
-    pub fn new(
-        setpoint: Interval,
-        damping_ratio: Interval,
-        stiffness: Interval,
-        rate_limit: f64,
-        initial: Action,
-    ) -> Self {
-        let mut g = OutputGuard {
-            setpoint,
-            damping_ratio,
-            stiffness,
-            rate_limit,
-            last: initial,
-            initialised: false,
-        };
+    pub fn new(setpoint: Interval, damping_ratio: Interval, stiffness: Interval, rate_limit: f64, initial: Action) -> Self {
+        let mut g = OutputGuard { setpoint, damping_ratio, stiffness, rate_limit, last: initial, initialised: false };
         g.last = g.clamp(initial);
         g
     }
@@ -93,17 +80,13 @@ impl OutputGuard {
 
     /// The command that may go out for the proposal `a`.
     pub fn apply(&mut self, a: Action) -> Action {
-        let finite =
-            a.setpoint.is_finite() && a.damping_ratio.is_finite() && a.stiffness.is_finite();
+        let finite = a.setpoint.is_finite() && a.damping_ratio.is_finite() && a.stiffness.is_finite();
         if !finite {
             return self.last;
         }
         let mut out = self.clamp(a);
         let prev = self.last.setpoint;
-        out.setpoint = self.setpoint.clamp(
-            out.setpoint
-                .clamp(prev - self.rate_limit, prev + self.rate_limit),
-        );
+        out.setpoint = self.setpoint.clamp(out.setpoint.clamp(prev - self.rate_limit, prev + self.rate_limit));
         self.last = out;
         self.initialised = true;
         out
@@ -115,51 +98,14 @@ mod tests {
     use super::*;
     #[test]
     fn guard_clamps_rate_limits_and_holds_on_nan() {
-        let a0 = Action {
-            setpoint: 0.5,
-            damping_ratio: 0.7,
-            stiffness: 500.0,
-        };
-        let mut g = OutputGuard::new(
-            Interval::new(0.3, 0.7),
-            Interval::new(0.1, 5.0),
-            Interval::new(500.0, 500.0),
-            0.04,
-            a0,
-        );
-        let out = g.apply(Action {
-            setpoint: 0.9,
-            damping_ratio: 9.0,
-            stiffness: 1e9,
-        });
-        assert_eq!(
-            out,
-            Action {
-                setpoint: 0.54,
-                damping_ratio: 5.0,
-                stiffness: 500.0
-            }
-        );
-        let held = g.apply(Action {
-            setpoint: f64::NAN,
-            damping_ratio: 1.0,
-            stiffness: 500.0,
-        });
+        let a0 = Action { setpoint: 0.5, damping_ratio: 0.7, stiffness: 500.0 };
+        let mut g = OutputGuard::new(Interval::new(0.3, 0.7), Interval::new(0.1, 5.0), Interval::new(500.0, 500.0), 0.04, a0);
+        let out = g.apply(Action { setpoint: 0.9, damping_ratio: 9.0, stiffness: 1e9 });
+        assert_eq!(out, Action { setpoint: 0.54, damping_ratio: 5.0, stiffness: 500.0 });
+        let held = g.apply(Action { setpoint: f64::NAN, damping_ratio: 1.0, stiffness: 500.0 });
         assert_eq!(held, out);
-        assert!(sanitize(
-            Measurement::new(0.0, 0.5, f64::INFINITY),
-            &MeasurementLimits::default()
-        )
-        .is_none());
-        assert!(sanitize(
-            Measurement::new(0.0, 0.5, 1e6),
-            &MeasurementLimits::default()
-        )
-        .is_none());
-        assert!(sanitize(
-            Measurement::new(0.1, 0.5, 10.0),
-            &MeasurementLimits::default()
-        )
-        .is_some());
+        assert!(sanitize(Measurement::new(0.0, 0.5, f64::INFINITY), &MeasurementLimits::default()).is_none());
+        assert!(sanitize(Measurement::new(0.0, 0.5, 1e6), &MeasurementLimits::default()).is_none());
+        assert!(sanitize(Measurement::new(0.1, 0.5, 10.0), &MeasurementLimits::default()).is_some());
     }
 }

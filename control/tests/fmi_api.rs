@@ -28,20 +28,7 @@ unsafe fn new2(name: &str) -> *mut c_void {
 
 unsafe fn new3(name: &str) -> *mut c_void {
     let tok = cstr(&token());
-    fmi3InstantiateCoSimulation(
-        cstr(name).as_ptr(),
-        tok.as_ptr(),
-        null(),
-        0,
-        0,
-        0,
-        0,
-        null(),
-        0,
-        null_mut(),
-        None,
-        null_mut(),
-    )
+    fmi3InstantiateCoSimulation(cstr(name).as_ptr(), tok.as_ptr(), null(), 0, 0, 0, 0, null(), 0, null_mut(), None, null_mut())
 }
 
 /// No weights file and rare training events keep thousands of calls quick.
@@ -75,24 +62,7 @@ fn thousands_of_random_calls_never_crash_and_a_fresh_instance_still_works() {
         unsafe { configure(c, v3) };
         insts.push((c, v3, 0.0));
     }
-    let vrs = [
-        0u32,
-        1,
-        2,
-        3,
-        4,
-        10,
-        11,
-        16,
-        100,
-        101,
-        111,
-        120,
-        121,
-        122,
-        999,
-        u32::MAX,
-    ];
+    let vrs = [0u32, 1, 2, 3, 4, 10, 11, 16, 100, 101, 111, 120, 121, 122, 999, u32::MAX];
     let reals = [0.5, -1.0, f64::NAN, f64::INFINITY, 1e300, 0.0, 0.31, 25.0];
     let mut statuses = [0usize; 5];
     let mut states: Vec<(usize, *mut c_void)> = Vec::new();
@@ -112,16 +82,7 @@ fn thousands_of_random_calls_never_crash_and_a_fresh_instance_still_works() {
             match (op, v3) {
                 (0, false) => fmi2SetReal(c, vrp, 1, &val),
                 (0, true) => fmi3SetFloat64(c, vrp, 1, &val, 1),
-                (1, false) => fmi2GetReal(
-                    c,
-                    vrp,
-                    1,
-                    if null_arrays {
-                        null_mut()
-                    } else {
-                        out.as_mut_ptr()
-                    },
-                ),
+                (1, false) => fmi2GetReal(c, vrp, 1, if null_arrays { null_mut() } else { out.as_mut_ptr() }),
                 (1, true) => fmi3GetFloat64(c, vrp, 1, out.as_mut_ptr(), 1),
                 (2, false) => fmi2GetInteger(c, vrp, 1, iout.as_mut_ptr()),
                 (2, true) => fmi3GetInt32(c, vrp, 1, iout.as_mut_ptr(), 1),
@@ -159,11 +120,7 @@ fn thousands_of_random_calls_never_crash_and_a_fresh_instance_still_works() {
                 }
                 (10, _) => {
                     let mut st: *mut c_void = null_mut();
-                    let s = if v3 {
-                        fmi3GetFMUState(c, &mut st)
-                    } else {
-                        fmi2GetFMUstate(c, &mut st)
-                    };
+                    let s = if v3 { fmi3GetFMUState(c, &mut st) } else { fmi2GetFMUstate(c, &mut st) };
                     if s == 0 {
                         states.push((i, st));
                     }
@@ -184,11 +141,7 @@ fn thousands_of_random_calls_never_crash_and_a_fresh_instance_still_works() {
                 (12, _) if !states.is_empty() => {
                     let k = rng.below(states.len());
                     let (owner, mut st) = states[k];
-                    let s = if v3 {
-                        fmi3FreeFMUState(c, &mut st)
-                    } else {
-                        fmi2FreeFMUstate(c, &mut st)
-                    };
+                    let s = if v3 { fmi3FreeFMUState(c, &mut st) } else { fmi2FreeFMUstate(c, &mut st) };
                     if s == 0 && c == insts[owner].0 {
                         states.swap_remove(k);
                     }
@@ -201,28 +154,14 @@ fn thousands_of_random_calls_never_crash_and_a_fresh_instance_still_works() {
                     fmi2GetString(c, vrp, 1, &mut p)
                 }
                 (14, true) => fmi3GetFloat32(c, vrp, 1, null_mut(), 1),
-                (_, false) => {
-                    fmi2GetDirectionalDerivative(c, null(), 0, null(), 0, null(), null_mut())
-                }
-                (_, true) => fmi3UpdateDiscreteStates(
-                    c,
-                    null_mut(),
-                    null_mut(),
-                    null_mut(),
-                    null_mut(),
-                    null_mut(),
-                    null_mut(),
-                ),
+                (_, false) => fmi2GetDirectionalDerivative(c, null(), 0, null(), 0, null(), null_mut()),
+                (_, true) => fmi3UpdateDiscreteStates(c, null_mut(), null_mut(), null_mut(), null_mut(), null_mut(), null_mut()),
             }
         };
         assert!((0..=3).contains(&s), "op {op} returned {s}");
         statuses[s as usize] += 1;
         if op == 1 && s == 0 && vr == SETPOINT {
-            assert!(
-                out[0].is_finite() && (0.3..=0.7).contains(&out[0]),
-                "setpoint {}",
-                out[0]
-            );
+            assert!(out[0].is_finite() && (0.3..=0.7).contains(&out[0]), "setpoint {}", out[0]);
         }
     }
     // Plenty of both outcomes: the sequence exercised the refusals and real work.
@@ -265,27 +204,10 @@ fn refusals_name_the_problem_and_leave_values_unchanged() {
         assert!(!c.is_null());
         let nan = f64::NAN;
         assert_eq!(fmi3SetFloat64(c, &X, 1, &nan, 1), 3, "NaN input refused");
-        assert_eq!(
-            fmi3SetFloat64(c, &SETPOINT, 1, &0.5, 1),
-            3,
-            "outputs cannot be set"
-        );
+        assert_eq!(fmi3SetFloat64(c, &SETPOINT, 1, &0.5, 1), 3, "outputs cannot be set");
         assert_eq!(fmi3SetFloat64(c, &999, 1, &0.5, 1), 3, "unknown reference");
         assert_eq!(fmi3SetFloat64(c, &X, 1, null(), 1), 3, "NULL values");
-        assert_eq!(
-            fmi3DoStep(
-                c,
-                0.0,
-                0.1,
-                1,
-                null_mut(),
-                null_mut(),
-                null_mut(),
-                null_mut()
-            ),
-            3,
-            "doStep before init"
-        );
+        assert_eq!(fmi3DoStep(c, 0.0, 0.1, 1, null_mut(), null_mut(), null_mut(), null_mut()), 3, "doStep before init");
         // All or nothing: a batch with one bad value sets none.
         let (vrs, vals) = ([1u32, 2], [0.42f64, f64::NAN]);
         assert_eq!(fmi3SetFloat64(c, vrs.as_ptr(), 2, vals.as_ptr(), 2), 3);
@@ -296,31 +218,8 @@ fn refusals_name_the_problem_and_leave_values_unchanged() {
         assert_eq!(x, 0.5, "the refused batch left x at its start value");
         // A wrong token or kind is refused at instantiation.
         let bad = cstr("{nope}");
-        assert!(fmi3InstantiateCoSimulation(
-            cstr("x").as_ptr(),
-            bad.as_ptr(),
-            null(),
-            0,
-            0,
-            0,
-            0,
-            null(),
-            0,
-            null_mut(),
-            None,
-            null_mut()
-        )
-        .is_null());
-        assert!(fmi2Instantiate(
-            cstr("x").as_ptr(),
-            0,
-            cstr(&token()).as_ptr(),
-            null(),
-            null(),
-            0,
-            0
-        )
-        .is_null());
+        assert!(fmi3InstantiateCoSimulation(cstr("x").as_ptr(), bad.as_ptr(), null(), 0, 0, 0, 0, null(), 0, null_mut(), None, null_mut()).is_null());
+        assert!(fmi2Instantiate(cstr("x").as_ptr(), 0, cstr(&token()).as_ptr(), null(), null(), 0, 0).is_null());
         fmi3FreeInstance(c);
     }
 }

@@ -73,30 +73,14 @@ impl Criteria {
             ("effort_impulse_ns", self.effort_impulse_ns, true),
             ("smoothness_rms_jerk", self.smoothness_rms_jerk, true),
             ("motion_peak_velocity", self.motion_peak_velocity, false),
-            (
-                "motion_peak_acceleration",
-                self.motion_peak_acceleration,
-                true,
-            ),
+            ("motion_peak_acceleration", self.motion_peak_acceleration, true),
             ("motion_velocity_ratio", self.motion_velocity_ratio, false),
             ("stability_reversals", self.stability_reversals, true),
             ("stability_overshoot_m", self.stability_overshoot_m, true),
-            (
-                "stability_wall_contacts",
-                self.stability_wall_contacts,
-                true,
-            ),
+            ("stability_wall_contacts", self.stability_wall_contacts, true),
             ("intention_lag_s", self.intention_lag_s, true),
-            (
-                "performance_cycle_time_s",
-                self.performance_cycle_time_s,
-                true,
-            ),
-            (
-                "performance_dwell_error_m",
-                self.performance_dwell_error_m,
-                true,
-            ),
+            ("performance_cycle_time_s", self.performance_cycle_time_s, true),
+            ("performance_dwell_error_m", self.performance_dwell_error_m, true),
             ("naturalness", self.naturalness, false),
         ]
     }
@@ -104,9 +88,7 @@ impl Criteria {
 
 /// Peak of |d/dt v| by central differences.
 fn peak_rate(v: &[f64], dt: f64) -> f64 {
-    v.windows(3)
-        .map(|w| ((w[2] - w[0]) / (2.0 * dt)).abs())
-        .fold(0.0, f64::max)
+    v.windows(3).map(|w| ((w[2] - w[0]) / (2.0 * dt)).abs()).fold(0.0, f64::max)
 }
 
 /// The largest excursion past the intent on arriving at each dwell, in the direction of
@@ -118,10 +100,7 @@ pub fn overshoot(rows: &[TraceRow]) -> f64 {
         if rows[i].dwelling && !rows[i - 1].dwelling {
             // The move that ended here went from rows[start].x_h to rows[i].x_h.
             let dir = (rows[i].x_h - rows[start].x_h).signum();
-            let end = rows[i..]
-                .iter()
-                .position(|r| !r.dwelling)
-                .map_or(rows.len(), |k| i + k);
+            let end = rows[i..].iter().position(|r| !r.dwelling).map_or(rows.len(), |k| i + k);
             for r in &rows[i..end] {
                 worst = worst.max(dir * (r.x - r.x_h));
             }
@@ -182,10 +161,7 @@ pub fn criteria(rows: &[TraceRow], dt: f64, walls: Interval) -> Criteria {
     let xh: Vec<f64> = rows.iter().map(|r| r.x_h).collect();
     let dwell: Vec<bool> = rows.iter().map(|r| r.dwelling).collect();
     let f: Vec<f64> = rows.iter().map(|r| r.f_sensed).collect();
-    let sp_rate: Vec<f64> = rows
-        .windows(2)
-        .map(|w| (w[1].setpoint - w[0].setpoint) / dt)
-        .collect();
+    let sp_rate: Vec<f64> = rows.windows(2).map(|w| (w[1].setpoint - w[0].setpoint) / dt).collect();
     let minutes = (rows.len() as f64 * dt / 60.0).max(1e-9);
     let peak_v = v.iter().fold(0.0f64, |m, a| m.max(a.abs()));
     let peak_intent_v = peak_rate(&xh, dt);
@@ -198,11 +174,7 @@ pub fn criteria(rows: &[TraceRow], dt: f64, walls: Interval) -> Criteria {
         smoothness_rms_jerk: rms_jerk(&x, dt),
         motion_peak_velocity: peak_v,
         motion_peak_acceleration: peak_rate(&v, dt),
-        motion_velocity_ratio: if peak_intent_v > 1e-9 {
-            peak_v / peak_intent_v
-        } else {
-            f64::NAN
-        },
+        motion_velocity_ratio: if peak_intent_v > 1e-9 { peak_v / peak_intent_v } else { f64::NAN },
         stability_reversals: reversals,
         stability_overshoot_m: over,
         stability_wall_contacts: wall_contacts(&x, walls) as f64,
@@ -218,13 +190,7 @@ mod tests {
     use super::*;
 
     fn row(t: f64, x: f64, x_h: f64, dwelling: bool) -> TraceRow {
-        TraceRow {
-            t,
-            x,
-            x_h,
-            dwelling,
-            ..TraceRow::default()
-        }
+        TraceRow { t, x, x_h, dwelling, ..TraceRow::default() }
     }
 
     #[test]
@@ -246,24 +212,12 @@ mod tests {
             })
             .collect();
         let c = criteria(&rows, dt, Interval::new(-1.0, 1.0));
-        assert!(
-            (c.effort_rms_n - 10.0 / 2f64.sqrt()).abs() < 0.01,
-            "{}",
-            c.effort_rms_n
-        );
+        assert!((c.effort_rms_n - 10.0 / 2f64.sqrt()).abs() < 0.01, "{}", c.effort_rms_n);
         // The impulse of |10 sin| over two periods: 4 half-waves of 2 * 10 / w.
-        assert!(
-            (c.effort_impulse_ns - 4.0 * 20.0 / w).abs() < 0.05,
-            "{}",
-            c.effort_impulse_ns
-        );
+        assert!((c.effort_impulse_ns - 4.0 * 20.0 / w).abs() < 0.05, "{}", c.effort_impulse_ns);
         assert!((c.motion_peak_velocity - 0.1 * w).abs() < 1e-4);
         assert!((c.motion_peak_acceleration - 0.1 * w * w).abs() < 1e-3);
-        assert!(
-            (c.motion_velocity_ratio - 1.0).abs() < 1e-3,
-            "{}",
-            c.motion_velocity_ratio
-        );
+        assert!((c.motion_velocity_ratio - 1.0).abs() < 1e-3, "{}", c.motion_velocity_ratio);
         assert_eq!(c.stability_wall_contacts, 0.0);
     }
 
@@ -276,59 +230,28 @@ mod tests {
                 let t = i as f64 * dt;
                 let f = if t >= 1.0 && t < 2.0 { 10.0 } else { 0.0 };
                 let sp = ((t - 1.3).clamp(0.0, 1.0)) * 0.1;
-                TraceRow {
-                    t,
-                    f_sensed: f,
-                    setpoint: sp,
-                    ..TraceRow::default()
-                }
+                TraceRow { t, f_sensed: f, setpoint: sp, ..TraceRow::default() }
             })
             .collect();
         let c = criteria(&rows, dt, Interval::new(-1.0, 1.0));
-        assert!(
-            (c.intention_lag_s - 0.3).abs() < 0.011,
-            "{}",
-            c.intention_lag_s
-        );
+        assert!((c.intention_lag_s - 0.3).abs() < 0.011, "{}", c.intention_lag_s);
         // Move up 0.1 m, then dwell while ringing: 1 cm overshoot, 4 reversals at 2 Hz.
         let mut rows = Vec::new();
         for i in 0..100 {
-            rows.push(row(
-                i as f64 * dt,
-                0.001 * i as f64,
-                0.001 * i as f64,
-                false,
-            ));
+            rows.push(row(i as f64 * dt, 0.001 * i as f64, 0.001 * i as f64, false));
         }
         for i in 0..200 {
             let t = 1.0 + i as f64 * dt;
-            let ring = 0.01
-                * (-(t - 1.0) / 0.5).exp()
-                * (std::f64::consts::TAU * 2.0 * (t - 1.0) + std::f64::consts::FRAC_PI_2).sin();
+            let ring = 0.01 * (-(t - 1.0) / 0.5).exp() * (std::f64::consts::TAU * 2.0 * (t - 1.0) + std::f64::consts::FRAC_PI_2).sin();
             let mut r = row(t, 0.1 + ring, 0.1, true);
-            r.xdot = -0.01
-                * std::f64::consts::TAU
-                * 2.0
-                * (-(t - 1.0) / 0.5).exp()
-                * (std::f64::consts::TAU * 2.0 * (t - 1.0)).sin();
+            r.xdot = -0.01 * std::f64::consts::TAU * 2.0 * (-(t - 1.0) / 0.5).exp() * (std::f64::consts::TAU * 2.0 * (t - 1.0)).sin();
             rows.push(r);
         }
         let c = criteria(&rows, dt, Interval::new(0.0, 0.1005));
-        assert!(
-            (c.stability_overshoot_m - 0.01).abs() < 1e-9,
-            "{}",
-            c.stability_overshoot_m
-        );
-        assert_eq!(
-            c.stability_reversals, 5.0,
-            "velocity reversals above 5 mm/s"
-        );
+        assert!((c.stability_overshoot_m - 0.01).abs() < 1e-9, "{}", c.stability_overshoot_m);
+        assert_eq!(c.stability_reversals, 5.0, "velocity reversals above 5 mm/s");
         // It touched the upper wall (within 1 mm of 0.1005) at each ring peak: 3 entries above 0.0995.
-        assert!(
-            c.stability_wall_contacts >= 2.0,
-            "{}",
-            c.stability_wall_contacts
-        );
+        assert!(c.stability_wall_contacts >= 2.0, "{}", c.stability_wall_contacts);
         assert!(c.performance_cycle_time_s.is_nan(), "one motion is not ten");
         assert!(c.naturalness < 0.5);
     }
@@ -344,11 +267,7 @@ mod tests {
                 row(i as f64 * dt, if late { 0.05 } else { 0.0 }, 0.0, dwelling)
             })
             .collect();
-        assert!(
-            (motions_done_at(&rows, 10) - 38.5).abs() < 1e-9,
-            "{}",
-            motions_done_at(&rows, 10)
-        );
+        assert!((motions_done_at(&rows, 10) - 38.5).abs() < 1e-9, "{}", motions_done_at(&rows, 10));
         // A robot that never arrives has done nothing.
         let away: Vec<TraceRow> = rows.iter().map(|r| TraceRow { x: 0.05, ..*r }).collect();
         assert!(motions_done_at(&away, 1).is_nan());

@@ -62,16 +62,7 @@ pub struct Subject {
 impl Default for Subject {
     /// The defaults: K_h 400 N/m, D_h 25 N s/m, M_h 1.5 kg.
     fn default() -> Self {
-        Subject {
-            stiffness: 400.0,
-            damping: 25.0,
-            mass: 1.5,
-            reaction_delay: 0.12,
-            intrinsic_share: 0.0,
-            fatigue_per_min: 0.01,
-            tempo: 1.0,
-            dwell_scale: 1.0,
-        }
+        Subject { stiffness: 400.0, damping: 25.0, mass: 1.5, reaction_delay: 0.12, intrinsic_share: 0.0, fatigue_per_min: 0.01, tempo: 1.0, dwell_scale: 1.0 }
     }
 }
 
@@ -118,12 +109,7 @@ pub struct Waypoint {
 
 impl Waypoint {
     pub fn new(position: [f64; 3], move_time: f64, dwell: f64) -> Self {
-        Waypoint {
-            position,
-            move_time,
-            dwell,
-            via: None,
-        }
+        Waypoint { position, move_time, dwell, via: None }
     }
 }
 
@@ -167,14 +153,7 @@ impl IntentPath {
         for w in waypoints {
             let mv = (w.move_time * subject.tempo).max(1e-3);
             let dw = (w.dwell * subject.dwell_scale).max(0.0);
-            segments.push(Segment {
-                from,
-                to: w.position,
-                start: t,
-                move_end: t + mv,
-                end: t + mv + dw,
-                via: w.via.clone(),
-            });
+            segments.push(Segment { from, to: w.position, start: t, move_end: t + mv, end: t + mv + dw, via: w.via.clone() });
             t += mv + dw;
             from = w.position;
         }
@@ -189,13 +168,7 @@ impl IntentPath {
     pub fn at(&self, t: f64) -> Intent {
         let n = self.segments.len();
         if n == 0 {
-            return Intent {
-                position: [0.0; 3],
-                velocity: [0.0; 3],
-                dwelling: true,
-                segment: 0,
-                following: false,
-            };
+            return Intent { position: [0.0; 3], velocity: [0.0; 3], dwelling: true, segment: 0, following: false };
         }
         let d = self.duration();
         let (pass, local) = if self.repeat && d > 0.0 && t >= d {
@@ -204,31 +177,17 @@ impl IntentPath {
         } else {
             (0, t)
         };
-        let idx = self
-            .segments
-            .iter()
-            .position(|s| local < s.end)
-            .unwrap_or(n - 1);
+        let idx = self.segments.iter().position(|s| local < s.end).unwrap_or(n - 1);
         let s = &self.segments[idx];
         let seg_no = pass * n + idx;
         if local >= s.move_end || (local >= s.end && idx == n - 1) {
             // After the last segment of a non-repeating path the hand stays.
             let end_path = !self.repeat && t >= d;
-            let to = if end_path {
-                self.segments[n - 1].to
-            } else {
-                s.to
-            };
+            let to = if end_path { self.segments[n - 1].to } else { s.to };
             // The dwell after a path move still follows it (the nozzle catches up to the
             // seam's end with the trigger pulled).
             let following = s.via.is_some() && local < s.end;
-            return Intent {
-                position: to,
-                velocity: [0.0; 3],
-                dwelling: true,
-                segment: seg_no,
-                following,
-            };
+            return Intent { position: to, velocity: [0.0; 3], dwelling: true, segment: seg_no, following };
         }
         let tm = s.move_end - s.start;
         let (p, dp) = minimum_jerk((local - s.start) / tm);
@@ -237,13 +196,7 @@ impl IntentPath {
             let (position, tangent) = via.at(p * len);
             let speed = len * dp / tm;
             let velocity = tangent.map(|u| u * speed);
-            return Intent {
-                position,
-                velocity,
-                dwelling: false,
-                segment: seg_no,
-                following: true,
-            };
+            return Intent { position, velocity, dwelling: false, segment: seg_no, following: true };
         }
         let mut position = [0.0; 3];
         let mut velocity = [0.0; 3];
@@ -251,13 +204,7 @@ impl IntentPath {
             position[i] = s.from[i] + (s.to[i] - s.from[i]) * p;
             velocity[i] = (s.to[i] - s.from[i]) * dp / tm;
         }
-        Intent {
-            position,
-            velocity,
-            dwelling: false,
-            segment: seg_no,
-            following: false,
-        }
+        Intent { position, velocity, dwelling: false, segment: seg_no, following: false }
     }
 }
 
@@ -331,10 +278,7 @@ impl ScriptedHuman {
         let mut f = [0.0; 3];
         let s = self.subject.intrinsic_share;
         for i in 0..3 {
-            let (x_felt, v_felt) = (
-                (1.0 - s) * xs[i] + s * x[i],
-                (1.0 - s) * vs[i] + s * xdot[i],
-            );
+            let (x_felt, v_felt) = ((1.0 - s) * xs[i] + s * x[i], (1.0 - s) * vs[i] + s * xdot[i]);
             f[i] = k * (intent.position[i] + o[i] - x_felt) + d * (intent.velocity[i] - v_felt);
         }
         let limited = limit_norm(f, self.max_force);
@@ -351,16 +295,9 @@ impl ScriptedHuman {
                 // Moving: the cross-track error is corrected, the along-track part of the
                 // offset decays (the lag behind a moving intent is the person's timing).
                 let u = intent.velocity.map(|v| v / speed);
-                let (e_along, o_along) = (
-                    (0..3).map(|i| e[i] * u[i]).sum::<f64>(),
-                    (0..3).map(|i| o[i] * u[i]).sum::<f64>(),
-                );
+                let (e_along, o_along) = ((0..3).map(|i| e[i] * u[i]).sum::<f64>(), (0..3).map(|i| o[i] * u[i]).sum::<f64>());
                 for i in 0..3 {
-                    let cross = if saturated {
-                        0.0
-                    } else {
-                        e[i] - e_along * u[i]
-                    };
+                    let cross = if saturated { 0.0 } else { e[i] - e_along * u[i] };
                     self.aim_offset[i] += a * (cross - o_along * u[i]);
                 }
             }
@@ -392,10 +329,7 @@ mod tests {
 
     #[test]
     fn path_moves_dwells_and_repeats() {
-        let wp = [
-            Waypoint::new([0.0, 0.0, 1.0], 2.0, 1.0),
-            Waypoint::new([0.0, 0.0, 0.0], 2.0, 1.0),
-        ];
+        let wp = [Waypoint::new([0.0, 0.0, 1.0], 2.0, 1.0), Waypoint::new([0.0, 0.0, 0.0], 2.0, 1.0)];
         let p = IntentPath::new([0.0; 3], &wp, &Subject::default(), true);
         assert_eq!(p.duration(), 6.0);
         let mid = p.at(1.0);
@@ -409,25 +343,13 @@ mod tests {
 
     #[test]
     fn a_via_move_follows_the_path_by_arc_length() {
-        let via =
-            Arc::new(Polyline::new(vec![[0.0; 3], [1.0, 0.0, 0.0], [1.0, 1.0, 0.0]]).unwrap());
-        let wp = [Waypoint {
-            position: [1.0, 1.0, 0.0],
-            move_time: 4.0,
-            dwell: 1.0,
-            via: Some(via),
-        }];
-        let s = Subject {
-            tempo: 1.0,
-            dwell_scale: 1.0,
-            ..Subject::default()
-        };
+        let via = Arc::new(Polyline::new(vec![[0.0; 3], [1.0, 0.0, 0.0], [1.0, 1.0, 0.0]]).unwrap());
+        let wp = [Waypoint { position: [1.0, 1.0, 0.0], move_time: 4.0, dwell: 1.0, via: Some(via) }];
+        let s = Subject { tempo: 1.0, dwell_scale: 1.0, ..Subject::default() };
         let p = IntentPath::new([0.0; 3], &wp, &s, false);
         let mid = p.at(2.0);
         // Half the arc length at half time: the corner, moving along +y then.
-        assert!(
-            (mid.position[0] - 1.0).abs() < 1e-9 && mid.position[1].abs() < 1e-9 && mid.following
-        );
+        assert!((mid.position[0] - 1.0).abs() < 1e-9 && mid.position[1].abs() < 1e-9 && mid.following);
         assert!((mid.velocity[0].hypot(mid.velocity[1]) - 2.0 * 1.875 / 4.0).abs() < 1e-9);
         let q = p.at(3.0);
         assert!((q.position[0] - 1.0).abs() < 1e-12 && q.position[1] > 0.0 && q.velocity[0] == 0.0);
@@ -438,11 +360,7 @@ mod tests {
 
     #[test]
     fn delayed_spring_damper_force() {
-        let s = Subject {
-            reaction_delay: 0.01,
-            fatigue_per_min: 0.0,
-            ..Subject::default()
-        };
+        let s = Subject { reaction_delay: 0.01, fatigue_per_min: 0.0, ..Subject::default() };
         let wp = [Waypoint::new([0.0, 0.0, 0.1], 1e-3, 100.0)];
         let mut h = ScriptedHuman::new(s, IntentPath::new([0.0; 3], &wp, &s, false), 1e-3);
         let mut f = [0.0; 3];
@@ -466,12 +384,7 @@ mod tests {
 
     #[test]
     fn the_intrinsic_share_acts_at_once_and_the_rest_after_the_delay() {
-        let s = Subject {
-            reaction_delay: 0.01,
-            fatigue_per_min: 0.0,
-            intrinsic_share: 0.6,
-            ..Subject::default()
-        };
+        let s = Subject { reaction_delay: 0.01, fatigue_per_min: 0.0, intrinsic_share: 0.6, ..Subject::default() };
         let wp = [Waypoint::new([0.0, 0.0, 0.1], 1e-3, 100.0)];
         let mut h = ScriptedHuman::new(s, IntentPath::new([0.0; 3], &wp, &s, false), 1e-3);
         for _ in 0..20 {
@@ -492,11 +405,7 @@ mod tests {
 
     #[test]
     fn the_aim_pushes_a_robot_that_stops_short_on_to_the_target() {
-        let s = Subject {
-            reaction_delay: 0.0,
-            fatigue_per_min: 0.0,
-            ..Subject::default()
-        };
+        let s = Subject { reaction_delay: 0.0, fatigue_per_min: 0.0, ..Subject::default() };
         let wp = [Waypoint::new([0.0, 0.0, 0.1], 1e-3, 100.0)];
         let path = IntentPath::new([0.0; 3], &wp, &s, false);
         // A robot spring of 400 N/m at z = 0 against the human: it stops halfway without aim.
@@ -512,19 +421,13 @@ mod tests {
         };
         let (z0, o0) = settle(None);
         assert!((z0 - 0.05).abs() < 1e-6 && o0 == 0.0, "{z0}");
-        let (z1, o1) = settle(Some(Aim {
-            time: 0.5,
-            max_offset: 0.2,
-        }));
+        let (z1, o1) = settle(Some(Aim { time: 0.5, max_offset: 0.2 }));
         assert!((z1 - 0.1).abs() < 1e-3, "aimed hand at {z1}");
         assert!((o1 - 0.1).abs() < 2e-3, "offset {o1}");
         // While the intent moves along z, a sideways error is corrected, the lag is not.
         let wp = [Waypoint::new([0.0, 0.0, 1.0], 100.0, 0.0)];
         let mut h = ScriptedHuman::new(s, IntentPath::new([0.0; 3], &wp, &s, false), 1e-3);
-        h.aim = Some(Aim {
-            time: 0.5,
-            max_offset: 0.2,
-        });
+        h.aim = Some(Aim { time: 0.5, max_offset: 0.2 });
         for k in 0..3000 {
             let t = 40.0 + k as f64 * 1e-3;
             let z = h.path.at(t).position[2] - 0.01;
@@ -534,10 +437,7 @@ mod tests {
         // (the test robot does not respond: the sideways offset keeps growing, 5 mm / 0.5 s)
         assert!((o[0] + 0.03).abs() < 1e-3 && o[2].abs() < 1e-3, "{o:?}");
         // Capped: a 3 cm offset leaves the hand at (0.1 + 0.03) / 2.
-        let (z2, _) = settle(Some(Aim {
-            time: 0.5,
-            max_offset: 0.03,
-        }));
+        let (z2, _) = settle(Some(Aim { time: 0.5, max_offset: 0.03 }));
         assert!((z2 - 0.065).abs() < 1e-3, "{z2}");
     }
 }

@@ -14,9 +14,7 @@
 use std::time::Instant;
 
 use qlmpvic_control::impedance::axis_acceleration;
-use qlmpvic_control::{
-    Action, ControllerStats, HighLevelController, Interval, Measurement, QlmpcConfig,
-};
+use qlmpvic_control::{Action, ControllerStats, HighLevelController, Interval, Measurement, QlmpcConfig};
 
 use crate::human::{IntentPath, ScriptedHuman, Subject, Waypoint};
 use crate::metrics::{compute, Metrics, TraceRow};
@@ -45,32 +43,20 @@ impl LabScene {
             waypoints.push(Waypoint::new([0.0, 0.0, hi], 2.5, 1.5));
             waypoints.push(Waypoint::new([0.0, 0.0, lo], 2.5, 1.5));
         }
-        LabScene {
-            name: "lift".into(),
-            walls,
-            start: lo,
-            waypoints,
-        }
+        LabScene { name: "lift".into(), walls, start: lo, waypoints }
     }
 
     pub fn by_name(name: &str) -> Result<Self, String> {
         match name {
             "lift" => Ok(Self::lift()),
-            other => Err(format!(
-                "unknown lab scene '{other}' (known: {})",
-                Self::NAMES.join(", ")
-            )),
+            other => Err(format!("unknown lab scene '{other}' (known: {})", Self::NAMES.join(", "))),
         }
     }
 
     /// The controller configuration for this scene: the paper's defaults with the
     /// setpoint bounded by the walls.
     pub fn controller_config(&self, seed: u64) -> QlmpcConfig {
-        QlmpcConfig {
-            setpoint_bounds: self.walls,
-            seed,
-            ..QlmpcConfig::default()
-        }
+        QlmpcConfig { setpoint_bounds: self.walls, seed, ..QlmpcConfig::default() }
     }
 }
 
@@ -118,12 +104,7 @@ pub struct RunOutput {
 }
 
 /// Runs `controller` on the lab plant; `progress` gets the simulated time now and then.
-pub fn simulate(
-    scene: &LabScene,
-    opts: &LabOptions,
-    controller: &mut dyn HighLevelController,
-    progress: &mut dyn FnMut(f64),
-) -> RunOutput {
+pub fn simulate(scene: &LabScene, opts: &LabOptions, controller: &mut dyn HighLevelController, progress: &mut dyn FnMut(f64)) -> RunOutput {
     let wall0 = Instant::now();
     controller.begin_episode();
     let subject = Subject::sample(&opts.subject, opts.seed);
@@ -131,11 +112,7 @@ pub fn simulate(
     let mut human = ScriptedHuman::new(subject, path, opts.dt);
     let mut sensor = ForceSensor::new(opts.sensor, opts.seed);
     let imp = qlmpvic_control::AxisImpedance::default();
-    let mut u = Action {
-        setpoint: scene.start,
-        damping_ratio: imp.damping_ratio,
-        stiffness: imp.stiffness,
-    };
+    let mut u = Action { setpoint: scene.start, damping_ratio: imp.damping_ratio, stiffness: imp.stiffness };
     let (mut x, mut xdot, mut acc) = (scene.start, 0.0, 0.0);
     let steps = (opts.seconds / opts.dt).round() as u64;
     let wall_damping = 2.0 * (opts.wall_stiffness * imp.mass).sqrt();
@@ -157,21 +134,8 @@ pub fn simulate(
         } else {
             0.0
         };
-        let f_wall = if pen != 0.0 {
-            -opts.wall_stiffness * pen - wall_damping * xdot
-        } else {
-            0.0
-        };
-        acc = axis_acceleration(
-            imp.mass,
-            u.stiffness,
-            u.damping_ratio,
-            x,
-            xdot,
-            u.setpoint,
-            0.0,
-            f_s + f_wall,
-        );
+        let f_wall = if pen != 0.0 { -opts.wall_stiffness * pen - wall_damping * xdot } else { 0.0 };
+        acc = axis_acceleration(imp.mass, u.stiffness, u.damping_ratio, x, xdot, u.setpoint, 0.0, f_s + f_wall);
         xdot += acc * opts.dt;
         x += xdot * opts.dt;
         if k % opts.trace_every as u64 == 0 {
@@ -193,14 +157,7 @@ pub fn simulate(
         }
     }
     let metrics = compute(&trace, opts.dt * opts.trace_every as f64, scene.walls);
-    RunOutput {
-        trace,
-        metrics,
-        stats: controller.stats(),
-        subject,
-        sim_seconds: steps as f64 * opts.dt,
-        wall_seconds: wall0.elapsed().as_secs_f64(),
-    }
+    RunOutput { trace, metrics, stats: controller.stats(), subject, sim_seconds: steps as f64 * opts.dt, wall_seconds: wall0.elapsed().as_secs_f64() }
 }
 
 #[cfg(test)]
@@ -211,26 +168,14 @@ mod tests {
     #[test]
     fn fixed_impedance_follows_the_human_between_the_walls() {
         let scene = LabScene::lift();
-        let opts = LabOptions {
-            seconds: 20.0,
-            ..LabOptions::default()
-        };
+        let opts = LabOptions { seconds: 20.0, ..LabOptions::default() };
         let mut c = FixedImpedance::new(scene.controller_config(0));
         let out = simulate(&scene, &opts, &mut c, &mut |_| {});
         // The robot reaches the top: within 3 cm of the upper target at the end of the first dwell.
-        let top = out
-            .trace
-            .iter()
-            .filter(|r| r.t > 3.5 && r.t < 4.0)
-            .map(|r| r.x)
-            .fold(0.0, f64::max);
+        let top = out.trace.iter().filter(|r| r.t > 3.5 && r.t < 4.0).map(|r| r.x).fold(0.0, f64::max);
         assert!(top > 0.65, "top {top}");
         assert!(out.metrics.max_wall_violation_m < 0.005);
-        assert!(
-            out.metrics.rms_force_n > 5.0 && out.metrics.rms_force_n < 80.0,
-            "{}",
-            out.metrics.rms_force_n
-        );
+        assert!(out.metrics.rms_force_n > 5.0 && out.metrics.rms_force_n < 80.0, "{}", out.metrics.rms_force_n);
         assert_eq!(out.stats.control_steps, 120);
     }
 }

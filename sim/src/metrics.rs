@@ -60,9 +60,7 @@ pub fn rms_jerk(x: &[f64], dt: f64) -> f64 {
     if x.len() < 4 {
         return 0.0;
     }
-    rms(x
-        .windows(4)
-        .map(|w| (w[3] - 3.0 * w[2] + 3.0 * w[1] - w[0]) / (dt * dt * dt)))
+    rms(x.windows(4).map(|w| (w[3] - 3.0 * w[2] + 3.0 * w[1] - w[0]) / (dt * dt * dt)))
 }
 
 /// Sign changes of `v` among samples where `mask` holds, a sign being defined only
@@ -106,10 +104,7 @@ pub fn xcorr_lag(reference: &[f64], response: &[f64], dt: f64, max_lag: f64) -> 
     let mut best = (f64::NEG_INFINITY, 0);
     for k in 0..=max_k {
         let m = n - k;
-        let c: f64 = (0..m)
-            .map(|i| (reference[i] - mr) * (response[i + k] - ms))
-            .sum::<f64>()
-            / m as f64;
+        let c: f64 = (0..m).map(|i| (reference[i] - mr) * (response[i + k] - ms)).sum::<f64>() / m as f64;
         if c > best.0 {
             best = (c, k);
         }
@@ -130,10 +125,7 @@ pub fn compute(rows: &[TraceRow], dt: f64, walls: Interval) -> Metrics {
         mean_abs_force_n: rows.iter().map(|r| r.f_h.abs()).sum::<f64>() / n,
         peak_force_n: rows.iter().map(|r| r.f_h.abs()).fold(0.0, f64::max),
         rms_jerk_m_s3: rms_jerk(&xs, dt),
-        max_wall_violation_m: xs
-            .iter()
-            .map(|&x| (x - walls.hi).max(walls.lo - x).max(0.0))
-            .fold(0.0, f64::max),
+        max_wall_violation_m: xs.iter().map(|&x| (x - walls.hi).max(walls.lo - x).max(0.0)).fold(0.0, f64::max),
         setpoint_lag_s: xcorr_lag(&xh, &sp, dt, 2.0),
         oscillations: sign_changes(&vs, &mask, OSCILLATION_SPEED),
     }
@@ -157,17 +149,12 @@ mod tests {
         let sine: Vec<f64> = t.iter().map(|&t| 2.0 * (w * t).sin()).collect();
         assert!((rms(sine.iter().copied()) - 2f64.sqrt()).abs() < 1e-3);
         let jerk = rms_jerk(&sine, dt);
-        assert!(
-            (jerk - 2.0 * w.powi(3) / 2f64.sqrt()).abs() / jerk < 0.01,
-            "{jerk}"
-        );
+        assert!((jerk - 2.0 * w.powi(3) / 2f64.sqrt()).abs() / jerk < 0.01, "{jerk}");
         // A delayed copy is found at its delay.
         let delayed: Vec<f64> = t.iter().map(|&t| 2.0 * (w * (t - 0.37)).sin()).collect();
         assert!((xcorr_lag(&sine, &delayed, dt, 1.5) - 0.37).abs() < 1e-9);
         // 3 full periods of a 10 mm/s oscillation: + - + - + -, 5 changes; under 5 mm/s: none.
-        let osc: Vec<f64> = (0..300)
-            .map(|i| 0.01 * (std::f64::consts::TAU * i as f64 / 100.0).sin())
-            .collect();
+        let osc: Vec<f64> = (0..300).map(|i| 0.01 * (std::f64::consts::TAU * i as f64 / 100.0).sin()).collect();
         let on = vec![true; 300];
         assert_eq!(sign_changes(&osc, &on, OSCILLATION_SPEED), 5);
         let small: Vec<f64> = osc.iter().map(|v| v * 0.4).collect();

@@ -65,10 +65,7 @@ impl Polyline {
         let len = self.cum[i + 1] - self.cum[i];
         let u = (s - self.cum[i]) / len;
         let d = sub(b, a);
-        (
-            [a[0] + d[0] * u, a[1] + d[1] * u, a[2] + d[2] * u],
-            [d[0] / len, d[1] / len, d[2] / len],
-        )
+        ([a[0] + d[0] * u, a[1] + d[1] * u, a[2] + d[2] * u], [d[0] / len, d[1] / len, d[2] / len])
     }
 
     /// Distance from `p` to the nearest point of the path, and that point's arc length.
@@ -90,15 +87,8 @@ impl Polyline {
 
     /// The same path moved by `offset`.
     pub fn shifted(&self, offset: [f64; 3]) -> Polyline {
-        let points = self
-            .points
-            .iter()
-            .map(|p| [p[0] + offset[0], p[1] + offset[1], p[2] + offset[2]])
-            .collect();
-        Polyline {
-            points,
-            cum: self.cum.clone(),
-        }
+        let points = self.points.iter().map(|p| [p[0] + offset[0], p[1] + offset[1], p[2] + offset[2]]).collect();
+        Polyline { points, cum: self.cum.clone() }
     }
 }
 
@@ -108,13 +98,7 @@ mod tests {
 
     #[test]
     fn arc_length_points_and_nearest() {
-        let p = Polyline::new(vec![
-            [0.0; 3],
-            [1.0, 0.0, 0.0],
-            [1.0, 0.0, 0.0],
-            [1.0, 2.0, 0.0],
-        ])
-        .unwrap();
+        let p = Polyline::new(vec![[0.0; 3], [1.0, 0.0, 0.0], [1.0, 0.0, 0.0], [1.0, 2.0, 0.0]]).unwrap();
         assert_eq!(p.points().len(), 3);
         assert_eq!(p.length(), 3.0);
         let (q, t) = p.at(2.0);
@@ -122,10 +106,7 @@ mod tests {
         assert_eq!(p.at(-1.0).0, [0.0; 3]);
         assert_eq!(p.at(9.0).0, [1.0, 2.0, 0.0]);
         let (d, s) = p.nearest([1.5, 1.0, 0.0]);
-        assert!(
-            (d - 0.5).abs() < 1e-12 && (s - 2.0).abs() < 1e-12,
-            "{d} {s}"
-        );
+        assert!((d - 0.5).abs() < 1e-12 && (s - 2.0).abs() < 1e-12, "{d} {s}");
         assert!(Polyline::new(vec![[0.0; 3], [0.0; 3]]).is_err());
         assert_eq!(p.shifted([0.0, 0.0, 1.0]).at(2.0).0, [1.0, 1.0, 1.0]);
     }

@@ -19,11 +19,7 @@ pub struct SensorSpec {
 
 impl Default for SensorSpec {
     fn default() -> Self {
-        SensorSpec {
-            noise_std: 0.3,
-            cutoff_hz: 30.0,
-            deadband: 2.0,
-        }
+        SensorSpec { noise_std: 0.3, cutoff_hz: 30.0, deadband: 2.0 }
     }
 }
 
@@ -42,11 +38,7 @@ pub fn deadband(f: f64, band: f64) -> f64 {
 
 impl ForceSensor {
     pub fn new(spec: SensorSpec, seed: u64) -> Self {
-        ForceSensor {
-            spec,
-            filtered: 0.0,
-            rng: Rng::new(seed ^ 0x5345_4E53),
-        }
+        ForceSensor { spec, filtered: 0.0, rng: Rng::new(seed ^ 0x5345_4E53) }
     }
 
     /// One sample of the true force `f`, `dt` after the previous one.

@@ -115,43 +115,22 @@ impl Plant {
         match self {
             Plant::Lab(s) => vec![kind.build(s.controller_config(seed))],
             Plant::Panda(_, s) => {
-                let base = QlmpcConfig {
-                    diagnostics: false,
-                    ..QlmpcConfig::default()
-                };
-                s.axis_configs(&base, seed)
-                    .unwrap_or_default()
-                    .into_iter()
-                    .map(|cfg| kind.build(cfg))
-                    .collect()
+                let base = QlmpcConfig { diagnostics: false, ..QlmpcConfig::default() };
+                s.axis_configs(&base, seed).unwrap_or_default().into_iter().map(|cfg| kind.build(cfg)).collect()
             }
         }
     }
 
     /// Pre-training then the measured run of one subject; the trace of the measured run.
-    fn run(
-        &self,
-        kind: ControllerKind,
-        subject_seed: u64,
-        pretrain: f64,
-        seconds: f64,
-    ) -> Result<(Vec<TraceRow>, Subject, f64), String> {
+    fn run(&self, kind: ControllerKind, subject_seed: u64, pretrain: f64, seconds: f64) -> Result<(Vec<TraceRow>, Subject, f64), String> {
         let mut c = self.controllers(kind, subject_seed);
         match self {
             Plant::Lab(scene) => {
                 if pretrain > 0.0 {
-                    let o = LabOptions {
-                        seconds: pretrain,
-                        seed: subject_seed.wrapping_add(7919),
-                        ..LabOptions::default()
-                    };
+                    let o = LabOptions { seconds: pretrain, seed: subject_seed.wrapping_add(7919), ..LabOptions::default() };
                     lab::simulate(scene, &o, c[0].as_mut(), &mut |_| {});
                 }
-                let o = LabOptions {
-                    seconds,
-                    seed: subject_seed,
-                    ..LabOptions::default()
-                };
+                let o = LabOptions { seconds, seed: subject_seed, ..LabOptions::default() };
                 let out = lab::simulate(scene, &o, c[0].as_mut(), &mut |_| {});
                 Ok((out.trace, out.subject, o.dt * o.trace_every as f64))
             }
@@ -164,15 +143,9 @@ impl Plant {
                         repeat_task: true,
                         ..PandaOptions::default()
                     };
-                    simulate(assets, scene, &o, &mut c, &mut |_| {})
-                        .map_err(|e| format!("pre-training: {e}"))?;
+                    simulate(assets, scene, &o, &mut c, &mut |_| {}).map_err(|e| format!("pre-training: {e}"))?;
                 }
-                let o = PandaOptions {
-                    seconds,
-                    seed: subject_seed,
-                    subject: self.subject(),
-                    ..PandaOptions::default()
-                };
+                let o = PandaOptions { seconds, seed: subject_seed, subject: self.subject(), ..PandaOptions::default() };
                 let out = simulate(assets, scene, &o, &mut c, &mut |_| {})?;
                 Ok((out.trace, out.subject, o.dt * o.trace_every as f64))
             }
@@ -188,16 +161,8 @@ pub fn subject_seed(seed: u64, s: usize) -> u64 {
 /// `f(k)` for every k in 0..n on `jobs` threads (default: one per core), each taking the
 /// next k as it is free; the results in the order of k, whatever the threads did. A
 /// progress bar labelled `what` counts them.
-pub fn parallel_map<T: Send>(
-    n: usize,
-    jobs: Option<u32>,
-    what: &str,
-    f: impl Fn(usize) -> T + Sync,
-) -> Vec<T> {
-    let threads = jobs
-        .map(|j| j as usize)
-        .unwrap_or_else(|| std::thread::available_parallelism().map_or(2, |p| p.get()))
-        .clamp(1, n.max(1));
+pub fn parallel_map<T: Send>(n: usize, jobs: Option<u32>, what: &str, f: impl Fn(usize) -> T + Sync) -> Vec<T> {
+    let threads = jobs.map(|j| j as usize).unwrap_or_else(|| std::thread::available_parallelism().map_or(2, |p| p.get())).clamp(1, n.max(1));
     // progress_bar hides totals of a second or less: size it as two units, then count.
     let bar = progress_bar(2.0 * n as f64);
     bar.set_length(n as u64);
@@ -218,11 +183,7 @@ pub fn parallel_map<T: Send>(
         }
     });
     bar.finish_and_clear();
-    out.into_inner()
-        .expect("results")
-        .into_iter()
-        .map(|r| r.expect("every job ran"))
-        .collect()
+    out.into_inner().expect("results").into_iter().map(|r| r.expect("every job ran")).collect()
 }
 
 pub fn compare(a: CompareArgs) -> Result<(), CliError> {
@@ -230,27 +191,18 @@ pub fn compare(a: CompareArgs) -> Result<(), CliError> {
         return training::training(&a);
     }
     let plant = match a.plant.as_str() {
-        "lab" => Plant::Lab(
-            LabScene::by_name(&a.scene).map_err(|e| CliError::usage(format!("--scene: {e}")))?,
-        ),
+        "lab" => Plant::Lab(LabScene::by_name(&a.scene).map_err(|e| CliError::usage(format!("--scene: {e}")))?),
         "panda" => {
             let assets = assets_dir(a.assets.as_deref())?;
-            let scene = PandaScene::load(&assets, &a.scene)
-                .map_err(|e| CliError::usage(format!("--scene: {e}")))?;
+            let scene = PandaScene::load(&assets, &a.scene).map_err(|e| CliError::usage(format!("--scene: {e}")))?;
             Plant::Panda(assets, scene)
         }
-        other => {
-            return Err(CliError::usage(format!(
-                "--plant: unknown plant '{other}' (lab, panda)"
-            )))
-        }
+        other => return Err(CliError::usage(format!("--plant: unknown plant '{other}' (lab, panda)"))),
     };
     ensure_dir(&a.out)?;
     let n = a.subjects as usize;
     // Every (subject, controller) pair, in a seeded random order.
-    let mut jobs: Vec<(usize, usize)> = (0..n)
-        .flat_map(|s| (0..CONTROLLERS.len()).map(move |c| (s, c)))
-        .collect();
+    let mut jobs: Vec<(usize, usize)> = (0..n).flat_map(|s| (0..CONTROLLERS.len()).map(move |c| (s, c))).collect();
     let mut rng = Rng::new(a.seed ^ 0x5eed);
     for i in (1..jobs.len()).rev() {
         let j = (rng.uniform() * (i + 1) as f64) as usize;
@@ -262,14 +214,7 @@ pub fn compare(a: CompareArgs) -> Result<(), CliError> {
         let kind = ControllerKind::parse(CONTROLLERS[c]).expect("known controller");
         let seed = subject_seed(a.seed, s);
         match plant.run(kind, seed, a.pretrain_seconds, a.seconds) {
-            Ok((trace, params, dt)) => RunResult {
-                subject: s,
-                controller: c,
-                criteria: criteria(&trace, dt, walls),
-                params,
-                trace,
-                stopped: None,
-            },
+            Ok((trace, params, dt)) => RunResult { subject: s, controller: c, criteria: criteria(&trace, dt, walls), params, trace, stopped: None },
             Err(e) => RunResult {
                 subject: s,
                 controller: c,
@@ -283,38 +228,21 @@ pub fn compare(a: CompareArgs) -> Result<(), CliError> {
     runs.sort_by_key(|r| (r.subject, r.controller));
     for r in &runs {
         if let Some(e) = &r.stopped {
-            eprintln!(
-                "compare: {} with subject {} stopped: {e}",
-                CONTROLLERS[r.controller], r.subject
-            );
+            eprintln!("compare: {} with subject {} stopped: {e}", CONTROLLERS[r.controller], r.subject);
         }
     }
     if runs.iter().all(|r| r.stopped.is_some()) {
         let first = runs[0].stopped.as_deref().unwrap_or_default();
-        return Err(CliError::io(format!(
-            "compare: every run stopped; the first: {first}"
-        )));
+        return Err(CliError::io(format!("compare: every run stopped; the first: {first}")));
     }
-    let order: Vec<String> = jobs
-        .iter()
-        .map(|&(s, c)| format!("{}:{}", s, CONTROLLERS[c]))
-        .collect();
+    let order: Vec<String> = jobs.iter().map(|&(s, c)| format!("{}:{}", s, CONTROLLERS[c])).collect();
     let model = model_study::study(&LabScene::lift(), a.seed, a.model_minutes);
     let mut results = report::results_json(&a, &runs, &order);
     results["model"] = report::model_json(&model);
-    write_atomic(
-        &a.out.join("results.json"),
-        serde_json::to_string_pretty(&results).unwrap().as_bytes(),
-    )?;
+    write_atomic(&a.out.join("results.json"), serde_json::to_string_pretty(&results).unwrap().as_bytes())?;
     report::write_figures(&a.out, &runs)?;
     report::write_model_figures(&a.out, &model)?;
     report::write_reports(&a, &results)?;
-    eprintln!(
-        "{} runs ({} subjects x {} controllers) -> {}",
-        runs.len(),
-        n,
-        CONTROLLERS.len(),
-        a.out.display()
-    );
+    eprintln!("{} runs ({} subjects x {} controllers) -> {}", runs.len(), n, CONTROLLERS.len(), a.out.display());
     Ok(())
 }

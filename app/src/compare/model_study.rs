@@ -10,9 +10,7 @@
 //! pushing), since the state is three-dimensional and the figures are planes.
 
 use qlmpvic_control::replay::Transition;
-use qlmpvic_control::{
-    Action, ControllerStats, FixedImpedance, HighLevelController, Measurement, Qlmpc,
-};
+use qlmpvic_control::{Action, ControllerStats, FixedImpedance, HighLevelController, Measurement, Qlmpc};
 use qlmpvic_sim::lab::{self, LabOptions, LabScene};
 
 /// Error scales of (xdot, x, f_h).
@@ -47,11 +45,7 @@ impl HighLevelController for Recorder<'_> {
 
 fn transitions(log: &[(Measurement, Action)]) -> Vec<Transition> {
     log.windows(2)
-        .map(|w| Transition {
-            z: [w[0].0.xdot, w[0].0.x, w[0].0.f_h],
-            u: [w[0].1.setpoint, w[0].1.damping_ratio],
-            z_next: [w[1].0.xdot, w[1].0.x, w[1].0.f_h],
-        })
+        .map(|w| Transition { z: [w[0].0.xdot, w[0].0.x, w[0].0.f_h], u: [w[0].1.setpoint, w[0].1.damping_ratio], z_next: [w[1].0.xdot, w[1].0.x, w[1].0.f_h] })
         .collect()
 }
 
@@ -74,40 +68,17 @@ pub struct ModelStudy {
 /// Learns for `minutes` (in chunks of 30 s) and studies the model; deterministic in `seed`.
 pub fn study(scene: &LabScene, seed: u64, minutes: f64) -> ModelStudy {
     let mut fixed = FixedImpedance::new(scene.controller_config(seed));
-    let mut rec = Recorder {
-        inner: &mut fixed,
-        log: Vec::new(),
-    };
-    lab::simulate(
-        scene,
-        &LabOptions {
-            seconds: 60.0,
-            seed: seed.wrapping_add(555),
-            ..LabOptions::default()
-        },
-        &mut rec,
-        &mut |_| {},
-    );
+    let mut rec = Recorder { inner: &mut fixed, log: Vec::new() };
+    lab::simulate(scene, &LabOptions { seconds: 60.0, seed: seed.wrapping_add(555), ..LabOptions::default() }, &mut rec, &mut |_| {});
     let test = transitions(&rec.log);
     let mut q = Qlmpc::new(scene.controller_config(seed));
     let mut s = ModelStudy::default();
     let chunks = ((minutes * 60.0) / 30.0).ceil().max(1.0) as usize;
     for k in 0..chunks {
-        lab::simulate(
-            scene,
-            &LabOptions {
-                seconds: 30.0,
-                seed: seed.wrapping_add(k as u64),
-                ..LabOptions::default()
-            },
-            &mut q,
-            &mut |_| {},
-        );
+        lab::simulate(scene, &LabOptions { seconds: 30.0, seed: seed.wrapping_add(k as u64), ..LabOptions::default() }, &mut q, &mut |_| {});
         let recent: Vec<Transition> = {
             let b = q.buffer();
-            (b.len().saturating_sub(500)..b.len())
-                .map(|i| *b.get(i))
-                .collect()
+            (b.len().saturating_sub(500)..b.len()).map(|i| *b.get(i)).collect()
         };
         let train = q.ensemble_mut().prediction_error(&recent, ERROR_SCALE);
         let test_err = q.ensemble_mut().prediction_error(&test, ERROR_SCALE);
@@ -117,23 +88,11 @@ pub fn study(scene: &LabScene, seed: u64, minutes: f64) -> ModelStudy {
     let mut d = vec![[0.0; 3]; rows.len()];
     q.ensemble_mut().predict(&rows, &mut d, None);
     let dt = q.config().control_period;
-    s.prediction = test
-        .iter()
-        .zip(&d)
-        .enumerate()
-        .map(|(k, (t, d))| (k as f64 * dt, t.z_next[2], t.z[2] + d[2]))
-        .collect();
+    s.prediction = test.iter().zip(&d).enumerate().map(|(k, (t, d))| (k as f64 * dt, t.z_next[2], t.z[2] + d[2])).collect();
     let (lo, hi) = (scene.walls.lo, scene.walls.hi);
-    s.xs = (0..GRID)
-        .map(|i| lo + (hi - lo) * i as f64 / (GRID - 1) as f64)
-        .collect();
-    s.vs = (0..GRID)
-        .map(|j| -0.5 + j as f64 / (GRID - 1) as f64)
-        .collect();
-    let states: Vec<[f64; 3]> =
-        s.xs.iter()
-            .flat_map(|&x| s.vs.iter().map(move |&v| [v, x, MAP_FORCE]))
-            .collect();
+    s.xs = (0..GRID).map(|i| lo + (hi - lo) * i as f64 / (GRID - 1) as f64).collect();
+    s.vs = (0..GRID).map(|j| -0.5 + j as f64 / (GRID - 1) as f64).collect();
+    let states: Vec<[f64; 3]> = s.xs.iter().flat_map(|&x| s.vs.iter().map(move |&v| [v, x, MAP_FORCE])).collect();
     let lie_periods = q.config().lie_periods;
     let models = q.ensemble_mut().affine_over(&states, lie_periods);
     let h: Vec<[f64; 2]> = states
@@ -144,19 +103,14 @@ pub fn study(scene: &LabScene, seed: u64, minutes: f64) -> ModelStudy {
             [a.sontag_u[0] - m.u0[0], a.sontag_u[1] - m.u0[1]]
         })
         .collect();
-    s.h1 = (0..GRID)
-        .map(|i| (0..GRID).map(|j| h[i * GRID + j][0]).collect())
-        .collect();
-    s.h2 = (0..GRID)
-        .map(|i| (0..GRID).map(|j| h[i * GRID + j][1]).collect())
-        .collect();
+    s.h1 = (0..GRID).map(|i| (0..GRID).map(|j| h[i * GRID + j][0]).collect()).collect();
+    s.h2 = (0..GRID).map(|i| (0..GRID).map(|j| h[i * GRID + j][1]).collect()).collect();
     // The closed loop: the actor's input on the model, one period per arrow.
     let step = |x: f64, v: f64, q: &mut Qlmpc| -> (f64, f64) {
         let z = [v, x, MAP_FORCE];
         let u = q.actor_action(z);
         let mut d = [[0.0; 3]];
-        q.ensemble_mut()
-            .predict(&[[z[0], z[1], z[2], u[0], u[1]]], &mut d, None);
+        q.ensemble_mut().predict(&[[z[0], z[1], z[2], u[0], u[1]]], &mut d, None);
         (d[0][1], d[0][0])
     };
     for &x in s.xs.iter().step_by(2) {
@@ -166,10 +120,7 @@ pub fn study(scene: &LabScene, seed: u64, minutes: f64) -> ModelStudy {
         }
     }
     for k in 0..8 {
-        let (mut x, mut v) = (
-            lo + (hi - lo) * (k as f64 + 0.5) / 8.0,
-            if k % 2 == 0 { -0.4 } else { 0.4 },
-        );
+        let (mut x, mut v) = (lo + (hi - lo) * (k as f64 + 0.5) / 8.0, if k % 2 == 0 { -0.4 } else { 0.4 });
         let mut line = vec![(x, v)];
         for _ in 0..40 {
             let (dx, dv) = step(x, v, &mut q);

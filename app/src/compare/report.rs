@@ -21,22 +21,11 @@ not adapt to the robot, does not learn the task, and feels nothing: naturalness,
 effort, reversals and overshoot, not a perception.";
 
 fn criterion_names(runs: &[RunResult]) -> Vec<(&'static str, bool)> {
-    runs.first()
-        .map(|r| {
-            r.criteria
-                .named()
-                .iter()
-                .map(|(n, _, lb)| (*n, *lb))
-                .collect()
-        })
-        .unwrap_or_default()
+    runs.first().map(|r| r.criteria.named().iter().map(|(n, _, lb)| (*n, *lb)).collect()).unwrap_or_default()
 }
 
 fn values(runs: &[RunResult], controller: usize, k: usize) -> Vec<f64> {
-    runs.iter()
-        .filter(|r| r.controller == controller)
-        .map(|r| r.criteria.named()[k].1)
-        .collect()
+    runs.iter().filter(|r| r.controller == controller).map(|r| r.criteria.named()[k].1).collect()
 }
 
 fn num(v: f64) -> Value {
@@ -56,13 +45,7 @@ pub fn results_json(a: &CompareArgs, runs: &[RunResult], order: &[String]) -> Va
             let (mean, std) = mean_std(&values(runs, c, k));
             m.insert(n.to_string(), json!({ "mean": num(mean), "std": num(std) }));
         }
-        m.insert(
-            "stopped_runs".into(),
-            json!(runs
-                .iter()
-                .filter(|r| r.controller == c && r.stopped.is_some())
-                .count()),
-        );
+        m.insert("stopped_runs".into(), json!(runs.iter().filter(|r| r.controller == c && r.stopped.is_some()).count()));
         summary.insert(cname.to_string(), Value::Object(m));
     }
     let mut paired = serde_json::Map::new();
@@ -113,53 +96,23 @@ pub fn results_json(a: &CompareArgs, runs: &[RunResult], order: &[String]) -> Va
 
 pub fn write_figures(dir: &Path, runs: &[RunResult]) -> Result<(), CliError> {
     let names = criterion_names(runs);
-    let stats: Vec<Vec<(f64, f64)>> = (0..names.len())
-        .map(|k| {
-            (0..CONTROLLERS.len())
-                .map(|c| mean_std(&values(runs, c, k)))
-                .collect()
-        })
-        .collect();
-    both(
-        &dir.join("criteria"),
-        (1600, 1250),
-        &CriteriaBars {
-            criteria: &names,
-            controllers: &CONTROLLERS,
-            stats: &stats,
-        },
-    )?;
+    let stats: Vec<Vec<(f64, f64)>> = (0..names.len()).map(|k| (0..CONTROLLERS.len()).map(|c| mean_std(&values(runs, c, k))).collect()).collect();
+    both(&dir.join("criteria"), (1600, 1250), &CriteriaBars { criteria: &names, controllers: &CONTROLLERS, stats: &stats })?;
     let traces: Vec<Vec<(f64, f64, f64, f64)>> = (0..CONTROLLERS.len())
         .map(|c| {
             runs.iter()
                 .find(|r| r.subject == 0 && r.controller == c)
-                .map(|r| {
-                    r.trace
-                        .iter()
-                        .map(|t| (t.t, t.f_h, t.setpoint, t.x_h))
-                        .collect()
-                })
+                .map(|r| r.trace.iter().map(|t| (t.t, t.f_h, t.setpoint, t.x_h)).collect())
                 .unwrap_or_default()
         })
         .collect();
-    both(
-        &dir.join("force_setpoint"),
-        (1400, 800),
-        &ForceAndSetpoint {
-            controllers: &CONTROLLERS,
-            traces: &traces,
-        },
-    )
+    both(&dir.join("force_setpoint"), (1400, 800), &ForceAndSetpoint { controllers: &CONTROLLERS, traces: &traces })
 }
 
 pub fn write_model_figures(dir: &Path, m: &ModelStudy) -> Result<(), CliError> {
     both(&dir.join("model_fit"), (1400, 600), &ModelFit(m))?;
     both(&dir.join("sontag"), (1300, 600), &SontagMaps(m))?;
-    both(
-        &dir.join("closed_loop_field"),
-        (900, 700),
-        &ClosedLoopField(m),
-    )
+    both(&dir.join("closed_loop_field"), (900, 700), &ClosedLoopField(m))
 }
 
 /// The model study's numbers for results.json.
@@ -186,40 +139,13 @@ fn table(results: &Value) -> Vec<(String, Vec<String>, String, String)> {
     let mut rows = Vec::new();
     for c in results["criteria"].as_array().into_iter().flatten() {
         let n = c["name"].as_str().unwrap_or("?");
-        let cells = CONTROLLERS
-            .iter()
-            .map(|k| {
-                format!(
-                    "{} ± {}",
-                    fmt(&results["summary"][k][n]["mean"]),
-                    fmt(&results["summary"][k][n]["std"])
-                )
-            })
-            .collect();
+        let cells = CONTROLLERS.iter().map(|k| format!("{} ± {}", fmt(&results["summary"][k][n]["mean"]), fmt(&results["summary"][k][n]["std"]))).collect();
         let p = &results["paired_qlmpvic_vs_mbrlc"][n];
-        rows.push((
-            n.to_string(),
-            cells,
-            fmt(&p["p_value"]),
-            p["better"].as_str().unwrap_or("").to_string(),
-        ));
+        rows.push((n.to_string(), cells, fmt(&p["p_value"]), p["better"].as_str().unwrap_or("").to_string()));
     }
     let subjects = results["subjects"].as_u64().unwrap_or(0);
-    let stopped = CONTROLLERS
-        .iter()
-        .map(|k| {
-            format!(
-                "{} of {subjects}",
-                results["summary"][k]["stopped_runs"].as_u64().unwrap_or(0)
-            )
-        })
-        .collect();
-    rows.push((
-        "stability_stopped_runs (reflex)".into(),
-        stopped,
-        String::new(),
-        String::new(),
-    ));
+    let stopped = CONTROLLERS.iter().map(|k| format!("{} of {subjects}", results["summary"][k]["stopped_runs"].as_u64().unwrap_or(0))).collect();
+    rows.push(("stability_stopped_runs (reflex)".into(), stopped, String::new(), String::new()));
     rows
 }
 
@@ -229,17 +155,13 @@ pub fn write_reports(a: &CompareArgs, results: &Value) -> Result<(), CliError> {
         "Q-LMPVIC against MBRLC and fixed impedance: {} simulated subjects on {}/{}, seed {}, {} s of pre-training with another subject, then {} s measured with learning on.",
         a.subjects, a.plant, a.scene, a.seed, a.pretrain_seconds, a.seconds
     );
-    let mut md = format!("# Controller comparison\n\n{head}\n\n| criterion | qlmpvic | mbrlc | fixed | p (qlmpvic vs mbrlc) | better |\n|---|---|---|---|---|---|\n");
+    let mut md =
+        format!("# Controller comparison\n\n{head}\n\n| criterion | qlmpvic | mbrlc | fixed | p (qlmpvic vs mbrlc) | better |\n|---|---|---|---|---|---|\n");
     for (n, cells, p, b) in &rows {
-        md.push_str(&format!(
-            "| {n} | {} | {} | {} | {p} | {b} |\n",
-            cells[0], cells[1], cells[2]
-        ));
+        md.push_str(&format!("| {n} | {} | {} | {} | {p} | {b} |\n", cells[0], cells[1], cells[2]));
     }
     md.push_str("\nMean ± standard deviation over subjects; p from an exact paired sign-flip test. The criteria are defined in `sim/src/criteria.rs`. A run stopped by the Panda's reflex (a joint torque limit exceeded) counts in the last row and is left out of every mean and of the test.\n\n");
-    md.push_str(
-        "![criteria](criteria.png)\n\n![force and setpoint of subject 0](force_setpoint.png)\n\n",
-    );
+    md.push_str("![criteria](criteria.png)\n\n![force and setpoint of subject 0](force_setpoint.png)\n\n");
     md.push_str("## The model (Q-LMPVIC on the lab)\n\n![ensemble error and prediction](model_fit.png)\n\n![Sontag law](sontag.png)\n\n![closed-loop field](closed_loop_field.png)\n\n## Where this departs from the paper\n\n");
     md.push_str(DEPARTURES);
     md.push('\n');
@@ -248,10 +170,7 @@ pub fn write_reports(a: &CompareArgs, results: &Value) -> Result<(), CliError> {
         "<!doctype html><html><head><meta charset=\"utf-8\"><title>qlmpvic compare</title><style>body{{font-family:sans-serif;max-width:1100px;margin:2em auto}}table{{border-collapse:collapse}}td,th{{border:1px solid #ccc;padding:4px 8px;text-align:right}}td:first-child{{text-align:left}}img{{max-width:100%}}</style></head><body><h1>Controller comparison</h1><p>{head}</p><table><tr><th>criterion</th><th>qlmpvic</th><th>mbrlc</th><th>fixed</th><th>p (qlmpvic vs mbrlc)</th><th>better</th></tr>"
     );
     for (n, cells, p, b) in &rows {
-        html.push_str(&format!(
-            "<tr><td>{n}</td><td>{}</td><td>{}</td><td>{}</td><td>{p}</td><td>{b}</td></tr>",
-            cells[0], cells[1], cells[2]
-        ));
+        html.push_str(&format!("<tr><td>{n}</td><td>{}</td><td>{}</td><td>{}</td><td>{p}</td><td>{b}</td></tr>", cells[0], cells[1], cells[2]));
     }
     html.push_str("</table><p>Mean ± standard deviation over subjects; p from an exact paired sign-flip test.</p><img src=\"criteria.svg\" alt=\"criteria\"><img src=\"force_setpoint.svg\" alt=\"force and setpoint\"><h2>The model (Q-LMPVIC on the lab)</h2><img src=\"model_fit.svg\" alt=\"model fit\"><img src=\"sontag.svg\" alt=\"Sontag law\"><img src=\"closed_loop_field.svg\" alt=\"closed-loop field\"><h2>Where this departs from the paper</h2><p>");
     html.push_str(DEPARTURES);
@@ -282,22 +201,8 @@ mod tests {
     }
 
     fn run(subject: usize, controller: usize, effort: f64, stopped: Option<&str>) -> RunResult {
-        let criteria = if stopped.is_some() {
-            Criteria::undefined()
-        } else {
-            Criteria {
-                effort_rms_n: effort,
-                ..Criteria::default()
-            }
-        };
-        RunResult {
-            subject,
-            controller,
-            criteria,
-            params: Subject::default(),
-            trace: Vec::new(),
-            stopped: stopped.map(String::from),
-        }
+        let criteria = if stopped.is_some() { Criteria::undefined() } else { Criteria { effort_rms_n: effort, ..Criteria::default() } };
+        RunResult { subject, controller, criteria, params: Subject::default(), trace: Vec::new(), stopped: stopped.map(String::from) }
     }
 
     #[test]
@@ -316,10 +221,7 @@ mod tests {
         assert_eq!(r["summary"]["mbrlc"]["effort_rms_n"]["mean"], 12.0);
         assert_eq!(r["summary"]["qlmpvic"]["effort_rms_n"]["mean"], 12.0);
         // The paired test sees subject 0 alone: qlmpvic - mbrlc = -2.
-        assert_eq!(
-            r["paired_qlmpvic_vs_mbrlc"]["effort_rms_n"]["mean_difference_qlmpvic_minus_mbrlc"],
-            -2.0
-        );
+        assert_eq!(r["paired_qlmpvic_vs_mbrlc"]["effort_rms_n"]["mean_difference_qlmpvic_minus_mbrlc"], -2.0);
         assert_eq!(r["runs"][4]["stopped"], "reflex at t = 3.000 s: joint 6");
         assert!(r["runs"][4]["criteria"]["effort_rms_n"].is_null());
         let rows = table(&r);

@@ -9,11 +9,7 @@ pub fn mean_std(v: &[f64]) -> (f64, f64) {
         return (f64::NAN, f64::NAN);
     }
     let m = x.iter().sum::<f64>() / x.len() as f64;
-    let s = if x.len() > 1 {
-        (x.iter().map(|a| (a - m).powi(2)).sum::<f64>() / (x.len() - 1) as f64).sqrt()
-    } else {
-        0.0
-    };
+    let s = if x.len() > 1 { (x.iter().map(|a| (a - m).powi(2)).sum::<f64>() / (x.len() - 1) as f64).sqrt() } else { 0.0 };
     (m, s)
 }
 
@@ -21,12 +17,7 @@ pub fn mean_std(v: &[f64]) -> (f64, f64) {
 /// both are finite: exact for up to 16 pairs, else 65536 random flips from `seed`.
 /// Returns (mean difference, p-value); p is 1 with no pairs.
 pub fn paired_sign_flip(a: &[f64], b: &[f64], seed: u64) -> (f64, f64) {
-    let d: Vec<f64> = a
-        .iter()
-        .zip(b)
-        .filter(|(x, y)| x.is_finite() && y.is_finite())
-        .map(|(x, y)| x - y)
-        .collect();
+    let d: Vec<f64> = a.iter().zip(b).filter(|(x, y)| x.is_finite() && y.is_finite()).map(|(x, y)| x - y).collect();
     let n = d.len();
     if n == 0 {
         return (f64::NAN, 1.0);
@@ -35,11 +26,7 @@ pub fn paired_sign_flip(a: &[f64], b: &[f64], seed: u64) -> (f64, f64) {
     let tol = 1e-12 * (1.0 + observed);
     let (mut hits, mut total) = (0u64, 0u64);
     let mut count = |signs: &dyn Fn(usize) -> bool| {
-        let s: f64 = d
-            .iter()
-            .enumerate()
-            .map(|(i, v)| if signs(i) { -v } else { *v })
-            .sum();
+        let s: f64 = d.iter().enumerate().map(|(i, v)| if signs(i) { -v } else { *v }).sum();
         total += 1;
         if s.abs() >= observed - tol {
             hits += 1;

@@ -28,11 +28,7 @@ struct SubjectTraining {
 
 fn one_subject(scene: &LabScene, seed: u64, minutes: usize, pretrain: f64) -> SubjectTraining {
     let run = |q: &mut Qlmpc, seed: u64, seconds: f64| {
-        let o = LabOptions {
-            seconds,
-            seed,
-            ..LabOptions::default()
-        };
+        let o = LabOptions { seconds, seed, ..LabOptions::default() };
         let out = lab::simulate(scene, &o, q, &mut |_| {});
         criteria(&out.trace, o.dt * o.trace_every as f64, scene.walls)
     };
@@ -42,26 +38,18 @@ fn one_subject(scene: &LabScene, seed: u64, minutes: usize, pretrain: f64) -> Su
     if pretrain > 0.0 {
         run(&mut trained, seed.wrapping_add(7919), pretrain);
     }
-    SubjectTraining {
-        per_minute,
-        pretrained: run(&mut trained, seed, 60.0),
-    }
+    SubjectTraining { per_minute, pretrained: run(&mut trained, seed, 60.0) }
 }
 
 pub fn training(a: &CompareArgs) -> Result<(), CliError> {
     if a.plant != "lab" {
-        return Err(CliError::usage(
-            "--training: the training validation runs on --plant lab",
-        ));
+        return Err(CliError::usage("--training: the training validation runs on --plant lab"));
     }
-    let scene =
-        LabScene::by_name(&a.scene).map_err(|e| CliError::usage(format!("--scene: {e}")))?;
+    let scene = LabScene::by_name(&a.scene).map_err(|e| CliError::usage(format!("--scene: {e}")))?;
     ensure_dir(&a.out)?;
     let n = a.subjects as usize;
     let minutes = (a.seconds / 60.0).ceil().max(1.0) as usize;
-    let subjects: Vec<SubjectTraining> = parallel_map(n, a.jobs, "training", |k| {
-        one_subject(&scene, subject_seed(a.seed, k), minutes, a.pretrain_seconds)
-    });
+    let subjects: Vec<SubjectTraining> = parallel_map(n, a.jobs, "training", |k| one_subject(&scene, subject_seed(a.seed, k), minutes, a.pretrain_seconds));
     let names: Vec<&str> = Criteria::default().named().iter().map(|c| c.0).collect();
     let num = |v: f64| if v.is_finite() { json!(v) } else { Value::Null };
     let curve: Vec<Value> = (0..minutes)
@@ -69,16 +57,8 @@ pub fn training(a: &CompareArgs) -> Result<(), CliError> {
             let mut c = serde_json::Map::new();
             c.insert("minute".into(), json!(m + 1));
             for (k, name) in names.iter().enumerate() {
-                let (mean, std) = mean_std(
-                    &subjects
-                        .iter()
-                        .map(|s| s.per_minute[m].named()[k].1)
-                        .collect::<Vec<_>>(),
-                );
-                c.insert(
-                    name.to_string(),
-                    json!({ "mean": num(mean), "std": num(std) }),
-                );
+                let (mean, std) = mean_std(&subjects.iter().map(|s| s.per_minute[m].named()[k].1).collect::<Vec<_>>());
+                c.insert(name.to_string(), json!({ "mean": num(mean), "std": num(std) }));
             }
             Value::Object(c)
         })
@@ -87,19 +67,10 @@ pub fn training(a: &CompareArgs) -> Result<(), CliError> {
         .iter()
         .map(|s| {
             let target = CAUGHT_UP * s.pretrained.effort_rms_n;
-            num(s
-                .per_minute
-                .iter()
-                .position(|c| c.effort_rms_n <= target)
-                .map_or(f64::NAN, |m| (m + 1) as f64))
+            num(s.per_minute.iter().position(|c| c.effort_rms_n <= target).map_or(f64::NAN, |m| (m + 1) as f64))
         })
         .collect();
-    let (ref_mean, _) = mean_std(
-        &subjects
-            .iter()
-            .map(|s| s.pretrained.effort_rms_n)
-            .collect::<Vec<_>>(),
-    );
+    let (ref_mean, _) = mean_std(&subjects.iter().map(|s| s.pretrained.effort_rms_n).collect::<Vec<_>>());
     let results = json!({
         "mode": "training",
         "scene": a.scene, "plant": a.plant, "seed": a.seed, "subjects": a.subjects,
@@ -109,57 +80,27 @@ pub fn training(a: &CompareArgs) -> Result<(), CliError> {
         "minutes_until_effort_within_10_percent": caught_up,
         "version": env!("CARGO_PKG_VERSION"),
     });
-    write_atomic(
-        &a.out.join("training.json"),
-        serde_json::to_string_pretty(&results).unwrap().as_bytes(),
-    )?;
+    write_atomic(&a.out.join("training.json"), serde_json::to_string_pretty(&results).unwrap().as_bytes())?;
     let effort: Vec<(f64, f64, f64)> = (0..minutes)
         .map(|m| {
-            let (mean, std) = mean_std(
-                &subjects
-                    .iter()
-                    .map(|s| s.per_minute[m].effort_rms_n)
-                    .collect::<Vec<_>>(),
-            );
+            let (mean, std) = mean_std(&subjects.iter().map(|s| s.per_minute[m].effort_rms_n).collect::<Vec<_>>());
             ((m + 1) as f64, mean, std)
         })
         .collect();
-    both(
-        &a.out.join("training"),
-        (1000, 600),
-        &TrainingCurve {
-            effort: &effort,
-            pretrained: ref_mean,
-        },
-    )?;
+    both(&a.out.join("training"), (1000, 600), &TrainingCurve { effort: &effort, pretrained: ref_mean })?;
     let mut md = format!(
         "# Training from scratch\n\n{} simulated subjects on lab/{}, seed {}: a naive Q-LMPVIC learns for {} minutes; the reference is one pre-trained for {} s with another subject.\n\n| minute | effort RMS [N] | reversals | naturalness |\n|---|---|---|---|\n",
         a.subjects, a.scene, a.seed, minutes, a.pretrain_seconds
     );
     for c in &curve {
-        let f = |n: &str| {
-            c[n]["mean"]
-                .as_f64()
-                .map_or("n/a".to_string(), |v| format!("{v:.3}"))
-        };
-        md.push_str(&format!(
-            "| {} | {} | {} | {} |\n",
-            c["minute"],
-            f("effort_rms_n"),
-            f("stability_reversals"),
-            f("naturalness")
-        ));
+        let f = |n: &str| c[n]["mean"].as_f64().map_or("n/a".to_string(), |v| format!("{v:.3}"));
+        md.push_str(&format!("| {} | {} | {} | {} |\n", c["minute"], f("effort_rms_n"), f("stability_reversals"), f("naturalness")));
     }
     md.push_str(&format!(
         "\nPre-trained effort: {ref_mean:.3} N. Minutes until the naive effort is within 10 % of it, per subject: {}.\n\n![effort over training](training.png)\n",
         caught_up.iter().map(|v| v.as_f64().map_or("not reached".to_string(), |m| format!("{m}"))).collect::<Vec<_>>().join(", ")
     ));
     write_atomic(&a.out.join("training.md"), md.as_bytes())?;
-    eprintln!(
-        "training validation of {} subjects over {} minutes -> {}",
-        n,
-        minutes,
-        a.out.display()
-    );
+    eprintln!("training validation of {} subjects over {} minutes -> {}", n, minutes, a.out.display());
     Ok(())
 }

@@ -78,35 +78,18 @@ impl Demo {
 
     fn start(&mut self, el: &ActiveEventLoop) -> Result<(), CliError> {
         let session = self.session.as_mut().expect("made before the window");
-        let attrs = Window::default_attributes()
-            .with_title("qlmpvic demo")
-            .with_inner_size(PhysicalSize::new(
-                session.args.view.width,
-                session.args.view.height,
-            ));
-        let window =
-            Arc::new(el.create_window(attrs).map_err(|e| {
-                CliError::io(format!("cannot open a window: {e} (is DISPLAY set?)"))
-            })?);
+        let attrs =
+            Window::default_attributes().with_title("qlmpvic demo").with_inner_size(PhysicalSize::new(session.args.view.width, session.args.view.height));
+        let window = Arc::new(el.create_window(attrs).map_err(|e| CliError::io(format!("cannot open a window: {e} (is DISPLAY set?)")))?);
         let instance = Gpu::instance(self.backend, Some(el.owned_display_handle()));
-        let surface = instance
-            .create_surface(window.clone())
-            .map_err(|e| CliError::io(format!("cannot draw into the window: {e}")))?;
+        let surface = instance.create_surface(window.clone()).map_err(|e| CliError::io(format!("cannot draw into the window: {e}")))?;
         let gpu = Gpu::new(self.backend, instance, Some(&surface)).map_err(CliError::io)?;
         let caps = surface.get_capabilities(&gpu.adapter);
         // The shaders encode sRGB themselves: a plain 8-bit format.
-        let format = [
-            wgpu::TextureFormat::Bgra8Unorm,
-            wgpu::TextureFormat::Rgba8Unorm,
-        ]
-        .into_iter()
-        .find(|f| caps.formats.contains(f))
-        .ok_or_else(|| {
-            CliError::io(format!(
-                "{}: the window offers no Bgra8Unorm/Rgba8Unorm format ({:?})",
-                gpu.info, caps.formats
-            ))
-        })?;
+        let format = [wgpu::TextureFormat::Bgra8Unorm, wgpu::TextureFormat::Rgba8Unorm]
+            .into_iter()
+            .find(|f| caps.formats.contains(f))
+            .ok_or_else(|| CliError::io(format!("{}: the window offers no Bgra8Unorm/Rgba8Unorm format ({:?})", gpu.info, caps.formats)))?;
         let size = window.inner_size();
         let config = wgpu::SurfaceConfiguration {
             usage: wgpu::TextureUsages::RENDER_ATTACHMENT,
@@ -124,45 +107,22 @@ impl Demo {
         let renderer = Renderer::new(&gpu, format, &session.stage.look.meshes);
         let ctx = session.stage.hud.context().clone();
         let max_side = gpu.device.limits().max_texture_dimension_2d as usize;
-        let input = egui_winit::State::new(
-            ctx,
-            egui::ViewportId::ROOT,
-            &*window,
-            Some(window.scale_factor() as f32),
-            None,
-            Some(max_side),
-        );
-        self.gfx = Some(Gfx {
-            window,
-            surface,
-            config,
-            gpu,
-            renderer,
-            input,
-        });
+        let input = egui_winit::State::new(ctx, egui::ViewportId::ROOT, &*window, Some(window.scale_factor() as f32), None, Some(max_side));
+        self.gfx = Some(Gfx { window, surface, config, gpu, renderer, input });
         Ok(())
     }
 
     fn redraw(&mut self, el: &ActiveEventLoop) -> Result<(), CliError> {
         let now = Instant::now();
-        let dt = self
-            .last
-            .map_or(0.0, |l| now.duration_since(l).as_secs_f64());
+        let dt = self.last.map_or(0.0, |l| now.duration_since(l).as_secs_f64());
         self.last = Some(now);
         let (Some(session), Some(gfx)) = (self.session.as_mut(), self.gfx.as_mut()) else {
             return Ok(());
         };
         session.panel.frame_ms = 1e3 * dt;
         session.advance(dt)?;
-        let exiting = session
-            .args
-            .exit_after
-            .is_some_and(|e| session.stage.run.time() + 1e-9 >= e);
-        let shot = if exiting {
-            session.args.screenshot.clone()
-        } else {
-            None
-        };
+        let exiting = session.args.exit_after.is_some_and(|e| session.stage.run.time() + 1e-9 >= e);
+        let shot = if exiting { session.args.screenshot.clone() } else { None };
         let changes = draw(session, gfx, shot.as_deref())?;
         for c in changes {
             session.apply(c)?;
@@ -180,10 +140,7 @@ impl Demo {
             return Ok(());
         };
         self.shots += 1;
-        let path =
-            session.args.screenshot.clone().unwrap_or_else(|| {
-                PathBuf::from(format!("qlmpvic-screenshot-{:03}.png", self.shots))
-            });
+        let path = session.args.screenshot.clone().unwrap_or_else(|| PathBuf::from(format!("qlmpvic-screenshot-{:03}.png", self.shots)));
         draw(session, gfx, Some(&path)).map(|_| ())
     }
 
@@ -205,11 +162,7 @@ impl Demo {
 }
 
 /// Draws one frame into the window (and into `shot` as a PNG); returns the panel's changes.
-fn draw(
-    session: &mut Session,
-    gfx: &mut Gfx,
-    shot: Option<&Path>,
-) -> Result<Vec<Change>, CliError> {
+fn draw(session: &mut Session, gfx: &mut Gfx, shot: Option<&Path>) -> Result<Vec<Change>, CliError> {
     let size = (gfx.config.width, gfx.config.height);
     // Centre the scene in the part of the window left of the panel.
     let panel_px = panel::PANEL_WIDTH * gfx.window.scale_factor() as f32;
@@ -217,54 +170,32 @@ fn draw(
     let view = session.stage.run.view();
     let list = session.stage.look.draw_list(&view, &session.stage.overlays);
     let raw = gfx.input.take_egui_input(&gfx.window);
-    let status = if session.panel.paused {
-        "paused (space)"
-    } else {
-        ""
-    };
+    let status = if session.panel.paused { "paused (space)" } else { "" };
     let panel_state = session.panel.clone();
     let mut changes = Vec::new();
-    let (hud, platform) =
-        session
-            .stage
-            .hud
-            .paint_with(&view, size, status, Some(raw), |ctx, history| {
-                changes = panel::ui(ctx, &panel_state, history);
-            });
+    let (hud, platform) = session.stage.hud.paint_with(&view, size, status, Some(raw), |ctx, history| {
+        changes = panel::ui(ctx, &panel_state, history);
+    });
     gfx.input.handle_platform_output(&gfx.window, platform);
     let frame = session.stage.frame(&list);
     if let Some(path) = shot {
         let mut target = Offscreen::new(&gfx.gpu, size, gfx.config.format);
-        let pixels = target
-            .render(&gfx.gpu, &mut gfx.renderer, &frame, Some(&hud))
-            .map_err(CliError::io)?;
+        let pixels = target.render(&gfx.gpu, &mut gfx.renderer, &frame, Some(&hud)).map_err(CliError::io)?;
         write_png(path, size, &pixels)?;
-        eprintln!(
-            "screenshot at t = {:.2} s -> {}",
-            session.stage.run.time(),
-            path.display()
-        );
+        eprintln!("screenshot at t = {:.2} s -> {}", session.stage.run.time(), path.display());
     }
     let texture = match gfx.surface.get_current_texture() {
         wgpu::CurrentSurfaceTexture::Success(f) | wgpu::CurrentSurfaceTexture::Suboptimal(f) => f,
-        wgpu::CurrentSurfaceTexture::Timeout | wgpu::CurrentSurfaceTexture::Occluded => {
-            return Ok(changes)
-        }
+        wgpu::CurrentSurfaceTexture::Timeout | wgpu::CurrentSurfaceTexture::Occluded => return Ok(changes),
         wgpu::CurrentSurfaceTexture::Outdated | wgpu::CurrentSurfaceTexture::Lost => {
             gfx.surface.configure(&gfx.gpu.device, &gfx.config);
             return Ok(changes);
         }
-        other => {
-            return Err(CliError::io(format!(
-                "{}: no frame from the window: {other:?}",
-                gfx.gpu.info
-            )))
-        }
+        other => return Err(CliError::io(format!("{}: no frame from the window: {other:?}", gfx.gpu.info))),
     };
     let target = texture.texture.create_view(&Default::default());
     let mut encoder = gfx.gpu.device.create_command_encoder(&Default::default());
-    gfx.renderer
-        .encode(&gfx.gpu, &mut encoder, &target, size, &frame, Some(&hud));
+    gfx.renderer.encode(&gfx.gpu, &mut encoder, &target, size, &frame, Some(&hud));
     gfx.gpu.queue.submit([encoder.finish()]);
     gfx.window.pre_present_notify();
     gfx.gpu.queue.present(texture);
@@ -302,20 +233,14 @@ impl ApplicationHandler for Demo {
             }
             WindowEvent::RedrawRequested => self.redraw(el),
             _ if consumed => Ok(()),
-            WindowEvent::MouseInput { .. } | WindowEvent::CursorMoved { .. }
-                if self.session.as_ref().is_some_and(|s| s.scripted()) =>
-            {
-                Ok(())
-            }
+            WindowEvent::MouseInput { .. } | WindowEvent::CursorMoved { .. } if self.session.as_ref().is_some_and(|s| s.scripted()) => Ok(()),
             WindowEvent::MouseInput { state, button, .. } => {
                 let Some(session) = self.session.as_mut() else {
                     return;
                 };
                 match (button, state) {
                     (MouseButton::Left, ElementState::Pressed) if session.press() => {}
-                    (MouseButton::Left | MouseButton::Right, ElementState::Pressed) => {
-                        self.orbit = Some(session.cursor())
-                    }
+                    (MouseButton::Left | MouseButton::Right, ElementState::Pressed) => self.orbit = Some(session.cursor()),
                     (MouseButton::Left | MouseButton::Right, ElementState::Released) => {
                         session.release();
                         self.orbit = None;
@@ -328,10 +253,7 @@ impl ApplicationHandler for Demo {
                 if let Some(session) = self.session.as_mut() {
                     session.move_cursor(position.x, position.y);
                     if let Some((x0, y0)) = self.orbit {
-                        session.stage.camera.orbit(
-                            ((position.x - x0) * 0.008) as f32,
-                            ((position.y - y0) * 0.008) as f32,
-                        );
+                        session.stage.camera.orbit(((position.x - x0) * 0.008) as f32, ((position.y - y0) * 0.008) as f32);
                         self.orbit = Some((position.x, position.y));
                     }
                 }
@@ -347,11 +269,7 @@ impl ApplicationHandler for Demo {
                 }
                 Ok(())
             }
-            WindowEvent::KeyboardInput { event, .. }
-                if event.state == ElementState::Pressed && !event.repeat =>
-            {
-                self.key(el, event.logical_key)
-            }
+            WindowEvent::KeyboardInput { event, .. } if event.state == ElementState::Pressed && !event.repeat => self.key(el, event.logical_key),
             _ => Ok(()),
         };
         if let Err(e) = res {
@@ -362,10 +280,7 @@ impl ApplicationHandler for Demo {
 
 pub fn demo(a: DemoArgs) -> Result<(), CliError> {
     if a.run.plant != "panda" {
-        return Err(CliError::usage(format!(
-            "--plant {}: the demo shows the Panda only",
-            a.run.plant
-        )));
+        return Err(CliError::usage(format!("--plant {}: the demo shows the Panda only", a.run.plant)));
     }
     let backend = a.view.backend()?;
     if a.screenshot.is_some() && a.exit_after.is_none() {
@@ -378,23 +293,9 @@ pub fn demo(a: DemoArgs) -> Result<(), CliError> {
     let bar = progress_bar(a.run.pretrain_seconds);
     let session = Session::new(a, script, &bar)?;
     bar.finish_and_clear();
-    let event_loop = EventLoop::new().map_err(|e| {
-        CliError::io(format!(
-            "cannot open the display: {e} (is DISPLAY set? under CI: Xvfb)"
-        ))
-    })?;
-    let mut app = Demo {
-        session: Some(session),
-        backend,
-        gfx: None,
-        last: None,
-        orbit: None,
-        shots: 0,
-        error: None,
-    };
-    event_loop
-        .run_app(&mut app)
-        .map_err(|e| CliError::io(format!("window: {e}")))?;
+    let event_loop = EventLoop::new().map_err(|e| CliError::io(format!("cannot open the display: {e} (is DISPLAY set? under CI: Xvfb)")))?;
+    let mut app = Demo { session: Some(session), backend, gfx: None, last: None, orbit: None, shots: 0, error: None };
+    event_loop.run_app(&mut app).map_err(|e| CliError::io(format!("window: {e}")))?;
     // Drop the window and the GPU before writing the run out.
     app.gfx = None;
     if let Some(e) = app.error {
@@ -443,65 +344,31 @@ mod tests {
         s.apply(Change::Speed(9.0)).unwrap();
         assert_eq!(s.panel.speed, 4.0);
         s.advance(0.2).unwrap();
-        assert!(
-            (s.stage.run.time() - 0.8).abs() < 2e-3,
-            "{}",
-            s.stage.run.time()
-        );
+        assert!((s.stage.run.time() - 0.8).abs() < 2e-3, "{}", s.stage.run.time());
         s.apply(Change::Paused(true)).unwrap();
         s.advance(0.2).unwrap();
         assert!((s.stage.run.time() - 0.8).abs() < 2e-3);
-        s.apply(Change::Subject {
-            stiffness: 300.0,
-            damping: 20.0,
-        })
-        .unwrap();
+        s.apply(Change::Subject { stiffness: 300.0, damping: 20.0 }).unwrap();
         assert_eq!(s.stage.run.subject().stiffness, 300.0);
         s.apply(Change::Reset).unwrap();
         assert_eq!(s.stage.run.time(), 0.0);
-        assert_eq!(
-            s.stage.run.subject().stiffness,
-            300.0,
-            "the gains survive a reset"
-        );
+        assert_eq!(s.stage.run.subject().stiffness, 300.0, "the gains survive a reset");
     }
 
     #[test]
     fn the_panel_starts_with_the_scenes_operator_and_a_new_scene_brings_its_own() {
-        let mut s = session(&[
-            "--controller",
-            "fixed",
-            "--seconds",
-            "3",
-            "--scene",
-            "deposition",
-        ]);
+        let mut s = session(&["--controller", "fixed", "--seconds", "3", "--scene", "deposition"]);
         assert_eq!((s.panel.stiffness, s.panel.damping), (1000.0, 50.0));
         s.apply(Change::Reset).unwrap();
         assert_eq!(s.stage.run.subject().stiffness, 1000.0);
         assert_eq!(s.stage.run.subject().intrinsic_share, 0.6);
         s.apply(Change::Scene("lift".into())).unwrap();
-        assert_eq!(
-            (s.panel.stiffness, s.stage.run.subject().stiffness),
-            (400.0, 400.0)
-        );
+        assert_eq!((s.panel.stiffness, s.stage.run.subject().stiffness), (400.0, 400.0));
         assert_eq!(s.stage.run.subject().intrinsic_share, 0.0);
         s.apply(Change::Scene("gear-assembly".into())).unwrap();
-        assert_eq!(
-            (s.panel.stiffness, s.stage.run.subject().damping),
-            (1000.0, 50.0)
-        );
+        assert_eq!((s.panel.stiffness, s.stage.run.subject().damping), (1000.0, 50.0));
         assert_eq!(s.stage.run.subject().intrinsic_share, 0.6);
-        let given = session(&[
-            "--controller",
-            "fixed",
-            "--seconds",
-            "3",
-            "--scene",
-            "deposition",
-            "--human-stiffness",
-            "700",
-        ]);
+        let given = session(&["--controller", "fixed", "--seconds", "3", "--scene", "deposition", "--human-stiffness", "700"]);
         assert_eq!(given.panel.stiffness, 700.0);
     }
 

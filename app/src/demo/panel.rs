@@ -57,117 +57,94 @@ pub const PANEL_WIDTH: f32 = 270.0;
 /// Draws the panel on the right of the window; returns the user's changes.
 pub fn ui(ctx: &egui::Context, s: &PanelState, history: &VecDeque<Sample>) -> Vec<Change> {
     let mut out = Vec::new();
-    ctx.root_ui(|root| egui::Panel::right("qlmpvic-panel").exact_size(PANEL_WIDTH).resizable(false).show(root, |ui| {
-        ui.heading("qlmpvic demo");
-        ui.label(format!("t = {:.1} s   frame {:.0} ms", s.sim_time, s.frame_ms));
-        ui.separator();
-        let mut scene = s.scene.clone();
-        egui::ComboBox::from_label("scene").selected_text(&scene).show_ui(ui, |ui| {
-            for name in &s.scenes {
-                ui.selectable_value(&mut scene, name.clone(), name);
+    ctx.root_ui(|root| {
+        egui::Panel::right("qlmpvic-panel").exact_size(PANEL_WIDTH).resizable(false).show(root, |ui| {
+            ui.heading("qlmpvic demo");
+            ui.label(format!("t = {:.1} s   frame {:.0} ms", s.sim_time, s.frame_ms));
+            ui.separator();
+            let mut scene = s.scene.clone();
+            egui::ComboBox::from_label("scene").selected_text(&scene).show_ui(ui, |ui| {
+                for name in &s.scenes {
+                    ui.selectable_value(&mut scene, name.clone(), name);
+                }
+            });
+            if scene != s.scene {
+                out.push(Change::Scene(scene));
             }
-        });
-        if scene != s.scene {
-            out.push(Change::Scene(scene));
-        }
-        let mut controller = s.controller.clone();
-        egui::ComboBox::from_label("controller").selected_text(&controller).show_ui(ui, |ui| {
-            for name in &s.controllers {
-                ui.selectable_value(&mut controller, name.clone(), name);
+            let mut controller = s.controller.clone();
+            egui::ComboBox::from_label("controller").selected_text(&controller).show_ui(ui, |ui| {
+                for name in &s.controllers {
+                    ui.selectable_value(&mut controller, name.clone(), name);
+                }
+            });
+            if controller != s.controller {
+                out.push(Change::Controller(controller));
             }
-        });
-        if controller != s.controller {
-            out.push(Change::Controller(controller));
-        }
-        let mut mouse = s.mouse_mode;
-        ui.horizontal(|ui| {
-            ui.label("human");
-            ui.radio_value(&mut mouse, false, "scripted");
-            ui.radio_value(&mut mouse, true, "mouse");
-        });
-        if mouse != s.mouse_mode {
-            out.push(Change::MouseMode(mouse));
-        }
-        let (mut k, mut d) = (s.stiffness, s.damping);
-        ui.add(egui::Slider::new(&mut k, 50.0..=3000.0).logarithmic(true).text("K_h [N/m]"));
-        ui.add(egui::Slider::new(&mut d, 1.0..=300.0).logarithmic(true).text("D_h [N s/m]"));
-        if (k, d) != (s.stiffness, s.damping) {
-            out.push(Change::Subject { stiffness: k, damping: d });
-        }
-        let mut learning = s.learning;
-        ui.checkbox(&mut learning, "learning");
-        if learning != s.learning {
-            out.push(Change::Learning(learning));
-        }
-        ui.horizontal(|ui| {
-            if ui.button(if s.paused { "run" } else { "pause" }).clicked() {
-                out.push(Change::Paused(!s.paused));
+            let mut mouse = s.mouse_mode;
+            ui.horizontal(|ui| {
+                ui.label("human");
+                ui.radio_value(&mut mouse, false, "scripted");
+                ui.radio_value(&mut mouse, true, "mouse");
+            });
+            if mouse != s.mouse_mode {
+                out.push(Change::MouseMode(mouse));
             }
-            if ui.button("reset").clicked() {
-                out.push(Change::Reset);
+            let (mut k, mut d) = (s.stiffness, s.damping);
+            ui.add(egui::Slider::new(&mut k, 50.0..=3000.0).logarithmic(true).text("K_h [N/m]"));
+            ui.add(egui::Slider::new(&mut d, 1.0..=300.0).logarithmic(true).text("D_h [N s/m]"));
+            if (k, d) != (s.stiffness, s.damping) {
+                out.push(Change::Subject { stiffness: k, damping: d });
             }
-        });
-        let mut speed = s.speed;
-        ui.add(egui::Slider::new(&mut speed, 0.25..=4.0).logarithmic(true).text("speed x"));
-        if speed != s.speed {
-            out.push(Change::Speed(speed));
-        }
-        ui.separator();
-        let t1 = s.sim_time;
-        plot(ui, history, t1, "f_h [N]", Color32::from_rgb(245, 110, 40), |h| h.f_h);
-        plot(ui, history, t1, "setpoint [m]", Color32::from_rgb(70, 190, 255), |h| h.setpoint);
-        plot(ui, history, t1, "damping ratio", Color32::from_rgb(160, 220, 120), |h| h.damping_ratio);
-        plot(ui, history, t1, "Lyapunov V", Color32::from_rgb(220, 150, 240), |h| h.lyapunov);
-        ui.separator();
-        ui.small("left-drag the hand (mouse mode) to push it; right-drag orbits, wheel zooms; space pause, R reset, P screenshot");
-    }));
+            let mut learning = s.learning;
+            ui.checkbox(&mut learning, "learning");
+            if learning != s.learning {
+                out.push(Change::Learning(learning));
+            }
+            ui.horizontal(|ui| {
+                if ui.button(if s.paused { "run" } else { "pause" }).clicked() {
+                    out.push(Change::Paused(!s.paused));
+                }
+                if ui.button("reset").clicked() {
+                    out.push(Change::Reset);
+                }
+            });
+            let mut speed = s.speed;
+            ui.add(egui::Slider::new(&mut speed, 0.25..=4.0).logarithmic(true).text("speed x"));
+            if speed != s.speed {
+                out.push(Change::Speed(speed));
+            }
+            ui.separator();
+            let t1 = s.sim_time;
+            plot(ui, history, t1, "f_h [N]", Color32::from_rgb(245, 110, 40), |h| h.f_h);
+            plot(ui, history, t1, "setpoint [m]", Color32::from_rgb(70, 190, 255), |h| h.setpoint);
+            plot(ui, history, t1, "damping ratio", Color32::from_rgb(160, 220, 120), |h| h.damping_ratio);
+            plot(ui, history, t1, "Lyapunov V", Color32::from_rgb(220, 150, 240), |h| h.lyapunov);
+            ui.separator();
+            ui.small("left-drag the hand (mouse mode) to push it; right-drag orbits, wheel zooms; space pause, R reset, P screenshot");
+        })
+    });
     out
 }
 
 /// A small auto-scaled plot of one series over the last `PLOT_SECONDS`.
-fn plot(
-    ui: &mut egui::Ui,
-    history: &VecDeque<Sample>,
-    t1: f64,
-    label: &str,
-    colour: Color32,
-    value: impl Fn(&Sample) -> f32,
-) {
-    let (lo, hi) = history
-        .iter()
-        .map(&value)
-        .filter(|v| v.is_finite())
-        .fold((f32::INFINITY, f32::NEG_INFINITY), |(a, b), v| {
-            (a.min(v), b.max(v))
-        });
+fn plot(ui: &mut egui::Ui, history: &VecDeque<Sample>, t1: f64, label: &str, colour: Color32, value: impl Fn(&Sample) -> f32) {
+    let (lo, hi) = history.iter().map(&value).filter(|v| v.is_finite()).fold((f32::INFINITY, f32::NEG_INFINITY), |(a, b), v| (a.min(v), b.max(v)));
     let last = history.back().map(&value).unwrap_or(f32::NAN);
     ui.label(egui::RichText::new(format!("{label}  {last:.3}")).color(colour));
     let (rect, _) = ui.allocate_exact_size(Vec2::new(ui.available_width(), 56.0), Sense::hover());
     let painter = ui.painter_at(rect);
     painter.rect_filled(rect, 3.0, Color32::from_rgb(24, 26, 30));
     if !(lo.is_finite() && hi.is_finite()) {
-        painter.text(
-            rect.center(),
-            egui::Align2::CENTER_CENTER,
-            "n/a",
-            egui::FontId::proportional(11.0),
-            Color32::GRAY,
-        );
+        painter.text(rect.center(), egui::Align2::CENTER_CENTER, "n/a", egui::FontId::proportional(11.0), Color32::GRAY);
         return;
     }
     let span = (hi - lo).max(1e-6);
     let (lo, span) = (lo - 0.05 * span, 1.1 * span);
     let t0 = t1 - PLOT_SECONDS;
     let at = |h: &Sample, v: f32| {
-        Pos2::new(
-            rect.left() + rect.width() * ((h.t - t0) / PLOT_SECONDS).clamp(0.0, 1.0) as f32,
-            rect.bottom() - rect.height() * (v - lo) / span,
-        )
+        Pos2::new(rect.left() + rect.width() * ((h.t - t0) / PLOT_SECONDS).clamp(0.0, 1.0) as f32, rect.bottom() - rect.height() * (v - lo) / span)
     };
-    let points: Vec<Pos2> = history
-        .iter()
-        .filter_map(|h| Some(value(h)).filter(|v| v.is_finite()).map(|v| at(h, v)))
-        .collect();
+    let points: Vec<Pos2> = history.iter().filter_map(|h| Some(value(h)).filter(|v| v.is_finite()).map(|v| at(h, v))).collect();
     if points.len() >= 2 {
         painter.add(egui::Shape::line(points, Stroke::new(1.5, colour)));
     }

@@ -23,8 +23,7 @@ pub struct Entry {
 
 /// Reads and checks a drag script; the error names the file and the line.
 pub fn load(path: &Path) -> Result<Vec<Entry>, String> {
-    let text = std::fs::read_to_string(path)
-        .map_err(|e| format!("--drag-script {}: {e}", path.display()))?;
+    let text = std::fs::read_to_string(path).map_err(|e| format!("--drag-script {}: {e}", path.display()))?;
     parse(&text).map_err(|e| format!("--drag-script {}: {e}", path.display()))
 }
 
@@ -37,12 +36,7 @@ pub fn parse(text: &str) -> Result<Vec<Entry>, String> {
         }
         let bad = |what: &str| format!("line {}: {what} (expected `T X Y` or `T @ DX DY`)", n + 1);
         let words: Vec<&str> = line.split_whitespace().collect();
-        let num = |w: &str| {
-            w.parse::<f64>()
-                .ok()
-                .filter(|v| v.is_finite())
-                .ok_or_else(|| bad(&format!("'{w}' is not a number")))
-        };
+        let num = |w: &str| w.parse::<f64>().ok().filter(|v| v.is_finite()).ok_or_else(|| bad(&format!("'{w}' is not a number")));
         let (t, at) = match words.as_slice() {
             [t, "@", dx, dy] => (num(t)?, Point::FromHand(num(dx)?, num(dy)?)),
             [t, x, y] => (num(t)?, Point::Absolute(num(x)?, num(y)?)),
@@ -67,21 +61,11 @@ mod tests {
     fn scripts_parse_and_bad_lines_are_named() {
         let s = parse("# push up\n0.5 @ 0 0\n1.0 @ 0 -60 # halfway\n2 640 200\n").unwrap();
         assert_eq!(s.len(), 3);
-        assert_eq!(
-            s[1],
-            Entry {
-                t: 1.0,
-                at: Point::FromHand(0.0, -60.0)
-            }
-        );
+        assert_eq!(s[1], Entry { t: 1.0, at: Point::FromHand(0.0, -60.0) });
         assert_eq!(s[2].at, Point::Absolute(640.0, 200.0));
         assert!(parse("1 2\n").unwrap_err().contains("line 1"));
-        assert!(parse("1 2 3\n0.5 2 3\n")
-            .unwrap_err()
-            .contains("line 2: times"));
-        assert!(parse("1 x 3\n")
-            .unwrap_err()
-            .contains("'x' is not a number"));
+        assert!(parse("1 2 3\n0.5 2 3\n").unwrap_err().contains("line 2: times"));
+        assert!(parse("1 x 3\n").unwrap_err().contains("'x' is not a number"));
         assert!(parse("# nothing\n").unwrap_err().contains("no entries"));
     }
 }

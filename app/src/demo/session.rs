@@ -17,9 +17,7 @@ use super::script::{Entry, Point};
 use super::DemoArgs;
 use crate::render::stage::{look_of, Stage};
 use crate::run::RunArgs;
-use crate::run_panda::{
-    assets_dir, panda_failed, panda_json, prepare, write_panda_outputs, PandaSetup,
-};
+use crate::run_panda::{assets_dir, panda_failed, panda_json, prepare, write_panda_outputs, PandaSetup};
 use crate::CliError;
 
 /// The mouse's spring on the hand: stiffness [N/m], damping [N s/m], force limit [N].
@@ -64,14 +62,11 @@ impl Session {
         if !scenes.contains(&run.scene) {
             scenes.push(run.scene.clone());
         }
-        let scene = PandaScene::load(&assets, &run.scene)
-            .map_err(|e| CliError::usage(format!("--scene: {e}")))?;
-        let look =
-            look_of(&assets, &scene, args.view.mesh_root.as_deref()).map_err(CliError::usage)?;
+        let scene = PandaScene::load(&assets, &run.scene).map_err(|e| CliError::usage(format!("--scene: {e}")))?;
+        let look = look_of(&assets, &scene, args.view.mesh_root.as_deref()).map_err(CliError::usage)?;
         let mut setup = prepare(&run, bar, true, None)?;
         let controllers = std::mem::take(&mut setup.controllers);
-        let stage = Stage::new(&setup.assets, &setup.scene, &setup.opts, controllers, look)
-            .map_err(panda_failed)?;
+        let stage = Stage::new(&setup.assets, &setup.scene, &setup.opts, controllers, look).map_err(panda_failed)?;
         let mut controllers: Vec<String> = CONTROLLERS.iter().map(|s| s.to_string()).collect();
         let controller = if run.controller_fmu.is_some() {
             controllers.push(FMU_CONTROLLER.into());
@@ -96,19 +91,7 @@ impl Session {
             sim_time: 0.0,
         };
         let size = (args.view.width, args.view.height);
-        let mut s = Session {
-            args,
-            run,
-            stage,
-            panel,
-            size,
-            setup,
-            drag: None,
-            cursor: (0.0, 0.0),
-            script,
-            script_next: 0,
-            script_origin: (0.0, 0.0),
-        };
+        let mut s = Session { args, run, stage, panel, size, setup, drag: None, cursor: (0.0, 0.0), script, script_next: 0, script_origin: (0.0, 0.0) };
         s.sync_human();
         Ok(s)
     }
@@ -117,10 +100,8 @@ impl Session {
     /// learned), else new ones are built for the panel's choice (without pre-training).
     fn rebuild(&mut self, keep: bool) -> Result<(), CliError> {
         let assets = self.setup.assets.clone();
-        let scene = PandaScene::load(&assets, &self.panel.scene)
-            .map_err(|e| CliError::usage(format!("scene: {e}")))?;
-        let look = look_of(&assets, &scene, self.args.view.mesh_root.as_deref())
-            .map_err(CliError::usage)?;
+        let scene = PandaScene::load(&assets, &self.panel.scene).map_err(|e| CliError::usage(format!("scene: {e}")))?;
+        let look = look_of(&assets, &scene, self.args.view.mesh_root.as_deref()).map_err(CliError::usage)?;
         let camera = self.stage.camera;
         let controllers = if keep && scene.name == self.setup.scene.name {
             // The old loop is replaced below; its controllers move to the new one.
@@ -141,18 +122,13 @@ impl Session {
             let setup = prepare(&run, &ProgressBar::hidden(), true, None)?;
             if scene.name != self.setup.scene.name {
                 // Another scene brings its own operator's gains.
-                (self.panel.stiffness, self.panel.damping) =
-                    (setup.opts.subject.stiffness, setup.opts.subject.damping);
+                (self.panel.stiffness, self.panel.damping) = (setup.opts.subject.stiffness, setup.opts.subject.damping);
             }
             setup.controllers
         };
         // The scene's own operator (its intrinsic share; the gains are the panel's, below).
-        let opts = PandaOptions {
-            subject: scene.task_subject(Subject::default()),
-            ..self.setup.opts.clone()
-        };
-        let mut stage =
-            Stage::new(&assets, &scene, &opts, controllers, look).map_err(panda_failed)?;
+        let opts = PandaOptions { subject: scene.task_subject(Subject::default()), ..self.setup.opts.clone() };
+        let mut stage = Stage::new(&assets, &scene, &opts, controllers, look).map_err(panda_failed)?;
         if scene.name == self.setup.scene.name {
             stage.camera = camera;
         }
@@ -161,9 +137,7 @@ impl Session {
         self.setup.scene = scene;
         self.stage = stage;
         self.drag = None;
-        self.stage
-            .run
-            .set_human_gains(self.panel.stiffness, self.panel.damping);
+        self.stage.run.set_human_gains(self.panel.stiffness, self.panel.damping);
         for c in self.stage.run.controllers_mut() {
             c.set_learning(self.panel.learning);
         }
@@ -209,12 +183,7 @@ impl Session {
     fn sync_human(&mut self) {
         let input = match (self.panel.mouse_mode, self.drag) {
             (false, _) => HumanInput::Scripted,
-            (true, None) => HumanInput::Spring {
-                anchor: self.stage.run.view().tcp,
-                stiffness: 0.0,
-                damping: 0.0,
-                max_force: 0.0,
-            },
+            (true, None) => HumanInput::Spring { anchor: self.stage.run.view().tcp, stiffness: 0.0, damping: 0.0, max_force: 0.0 },
             (true, Some(d)) => {
                 let anchor = self.cursor_on_plane(d).unwrap_or(d.point);
                 HumanInput::Spring {
@@ -235,11 +204,7 @@ impl Session {
     /// Where the hand body is in the world (the TCP if the robot has none).
     fn hand(&self) -> Vec3 {
         let v = self.stage.run.view();
-        let p = v
-            .links
-            .iter()
-            .find(|(n, _)| n == "panda_hand")
-            .map_or(v.tcp, |(_, p)| p.translation.vector.into());
+        let p = v.links.iter().find(|(n, _)| n == "panda_hand").map_or(v.tcp, |(_, p)| p.translation.vector.into());
         Vec3::new(p[0] as f32, p[1] as f32, p[2] as f32)
     }
 
@@ -251,20 +216,14 @@ impl Session {
             return None;
         }
         let ndc = clip.truncate() / clip.w;
-        Some((
-            ((ndc.x + 1.0) * 0.5 * self.size.0 as f32) as f64,
-            ((1.0 - ndc.y) * 0.5 * self.size.1 as f32) as f64,
-        ))
+        Some((((ndc.x + 1.0) * 0.5 * self.size.0 as f32) as f64, ((1.0 - ndc.y) * 0.5 * self.size.1 as f32) as f64))
     }
 
     /// The cursor's ray intersected with the drag plane.
     fn cursor_on_plane(&self, d: Drag) -> Option<Vec3> {
         let inv = self.stage.camera.view_proj(self.aspect()).inverse();
         let (x, y) = self.cursor;
-        let ndc = glam::Vec2::new(
-            (2.0 * x / self.size.0 as f64 - 1.0) as f32,
-            (1.0 - 2.0 * y / self.size.1 as f64) as f32,
-        );
+        let ndc = glam::Vec2::new((2.0 * x / self.size.0 as f64 - 1.0) as f32, (1.0 - 2.0 * y / self.size.1 as f64) as f32);
         let near = inv.project_point3(ndc.extend(0.0));
         let far = inv.project_point3(ndc.extend(1.0));
         let dir = (far - near).normalize();
@@ -325,8 +284,7 @@ impl Session {
         if self.panel.paused {
             return Ok(());
         }
-        let mut target =
-            self.stage.run.time() + wall_dt.clamp(0.0, MAX_FRAME_DT) * self.panel.speed;
+        let mut target = self.stage.run.time() + wall_dt.clamp(0.0, MAX_FRAME_DT) * self.panel.speed;
         if let Some(e) = self.args.exit_after {
             target = target.min(e);
         }
@@ -370,10 +328,7 @@ impl Session {
         let dir = self.run.out.clone();
         crate::output::ensure_dir(&dir)?;
         let (out, controllers) = self.stage.run.finish().map_err(panda_failed)?;
-        let setup = PandaSetup {
-            controllers,
-            ..self.setup
-        };
+        let setup = PandaSetup { controllers, ..self.setup };
         let mut run = self.run.clone();
         run.scene = self.panel.scene.clone();
         let mut json = panda_json(&run, &setup, &out);

@@ -23,14 +23,7 @@ impl Camera {
         let target = Vec3::from_array(c.target.map(|x| x as f32));
         let d = eye - target;
         let distance = d.length().max(0.05);
-        Camera {
-            target,
-            yaw: d.y.atan2(d.x),
-            pitch: (d.z / distance).asin(),
-            distance,
-            fov_deg: c.fov_deg as f32,
-            ndc_shift_x: 0.0,
-        }
+        Camera { target, yaw: d.y.atan2(d.x), pitch: (d.z / distance).asin(), distance, fov_deg: c.fov_deg as f32, ndc_shift_x: 0.0 }
     }
 
     pub fn eye(&self) -> Vec3 {
@@ -52,12 +45,7 @@ impl Camera {
 
     pub fn view_proj(&self, aspect: f32) -> Mat4 {
         // wgpu's depth range is 0..1, as Direct3D's.
-        let proj = glam::camera::rh::proj::directx::perspective(
-            self.fov_deg.to_radians(),
-            aspect.max(1e-3),
-            0.05,
-            30.0,
-        );
+        let proj = glam::camera::rh::proj::directx::perspective(self.fov_deg.to_radians(), aspect.max(1e-3), 0.05, 30.0);
         let shift = Mat4::from_translation(Vec3::new(self.ndc_shift_x, 0.0, 0.0));
         shift * proj * glam::camera::rh::view::look_at_mat4(self.eye(), self.target, Vec3::Z)
     }
@@ -69,16 +57,8 @@ mod tests {
 
     #[test]
     fn the_scene_eye_round_trips_and_orbit_keeps_the_distance() {
-        let c = Camera::from_scene(&SceneCamera {
-            eye: [1.5, -1.1, 0.9],
-            target: [0.35, 0.0, 0.45],
-            fov_deg: 40.0,
-        });
-        assert!(
-            (c.eye() - Vec3::new(1.5, -1.1, 0.9)).length() < 1e-5,
-            "{}",
-            c.eye()
-        );
+        let c = Camera::from_scene(&SceneCamera { eye: [1.5, -1.1, 0.9], target: [0.35, 0.0, 0.45], fov_deg: 40.0 });
+        assert!((c.eye() - Vec3::new(1.5, -1.1, 0.9)).length() < 1e-5, "{}", c.eye());
         let mut o = c;
         o.orbit(0.7, 0.2);
         assert!(((o.eye() - o.target).length() - c.distance).abs() < 1e-5);
@@ -87,9 +67,6 @@ mod tests {
         assert!(o.pitch <= 1.48);
         // The target projects to the centre of the image.
         let p = c.view_proj(16.0 / 9.0).project_point3(c.target);
-        assert!(
-            p.x.abs() < 1e-5 && p.y.abs() < 1e-5 && p.z > 0.0 && p.z < 1.0,
-            "{p}"
-        );
+        assert!(p.x.abs() < 1e-5 && p.y.abs() < 1e-5 && p.z > 0.0 && p.z < 1.0, "{p}");
     }
 }

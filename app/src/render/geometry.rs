@@ -43,11 +43,7 @@ impl Instance {
         };
         Instance {
             model: model.to_cols_array_2d(),
-            normal: [
-                n.x_axis.to_array(),
-                n.y_axis.to_array(),
-                n.z_axis.to_array(),
-            ],
+            normal: [n.x_axis.to_array(), n.y_axis.to_array(), n.z_axis.to_array()],
             color: color.to_array(),
             params: [mode, spec, 0.0, 0.0],
         }
@@ -87,11 +83,7 @@ pub struct MeshSet {
 
 impl MeshSet {
     pub fn add(&mut self, vertices: &[Vertex], indices: &[u32]) -> MeshId {
-        let range = MeshRange {
-            first_index: self.indices.len() as u32,
-            index_count: indices.len() as u32,
-            base_vertex: self.vertices.len() as i32,
-        };
+        let range = MeshRange { first_index: self.indices.len() as u32, index_count: indices.len() as u32, base_vertex: self.vertices.len() as i32 };
         self.vertices.extend_from_slice(vertices);
         self.indices.extend_from_slice(indices);
         self.ranges.push(range);
@@ -109,23 +101,12 @@ impl MeshSet {
         let sphere = set.add(&v, &i);
         let (v, i) = cone(24);
         let cone = set.add(&v, &i);
-        (
-            set,
-            Primitives {
-                cube,
-                cylinder,
-                sphere,
-                cone,
-            },
-        )
+        (set, Primitives { cube, cylinder, sphere, cone })
     }
 }
 
 fn vtx(p: Vec3, n: Vec3) -> Vertex {
-    Vertex {
-        position: p.to_array(),
-        normal: n.to_array(),
-    }
+    Vertex { position: p.to_array(), normal: n.to_array() }
 }
 
 fn cube() -> (Vec<Vertex>, Vec<u32>) {
@@ -136,20 +117,8 @@ fn cube() -> (Vec<Vertex>, Vec<u32>) {
             let mut n = Vec3::ZERO;
             n[axis] = sign;
             let (u, w) = (
-                Vec3::from_array(std::array::from_fn(|k| {
-                    if k == (axis + 1) % 3 {
-                        1.0
-                    } else {
-                        0.0
-                    }
-                })),
-                Vec3::from_array(std::array::from_fn(|k| {
-                    if k == (axis + 2) % 3 {
-                        1.0
-                    } else {
-                        0.0
-                    }
-                })),
+                Vec3::from_array(std::array::from_fn(|k| if k == (axis + 1) % 3 { 1.0 } else { 0.0 })),
+                Vec3::from_array(std::array::from_fn(|k| if k == (axis + 2) % 3 { 1.0 } else { 0.0 })),
             );
             let base = v.len() as u32;
             for (a, b) in [(-1.0, -1.0), (1.0, -1.0), (1.0, 1.0), (-1.0, 1.0)] {
@@ -256,26 +225,17 @@ mod tests {
         let (set, p) = MeshSet::with_primitives();
         for id in [p.cube, p.cylinder, p.sphere, p.cone] {
             let r = set.ranges[id.0 as usize];
-            let idx =
-                &set.indices[r.first_index as usize..(r.first_index + r.index_count) as usize];
-            let at = |i: u32| {
-                Vec3::from_array(set.vertices[(r.base_vertex as u32 + i) as usize].position)
-            };
+            let idx = &set.indices[r.first_index as usize..(r.first_index + r.index_count) as usize];
+            let at = |i: u32| Vec3::from_array(set.vertices[(r.base_vertex as u32 + i) as usize].position);
             // Signed volume by the divergence theorem: positive when triangles wind outward.
-            let vol: f32 = idx
-                .chunks(3)
-                .map(|t| at(t[0]).dot(at(t[1]).cross(at(t[2]))) / 6.0)
-                .sum();
+            let vol: f32 = idx.chunks(3).map(|t| at(t[0]).dot(at(t[1]).cross(at(t[2]))) / 6.0).sum();
             let expect = match id {
                 x if x == p.cube => 1.0,
                 x if x == p.cylinder => std::f32::consts::PI,
                 x if x == p.sphere => 4.0 / 3.0 * std::f32::consts::PI,
                 _ => std::f32::consts::PI / 3.0,
             };
-            assert!(
-                (vol - expect).abs() < 0.03 * expect,
-                "mesh {id:?}: volume {vol}, expected {expect}"
-            );
+            assert!((vol - expect).abs() < 0.03 * expect, "mesh {id:?}: volume {vol}, expected {expect}");
         }
     }
 }

@@ -16,14 +16,8 @@ const SIZE: (u32, u32) = (480, 270);
 const SHOTS: [(&str, f64); 2] = [("lift", 2.0), ("sealing-gun", 3.0)];
 /// The deposition use-case before, during and after the seam (bead growing).
 /// The gear-assembly over the shaft, pushed on, let go.
-const USE_CASE_SHOTS: [(&str, f64); 6] = [
-    ("deposition", 2.0),
-    ("deposition", 12.0),
-    ("deposition", 24.0),
-    ("gear-assembly", 5.0),
-    ("gear-assembly", 8.5),
-    ("gear-assembly", 12.0),
-];
+const USE_CASE_SHOTS: [(&str, f64); 6] =
+    [("deposition", 2.0), ("deposition", 12.0), ("deposition", 24.0), ("gear-assembly", 5.0), ("gear-assembly", 8.5), ("gear-assembly", 12.0)];
 
 fn root() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("..")
@@ -34,40 +28,24 @@ fn assets() -> PathBuf {
 }
 
 fn golden_path(scene: &str, t: f64) -> PathBuf {
-    root()
-        .join("tests/golden")
-        .join(format!("{scene}_t{t:.1}.png"))
+    root().join("tests/golden").join(format!("{scene}_t{t:.1}.png"))
 }
 
 fn read_png(path: &Path) -> Vec<u8> {
-    let img = image::open(path).unwrap_or_else(|e| {
-        panic!(
-            "{}: {e} (bless: QLMPVIC_BLESS=1 cargo test --release -p qlmpvic golden)",
-            path.display()
-        )
-    });
-    assert_eq!(
-        (img.width(), img.height()),
-        SIZE,
-        "{}: golden of another size",
-        path.display()
-    );
+    let img = image::open(path).unwrap_or_else(|e| panic!("{}: {e} (bless: QLMPVIC_BLESS=1 cargo test --release -p qlmpvic golden)", path.display()));
+    assert_eq!((img.width(), img.height()), SIZE, "{}: golden of another size", path.display());
     img.to_rgba8().into_raw()
 }
 
 fn gpu() -> Gpu {
-    Gpu::headless(Backend::Auto)
-        .expect("a wgpu adapter (Mesa's llvmpipe or lavapipe on a machine without a GPU)")
+    Gpu::headless(Backend::Auto).expect("a wgpu adapter (Mesa's llvmpipe or lavapipe on a machine without a GPU)")
 }
 
 /// Writes the actual image and the diff under target/golden/ and returns a message.
 fn report(name: &str, actual: &[u8], diff: &[u8], c: &Comparison) -> String {
     let dir = root().join("target/golden");
     std::fs::create_dir_all(&dir).unwrap();
-    let (a, d) = (
-        dir.join(format!("{name}-actual.png")),
-        dir.join(format!("{name}-diff.png")),
-    );
+    let (a, d) = (dir.join(format!("{name}-actual.png")), dir.join(format!("{name}-diff.png")));
     write_png(&a, SIZE, actual).unwrap();
     write_png(&d, SIZE, diff).unwrap();
     format!(
@@ -117,10 +95,7 @@ fn golden_fails_on_a_shifted_pose_a_missing_light_or_no_hud() {
     let (c, _) = compare(&golden, &shifted);
     eprintln!("shifted 1 cm: {c:?}");
     assert!(!c.passes(), "a 1 cm shift of the arm passed: {c:?}");
-    let dark = snapshot(&gpu, &assets(), scene, 1, t, SIZE, |_, l| {
-        l.key_light = false
-    })
-    .unwrap();
+    let dark = snapshot(&gpu, &assets(), scene, 1, t, SIZE, |_, l| l.key_light = false).unwrap();
     let (c, _) = compare(&golden, &dark);
     eprintln!("no key light: {c:?}");
     assert!(!c.passes(), "no key light passed: {c:?}");
@@ -132,11 +107,7 @@ fn golden_fails_on_a_shifted_pose_a_missing_light_or_no_hud() {
     })
     .unwrap();
     let (c, _) = compare(&golden, &stale);
-    assert!(
-        c.different_pixels > 20,
-        "a stale HUD changed only {} pixels",
-        c.different_pixels
-    );
+    assert!(c.different_pixels > 20, "a stale HUD changed only {} pixels", c.different_pixels);
 }
 
 #[test]
@@ -144,11 +115,7 @@ fn the_same_seed_gives_the_same_pixels() {
     let gpu = gpu();
     let a = snapshot(&gpu, &assets(), "lift", 4, 1.5, SIZE, |_, _| {}).unwrap();
     let b = snapshot(&gpu, &assets(), "lift", 4, 1.5, SIZE, |_, _| {}).unwrap();
-    assert!(
-        a == b,
-        "two renders of seed 4 differ in {} bytes",
-        a.iter().zip(&b).filter(|(x, y)| x != y).count()
-    );
+    assert!(a == b, "two renders of seed 4 differ in {} bytes", a.iter().zip(&b).filter(|(x, y)| x != y).count());
     let c = snapshot(&gpu, &assets(), "lift", 4, 2.5, SIZE, |_, _| {}).unwrap();
     assert!(a != c, "the scene did not move between 1.5 s and 2.5 s");
 }

@@ -74,9 +74,7 @@ impl Gpu {
         // Mesa's Vulkan device-select layer connects to Wayland to find the default GPU and
         // prints "XDG_RUNTIME_DIR is invalid" where there is none; without a Wayland
         // session it has nothing to choose by (wgpu chooses by power preference).
-        if std::env::var_os("WAYLAND_DISPLAY").is_none()
-            && std::env::var_os("NODEVICE_SELECT").is_none()
-        {
+        if std::env::var_os("WAYLAND_DISPLAY").is_none() && std::env::var_os("NODEVICE_SELECT").is_none() {
             std::env::set_var("NODEVICE_SELECT", "1");
         }
         let mut desc = match display {
@@ -91,29 +89,16 @@ impl Gpu {
     }
 
     /// Finds an adapter (compatible with `surface` when given) and opens a device.
-    pub fn new(
-        backend: Backend,
-        instance: wgpu::Instance,
-        surface: Option<&wgpu::Surface<'_>>,
-    ) -> Result<Self, String> {
+    pub fn new(backend: Backend, instance: wgpu::Instance, surface: Option<&wgpu::Surface<'_>>) -> Result<Self, String> {
         let adapter = pollster::block_on(instance.request_adapter(&wgpu::RequestAdapterOptions {
             power_preference: wgpu::PowerPreference::HighPerformance,
             force_fallback_adapter: false,
             compatible_surface: surface,
             ..Default::default()
         }))
-        .map_err(|e| {
-            format!(
-                "no graphics adapter for backend {backend:?} ({e}); {}",
-                backend.package_hint()
-            )
-        })?;
+        .map_err(|e| format!("no graphics adapter for backend {backend:?} ({e}); {}", backend.package_hint()))?;
         let ai = adapter.get_info();
-        let info = AdapterInfo {
-            backend: format!("{:?}", ai.backend).to_lowercase(),
-            name: ai.name.clone(),
-            driver: ai.driver_info.clone(),
-        };
+        let info = AdapterInfo { backend: format!("{:?}", ai.backend).to_lowercase(), name: ai.name.clone(), driver: ai.driver_info.clone() };
         let (device, queue) = pollster::block_on(adapter.request_device(&wgpu::DeviceDescriptor {
             label: Some("qlmpvic"),
             required_features: wgpu::Features::empty(),
@@ -121,34 +106,18 @@ impl Gpu {
             ..Default::default()
         }))
         .map_err(|e| format!("{info}: cannot open the device: {e}"))?;
-        Ok(Gpu {
-            adapter,
-            device,
-            queue,
-            info,
-        })
+        Ok(Gpu { adapter, device, queue, info })
     }
 
     /// A device for offscreen work. `Auto` tries Vulkan alone first and GL only when that
     /// finds nothing (probing GL's EGL platforms prints warnings on machines without
     /// Wayland), unless WGPU_BACKEND chooses.
     pub fn headless(backend: Backend) -> Result<Self, String> {
-        let make = |b| {
-            Self::new(
-                b,
-                Self::instance::<winit::event_loop::OwnedDisplayHandle>(b, None),
-                None,
-            )
-        };
+        let make = |b| Self::new(b, Self::instance::<winit::event_loop::OwnedDisplayHandle>(b, None), None);
         match backend {
             Backend::Auto if std::env::var_os("WGPU_BACKEND").is_none() => make(Backend::Vulkan)
                 .or_else(|_| make(Backend::Gl))
-                .map_err(|_| {
-                    format!(
-                        "no graphics adapter for backend Auto; {}",
-                        Backend::Auto.package_hint()
-                    )
-                }),
+                .map_err(|_| format!("no graphics adapter for backend Auto; {}", Backend::Auto.package_hint())),
             b => make(b),
         }
     }

@@ -28,21 +28,11 @@ const SETPOINT_COLOUR: Color32 = Color32::from_rgb(70, 190, 255);
 fn fonts() -> egui::FontDefinitions {
     use std::sync::Arc;
     let mut f = egui::FontDefinitions::empty();
-    for (name, bytes) in [
-        ("Hack", epaint_default_fonts::HACK_REGULAR),
-        ("Ubuntu-Light", epaint_default_fonts::UBUNTU_LIGHT),
-    ] {
-        f.font_data
-            .insert(name.into(), Arc::new(egui::FontData::from_static(bytes)));
+    for (name, bytes) in [("Hack", epaint_default_fonts::HACK_REGULAR), ("Ubuntu-Light", epaint_default_fonts::UBUNTU_LIGHT)] {
+        f.font_data.insert(name.into(), Arc::new(egui::FontData::from_static(bytes)));
     }
-    f.families.insert(
-        egui::FontFamily::Monospace,
-        vec!["Hack".into(), "Ubuntu-Light".into()],
-    );
-    f.families.insert(
-        egui::FontFamily::Proportional,
-        vec!["Ubuntu-Light".into(), "Hack".into()],
-    );
+    f.families.insert(egui::FontFamily::Monospace, vec!["Hack".into(), "Ubuntu-Light".into()]);
+    f.families.insert(egui::FontFamily::Proportional, vec!["Ubuntu-Light".into(), "Hack".into()]);
     f
 }
 
@@ -101,11 +91,7 @@ impl Hud {
     pub fn record(&mut self, s: Sample) {
         self.next_sample = s.t + SAMPLE_EVERY;
         self.history.push_back(s);
-        while self
-            .history
-            .front()
-            .is_some_and(|h| h.t < s.t - PLOT_SECONDS)
-        {
+        while self.history.front().is_some_and(|h| h.t < s.t - PLOT_SECONDS) {
             self.history.pop_front();
         }
     }
@@ -133,14 +119,7 @@ impl Hud {
         self.draw(view, status);
         let out = self.ctx.end_pass();
         let primitives = self.ctx.tessellate(out.shapes, out.pixels_per_point);
-        (
-            HudPaint {
-                primitives,
-                textures: out.textures_delta,
-                pixels_per_point: out.pixels_per_point,
-            },
-            out.platform_output,
-        )
+        (HudPaint { primitives, textures: out.textures_delta, pixels_per_point: out.pixels_per_point }, out.platform_output)
     }
 
     /// The input of an image of `size` at time `t`: no pointer, 720 px is a point a pixel.
@@ -148,10 +127,7 @@ impl Hud {
         // Scale with the image height: 720 px is 1 pixel per point.
         let ppp = (size.1 as f32 / 720.0).clamp(0.35, 4.0);
         let mut raw = egui::RawInput {
-            screen_rect: Some(Rect::from_min_size(
-                Pos2::ZERO,
-                Vec2::new(size.0 as f32 / ppp, size.1 as f32 / ppp),
-            )),
+            screen_rect: Some(Rect::from_min_size(Pos2::ZERO, Vec2::new(size.0 as f32 / ppp, size.1 as f32 / ppp))),
             time: Some(t),
             max_texture_side: Some(4096),
             ..Default::default()
@@ -159,19 +135,14 @@ impl Hud {
         if let Some(v) = raw.viewports.get_mut(&egui::ViewportId::ROOT) {
             v.native_pixels_per_point = Some(ppp);
         } else {
-            let info = egui::ViewportInfo {
-                native_pixels_per_point: Some(ppp),
-                ..Default::default()
-            };
+            let info = egui::ViewportInfo { native_pixels_per_point: Some(ppp), ..Default::default() };
             raw.viewports.insert(egui::ViewportId::ROOT, info);
         }
         raw
     }
 
     fn draw(&self, view: &LoopView, status: &str) {
-        let painter = self
-            .ctx
-            .layer_painter(LayerId::new(Order::Foreground, Id::unique("qlmpvic hud")));
+        let painter = self.ctx.layer_painter(LayerId::new(Order::Foreground, Id::unique("qlmpvic hud")));
         // What the window's side panel leaves (all of it offscreen).
         let screen = self.ctx.root_ui(|ui| ui.available_rect_before_wrap());
         let panel_bg = Color32::from_rgba_unmultiplied(18, 20, 24, 200);
@@ -183,65 +154,26 @@ impl Hud {
         let lines = [
             (format!("t {:>8.2} s", view.t), text),
             (format!("{} / {}", self.controller, self.scene), text),
-            (
-                format!("f_h,{a}      {:>7.2} N", view.f_h[axis]),
-                FORCE_COLOUR,
-            ),
-            (
-                format!("setpoint {a}  {:>7.3} m", view.setpoint[axis]),
-                SETPOINT_COLOUR,
-            ),
-            (
-                format!("damping ratio {:>6.3}", view.damping_ratio[axis]),
-                text,
-            ),
+            (format!("f_h,{a}      {:>7.2} N", view.f_h[axis]), FORCE_COLOUR),
+            (format!("setpoint {a}  {:>7.3} m", view.setpoint[axis]), SETPOINT_COLOUR),
+            (format!("damping ratio {:>6.3}", view.damping_ratio[axis]), text),
             (format!("stiffness  {:>6.0} N/m", view.stiffness[axis]), dim),
         ];
-        let panel = Rect::from_min_size(
-            Pos2::new(12.0, 12.0),
-            Vec2::new(
-                238.0,
-                20.0 * lines.len() as f32 + 14.0 + if status.is_empty() { 0.0 } else { 20.0 },
-            ),
-        );
+        let panel = Rect::from_min_size(Pos2::new(12.0, 12.0), Vec2::new(238.0, 20.0 * lines.len() as f32 + 14.0 + if status.is_empty() { 0.0 } else { 20.0 }));
         painter.rect_filled(panel, 6.0, panel_bg);
         for (k, (s, c)) in lines.iter().enumerate() {
-            painter.text(
-                Pos2::new(24.0, 20.0 + 20.0 * k as f32),
-                Align2::LEFT_TOP,
-                s,
-                font.clone(),
-                *c,
-            );
+            painter.text(Pos2::new(24.0, 20.0 + 20.0 * k as f32), Align2::LEFT_TOP, s, font.clone(), *c);
         }
         if !status.is_empty() {
-            painter.text(
-                Pos2::new(24.0, 20.0 + 20.0 * lines.len() as f32),
-                Align2::LEFT_TOP,
-                status,
-                font.clone(),
-                dim,
-            );
+            painter.text(Pos2::new(24.0, 20.0 + 20.0 * lines.len() as f32), Align2::LEFT_TOP, status, font.clone(), dim);
         }
 
         // The plot along the bottom.
         let w = (screen.width() - 24.0).min(560.0);
-        let plot = Rect::from_min_size(
-            Pos2::new(12.0, screen.bottom() - 170.0),
-            Vec2::new(w, 158.0),
-        );
+        let plot = Rect::from_min_size(Pos2::new(12.0, screen.bottom() - 170.0), Vec2::new(w, 158.0));
         painter.rect_filled(plot, 6.0, panel_bg);
-        let inner = Rect::from_min_max(
-            plot.min + Vec2::new(46.0, 24.0),
-            plot.max - Vec2::new(52.0, 22.0),
-        );
-        painter.text(
-            plot.min + Vec2::new(10.0, 5.0),
-            Align2::LEFT_TOP,
-            format!("f_h,{a} [N]"),
-            FontId::proportional(12.0),
-            FORCE_COLOUR,
-        );
+        let inner = Rect::from_min_max(plot.min + Vec2::new(46.0, 24.0), plot.max - Vec2::new(52.0, 22.0));
+        painter.text(plot.min + Vec2::new(10.0, 5.0), Align2::LEFT_TOP, format!("f_h,{a} [N]"), FontId::proportional(12.0), FORCE_COLOUR);
         painter.text(
             Pos2::new(plot.max.x - 10.0, plot.min.y + 5.0),
             Align2::RIGHT_TOP,
@@ -252,10 +184,7 @@ impl Hud {
         let grid = Stroke::new(1.0, Color32::from_rgba_unmultiplied(255, 255, 255, 30));
         for k in 0..=4 {
             let y = inner.top() + inner.height() * k as f32 / 4.0;
-            painter.line_segment(
-                [Pos2::new(inner.left(), y), Pos2::new(inner.right(), y)],
-                grid,
-            );
+            painter.line_segment([Pos2::new(inner.left(), y), Pos2::new(inner.right(), y)], grid);
         }
         let t1 = view.t;
         let t0 = t1 - PLOT_SECONDS;
@@ -265,66 +194,25 @@ impl Hud {
                 continue;
             }
             let x = inner.left() + inner.width() * ((ts - t0) / PLOT_SECONDS) as f32;
-            painter.line_segment(
-                [Pos2::new(x, inner.top()), Pos2::new(x, inner.bottom())],
-                grid,
-            );
+            painter.line_segment([Pos2::new(x, inner.top()), Pos2::new(x, inner.bottom())], grid);
             if (ts as i64) % 2 == 0 {
-                painter.text(
-                    Pos2::new(x, inner.bottom() + 3.0),
-                    Align2::CENTER_TOP,
-                    format!("{ts:.0}"),
-                    FontId::proportional(11.0),
-                    dim,
-                );
+                painter.text(Pos2::new(x, inner.bottom() + 3.0), Align2::CENTER_TOP, format!("{ts:.0}"), FontId::proportional(11.0), dim);
             }
         }
         // Force scale: symmetric, at least 10 N, rounded up to 10 N.
-        let fmax = self
-            .history
-            .iter()
-            .map(|h| h.f_h.abs())
-            .fold(10.0f32, f32::max);
+        let fmax = self.history.iter().map(|h| h.f_h.abs()).fold(10.0f32, f32::max);
         let fmax = (fmax / 10.0).ceil() * 10.0;
         let (s_lo, s_hi) = self.setpoint_range;
-        for (k, (fv, sv)) in [(fmax, s_hi), (0.0, 0.5 * (s_lo + s_hi)), (-fmax, s_lo)]
-            .into_iter()
-            .enumerate()
-        {
+        for (k, (fv, sv)) in [(fmax, s_hi), (0.0, 0.5 * (s_lo + s_hi)), (-fmax, s_lo)].into_iter().enumerate() {
             let y = inner.top() + inner.height() * k as f32 / 2.0;
-            painter.text(
-                Pos2::new(inner.left() - 6.0, y),
-                Align2::RIGHT_CENTER,
-                format!("{fv:.0}"),
-                FontId::proportional(11.0),
-                FORCE_COLOUR,
-            );
-            painter.text(
-                Pos2::new(inner.right() + 6.0, y),
-                Align2::LEFT_CENTER,
-                format!("{sv:.2}"),
-                FontId::proportional(11.0),
-                SETPOINT_COLOUR,
-            );
+            painter.text(Pos2::new(inner.left() - 6.0, y), Align2::RIGHT_CENTER, format!("{fv:.0}"), FontId::proportional(11.0), FORCE_COLOUR);
+            painter.text(Pos2::new(inner.right() + 6.0, y), Align2::LEFT_CENTER, format!("{sv:.2}"), FontId::proportional(11.0), SETPOINT_COLOUR);
         }
-        let x_of = |t: f64| {
-            inner.left() + inner.width() * ((t - t0) / PLOT_SECONDS).clamp(0.0, 1.0) as f32
-        };
-        let y_force =
-            |f: f32| inner.center().y - 0.5 * inner.height() * (f / fmax).clamp(-1.0, 1.0);
-        let y_set = |s: f32| {
-            inner.bottom() - inner.height() * ((s - s_lo) / (s_hi - s_lo).max(1e-6)).clamp(0.0, 1.0)
-        };
-        let force: Vec<Pos2> = self
-            .history
-            .iter()
-            .map(|h| Pos2::new(x_of(h.t), y_force(h.f_h)))
-            .collect();
-        let setpoint: Vec<Pos2> = self
-            .history
-            .iter()
-            .map(|h| Pos2::new(x_of(h.t), y_set(h.setpoint)))
-            .collect();
+        let x_of = |t: f64| inner.left() + inner.width() * ((t - t0) / PLOT_SECONDS).clamp(0.0, 1.0) as f32;
+        let y_force = |f: f32| inner.center().y - 0.5 * inner.height() * (f / fmax).clamp(-1.0, 1.0);
+        let y_set = |s: f32| inner.bottom() - inner.height() * ((s - s_lo) / (s_hi - s_lo).max(1e-6)).clamp(0.0, 1.0);
+        let force: Vec<Pos2> = self.history.iter().map(|h| Pos2::new(x_of(h.t), y_force(h.f_h))).collect();
+        let setpoint: Vec<Pos2> = self.history.iter().map(|h| Pos2::new(x_of(h.t), y_set(h.setpoint))).collect();
         if force.len() >= 2 {
             painter.line(setpoint, Stroke::new(2.0, SETPOINT_COLOUR));
             painter.line(force, Stroke::new(2.0, FORCE_COLOUR));

@@ -56,13 +56,7 @@ pub struct Overlays {
 
 impl Default for Overlays {
     fn default() -> Self {
-        Overlays {
-            force_arrow: true,
-            intent: true,
-            setpoint: true,
-            walls: true,
-            human: true,
-        }
+        Overlays { force_arrow: true, intent: true, setpoint: true, walls: true, human: true }
     }
 }
 
@@ -90,10 +84,7 @@ pub struct Look {
 pub fn mat4_of(p: &qlmpvic_sim::nalgebra::Isometry3<f64>) -> Mat4 {
     let t = p.translation.vector;
     let q = p.rotation;
-    Mat4::from_rotation_translation(
-        Quat::from_xyzw(q.i as f32, q.j as f32, q.k as f32, q.w as f32),
-        Vec3::new(t.x as f32, t.y as f32, t.z as f32),
-    )
+    Mat4::from_rotation_translation(Quat::from_xyzw(q.i as f32, q.j as f32, q.k as f32, q.w as f32), Vec3::new(t.x as f32, t.y as f32, t.z as f32))
 }
 
 fn srgb_to_linear(c: f32) -> f32 {
@@ -106,12 +97,7 @@ fn srgb_to_linear(c: f32) -> f32 {
 
 /// URDF colours are given as seen (sRGB); the shaders work in linear light.
 fn linear(rgba: [f32; 4]) -> Vec4 {
-    Vec4::new(
-        srgb_to_linear(rgba[0]),
-        srgb_to_linear(rgba[1]),
-        srgb_to_linear(rgba[2]),
-        rgba[3],
-    )
+    Vec4::new(srgb_to_linear(rgba[0]), srgb_to_linear(rgba[1]), srgb_to_linear(rgba[2]), rgba[3])
 }
 
 fn lin(c: Vec4) -> Vec4 {
@@ -127,38 +113,19 @@ impl Look {
         for v in visuals {
             let origin = mat4_of(&v.origin);
             let color = linear(v.rgba);
-            let mut add = |mesh, local: Mat4| {
-                parts.push(Part {
-                    link: v.link.clone(),
-                    local: origin * local,
-                    mesh,
-                    color,
-                })
-            };
+            let mut add = |mesh, local: Mat4| parts.push(Part { link: v.link.clone(), local: origin * local, mesh, color });
             match &v.shape {
-                Shape::Box { size } => add(
-                    prim.cube,
-                    Mat4::from_scale(Vec3::new(size[0] as f32, size[1] as f32, size[2] as f32)),
-                ),
+                Shape::Box { size } => add(prim.cube, Mat4::from_scale(Vec3::new(size[0] as f32, size[1] as f32, size[2] as f32))),
                 Shape::Cylinder { radius, length } => {
                     let r = *radius as f32;
-                    add(
-                        prim.cylinder,
-                        Mat4::from_scale(Vec3::new(r, r, *length as f32)),
-                    )
+                    add(prim.cylinder, Mat4::from_scale(Vec3::new(r, r, *length as f32)))
                 }
-                Shape::Sphere { radius } => {
-                    add(prim.sphere, Mat4::from_scale(Vec3::splat(*radius as f32)))
-                }
+                Shape::Sphere { radius } => add(prim.sphere, Mat4::from_scale(Vec3::splat(*radius as f32))),
                 Shape::Capsule { radius, length } => {
                     let (r, l) = (*radius as f32, *length as f32);
                     add(prim.cylinder, Mat4::from_scale(Vec3::new(r, r, l)));
                     for z in [-0.5 * l, 0.5 * l] {
-                        add(
-                            prim.sphere,
-                            Mat4::from_translation(Vec3::new(0.0, 0.0, z))
-                                * Mat4::from_scale(Vec3::splat(r)),
-                        );
+                        add(prim.sphere, Mat4::from_translation(Vec3::new(0.0, 0.0, z)) * Mat4::from_scale(Vec3::splat(r)));
                     }
                 }
                 Shape::Mesh { path, scale } => {
@@ -171,14 +138,7 @@ impl Look {
                             id
                         }
                     };
-                    add(
-                        id,
-                        Mat4::from_scale(Vec3::new(
-                            scale[0] as f32,
-                            scale[1] as f32,
-                            scale[2] as f32,
-                        )),
-                    )
+                    add(id, Mat4::from_scale(Vec3::new(scale[0] as f32, scale[1] as f32, scale[2] as f32)))
                 }
             }
         }
@@ -186,8 +146,7 @@ impl Look {
         let floor = Item {
             mesh: prim.cube,
             instance: Instance::new(
-                Mat4::from_translation(Vec3::new(0.3, 0.0, -0.01))
-                    * Mat4::from_scale(Vec3::new(4.0, 4.0, 0.02)),
+                Mat4::from_translation(Vec3::new(0.3, 0.0, -0.01)) * Mat4::from_scale(Vec3::new(4.0, 4.0, 0.02)),
                 lin(Vec4::new(0.62, 0.63, 0.64, 1.0)),
                 Shading::Floor,
             ),
@@ -198,64 +157,31 @@ impl Look {
         statics.extend(shaft_items(scene, &prim));
         let gear = scene.gear.as_ref().map(|g| {
             let m = g.mesh();
-            let vs: Vec<Vertex> = m
-                .positions
-                .iter()
-                .zip(&m.normals)
-                .map(|(p, n)| Vertex {
-                    position: *p,
-                    normal: *n,
-                })
-                .collect();
+            let vs: Vec<Vertex> = m.positions.iter().zip(&m.normals).map(|(p, n)| Vertex { position: *p, normal: *n }).collect();
             meshes.add(&vs, &m.indices)
         });
         let marker_scale = if gear.is_some() { 0.3 } else { 1.0 };
-        Ok(Look {
-            meshes,
-            prim,
-            parts,
-            statics,
-            walls_translucent,
-            gear,
-            marker_scale,
-        })
+        Ok(Look { meshes, prim, parts, statics, walls_translucent, gear, marker_scale })
     }
 
     /// The drawables of the loop's state `view`.
     pub fn draw_list(&self, view: &LoopView, overlays: &Overlays) -> DrawList {
-        let mut list = DrawList {
-            opaque: self.statics.clone(),
-            translucent: Vec::new(),
-        };
-        let poses: HashMap<&str, Mat4> = view
-            .links
-            .iter()
-            .map(|(n, p)| (n.as_str(), mat4_of(p)))
-            .collect();
+        let mut list = DrawList { opaque: self.statics.clone(), translucent: Vec::new() };
+        let poses: HashMap<&str, Mat4> = view.links.iter().map(|(n, p)| (n.as_str(), mat4_of(p))).collect();
         for p in &self.parts {
             if let Some(m) = poses.get(p.link.as_str()) {
-                list.opaque.push(Item {
-                    mesh: p.mesh,
-                    instance: Instance::new(*m * p.local, p.color, Shading::Lit { specular: 0.35 }),
-                });
+                list.opaque.push(Item { mesh: p.mesh, instance: Instance::new(*m * p.local, p.color, Shading::Lit { specular: 0.35 }) });
             }
         }
         let v3 = |a: [f64; 3]| Vec3::new(a[0] as f32, a[1] as f32, a[2] as f32);
-        let hand = poses
-            .get("panda_hand")
-            .map(|m| m.w_axis.truncate())
-            .unwrap_or(v3(view.tcp));
+        let hand = poses.get("panda_hand").map(|m| m.w_axis.truncate()).unwrap_or(v3(view.tcp));
         // The grip: the human holds the hand body from the side they stand on (+x).
         let grip = hand + Vec3::new(0.055, 0.0, 0.0);
         if overlays.human {
             let elbow = grip + Vec3::new(0.28, 0.06, 0.06);
             self.capsule(&mut list.opaque, grip, elbow, 0.03, lin(SKIN));
-            let palm =
-                Mat4::from_translation(grip) * Mat4::from_scale(Vec3::new(0.035, 0.048, 0.055));
-            list.opaque.push(Item {
-                mesh: self.prim.sphere,
-                instance: Instance::new(palm, lin(SKIN), Shading::Lit { specular: 0.1 }),
-            });
+            let palm = Mat4::from_translation(grip) * Mat4::from_scale(Vec3::new(0.035, 0.048, 0.055));
+            list.opaque.push(Item { mesh: self.prim.sphere, instance: Instance::new(palm, lin(SKIN), Shading::Lit { specular: 0.1 }) });
         }
         if overlays.force_arrow {
             let f = v3(view.f_h);
@@ -264,33 +190,22 @@ impl Look {
             }
         }
         if overlays.intent {
-            let m = Mat4::from_translation(v3(view.intent))
-                * Mat4::from_scale(Vec3::splat(0.014 * self.marker_scale));
-            list.opaque.push(Item {
-                mesh: self.prim.sphere,
-                instance: Instance::new(m, lin(INTENT), Shading::Unlit),
-            });
+            let m = Mat4::from_translation(v3(view.intent)) * Mat4::from_scale(Vec3::splat(0.014 * self.marker_scale));
+            list.opaque.push(Item { mesh: self.prim.sphere, instance: Instance::new(m, lin(INTENT), Shading::Unlit) });
         }
         if overlays.setpoint {
             let mut p = view.reference;
             for &i in &view.axes {
                 p[i] = view.setpoint[i];
             }
-            let m = Mat4::from_translation(v3(p))
-                * Mat4::from_scale(Vec3::splat(0.035 * self.marker_scale));
-            list.translucent.push(Item {
-                mesh: self.prim.sphere,
-                instance: Instance::new(m, lin(GHOST), Shading::Lit { specular: 0.6 }),
-            });
+            let m = Mat4::from_translation(v3(p)) * Mat4::from_scale(Vec3::splat(0.035 * self.marker_scale));
+            list.translucent.push(Item { mesh: self.prim.sphere, instance: Instance::new(m, lin(GHOST), Shading::Lit { specular: 0.6 }) });
         }
         if overlays.walls {
             list.translucent.extend_from_slice(&self.walls_translucent);
         }
         if let (Some(mesh), Some(pose)) = (self.gear, &view.gear) {
-            list.opaque.push(Item {
-                mesh,
-                instance: Instance::new(mat4_of(pose), lin(GEAR), Shading::Lit { specular: 0.7 }),
-            });
+            list.opaque.push(Item { mesh, instance: Instance::new(mat4_of(pose), lin(GEAR), Shading::Lit { specular: 0.7 }) });
         }
         // The bead: a flattened tube through the laid points, as wide as laid.
         for w in view.bead.windows(2) {
@@ -301,13 +216,8 @@ impl Look {
             }
             let r = 0.25 * (w[0].width + w[1].width) as f32;
             let rot = Quat::from_rotation_arc(Vec3::Z, d.normalize());
-            let m = Mat4::from_translation((a + b) * 0.5 + Vec3::Z * 0.3 * r)
-                * Mat4::from_quat(rot)
-                * Mat4::from_scale(Vec3::new(r, r, d.length()));
-            list.opaque.push(Item {
-                mesh: self.prim.cylinder,
-                instance: Instance::new(m, lin(BEAD), Shading::Lit { specular: 0.5 }),
-            });
+            let m = Mat4::from_translation((a + b) * 0.5 + Vec3::Z * 0.3 * r) * Mat4::from_quat(rot) * Mat4::from_scale(Vec3::new(r, r, d.length()));
+            list.opaque.push(Item { mesh: self.prim.cylinder, instance: Instance::new(m, lin(BEAD), Shading::Lit { specular: 0.5 }) });
         }
         list
     }
@@ -316,17 +226,10 @@ impl Look {
     fn capsule(&self, out: &mut Vec<Item>, a: Vec3, b: Vec3, r: f32, color: Vec4) {
         let d = b - a;
         let rot = Quat::from_rotation_arc(Vec3::Z, d.normalize());
-        let m = Mat4::from_rotation_translation(rot, (a + b) * 0.5)
-            * Mat4::from_scale(Vec3::new(r, r, d.length()));
-        out.push(Item {
-            mesh: self.prim.cylinder,
-            instance: Instance::new(m, color, Shading::Lit { specular: 0.1 }),
-        });
+        let m = Mat4::from_rotation_translation(rot, (a + b) * 0.5) * Mat4::from_scale(Vec3::new(r, r, d.length()));
+        out.push(Item { mesh: self.prim.cylinder, instance: Instance::new(m, color, Shading::Lit { specular: 0.1 }) });
         let end = Mat4::from_translation(b) * Mat4::from_scale(Vec3::splat(r));
-        out.push(Item {
-            mesh: self.prim.sphere,
-            instance: Instance::new(end, color, Shading::Lit { specular: 0.1 }),
-        });
+        out.push(Item { mesh: self.prim.sphere, instance: Instance::new(end, color, Shading::Lit { specular: 0.1 }) });
     }
 
     /// An unlit arrow from `from` along `v`: shaft of radius `r`, head 3r wide.
@@ -336,18 +239,10 @@ impl Look {
         let head = (6.0 * r).min(0.6 * len);
         let rot = Quat::from_rotation_arc(Vec3::Z, dir);
         let shaft_len = len - head;
-        let shaft = Mat4::from_rotation_translation(rot, from + dir * shaft_len * 0.5)
-            * Mat4::from_scale(Vec3::new(r, r, shaft_len));
-        out.push(Item {
-            mesh: self.prim.cylinder,
-            instance: Instance::new(shaft, color, Shading::Unlit),
-        });
-        let tip = Mat4::from_rotation_translation(rot, from + dir * shaft_len)
-            * Mat4::from_scale(Vec3::new(3.0 * r, 3.0 * r, head));
-        out.push(Item {
-            mesh: self.prim.cone,
-            instance: Instance::new(tip, color, Shading::Unlit),
-        });
+        let shaft = Mat4::from_rotation_translation(rot, from + dir * shaft_len * 0.5) * Mat4::from_scale(Vec3::new(r, r, shaft_len));
+        out.push(Item { mesh: self.prim.cylinder, instance: Instance::new(shaft, color, Shading::Unlit) });
+        let tip = Mat4::from_rotation_translation(rot, from + dir * shaft_len) * Mat4::from_scale(Vec3::new(3.0 * r, 3.0 * r, head));
+        out.push(Item { mesh: self.prim.cone, instance: Instance::new(tip, color, Shading::Unlit) });
     }
 }
 
@@ -357,29 +252,14 @@ fn work_piece_items(scene: &PandaScene, prim: &Primitives) -> Vec<Item> {
     let Some(panel) = &scene.panel else {
         return out;
     };
-    let (c, s) = (
-        panel.top_centre.map(|x| x as f32),
-        panel.size.map(|x| x as f32),
-    );
-    let m = Mat4::from_translation(Vec3::new(c[0], c[1], c[2] - 0.5 * s[2]))
-        * Mat4::from_scale(Vec3::from_array(s));
-    out.push(Item {
-        mesh: prim.cube,
-        instance: Instance::new(m, lin(PANEL), Shading::Lit { specular: 0.4 }),
-    });
+    let (c, s) = (panel.top_centre.map(|x| x as f32), panel.size.map(|x| x as f32));
+    let m = Mat4::from_translation(Vec3::new(c[0], c[1], c[2] - 0.5 * s[2])) * Mat4::from_scale(Vec3::from_array(s));
+    out.push(Item { mesh: prim.cube, instance: Instance::new(m, lin(PANEL), Shading::Lit { specular: 0.4 }) });
     // The panel's stand, down to the floor.
     let h = c[2] - s[2];
     if h > 0.01 {
-        let m = Mat4::from_translation(Vec3::new(c[0], c[1], 0.5 * h))
-            * Mat4::from_scale(Vec3::new(0.5 * s[0], 0.5 * s[1], h));
-        out.push(Item {
-            mesh: prim.cube,
-            instance: Instance::new(
-                m,
-                lin(Vec4::new(0.25, 0.26, 0.28, 1.0)),
-                Shading::Lit { specular: 0.1 },
-            ),
-        });
+        let m = Mat4::from_translation(Vec3::new(c[0], c[1], 0.5 * h)) * Mat4::from_scale(Vec3::new(0.5 * s[0], 0.5 * s[1], h));
+        out.push(Item { mesh: prim.cube, instance: Instance::new(m, lin(Vec4::new(0.25, 0.26, 0.28, 1.0)), Shading::Lit { specular: 0.1 }) });
     }
     if let Ok(seam) = scene.seam_polyline() {
         for w in seam.points().windows(2) {
@@ -387,13 +267,8 @@ fn work_piece_items(scene: &PandaScene, prim: &Primitives) -> Vec<Item> {
             let b = Vec3::new(w[1][0] as f32, w[1][1] as f32, w[1][2] as f32 + 0.0004);
             let d = b - a;
             let rot = Quat::from_rotation_arc(Vec3::X, d.normalize());
-            let m = Mat4::from_translation((a + b) * 0.5)
-                * Mat4::from_quat(rot)
-                * Mat4::from_scale(Vec3::new(d.length() + 0.0015, 0.0015, 0.0008));
-            out.push(Item {
-                mesh: prim.cube,
-                instance: Instance::new(m, lin(SEAM), Shading::Unlit),
-            });
+            let m = Mat4::from_translation((a + b) * 0.5) * Mat4::from_quat(rot) * Mat4::from_scale(Vec3::new(d.length() + 0.0015, 0.0015, 0.0008));
+            out.push(Item { mesh: prim.cube, instance: Instance::new(m, lin(SEAM), Shading::Unlit) });
         }
     }
     out
@@ -406,58 +281,27 @@ fn shaft_items(scene: &PandaScene, prim: &Primitives) -> Vec<Item> {
     };
     let b = Vec3::from_array(shaft.base.map(|x| x as f32));
     let (r, len) = (shaft.diameter as f32 / 2.0, shaft.length as f32);
-    let (rc, hc) = (
-        shaft.collar_diameter as f32 / 2.0,
-        shaft.collar_height as f32,
-    );
+    let (rc, hc) = (shaft.collar_diameter as f32 / 2.0, shaft.collar_height as f32);
     let block = b.z - hc;
-    let lit = |mesh: MeshId, m: Mat4, c: Vec4, spec: f32| Item {
-        mesh,
-        instance: Instance::new(m, lin(c), Shading::Lit { specular: spec }),
-    };
+    let lit = |mesh: MeshId, m: Mat4, c: Vec4, spec: f32| Item { mesh, instance: Instance::new(m, lin(c), Shading::Lit { specular: spec }) };
     vec![
-        lit(
-            prim.cylinder,
-            Mat4::from_translation(b + Vec3::Z * (len / 2.0))
-                * Mat4::from_scale(Vec3::new(r, r, len)),
-            SHAFT,
-            0.8,
-        ),
-        lit(
-            prim.cylinder,
-            Mat4::from_translation(b - Vec3::Z * (hc / 2.0))
-                * Mat4::from_scale(Vec3::new(rc, rc, hc)),
-            COLLAR,
-            0.5,
-        ),
-        lit(
-            prim.cube,
-            Mat4::from_translation(Vec3::new(b.x, b.y, block / 2.0))
-                * Mat4::from_scale(Vec3::new(0.09, 0.09, block)),
-            FIXTURE,
-            0.15,
-        ),
+        lit(prim.cylinder, Mat4::from_translation(b + Vec3::Z * (len / 2.0)) * Mat4::from_scale(Vec3::new(r, r, len)), SHAFT, 0.8),
+        lit(prim.cylinder, Mat4::from_translation(b - Vec3::Z * (hc / 2.0)) * Mat4::from_scale(Vec3::new(rc, rc, hc)), COLLAR, 0.5),
+        lit(prim.cube, Mat4::from_translation(Vec3::new(b.x, b.y, block / 2.0)) * Mat4::from_scale(Vec3::new(0.09, 0.09, block)), FIXTURE, 0.15),
     ]
 }
 
 /// The translucent planes of the virtual walls along the controlled axes, and the box's
 /// edges.
 fn wall_items(scene: &PandaScene, prim: &Primitives) -> Vec<Item> {
-    let (lo, hi) = (
-        Vec3::from_array(scene.walls.min.map(|x| x as f32)),
-        Vec3::from_array(scene.walls.max.map(|x| x as f32)),
-    );
+    let (lo, hi) = (Vec3::from_array(scene.walls.min.map(|x| x as f32)), Vec3::from_array(scene.walls.max.map(|x| x as f32)));
     let size = hi - lo;
     let centre = (lo + hi) * 0.5;
     let mut out = Vec::new();
     let axes = scene.axis_indices().unwrap_or_default();
     // A box walled on every axis is seen through two or three planes at once: each is
     // fainter there, so the view through the box keeps its colours (the edges mark it).
-    let fill = if axes.len() > 1 {
-        Vec4::new(WALL.x, WALL.y, WALL.z, WALL.w * 0.4)
-    } else {
-        WALL
-    };
+    let fill = if axes.len() > 1 { Vec4::new(WALL.x, WALL.y, WALL.z, WALL.w * 0.4) } else { WALL };
     for i in axes {
         for at in [lo[i], hi[i]] {
             let mut c = centre;
@@ -465,30 +309,19 @@ fn wall_items(scene: &PandaScene, prim: &Primitives) -> Vec<Item> {
             let mut s = size;
             s[i] = 0.002;
             let m = Mat4::from_translation(c) * Mat4::from_scale(s);
-            out.push(Item {
-                mesh: prim.cube,
-                instance: Instance::new(m, lin(fill), Shading::Unlit),
-            });
+            out.push(Item { mesh: prim.cube, instance: Instance::new(m, lin(fill), Shading::Unlit) });
         }
     }
     for axis in 0..3 {
         let (u, w) = ((axis + 1) % 3, (axis + 2) % 3);
-        for (a, b) in [
-            (lo[u], lo[w]),
-            (lo[u], hi[w]),
-            (hi[u], lo[w]),
-            (hi[u], hi[w]),
-        ] {
+        for (a, b) in [(lo[u], lo[w]), (lo[u], hi[w]), (hi[u], lo[w]), (hi[u], hi[w])] {
             let mut c = centre;
             c[u] = a;
             c[w] = b;
             let mut s = Vec3::splat(0.003);
             s[axis] = size[axis];
             let m = Mat4::from_translation(c) * Mat4::from_scale(s);
-            out.push(Item {
-                mesh: prim.cube,
-                instance: Instance::new(m, lin(WALL_EDGE), Shading::Unlit),
-            });
+            out.push(Item { mesh: prim.cube, instance: Instance::new(m, lin(WALL_EDGE), Shading::Unlit) });
         }
     }
     out
@@ -496,14 +329,7 @@ fn wall_items(scene: &PandaScene, prim: &Primitives) -> Vec<Item> {
 
 /// The scene's tool, held by the gripper (in the panda_hand frame, z toward the fingers).
 fn tool_parts(name: &str, prim: &Primitives, parts: &mut Vec<Part>) -> Result<(), String> {
-    let mut add = |mesh, local: Mat4, rgb: [f32; 3]| {
-        parts.push(Part {
-            link: "panda_hand".into(),
-            local,
-            mesh,
-            color: linear([rgb[0], rgb[1], rgb[2], 1.0]),
-        })
-    };
+    let mut add = |mesh, local: Mat4, rgb: [f32; 3]| parts.push(Part { link: "panda_hand".into(), local, mesh, color: linear([rgb[0], rgb[1], rgb[2], 1.0]) });
     let at = |x: f32, y: f32, z: f32| Mat4::from_translation(Vec3::new(x, y, z));
     match name {
         "none" | "gripper" => {}
@@ -511,37 +337,13 @@ fn tool_parts(name: &str, prim: &Primitives, parts: &mut Vec<Part>) -> Result<()
             // A caulking gun: the cartridge between the fingers along the approach axis,
             // the nozzle beyond the fingertips, the frame, the trigger handle and the
             // plunger rod on the far side.
-            add(
-                prim.cylinder,
-                at(0.0, 0.0, 0.15) * Mat4::from_scale(Vec3::new(0.026, 0.026, 0.2)),
-                [0.85, 0.85, 0.80],
-            );
-            add(
-                prim.cone,
-                at(0.0, 0.0, 0.25) * Mat4::from_scale(Vec3::new(0.012, 0.012, 0.07)),
-                [0.95, 0.95, 0.93],
-            );
-            add(
-                prim.cube,
-                at(0.0, 0.034, 0.15) * Mat4::from_scale(Vec3::new(0.012, 0.008, 0.21)),
-                [0.75, 0.12, 0.10],
-            );
-            add(
-                prim.cube,
-                at(0.0, 0.075, 0.09) * Mat4::from_scale(Vec3::new(0.022, 0.07, 0.03)),
-                [0.15, 0.15, 0.16],
-            );
-            add(
-                prim.cylinder,
-                at(0.0, 0.0, 0.02) * Mat4::from_scale(Vec3::new(0.004, 0.004, 0.1)),
-                [0.7, 0.7, 0.72],
-            );
+            add(prim.cylinder, at(0.0, 0.0, 0.15) * Mat4::from_scale(Vec3::new(0.026, 0.026, 0.2)), [0.85, 0.85, 0.80]);
+            add(prim.cone, at(0.0, 0.0, 0.25) * Mat4::from_scale(Vec3::new(0.012, 0.012, 0.07)), [0.95, 0.95, 0.93]);
+            add(prim.cube, at(0.0, 0.034, 0.15) * Mat4::from_scale(Vec3::new(0.012, 0.008, 0.21)), [0.75, 0.12, 0.10]);
+            add(prim.cube, at(0.0, 0.075, 0.09) * Mat4::from_scale(Vec3::new(0.022, 0.07, 0.03)), [0.15, 0.15, 0.16]);
+            add(prim.cylinder, at(0.0, 0.0, 0.02) * Mat4::from_scale(Vec3::new(0.004, 0.004, 0.1)), [0.7, 0.7, 0.72]);
         }
-        other => {
-            return Err(format!(
-                "tool.name: unknown tool '{other}' (none, gripper, sealing-gun)"
-            ))
-        }
+        other => return Err(format!("tool.name: unknown tool '{other}' (none, gripper, sealing-gun)")),
     }
     Ok(())
 }

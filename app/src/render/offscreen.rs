@@ -22,11 +22,7 @@ impl Offscreen {
     pub fn new(gpu: &Gpu, size: (u32, u32), format: wgpu::TextureFormat) -> Self {
         let texture = gpu.device.create_texture(&wgpu::TextureDescriptor {
             label: Some("offscreen"),
-            size: wgpu::Extent3d {
-                width: size.0,
-                height: size.1,
-                depth_or_array_layers: 1,
-            },
+            size: wgpu::Extent3d { width: size.0, height: size.1, depth_or_array_layers: 1 },
             mip_level_count: 1,
             sample_count: 1,
             dimension: wgpu::TextureDimension::D2,
@@ -35,57 +31,28 @@ impl Offscreen {
             view_formats: &[],
         });
         let view = texture.create_view(&Default::default());
-        let padded_row = (size.0 * 4).div_ceil(wgpu::COPY_BYTES_PER_ROW_ALIGNMENT)
-            * wgpu::COPY_BYTES_PER_ROW_ALIGNMENT;
+        let padded_row = (size.0 * 4).div_ceil(wgpu::COPY_BYTES_PER_ROW_ALIGNMENT) * wgpu::COPY_BYTES_PER_ROW_ALIGNMENT;
         let readback = gpu.device.create_buffer(&wgpu::BufferDescriptor {
             label: Some("readback"),
             size: (padded_row * size.1) as u64,
             usage: wgpu::BufferUsages::COPY_DST | wgpu::BufferUsages::MAP_READ,
             mapped_at_creation: false,
         });
-        let bgra = matches!(
-            format,
-            wgpu::TextureFormat::Bgra8Unorm | wgpu::TextureFormat::Bgra8UnormSrgb
-        );
-        Offscreen {
-            size,
-            texture,
-            view,
-            readback,
-            padded_row,
-            bgra,
-        }
+        let bgra = matches!(format, wgpu::TextureFormat::Bgra8Unorm | wgpu::TextureFormat::Bgra8UnormSrgb);
+        Offscreen { size, texture, view, readback, padded_row, bgra }
     }
 
     /// Renders `frame` (and `hud`) and returns its pixels, rows top to bottom.
-    pub fn render(
-        &mut self,
-        gpu: &Gpu,
-        renderer: &mut Renderer,
-        frame: &Frame,
-        hud: Option<&HudPaint>,
-    ) -> Result<Vec<u8>, String> {
-        let mut encoder = gpu
-            .device
-            .create_command_encoder(&wgpu::CommandEncoderDescriptor {
-                label: Some("frame"),
-            });
+    pub fn render(&mut self, gpu: &Gpu, renderer: &mut Renderer, frame: &Frame, hud: Option<&HudPaint>) -> Result<Vec<u8>, String> {
+        let mut encoder = gpu.device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("frame") });
         renderer.encode(gpu, &mut encoder, &self.view, self.size, frame, hud);
         encoder.copy_texture_to_buffer(
             self.texture.as_image_copy(),
             wgpu::TexelCopyBufferInfo {
                 buffer: &self.readback,
-                layout: wgpu::TexelCopyBufferLayout {
-                    offset: 0,
-                    bytes_per_row: Some(self.padded_row),
-                    rows_per_image: Some(self.size.1),
-                },
+                layout: wgpu::TexelCopyBufferLayout { offset: 0, bytes_per_row: Some(self.padded_row), rows_per_image: Some(self.size.1) },
             },
-            wgpu::Extent3d {
-                width: self.size.0,
-                height: self.size.1,
-                depth_or_array_layers: 1,
-            },
+            wgpu::Extent3d { width: self.size.0, height: self.size.1, depth_or_array_layers: 1 },
         );
         gpu.queue.submit([encoder.finish()]);
         let slice = self.readback.slice(..);
@@ -93,18 +60,12 @@ impl Offscreen {
         slice.map_async(wgpu::MapMode::Read, move |r| {
             let _ = tx.send(r);
         });
-        gpu.device
-            .poll(wgpu::PollType::wait_indefinitely())
-            .map_err(|e| format!("{}: {e}", gpu.info))?;
-        rx.recv()
-            .map_err(|e| e.to_string())?
-            .map_err(|e| format!("{}: reading the frame back: {e}", gpu.info))?;
+        gpu.device.poll(wgpu::PollType::wait_indefinitely()).map_err(|e| format!("{}: {e}", gpu.info))?;
+        rx.recv().map_err(|e| e.to_string())?.map_err(|e| format!("{}: reading the frame back: {e}", gpu.info))?;
         let row = (self.size.0 * 4) as usize;
         let mut out = Vec::with_capacity(row * self.size.1 as usize);
         {
-            let data = slice
-                .get_mapped_range()
-                .map_err(|e| format!("{}: reading the frame back: {e}", gpu.info))?;
+            let data = slice.get_mapped_range().map_err(|e| format!("{}: reading the frame back: {e}", gpu.info))?;
             for y in 0..self.size.1 as usize {
                 let start = y * self.padded_row as usize;
                 out.extend_from_slice(&data[start..start + row]);

@@ -46,10 +46,7 @@ pub struct Lighting {
 
 impl Default for Lighting {
     fn default() -> Self {
-        Lighting {
-            key_light: true,
-            shadows: true,
-        }
+        Lighting { key_light: true, shadows: true }
     }
 }
 
@@ -97,21 +94,12 @@ fn instance_layout() -> wgpu::VertexBufferLayout<'static> {
         2 => Float32x4, 3 => Float32x4, 4 => Float32x4, 5 => Float32x4,
         6 => Float32x3, 7 => Float32x3, 8 => Float32x3, 9 => Float32x4, 10 => Float32x4
     ];
-    wgpu::VertexBufferLayout {
-        array_stride: std::mem::size_of::<Instance>() as u64,
-        step_mode: wgpu::VertexStepMode::Instance,
-        attributes: &ATTRS,
-    }
+    wgpu::VertexBufferLayout { array_stride: std::mem::size_of::<Instance>() as u64, step_mode: wgpu::VertexStepMode::Instance, attributes: &ATTRS }
 }
 
 fn vertex_layout() -> wgpu::VertexBufferLayout<'static> {
-    const ATTRS: [wgpu::VertexAttribute; 2] =
-        wgpu::vertex_attr_array![0 => Float32x3, 1 => Float32x3];
-    wgpu::VertexBufferLayout {
-        array_stride: std::mem::size_of::<Vertex>() as u64,
-        step_mode: wgpu::VertexStepMode::Vertex,
-        attributes: &ATTRS,
-    }
+    const ATTRS: [wgpu::VertexAttribute; 2] = wgpu::vertex_attr_array![0 => Float32x3, 1 => Float32x3];
+    wgpu::VertexBufferLayout { array_stride: std::mem::size_of::<Vertex>() as u64, step_mode: wgpu::VertexStepMode::Vertex, attributes: &ATTRS }
 }
 
 impl Renderer {
@@ -128,11 +116,7 @@ impl Renderer {
                 wgpu::BindGroupLayoutEntry {
                     binding: 0,
                     visibility: wgpu::ShaderStages::VERTEX_FRAGMENT,
-                    ty: wgpu::BindingType::Buffer {
-                        ty: wgpu::BufferBindingType::Uniform,
-                        has_dynamic_offset: false,
-                        min_binding_size: None,
-                    },
+                    ty: wgpu::BindingType::Buffer { ty: wgpu::BufferBindingType::Uniform, has_dynamic_offset: false, min_binding_size: None },
                     count: None,
                 },
                 wgpu::BindGroupLayoutEntry {
@@ -153,22 +137,15 @@ impl Renderer {
                 },
             ],
         });
-        let layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
-            label: Some("scene"),
-            bind_group_layouts: &[Some(&bgl)],
-            immediate_size: 0,
-        });
+        let layout =
+            device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor { label: Some("scene"), bind_group_layouts: &[Some(&bgl)], immediate_size: 0 });
         // The shadow pass writes the shadow map: its bind group must not hold it.
         let shadow_bgl = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
             label: Some("shadow globals"),
             entries: &[wgpu::BindGroupLayoutEntry {
                 binding: 0,
                 visibility: wgpu::ShaderStages::VERTEX,
-                ty: wgpu::BindingType::Buffer {
-                    ty: wgpu::BufferBindingType::Uniform,
-                    has_dynamic_offset: false,
-                    min_binding_size: None,
-                },
+                ty: wgpu::BindingType::Buffer { ty: wgpu::BufferBindingType::Uniform, has_dynamic_offset: false, min_binding_size: None },
                 count: None,
             }],
         });
@@ -185,11 +162,7 @@ impl Renderer {
         });
         let shadow_tex = device.create_texture(&wgpu::TextureDescriptor {
             label: Some("shadow map"),
-            size: wgpu::Extent3d {
-                width: SHADOW_MAP_SIZE,
-                height: SHADOW_MAP_SIZE,
-                depth_or_array_layers: 1,
-            },
+            size: wgpu::Extent3d { width: SHADOW_MAP_SIZE, height: SHADOW_MAP_SIZE, depth_or_array_layers: 1 },
             mip_level_count: 1,
             sample_count: 1,
             dimension: wgpu::TextureDimension::D2,
@@ -209,27 +182,15 @@ impl Renderer {
             label: Some("globals"),
             layout: &bgl,
             entries: &[
-                wgpu::BindGroupEntry {
-                    binding: 0,
-                    resource: globals.as_entire_binding(),
-                },
-                wgpu::BindGroupEntry {
-                    binding: 1,
-                    resource: wgpu::BindingResource::TextureView(&shadow_view),
-                },
-                wgpu::BindGroupEntry {
-                    binding: 2,
-                    resource: wgpu::BindingResource::Sampler(&shadow_sampler),
-                },
+                wgpu::BindGroupEntry { binding: 0, resource: globals.as_entire_binding() },
+                wgpu::BindGroupEntry { binding: 1, resource: wgpu::BindingResource::TextureView(&shadow_view) },
+                wgpu::BindGroupEntry { binding: 2, resource: wgpu::BindingResource::Sampler(&shadow_sampler) },
             ],
         });
         let shadow_bind_group = device.create_bind_group(&wgpu::BindGroupDescriptor {
             label: Some("shadow globals"),
             layout: &shadow_bgl,
-            entries: &[wgpu::BindGroupEntry {
-                binding: 0,
-                resource: globals.as_entire_binding(),
-            }],
+            entries: &[wgpu::BindGroupEntry { binding: 0, resource: globals.as_entire_binding() }],
         });
         let depth = |write: bool, compare: wgpu::CompareFunction| wgpu::DepthStencilState {
             format: DEPTH_FORMAT,
@@ -238,18 +199,8 @@ impl Renderer {
             stencil: Default::default(),
             bias: Default::default(),
         };
-        let msaa = wgpu::MultisampleState {
-            count: MSAA_SAMPLES,
-            mask: !0,
-            alpha_to_coverage_enabled: false,
-        };
-        let colour = |blend: Option<wgpu::BlendState>| {
-            [Some(wgpu::ColorTargetState {
-                format,
-                blend,
-                write_mask: wgpu::ColorWrites::ALL,
-            })]
-        };
+        let msaa = wgpu::MultisampleState { count: MSAA_SAMPLES, mask: !0, alpha_to_coverage_enabled: false };
+        let colour = |blend: Option<wgpu::BlendState>| [Some(wgpu::ColorTargetState { format, blend, write_mask: wgpu::ColorWrites::ALL })];
         let mesh_pipeline = |label, blend, write, cull| {
             device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
                 label: Some(label),
@@ -260,10 +211,7 @@ impl Renderer {
                     compilation_options: Default::default(),
                     buffers: &[Some(vertex_layout()), Some(instance_layout())],
                 },
-                primitive: wgpu::PrimitiveState {
-                    cull_mode: cull,
-                    ..Default::default()
-                },
+                primitive: wgpu::PrimitiveState { cull_mode: cull, ..Default::default() },
                 depth_stencil: Some(depth(write, wgpu::CompareFunction::Less)),
                 multisample: msaa,
                 fragment: Some(wgpu::FragmentState {
@@ -277,21 +225,11 @@ impl Renderer {
             })
         };
         let opaque = mesh_pipeline("opaque", None, true, Some(wgpu::Face::Back));
-        let translucent = mesh_pipeline(
-            "translucent",
-            Some(wgpu::BlendState::ALPHA_BLENDING),
-            false,
-            None,
-        );
+        let translucent = mesh_pipeline("translucent", Some(wgpu::BlendState::ALPHA_BLENDING), false, None);
         let sky = device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
             label: Some("sky"),
             layout: Some(&layout),
-            vertex: wgpu::VertexState {
-                module: &shader,
-                entry_point: Some("vs_sky"),
-                compilation_options: Default::default(),
-                buffers: &[],
-            },
+            vertex: wgpu::VertexState { module: &shader, entry_point: Some("vs_sky"), compilation_options: Default::default(), buffers: &[] },
             primitive: Default::default(),
             // Drawn after the opaque meshes at the far plane: only uncovered pixels shade.
             depth_stencil: Some(depth(false, wgpu::CompareFunction::LessEqual)),
@@ -316,11 +254,7 @@ impl Renderer {
             },
             primitive: Default::default(),
             depth_stencil: Some(wgpu::DepthStencilState {
-                bias: wgpu::DepthBiasState {
-                    constant: 2,
-                    slope_scale: 2.0,
-                    clamp: 0.0,
-                },
+                bias: wgpu::DepthBiasState { constant: 2, slope_scale: 2.0, clamp: 0.0 },
                 ..depth(true, wgpu::CompareFunction::LessEqual)
             }),
             multisample: Default::default(),
@@ -385,11 +319,7 @@ impl Renderer {
                 device
                     .create_texture(&wgpu::TextureDescriptor {
                         label: Some(label),
-                        size: wgpu::Extent3d {
-                            width: size.0,
-                            height: size.1,
-                            depth_or_array_layers: 1,
-                        },
+                        size: wgpu::Extent3d { width: size.0, height: size.1, depth_or_array_layers: 1 },
                         mip_level_count: 1,
                         sample_count: MSAA_SAMPLES,
                         dimension: wgpu::TextureDimension::D2,
@@ -399,11 +329,7 @@ impl Renderer {
                     })
                     .create_view(&Default::default())
             };
-            self.attachments = Some(Attachments {
-                size,
-                msaa: make("msaa colour", self.format),
-                depth: make("depth", DEPTH_FORMAT),
-            });
+            self.attachments = Some(Attachments { size, msaa: make("msaa colour", self.format), depth: make("depth", DEPTH_FORMAT) });
         }
         self.attachments.as_ref().expect("just made")
     }
@@ -432,21 +358,13 @@ impl Renderer {
         let eye = frame.camera.eye();
         let l = frame.lighting;
         let globals = Globals {
-            view_proj: frame
-                .camera
-                .view_proj(size.0 as f32 / size.1 as f32)
-                .to_cols_array_2d(),
+            view_proj: frame.camera.view_proj(size.0 as f32 / size.1 as f32).to_cols_array_2d(),
             light_view_proj: Self::light_view_proj().to_cols_array_2d(),
             eye: eye.extend(1.0).to_array(),
             light_dir: KEY_LIGHT_DIR.normalize().extend(1.05).to_array(),
             sky: Vec4::new(0.42, 0.46, 0.54, 1.0).to_array(),
             ground: Vec4::new(0.20, 0.19, 0.18, 1.0).to_array(),
-            shadow: [
-                1.0 / SHADOW_MAP_SIZE as f32,
-                0.0005,
-                if l.shadows { 1.0 } else { 0.0 },
-                if l.key_light { 1.0 } else { 0.0 },
-            ],
+            shadow: [1.0 / SHADOW_MAP_SIZE as f32, 0.0005, if l.shadows { 1.0 } else { 0.0 }, if l.key_light { 1.0 } else { 0.0 }],
         };
         queue.write_buffer(&self.globals, 0, bytemuck::bytes_of(&globals));
         // Opaque items batched by mesh, translucent ones back to front.
@@ -455,11 +373,7 @@ impl Renderer {
         let mut translucent: Vec<&Item> = frame.draw.translucent.iter().collect();
         let dist = |i: &Item| (Vec3::from_slice(&i.instance.model[3][..3]) - eye).length_squared();
         translucent.sort_by(|a, b| dist(b).total_cmp(&dist(a)));
-        let all: Vec<Instance> = opaque
-            .iter()
-            .chain(&translucent)
-            .map(|i| i.instance)
-            .collect();
+        let all: Vec<Instance> = opaque.iter().chain(&translucent).map(|i| i.instance).collect();
         if all.len() > self.instance_capacity {
             self.instance_capacity = all.len().next_power_of_two();
             self.instances = Self::instance_buffer(device, self.instance_capacity);
@@ -467,11 +381,7 @@ impl Renderer {
         queue.write_buffer(&self.instances, 0, bytemuck::cast_slice(&all));
         let batches = batches(&opaque);
         // The floor only receives shadows: it would fill the whole shadow map for nothing.
-        let casters: Vec<_> = batches
-            .iter()
-            .copied()
-            .filter(|b| !is_floor(opaque[b.1 as usize]))
-            .collect();
+        let casters: Vec<_> = batches.iter().copied().filter(|b| !is_floor(opaque[b.1 as usize])).collect();
 
         if let Some(h) = hud {
             for (id, deltas) in &h.textures.set {
@@ -480,14 +390,9 @@ impl Renderer {
                 }
             }
         }
-        let screen = egui_wgpu::ScreenDescriptor {
-            size_in_pixels: [size.0, size.1],
-            pixels_per_point: hud.map_or(1.0, |h| h.pixels_per_point),
-        };
+        let screen = egui_wgpu::ScreenDescriptor { size_in_pixels: [size.0, size.1], pixels_per_point: hud.map_or(1.0, |h| h.pixels_per_point) };
         if let Some(h) = hud {
-            let extra = self
-                .egui
-                .update_buffers(device, queue, encoder, &h.primitives, &screen);
+            let extra = self.egui.update_buffers(device, queue, encoder, &h.primitives, &screen);
             if !extra.is_empty() {
                 queue.submit(extra);
             }
@@ -499,10 +404,7 @@ impl Renderer {
                 color_attachments: &[],
                 depth_stencil_attachment: Some(wgpu::RenderPassDepthStencilAttachment {
                     view: &self.shadow_view,
-                    depth_ops: Some(wgpu::Operations {
-                        load: wgpu::LoadOp::Clear(1.0),
-                        store: wgpu::StoreOp::Store,
-                    }),
+                    depth_ops: Some(wgpu::Operations { load: wgpu::LoadOp::Clear(1.0), store: wgpu::StoreOp::Store }),
                     stencil_ops: None,
                 }),
                 ..Default::default()
@@ -521,17 +423,11 @@ impl Renderer {
                     view: &att.msaa,
                     depth_slice: None,
                     resolve_target: Some(output),
-                    ops: wgpu::Operations {
-                        load: wgpu::LoadOp::Clear(wgpu::Color::BLACK),
-                        store: wgpu::StoreOp::Discard,
-                    },
+                    ops: wgpu::Operations { load: wgpu::LoadOp::Clear(wgpu::Color::BLACK), store: wgpu::StoreOp::Discard },
                 })],
                 depth_stencil_attachment: Some(wgpu::RenderPassDepthStencilAttachment {
                     view: &att.depth,
-                    depth_ops: Some(wgpu::Operations {
-                        load: wgpu::LoadOp::Clear(1.0),
-                        store: wgpu::StoreOp::Discard,
-                    }),
+                    depth_ops: Some(wgpu::Operations { load: wgpu::LoadOp::Clear(1.0), store: wgpu::StoreOp::Discard }),
                     stencil_ops: None,
                 }),
                 ..Default::default()
@@ -546,11 +442,7 @@ impl Renderer {
             let base = opaque.len() as u32;
             for (k, item) in translucent.iter().enumerate() {
                 let r = self.ranges[item.mesh.0 as usize];
-                pass.draw_indexed(
-                    r.first_index..r.first_index + r.index_count,
-                    r.base_vertex,
-                    base + k as u32..base + k as u32 + 1,
-                );
+                pass.draw_indexed(r.first_index..r.first_index + r.index_count, r.base_vertex, base + k as u32..base + k as u32 + 1);
             }
         }
         if let Some(h) = hud {
@@ -564,23 +456,14 @@ impl Renderer {
         }
     }
 
-    fn draw_batches(
-        &self,
-        pass: &mut wgpu::RenderPass<'_>,
-        globals: &wgpu::BindGroup,
-        batches: &[(super::geometry::MeshId, u32, u32)],
-    ) {
+    fn draw_batches(&self, pass: &mut wgpu::RenderPass<'_>, globals: &wgpu::BindGroup, batches: &[(super::geometry::MeshId, u32, u32)]) {
         pass.set_bind_group(0, globals, &[]);
         pass.set_vertex_buffer(0, self.vertices.slice(..));
         pass.set_vertex_buffer(1, self.instances.slice(..));
         pass.set_index_buffer(self.indices.slice(..), wgpu::IndexFormat::Uint32);
         for &(mesh, start, end) in batches {
             let r = self.ranges[mesh.0 as usize];
-            pass.draw_indexed(
-                r.first_index..r.first_index + r.index_count,
-                r.base_vertex,
-                start..end,
-            );
+            pass.draw_indexed(r.first_index..r.first_index + r.index_count, r.base_vertex, start..end);
         }
     }
 }
@@ -594,11 +477,7 @@ fn batches(sorted: &[&Item]) -> Vec<(super::geometry::MeshId, u32, u32)> {
     let mut out: Vec<(super::geometry::MeshId, u32, u32)> = Vec::new();
     for (k, item) in sorted.iter().enumerate() {
         match out.last_mut() {
-            Some(last)
-                if last.0 == item.mesh && is_floor(sorted[last.1 as usize]) == is_floor(item) =>
-            {
-                last.2 = k as u32 + 1
-            }
+            Some(last) if last.0 == item.mesh && is_floor(sorted[last.1 as usize]) == is_floor(item) => last.2 = k as u32 + 1,
             _ => out.push((item.mesh, k as u32, k as u32 + 1)),
         }
     }

@@ -58,14 +58,7 @@ pub fn compare(expected: &[u8], actual: &[u8]) -> (Comparison, Vec<u8>) {
         }
     }
     let n = (expected.len() / 4).max(1);
-    (
-        Comparison {
-            different_pixels: different,
-            share: different as f64 / n as f64,
-            mean_difference: sum as f64 / (3 * n) as f64,
-        },
-        diff,
-    )
+    (Comparison { different_pixels: different, share: different as f64 / n as f64, mean_difference: sum as f64 / (3 * n) as f64 }, diff)
 }
 
 /// One frame of `scene` (fixed impedance, the scene's task arm, `seed`) at simulated time
@@ -87,20 +80,11 @@ pub fn snapshot(
         .axis_indices()?
         .into_iter()
         .map(|i| {
-            let cfg = QlmpcConfig {
-                setpoint_bounds: Interval::new(scene.walls.min[i], scene.walls.max[i]),
-                seed,
-                ..QlmpcConfig::default()
-            };
+            let cfg = QlmpcConfig { setpoint_bounds: Interval::new(scene.walls.min[i], scene.walls.max[i]), seed, ..QlmpcConfig::default() };
             ControllerKind::Fixed.build(cfg)
         })
         .collect();
-    let opts = PandaOptions {
-        seconds: t + 1.0,
-        seed,
-        subject: scene.task_subject(Subject::default()),
-        ..PandaOptions::default()
-    };
+    let opts = PandaOptions { seconds: t + 1.0, seed, subject: scene.task_subject(Subject::default()), ..PandaOptions::default() };
     let mut renderer = Renderer::new(gpu, FORMAT, &look.meshes);
     let mut stage = Stage::new(assets, &scene, &opts, controllers, look)?;
     stage.advance_to(t)?;

@@ -29,11 +29,7 @@ pub struct Stage {
 
 /// The robot's look for `scene`: our URDF's visuals, or the franka_description meshes
 /// under `mesh_root`.
-pub fn look_of(
-    assets: &Path,
-    scene: &PandaScene,
-    mesh_root: Option<&Path>,
-) -> Result<Look, String> {
+pub fn look_of(assets: &Path, scene: &PandaScene, mesh_root: Option<&Path>) -> Result<Look, String> {
     let mut visuals = load_visuals(&assets.join("panda/panda.urdf"), mesh_root)?;
     if let Some(root) = mesh_root {
         visuals = with_franka_meshes(visuals, root)?;
@@ -42,33 +38,12 @@ pub fn look_of(
 }
 
 impl Stage {
-    pub fn new(
-        assets: &Path,
-        scene: &PandaScene,
-        opts: &PandaOptions,
-        controllers: Controllers,
-        look: Look,
-    ) -> Result<Self, String> {
-        let name = controllers
-            .first()
-            .map(|c| c.name().to_string())
-            .unwrap_or_default();
+    pub fn new(assets: &Path, scene: &PandaScene, opts: &PandaOptions, controllers: Controllers, look: Look) -> Result<Self, String> {
+        let name = controllers.first().map(|c| c.name().to_string()).unwrap_or_default();
         let run = ClosedLoop::new(assets, scene, opts, controllers)?;
         let axis = scene.axis_indices()?[0];
-        let hud = Hud::new(
-            &name,
-            &scene.name,
-            (scene.walls.min[axis], scene.walls.max[axis]),
-        );
-        Ok(Stage {
-            run,
-            look,
-            hud,
-            camera: Camera::from_scene(&scene.camera),
-            overlays: Overlays::default(),
-            lighting: Lighting::default(),
-            axis,
-        })
+        let hud = Hud::new(&name, &scene.name, (scene.walls.min[axis], scene.walls.max[axis]));
+        Ok(Stage { run, look, hud, camera: Camera::from_scene(&scene.camera), overlays: Overlays::default(), lighting: Lighting::default(), axis })
     }
 
     /// Steps the loop until its time reaches `t` (or its end), feeding the HUD's plot.
@@ -77,18 +52,8 @@ impl Stage {
             self.run.step()?;
             if self.hud.sample_due(self.run.time()) {
                 let (t, f_h, setpoint, damping) = self.run.view_scalars(self.axis);
-                let lyapunov = self
-                    .run
-                    .controllers()
-                    .first()
-                    .map_or(f64::NAN, |c| c.stats().lyapunov_value);
-                self.hud.record(Sample {
-                    t,
-                    f_h: f_h as f32,
-                    setpoint: setpoint as f32,
-                    damping_ratio: damping as f32,
-                    lyapunov: lyapunov as f32,
-                });
+                let lyapunov = self.run.controllers().first().map_or(f64::NAN, |c| c.stats().lyapunov_value);
+                self.hud.record(Sample { t, f_h: f_h as f32, setpoint: setpoint as f32, damping_ratio: damping as f32, lyapunov: lyapunov as f32 });
             }
         }
         Ok(())
@@ -103,11 +68,7 @@ impl Stage {
     }
 
     pub fn frame<'a>(&self, list: &'a DrawList) -> Frame<'a> {
-        Frame {
-            camera: self.camera,
-            draw: list,
-            lighting: self.lighting,
-        }
+        Frame { camera: self.camera, draw: list, lighting: self.lighting }
     }
 
     /// Runs the loop to its end and returns its outputs and the controllers.

@@ -19,11 +19,7 @@ pub fn tmpdir(group: &str, name: &str) -> PathBuf {
 
 /// Fails with the command's stderr unless it succeeded.
 pub fn assert_ok(st: &Output) {
-    assert!(
-        st.status.success(),
-        "{}",
-        String::from_utf8_lossy(&st.stderr)
-    );
+    assert!(st.status.success(), "{}", String::from_utf8_lossy(&st.stderr));
 }
 
 /// The JSON file at `path`.

@@ -1,9 +1,7 @@
 //! modelDescription.xml for FMI 2.0 and FMI 3.0 co-simulation, both written from
 //! [`super::variables::VARIABLES`].
 
-use super::variables::{
-    start_values, token, Causality, Type, Value, Variability, Variable, UNITS, VARIABLES,
-};
+use super::variables::{start_values, token, Causality, Type, Value, Variability, Variable, UNITS, VARIABLES};
 
 /// The modelIdentifier: the binary is binaries/<platform>/qlmpvic.so.
 pub const MODEL_IDENTIFIER: &str = "qlmpvic";
@@ -12,10 +10,7 @@ const DESCRIPTION: &str = "Q-learning-based model predictive variable impedance 
 AI 2022), one Cartesian axis: measured [xdot, x, f_h] in, impedance [setpoint, damping ratio] out, learning online";
 
 fn esc(s: &str) -> String {
-    s.replace('&', "&amp;")
-        .replace('<', "&lt;")
-        .replace('>', "&gt;")
-        .replace('"', "&quot;")
+    s.replace('&', "&amp;").replace('<', "&lt;").replace('>', "&gt;").replace('"', "&quot;")
 }
 
 /// Shortest text that reads back as the same f64.
@@ -44,24 +39,10 @@ fn variability(v: &Variable) -> &'static str {
 fn range(v: &Variable) -> String {
     let mut s = String::new();
     if let Some(m) = v.min {
-        s += &format!(
-            " min=\"{}\"",
-            if v.ty == Type::Integer {
-                format!("{}", m as i64)
-            } else {
-                real(m)
-            }
-        );
+        s += &format!(" min=\"{}\"", if v.ty == Type::Integer { format!("{}", m as i64) } else { real(m) });
     }
     if let Some(m) = v.max {
-        s += &format!(
-            " max=\"{}\"",
-            if v.ty == Type::Integer {
-                format!("{}", m as i64)
-            } else {
-                real(m)
-            }
-        );
+        s += &format!(" max=\"{}\"", if v.ty == Type::Integer { format!("{}", m as i64) } else { real(m) });
     }
     s
 }
@@ -84,10 +65,7 @@ fn units(out: &mut String) {
                 base += &format!(" {sym}=\"{e}\"");
             }
         }
-        out.push_str(&format!(
-            "    <Unit name=\"{}\"><BaseUnit{base}/></Unit>\n",
-            esc(name)
-        ));
+        out.push_str(&format!("    <Unit name=\"{}\"><BaseUnit{base}/></Unit>\n", esc(name)));
     }
     out.push_str("  </UnitDefinitions>\n");
 }
@@ -104,10 +82,7 @@ fn header(fmi_version: &str, token_attr: &str) -> String {
 
 fn experiment() -> String {
     // The stepSize is a suggestion only: doStep accepts any communication step.
-    format!(
-        "  <DefaultExperiment startTime=\"0.0\" stopTime=\"20.0\" stepSize=\"{}\"/>\n",
-        real(0.01)
-    )
+    format!("  <DefaultExperiment startTime=\"0.0\" stopTime=\"20.0\" stepSize=\"{}\"/>\n", real(0.01))
 }
 
 /// Outputs are computed at initialisation; FMI 2 calls them initial="calculated".
@@ -150,11 +125,7 @@ canInterpolateInputs=\"false\" canRunAsynchronuously=\"false\"",
     );
     let starts = start_values();
     for (i, (v, start)) in VARIABLES.iter().zip(&starts).enumerate() {
-        let initial = if is_output(v) {
-            " initial=\"calculated\""
-        } else {
-            ""
-        };
+        let initial = if is_output(v) { " initial=\"calculated\"" } else { "" };
         s.push_str(&format!(
             "    <!-- index {} -->\n    <ScalarVariable name=\"{}\" valueReference=\"{}\" description=\"{}\" causality=\"{}\" variability=\"{}\"{initial}>\n",
             i + 1,
@@ -170,25 +141,12 @@ canInterpolateInputs=\"false\" canRunAsynchronuously=\"false\"",
             Type::Boolean => "Boolean",
             Type::String => "String",
         };
-        let unit = if v.unit.is_empty() {
-            String::new()
-        } else {
-            format!(" unit=\"{}\"", esc(v.unit))
-        };
-        let start = if has_start(v) {
-            format!(" start=\"{}\"", start_text(start))
-        } else {
-            String::new()
-        };
-        s.push_str(&format!(
-            "      <{tag}{unit}{}{start}/>\n    </ScalarVariable>\n",
-            range(v)
-        ));
+        let unit = if v.unit.is_empty() { String::new() } else { format!(" unit=\"{}\"", esc(v.unit)) };
+        let start = if has_start(v) { format!(" start=\"{}\"", start_text(start)) } else { String::new() };
+        s.push_str(&format!("      <{tag}{unit}{}{start}/>\n    </ScalarVariable>\n", range(v)));
     }
     s.push_str("  </ModelVariables>\n  <ModelStructure>\n    <Outputs>\n");
-    let outputs: Vec<usize> = (0..VARIABLES.len())
-        .filter(|&i| is_output(&VARIABLES[i]))
-        .collect();
+    let outputs: Vec<usize> = (0..VARIABLES.len()).filter(|&i| is_output(&VARIABLES[i])).collect();
     for i in &outputs {
         s.push_str(&format!("      <Unknown index=\"{}\"/>\n", i + 1));
     }
@@ -217,11 +175,7 @@ providesIntermediateUpdate=\"false\" canReturnEarlyAfterIntermediateUpdate=\"fal
             Type::Boolean => "Boolean",
             Type::String => "String",
         };
-        let unit = if v.unit.is_empty() || v.ty != Type::Real {
-            String::new()
-        } else {
-            format!(" unit=\"{}\"", esc(v.unit))
-        };
+        let unit = if v.unit.is_empty() || v.ty != Type::Real { String::new() } else { format!(" unit=\"{}\"", esc(v.unit)) };
         let head = format!(
             "    <{tag} name=\"{}\" valueReference=\"{}\" description=\"{}\" causality=\"{}\" variability=\"{}\"{unit}{}",
             esc(v.name),
@@ -236,10 +190,7 @@ providesIntermediateUpdate=\"false\" canReturnEarlyAfterIntermediateUpdate=\"fal
         } else if !has_start(v) {
             s.push_str(&format!("{head}/>\n"));
         } else if v.ty == Type::String {
-            s.push_str(&format!(
-                "{head}>\n      <Start value=\"{}\"/>\n    </{tag}>\n",
-                start_text(start)
-            ));
+            s.push_str(&format!("{head}>\n      <Start value=\"{}\"/>\n    </{tag}>\n", start_text(start)));
         } else {
             s.push_str(&format!("{head} start=\"{}\"/>\n", start_text(start)));
         }
@@ -249,10 +200,7 @@ providesIntermediateUpdate=\"false\" canReturnEarlyAfterIntermediateUpdate=\"fal
         s.push_str(&format!("    <Output valueReference=\"{}\"/>\n", v.vr));
     }
     for v in VARIABLES.iter().filter(|v| is_output(v)) {
-        s.push_str(&format!(
-            "    <InitialUnknown valueReference=\"{}\"/>\n",
-            v.vr
-        ));
+        s.push_str(&format!("    <InitialUnknown valueReference=\"{}\"/>\n", v.vr));
     }
     s.push_str("  </ModelStructure>\n</fmiModelDescription>\n");
     s
@@ -267,11 +215,7 @@ mod tests {
         let (two, three) = (fmi2(), fmi3());
         for v in VARIABLES {
             let needle = format!("name=\"{}\" valueReference=\"{}\"", v.name, v.vr);
-            assert!(
-                two.contains(&needle) && three.contains(&needle),
-                "{}",
-                v.name
-            );
+            assert!(two.contains(&needle) && three.contains(&needle), "{}", v.name);
         }
         assert!(two.contains(&format!("guid=\"{}\"", token())));
         assert!(three.contains(&format!("instantiationToken=\"{}\"", token())));

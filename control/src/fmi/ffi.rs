@@ -14,11 +14,7 @@ pub const OK: i32 = Status::Ok as i32;
 pub const ERROR: i32 = Status::Error as i32;
 
 /// Runs `f` on the instance behind `c`; failures are logged and turned into a status.
-pub fn with_instance(
-    c: *mut c_void,
-    what: &str,
-    f: impl FnOnce(&mut Instance) -> Outcome<()>,
-) -> i32 {
+pub fn with_instance(c: *mut c_void, what: &str, f: impl FnOnce(&mut Instance) -> Outcome<()>) -> i32 {
     if c.is_null() {
         return ERROR;
     }
@@ -30,24 +26,14 @@ pub fn with_instance(
         Err(_) => {
             let inst = unsafe { &mut *raw };
             inst.fail();
-            inst.report(&Failure {
-                status: Status::Error,
-                message: format!(
-                    "internal error in {what}; the instance is now in the Error state"
-                ),
-            }) as i32
+            inst.report(&Failure { status: Status::Error, message: format!("internal error in {what}; the instance is now in the Error state") }) as i32
         }
     }
 }
 
 /// A call that no co-simulation FMU of this kind supports: an error with a message.
 pub fn unsupported(c: *mut c_void, what: &str) -> i32 {
-    with_instance(c, what, |_| {
-        Err(Failure {
-            status: Status::Error,
-            message: format!("{what} is not supported by this FMU"),
-        })
-    })
+    with_instance(c, what, |_| Err(Failure { status: Status::Error, message: format!("{what} is not supported by this FMU") }))
 }
 
 /// Runs `f` without an instance (instantiation), never unwinding into C.
@@ -61,10 +47,7 @@ pub fn slice<'a, T>(p: *const T, n: usize, what: &str) -> Outcome<&'a [T]> {
         return Ok(&[]);
     }
     if p.is_null() {
-        return Err(Failure {
-            status: Status::Error,
-            message: format!("{what} is NULL for {n} values"),
-        });
+        return Err(Failure { status: Status::Error, message: format!("{what} is NULL for {n} values") });
     }
     // SAFETY: the master passes arrays of at least n elements (the FMI contract).
     Ok(unsafe { std::slice::from_raw_parts(p, n) })
@@ -75,10 +58,7 @@ pub fn slice_mut<'a, T>(p: *mut T, n: usize, what: &str) -> Outcome<&'a mut [T]>
         return Ok(&mut []);
     }
     if p.is_null() {
-        return Err(Failure {
-            status: Status::Error,
-            message: format!("{what} is NULL for {n} values"),
-        });
+        return Err(Failure { status: Status::Error, message: format!("{what} is NULL for {n} values") });
     }
     // SAFETY: as in `slice`.
     Ok(unsafe { std::slice::from_raw_parts_mut(p, n) })
@@ -93,18 +73,9 @@ pub fn c_str(p: *const c_char) -> Option<String> {
 }
 
 /// Gets values of type `ty` for `vrs` into `out` through `conv`.
-pub fn get_values<T>(
-    inst: &mut Instance,
-    vrs: &[u32],
-    out: &mut [T],
-    ty: Type,
-    conv: impl Fn(&Value) -> T,
-) -> Outcome<()> {
+pub fn get_values<T>(inst: &mut Instance, vrs: &[u32], out: &mut [T], ty: Type, conv: impl Fn(&Value) -> T) -> Outcome<()> {
     if out.len() != vrs.len() {
-        return Err(Failure {
-            status: Status::Error,
-            message: format!("{} values for {} references", out.len(), vrs.len()),
-        });
+        return Err(Failure { status: Status::Error, message: format!("{} values for {} references", out.len(), vrs.len()) });
     }
     for (o, vr) in out.iter_mut().zip(vrs) {
         *o = conv(&inst.get(*vr, ty)?);
@@ -113,17 +84,9 @@ pub fn get_values<T>(
 }
 
 /// Sets values for `vrs` from `vals` through `conv`; all or none.
-pub fn set_values<T>(
-    inst: &mut Instance,
-    vrs: &[u32],
-    vals: &[T],
-    conv: impl Fn(&T) -> Value,
-) -> Outcome<()> {
+pub fn set_values<T>(inst: &mut Instance, vrs: &[u32], vals: &[T], conv: impl Fn(&T) -> Value) -> Outcome<()> {
     if vals.len() != vrs.len() {
-        return Err(Failure {
-            status: Status::Error,
-            message: format!("{} values for {} references", vals.len(), vrs.len()),
-        });
+        return Err(Failure { status: Status::Error, message: format!("{} values for {} references", vals.len(), vrs.len()) });
     }
     inst.set_many(vrs.iter().zip(vals).map(|(vr, v)| (*vr, conv(v))).collect())
 }
@@ -133,10 +96,7 @@ pub struct Snapshot(pub Vec<u8>);
 
 fn known(inst: &Instance, s: *mut c_void) -> Outcome<()> {
     if s.is_null() || !inst.states.contains(&(s as usize)) {
-        return Err(Failure {
-            status: Status::Error,
-            message: "unknown FMU state (not from this instance, or freed)".into(),
-        });
+        return Err(Failure { status: Status::Error, message: "unknown FMU state (not from this instance, or freed)".into() });
     }
     Ok(())
 }
@@ -193,21 +153,13 @@ pub fn serialized_size(inst: &Instance, s: *mut c_void, size: *mut usize) -> Out
 pub fn serialize(inst: &Instance, s: *mut c_void, out: *mut u8, size: usize) -> Outcome<()> {
     let snap = snapshot(inst, s)?;
     if size < snap.0.len() {
-        return Err(Failure {
-            status: Status::Error,
-            message: format!("buffer of {size} bytes for a state of {}", snap.0.len()),
-        });
+        return Err(Failure { status: Status::Error, message: format!("buffer of {size} bytes for a state of {}", snap.0.len()) });
     }
     slice_mut(out, snap.0.len(), "serialized state buffer")?.copy_from_slice(&snap.0);
     Ok(())
 }
 
-pub fn deserialize(
-    inst: &mut Instance,
-    bytes: *const u8,
-    size: usize,
-    state: *mut *mut c_void,
-) -> Outcome<()> {
+pub fn deserialize(inst: &mut Instance, bytes: *const u8, size: usize, state: *mut *mut c_void) -> Outcome<()> {
     let data = slice(bytes, size, "serialized state")?.to_vec();
     let slot = slice_mut(state, 1, "FMU state pointer")?;
     // Check the bytes now, so a bad state fails here rather than at set-state.
@@ -238,10 +190,7 @@ pub fn free_instance(c: *mut c_void) {
 
 /// The local path of an FMI 2 resource URI (file:///dir/ or file:/dir), percent-decoded.
 pub fn uri_to_path(uri: &str) -> Option<std::path::PathBuf> {
-    let rest = uri
-        .strip_prefix("file://localhost")
-        .or_else(|| uri.strip_prefix("file://"))
-        .or_else(|| uri.strip_prefix("file:"))?;
+    let rest = uri.strip_prefix("file://localhost").or_else(|| uri.strip_prefix("file://")).or_else(|| uri.strip_prefix("file:"))?;
     let bytes = rest.as_bytes();
     let mut out = Vec::with_capacity(bytes.len());
     let mut i = 0;
@@ -265,22 +214,10 @@ mod tests {
     use super::*;
     #[test]
     fn resource_uris_become_paths() {
-        assert_eq!(
-            uri_to_path("file:///tmp/a%20b/resources/").unwrap(),
-            std::path::PathBuf::from("/tmp/a b/resources/")
-        );
-        assert_eq!(
-            uri_to_path("file:/tmp/r").unwrap(),
-            std::path::PathBuf::from("/tmp/r")
-        );
-        assert_eq!(
-            uri_to_path("file://localhost/x").unwrap(),
-            std::path::PathBuf::from("/x")
-        );
+        assert_eq!(uri_to_path("file:///tmp/a%20b/resources/").unwrap(), std::path::PathBuf::from("/tmp/a b/resources/"));
+        assert_eq!(uri_to_path("file:/tmp/r").unwrap(), std::path::PathBuf::from("/tmp/r"));
+        assert_eq!(uri_to_path("file://localhost/x").unwrap(), std::path::PathBuf::from("/x"));
         assert!(uri_to_path("http://x").is_none());
-        assert_eq!(
-            uri_to_path("file:///t/%2").unwrap(),
-            std::path::PathBuf::from("/t/%2")
-        );
+        assert_eq!(uri_to_path("file:///t/%2").unwrap(), std::path::PathBuf::from("/t/%2"));
     }
 }

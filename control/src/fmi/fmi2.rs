@@ -12,9 +12,7 @@ use super::variables::{token, Type, Value};
 
 type Component = *mut c_void;
 type Vr = c_uint;
-type Logger = Option<
-    unsafe extern "C" fn(*mut c_void, *const c_char, c_int, *const c_char, *const c_char, ...),
->;
+type Logger = Option<unsafe extern "C" fn(*mut c_void, *const c_char, c_int, *const c_char, *const c_char, ...)>;
 
 /// fmi2CallbackFunctions.
 #[repr(C)]
@@ -36,16 +34,7 @@ fn logger_of(name: &str, logger: Logger, env: *mut c_void) -> Box<dyn Fn(Status,
             let cat = CString::new(category).unwrap_or_default();
             let msg = CString::new(message.replace('\0', "")).unwrap_or_default();
             // "%s" keeps a '%' in the message from being read as a format.
-            unsafe {
-                log(
-                    env as *mut c_void,
-                    name.as_ptr(),
-                    status as c_int,
-                    cat.as_ptr(),
-                    c"%s".as_ptr(),
-                    msg.as_ptr(),
-                )
-            };
+            unsafe { log(env as *mut c_void, name.as_ptr(), status as c_int, cat.as_ptr(), c"%s".as_ptr(), msg.as_ptr()) };
         }
     })
 }
@@ -85,26 +74,14 @@ pub unsafe extern "C" fn fmi2Instantiate(
             return refuse("fmi2Instantiate: the instance name is missing".into());
         }
         if fmu_type != CO_SIMULATION {
-            return refuse(format!(
-                "{name}: this FMU supports co-simulation only (fmuType {fmu_type})"
-            ));
+            return refuse(format!("{name}: this FMU supports co-simulation only (fmuType {fmu_type})"));
         }
         match ffi::c_str(guid) {
             Some(g) if g == token() => {}
-            g => {
-                return refuse(format!(
-                    "{name}: GUID {g:?} does not match this binary's {}",
-                    token()
-                ))
-            }
+            g => return refuse(format!("{name}: GUID {g:?} does not match this binary's {}", token())),
         }
         let resources = ffi::c_str(resource_location).and_then(|u| ffi::uri_to_path(&u));
-        Box::into_raw(Box::new(Instance::new(
-            &name,
-            resources,
-            log,
-            logging_on != 0,
-        ))) as Component
+        Box::into_raw(Box::new(Instance::new(&name, resources, log, logging_on != 0))) as Component
     })
 }
 
@@ -114,12 +91,7 @@ pub unsafe extern "C" fn fmi2FreeInstance(c: Component) {
 }
 
 #[no_mangle]
-pub unsafe extern "C" fn fmi2SetDebugLogging(
-    c: Component,
-    on: c_int,
-    _n: usize,
-    _categories: *const *const c_char,
-) -> c_int {
+pub unsafe extern "C" fn fmi2SetDebugLogging(c: Component, on: c_int, _n: usize, _categories: *const *const c_char) -> c_int {
     with_instance(c, "fmi2SetDebugLogging", |i| {
         i.logging_on = on != 0;
         Ok(())
@@ -140,9 +112,7 @@ pub unsafe extern "C" fn fmi2SetupExperiment(
 
 #[no_mangle]
 pub unsafe extern "C" fn fmi2EnterInitializationMode(c: Component) -> c_int {
-    with_instance(c, "fmi2EnterInitializationMode", |i| {
-        i.enter_initialization()
-    })
+    with_instance(c, "fmi2EnterInitializationMode", |i| i.enter_initialization())
 }
 
 #[no_mangle]
@@ -167,61 +137,28 @@ pub unsafe extern "C" fn fmi2Reset(c: Component) -> c_int {
 pub unsafe extern "C" fn fmi2GetReal(c: Component, vr: *const Vr, n: usize, v: *mut f64) -> c_int {
     with_instance(c, "fmi2GetReal", |i| {
         let out = slice_mut(v, n, "value array")?;
-        get_values(i, slice(vr, n, "value references")?, out, Type::Real, |x| {
-            if let Value::Real(r) = x {
-                *r
-            } else {
-                0.0
-            }
-        })
+        get_values(i, slice(vr, n, "value references")?, out, Type::Real, |x| if let Value::Real(r) = x { *r } else { 0.0 })
     })
 }
 
 #[no_mangle]
-pub unsafe extern "C" fn fmi2GetInteger(
-    c: Component,
-    vr: *const Vr,
-    n: usize,
-    v: *mut c_int,
-) -> c_int {
+pub unsafe extern "C" fn fmi2GetInteger(c: Component, vr: *const Vr, n: usize, v: *mut c_int) -> c_int {
     with_instance(c, "fmi2GetInteger", |i| {
         let out = slice_mut(v, n, "value array")?;
-        get_values(
-            i,
-            slice(vr, n, "value references")?,
-            out,
-            Type::Integer,
-            |x| if let Value::Integer(k) = x { *k } else { 0 },
-        )
+        get_values(i, slice(vr, n, "value references")?, out, Type::Integer, |x| if let Value::Integer(k) = x { *k } else { 0 })
     })
 }
 
 #[no_mangle]
-pub unsafe extern "C" fn fmi2GetBoolean(
-    c: Component,
-    vr: *const Vr,
-    n: usize,
-    v: *mut c_int,
-) -> c_int {
+pub unsafe extern "C" fn fmi2GetBoolean(c: Component, vr: *const Vr, n: usize, v: *mut c_int) -> c_int {
     with_instance(c, "fmi2GetBoolean", |i| {
         let out = slice_mut(v, n, "value array")?;
-        get_values(
-            i,
-            slice(vr, n, "value references")?,
-            out,
-            Type::Boolean,
-            |x| matches!(x, Value::Boolean(true)) as c_int,
-        )
+        get_values(i, slice(vr, n, "value references")?, out, Type::Boolean, |x| matches!(x, Value::Boolean(true)) as c_int)
     })
 }
 
 #[no_mangle]
-pub unsafe extern "C" fn fmi2GetString(
-    c: Component,
-    vr: *const Vr,
-    n: usize,
-    v: *mut *const c_char,
-) -> c_int {
+pub unsafe extern "C" fn fmi2GetString(c: Component, vr: *const Vr, n: usize, v: *mut *const c_char) -> c_int {
     with_instance(c, "fmi2GetString", |i| {
         let out = slice_mut(v, n, "value array")?;
         for (o, r) in out.iter_mut().zip(slice(vr, n, "value references")?) {
@@ -232,75 +169,29 @@ pub unsafe extern "C" fn fmi2GetString(
 }
 
 #[no_mangle]
-pub unsafe extern "C" fn fmi2SetReal(
-    c: Component,
-    vr: *const Vr,
-    n: usize,
-    v: *const f64,
-) -> c_int {
-    with_instance(c, "fmi2SetReal", |i| {
-        set_values(
-            i,
-            slice(vr, n, "value references")?,
-            slice(v, n, "values")?,
-            |x| Value::Real(*x),
-        )
-    })
+pub unsafe extern "C" fn fmi2SetReal(c: Component, vr: *const Vr, n: usize, v: *const f64) -> c_int {
+    with_instance(c, "fmi2SetReal", |i| set_values(i, slice(vr, n, "value references")?, slice(v, n, "values")?, |x| Value::Real(*x)))
 }
 
 #[no_mangle]
-pub unsafe extern "C" fn fmi2SetInteger(
-    c: Component,
-    vr: *const Vr,
-    n: usize,
-    v: *const c_int,
-) -> c_int {
-    with_instance(c, "fmi2SetInteger", |i| {
-        set_values(
-            i,
-            slice(vr, n, "value references")?,
-            slice(v, n, "values")?,
-            |x| Value::Integer(*x),
-        )
-    })
+pub unsafe extern "C" fn fmi2SetInteger(c: Component, vr: *const Vr, n: usize, v: *const c_int) -> c_int {
+    with_instance(c, "fmi2SetInteger", |i| set_values(i, slice(vr, n, "value references")?, slice(v, n, "values")?, |x| Value::Integer(*x)))
 }
 
 #[no_mangle]
-pub unsafe extern "C" fn fmi2SetBoolean(
-    c: Component,
-    vr: *const Vr,
-    n: usize,
-    v: *const c_int,
-) -> c_int {
-    with_instance(c, "fmi2SetBoolean", |i| {
-        set_values(
-            i,
-            slice(vr, n, "value references")?,
-            slice(v, n, "values")?,
-            |x| Value::Boolean(*x != 0),
-        )
-    })
+pub unsafe extern "C" fn fmi2SetBoolean(c: Component, vr: *const Vr, n: usize, v: *const c_int) -> c_int {
+    with_instance(c, "fmi2SetBoolean", |i| set_values(i, slice(vr, n, "value references")?, slice(v, n, "values")?, |x| Value::Boolean(*x != 0)))
 }
 
 #[no_mangle]
-pub unsafe extern "C" fn fmi2SetString(
-    c: Component,
-    vr: *const Vr,
-    n: usize,
-    v: *const *const c_char,
-) -> c_int {
+pub unsafe extern "C" fn fmi2SetString(c: Component, vr: *const Vr, n: usize, v: *const *const c_char) -> c_int {
     with_instance(c, "fmi2SetString", |i| {
         let strings = slice(v, n, "values")?;
         let mut owned = Vec::with_capacity(n);
         for s in strings {
-            owned.push(ffi::c_str(*s).ok_or(Failure {
-                status: Status::Error,
-                message: "a string value is NULL".into(),
-            })?);
+            owned.push(ffi::c_str(*s).ok_or(Failure { status: Status::Error, message: "a string value is NULL".into() })?);
         }
-        set_values(i, slice(vr, n, "value references")?, &owned, |x| {
-            Value::String(x.clone())
-        })
+        set_values(i, slice(vr, n, "value references")?, &owned, |x| Value::String(x.clone()))
     })
 }
 
@@ -320,38 +211,18 @@ pub unsafe extern "C" fn fmi2FreeFMUstate(c: Component, state: *mut *mut c_void)
 }
 
 #[no_mangle]
-pub unsafe extern "C" fn fmi2SerializedFMUstateSize(
-    c: Component,
-    state: *mut c_void,
-    size: *mut usize,
-) -> c_int {
-    with_instance(c, "fmi2SerializedFMUstateSize", |i| {
-        ffi::serialized_size(i, state, size)
-    })
+pub unsafe extern "C" fn fmi2SerializedFMUstateSize(c: Component, state: *mut c_void, size: *mut usize) -> c_int {
+    with_instance(c, "fmi2SerializedFMUstateSize", |i| ffi::serialized_size(i, state, size))
 }
 
 #[no_mangle]
-pub unsafe extern "C" fn fmi2SerializeFMUstate(
-    c: Component,
-    state: *mut c_void,
-    bytes: *mut u8,
-    size: usize,
-) -> c_int {
-    with_instance(c, "fmi2SerializeFMUstate", |i| {
-        ffi::serialize(i, state, bytes, size)
-    })
+pub unsafe extern "C" fn fmi2SerializeFMUstate(c: Component, state: *mut c_void, bytes: *mut u8, size: usize) -> c_int {
+    with_instance(c, "fmi2SerializeFMUstate", |i| ffi::serialize(i, state, bytes, size))
 }
 
 #[no_mangle]
-pub unsafe extern "C" fn fmi2DeSerializeFMUstate(
-    c: Component,
-    bytes: *const u8,
-    size: usize,
-    state: *mut *mut c_void,
-) -> c_int {
-    with_instance(c, "fmi2DeSerializeFMUstate", |i| {
-        ffi::deserialize(i, bytes, size, state)
-    })
+pub unsafe extern "C" fn fmi2DeSerializeFMUstate(c: Component, bytes: *const u8, size: usize, state: *mut *mut c_void) -> c_int {
+    with_instance(c, "fmi2DeSerializeFMUstate", |i| ffi::deserialize(i, bytes, size, state))
 }
 
 #[no_mangle]
@@ -368,24 +239,12 @@ pub unsafe extern "C" fn fmi2GetDirectionalDerivative(
 }
 
 #[no_mangle]
-pub unsafe extern "C" fn fmi2SetRealInputDerivatives(
-    c: Component,
-    _vr: *const Vr,
-    _n: usize,
-    _o: *const c_int,
-    _v: *const f64,
-) -> c_int {
+pub unsafe extern "C" fn fmi2SetRealInputDerivatives(c: Component, _vr: *const Vr, _n: usize, _o: *const c_int, _v: *const f64) -> c_int {
     ffi::unsupported(c, "fmi2SetRealInputDerivatives")
 }
 
 #[no_mangle]
-pub unsafe extern "C" fn fmi2GetRealOutputDerivatives(
-    c: Component,
-    _vr: *const Vr,
-    _n: usize,
-    _o: *const c_int,
-    _v: *mut f64,
-) -> c_int {
+pub unsafe extern "C" fn fmi2GetRealOutputDerivatives(c: Component, _vr: *const Vr, _n: usize, _o: *const c_int, _v: *mut f64) -> c_int {
     ffi::unsupported(c, "fmi2GetRealOutputDerivatives")
 }
 
@@ -405,13 +264,7 @@ const PENDING_STATUS: c_int = 1;
 const LAST_SUCCESSFUL_TIME: c_int = 2;
 const TERMINATED: c_int = 3;
 
-fn status_query<T>(
-    c: Component,
-    what: &str,
-    kind: c_int,
-    out: *mut T,
-    answer: impl Fn(&Instance, c_int) -> Option<T>,
-) -> c_int {
+fn status_query<T>(c: Component, what: &str, kind: c_int, out: *mut T, answer: impl Fn(&Instance, c_int) -> Option<T>) -> c_int {
     with_instance(c, what, |i| {
         let slot = slice_mut(out, 1, "status pointer")?;
         match answer(i, kind) {
@@ -419,10 +272,7 @@ fn status_query<T>(
                 slot[0] = v;
                 Ok(())
             }
-            None => Err(Failure {
-                status: Status::Discard,
-                message: format!("{what}: status kind {kind} is not available"),
-            }),
+            None => Err(Failure { status: Status::Discard, message: format!("{what}: status kind {kind} is not available") }),
         }
     })
 }
@@ -430,45 +280,27 @@ fn status_query<T>(
 #[no_mangle]
 pub unsafe extern "C" fn fmi2GetStatus(c: Component, kind: c_int, value: *mut c_int) -> c_int {
     // doStep completes synchronously: its status is always known and never pending.
-    status_query(c, "fmi2GetStatus", kind, value, |_, k| {
-        (k == DO_STEP_STATUS || k == PENDING_STATUS).then_some(OK)
-    })
+    status_query(c, "fmi2GetStatus", kind, value, |_, k| (k == DO_STEP_STATUS || k == PENDING_STATUS).then_some(OK))
 }
 
 #[no_mangle]
 pub unsafe extern "C" fn fmi2GetRealStatus(c: Component, kind: c_int, value: *mut f64) -> c_int {
-    status_query(c, "fmi2GetRealStatus", kind, value, |i, k| {
-        (k == LAST_SUCCESSFUL_TIME).then(|| i.time())
-    })
+    status_query(c, "fmi2GetRealStatus", kind, value, |i, k| (k == LAST_SUCCESSFUL_TIME).then(|| i.time()))
 }
 
 #[no_mangle]
-pub unsafe extern "C" fn fmi2GetIntegerStatus(
-    c: Component,
-    kind: c_int,
-    value: *mut c_int,
-) -> c_int {
+pub unsafe extern "C" fn fmi2GetIntegerStatus(c: Component, kind: c_int, value: *mut c_int) -> c_int {
     status_query(c, "fmi2GetIntegerStatus", kind, value, |_, _| None)
 }
 
 #[no_mangle]
-pub unsafe extern "C" fn fmi2GetBooleanStatus(
-    c: Component,
-    kind: c_int,
-    value: *mut c_int,
-) -> c_int {
+pub unsafe extern "C" fn fmi2GetBooleanStatus(c: Component, kind: c_int, value: *mut c_int) -> c_int {
     // The FMU never asks the master to stop.
-    status_query(c, "fmi2GetBooleanStatus", kind, value, |_, k| {
-        (k == TERMINATED).then_some(0)
-    })
+    status_query(c, "fmi2GetBooleanStatus", kind, value, |_, k| (k == TERMINATED).then_some(0))
 }
 
 #[no_mangle]
-pub unsafe extern "C" fn fmi2GetStringStatus(
-    c: Component,
-    kind: c_int,
-    value: *mut *const c_char,
-) -> c_int {
+pub unsafe extern "C" fn fmi2GetStringStatus(c: Component, kind: c_int, value: *mut *const c_char) -> c_int {
     status_query(c, "fmi2GetStringStatus", kind, value, |_, _| None)
 }
 

@@ -23,14 +23,7 @@ fn logger_of(logger: LogMessage, env: *mut c_void) -> Box<dyn Fn(Status, &str, &
         if let Some(log) = logger {
             let cat = CString::new(category).unwrap_or_default();
             let msg = CString::new(message.replace('\0', "")).unwrap_or_default();
-            unsafe {
-                log(
-                    env as *mut c_void,
-                    status as c_int,
-                    cat.as_ptr(),
-                    msg.as_ptr(),
-                )
-            };
+            unsafe { log(env as *mut c_void, status as c_int, cat.as_ptr(), msg.as_ptr()) };
         }
     })
 }
@@ -41,12 +34,7 @@ pub extern "C" fn fmi3GetVersion() -> *const c_char {
 }
 
 #[no_mangle]
-pub unsafe extern "C" fn fmi3SetDebugLogging(
-    c: Inst,
-    on: Bool,
-    _n: usize,
-    _categories: *const *const c_char,
-) -> c_int {
+pub unsafe extern "C" fn fmi3SetDebugLogging(c: Inst, on: Bool, _n: usize, _categories: *const *const c_char) -> c_int {
     with_instance(c, "fmi3SetDebugLogging", |i| {
         i.logging_on = on != 0;
         Ok(())
@@ -80,27 +68,13 @@ pub unsafe extern "C" fn fmi3InstantiateCoSimulation(
         }
         match ffi::c_str(instantiation_token) {
             Some(t) if t == token() => {}
-            t => {
-                return refuse(format!(
-                    "{name}: instantiation token {t:?} does not match this binary's {}",
-                    token()
-                ))
-            }
+            t => return refuse(format!("{name}: instantiation token {t:?} does not match this binary's {}", token())),
         }
         if event_mode_used != 0 {
-            return refuse(format!(
-                "{name}: this FMU has no event mode (hasEventMode=\"false\")"
-            ));
+            return refuse(format!("{name}: this FMU has no event mode (hasEventMode=\"false\")"));
         }
-        let resources = ffi::c_str(resource_path)
-            .filter(|p| !p.is_empty())
-            .map(std::path::PathBuf::from);
-        Box::into_raw(Box::new(Instance::new(
-            &name,
-            resources,
-            log,
-            logging_on != 0,
-        ))) as Inst
+        let resources = ffi::c_str(resource_path).filter(|p| !p.is_empty()).map(std::path::PathBuf::from);
+        Box::into_raw(Box::new(Instance::new(&name, resources, log, logging_on != 0))) as Inst
     })
 }
 
@@ -115,11 +89,7 @@ pub unsafe extern "C" fn fmi3InstantiateModelExchange(
     log_message: LogMessage,
 ) -> Inst {
     ffi::guarded(std::ptr::null_mut(), || {
-        logger_of(log_message, env)(
-            Status::Error,
-            "logStatusError",
-            "this FMU supports co-simulation only",
-        );
+        logger_of(log_message, env)(Status::Error, "logStatusError", "this FMU supports co-simulation only");
         std::ptr::null_mut()
     })
 }
@@ -138,11 +108,7 @@ pub unsafe extern "C" fn fmi3InstantiateScheduledExecution(
     _unlock_preemption: *mut c_void,
 ) -> Inst {
     ffi::guarded(std::ptr::null_mut(), || {
-        logger_of(log_message, env)(
-            Status::Error,
-            "logStatusError",
-            "this FMU supports co-simulation only",
-        );
+        logger_of(log_message, env)(Status::Error, "logStatusError", "this FMU supports co-simulation only");
         std::ptr::null_mut()
     })
 }
@@ -186,81 +152,36 @@ pub unsafe extern "C" fn fmi3Reset(c: Inst) -> c_int {
 }
 
 #[no_mangle]
-pub unsafe extern "C" fn fmi3GetFloat64(
-    c: Inst,
-    vr: *const Vr,
-    n: usize,
-    v: *mut f64,
-    nv: usize,
-) -> c_int {
+pub unsafe extern "C" fn fmi3GetFloat64(c: Inst, vr: *const Vr, n: usize, v: *mut f64, nv: usize) -> c_int {
     with_instance(c, "fmi3GetFloat64", |i| {
         let out = slice_mut(v, nv, "value array")?;
-        get_values(i, slice(vr, n, "value references")?, out, Type::Real, |x| {
-            if let Value::Real(r) = x {
-                *r
-            } else {
-                0.0
-            }
-        })
+        get_values(i, slice(vr, n, "value references")?, out, Type::Real, |x| if let Value::Real(r) = x { *r } else { 0.0 })
     })
 }
 
 #[no_mangle]
-pub unsafe extern "C" fn fmi3GetInt32(
-    c: Inst,
-    vr: *const Vr,
-    n: usize,
-    v: *mut i32,
-    nv: usize,
-) -> c_int {
+pub unsafe extern "C" fn fmi3GetInt32(c: Inst, vr: *const Vr, n: usize, v: *mut i32, nv: usize) -> c_int {
     with_instance(c, "fmi3GetInt32", |i| {
         let out = slice_mut(v, nv, "value array")?;
-        get_values(
-            i,
-            slice(vr, n, "value references")?,
-            out,
-            Type::Integer,
-            |x| if let Value::Integer(k) = x { *k } else { 0 },
-        )
+        get_values(i, slice(vr, n, "value references")?, out, Type::Integer, |x| if let Value::Integer(k) = x { *k } else { 0 })
     })
 }
 
 #[no_mangle]
-pub unsafe extern "C" fn fmi3GetBoolean(
-    c: Inst,
-    vr: *const Vr,
-    n: usize,
-    v: *mut Bool,
-    nv: usize,
-) -> c_int {
+pub unsafe extern "C" fn fmi3GetBoolean(c: Inst, vr: *const Vr, n: usize, v: *mut Bool, nv: usize) -> c_int {
     with_instance(c, "fmi3GetBoolean", |i| {
         let out = slice_mut(v, nv, "value array")?;
-        get_values(
-            i,
-            slice(vr, n, "value references")?,
-            out,
-            Type::Boolean,
-            |x| matches!(x, Value::Boolean(true)) as Bool,
-        )
+        get_values(i, slice(vr, n, "value references")?, out, Type::Boolean, |x| matches!(x, Value::Boolean(true)) as Bool)
     })
 }
 
 #[no_mangle]
-pub unsafe extern "C" fn fmi3GetString(
-    c: Inst,
-    vr: *const Vr,
-    n: usize,
-    v: *mut *const c_char,
-    nv: usize,
-) -> c_int {
+pub unsafe extern "C" fn fmi3GetString(c: Inst, vr: *const Vr, n: usize, v: *mut *const c_char, nv: usize) -> c_int {
     with_instance(c, "fmi3GetString", |i| {
         let vrs = slice(vr, n, "value references")?;
         let out = slice_mut(v, nv, "value array")?;
         if out.len() != vrs.len() {
-            return Err(Failure {
-                status: Status::Error,
-                message: format!("{nv} values for {n} references"),
-            });
+            return Err(Failure { status: Status::Error, message: format!("{nv} values for {n} references") });
         }
         for (o, r) in out.iter_mut().zip(vrs) {
             *o = i.get_string(*r)?;
@@ -270,78 +191,28 @@ pub unsafe extern "C" fn fmi3GetString(
 }
 
 #[no_mangle]
-pub unsafe extern "C" fn fmi3SetFloat64(
-    c: Inst,
-    vr: *const Vr,
-    n: usize,
-    v: *const f64,
-    nv: usize,
-) -> c_int {
-    with_instance(c, "fmi3SetFloat64", |i| {
-        set_values(
-            i,
-            slice(vr, n, "value references")?,
-            slice(v, nv, "values")?,
-            |x| Value::Real(*x),
-        )
-    })
+pub unsafe extern "C" fn fmi3SetFloat64(c: Inst, vr: *const Vr, n: usize, v: *const f64, nv: usize) -> c_int {
+    with_instance(c, "fmi3SetFloat64", |i| set_values(i, slice(vr, n, "value references")?, slice(v, nv, "values")?, |x| Value::Real(*x)))
 }
 
 #[no_mangle]
-pub unsafe extern "C" fn fmi3SetInt32(
-    c: Inst,
-    vr: *const Vr,
-    n: usize,
-    v: *const i32,
-    nv: usize,
-) -> c_int {
-    with_instance(c, "fmi3SetInt32", |i| {
-        set_values(
-            i,
-            slice(vr, n, "value references")?,
-            slice(v, nv, "values")?,
-            |x| Value::Integer(*x),
-        )
-    })
+pub unsafe extern "C" fn fmi3SetInt32(c: Inst, vr: *const Vr, n: usize, v: *const i32, nv: usize) -> c_int {
+    with_instance(c, "fmi3SetInt32", |i| set_values(i, slice(vr, n, "value references")?, slice(v, nv, "values")?, |x| Value::Integer(*x)))
 }
 
 #[no_mangle]
-pub unsafe extern "C" fn fmi3SetBoolean(
-    c: Inst,
-    vr: *const Vr,
-    n: usize,
-    v: *const Bool,
-    nv: usize,
-) -> c_int {
-    with_instance(c, "fmi3SetBoolean", |i| {
-        set_values(
-            i,
-            slice(vr, n, "value references")?,
-            slice(v, nv, "values")?,
-            |x| Value::Boolean(*x != 0),
-        )
-    })
+pub unsafe extern "C" fn fmi3SetBoolean(c: Inst, vr: *const Vr, n: usize, v: *const Bool, nv: usize) -> c_int {
+    with_instance(c, "fmi3SetBoolean", |i| set_values(i, slice(vr, n, "value references")?, slice(v, nv, "values")?, |x| Value::Boolean(*x != 0)))
 }
 
 #[no_mangle]
-pub unsafe extern "C" fn fmi3SetString(
-    c: Inst,
-    vr: *const Vr,
-    n: usize,
-    v: *const *const c_char,
-    nv: usize,
-) -> c_int {
+pub unsafe extern "C" fn fmi3SetString(c: Inst, vr: *const Vr, n: usize, v: *const *const c_char, nv: usize) -> c_int {
     with_instance(c, "fmi3SetString", |i| {
         let mut owned = Vec::with_capacity(nv);
         for s in slice(v, nv, "values")? {
-            owned.push(ffi::c_str(*s).ok_or(Failure {
-                status: Status::Error,
-                message: "a string value is NULL".into(),
-            })?);
+            owned.push(ffi::c_str(*s).ok_or(Failure { status: Status::Error, message: "a string value is NULL".into() })?);
         }
-        set_values(i, slice(vr, n, "value references")?, &owned, |x| {
-            Value::String(x.clone())
-        })
+        set_values(i, slice(vr, n, "value references")?, &owned, |x| Value::String(x.clone()))
     })
 }
 
@@ -361,38 +232,18 @@ pub unsafe extern "C" fn fmi3FreeFMUState(c: Inst, state: *mut *mut c_void) -> c
 }
 
 #[no_mangle]
-pub unsafe extern "C" fn fmi3SerializedFMUStateSize(
-    c: Inst,
-    state: *mut c_void,
-    size: *mut usize,
-) -> c_int {
-    with_instance(c, "fmi3SerializedFMUStateSize", |i| {
-        ffi::serialized_size(i, state, size)
-    })
+pub unsafe extern "C" fn fmi3SerializedFMUStateSize(c: Inst, state: *mut c_void, size: *mut usize) -> c_int {
+    with_instance(c, "fmi3SerializedFMUStateSize", |i| ffi::serialized_size(i, state, size))
 }
 
 #[no_mangle]
-pub unsafe extern "C" fn fmi3SerializeFMUState(
-    c: Inst,
-    state: *mut c_void,
-    bytes: *mut u8,
-    size: usize,
-) -> c_int {
-    with_instance(c, "fmi3SerializeFMUState", |i| {
-        ffi::serialize(i, state, bytes, size)
-    })
+pub unsafe extern "C" fn fmi3SerializeFMUState(c: Inst, state: *mut c_void, bytes: *mut u8, size: usize) -> c_int {
+    with_instance(c, "fmi3SerializeFMUState", |i| ffi::serialize(i, state, bytes, size))
 }
 
 #[no_mangle]
-pub unsafe extern "C" fn fmi3DeserializeFMUState(
-    c: Inst,
-    bytes: *const u8,
-    size: usize,
-    state: *mut *mut c_void,
-) -> c_int {
-    with_instance(c, "fmi3DeserializeFMUState", |i| {
-        ffi::deserialize(i, bytes, size, state)
-    })
+pub unsafe extern "C" fn fmi3DeserializeFMUState(c: Inst, bytes: *const u8, size: usize, state: *mut *mut c_void) -> c_int {
+    with_instance(c, "fmi3DeserializeFMUState", |i| ffi::deserialize(i, bytes, size, state))
 }
 
 #[no_mangle]

@@ -16,9 +16,7 @@
 use std::ffi::CString;
 use std::path::{Path, PathBuf};
 
-use super::variables::{
-    index_of, start_values, token, Causality, Field, Type, Value, Variability, VARIABLES,
-};
+use super::variables::{index_of, start_values, token, Causality, Field, Type, Value, Variability, VARIABLES};
 use crate::config::{Interval, QlmpcConfig};
 use crate::controller::{HighLevelController, Measurement};
 use crate::io::{Reader, Writer};
@@ -45,10 +43,7 @@ pub struct Failure {
 pub type Outcome<T> = Result<T, Failure>;
 
 fn error<T>(message: impl Into<String>) -> Outcome<T> {
-    Err(Failure {
-        status: Status::Error,
-        message: message.into(),
-    })
+    Err(Failure { status: Status::Error, message: message.into() })
 }
 
 /// The FMI co-simulation states (FMI 3 names; FMI 2's stepComplete is `Step`).
@@ -63,15 +58,7 @@ pub enum Mode {
 
 impl Mode {
     fn from_u8(v: u8) -> Option<Mode> {
-        [
-            Mode::Instantiated,
-            Mode::Initialization,
-            Mode::Step,
-            Mode::Terminated,
-            Mode::Error,
-        ]
-        .into_iter()
-        .find(|m| *m as u8 == v)
+        [Mode::Instantiated, Mode::Initialization, Mode::Step, Mode::Terminated, Mode::Error].into_iter().find(|m| *m as u8 == v)
     }
 }
 
@@ -131,11 +118,7 @@ impl Instance {
     }
 
     pub fn log(&self, status: Status, message: &str) {
-        let category = if status == Status::Ok {
-            "logEvents"
-        } else {
-            "logStatusError"
-        };
+        let category = if status == Status::Ok { "logEvents" } else { "logStatusError" };
         if status != Status::Ok || self.logging_on {
             (self.logger)(status, category, message);
         }
@@ -152,10 +135,7 @@ impl Instance {
         if allowed.contains(&self.mode) {
             Ok(())
         } else {
-            error(format!(
-                "{what} is not allowed in the {:?} state",
-                self.mode
-            ))
+            error(format!("{what} is not allowed in the {:?} state", self.mode))
         }
     }
 
@@ -165,10 +145,7 @@ impl Instance {
     }
 
     fn value_of(&self, field: Field) -> &Value {
-        let i = VARIABLES
-            .iter()
-            .position(|v| v.field == field)
-            .expect("field in table");
+        let i = VARIABLES.iter().position(|v| v.field == field).expect("field in table");
         &self.values[i]
     }
 
@@ -180,10 +157,7 @@ impl Instance {
     }
 
     fn set_output(&mut self, field: Field, v: Value) {
-        let i = VARIABLES
-            .iter()
-            .position(|x| x.field == field)
-            .expect("field in table");
+        let i = VARIABLES.iter().position(|x| x.field == field).expect("field in table");
         self.values[i] = v;
     }
 
@@ -200,24 +174,13 @@ impl Instance {
         };
         let v = &VARIABLES[i];
         if v.ty != ty {
-            return error(format!(
-                "value reference {vr} ({}) is a {:?}, not a {ty:?}",
-                v.name, v.ty
-            ));
+            return error(format!("value reference {vr} ({}) is a {:?}, not a {ty:?}", v.name, v.ty));
         }
         Ok(i)
     }
 
     pub fn get(&mut self, vr: u32, ty: Type) -> Outcome<Value> {
-        self.require(
-            &[
-                Mode::Initialization,
-                Mode::Step,
-                Mode::Terminated,
-                Mode::Error,
-            ],
-            "getting a value",
-        )?;
+        self.require(&[Mode::Initialization, Mode::Step, Mode::Terminated, Mode::Error], "getting a value")?;
         let i = self.variable(vr, ty)?;
         if self.mode == Mode::Initialization && VARIABLES[i].causality == Causality::Output {
             self.preview_outputs();
@@ -230,9 +193,7 @@ impl Instance {
 
     /// A C string of variable `vr`, valid until the next get of the same variable.
     pub fn get_string(&mut self, vr: u32) -> Outcome<*const std::ffi::c_char> {
-        let Value::String(s) = self.get(vr, Type::String)? else {
-            unreachable!("checked type")
-        };
+        let Value::String(s) = self.get(vr, Type::String)? else { unreachable!("checked type") };
         let i = index_of(vr).expect("checked reference");
         self.strings[i] = CString::new(s.replace('\0', "")).unwrap_or_default();
         Ok(self.strings[i].as_ptr())
@@ -245,9 +206,7 @@ impl Instance {
         }
         for (vr, v) in items {
             let i = index_of(vr).expect("checked reference");
-            if let (Field::Learning, Value::Boolean(on), Some(c)) =
-                (VARIABLES[i].field, &v, self.controller.as_mut())
-            {
+            if let (Field::Learning, Value::Boolean(on), Some(c)) = (VARIABLES[i].field, &v, self.controller.as_mut()) {
                 c.set_learning(*on);
             }
             self.values[i] = v;
@@ -259,20 +218,11 @@ impl Instance {
         let i = self.variable(vr, value.ty())?;
         let v = VARIABLES[i];
         match (v.causality, v.variability) {
-            (Causality::Output | Causality::Independent, _) => {
-                return error(format!(
-                    "{} is an {:?} variable and cannot be set",
-                    v.name, v.causality
-                ))
+            (Causality::Output | Causality::Independent, _) => return error(format!("{} is an {:?} variable and cannot be set", v.name, v.causality)),
+            (Causality::Parameter, Variability::Fixed) => {
+                self.require(&[Mode::Instantiated, Mode::Initialization], &format!("setting the fixed parameter {}", v.name))?
             }
-            (Causality::Parameter, Variability::Fixed) => self.require(
-                &[Mode::Instantiated, Mode::Initialization],
-                &format!("setting the fixed parameter {}", v.name),
-            )?,
-            _ => self.require(
-                &[Mode::Instantiated, Mode::Initialization, Mode::Step],
-                &format!("setting {}", v.name),
-            )?,
+            _ => self.require(&[Mode::Instantiated, Mode::Initialization, Mode::Step], &format!("setting {}", v.name))?,
         }
         let number = match value {
             Value::Real(r) => Some(*r),
@@ -281,16 +231,10 @@ impl Instance {
         };
         if let Some(x) = number {
             if !x.is_finite() {
-                return error(format!(
-                    "{} = {x} is not a finite number; value not taken",
-                    v.name
-                ));
+                return error(format!("{} = {x} is not a finite number; value not taken", v.name));
             }
             if v.min.is_some_and(|m| x < m) || v.max.is_some_and(|m| x > m) {
-                return error(format!(
-                    "{} = {x} is outside [{:?}, {:?}]; value not taken",
-                    v.name, v.min, v.max
-                ));
+                return error(format!("{} = {x} is outside [{:?}, {:?}]; value not taken", v.name, v.min, v.max));
             }
         }
         Ok(())
@@ -316,33 +260,21 @@ impl Instance {
     }
 
     pub fn enter_initialization(&mut self) -> Outcome<()> {
-        self.transition(
-            Mode::Instantiated,
-            Mode::Initialization,
-            "entering initialization mode",
-        )
+        self.transition(Mode::Instantiated, Mode::Initialization, "entering initialization mode")
     }
 
     /// Before the first action the outputs say what the controller would hold: the
     /// setpoint at the measured position (clamped), the nominal damping ratio.
     fn preview_outputs(&mut self) {
         let cfg = self.config();
-        let sp = Interval::new(
-            cfg.setpoint_bounds.lo.min(cfg.setpoint_bounds.hi),
-            cfg.setpoint_bounds.hi,
-        );
+        let sp = Interval::new(cfg.setpoint_bounds.lo.min(cfg.setpoint_bounds.hi), cfg.setpoint_bounds.hi);
         let x = self.real(Field::X);
         self.set_output(Field::Setpoint, Value::Real(sp.clamp(x)));
-        self.set_output(
-            Field::DampingRatio,
-            Value::Real(cfg.damping_bounds.clamp(cfg.impedance.damping_ratio)),
-        );
+        self.set_output(Field::DampingRatio, Value::Real(cfg.damping_bounds.clamp(cfg.impedance.damping_ratio)));
     }
 
     fn weights_path(&self) -> Outcome<Option<PathBuf>> {
-        let Value::String(w) = self.value_of(Field::WeightsFile) else {
-            unreachable!("string parameter")
-        };
+        let Value::String(w) = self.value_of(Field::WeightsFile) else { unreachable!("string parameter") };
         if w.is_empty() {
             return Ok(None);
         }
@@ -352,9 +284,7 @@ impl Instance {
         }
         match &self.resources {
             Some(r) => Ok(Some(r.join(p))),
-            None => error(format!(
-                "weights_file '{w}' is relative but the master gave no resource location"
-            )),
+            None => error(format!("weights_file '{w}' is relative but the master gave no resource location")),
         }
     }
 
@@ -362,33 +292,19 @@ impl Instance {
     fn build_controller(&self) -> Outcome<Qlmpc> {
         let cfg = self.config();
         if !(cfg.setpoint_bounds.lo < cfg.setpoint_bounds.hi) {
-            return error(format!(
-                "setpoint_min {} must be below setpoint_max {}",
-                cfg.setpoint_bounds.lo, cfg.setpoint_bounds.hi
-            ));
+            return error(format!("setpoint_min {} must be below setpoint_max {}", cfg.setpoint_bounds.lo, cfg.setpoint_bounds.hi));
         }
         if !(cfg.damping_bounds.lo < cfg.damping_bounds.hi) {
-            return error(format!(
-                "damping_min {} must be below damping_max {}",
-                cfg.damping_bounds.lo, cfg.damping_bounds.hi
-            ));
+            return error(format!("damping_min {} must be below damping_max {}", cfg.damping_bounds.lo, cfg.damping_bounds.hi));
         }
         if cfg.cem.elites > cfg.cem.samples {
-            return error(format!(
-                "cem_elites {} exceeds cem_samples {}",
-                cfg.cem.elites, cfg.cem.samples
-            ));
+            return error(format!("cem_elites {} exceeds cem_samples {}", cfg.cem.elites, cfg.cem.samples));
         }
         let mut c = Qlmpc::new(cfg);
         if let Some(p) = self.weights_path()? {
-            let bytes = std::fs::read(&p)
-                .or_else(|e| error(format!("weights_file {}: {e}", p.display())))?;
-            c.load_weights(&bytes)
-                .or_else(|e| error(format!("weights_file {}: {e}", p.display())))?;
-            self.log(
-                Status::Ok,
-                &format!("{}: loaded weights from {}", self.name, p.display()),
-            );
+            let bytes = std::fs::read(&p).or_else(|e| error(format!("weights_file {}: {e}", p.display())))?;
+            c.load_weights(&bytes).or_else(|e| error(format!("weights_file {}: {e}", p.display())))?;
+            self.log(Status::Ok, &format!("{}: loaded weights from {}", self.name, p.display()));
         }
         Ok(c)
     }
@@ -407,22 +323,13 @@ impl Instance {
     pub fn do_step(&mut self, t: f64, h: f64) -> Outcome<()> {
         self.require(&[Mode::Step], "doStep")?;
         if !(h > 0.0 && h.is_finite() && t.is_finite()) {
-            return error(format!(
-                "doStep({t}, {h}): the step size must be positive and finite"
-            ));
+            return error(format!("doStep({t}, {h}): the step size must be positive and finite"));
         }
         if (t - self.time).abs() > time_tolerance(t) {
-            return error(format!(
-                "doStep at t = {t}, but the instance is at t = {}",
-                self.time
-            ));
+            return error(format!("doStep at t = {t}, but the instance is at t = {}", self.time));
         }
         let period = self.config().control_period;
-        let z = Measurement::new(
-            self.real(Field::Xdot),
-            self.real(Field::X),
-            self.real(Field::Fh),
-        );
+        let z = Measurement::new(self.real(Field::Xdot), self.real(Field::X), self.real(Field::Fh));
         let end = t + h;
         let Some(c) = self.controller.as_mut() else {
             return error("no controller in step mode");
@@ -440,10 +347,7 @@ impl Instance {
             self.set_output(Field::SontagH1, Value::Real(st.sontag_h[0]));
             self.set_output(Field::SontagH2, Value::Real(st.sontag_h[1]));
             self.set_output(Field::PredictedFh, Value::Real(st.predicted_f_h));
-            self.set_output(
-                Field::EnsembleDisagreement,
-                Value::Real(st.ensemble_disagreement),
-            );
+            self.set_output(Field::EnsembleDisagreement, Value::Real(st.ensemble_disagreement));
             self.set_output(Field::TrainEvents, count(st.train_events));
             self.set_output(Field::UnsafeInputEvents, count(st.unsafe_input_events));
             self.set_output(Field::ControlSteps, count(st.control_steps));
@@ -476,15 +380,7 @@ impl Instance {
     /// The whole instance state as bytes (format "QFMU" v1: token, mode, times,
     /// values, then the controller's own state, see `Qlmpc::save_state`).
     pub fn save_state(&self) -> Outcome<Vec<u8>> {
-        self.require(
-            &[
-                Mode::Instantiated,
-                Mode::Initialization,
-                Mode::Step,
-                Mode::Terminated,
-            ],
-            "getting the FMU state",
-        )?;
+        self.require(&[Mode::Instantiated, Mode::Initialization, Mode::Step, Mode::Terminated], "getting the FMU state")?;
         let mut w = Writer::default();
         w.tag(b"QFMU");
         w.u32(1);
@@ -509,11 +405,7 @@ impl Instance {
                 }
             }
         }
-        let state = self
-            .controller
-            .as_ref()
-            .map(|c| c.save_state())
-            .unwrap_or_default();
+        let state = self.controller.as_ref().map(|c| c.save_state()).unwrap_or_default();
         w.bool(self.controller.is_some());
         w.u64(state.len() as u64);
         let mut bytes = w.into_bytes();
@@ -526,17 +418,14 @@ impl Instance {
         if n > max {
             return Err(format!("string of {n} bytes is too long"));
         }
-        let bytes = (0..n)
-            .map(|_| r.u8())
-            .collect::<Result<Vec<u8>, String>>()?;
+        let bytes = (0..n).map(|_| r.u8()).collect::<Result<Vec<u8>, String>>()?;
         String::from_utf8(bytes).map_err(|_| "string is not UTF-8".to_string())
     }
 
     /// Restores a state from [`Instance::save_state`] of an instance of the same FMU.
     /// On error nothing changes.
     pub fn restore_state(&mut self, bytes: &[u8]) -> Outcome<()> {
-        self.parse_state(bytes)
-            .or_else(|e| error(format!("FMU state refused: {e}")))
+        self.parse_state(bytes).or_else(|e| error(format!("FMU state refused: {e}")))
     }
 
     fn parse_state(&mut self, bytes: &[u8]) -> Result<(), String> {

@@ -137,18 +137,7 @@ const fn var(
         (Causality::Input | Causality::Independent, _) => Variability::Continuous,
         (Causality::Output, _) => Variability::Discrete,
     };
-    Variable {
-        name,
-        vr,
-        ty,
-        causality,
-        variability,
-        unit,
-        min: range.0,
-        max: range.1,
-        field,
-        description,
-    }
+    Variable { name, vr, ty, causality, variability, unit, min: range.0, max: range.1, field, description }
 }
 
 use Causality::{Independent, Input, Output, Parameter};
@@ -193,8 +182,16 @@ pub const VARIABLES: &[Variable] = &[
     var(Field::CriticLr, 119, "critic_lr", Real, Parameter, "1", POS, "Critic SGD learning rate"),
     var(Field::Learning, 120, "learning", Boolean, Parameter, "", ANY, "Online learning on (true) or frozen networks (false)"),
     var(Field::Seed, 121, "seed", Integer, Parameter, "", (Some(0.0), None), "Seed of the networks and of the exploration"),
-    var(Field::WeightsFile, 122, "weights_file", Type::String, Parameter, "", ANY,
-        "Weights to start from: a path, relative ones inside the FMU's resources/ folder; empty for untrained networks"),
+    var(
+        Field::WeightsFile,
+        122,
+        "weights_file",
+        Type::String,
+        Parameter,
+        "",
+        ANY,
+        "Weights to start from: a path, relative ones inside the FMU's resources/ folder; empty for untrained networks",
+    ),
 ];
 
 /// The row of value reference `vr`.
@@ -203,15 +200,8 @@ pub fn index_of(vr: u32) -> Option<usize> {
 }
 
 /// Units declared in the model descriptions: (name, exponents of kg, m, s).
-pub const UNITS: &[(&str, [i32; 3])] = &[
-    ("m", [0, 1, 0]),
-    ("m/s", [0, 1, -1]),
-    ("N", [1, 1, -2]),
-    ("N/m", [1, 0, -2]),
-    ("kg", [1, 0, 0]),
-    ("s", [0, 0, 1]),
-    ("1", [0, 0, 0]),
-];
+pub const UNITS: &[(&str, [i32; 3])] =
+    &[("m", [0, 1, 0]), ("m/s", [0, 1, -1]), ("N", [1, 1, -2]), ("N/m", [1, 0, -2]), ("kg", [1, 0, 0]), ("s", [0, 0, 1]), ("1", [0, 0, 0])];
 
 impl Field {
     /// The parameter's value in `cfg` (its start value when `cfg` is the default).
@@ -316,21 +306,11 @@ pub fn token() -> String {
     };
     eat(env!("CARGO_PKG_VERSION"));
     for v in VARIABLES {
-        eat(&format!(
-            "{}|{}|{:?}|{:?}|{:?}|{}",
-            v.name, v.vr, v.ty, v.causality, v.variability, v.unit
-        ));
+        eat(&format!("{}|{}|{:?}|{:?}|{:?}|{}", v.name, v.vr, v.ty, v.causality, v.variability, v.unit));
     }
     let a = h;
     let b = h.rotate_left(29).wrapping_mul(0x9E37_79B9_7F4A_7C15);
-    format!(
-        "{{{:08x}-{:04x}-{:04x}-{:04x}-{:012x}}}",
-        (a >> 32) as u32,
-        (a >> 16) as u16,
-        a as u16,
-        (b >> 48) as u16,
-        b & 0xffff_ffff_ffff
-    )
+    format!("{{{:08x}-{:04x}-{:04x}-{:04x}-{:012x}}}", (a >> 32) as u32, (a >> 16) as u16, a as u16, (b >> 48) as u16, b & 0xffff_ffff_ffff)
 }
 
 #[cfg(test)]
@@ -343,12 +323,7 @@ mod tests {
         let names: std::collections::HashSet<_> = VARIABLES.iter().map(|v| v.name).collect();
         assert_eq!(names.len(), VARIABLES.len());
         let def = QlmpcConfig::default();
-        let mut cfg = QlmpcConfig {
-            seed: 5,
-            learning: false,
-            control_period: 1.0,
-            ..QlmpcConfig::default()
-        };
+        let mut cfg = QlmpcConfig { seed: 5, learning: false, control_period: 1.0, ..QlmpcConfig::default() };
         for (v, start) in VARIABLES.iter().zip(start_values()) {
             assert_eq!(start.ty(), v.ty, "{}", v.name);
             if v.causality == Causality::Parameter {
@@ -359,10 +334,6 @@ mod tests {
         assert_eq!(index_of(122), Some(VARIABLES.len() - 1));
         assert_eq!(index_of(4), None);
         assert_eq!(index_of(0), Some(0));
-        assert!(
-            token().starts_with('{') && token().len() == 38,
-            "{}",
-            token()
-        );
+        assert!(token().starts_with('{') && token().len() == 38, "{}", token());
     }
 }

@@ -17,33 +17,18 @@ use crate::replay::{Ring, Transition};
 const VERSION: u32 = 1;
 
 fn write_stats(w: &mut Writer, s: &ControllerStats) {
-    for v in [
-        s.control_steps,
-        s.train_events,
-        s.unsafe_input_events,
-        s.fallback_events,
-    ] {
+    for v in [s.control_steps, s.train_events, s.unsafe_input_events, s.fallback_events] {
         w.u64(v);
     }
-    let reals = [
-        s.train_ms_total,
-        s.max_control_step_ms,
-        s.sontag_h[0],
-        s.sontag_h[1],
-    ];
-    for v in reals
-        .into_iter()
-        .chain([s.lyapunov_value, s.predicted_f_h, s.ensemble_disagreement])
-    {
+    let reals = [s.train_ms_total, s.max_control_step_ms, s.sontag_h[0], s.sontag_h[1]];
+    for v in reals.into_iter().chain([s.lyapunov_value, s.predicted_f_h, s.ensemble_disagreement]) {
         w.f64(v);
     }
 }
 
 fn read_stats(r: &mut Reader) -> Result<ControllerStats, String> {
-    let (control_steps, train_events, unsafe_input_events, fallback_events) =
-        (r.u64()?, r.u64()?, r.u64()?, r.u64()?);
-    let [train_ms_total, max_control_step_ms, h1, h2, lyapunov_value, predicted_f_h, ensemble_disagreement] =
-        r.f64_array::<7>()?;
+    let (control_steps, train_events, unsafe_input_events, fallback_events) = (r.u64()?, r.u64()?, r.u64()?, r.u64()?);
+    let [train_ms_total, max_control_step_ms, h1, h2, lyapunov_value, predicted_f_h, ensemble_disagreement] = r.f64_array::<7>()?;
     Ok(ControllerStats {
         control_steps,
         train_events,
@@ -66,11 +51,7 @@ fn write_ring<T: Clone>(w: &mut Writer, ring: &Ring<T>, item: impl Fn(&mut Write
     }
 }
 
-fn read_ring<T: Clone>(
-    r: &mut Reader,
-    capacity: usize,
-    item: impl Fn(&mut Reader) -> Result<T, String>,
-) -> Result<Ring<T>, String> {
+fn read_ring<T: Clone>(r: &mut Reader, capacity: usize, item: impl Fn(&mut Reader) -> Result<T, String>) -> Result<Ring<T>, String> {
     let n = r.u64()? as usize;
     if n > capacity {
         return Err(format!("state holds {n} items for a buffer of {capacity}"));
@@ -132,13 +113,10 @@ impl Qlmpc {
     /// configuration. On error nothing changes.
     pub fn load_state(&mut self, bytes: &[u8]) -> Result<(), String> {
         let mut r = Reader::new(bytes);
-        r.expect_tag(b"QLMS")
-            .map_err(|e| format!("not a Q-LMPVIC state: {e}"))?;
+        r.expect_tag(b"QLMS").map_err(|e| format!("not a Q-LMPVIC state: {e}"))?;
         let v = r.u32()?;
         if v != VERSION {
-            return Err(format!(
-                "state format version {v}, this build reads {VERSION}"
-            ));
+            return Err(format!("state format version {v}, this build reads {VERSION}"));
         }
         let learning = r.bool()?;
         let pretrained = r.bool()?;
@@ -153,25 +131,14 @@ impl Qlmpc {
         let placed = r.bool()?;
         let buffer = read_ring(&mut r, self.cfg.replay_capacity, |r| {
             let (z, u) = read_pair(r)?;
-            Ok(Transition {
-                z,
-                u,
-                z_next: r.f64_array::<3>()?,
-            })
+            Ok(Transition { z, u, z_next: r.f64_array::<3>()? })
         })?;
-        let labels = read_ring(&mut r, self.cfg.label_capacity, |r| {
-            read_pair(r).map(|(z, u)| Label { z, u })
-        })?;
+        let labels = read_ring(&mut r, self.cfg.label_capacity, |r| read_pair(r).map(|(z, u)| Label { z, u }))?;
         let n = r.u64()? as usize;
         if n > self.cfg.train_every {
-            return Err(format!(
-                "state holds {n} pending states, more than N_h = {}",
-                self.cfg.train_every
-            ));
+            return Err(format!("state holds {n} pending states, more than N_h = {}", self.cfg.train_every));
         }
-        let pending = (0..n)
-            .map(|_| read_pair(&mut r))
-            .collect::<Result<Vec<_>, _>>()?;
+        let pending = (0..n).map(|_| read_pair(&mut r)).collect::<Result<Vec<_>, _>>()?;
         let has_last = r.bool()?;
         let last = read_pair(&mut r)?;
         let stats = read_stats(&mut r)?;
@@ -184,14 +151,7 @@ impl Qlmpc {
         self.actor = actor;
         self.critic = critic;
         self.rng = rng;
-        self.guard.set_state(
-            Action {
-                setpoint,
-                damping_ratio,
-                stiffness,
-            },
-            placed,
-        );
+        self.guard.set_state(Action { setpoint, damping_ratio, stiffness }, placed);
         self.buffer = buffer;
         self.labels = labels;
         self.pending = pending;
@@ -208,23 +168,13 @@ mod tests {
     use crate::qlmpc::Qlmpc;
 
     fn small() -> QlmpcConfig {
-        QlmpcConfig {
-            ensemble_width: 32,
-            ensemble_hidden_layers: 2,
-            warmup_transitions: 12,
-            seed: 3,
-            ..QlmpcConfig::default()
-        }
+        QlmpcConfig { ensemble_width: 32, ensemble_hidden_layers: 2, warmup_transitions: 12, seed: 3, ..QlmpcConfig::default() }
     }
 
     /// A made-up but smooth measurement sequence that triggers training events.
     fn z(k: usize) -> Measurement {
         let t = k as f64 / 6.0;
-        Measurement::new(
-            0.1 * (t * 0.7).cos(),
-            0.5 + 0.1 * (t * 0.7).sin(),
-            15.0 * (t * 0.9).sin(),
-        )
+        Measurement::new(0.1 * (t * 0.7).cos(), 0.5 + 0.1 * (t * 0.7).sin(), 15.0 * (t * 0.9).sin())
     }
 
     #[test]
@@ -237,31 +187,18 @@ mod tests {
         let later: Vec<_> = (23..48).map(|k| a.act(z(k))).collect();
         assert!(a.stats().train_events >= 9, "{:?}", a.stats());
         // A fresh controller of the same configuration but another seed, given the state.
-        let mut b = Qlmpc::new(QlmpcConfig {
-            seed: 99,
-            ..small()
-        });
+        let mut b = Qlmpc::new(QlmpcConfig { seed: 99, ..small() });
         b.load_state(&saved).unwrap();
         let replay: Vec<_> = (23..48).map(|k| b.act(z(k))).collect();
         assert_eq!(later, replay);
         // Everything but the wall-clock timings continues identically.
-        let untimed = |c: &Qlmpc| ControllerStats {
-            train_ms_total: 0.0,
-            max_control_step_ms: 0.0,
-            ..c.stats()
-        };
+        let untimed = |c: &Qlmpc| ControllerStats { train_ms_total: 0.0, max_control_step_ms: 0.0, ..c.stats() };
         assert_eq!(untimed(&a), untimed(&b));
         let (sa, sb) = (a.save_state(), b.save_state());
         let timing_bytes = 16; // train_ms_total and max_control_step_ms precede the last 5 reals
         let head = sa.len() - 7 * 8;
-        assert!(
-            sa.len() == sb.len() && sa[..head] == sb[..head],
-            "states differ before the stats"
-        );
-        assert!(
-            sa[head + timing_bytes..] == sb[head + timing_bytes..],
-            "non-timing stats differ"
-        );
+        assert!(sa.len() == sb.len() && sa[..head] == sb[..head], "states differ before the stats");
+        assert!(sa[head + timing_bytes..] == sb[head + timing_bytes..], "non-timing stats differ");
     }
 
     #[test]
@@ -274,14 +211,8 @@ mod tests {
         let before = a.save_state();
         assert!(a.load_state(&good[..good.len() - 3]).is_err());
         assert!(a.load_state(b"QLMS").is_err());
-        let mut wrong = Qlmpc::new(QlmpcConfig {
-            ensemble_width: 16,
-            ..small()
-        });
+        let mut wrong = Qlmpc::new(QlmpcConfig { ensemble_width: 16, ..small() });
         assert!(wrong.load_state(&good).is_err());
-        assert!(
-            a.save_state() == before,
-            "a refused state changed the controller"
-        );
+        assert!(a.save_state() == before, "a refused state changed the controller");
     }
 }

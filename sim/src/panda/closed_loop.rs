@@ -62,12 +62,7 @@ pub enum HumanInput {
     /// A spring-damper from `anchor` to the TCP, evaluated every step and limited to
     /// `max_force` [N]: the demo's mouse, the user being the human. Applied and sensed
     /// exactly as the scripted human's force; `anchor` is shown as the intent.
-    Spring {
-        anchor: [f64; 3],
-        stiffness: f64,
-        damping: f64,
-        max_force: f64,
-    },
+    Spring { anchor: [f64; 3], stiffness: f64, damping: f64, max_force: f64 },
 }
 
 /// The controllers of a loop: borrowed (`&mut [Box<dyn HighLevelController>]`) or owned
@@ -115,47 +110,25 @@ pub struct ClosedLoop<C: Controllers> {
 impl<C: Controllers> ClosedLoop<C> {
     /// Loads the arm for `scene` and begins an episode of each controller (one per axis of
     /// `scene.controller.axes`).
-    pub fn new(
-        assets: &Path,
-        scene: &PandaScene,
-        opts: &PandaOptions,
-        mut controllers: C,
-    ) -> Result<Self, String> {
+    pub fn new(assets: &Path, scene: &PandaScene, opts: &PandaOptions, mut controllers: C) -> Result<Self, String> {
         let wall0 = Instant::now();
         let axes = scene.axis_indices()?;
         let n = controllers.borrow().len();
         if n != axes.len() {
-            return Err(format!(
-                "scene {} controls {} axes but {n} controllers were given",
-                scene.name,
-                axes.len()
-            ));
+            return Err(format!("scene {} controls {} axes but {n} controllers were given", scene.name, axes.len()));
         }
         let mut panda = Panda::load(assets, scene, opts.dt)?;
-        let hand = panda
-            .world
-            .body("panda_hand")
-            .ok_or("the URDF has no panda_hand link")?;
+        let hand = panda.world.body("panda_hand").ok_or("the URDF has no panda_hand link")?;
         let p0 = panda.start_pose.translation.vector;
         let adm = panda.admittance();
         let subject = Subject::sample(&opts.subject, opts.seed);
         let repeat = opts.repeat_task || scene.human.repeat;
-        let path = IntentPath::new(
-            scene.start.position,
-            &scene.waypoints_with(scene.tip_below_tcp()),
-            &subject,
-            repeat,
-        );
+        let path = IntentPath::new(scene.start.position, &scene.waypoints_with(scene.tip_below_tcp()), &subject, repeat);
         let cycle_time = path.duration();
         let mut human = ScriptedHuman::new(subject, path, opts.dt);
         human.max_force = scene.human.max_force.unwrap_or(f64::INFINITY);
-        human.aim = scene.human.aim_time.map(|time| Aim {
-            time,
-            max_offset: AIM_MAX_OFFSET,
-        });
-        let sensors = (0..3)
-            .map(|i| ForceSensor::new(opts.sensor, opts.seed.wrapping_add(i)))
-            .collect();
+        human.aim = scene.human.aim_time.map(|time| Aim { time, max_offset: AIM_MAX_OFFSET });
+        let sensors = (0..3).map(|i| ForceSensor::new(opts.sensor, opts.seed.wrapping_add(i))).collect();
         let assembly = Assembly::of(scene, &mut panda, opts.dt)?;
         for c in controllers.borrow_mut().iter_mut() {
             c.begin_episode();
@@ -164,11 +137,7 @@ impl<C: Controllers> ClosedLoop<C> {
         let samples = steps as usize / opts.trace_every.max(1) + 1;
         Ok(ClosedLoop {
             max_step: panda.max_joint_steps(opts.dt),
-            gun_weight: if scene.payload.compensated {
-                0.0
-            } else {
-                scene.payload.mass * 9.81
-            },
+            gun_weight: if scene.payload.compensated { 0.0 } else { scene.payload.mass * 9.81 },
             q_cmd: panda.start_q.clone(),
             tcp: [p0.x, p0.y, p0.z],
             intent: [p0.x, p0.y, p0.z],
@@ -189,9 +158,7 @@ impl<C: Controllers> ClosedLoop<C> {
             input: HumanInput::Scripted,
             deposition: Deposition::of(scene),
             assembly,
-            tip_in_tcp: scene.tool.tip.map_or(Vector3::zeros(), |t| {
-                Vector3::new(t[0], t[1], t[2] - HAND_TCP_Z)
-            }),
+            tip_in_tcp: scene.tool.tip.map_or(Vector3::zeros(), |t| Vector3::new(t[0], t[1], t[2] - HAND_TCP_Z)),
             tip: [p0.x, p0.y, p0.z],
             cycle_time,
             next_control: 0.0,
@@ -266,56 +233,23 @@ impl<C: Controllers> ClosedLoop<C> {
         let q = self.panda.world.joint_positions();
         // Reflex, as the real arm's: a joint far from its command (or not finite) means
         // the loads exceeded the torque limits; stop rather than simulate a wreck.
-        if let Some(j) =
-            (0..q.len()).find(|&j| !((q[j] - self.q_cmd[j]).abs() < REFLEX_TRACKING_RAD))
-        {
-            return Err(format!(
-                "reflex at t = {t:.3} s: joint {} is {:.3} rad from its command (torque limit exceeded?)",
-                j + 1,
-                q[j] - self.q_cmd[j]
-            ));
+        if let Some(j) = (0..q.len()).find(|&j| !((q[j] - self.q_cmd[j]).abs() < REFLEX_TRACKING_RAD)) {
+            return Err(format!("reflex at t = {t:.3} s: joint {} is {:.3} rad from its command (torque limit exceeded?)", j + 1, q[j] - self.q_cmd[j]));
         }
         let tcp_pose = tool_pose(&self.panda.model, &q);
-        let tcp = [
-            tcp_pose.translation.x,
-            tcp_pose.translation.y,
-            tcp_pose.translation.z,
-        ];
-        let tcp_vel = [0, 1, 2].map(|i| {
-            if k == 0 {
-                0.0
-            } else {
-                (tcp[i] - self.tcp[i]) / dt
-            }
-        });
+        let tcp = [tcp_pose.translation.x, tcp_pose.translation.y, tcp_pose.translation.z];
+        let tcp_vel = [0, 1, 2].map(|i| if k == 0 { 0.0 } else { (tcp[i] - self.tcp[i]) / dt });
         self.tcp = tcp;
         let walls = &self.scene.walls;
         self.max_violation = self.max_violation.max(walls.violation(tcp));
         let (f_h, intent) = match self.input {
             HumanInput::Scripted => {
                 let (f_m, intent) = self.human.force(t, tcp, tcp_vel);
-                (
-                    [0, 1, 2].map(|i| f_m[i] - self.subject.mass * self.acc[i]),
-                    intent,
-                )
+                ([0, 1, 2].map(|i| f_m[i] - self.subject.mass * self.acc[i]), intent)
             }
-            HumanInput::Spring {
-                anchor,
-                stiffness,
-                damping,
-                max_force,
-            } => {
+            HumanInput::Spring { anchor, stiffness, damping, max_force } => {
                 let f = [0, 1, 2].map(|i| stiffness * (anchor[i] - tcp[i]) - damping * tcp_vel[i]);
-                (
-                    limit_norm(f, max_force),
-                    Intent {
-                        position: anchor,
-                        velocity: [0.0; 3],
-                        dwelling: false,
-                        segment: 0,
-                        following: false,
-                    },
-                )
+                (limit_norm(f, max_force), Intent { position: anchor, velocity: [0.0; 3], dwelling: false, segment: 0, following: false })
             }
         };
         let contact = match self.assembly.as_mut() {
@@ -323,20 +257,11 @@ impl<C: Controllers> ClosedLoop<C> {
             None => [0.0; 3],
         };
         let f_s = [0, 1, 2].map(|i| self.sensors[i].measure(f_h[i] + contact[i], dt));
-        (self.f_h, self.f_s, self.intent, self.dwelling) =
-            (f_h, f_s, intent.position, intent.dwelling);
+        (self.f_h, self.f_s, self.intent, self.dwelling) = (f_h, f_s, intent.position, intent.dwelling);
         if let Some(dep) = self.deposition.as_mut() {
             let tip = tcp_pose * Point3::from(self.tip_in_tcp);
             let tip = [tip.x, tip.y, tip.z];
-            let speed = if k == 0 {
-                0.0
-            } else {
-                (0..3)
-                    .map(|i| (tip[i] - self.tip[i]).powi(2))
-                    .sum::<f64>()
-                    .sqrt()
-                    / dt
-            };
+            let speed = if k == 0 { 0.0 } else { (0..3).map(|i| (tip[i] - self.tip[i]).powi(2)).sum::<f64>().sqrt() / dt };
             self.tip = tip;
             let trigger = dep.trigger(intent.following && self.input == HumanInput::Scripted, tip);
             dep.step(tip, speed, trigger);
@@ -360,8 +285,7 @@ impl<C: Controllers> ClosedLoop<C> {
                 self.acc[i] = 0.0;
             }
         }
-        self.panda
-            .command(&mut self.q_cmd, &self.adm.pose, &self.max_step);
+        self.panda.command(&mut self.q_cmd, &self.adm.pose, &self.max_step);
         {
             let body = &mut self.panda.world.world.bodies[self.hand];
             // Both: rapier keeps user torques (add_force_at_point's too) until reset.
@@ -407,12 +331,7 @@ impl<C: Controllers> ClosedLoop<C> {
     /// (t, f_h, setpoint, damping ratio) along `axis` after the last step, without the
     /// allocation of [`Self::view`] (the HUD's plot samples it).
     pub fn view_scalars(&self, axis: usize) -> (f64, f64, f64, f64) {
-        (
-            self.time(),
-            self.f_h[axis],
-            self.adm.setpoint[axis],
-            self.adm.params.damping_ratio[axis],
-        )
+        (self.time(), self.f_h[axis], self.adm.setpoint[axis], self.adm.params.damping_ratio[axis])
     }
 
     /// The loop now, for the renderer and the HUD.
@@ -427,23 +346,11 @@ impl<C: Controllers> ClosedLoop<C> {
             intent: self.intent,
             setpoint: [a.setpoint[0], a.setpoint[1], a.setpoint[2]],
             reference: [a.pose[0], a.pose[1], a.pose[2]],
-            damping_ratio: [
-                a.params.damping_ratio[0],
-                a.params.damping_ratio[1],
-                a.params.damping_ratio[2],
-            ],
-            stiffness: [
-                a.params.stiffness[0],
-                a.params.stiffness[1],
-                a.params.stiffness[2],
-            ],
+            damping_ratio: [a.params.damping_ratio[0], a.params.damping_ratio[1], a.params.damping_ratio[2]],
+            stiffness: [a.params.stiffness[0], a.params.stiffness[1], a.params.stiffness[2]],
             axes: self.axes.clone(),
             dwelling: self.dwelling,
-            bead: self
-                .deposition
-                .as_ref()
-                .map(|d| d.bead.clone())
-                .unwrap_or_default(),
+            bead: self.deposition.as_ref().map(|d| d.bead.clone()).unwrap_or_default(),
             gear: self.assembly.as_ref().map(|a| a.fit.pose()),
         }
     }
@@ -451,47 +358,24 @@ impl<C: Controllers> ClosedLoop<C> {
     /// The trace, the metrics and the controllers' counters of the steps taken, and the
     /// controllers back.
     pub fn finish(self) -> Result<(PandaRunOutput, C), String> {
-        if self
-            .trace
-            .iter()
-            .any(|r| !(r.x.is_finite() && r.f_h.is_finite()))
-        {
-            return Err(format!(
-                "scene {}: the simulation produced NaN",
-                self.scene.name
-            ));
+        if self.trace.iter().any(|r| !(r.x.is_finite() && r.f_h.is_finite())) {
+            return Err(format!("scene {}: the simulation produced NaN", self.scene.name));
         }
         let (first, walls) = (self.axes[0], &self.scene.walls);
-        let mut metrics = compute(
-            &self.trace,
-            self.opts.dt * self.opts.trace_every as f64,
-            Interval::new(walls.min[first], walls.max[first]),
-        );
+        let mut metrics = compute(&self.trace, self.opts.dt * self.opts.trace_every as f64, Interval::new(walls.min[first], walls.max[first]));
         metrics.max_wall_violation_m = self.max_violation;
         let mut task = Vec::new();
         if let Some(d) = &self.deposition {
             task = d.metrics();
             task.push(("cycle_time_s".into(), self.cycle_time));
-            task.push((
-                "task_complete".into(),
-                if self.time() + 1e-9 >= self.cycle_time {
-                    1.0
-                } else {
-                    0.0
-                },
-            ));
+            task.push(("task_complete".into(), if self.time() + 1e-9 >= self.cycle_time { 1.0 } else { 0.0 }));
         }
         if let Some(a) = &self.assembly {
             task = a.metrics(self.time());
         }
         let out = PandaRunOutput {
             task,
-            stats: self
-                .controllers
-                .borrow()
-                .iter()
-                .map(|c| c.stats())
-                .collect(),
+            stats: self.controllers.borrow().iter().map(|c| c.stats()).collect(),
             trace: self.trace,
             arm: self.arm,
             metrics,
@@ -546,13 +430,7 @@ impl Assembly {
 
     /// One step at TCP pose `tcp` during intent segment `segment`; returns the contact
     /// force the wrist sensor adds to the human's [N].
-    fn step(
-        &mut self,
-        tcp: &Isometry3<f64>,
-        segment: usize,
-        t: f64,
-        panda: &mut Panda,
-    ) -> [f64; 3] {
+    fn step(&mut self, tcp: &Isometry3<f64>, segment: usize, t: f64, panda: &mut Panda) -> [f64; 3] {
         let (pass, idx) = (segment / self.waypoints, segment % self.waypoints);
         if pass > self.pass {
             self.pass = pass;
@@ -567,9 +445,7 @@ impl Assembly {
         }
         self.reaction = self.fit.step(tcp);
         let s = self.reaction.sensed;
-        self.peak_contact = self
-            .peak_contact
-            .max((s[0] * s[0] + s[1] * s[1] + s[2] * s[2]).sqrt());
+        self.peak_contact = self.peak_contact.max((s[0] * s[0] + s[1] * s[1] + s[2] * s[2]).sqrt());
         if self.seated_at.is_none() && self.fit.seated() {
             self.seated_at = Some(t);
         }
@@ -579,18 +455,12 @@ impl Assembly {
     fn metrics(&self, t_end: f64) -> Vec<(String, f64)> {
         let f = &self.fit;
         vec![
-            (
-                "insertion_success".into(),
-                if f.seated() { 1.0 } else { 0.0 },
-            ),
+            ("insertion_success".into(), if f.seated() { 1.0 } else { 0.0 }),
             ("final_depth_error_m".into(), f.depth_error()),
             ("final_radial_error_m".into(), f.radial_error()),
             ("cycle_time_s".into(), self.seated_at.unwrap_or(t_end)),
             ("peak_contact_force_n".into(), self.peak_contact),
-            (
-                "released_depth_error_m".into(),
-                self.held_depth.unwrap_or(f64::NAN),
-            ),
+            ("released_depth_error_m".into(), self.held_depth.unwrap_or(f64::NAN)),
         ]
     }
 }
@@ -604,24 +474,13 @@ mod tests {
     fn a_spring_from_an_anchor_above_lifts_the_tcp_through_the_sensor_and_the_admittance() {
         let assets = Path::new(env!("CARGO_MANIFEST_DIR")).join("../assets");
         let scene = PandaScene::load(&assets, "lift").unwrap();
-        let cfg = QlmpcConfig {
-            setpoint_bounds: Interval::new(0.3, 0.7),
-            ..QlmpcConfig::default()
-        };
+        let cfg = QlmpcConfig { setpoint_bounds: Interval::new(0.3, 0.7), ..QlmpcConfig::default() };
         let controllers = vec![ControllerKind::Fixed.build(cfg)];
-        let opts = PandaOptions {
-            seconds: 4.0,
-            ..PandaOptions::default()
-        };
+        let opts = PandaOptions { seconds: 4.0, ..PandaOptions::default() };
         let mut run = ClosedLoop::new(&assets, &scene, &opts, controllers).unwrap();
         let z0 = run.view().tcp[2];
         let anchor = [0.4, 0.0, z0 + 0.2];
-        run.set_human_input(HumanInput::Spring {
-            anchor,
-            stiffness: 800.0,
-            damping: 40.0,
-            max_force: 80.0,
-        });
+        run.set_human_input(HumanInput::Spring { anchor, stiffness: 800.0, damping: 40.0, max_force: 80.0 });
         while !run.done() {
             run.step().unwrap();
         }
@@ -631,10 +490,6 @@ mod tests {
         let f = v.f_h[2];
         assert!(f > 0.0 && f <= 80.0, "{f}");
         // The force is the spring's: stiffness times the remaining gap (damping ~0 at rest).
-        assert!(
-            (f - 800.0 * (anchor[2] - v.tcp[2])).abs() < 3.0,
-            "{f} vs {}",
-            800.0 * (anchor[2] - v.tcp[2])
-        );
+        assert!((f - 800.0 * (anchor[2] - v.tcp[2])).abs() < 3.0, "{f} vs {}", 800.0 * (anchor[2] - v.tcp[2]));
     }
 }

@@ -107,16 +107,10 @@ impl Deposition {
             self.last_lay = None;
             return;
         }
-        let due = self.last_lay.is_none_or(|l| {
-            ((l[0] - tip[0]).powi(2) + (l[1] - tip[1]).powi(2)).sqrt() >= BEAD_SPACING
-        });
+        let due = self.last_lay.is_none_or(|l| ((l[0] - tip[0]).powi(2) + (l[1] - tip[1]).powi(2)).sqrt() >= BEAD_SPACING);
         if due {
-            let width = (self.width * (self.speed / speed.max(1e-4)).sqrt())
-                .clamp(self.width / 3.0, 3.0 * self.width);
-            self.bead.push(BeadPoint {
-                position: on_surface,
-                width,
-            });
+            let width = (self.width * (self.speed / speed.max(1e-4)).sqrt()).clamp(self.width / 3.0, 3.0 * self.width);
+            self.bead.push(BeadPoint { position: on_surface, width });
             self.last_lay = Some(tip);
         }
     }
@@ -127,41 +121,19 @@ impl Deposition {
         let covered = (0..=n)
             .filter(|&k| {
                 let (p, _) = self.seam.at(self.seam.length() * k as f64 / n as f64);
-                let near = |b: &BeadPoint| {
-                    (b.position[0] - p[0]).hypot(b.position[1] - p[1]) <= 0.5 * b.width
-                };
-                self.bead.iter().any(near)
-                    || self.bead.windows(2).any(|w| tube_covers(&w[0], &w[1], p))
+                let near = |b: &BeadPoint| (b.position[0] - p[0]).hypot(b.position[1] - p[1]) <= 0.5 * b.width;
+                self.bead.iter().any(near) || self.bead.windows(2).any(|w| tube_covers(&w[0], &w[1], p))
             })
             .count();
         let widths: Vec<f64> = self.bead.iter().map(|b| b.width).collect();
         let mean = widths.iter().sum::<f64>() / widths.len().max(1) as f64;
-        let var =
-            widths.iter().map(|w| (w - mean).powi(2)).sum::<f64>() / widths.len().max(1) as f64;
-        let rms = if self.samples > 0 {
-            (self.err2 / self.samples as f64).sqrt()
-        } else {
-            f64::NAN
-        };
+        let var = widths.iter().map(|w| (w - mean).powi(2)).sum::<f64>() / widths.len().max(1) as f64;
+        let rms = if self.samples > 0 { (self.err2 / self.samples as f64).sqrt() } else { f64::NAN };
         vec![
             ("path_error_rms_m".into(), rms),
-            (
-                "path_error_max_m".into(),
-                if self.samples > 0 {
-                    self.err_max
-                } else {
-                    f64::NAN
-                },
-            ),
+            ("path_error_max_m".into(), if self.samples > 0 { self.err_max } else { f64::NAN }),
             ("coverage_fraction".into(), covered as f64 / (n + 1) as f64),
-            (
-                "bead_width_cv".into(),
-                if mean > 0.0 {
-                    var.sqrt() / mean
-                } else {
-                    f64::NAN
-                },
-            ),
+            ("bead_width_cv".into(), if mean > 0.0 { var.sqrt() / mean } else { f64::NAN }),
             ("bead_points".into(), self.bead.len() as f64),
         ]
     }
@@ -236,11 +208,7 @@ mod tests {
         assert!(!late.trigger(false, tip), "pulled again after the end");
         // Too high: no bead at all.
         let mut high = Deposition::of(&scene).unwrap();
-        high.step(
-            [seam.start()[0], seam.start()[1], seam.start()[2] + 0.02],
-            v,
-            true,
-        );
+        high.step([seam.start()[0], seam.start()[1], seam.start()[2] + 0.02], v, true);
         assert!(high.bead.is_empty());
     }
 }

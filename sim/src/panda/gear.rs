@@ -48,29 +48,15 @@ impl TriangleMesh {
             self.positions.push(p[k].map(|v| v as f32));
             self.normals.push(n[k].map(|v| v as f32));
         }
-        self.indices
-            .extend_from_slice(&[base, base + 1, base + 2, base, base + 2, base + 3]);
+        self.indices.extend_from_slice(&[base, base + 1, base + 2, base, base + 2, base + 3]);
     }
 }
 
 /// A 20-tooth gear and its shaft (the scene's sizes, a lighter gear), for tests.
 #[cfg(test)]
 pub(crate) fn example() -> (GearSpec, ShaftSpec) {
-    let g = GearSpec {
-        teeth: 20,
-        outer_diameter: 0.06,
-        face_width: 0.015,
-        bore_diameter: 0.02,
-        chamfer: 0.001,
-        mass: 0.3,
-    };
-    let s = ShaftSpec {
-        base: [0.5, 0.1, 0.11],
-        diameter: 0.019,
-        length: 0.03,
-        collar_diameter: 0.03,
-        collar_height: 0.01,
-    };
+    let g = GearSpec { teeth: 20, outer_diameter: 0.06, face_width: 0.015, bore_diameter: 0.02, chamfer: 0.001, mass: 0.3 };
+    let s = ShaftSpec { base: [0.5, 0.1, 0.11], diameter: 0.019, length: 0.03, collar_diameter: 0.03, collar_height: 0.01 };
     (g, s)
 }
 
@@ -80,21 +66,14 @@ impl GearSpec {
         if !(8..=200).contains(&self.teeth) {
             return Err(format!("gear.teeth {} is outside [8, 200]", self.teeth));
         }
-        if !(self.outer_diameter > 0.0 && self.outer_diameter < 0.3)
-            || !(self.face_width > 0.0 && self.face_width < 0.1)
-        {
-            return Err(
-                "gear.outer_diameter must be in (0, 0.3) m and gear.face_width in (0, 0.1) m"
-                    .into(),
-            );
+        if !(self.outer_diameter > 0.0 && self.outer_diameter < 0.3) || !(self.face_width > 0.0 && self.face_width < 0.1) {
+            return Err("gear.outer_diameter must be in (0, 0.3) m and gear.face_width in (0, 0.1) m".into());
         }
         if !(self.mass > 0.0 && self.mass < 3.0) {
             return Err(format!("gear.mass {} is outside (0, 3) kg", self.mass));
         }
         if !(shaft.diameter > 0.0) || !(shaft.length > self.face_width) {
-            return Err(
-                "shaft.diameter must be > 0 and shaft.length longer than gear.face_width".into(),
-            );
+            return Err("shaft.diameter must be > 0 and shaft.length longer than gear.face_width".into());
         }
         if !(self.bore_diameter > shaft.diameter) {
             return Err(format!(
@@ -103,10 +82,7 @@ impl GearSpec {
             ));
         }
         if self.bore_diameter - shaft.diameter > 0.005 {
-            return Err(format!(
-                "gear.bore_diameter exceeds shaft.diameter by {:.4} m: more than 5 mm is not a fit",
-                self.bore_diameter - shaft.diameter
-            ));
+            return Err(format!("gear.bore_diameter exceeds shaft.diameter by {:.4} m: more than 5 mm is not a fit", self.bore_diameter - shaft.diameter));
         }
         if !(self.root_radius() > self.bore_diameter / 2.0 + 0.003) {
             return Err("gear.bore_diameter leaves less than 3 mm of rim under the teeth".into());
@@ -148,12 +124,7 @@ impl GearSpec {
         let mut pts = Vec::with_capacity(4 * z);
         for k in 0..z {
             let a = k as f64 * pitch;
-            for (r, da) in [
-                (r_root, -w_root / 2.0),
-                (r_tip, -w_tip / 2.0),
-                (r_tip, w_tip / 2.0),
-                (r_root, w_root / 2.0),
-            ] {
+            for (r, da) in [(r_root, -w_root / 2.0), (r_tip, -w_tip / 2.0), (r_tip, w_tip / 2.0), (r_root, w_root / 2.0)] {
                 pts.push([r * (a + da).cos(), r * (a + da).sin()]);
             }
         }
@@ -176,13 +147,7 @@ impl GearSpec {
                 for s in [a - half, a + half] {
                     let (cs, sn) = (s.cos(), s.sin());
                     let at = |r: f64, z: f64| [r * cs, r * sn, z];
-                    pts.extend([
-                        at(r_out, 0.0),
-                        at(r_out, h),
-                        at(r_in, h),
-                        at(r_in, c),
-                        at(r_in + c, 0.0),
-                    ]);
+                    pts.extend([at(r_out, 0.0), at(r_out, h), at(r_in, h), at(r_in, c), at(r_in + c, 0.0)]);
                 }
                 pts
             })
@@ -199,53 +164,18 @@ impl GearSpec {
         for i in 0..n {
             let (a, b) = (outline[i], outline[(i + 1) % n]);
             let (aa, ab) = (a[1].atan2(a[0]), b[1].atan2(b[0]));
-            let (ia, ib) = (
-                [rb * aa.cos(), rb * aa.sin()],
-                [rb * ab.cos(), rb * ab.sin()],
-            );
+            let (ia, ib) = ([rb * aa.cos(), rb * aa.sin()], [rb * ab.cos(), rb * ab.sin()]);
             // Flank: outward normal of the edge a -> b (counter-clockwise outline).
             let (ex, ey) = (b[0] - a[0], b[1] - a[1]);
             let len = ex.hypot(ey).max(1e-12);
             let nf = [ey / len, -ex / len, 0.0];
-            m.quad(
-                [
-                    [a[0], a[1], 0.0],
-                    [b[0], b[1], 0.0],
-                    [b[0], b[1], h],
-                    [a[0], a[1], h],
-                ],
-                [nf; 4],
-            );
+            m.quad([[a[0], a[1], 0.0], [b[0], b[1], 0.0], [b[0], b[1], h], [a[0], a[1], h]], [nf; 4]);
             // Top and bottom faces between the outline and the bore.
-            m.quad(
-                [
-                    [ia[0], ia[1], h],
-                    [a[0], a[1], h],
-                    [b[0], b[1], h],
-                    [ib[0], ib[1], h],
-                ],
-                [[0.0, 0.0, 1.0]; 4],
-            );
-            m.quad(
-                [
-                    [ia[0], ia[1], 0.0],
-                    [ib[0], ib[1], 0.0],
-                    [b[0], b[1], 0.0],
-                    [a[0], a[1], 0.0],
-                ],
-                [[0.0, 0.0, -1.0]; 4],
-            );
+            m.quad([[ia[0], ia[1], h], [a[0], a[1], h], [b[0], b[1], h], [ib[0], ib[1], h]], [[0.0, 0.0, 1.0]; 4]);
+            m.quad([[ia[0], ia[1], 0.0], [ib[0], ib[1], 0.0], [b[0], b[1], 0.0], [a[0], a[1], 0.0]], [[0.0, 0.0, -1.0]; 4]);
             // Bore, normals toward the axis.
             let (na, nb) = ([-aa.cos(), -aa.sin(), 0.0], [-ab.cos(), -ab.sin(), 0.0]);
-            m.quad(
-                [
-                    [ia[0], ia[1], 0.0],
-                    [ia[0], ia[1], h],
-                    [ib[0], ib[1], h],
-                    [ib[0], ib[1], 0.0],
-                ],
-                [na, na, nb, nb],
-            );
+            m.quad([[ia[0], ia[1], 0.0], [ia[0], ia[1], h], [ib[0], ib[1], h], [ib[0], ib[1], 0.0]], [na, na, nb, nb]);
         }
         m
     }
@@ -269,19 +199,13 @@ mod tests {
         // The wedges' inner chords touch the bore circle at their middles.
         let w = g.wedges(32);
         assert_eq!(w.len(), 32);
-        let mid = [
-            (w[0][2][0] + w[0][7][0]) / 2.0,
-            (w[0][2][1] + w[0][7][1]) / 2.0,
-        ];
+        let mid = [(w[0][2][0] + w[0][7][0]) / 2.0, (w[0][2][1] + w[0][7][1]) / 2.0];
         assert!((mid[0].hypot(mid[1]) - 0.01).abs() < 1e-12, "{mid:?}");
         // The chamfer: at the lower face the opening is 1 mm wider.
         assert!((w[0][4][0].hypot(w[0][4][1]) - (0.01 / (PI / 32.0).cos() + 0.001)).abs() < 1e-12);
         let m = g.mesh();
         assert_eq!(m.indices.len(), 80 * 4 * 6);
-        assert!(m
-            .positions
-            .iter()
-            .all(|p| p[2] >= 0.0 && p[2] <= 0.015 + 1e-6));
+        assert!(m.positions.iter().all(|p| p[2] >= 0.0 && p[2] <= 0.015 + 1e-6));
     }
 
     #[test]
@@ -289,10 +213,7 @@ mod tests {
         let (mut g, s) = gear();
         g.bore_diameter = 0.019;
         let e = g.check(&s).unwrap_err();
-        assert!(
-            e.contains("gear.bore_diameter") && e.contains("shaft.diameter"),
-            "{e}"
-        );
+        assert!(e.contains("gear.bore_diameter") && e.contains("shaft.diameter"), "{e}");
         g.bore_diameter = 0.018;
         assert!(g.check(&s).is_err());
         let (mut g, s) = gear();

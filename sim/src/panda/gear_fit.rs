@@ -67,12 +67,7 @@ fn na(x: Vector) -> Vector3<f64> {
 
 impl GearFit {
     /// The gear in the hand at `tcp` (the arm's world, m), the shaft where `shaft` says.
-    pub fn new(
-        gear: &GearSpec,
-        shaft: &ShaftSpec,
-        tcp: &Isometry3<f64>,
-        dt: f64,
-    ) -> Result<Self, String> {
+    pub fn new(gear: &GearSpec, shaft: &ShaftSpec, tcp: &Isometry3<f64>, dt: f64) -> Result<Self, String> {
         gear.check(shaft)?;
         let mut world = PhysicsWorld::new();
         world.gravity = Vector::new(0.0, 0.0, (-9.81 * MM) as f32);
@@ -88,44 +83,24 @@ impl GearFit {
         let upright = Pose::from_rotation(Rotation::from_rotation_x(std::f32::consts::FRAC_PI_2));
         let fixed = world.bodies.insert(RigidBodyBuilder::fixed());
         let fixed_collider = |c: ColliderBuilder, at: [f64; 3], world: &mut PhysicsWorld| {
-            let pose =
-                Pose::from_translation(Vector::new(at[0] as f32, at[1] as f32, at[2] as f32))
-                    * upright;
-            world.colliders.insert_with_parent(
-                c.position(pose).friction(FRICTION),
-                fixed,
-                &mut world.bodies,
-            );
+            let pose = Pose::from_translation(Vector::new(at[0] as f32, at[1] as f32, at[2] as f32)) * upright;
+            world.colliders.insert_with_parent(c.position(pose).friction(FRICTION), fixed, &mut world.bodies);
         };
         let (r_s, len) = (shaft.diameter / 2.0 * MM, shaft.length * MM);
-        fixed_collider(
-            ColliderBuilder::cylinder((len / 2.0) as f32, r_s as f32),
-            [0.0, 0.0, len / 2.0],
-            &mut world,
-        );
+        fixed_collider(ColliderBuilder::cylinder((len / 2.0) as f32, r_s as f32), [0.0, 0.0, len / 2.0], &mut world);
         let (r_c, h_c) = (shaft.collar_diameter / 2.0 * MM, shaft.collar_height * MM);
-        fixed_collider(
-            ColliderBuilder::cylinder((h_c / 2.0) as f32, r_c as f32),
-            [0.0, 0.0, -h_c / 2.0],
-            &mut world,
-        );
+        fixed_collider(ColliderBuilder::cylinder((h_c / 2.0) as f32, r_c as f32), [0.0, 0.0, -h_c / 2.0], &mut world);
         // The floor (world z = 0) under everything, should the gear be dropped beside the shaft.
         let floor = -shaft.base[2] * MM;
         world.colliders.insert_with_parent(
-            ColliderBuilder::cuboid(1000.0, 1000.0, 10.0)
-                .translation(Vector::new(0.0, 0.0, (floor - 10.0) as f32))
-                .friction(FRICTION),
+            ColliderBuilder::cuboid(1000.0, 1000.0, 10.0).translation(Vector::new(0.0, 0.0, (floor - 10.0) as f32)).friction(FRICTION),
             fixed,
             &mut world.bodies,
         );
         let mut parts = Vec::with_capacity(WEDGES);
         for (k, w) in gear.wedges(WEDGES).iter().enumerate() {
-            let pts: Vec<Vector> = w
-                .iter()
-                .map(|p| Vector::new((p[0] * MM) as f32, (p[1] * MM) as f32, (p[2] * MM) as f32))
-                .collect();
-            let hull = SharedShape::convex_hull(&pts)
-                .ok_or_else(|| format!("gear: contact wedge {k} is degenerate"))?;
+            let pts: Vec<Vector> = w.iter().map(|p| Vector::new((p[0] * MM) as f32, (p[1] * MM) as f32, (p[2] * MM) as f32)).collect();
+            let hull = SharedShape::convex_hull(&pts).ok_or_else(|| format!("gear: contact wedge {k} is degenerate"))?;
             parts.push((Pose::IDENTITY, hull));
         }
         // The fingers hold the gear at mid-height, its axis up while the hand points down.
@@ -135,18 +110,9 @@ impl GearFit {
         );
         let origin = Vector3::new(shaft.base[0], shaft.base[1], shaft.base[2]);
         let start = tcp * in_tcp;
-        let body = RigidBodyBuilder::dynamic()
-            .pose(to_pose(&start, &origin))
-            .can_sleep(false)
-            .ccd_enabled(false);
+        let body = RigidBodyBuilder::dynamic().pose(to_pose(&start, &origin)).can_sleep(false).ccd_enabled(false);
         let gear_body = world.bodies.insert(body);
-        world.colliders.insert_with_parent(
-            ColliderBuilder::compound(parts)
-                .mass(gear.mass as Real)
-                .friction(FRICTION),
-            gear_body,
-            &mut world.bodies,
-        );
+        world.colliders.insert_with_parent(ColliderBuilder::compound(parts).mass(gear.mass as Real).friction(FRICTION), gear_body, &mut world.bodies);
         let (ro, ri) = (gear.root_radius(), gear.bore_radius());
         Ok(GearFit {
             world,
@@ -181,10 +147,7 @@ impl GearFit {
     /// Whether the gear sits at full depth around the shaft and at rest, let go: within
     /// `SEATED_DEPTH` of the collar, its axis within `SEATED_RADIAL` of the shaft's.
     pub fn seated(&self) -> bool {
-        !self.gripped
-            && self.depth_error().abs() < SEATED_DEPTH
-            && self.radial_error() < SEATED_RADIAL
-            && self.speed() < REST_SPEED
+        !self.gripped && self.depth_error().abs() < SEATED_DEPTH && self.radial_error() < SEATED_RADIAL && self.speed() < REST_SPEED
     }
 
     /// Opens the gripper: the spring is gone from the next step on.
@@ -206,10 +169,7 @@ impl GearFit {
             let (vt, wt) = match self.last_target {
                 Some(last) => {
                     let dr = target.rotation * last.rotation.inverse();
-                    (
-                        (target.translation.vector - last.translation.vector) / self.dt,
-                        dr.scaled_axis() / self.dt,
-                    )
+                    ((target.translation.vector - last.translation.vector) / self.dt, dr.scaled_axis() / self.dt)
                 }
                 None => (Vector3::zeros(), Vector3::zeros()),
             };
@@ -236,12 +196,7 @@ impl GearFit {
             body.add_force(v(f * MM), true);
             body.add_torque(v(tau * MM * MM), true);
             let weight = Vector3::new(0.0, 0.0, -9.81 * self.mass);
-            out = GripReaction {
-                force: (-f).into(),
-                point: pose.translation.vector.into(),
-                torque: (-tau).into(),
-                sensed: (-f - weight).into(),
-            };
+            out = GripReaction { force: (-f).into(), point: pose.translation.vector.into(), torque: (-tau).into(), sensed: (-f - weight).into() };
         }
         self.world.step();
         out
@@ -292,10 +247,7 @@ fn clamp_norm(x: Vector3<f64>, max: f64) -> Vector3<f64> {
 fn to_pose(p: &Isometry3<f64>, origin: &Vector3<f64>) -> Pose {
     let t = (p.translation.vector - origin) * MM;
     let q = p.rotation.quaternion();
-    Pose::from_parts(
-        v(t),
-        Rotation::from_xyzw(q.i as f32, q.j as f32, q.k as f32, q.w as f32),
-    )
+    Pose::from_parts(v(t), Rotation::from_xyzw(q.i as f32, q.j as f32, q.k as f32, q.w as f32))
 }
 
 #[cfg(test)]
@@ -306,10 +258,7 @@ mod tests {
 
     /// A hand pointing down, its TCP at `p`.
     fn tcp(p: [f64; 3]) -> Isometry3<f64> {
-        Isometry3::from_parts(
-            Translation3::new(p[0], p[1], p[2]),
-            UnitQuaternion::from_axis_angle(&Vector3::x_axis(), std::f64::consts::PI),
-        )
+        Isometry3::from_parts(Translation3::new(p[0], p[1], p[2]), UnitQuaternion::from_axis_angle(&Vector3::x_axis(), std::f64::consts::PI))
     }
 
     /// Lowers the hand from 3 cm above the shaft top to 2 mm past full depth over 3 s
@@ -337,31 +286,15 @@ mod tests {
     #[test]
     fn an_aligned_gear_slides_to_full_depth_and_a_misaligned_one_jams_on_the_shaft_top() {
         let (fit, _, _) = insert(0.0);
-        assert!(
-            fit.depth_error().abs() < 0.002,
-            "depth error {}",
-            fit.depth_error()
-        );
-        assert!(
-            fit.radial_error() < 0.001 && fit.speed() < REST_SPEED,
-            "{} {}",
-            fit.radial_error(),
-            fit.speed()
-        );
+        assert!(fit.depth_error().abs() < 0.002, "depth error {}", fit.depth_error());
+        assert!(fit.radial_error() < 0.001 && fit.speed() < REST_SPEED, "{} {}", fit.radial_error(), fit.speed());
         // 1 mm off: the chamfer leads it in.
         let (fit, _, _) = insert(0.001);
-        assert!(
-            fit.depth_error().abs() < 0.002,
-            "1 mm off: depth error {}",
-            fit.depth_error()
-        );
+        assert!(fit.depth_error().abs() < 0.002, "1 mm off: depth error {}", fit.depth_error());
         // 10 mm off: it sits on the shaft's top and the sensor feels it push back; let go,
         // it tips off (and is nowhere near full depth).
         let (fit, peak, held_at) = insert(0.01);
-        assert!(
-            held_at > 0.012,
-            "10 mm off: held {held_at} above full depth"
-        );
+        assert!(held_at > 0.012, "10 mm off: held {held_at} above full depth");
         assert!(peak > 5.0 && peak < SLIP_FORCE + 5.0, "jam force {peak}");
         assert!(fit.depth_error().abs() > 0.002 || fit.radial_error() > 0.005);
     }

@@ -16,12 +16,5 @@ pub mod world;
 pub use model::{ArmModel, JointKind, Limits};
 
 /// The ready pose q = [0, -pi/4, 0, -3pi/4, 0, pi/2, pi/4] [rad].
-pub const READY_POSE: [f64; 7] = [
-    0.0,
-    -std::f64::consts::FRAC_PI_4,
-    0.0,
-    -3.0 * std::f64::consts::FRAC_PI_4,
-    0.0,
-    std::f64::consts::FRAC_PI_2,
-    std::f64::consts::FRAC_PI_4,
-];
+pub const READY_POSE: [f64; 7] =
+    [0.0, -std::f64::consts::FRAC_PI_4, 0.0, -3.0 * std::f64::consts::FRAC_PI_4, 0.0, std::f64::consts::FRAC_PI_2, std::f64::consts::FRAC_PI_4];

@@ -52,10 +52,7 @@ pub struct ArmModel {
 
 /// The URDF origin (xyz, rpy with R = Rz(yaw) Ry(pitch) Rx(roll)) as an isometry.
 pub fn origin_pose(xyz: [f64; 3], rpy: [f64; 3]) -> Isometry3<f64> {
-    Isometry3::from_parts(
-        Translation3::new(xyz[0], xyz[1], xyz[2]),
-        UnitQuaternion::from_euler_angles(rpy[0], rpy[1], rpy[2]),
-    )
+    Isometry3::from_parts(Translation3::new(xyz[0], xyz[1], xyz[2]), UnitQuaternion::from_euler_angles(rpy[0], rpy[1], rpy[2]))
 }
 
 impl ArmModel {
@@ -84,9 +81,7 @@ impl ArmModel {
                 .joints
                 .iter()
                 .find(|j| j.child.link == at)
-                .ok_or_else(|| {
-                    format!("link '{at}' has no parent joint: the chain does not reach '{base}'")
-                })?;
+                .ok_or_else(|| format!("link '{at}' has no parent joint: the chain does not reach '{base}'"))?;
             if chain.len() > robot.joints.len() {
                 return Err("the joints form a loop".into());
             }
@@ -109,29 +104,12 @@ impl ArmModel {
                     if !(l.lower < l.upper) || l.velocity <= 0.0 || l.effort <= 0.0 {
                         return Err(format!("joint '{}': <limit> needs lower < upper and positive velocity and effort", j.name));
                     }
-                    let limits = Limits {
-                        lower: l.lower,
-                        upper: l.upper,
-                        velocity: l.velocity,
-                        effort: l.effort,
-                    };
-                    JointKind::Revolute {
-                        axis: a.normalize(),
-                        limits,
-                    }
+                    let limits = Limits { lower: l.lower, upper: l.upper, velocity: l.velocity, effort: l.effort };
+                    JointKind::Revolute { axis: a.normalize(), limits }
                 }
-                other => {
-                    return Err(format!(
-                        "joint '{}': type {other:?} is not supported on the arm's chain",
-                        j.name
-                    ))
-                }
+                other => return Err(format!("joint '{}': type {other:?} is not supported on the arm's chain", j.name)),
             };
-            joints.push(ChainJoint {
-                name: j.name.clone(),
-                origin,
-                kind,
-            });
+            joints.push(ChainJoint { name: j.name.clone(), origin, kind });
             links.push(j.child.link.clone());
         }
         let limits = joints
@@ -141,13 +119,7 @@ impl ArmModel {
                 JointKind::Fixed => None,
             })
             .collect();
-        Ok(ArmModel {
-            base: base.into(),
-            tool: tool.into(),
-            joints,
-            links,
-            limits,
-        })
+        Ok(ArmModel { base: base.into(), tool: tool.into(), joints, links, limits })
     }
 
     /// Number of actuated (revolute) joints.

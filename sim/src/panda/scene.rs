@@ -33,9 +33,7 @@ impl Walls {
     }
     /// How far `p` is outside the box [m] (0 inside).
     pub fn violation(&self, p: [f64; 3]) -> f64 {
-        (0..3)
-            .map(|i| (self.min[i] - p[i]).max(p[i] - self.max[i]).max(0.0))
-            .fold(0.0, f64::max)
+        (0..3).map(|i| (self.min[i] - p[i]).max(p[i] - self.max[i]).max(0.0)).fold(0.0, f64::max)
     }
 }
 
@@ -194,34 +192,19 @@ impl PandaScene {
     /// A built-in scene by name, or a scene file by path.
     pub fn load(assets: &Path, name_or_path: &str) -> Result<Self, String> {
         let p = Path::new(name_or_path);
-        let path = if p.extension().is_some_and(|e| e == "toml") {
-            p.to_path_buf()
-        } else {
-            Self::path_of(assets, name_or_path)
-        };
+        let path = if p.extension().is_some_and(|e| e == "toml") { p.to_path_buf() } else { Self::path_of(assets, name_or_path) };
         if !path.is_file() && !Self::NAMES.contains(&name_or_path) && p.extension().is_none() {
-            return Err(format!(
-                "unknown scene '{name_or_path}' (known: {}, or a .toml file)",
-                Self::NAMES.join(", ")
-            ));
+            return Err(format!("unknown scene '{name_or_path}' (known: {}, or a .toml file)", Self::NAMES.join(", ")));
         }
-        let text =
-            std::fs::read_to_string(&path).map_err(|e| format!("{}: {e}", path.display()))?;
+        let text = std::fs::read_to_string(&path).map_err(|e| format!("{}: {e}", path.display()))?;
         Self::parse(&text).map_err(|e| format!("{}: {e}", path.display()))
     }
 
     /// Parses and checks a scene; the error names the key.
     pub fn parse(text: &str) -> Result<Self, String> {
         let scene: PandaScene = toml::from_str(text).map_err(|e| {
-            let line = e
-                .span()
-                .map(|s| text[..s.start.min(text.len())].lines().count().max(1));
-            let msg = e
-                .message()
-                .lines()
-                .next()
-                .unwrap_or("invalid TOML")
-                .to_string();
+            let line = e.span().map(|s| text[..s.start.min(text.len())].lines().count().max(1));
+            let msg = e.message().lines().next().unwrap_or("invalid TOML").to_string();
             match line {
                 Some(l) => format!("line {l}: {msg}"),
                 None => msg,
@@ -237,43 +220,21 @@ impl PandaScene {
             return Err("walls: every `min` must be below its `max`".into());
         }
         if !w.contains(self.start.position) {
-            return Err(format!(
-                "start.position {:?} is outside the walls",
-                self.start.position
-            ));
+            return Err(format!("start.position {:?} is outside the walls", self.start.position));
         }
         if !(self.payload.mass >= 0.0 && self.payload.mass < 20.0) {
-            return Err(format!(
-                "payload.mass {} is outside [0, 20) kg",
-                self.payload.mass
-            ));
+            return Err(format!("payload.mass {} is outside [0, 20) kg", self.payload.mass));
         }
         if self.human.waypoints.is_empty() {
             return Err("human.waypoints is empty".into());
         }
-        if self.human.stiffness.is_some_and(|k| !(k > 0.0 && k < 1e5))
-            || self.human.damping.is_some_and(|d| !(d >= 0.0 && d < 1e4))
-        {
-            return Err(
-                "human.stiffness must be in (0, 1e5) N/m and human.damping in [0, 1e4) N s/m"
-                    .into(),
-            );
+        if self.human.stiffness.is_some_and(|k| !(k > 0.0 && k < 1e5)) || self.human.damping.is_some_and(|d| !(d >= 0.0 && d < 1e4)) {
+            return Err("human.stiffness must be in (0, 1e5) N/m and human.damping in [0, 1e4) N s/m".into());
         }
-        if self
-            .human
-            .intrinsic_share
-            .is_some_and(|s| !(0.0..=1.0).contains(&s))
-        {
-            return Err(format!(
-                "human.intrinsic_share {} is outside [0, 1]",
-                self.human.intrinsic_share.unwrap_or(f64::NAN)
-            ));
+        if self.human.intrinsic_share.is_some_and(|s| !(0.0..=1.0).contains(&s)) {
+            return Err(format!("human.intrinsic_share {} is outside [0, 1]", self.human.intrinsic_share.unwrap_or(f64::NAN)));
         }
-        let seam_path = self
-            .seam
-            .as_ref()
-            .map(|_| self.seam_polyline())
-            .transpose()?;
+        let seam_path = self.seam.as_ref().map(|_| self.seam_polyline()).transpose()?;
         if seam_path.is_some() && self.panel.is_none() {
             return Err("seam: a seam needs a [panel]".into());
         }
@@ -282,36 +243,17 @@ impl PandaScene {
         }
         for (i, wp) in self.human.waypoints.iter().enumerate() {
             if !(wp.move_time > 0.0) || !(wp.dwell >= 0.0) {
-                return Err(format!(
-                    "human.waypoints[{i}]: move_time must be > 0 and dwell >= 0"
-                ));
+                return Err(format!("human.waypoints[{i}]: move_time must be > 0 and dwell >= 0"));
             }
             match (&wp.position, wp.along.as_deref()) {
-                (Some(p), None) if !w.contains(*p) => {
-                    return Err(format!(
-                        "human.waypoints[{i}].position {p:?} is outside the walls"
-                    ))
-                }
+                (Some(p), None) if !w.contains(*p) => return Err(format!("human.waypoints[{i}].position {p:?} is outside the walls")),
                 (Some(_), None) => {}
-                (None, Some("seam")) if seam_path.is_none() => {
-                    return Err(format!(
-                        "human.waypoints[{i}].along: the scene has no [seam]"
-                    ))
-                }
+                (None, Some("seam")) if seam_path.is_none() => return Err(format!("human.waypoints[{i}].along: the scene has no [seam]")),
                 (None, Some("seam")) => {
                     let tcp_path = self.seam_tcp_path(self.tip_below_tcp())?;
                     let start = tcp_path.start();
-                    let before = if i == 0 {
-                        Some(self.start.position)
-                    } else {
-                        self.human.waypoints[i - 1].position
-                    };
-                    let gap = before.map_or(f64::INFINITY, |b| {
-                        (0..3)
-                            .map(|k| (b[k] - start[k]).powi(2))
-                            .sum::<f64>()
-                            .sqrt()
-                    });
+                    let before = if i == 0 { Some(self.start.position) } else { self.human.waypoints[i - 1].position };
+                    let gap = before.map_or(f64::INFINITY, |b| (0..3).map(|k| (b[k] - start[k]).powi(2)).sum::<f64>().sqrt());
                     if gap > 0.01 {
                         return Err(format!(
                             "human.waypoints[{i}]: the seam starts (TCP {start:.3?}) {gap:.3} m from the waypoint before; put that waypoint there"
@@ -319,35 +261,19 @@ impl PandaScene {
                     }
                     for p in tcp_path.points() {
                         if !w.contains(*p) {
-                            return Err(format!(
-                                "seam: the TCP path passes {p:.3?}, outside the walls"
-                            ));
+                            return Err(format!("seam: the TCP path passes {p:.3?}, outside the walls"));
                         }
                     }
                 }
-                (None, Some(other)) => {
-                    return Err(format!(
-                        "human.waypoints[{i}].along: unknown path '{other}' (seam)"
-                    ))
-                }
-                (None, None) => {
-                    return Err(format!("human.waypoints[{i}]: needs `position` or `along`"))
-                }
-                (Some(_), Some(_)) => {
-                    return Err(format!(
-                        "human.waypoints[{i}]: `position` and `along` exclude each other"
-                    ))
-                }
+                (None, Some(other)) => return Err(format!("human.waypoints[{i}].along: unknown path '{other}' (seam)")),
+                (None, None) => return Err(format!("human.waypoints[{i}]: needs `position` or `along`")),
+                (Some(_), Some(_)) => return Err(format!("human.waypoints[{i}]: `position` and `along` exclude each other")),
             }
         }
         match (&self.gear, &self.shaft) {
             (Some(g), Some(s)) => g.check(s)?,
             (None, None) => {}
-            _ => {
-                return Err(
-                    "gear and shaft: a [gear] needs a [shaft] and a [shaft] a [gear]".into(),
-                )
-            }
+            _ => return Err("gear and shaft: a [gear] needs a [shaft] and a [shaft] a [gear]".into()),
         }
         let releases = self.human.waypoints.iter().filter(|w| w.release).count();
         if releases > 1 || (releases == 1 && self.gear.is_none()) {
@@ -358,10 +284,7 @@ impl PandaScene {
             return Err("controller.axes is empty".into());
         }
         if !(self.camera.fov_deg > 1.0 && self.camera.fov_deg < 170.0) {
-            return Err(format!(
-                "camera.fov_deg {} is outside (1, 170)",
-                self.camera.fov_deg
-            ));
+            return Err(format!("camera.fov_deg {} is outside (1, 170)", self.camera.fov_deg));
         }
         Ok(())
     }
@@ -391,14 +314,8 @@ impl PandaScene {
         if seam.path.is_empty() {
             return Err("seam.path is empty".into());
         }
-        if !(seam.height >= 0.0 && seam.height < 0.05)
-            || !(seam.bead_width > 0.0 && seam.bead_width < 0.05)
-            || !(seam.nominal_speed > 0.0)
-        {
-            return Err(
-                "seam: height in [0, 0.05) m, bead_width in (0, 0.05) m and nominal_speed > 0 m/s"
-                    .into(),
-            );
+        if !(seam.height >= 0.0 && seam.height < 0.05) || !(seam.bead_width > 0.0 && seam.bead_width < 0.05) || !(seam.nominal_speed > 0.0) {
+            return Err("seam: height in [0, 0.05) m, bead_width in (0, 0.05) m and nominal_speed > 0 m/s".into());
         }
         let mut pts = vec![[seam.start[0], seam.start[1], z]];
         for (i, piece) in seam.path.iter().enumerate() {
@@ -407,12 +324,11 @@ impl PandaScene {
                 (Some(to), None) => pts.push([to[0], to[1], z]),
                 (None, Some(arc)) => {
                     let (c, to) = (arc.centre, arc.to);
-                    let (r0, r1) = (
-                        (at[0] - c[0]).hypot(at[1] - c[1]),
-                        (to[0] - c[0]).hypot(to[1] - c[1]),
-                    );
+                    let (r0, r1) = ((at[0] - c[0]).hypot(at[1] - c[1]), (to[0] - c[0]).hypot(to[1] - c[1]));
                     if !(r0 > 1e-3) || (r0 - r1).abs() > 1e-3 {
-                        return Err(format!("seam.path[{i}].arc: the start and `to` must be at the same radius (> 1 mm) from `centre` ({r0:.4} and {r1:.4} m)"));
+                        return Err(format!(
+                            "seam.path[{i}].arc: the start and `to` must be at the same radius (> 1 mm) from `centre` ({r0:.4} and {r1:.4} m)"
+                        ));
                     }
                     let a0 = (at[1] - c[1]).atan2(at[0] - c[0]);
                     let mut da = (to[1] - c[1]).atan2(to[0] - c[0]) - a0;
@@ -443,22 +359,13 @@ impl PandaScene {
 
     /// The human's waypoints; a seam move follows `seam_tcp_path(tip_below_tcp)`.
     pub fn waypoints_with(&self, tip_below_tcp: f64) -> Vec<Waypoint> {
-        let via = self
-            .seam
-            .as_ref()
-            .and_then(|_| self.seam_tcp_path(tip_below_tcp).ok())
-            .map(Arc::new);
+        let via = self.seam.as_ref().and_then(|_| self.seam_tcp_path(tip_below_tcp).ok()).map(Arc::new);
         self.human
             .waypoints
             .iter()
             .map(|w| match (w.position, &via) {
                 (Some(p), _) => Waypoint::new(p, w.move_time, w.dwell),
-                (None, Some(v)) => Waypoint {
-                    position: v.end(),
-                    move_time: w.move_time,
-                    dwell: w.dwell,
-                    via: Some(v.clone()),
-                },
+                (None, Some(v)) => Waypoint { position: v.end(), move_time: w.move_time, dwell: w.dwell, via: Some(v.clone()) },
                 (None, None) => Waypoint::new(self.start.position, w.move_time, w.dwell),
             })
             .collect()
@@ -479,11 +386,7 @@ impl PandaScene {
             .axis_indices()?
             .into_iter()
             .enumerate()
-            .map(|(k, i)| QlmpcConfig {
-                setpoint_bounds: Interval::new(w.min[i], w.max[i]),
-                seed: seed.wrapping_add(1000 * k as u64),
-                ..base.clone()
-            })
+            .map(|(k, i)| QlmpcConfig { setpoint_bounds: Interval::new(w.min[i], w.max[i]), seed: seed.wrapping_add(1000 * k as u64), ..base.clone() })
             .collect())
     }
 
@@ -530,11 +433,7 @@ mod tests {
         let seam = dep.seam_polyline().unwrap();
         // 16 cm, a quarter arc of 8 cm radius, 14 cm.
         let expect = 0.16 + 0.25 * std::f64::consts::TAU * 0.08 + 0.14;
-        assert!(
-            (seam.length() - expect).abs() < 1e-3,
-            "{} vs {expect}",
-            seam.length()
-        );
+        assert!((seam.length() - expect).abs() < 1e-3, "{} vs {expect}", seam.length());
         let tcp = dep.seam_tcp_path(dep.tip_below_tcp()).unwrap();
         assert!((tcp.start()[2] - (0.10 + 0.003 + 0.32 - HAND_TCP_Z)).abs() < 1e-12);
         assert!(dep.waypoints_with(dep.tip_below_tcp())[1].via.is_some());
@@ -546,73 +445,38 @@ mod tests {
     #[test]
     fn bad_scenes_name_the_key() {
         let good = std::fs::read_to_string(PandaScene::path_of(&assets(), "lift")).unwrap();
-        let bad =
-            |from: &str, to: &str| PandaScene::parse(&good.replacen(from, to, 1)).unwrap_err();
-        assert!(
-            bad("[walls]", "[wall]").contains("wall"),
-            "{}",
-            bad("[walls]", "[wall]")
-        );
-        assert!(
-            bad("mass = 0.0", "mass = \"heavy\"").contains("line"),
-            "{}",
-            bad("mass = 0.0", "mass = \"heavy\"")
-        );
+        let bad = |from: &str, to: &str| PandaScene::parse(&good.replacen(from, to, 1)).unwrap_err();
+        assert!(bad("[walls]", "[wall]").contains("wall"), "{}", bad("[walls]", "[wall]"));
+        assert!(bad("mass = 0.0", "mass = \"heavy\"").contains("line"), "{}", bad("mass = 0.0", "mass = \"heavy\""));
         assert!(bad("axes = [\"z\"]", "axes = [\"w\"]").contains("controller.axes"));
-        assert!(bad(
-            "position = [0.40, 0.0, 0.32]",
-            "position = [0.40, 0.0, 0.9]"
-        )
-        .contains("start.position"));
+        assert!(bad("position = [0.40, 0.0, 0.32]", "position = [0.40, 0.0, 0.9]").contains("start.position"));
         assert!(bad("move_time = 2.5", "move_time = 0.0").contains("human.waypoints[0]"));
         let dep = std::fs::read_to_string(PandaScene::path_of(&assets(), "deposition")).unwrap();
         let bad_dep = |from: &str, to: &str| {
             assert!(dep.contains(from), "{from}");
             PandaScene::parse(&dep.replacen(from, to, 1)).unwrap_err()
         };
-        let empty = bad_dep("path = [\n  { line = [0.40, 0.02] },\n  { arc = { centre = [0.48, 0.02], to = [0.48, 0.10] } },\n  { line = [0.62, 0.10] },\n]", "path = []");
+        let empty = bad_dep(
+            "path = [\n  { line = [0.40, 0.02] },\n  { arc = { centre = [0.48, 0.02], to = [0.48, 0.10] } },\n  { line = [0.62, 0.10] },\n]",
+            "path = []",
+        );
         assert!(empty.contains("seam.path is empty"), "{empty}");
         let e = bad_dep("to = [0.48, 0.10]", "to = [0.48, 0.12]");
-        assert!(
-            e.contains("seam.path[1].arc") && e.contains("same radius"),
-            "{e}"
-        );
+        assert!(e.contains("seam.path[1].arc") && e.contains("same radius"), "{e}");
         let e = bad_dep("intrinsic_share = 0.6", "intrinsic_share = 1.5");
         assert!(e.contains("human.intrinsic_share 1.5"), "{e}");
         let e = bad_dep("tip = [0.0, 0.0, 0.32]", "");
         assert!(e.contains("tool.tip"), "{e}");
-        let e = bad_dep(
-            "position = [0.40, -0.14, 0.3196]",
-            "position = [0.40, -0.10, 0.3196]",
-        );
-        assert!(
-            e.contains("human.waypoints[1]") && e.contains("seam starts"),
-            "{e}"
-        );
-        let gear =
-            std::fs::read_to_string(PandaScene::path_of(&assets(), "gear-assembly")).unwrap();
-        let e =
-            PandaScene::parse(&gear.replacen("bore_diameter = 0.020", "bore_diameter = 0.018", 1))
-                .unwrap_err();
-        assert!(
-            e.contains("gear.bore_diameter") && e.contains("shaft.diameter"),
-            "{e}"
-        );
+        let e = bad_dep("position = [0.40, -0.14, 0.3196]", "position = [0.40, -0.10, 0.3196]");
+        assert!(e.contains("human.waypoints[1]") && e.contains("seam starts"), "{e}");
+        let gear = std::fs::read_to_string(PandaScene::path_of(&assets(), "gear-assembly")).unwrap();
+        let e = PandaScene::parse(&gear.replacen("bore_diameter = 0.020", "bore_diameter = 0.018", 1)).unwrap_err();
+        assert!(e.contains("gear.bore_diameter") && e.contains("shaft.diameter"), "{e}");
         let e = PandaScene::parse(&gear.replacen("[shaft]", "[shaft_]", 1)).unwrap_err();
         assert!(e.contains("shaft"), "{e}");
-        let e = PandaScene::parse(&good.replacen(
-            "move_time = 2.5",
-            "move_time = 2.5, release = true",
-            1,
-        ))
-        .unwrap_err();
+        let e = PandaScene::parse(&good.replacen("move_time = 2.5", "move_time = 2.5, release = true", 1)).unwrap_err();
         assert!(e.contains("release"), "{e}");
-        let e = PandaScene::parse(&good.replacen(
-            "{ position = [0.40, 0.0, 0.68]",
-            "{ along = \"seam\"",
-            1,
-        ))
-        .unwrap_err();
+        let e = PandaScene::parse(&good.replacen("{ position = [0.40, 0.0, 0.68]", "{ along = \"seam\"", 1)).unwrap_err();
         assert!(e.contains("no [seam]"), "{e}");
         let e = PandaScene::load(&assets(), "nope").unwrap_err();
         assert!(e.contains("unknown scene 'nope'"), "{e}");

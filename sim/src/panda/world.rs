@@ -52,9 +52,7 @@ pub(super) fn to_na(p: &Pose) -> Isometry3<f64> {
     let (t, r) = (p.translation, p.rotation);
     Isometry3::from_parts(
         Translation3::new(t.x as f64, t.y as f64, t.z as f64),
-        UnitQuaternion::from_quaternion(Quaternion::new(
-            r.w as f64, r.x as f64, r.y as f64, r.z as f64,
-        )),
+        UnitQuaternion::from_quaternion(Quaternion::new(r.w as f64, r.x as f64, r.y as f64, r.z as f64)),
     )
 }
 
@@ -71,13 +69,8 @@ impl PandaWorld {
             squeeze_empty_fixed_links: false,
             ..UrdfLoaderOptions::default()
         };
-        let (robot, description) = UrdfRobot::from_file(urdf, options, None)
-            .map_err(|e| format!("{}: {e}", urdf.display()))?;
-        let names: Vec<String> = robot
-            .links
-            .iter()
-            .map(|l| description.links[l.urdf_link_index].name.clone())
-            .collect();
+        let (robot, description) = UrdfRobot::from_file(urdf, options, None).map_err(|e| format!("{}: {e}", urdf.display()))?;
+        let names: Vec<String> = robot.links.iter().map(|l| description.links[l.urdf_link_index].name.clone()).collect();
         let mut world = PhysicsWorld::new();
         world.gravity = Vector::new(0.0, 0.0, -9.81);
         world.integration_parameters.dt = dt as Real;
@@ -93,18 +86,9 @@ impl PandaWorld {
                 .iter()
                 .position(|n| n == name)
                 .map(|i| handles.links[i].body)
-                .ok_or_else(|| {
-                    format!(
-                        "{}: link '{name}' did not become a rigid body",
-                        urdf.display()
-                    )
-                })
+                .ok_or_else(|| format!("{}: link '{name}' did not become a rigid body", urdf.display()))
         };
-        let chain = model
-            .links
-            .iter()
-            .map(|l| body_of(l))
-            .collect::<Result<Vec<_>, _>>()?;
+        let chain = model.links.iter().map(|l| body_of(l)).collect::<Result<Vec<_>, _>>()?;
         let mut actuated = Vec::new();
         let mut effort = Vec::new();
         for (j, body) in model.joints.iter().zip(&chain) {
@@ -120,15 +104,7 @@ impl PandaWorld {
                 *b.activation_mut() = RigidBodyActivation::cannot_sleep();
             }
         }
-        let mut w = PandaWorld {
-            world,
-            model,
-            chain,
-            actuated,
-            effort,
-            bodies,
-            names,
-        };
+        let mut w = PandaWorld { world, model, chain, actuated, effort, bodies, names };
         w.set_gravity_compensation(true);
         w.set_gripper(FINGER_OPEN);
         let n = w.model.dof();
@@ -138,10 +114,7 @@ impl PandaWorld {
 
     /// The rigid body of the link called `name`.
     pub fn body(&self, name: &str) -> Option<RigidBodyHandle> {
-        self.names
-            .iter()
-            .position(|n| n == name)
-            .map(|i| self.bodies[i])
+        self.names.iter().position(|n| n == name).map(|i| self.bodies[i])
     }
 
     /// Both fingers to `opening` [m] each (0 closed, 0.04 open) with position motors;
@@ -158,12 +131,7 @@ impl PandaWorld {
             };
             if let Some(mb) = self.world.multibody_joints.get_multibody_mut(id.multibody) {
                 if let Some(link) = mb.link_mut(id.id) {
-                    link.joint.data.set_motor_position(
-                        JointAxis::LinX,
-                        opening.clamp(0.0, 0.04) as Real,
-                        k,
-                        d,
-                    );
+                    link.joint.data.set_motor_position(JointAxis::LinX, opening.clamp(0.0, 0.04) as Real, k, d);
                     link.joint.data.set_motor_max_force(JointAxis::LinX, 20.0);
                 }
             }
@@ -199,10 +167,7 @@ impl PandaWorld {
                 j.apply_displacement(&[qk as Real - now]);
             });
         }
-        arm_multibody(&mut self.world.multibody_joints, self.actuated[0])
-            .0
-            .generalized_velocity_mut()
-            .fill(0.0);
+        arm_multibody(&mut self.world.multibody_joints, self.actuated[0]).0.generalized_velocity_mut().fill(0.0);
         self.refresh();
         self.set_targets(q);
     }
@@ -221,9 +186,7 @@ impl PandaWorld {
     }
 
     pub fn joint_positions(&mut self) -> Vec<f64> {
-        (0..self.actuated.len())
-            .map(|k| self.with_joint(k, |j| j.coords()[3] as f64))
-            .collect()
+        (0..self.actuated.len()).map(|k| self.with_joint(k, |j| j.coords()[3] as f64)).collect()
     }
 
     /// Pose of link `i` of the chain (`model.links[i]`) in the world.
@@ -233,11 +196,7 @@ impl PandaWorld {
 
     /// Every rigid body of the robot with its URDF link name, posed in the world.
     pub fn robot_poses(&self) -> Vec<(String, Isometry3<f64>)> {
-        self.names
-            .iter()
-            .zip(&self.bodies)
-            .map(|(n, h)| (n.clone(), to_na(self.world.bodies[*h].position())))
-            .collect()
+        self.names.iter().zip(&self.bodies).map(|(n, h)| (n.clone(), to_na(self.world.bodies[*h].position()))).collect()
     }
 
     /// The tool pose (last link of the chain).
@@ -252,13 +211,8 @@ impl PandaWorld {
 
 /// The arm's multibody and the index of `body`'s link in it (`body` one of its links).
 fn arm_multibody(joints: &mut MultibodyJointSet, body: RigidBodyHandle) -> (&mut Multibody, usize) {
-    let id = *joints
-        .rigid_body_link(body)
-        .expect("actuated link is in the multibody");
-    (
-        joints.get_multibody_mut(id.multibody).expect("multibody"),
-        id.id,
-    )
+    let id = *joints.rigid_body_link(body).expect("actuated link is in the multibody");
+    (joints.get_multibody_mut(id.multibody).expect("multibody"), id.id)
 }
 
 #[cfg(test)]
@@ -289,10 +243,7 @@ mod tests {
             for (i, p) in ours.iter().enumerate() {
                 let theirs = w.link_pose(i);
                 worst = worst.max((theirs.translation.vector - p.translation.vector).norm());
-                assert!(
-                    theirs.rotation.angle_to(&p.rotation) < 1e-5,
-                    "link {i} rotation"
-                );
+                assert!(theirs.rotation.angle_to(&p.rotation) < 1e-5, "link {i} rotation");
             }
         }
         // rapier3d is f32: 1e-6 m is a few ulps at 1 m.
@@ -310,10 +261,7 @@ mod tests {
         let drift = (w.tool_pose().translation.vector - start).norm();
         assert!(drift < 1e-3, "TCP drifted {drift} m in 10 s");
         let q = w.joint_positions();
-        assert!(
-            q.iter().zip(&READY_POSE).all(|(a, b)| (a - b).abs() < 1e-3),
-            "{q:?}"
-        );
+        assert!(q.iter().zip(&READY_POSE).all(|(a, b)| (a - b).abs() < 1e-3), "{q:?}");
         // Without the compensation the same motors let the arm sag measurably.
         let mut w = load();
         w.set_joint_positions(&READY_POSE);
@@ -322,10 +270,7 @@ mod tests {
             w.step();
         }
         let sag = (w.tool_pose().translation.vector - start).norm();
-        assert!(
-            sag > 2e-4 && sag > 10.0 * drift,
-            "sag {sag} m vs drift {drift} m"
-        );
+        assert!(sag > 2e-4 && sag > 10.0 * drift, "sag {sag} m vs drift {drift} m");
     }
 
     #[test]
@@ -343,13 +288,7 @@ mod tests {
         }
         let q = w.joint_positions();
         for k in 0..7 {
-            assert!(
-                (q[k] - target[k]).abs() < 2e-3,
-                "joint {}: {} vs {}",
-                k + 1,
-                q[k],
-                target[k]
-            );
+            assert!((q[k] - target[k]).abs() < 2e-3, "joint {}: {} vs {}", k + 1, q[k], target[k]);
         }
         let moved = (w.tool_pose().translation.vector - t0).norm();
         assert!(moved > 0.05, "the TCP moved only {moved} m");
