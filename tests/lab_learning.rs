@@ -17,14 +17,7 @@ fn ensemble_beats_predicting_no_change_on_held_out_lab_data() {
     assert!(held.len() > 200);
     let scale = [0.1, 0.05, 10.0];
     let model = q.ensemble_mut().prediction_error(&held, scale);
-    let no_change: f64 = held
-        .iter()
-        .map(|t| {
-            let d = t.delta();
-            (0..3).map(|i| (d[i] / scale[i]).powi(2)).sum::<f64>()
-        })
-        .sum::<f64>()
-        / held.len() as f64;
+    let no_change = qlmpvic_control::ensemble::no_change_error(&held, scale);
     assert!(model < 0.5 * no_change, "model error {model} vs no-change {no_change}");
 }
 

@@ -17,14 +17,7 @@ fn main() {
     };
     let scale = [0.1, 0.05, 10.0];
     let e = q.ensemble_mut().prediction_error(&data, scale);
-    let e0: f64 = data
-        .iter()
-        .map(|t| {
-            let d = t.delta();
-            (0..3).map(|i| (d[i] / scale[i]).powi(2)).sum::<f64>()
-        })
-        .sum::<f64>()
-        / data.len() as f64;
+    let e0 = qlmpvic_control::ensemble::no_change_error(&data, scale);
     println!("pred err {e:.4} vs no-change {e0:.4}");
     for z in [[0.044, 0.327, -2.0], [0.05, 0.668, 5.5], [-0.03, 0.691, -4.0], [0.2, 0.5, 30.0], [0.0, 0.5, 0.0]] {
         let a = q.actor_action(z);

@@ -319,3 +319,10 @@ impl Ensemble {
         Ok(())
     }
 }
+
+/// The error [`Ensemble::prediction_error`] measures, for the baseline that predicts no
+/// change (delta z = 0): what a learned model must beat.
+pub fn no_change_error(data: &[Transition], scale: [f64; 3]) -> f64 {
+    let e: f64 = data.iter().map(|t| t.delta()).map(|d| (0..3).map(|i| (d[i] / scale[i]).powi(2)).sum::<f64>()).sum();
+    e / data.len().max(1) as f64
+}
