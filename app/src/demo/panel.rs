@@ -62,22 +62,10 @@ pub fn ui(ctx: &egui::Context, s: &PanelState, history: &VecDeque<Sample>) -> Ve
             ui.heading("qlmpvic demo");
             ui.label(format!("t = {:.1} s   frame {:.0} ms", s.sim_time, s.frame_ms));
             ui.separator();
-            let mut scene = s.scene.clone();
-            egui::ComboBox::from_label("scene").selected_text(&scene).show_ui(ui, |ui| {
-                for name in &s.scenes {
-                    ui.selectable_value(&mut scene, name.clone(), name);
-                }
-            });
-            if scene != s.scene {
+            if let Some(scene) = pick(ui, "scene", &s.scene, &s.scenes) {
                 out.push(Change::Scene(scene));
             }
-            let mut controller = s.controller.clone();
-            egui::ComboBox::from_label("controller").selected_text(&controller).show_ui(ui, |ui| {
-                for name in &s.controllers {
-                    ui.selectable_value(&mut controller, name.clone(), name);
-                }
-            });
-            if controller != s.controller {
+            if let Some(controller) = pick(ui, "controller", &s.controller, &s.controllers) {
                 out.push(Change::Controller(controller));
             }
             let mut mouse = s.mouse_mode;
@@ -148,4 +136,15 @@ fn plot(ui: &mut egui::Ui, history: &VecDeque<Sample>, t1: f64, label: &str, col
     if points.len() >= 2 {
         painter.add(egui::Shape::line(points, Stroke::new(1.5, colour)));
     }
+}
+
+/// A drop-down `label` over `options`; the newly chosen one if it differs from `current`.
+fn pick(ui: &mut egui::Ui, label: &str, current: &str, options: &[String]) -> Option<String> {
+    let mut chosen = current.to_string();
+    egui::ComboBox::from_label(label).selected_text(&chosen).show_ui(ui, |ui| {
+        for name in options {
+            ui.selectable_value(&mut chosen, name.clone(), name);
+        }
+    });
+    (chosen != current).then_some(chosen)
 }
