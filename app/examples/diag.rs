@@ -37,10 +37,10 @@ fn main() {
     }
     println!("stats {:?}", q.stats());
     responses(&mut q);
-    dump(&q);
+    dump(&mut q);
 }
 #[allow(dead_code)]
-fn dump(q: &Qlmpc) {
+fn dump(q: &mut Qlmpc) {
     let b = q.buffer();
     let mut s = String::new();
     for t in b.iter() {

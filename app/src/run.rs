@@ -180,7 +180,9 @@ pub fn summary_json(
         "control_steps": st.control_steps,
         "train_events": st.train_events,
         "mean_train_event_ms": st.mean_train_event_ms(),
-        "max_control_step_ms": st.max_control_step_ms,
+        "max_control_step_ms": st.max_control_step_ms(),
+        "p999_control_step_ms": st.act_times.quantile_ms(0.999),
+        "late_train_events": st.late_train_events,
         "unsafe_input_events": st.unsafe_input_events,
         "fallback_events": st.fallback_events,
         "subject": {

@@ -41,7 +41,8 @@ fn combined(stats: &[ControllerStats]) -> ControllerStats {
         c.train_ms_total += s.train_ms_total;
         c.unsafe_input_events += s.unsafe_input_events;
         c.fallback_events += s.fallback_events;
-        c.max_control_step_ms = c.max_control_step_ms.max(s.max_control_step_ms);
+        c.act_times.merge(&s.act_times);
+        c.late_train_events += s.late_train_events;
     }
     c
 }

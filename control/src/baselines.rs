@@ -197,7 +197,7 @@ impl HighLevelController for Mbrlc {
             self.stats.train_events += 1;
             self.stats.train_ms_total += t1.elapsed().as_secs_f64() * 1e3;
         }
-        self.stats.max_control_step_ms = self.stats.max_control_step_ms.max(t0.elapsed().as_secs_f64() * 1e3);
+        self.stats.act_times.record(t0.elapsed().as_secs_f64() * 1e3);
         out
     }
 

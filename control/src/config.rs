@@ -172,6 +172,10 @@ pub struct QlmpcConfig {
     /// Critic output scale: Q = critic_scale * network output.
     pub critic_scale: f64,
     pub learning: bool,
+    /// Where training events run: 0 inline inside `act` (the paper's loop), n >= 1 on a
+    /// worker thread beside the control loop, with the ensemble's members on up to n
+    /// threads. The commands are the same for every value (see `qlmpc::training`).
+    pub train_threads: usize,
     pub seed: u64,
     pub limits: MeasurementLimits,
 }
@@ -219,6 +223,7 @@ impl Default for QlmpcConfig {
             critic_steps: 8,
             critic_scale: 10.0,
             learning: true,
+            train_threads: 2,
             seed: 0,
             limits: MeasurementLimits::default(),
         }

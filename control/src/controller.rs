@@ -43,8 +43,11 @@ pub struct ControllerStats {
     pub train_events: u64,
     /// Total wall time spent in training events [ms].
     pub train_ms_total: f64,
-    /// Longest single call of `act` [ms] (a training event included).
-    pub max_control_step_ms: f64,
+    /// Durations of the calls of `act` (a training event that ran inside one included).
+    pub act_times: ActTimes,
+    /// Training events whose result was not ready at the period it was due, so that
+    /// `act` waited for it.
+    pub late_train_events: u64,
     /// Measurements rejected by the safety layer (NaN, Inf or out of range).
     pub unsafe_input_events: u64,
     /// Steps where the networks were unusable and the Lyapunov law h acted instead.
@@ -59,7 +62,76 @@ pub struct ControllerStats {
     pub ensemble_disagreement: f64,
 }
 
+/// A histogram of `act` durations: 8 buckets per octave from 1 us (12.5 % wide), the
+/// longest kept exactly. Small and `Copy`, so stats stay a plain value.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ActTimes {
+    counts: [u32; ActTimes::BUCKETS],
+    max_ms: f64,
+}
+
+impl Default for ActTimes {
+    fn default() -> Self {
+        ActTimes { counts: [0; Self::BUCKETS], max_ms: 0.0 }
+    }
+}
+
+impl ActTimes {
+    /// 1 us to about 1 s.
+    const BUCKETS: usize = 160;
+    const PER_OCTAVE: f64 = 8.0;
+
+    fn upper_ms(bucket: usize) -> f64 {
+        1e-3 * ((bucket + 1) as f64 / Self::PER_OCTAVE).exp2()
+    }
+
+    pub fn record(&mut self, ms: f64) {
+        let b = ((ms * 1e3).max(1.0).log2() * Self::PER_OCTAVE).floor() as usize;
+        let c = &mut self.counts[b.min(Self::BUCKETS - 1)];
+        *c = c.saturating_add(1);
+        self.max_ms = self.max_ms.max(ms);
+    }
+
+    pub fn merge(&mut self, other: &ActTimes) {
+        for (a, b) in self.counts.iter_mut().zip(other.counts) {
+            *a = a.saturating_add(b);
+        }
+        self.max_ms = self.max_ms.max(other.max_ms);
+    }
+
+    pub fn count(&self) -> u64 {
+        self.counts.iter().map(|&c| c as u64).sum()
+    }
+
+    /// Longest call [ms].
+    pub fn max_ms(&self) -> f64 {
+        self.max_ms
+    }
+
+    /// The duration that a share `q` (0..1) of the calls did not exceed [ms], to the
+    /// bucket's upper edge (never above the longest call); 0 with no calls.
+    pub fn quantile_ms(&self, q: f64) -> f64 {
+        let n = self.count();
+        if n == 0 {
+            return 0.0;
+        }
+        let rank = ((q.clamp(0.0, 1.0) * n as f64).ceil() as u64).max(1);
+        let mut seen = 0;
+        for (b, &c) in self.counts.iter().enumerate() {
+            seen += c as u64;
+            if seen >= rank {
+                return Self::upper_ms(b).min(self.max_ms);
+            }
+        }
+        self.max_ms
+    }
+}
+
 impl ControllerStats {
+    /// Longest single call of `act` [ms].
+    pub fn max_control_step_ms(&self) -> f64 {
+        self.act_times.max_ms()
+    }
     pub fn mean_train_event_ms(&self) -> f64 {
         if self.train_events == 0 {
             0.0
@@ -90,5 +162,31 @@ pub trait HighLevelController: Send {
     /// on error nothing changes.
     fn load_weights(&mut self, _bytes: &[u8]) -> Result<(), String> {
         Err(format!("the {} controller has no weights", self.name()))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::ActTimes;
+
+    #[test]
+    fn act_time_quantiles_bracket_the_recorded_durations() {
+        let mut t = ActTimes::default();
+        // 998 calls of 0.05 ms, one of 1.5 ms, one of 40 ms.
+        for _ in 0..998 {
+            t.record(0.05);
+        }
+        t.record(1.5);
+        t.record(40.0);
+        assert_eq!(t.count(), 1000);
+        let median = t.quantile_ms(0.5);
+        assert!((0.05..0.05 * 1.1).contains(&median), "{median}");
+        let p999 = t.quantile_ms(0.999);
+        assert!((1.5..1.5 * 1.1).contains(&p999), "{p999}");
+        assert_eq!(t.quantile_ms(1.0), 40.0);
+        let mut u = ActTimes::default();
+        u.record(80.0);
+        t.merge(&u);
+        assert_eq!((t.count(), t.max_ms()), (1001, 80.0));
     }
 }

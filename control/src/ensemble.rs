@@ -36,19 +36,54 @@ pub struct Ensemble {
     /// The members' weights for bf16 inference (`crate::bf16`), rebuilt on the first
     /// prediction after the members change (`None` then).
     fast: Option<Vec<Vec<Option<Bf16Weights>>>>,
+    /// One optimiser per member; empty in an inference copy.
     adams: Vec<Adam>,
     tapes: Vec<Tape>,
-    grad: Vec<f32>,
-    d_out: Vec<f32>,
+    /// Each member's training buffers and minibatch generator.
+    work: Vec<MemberWork>,
     input_map: InputMap,
     output_norm: Normalizer,
     x_buf: Vec<f32>,
-    y_buf: Vec<f32>,
-    idx: Vec<usize>,
-    rng: Rng,
     pub lr: f32,
+    /// Threads the members are trained and evaluated on (1: in turn on the caller's).
+    /// The results do not depend on it: each member has its own data and generator.
+    pub threads: usize,
     /// Mean training loss of the last update (normalised MSE).
     pub last_loss: f64,
+}
+
+/// What one member's training step changes besides its weights.
+#[derive(Clone, Debug)]
+struct MemberWork {
+    rng: Rng,
+    grad: Vec<f32>,
+    d_out: Vec<f32>,
+    x: Vec<f32>,
+    y: Vec<f32>,
+    idx: Vec<usize>,
+}
+
+/// Runs `f` on every item, on up to `threads` threads (the caller's among them).
+fn for_each_parallel<T: Send>(items: &mut [T], threads: usize, f: impl Fn(&mut T) + Sync) {
+    if threads <= 1 || items.len() <= 1 {
+        items.iter_mut().for_each(f);
+        return;
+    }
+    let per = items.len().div_ceil(threads.min(items.len()));
+    std::thread::scope(|s| {
+        let mut chunks = items.chunks_mut(per);
+        let mine = chunks.next();
+        for c in chunks {
+            let f = &f;
+            s.spawn(move || {
+                crate::linalg::enable_flush_to_zero();
+                c.iter_mut().for_each(f)
+            });
+        }
+        if let Some(c) = mine {
+            c.iter_mut().for_each(&f);
+        }
+    });
 }
 
 /// The authors' normalisation of [z, u] (DESIGN.md section 3), used as the prior.
@@ -82,21 +117,39 @@ impl Ensemble {
         let (pm, ps) = input_prior;
         let min_in = [1e-3, 1e-3, 0.1, 1e-3, 1e-2];
         let out_std = [ps[0] * 0.5, ps[0] * 0.1, ps[2] * 0.5];
+        let mut base = rng.fork();
         Ensemble {
             adams: members_v.iter().map(|_| Adam::new(n)).collect(),
             tapes: members_v.iter().map(|_| Tape::default()).collect(),
+            work: members_v.iter().map(|_| MemberWork { rng: base.fork(), grad: vec![0.0; n], d_out: vec![], x: vec![], y: vec![], idx: vec![] }).collect(),
             members: members_v,
             fast: None,
-            grad: vec![0.0; n],
-            d_out: Vec::new(),
             input_map: InputMap { norm: Normalizer::with_prior(&pm, &ps, 50.0, &min_in), relative_setpoint },
             output_norm: Normalizer::with_prior(&[0.0; 3], &out_std, 50.0, &[1e-4, 1e-5, 0.05]),
             x_buf: Vec::new(),
-            y_buf: Vec::new(),
-            idx: Vec::new(),
-            rng: rng.fork(),
             lr,
+            threads: 1,
             last_loss: f64::NAN,
+        }
+    }
+
+    /// The members and normalisers for prediction only, with their bf16 weights built:
+    /// no optimiser and no training buffers (about a third of the memory), one thread.
+    /// Not trainable.
+    pub fn inference_copy(&self) -> Ensemble {
+        let fast = self.fast.clone().unwrap_or_else(|| self.members.iter().map(Mlp::bf16_weights).collect());
+        Ensemble {
+            members: self.members.clone(),
+            fast: Some(fast),
+            adams: vec![],
+            tapes: self.members.iter().map(|_| Tape::default()).collect(),
+            work: vec![],
+            input_map: self.input_map.clone(),
+            output_norm: self.output_norm.clone(),
+            x_buf: vec![],
+            lr: self.lr,
+            threads: 1,
+            last_loss: self.last_loss,
         }
     }
 
@@ -130,9 +183,11 @@ impl Ensemble {
         assert!(delta.len() >= n);
         self.fill_inputs(rows);
         let fast = self.fast.get_or_insert_with(|| self.members.iter().map(Mlp::bf16_weights).collect());
-        for ((m, f), tape) in self.members.iter().zip(fast.iter()).zip(self.tapes.iter_mut()) {
-            m.forward_bf16(f, &self.x_buf, n, tape);
-        }
+        let x = &self.x_buf;
+        let mut jobs: Vec<_> = self.members.iter().zip(fast.iter()).zip(self.tapes.iter_mut()).collect();
+        // Below a few rows a member's pass is too short to pay for a thread.
+        let threads = if n >= 8 { self.threads } else { 1 };
+        for_each_parallel(&mut jobs, threads, |((m, f), tape)| m.forward_bf16(f, x, n, tape));
         let k = self.members.len() as f32;
         for r in 0..n {
             for o in 0..3 {
@@ -216,36 +271,37 @@ impl Ensemble {
         if buffer.is_empty() {
             return f64::NAN;
         }
+        assert!(self.adams.len() == self.members.len() && self.work.len() == self.members.len(), "an inference copy is not trainable");
         crate::linalg::enable_flush_to_zero();
-        let mut total = 0.0;
-        let mut count = 0;
-        for m in 0..self.members.len() {
+        let (input_map, output_norm, lr) = (&self.input_map, &self.output_norm, self.lr);
+        let mut jobs: Vec<_> = self.members.iter_mut().zip(&mut self.adams).zip(&mut self.tapes).zip(&mut self.work).map(|(((m, a), t), w)| (m, a, t, w, 0.0, 0)).collect();
+        for_each_parallel(&mut jobs, self.threads, |(net, adam, tape, w, total, count)| {
             for _ in 0..steps {
-                minibatch(buffer.len(), batch, recent, &mut self.rng, &mut self.idx);
-                self.x_buf.clear();
-                self.y_buf.clear();
-                for &i in &self.idx {
+                minibatch(buffer.len(), batch, recent, &mut w.rng, &mut w.idx);
+                w.x.clear();
+                w.y.clear();
+                for &i in &w.idx {
                     let t = buffer.get(i);
-                    self.input_map.push_row(&t.input(), &mut self.x_buf);
+                    input_map.push_row(&t.input(), &mut w.x);
                     for (j, &v) in t.delta().iter().enumerate() {
-                        self.y_buf.push(self.output_norm.normalize(j, v));
+                        w.y.push(output_norm.normalize(j, v));
                     }
                 }
-                let nb = self.idx.len();
-                self.members[m].forward(&self.x_buf, nb, &mut self.tapes[m]);
-                let loss = mse_loss(self.tapes[m].output(), &self.y_buf, &mut self.d_out);
+                net.forward(&w.x, w.idx.len(), tape);
+                let loss = mse_loss(tape.output(), &w.y, &mut w.d_out);
                 if !loss.is_finite() {
                     continue;
                 }
-                self.members[m].backward(&mut self.tapes[m], &self.d_out, &mut self.grad);
-                if !self.grad.iter().all(|g| g.is_finite()) {
+                net.backward(tape, &w.d_out, &mut w.grad);
+                if !w.grad.iter().all(|g| g.is_finite()) {
                     continue;
                 }
-                self.adams[m].step(self.members[m].params_mut(), &self.grad, self.lr);
-                total += loss as f64;
-                count += 1;
+                adam.step(net.params_mut(), &w.grad, lr);
+                *total += loss as f64;
+                *count += 1;
             }
-        }
+        });
+        let (total, count) = jobs.iter().fold((0.0, 0), |(t, c), j| (t + j.4, c + j.5));
         self.fast = None;
         self.last_loss = if count > 0 { total / count as f64 } else { f64::NAN };
         self.last_loss
@@ -274,14 +330,15 @@ impl Ensemble {
         w.u32(self.members.len() as u32);
         self.input_map.write(w);
         self.output_norm.write(w);
-        for (m, a) in self.members.iter().zip(&self.adams) {
+        let with_optimizer = with_optimizer && self.adams.len() == self.members.len();
+        for (i, m) in self.members.iter().enumerate() {
             m.write(w);
             if with_optimizer {
-                a.write(w);
+                self.adams[i].write(w);
             }
         }
         if with_optimizer {
-            w.rng(&self.rng);
+            self.work.iter().for_each(|m| w.rng(&m.rng));
         }
     }
 
@@ -309,7 +366,10 @@ impl Ensemble {
             adams.push(a);
         }
         if with_optimizer {
-            self.rng = r.rng()?;
+            let rngs = (0..n).map(|_| r.rng()).collect::<Result<Vec<_>, _>>()?;
+            for (w, g) in self.work.iter_mut().zip(rngs) {
+                w.rng = g;
+            }
         }
         self.members = members;
         self.fast = None;

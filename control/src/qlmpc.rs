@@ -1,14 +1,16 @@
 //! The online Q-learning-based MPC of Algorithm 3 (section 2.8): Q-LMPVIC's high level.
 //!
 //! Every control period: the measured z is checked, the transition from the previous
-//! period is stored, the actor proposes u = [setpoint, damping ratio], and the safety
-//! guard clamps and rate-limits it. Every N_h = 5 transitions (when learning is on):
-//! 1. the ensemble is updated on the replay buffer (section 2.3),
-//! 2. the critic is updated on the Bellman target (eq. 78-81),
-//! 3. the Lyapunov-bounded MPC (CEM, Algorithm 2) is solved at the 5 buffered states,
-//!    all in one batched rollout, with U-bar from the ensemble's control-affine form
-//!    at each state (eq. 11-13, 31, 85-87) bounding the first input,
-//! 4. the actor regresses toward those answers (eq. 72-75).
+//! period is kept, the actor proposes u = [setpoint, damping ratio], and the safety
+//! guard clamps and rate-limits it. Every N_h = 5 transitions (when learning is on) a
+//! training event starts (`learner`): the ensemble update (section 2.3), the critic's
+//! Bellman fit (eq. 78-81), the Lyapunov-bounded MPC (CEM, Algorithm 2) at the 5
+//! buffered states with U-bar bounding the first input (eq. 11-13, 31, 85-87), and the
+//! actor's regression toward those answers (eq. 72-75).
+//!
+//! The event runs off the control path (`training`): the controller keeps acting with
+//! the policy it has, and the new networks take over N_h periods after the event
+//! began, at a fixed period whatever the thread timing, so a seed gives the same run.
 //!
 //! The executed setpoint is held on the human's side of the position
 //! (`QlmpcConfig::force_sign_bound`, U-bar's setpoint case with the sign from the
@@ -22,20 +24,21 @@
 
 use std::time::Instant;
 
-use crate::actor::{Actor, Label};
-use crate::cem::{Cem, CemProblem};
 use crate::config::{Interval, QlmpcConfig};
 use crate::controller::{Action, ControllerStats, HighLevelController, Measurement};
-use crate::critic::Critic;
-use crate::ensemble::{input_prior, AffineModel, Ensemble};
+use crate::ensemble::{AffineModel, Ensemble};
 use crate::io::{Reader, Writer};
 use crate::lyapunov::{input_bounds, sontag, structural_setpoint_bound, LieDerivatives, Lyapunov};
 use crate::replay::{Ring, Transition};
 use crate::rng::Rng;
-use crate::rollout::Rollout;
 use crate::safety::{sanitize, OutputGuard};
 
+mod learner;
 mod snapshot;
+mod training;
+
+pub use learner::{Learner, Policy, TrainInput};
+use training::{Landed, Training};
 
 /// Lyapunov analysis of one state under the learned model.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -48,20 +51,41 @@ pub struct LyapunovAnalysis {
     pub bounds: [Interval; 2],
 }
 
+/// The MPC's stage cost (f_h / f_ref)^2.
+pub(crate) fn stage_cost(force_ref: f64) -> impl Fn(&[f64; 3]) -> f64 {
+    move |z: &[f64; 3]| (z[2] / force_ref).powi(2)
+}
+
+/// The Lyapunov quantities at `z` given the affine model there.
+pub(crate) fn analyse(cfg: &QlmpcConfig, z: [f64; 3], m: &AffineModel) -> LyapunovAnalysis {
+    let lyapunov = Lyapunov { p1: cfg.p1, p2: cfg.p2 };
+    let dt = cfg.control_period;
+    let rate = |v: [f64; 3]| [v[0] / dt, v[1] / dt, v[2] / dt];
+    let lie = lyapunov.lie(z, rate(m.f), [rate(m.g[0]), rate(m.g[1])]);
+    let h = sontag(lie);
+    let sat = [cfg.setpoint_bounds, cfg.damping_bounds];
+    let value = lyapunov.value(z);
+    // Two-mode Lyapunov MPC: inside the level set V <= V(f_rho) the inputs are free.
+    let rho = 0.5 * cfg.p2 * cfg.lyapunov_region_force.powi(2);
+    let bounds = if value <= rho { sat } else { input_bounds(lie, m.u0, h, sat) };
+    LyapunovAnalysis { value, lie, sontag_u: [m.u0[0] + h[0], m.u0[1] + h[1]], bounds }
+}
+
 /// Q-LMPVIC on one axis.
 pub struct Qlmpc {
     cfg: QlmpcConfig,
-    lyapunov: Lyapunov,
-    ensemble: Ensemble,
-    actor: Actor,
-    critic: Critic,
-    cem: Cem,
-    rollout: Rollout,
+    /// The networks acted with: the last landed training event's.
+    policy: Policy,
+    /// The learner, here or on its worker thread.
+    training: Training,
+    /// The acting side's draws (warm-up perturbation, exploration).
     rng: Rng,
-    buffer: Ring<Transition>,
-    labels: Ring<Label>,
-    /// States since the last training event with the command applied before each.
+    /// Transitions since the last training event started.
+    fresh: Vec<Transition>,
+    /// States since the last training event started with the command applied before each.
     pending: Vec<([f64; 3], [f64; 2])>,
+    /// Transitions observed so far (the warm-up's clock).
+    observed: u64,
     last: Option<([f64; 3], [f64; 2])>,
     guard: OutputGuard,
     stats: ControllerStats,
@@ -74,28 +98,19 @@ impl Qlmpc {
     pub fn new(cfg: QlmpcConfig) -> Self {
         crate::linalg::enable_flush_to_zero();
         let mut rng = Rng::new(cfg.seed);
-        // The prior's position follows the configured workspace; the setpoint feature
-        // is the deflection u1 - x (see `InputMap`).
-        let prior = input_prior(cfg.setpoint_bounds, (0.0, cfg.setpoint_reach / 2.0), cfg.damping_bounds);
-        let ensemble = Ensemble::new(cfg.ensemble_members, cfg.ensemble_hidden_layers, cfg.ensemble_width, cfg.ensemble_lr, prior, true, &mut rng);
-        let actor = Actor::new([cfg.setpoint_bounds, cfg.damping_bounds], Some(cfg.setpoint_reach), &mut rng);
-        let critic = Critic::new(cfg.critic_scale, &mut rng);
+        let learner = Learner::new(&cfg, &mut rng);
         let initial = Action { setpoint: cfg.setpoint_bounds.mid(), damping_ratio: cfg.impedance.damping_ratio, stiffness: cfg.impedance.stiffness };
         let k = cfg.impedance.stiffness;
         let guard = OutputGuard::new(cfg.setpoint_bounds, cfg.damping_bounds, Interval::new(k, k), cfg.setpoint_rate_limit, initial);
         Qlmpc {
-            lyapunov: Lyapunov { p1: cfg.p1, p2: cfg.p2 },
-            buffer: Ring::new(cfg.replay_capacity),
-            labels: Ring::new(cfg.label_capacity),
+            policy: learner.policy(),
+            training: Training::new(learner, cfg.train_threads > 0),
+            fresh: Vec::with_capacity(cfg.train_every),
             pending: Vec::with_capacity(cfg.train_every),
-            cem: Cem::default(),
-            rollout: Rollout::default(),
+            observed: 0,
             last: None,
             stats: ControllerStats::default(),
             pretrained: false,
-            ensemble,
-            actor,
-            critic,
             rng,
             guard,
             cfg,
@@ -105,137 +120,57 @@ impl Qlmpc {
     pub fn config(&self) -> &QlmpcConfig {
         &self.cfg
     }
+    /// The model the controller acts with.
     pub fn ensemble(&self) -> &Ensemble {
-        &self.ensemble
+        &self.policy.ensemble
     }
     pub fn ensemble_mut(&mut self) -> &mut Ensemble {
-        &mut self.ensemble
+        &mut self.policy.ensemble
     }
-    pub fn buffer(&self) -> &Ring<Transition> {
-        &self.buffer
-    }
-
-    fn stage_cost(force_ref: f64) -> impl Fn(&[f64; 3]) -> f64 {
-        move |z: &[f64; 3]| (z[2] / force_ref).powi(2)
+    /// The learner's replay buffer, up to the last training event that started
+    /// (waits for an event in progress).
+    pub fn buffer(&mut self) -> &Ring<Transition> {
+        &self.training.learner().buffer
     }
 
     /// The Lyapunov quantities at `z` given the affine model there.
     pub fn analyse(&self, z: [f64; 3], m: &AffineModel) -> LyapunovAnalysis {
-        let dt = self.cfg.control_period;
-        let rate = |v: [f64; 3]| [v[0] / dt, v[1] / dt, v[2] / dt];
-        let lie = self.lyapunov.lie(z, rate(m.f), [rate(m.g[0]), rate(m.g[1])]);
-        let h = sontag(lie);
-        let sat = [self.cfg.setpoint_bounds, self.cfg.damping_bounds];
-        let value = self.lyapunov.value(z);
-        // Two-mode Lyapunov MPC: inside the level set V <= V(f_rho) the inputs are free.
-        let rho = 0.5 * self.cfg.p2 * self.cfg.lyapunov_region_force.powi(2);
-        let bounds = if value <= rho { sat } else { input_bounds(lie, m.u0, h, sat) };
-        LyapunovAnalysis { value, lie, sontag_u: [m.u0[0] + h[0], m.u0[1] + h[1]], bounds }
+        analyse(&self.cfg, z, m)
     }
 
     /// The actor's proposal at `z` (eq. 69-71), without safety processing.
     pub fn actor_action(&mut self, z: [f64; 3]) -> [f64; 2] {
-        self.actor.act(z, self.ensemble.input_map())
+        let Policy { actor, ensemble, .. } = &mut self.policy;
+        actor.act(z, ensemble.input_map())
     }
 
-    /// Solves the Lyapunov-bounded MPC at each (state, previous command) in one batch.
+    /// Solves the Lyapunov-bounded MPC at each (state, previous command) in one batch,
+    /// with the learner's networks (waits for an event in progress).
     pub fn plan(&mut self, states: &[([f64; 3], [f64; 2])]) -> Vec<[f64; 2]> {
-        if states.is_empty() {
-            return vec![];
-        }
-        let zs: Vec<[f64; 3]> = states.iter().map(|s| s.0).collect();
-        let models = self.ensemble.affine_over(&zs, self.cfg.lie_periods);
-        let mut warm = vec![[0.0; 2]; zs.len()];
-        self.actor.act_batch(&zs, self.ensemble.input_map(), &mut warm);
-        let sat = [self.cfg.setpoint_bounds, self.cfg.damping_bounds];
-        let problems: Vec<CemProblem> = states
-            .iter()
-            .zip(&models)
-            .zip(&warm)
-            .map(|((&(z, prev), m), &w)| CemProblem {
-                first_bounds: self.analyse(z, m).bounds,
-                bounds: sat,
-                rate_limit: [self.cfg.setpoint_rate_limit, f64::INFINITY],
-                previous: prev,
-                init_mean: w,
-            })
-            .collect();
-        let Qlmpc { cfg, ensemble, actor, critic, cem, rng, rollout, .. } = self;
-        let (s_n, h_n) = (cfg.cem.samples, cfg.cem.horizon);
-        let rows = problems.len() * s_n;
-        let mut terminal = vec![[0.0; 5]; rows];
-        let mut u_end = vec![[0.0; 2]; rows];
-        let mut q_end = vec![0.0; rows];
-        let stage = Self::stage_cost(cfg.force_ref);
-        let mut cost = |seqs: &[[f64; 2]], out: &mut [f64]| {
-            let disc = rollout.run(ensemble, &zs, s_n, h_n, seqs, cfg.discount, &stage, &cfg.limits, out);
-            let z_end = rollout.terminal_states();
-            actor.act_batch(z_end, ensemble.input_map(), &mut u_end);
-            for r in 0..rows {
-                let (z, u) = (z_end[r], u_end[r]);
-                terminal[r] = [z[0], z[1], z[2], u[0], u[1]];
-            }
-            critic.q_batch(&terminal, ensemble.input_map(), &mut q_end);
-            for r in 0..rows {
-                out[r] += disc * q_end[r].max(0.0);
-            }
-        };
-        let sol = cem.solve(&cfg.cem, &problems, rng, &mut cost);
-        sol.into_iter().map(|s| s.best[0]).collect()
-    }
-
-    /// One training event (Algorithm 3, lines "every N_h steps").
-    pub fn train_event(&mut self) {
-        if self.buffer.is_empty() || self.pending.is_empty() {
-            self.pending.clear();
-            return;
-        }
-        let t0 = Instant::now();
-        crate::linalg::enable_flush_to_zero();
-        let recent = self.cfg.train_every;
-        self.ensemble.train(&self.buffer, self.cfg.ensemble_steps, self.cfg.batch_size, recent);
-        let stage = Self::stage_cost(self.cfg.force_ref);
-        self.critic.train(
-            &self.buffer,
-            &mut self.actor,
-            self.ensemble.input_map(),
-            &stage,
-            self.cfg.discount,
-            self.cfg.critic_steps,
-            self.cfg.batch_size,
-            self.cfg.critic_lr,
-            &mut self.rng,
-        );
-        let pending = std::mem::take(&mut self.pending);
-        let answers = self.plan(&pending);
-        let mut f_abs = 0.0;
-        for (&(z, _), &u) in pending.iter().zip(&answers) {
-            self.labels.push(Label { z, u });
-            f_abs += z[2].abs() / pending.len() as f64;
-        }
-        let lr = Actor::learning_rate(&self.cfg, f_abs);
-        self.actor.train(&self.labels, self.ensemble.input_map(), self.cfg.actor_steps, self.cfg.batch_size, pending.len(), lr, &mut self.rng);
-        self.pending = pending;
-        self.pending.clear();
-        self.stats.train_events += 1;
-        self.stats.train_ms_total += t0.elapsed().as_secs_f64() * 1e3;
+        let cfg = self.cfg.clone();
+        self.training.learner().plan(&cfg, states)
     }
 
     /// The warm-up damping ratio: log-uniform in the bounds, held for
     /// `warmup_damping_hold` control periods, so the data holds sustained low- and
-    /// high-damping motion and not only one-period flickers. A function of the buffer
-    /// length and the seed (no state of its own).
+    /// high-damping motion and not only one-period flickers. A function of the
+    /// transition count and the seed (no state of its own).
     fn warmup_damping(&self) -> f64 {
-        let segment = (self.buffer.len() / self.cfg.warmup_damping_hold.max(1)) as u64;
+        let seen = self.observed.min(self.cfg.replay_capacity as u64);
+        let segment = seen / self.cfg.warmup_damping_hold.max(1) as u64;
         let mut r = Rng::new(self.cfg.seed ^ segment.wrapping_mul(0x9E37_79B9_7F4A_7C15) ^ 0xD1B5_4A32_D192_ED03);
         let b = self.cfg.damping_bounds;
         r.range(b.lo.max(1e-6).ln(), b.hi.max(b.lo.max(1e-6)).ln()).exp()
     }
 
+    fn in_warmup(&self) -> bool {
+        self.cfg.learning && !self.pretrained && self.observed.min(self.cfg.replay_capacity as u64) < self.cfg.warmup_transitions as u64
+    }
+
     /// The proposal for `z` and the diagnostics that come with it.
     fn propose(&mut self, z: [f64; 3]) -> [f64; 2] {
-        let actor_ok = self.actor.is_finite();
-        let warmup = self.cfg.learning && !self.pretrained && self.buffer.len() < self.cfg.warmup_transitions;
+        let actor_ok = self.policy.actor.is_finite();
+        let warmup = self.in_warmup();
         let u_actor = if warmup {
             let sp = self.cfg.setpoint_bounds;
             let law = crate::baselines::setpoint_law(z[1], z[2], self.cfg.impedance.stiffness, sp);
@@ -250,7 +185,7 @@ impl Qlmpc {
         let actor_finite = u_actor[0].is_finite() && u_actor[1].is_finite();
         let needed = self.cfg.diagnostics || !actor_finite || (!warmup && self.cfg.bound_actor);
         let a = if needed {
-            let models = self.ensemble.affine_over(&[z], self.cfg.lie_periods);
+            let models = self.policy.ensemble.affine_over(&[z], self.cfg.lie_periods);
             let a = self.analyse(z, &models[0]);
             self.stats.sontag_h = a.sontag_u;
             self.stats.lyapunov_value = a.value;
@@ -287,31 +222,59 @@ impl Qlmpc {
         }
         let mut d = [[0.0; 3]];
         let mut dis = [0.0];
-        self.ensemble.predict(&[[z[0], z[1], z[2], u[0], u[1]]], &mut d, Some(&mut dis));
+        self.policy.ensemble.predict(&[[z[0], z[1], z[2], u[0], u[1]]], &mut d, Some(&mut dis));
         self.stats.predicted_f_h = z[2] + d[0][2];
         self.stats.ensemble_disagreement = dis[0];
         u
     }
 
-    /// Saves the learned weights (ensemble with normalisers, actor, critic) without
+    /// Takes over what a training event brought.
+    fn take(&mut self, landed: Option<Landed>) {
+        let Some(l) = landed else { return };
+        if let Some(p) = l.outcome_policy {
+            self.policy = p;
+            self.stats.train_events += 1;
+            self.stats.train_ms_total += l.ms;
+        }
+        if l.late {
+            self.stats.late_train_events += 1;
+        }
+    }
+
+    /// Starts a training event on the states and transitions gathered since the last.
+    fn start_training(&mut self) {
+        let input = TrainInput { transitions: std::mem::take(&mut self.fresh), states: std::mem::take(&mut self.pending) };
+        let lands_at = self.stats.control_steps + self.cfg.train_every as u64;
+        let earlier = self.training.launch(&self.cfg, input, lands_at);
+        self.take(earlier);
+    }
+
+    /// Lands the training event in progress now and hands the learner the transitions
+    /// no event has taken yet (learning stops, or weights are read).
+    fn finish_training(&mut self) {
+        let landed = self.training.land();
+        self.take(landed);
+        let fresh = std::mem::take(&mut self.fresh);
+        self.training.learner().observe(&fresh);
+        self.pending.clear();
+    }
+
+    /// Saves the weights acted with (ensemble with normalisers, actor, critic) without
     /// optimizer state. Format: `crate::io`, sections "QLMV" v1, "QLMP", ENS1, MLP1, MLP1.
     pub fn save_weights(&self) -> Vec<u8> {
         let mut w = Writer::default();
         w.tag(b"QLMV");
         w.u32(1);
         w.tag(b"QLMP");
-        self.ensemble.write(&mut w, false);
-        self.actor.write(&mut w, false);
-        self.critic.write(&mut w);
+        self.policy.write(&mut w);
         w.into_bytes()
     }
 
     /// Loads weights saved by [`Qlmpc::save_weights`]; on error nothing is changed.
-    /// A controller with loaded weights skips the warm-up (it acts with its actor).
+    /// A controller with loaded weights skips the warm-up (it acts with its actor). A
+    /// training event in progress is dropped.
     pub fn load_weights(&mut self, bytes: &[u8]) -> Result<(), String> {
-        let mut ens = self.ensemble.clone();
-        let mut actor = self.actor.clone();
-        let mut critic = self.critic.clone();
+        let mut learner = self.training.learner().clone();
         let mut r = Reader::new(bytes);
         r.expect_tag(b"QLMV")?;
         let v = r.u32()?;
@@ -319,15 +282,14 @@ impl Qlmpc {
             return Err(format!("weights format version {v}, this build reads 1"));
         }
         r.expect_tag(b"QLMP").map_err(|e| format!("not Q-LMPVIC weights: {e}"))?;
-        ens.read_into(&mut r, false)?;
-        actor.read_into(&mut r, false)?;
-        critic.read_into(&mut r)?;
+        learner.ensemble.read_into(&mut r, false)?;
+        learner.actor.read_into(&mut r, false)?;
+        learner.critic.read_into(&mut r)?;
         if !r.at_end() {
             return Err("trailing bytes after the critic".into());
         }
-        self.ensemble = ens;
-        self.actor = actor;
-        self.critic = critic;
+        self.policy = learner.policy();
+        self.training.replace(learner, None);
         self.pretrained = true;
         Ok(())
     }
@@ -341,38 +303,20 @@ impl HighLevelController for Qlmpc {
     fn act(&mut self, z: Measurement) -> Action {
         let t0 = Instant::now();
         self.stats.control_steps += 1;
-        let Some(z) = sanitize(z, &self.cfg.limits) else {
-            self.stats.unsafe_input_events += 1;
-            // The interrupted transition is not learned from.
-            self.last = None;
-            return self.guard.last();
-        };
-        self.guard.start_at(z.x);
-        let z = z.as_array();
-        if let Some((zp, up)) = self.last {
-            let t = Transition { z: zp, u: up, z_next: z };
-            self.ensemble.observe(&t);
-            self.buffer.push(t);
+        if self.training.lands_at().is_some_and(|p| p <= self.stats.control_steps) {
+            let landed = self.training.land();
+            self.take(landed);
         }
-        let prev = self.guard.last();
-        let u = self.propose(z);
-        let out = self.guard.apply(Action { setpoint: u[0], damping_ratio: u[1], stiffness: self.cfg.impedance.stiffness });
-        self.last = Some((z, [out.setpoint, out.damping_ratio]));
-        if self.cfg.learning {
-            self.pending.push((z, [prev.setpoint, prev.damping_ratio]));
-            if self.pending.len() >= self.cfg.train_every {
-                self.train_event();
-            }
-        }
-        self.stats.max_control_step_ms = self.stats.max_control_step_ms.max(t0.elapsed().as_secs_f64() * 1e3);
+        let out = self.act_on(z);
+        self.stats.act_times.record(t0.elapsed().as_secs_f64() * 1e3);
         out
     }
 
     fn set_learning(&mut self, on: bool) {
-        self.cfg.learning = on;
-        if !on {
-            self.pending.clear();
+        if !on && self.cfg.learning {
+            self.finish_training();
         }
+        self.cfg.learning = on;
     }
 
     fn stats(&self) -> ControllerStats {
@@ -394,12 +338,82 @@ impl HighLevelController for Qlmpc {
     }
 }
 
+impl Qlmpc {
+    fn act_on(&mut self, z: Measurement) -> Action {
+        let Some(z) = sanitize(z, &self.cfg.limits) else {
+            self.stats.unsafe_input_events += 1;
+            // The interrupted transition is not learned from.
+            self.last = None;
+            return self.guard.last();
+        };
+        self.guard.start_at(z.x);
+        let z = z.as_array();
+        if let (Some((zp, up)), true) = (self.last, self.cfg.learning) {
+            self.fresh.push(Transition { z: zp, u: up, z_next: z });
+            self.observed += 1;
+        }
+        let prev = self.guard.last();
+        let u = self.propose(z);
+        let out = self.guard.apply(Action { setpoint: u[0], damping_ratio: u[1], stiffness: self.cfg.impedance.stiffness });
+        self.last = Some((z, [out.setpoint, out.damping_ratio]));
+        if self.cfg.learning {
+            self.pending.push((z, [prev.setpoint, prev.damping_ratio]));
+            if self.pending.len() >= self.cfg.train_every {
+                self.start_training();
+            }
+        }
+        out
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
 
     fn small(seed: u64) -> QlmpcConfig {
         QlmpcConfig { ensemble_width: 32, ensemble_hidden_layers: 2, seed, ..QlmpcConfig::default() }
+    }
+
+    fn wave(k: usize) -> Measurement {
+        let t = k as f64 * 0.17;
+        Measurement::new(0.2 * t.cos(), 0.5 + 0.15 * t.sin(), 12.0 * (0.7 * t).sin())
+    }
+
+    #[test]
+    fn commands_do_not_depend_on_where_or_on_how_many_threads_training_runs() {
+        let run = |threads: usize| {
+            let mut q = Qlmpc::new(QlmpcConfig { warmup_transitions: 20, train_threads: threads, ensemble_members: 3, ..small(8) });
+            let u: Vec<Action> = (0..120).map(|k| q.act(wave(k))).collect();
+            (u, q.stats().train_events, q.save_weights())
+        };
+        let inline = run(0);
+        assert!(inline.1 >= 20, "{} training events", inline.1);
+        for threads in [1, 2] {
+            let r = run(threads);
+            assert!(r.0 == inline.0 && r.1 == inline.1, "{threads} training threads changed the commands");
+            assert!(r.2 == inline.2, "{threads} training threads changed the weights");
+        }
+    }
+
+    #[test]
+    fn a_training_event_lands_n_h_periods_after_it_started() {
+        // No warm-up: the first event starts at period 5, with the 5th state.
+        let mut q = Qlmpc::new(QlmpcConfig { warmup_transitions: 0, ..small(9) });
+        let before = q.save_weights();
+        for k in 0..9 {
+            q.act(wave(k));
+            assert_eq!(q.stats().train_events, 0, "landed early, at period {}", k + 1);
+            assert!(q.save_weights() == before, "the acting networks changed before the landing");
+        }
+        q.act(wave(9));
+        assert_eq!(q.stats().train_events, 1, "the event started at period 5 lands at period 10");
+        assert!(q.save_weights() != before);
+        // Learning off lands the event in progress at once.
+        for k in 10..14 {
+            q.act(wave(k));
+        }
+        q.set_learning(false);
+        assert_eq!(q.stats().train_events, 2);
     }
 
     #[test]
@@ -430,7 +444,7 @@ mod tests {
             } else {
                 assert_eq!(d, *draws.last().unwrap(), "changed inside a hold");
             }
-            q.buffer.push(Transition::default());
+            q.observed += 1;
         }
         // Log-uniform on [0.1, 5]: the median is near the geometric mean 0.71, and a
         // quarter of the draws lie below 0.27.

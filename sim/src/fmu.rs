@@ -379,7 +379,7 @@ impl HighLevelController for FmuController {
             }
         };
         self.last = u;
-        self.stats.max_control_step_ms = self.stats.max_control_step_ms.max(t0.elapsed().as_secs_f64() * 1e3);
+        self.stats.act_times.record(t0.elapsed().as_secs_f64() * 1e3);
         u
     }
 

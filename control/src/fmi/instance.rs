@@ -379,7 +379,7 @@ impl Instance {
 
     /// The whole instance state as bytes (format "QFMU" v1: token, mode, times,
     /// values, then the controller's own state, see `Qlmpc::save_state`).
-    pub fn save_state(&self) -> Outcome<Vec<u8>> {
+    pub fn save_state(&mut self) -> Outcome<Vec<u8>> {
         self.require(&[Mode::Instantiated, Mode::Initialization, Mode::Step, Mode::Terminated], "getting the FMU state")?;
         let mut w = Writer::default();
         w.tag(b"QFMU");
@@ -405,7 +405,7 @@ impl Instance {
                 }
             }
         }
-        let state = self.controller.as_ref().map(|c| c.save_state()).unwrap_or_default();
+        let state = self.controller.as_mut().map(|c| c.save_state()).unwrap_or_default();
         w.bool(self.controller.is_some());
         w.u64(state.len() as u64);
         let mut bytes = w.into_bytes();

@@ -1,45 +1,47 @@
 //! The whole changing state of a [`Qlmpc`] as bytes: what an FMU master saves and
 //! restores (fmi2GetFMUstate / fmi3SerializeFMUState) to roll back and replay exactly.
 //!
-//! Unlike a weights file it holds everything a later step depends on: networks with
-//! their Adam moments, normalisers, both random generators, the replay buffer, the
-//! actor's labels, the pending training states, the last command and the counters.
-//! The configuration is not in it: it is what was loaded, and a state is restored
-//! into a controller built from the same configuration. Scratch buffers (tapes,
-//! CEM and rollout workspaces) are not either: nothing carries over in them.
+//! Unlike a weights file it holds everything a later step depends on: the learner's
+//! networks with their Adam moments, normalisers and generators, the replay buffer and
+//! the actor's labels; a training event in progress, as the policy it makes and the
+//! period it lands at (saving waits for it); the policy acted with; the acting side's
+//! generator, the transitions and states gathered for the next event, the last command
+//! and the counters. The configuration is not in it: it is what was loaded, and a state
+//! is restored into a controller built from the same configuration. Scratch buffers and
+//! the `act` timing histogram are not either.
 
-use super::Qlmpc;
+use super::{Learner, Policy, Qlmpc};
 use crate::actor::Label;
 use crate::controller::{Action, ControllerStats};
 use crate::io::{Reader, Writer};
 use crate::replay::{Ring, Transition};
 
-const VERSION: u32 = 1;
+const VERSION: u32 = 2;
 
 fn write_stats(w: &mut Writer, s: &ControllerStats) {
-    for v in [s.control_steps, s.train_events, s.unsafe_input_events, s.fallback_events] {
+    for v in [s.control_steps, s.train_events, s.unsafe_input_events, s.fallback_events, s.late_train_events] {
         w.u64(v);
     }
-    let reals = [s.train_ms_total, s.max_control_step_ms, s.sontag_h[0], s.sontag_h[1]];
-    for v in reals.into_iter().chain([s.lyapunov_value, s.predicted_f_h, s.ensemble_disagreement]) {
+    for v in [s.train_ms_total, s.sontag_h[0], s.sontag_h[1], s.lyapunov_value, s.predicted_f_h, s.ensemble_disagreement] {
         w.f64(v);
     }
 }
 
 fn read_stats(r: &mut Reader) -> Result<ControllerStats, String> {
-    let (control_steps, train_events, unsafe_input_events, fallback_events) = (r.u64()?, r.u64()?, r.u64()?, r.u64()?);
-    let [train_ms_total, max_control_step_ms, h1, h2, lyapunov_value, predicted_f_h, ensemble_disagreement] = r.f64_array::<7>()?;
+    let [control_steps, train_events, unsafe_input_events, fallback_events, late_train_events] = [r.u64()?, r.u64()?, r.u64()?, r.u64()?, r.u64()?];
+    let [train_ms_total, h1, h2, lyapunov_value, predicted_f_h, ensemble_disagreement] = r.f64_array::<6>()?;
     Ok(ControllerStats {
         control_steps,
         train_events,
         train_ms_total,
-        max_control_step_ms,
+        late_train_events,
         unsafe_input_events,
         fallback_events,
         sontag_h: [h1, h2],
         lyapunov_value,
         predicted_f_h,
         ensemble_disagreement,
+        ..ControllerStats::default()
     })
 }
 
@@ -74,30 +76,63 @@ fn read_pair(r: &mut Reader) -> Result<([f64; 3], [f64; 2]), String> {
     Ok(([a, b, c], [d, e]))
 }
 
+fn write_transition(w: &mut Writer, t: &Transition) {
+    write_pair(w, &t.z, &t.u);
+    for v in t.z_next {
+        w.f64(v);
+    }
+}
+
+fn read_transition(r: &mut Reader) -> Result<Transition, String> {
+    let (z, u) = read_pair(r)?;
+    Ok(Transition { z, u, z_next: r.f64_array::<3>()? })
+}
+
+/// A policy's networks, read on the learner's architecture.
+fn read_policy(r: &mut Reader, like: &Learner) -> Result<Policy, String> {
+    let mut ensemble = like.ensemble.clone();
+    ensemble.read_into(r, false)?;
+    let mut actor = like.actor.clone();
+    actor.read_into(r, false)?;
+    let mut critic = like.critic.clone();
+    critic.read_into(r)?;
+    Ok(Policy { ensemble: ensemble.inference_copy(), actor, critic })
+}
+
 impl Qlmpc {
-    /// Serialises the whole changing state (format "QLMS" in [`crate::io`]).
-    pub fn save_state(&self) -> Vec<u8> {
+    /// Serialises the whole changing state (format "QLMS" in [`crate::io`]); waits for
+    /// a training event in progress, which stays due at its period.
+    pub fn save_state(&mut self) -> Vec<u8> {
         let mut w = Writer::default();
         w.tag(b"QLMS");
         w.u32(VERSION);
         w.bool(self.cfg.learning);
         w.bool(self.pretrained);
-        self.ensemble.write(&mut w, true);
-        self.actor.write(&mut w, true);
-        self.critic.write(&mut w);
+        let lands_at = self.training.lands_at();
+        let (learner, made) = self.training.parts();
+        learner.ensemble.write(&mut w, true);
+        learner.actor.write(&mut w, true);
+        learner.critic.write(&mut w);
+        w.rng(&learner.rng);
+        write_ring(&mut w, &learner.buffer, write_transition);
+        write_ring(&mut w, &learner.labels, |w, l| write_pair(w, &l.z, &l.u));
+        w.bool(lands_at.is_some());
+        if let Some(p) = lands_at {
+            w.u64(p);
+            w.bool(made.is_some());
+            if let Some(policy) = made {
+                policy.write(&mut w);
+            }
+        }
+        self.policy.write(&mut w);
         w.rng(&self.rng);
         let (last, placed) = self.guard.state();
         for v in [last.setpoint, last.damping_ratio, last.stiffness] {
             w.f64(v);
         }
         w.bool(placed);
-        write_ring(&mut w, &self.buffer, |w, t| {
-            write_pair(w, &t.z, &t.u);
-            for v in t.z_next {
-                w.f64(v);
-            }
-        });
-        write_ring(&mut w, &self.labels, |w, l| write_pair(w, &l.z, &l.u));
+        w.u64(self.fresh.len() as u64);
+        self.fresh.iter().for_each(|t| write_transition(&mut w, t));
         w.u64(self.pending.len() as u64);
         for (z, u) in &self.pending {
             write_pair(&mut w, z, u);
@@ -105,6 +140,7 @@ impl Qlmpc {
         w.bool(self.last.is_some());
         let (z, u) = self.last.unwrap_or_default();
         write_pair(&mut w, &z, &u);
+        w.u64(self.observed);
         write_stats(&mut w, &self.stats);
         w.into_bytes()
     }
@@ -120,42 +156,52 @@ impl Qlmpc {
         }
         let learning = r.bool()?;
         let pretrained = r.bool()?;
-        let mut ensemble = self.ensemble.clone();
-        ensemble.read_into(&mut r, true)?;
-        let mut actor = self.actor.clone();
-        actor.read_into(&mut r, true)?;
-        let mut critic = self.critic.clone();
-        critic.read_into(&mut r)?;
+        let mut learner = self.training.learner().clone();
+        learner.ensemble.read_into(&mut r, true)?;
+        learner.actor.read_into(&mut r, true)?;
+        learner.critic.read_into(&mut r)?;
+        learner.rng = r.rng()?;
+        learner.buffer = read_ring(&mut r, self.cfg.replay_capacity, read_transition)?;
+        learner.labels = read_ring(&mut r, self.cfg.label_capacity, |r| read_pair(r).map(|(z, u)| Label { z, u }))?;
+        let landing = if r.bool()? {
+            let at = r.u64()?;
+            let made = if r.bool()? { Some(read_policy(&mut r, &learner)?) } else { None };
+            Some((made, at))
+        } else {
+            None
+        };
+        let policy = read_policy(&mut r, &learner)?;
         let rng = r.rng()?;
         let [setpoint, damping_ratio, stiffness] = r.f64_array::<3>()?;
         let placed = r.bool()?;
-        let buffer = read_ring(&mut r, self.cfg.replay_capacity, |r| {
-            let (z, u) = read_pair(r)?;
-            Ok(Transition { z, u, z_next: r.f64_array::<3>()? })
-        })?;
-        let labels = read_ring(&mut r, self.cfg.label_capacity, |r| read_pair(r).map(|(z, u)| Label { z, u }))?;
-        let n = r.u64()? as usize;
-        if n > self.cfg.train_every {
-            return Err(format!("state holds {n} pending states, more than N_h = {}", self.cfg.train_every));
+        let limit = self.cfg.train_every as u64;
+        let n = r.u64()?;
+        if n > limit {
+            return Err(format!("state holds {n} fresh transitions, more than N_h = {limit}"));
+        }
+        let fresh = (0..n).map(|_| read_transition(&mut r)).collect::<Result<Vec<_>, _>>()?;
+        let n = r.u64()?;
+        if n > limit {
+            return Err(format!("state holds {n} pending states, more than N_h = {limit}"));
         }
         let pending = (0..n).map(|_| read_pair(&mut r)).collect::<Result<Vec<_>, _>>()?;
         let has_last = r.bool()?;
         let last = read_pair(&mut r)?;
+        let observed = r.u64()?;
         let stats = read_stats(&mut r)?;
         if !r.at_end() {
             return Err("trailing bytes after the controller state".into());
         }
         self.cfg.learning = learning;
         self.pretrained = pretrained;
-        self.ensemble = ensemble;
-        self.actor = actor;
-        self.critic = critic;
+        self.training.replace(learner, landing);
+        self.policy = policy;
         self.rng = rng;
         self.guard.set_state(Action { setpoint, damping_ratio, stiffness }, placed);
-        self.buffer = buffer;
-        self.labels = labels;
+        self.fresh = fresh;
         self.pending = pending;
         self.last = has_last.then_some(last);
+        self.observed = observed;
         self.stats = stats;
         Ok(())
     }
@@ -185,20 +231,20 @@ mod tests {
         }
         let saved = a.save_state();
         let later: Vec<_> = (23..48).map(|k| a.act(z(k))).collect();
-        assert!(a.stats().train_events >= 9, "{:?}", a.stats());
+        assert!(a.stats().train_events >= 8, "{:?}", a.stats());
         // A fresh controller of the same configuration but another seed, given the state.
         let mut b = Qlmpc::new(QlmpcConfig { seed: 99, ..small() });
         b.load_state(&saved).unwrap();
         let replay: Vec<_> = (23..48).map(|k| b.act(z(k))).collect();
         assert_eq!(later, replay);
         // Everything but the wall-clock timings continues identically.
-        let untimed = |c: &Qlmpc| ControllerStats { train_ms_total: 0.0, max_control_step_ms: 0.0, ..c.stats() };
+        let untimed = |c: &Qlmpc| ControllerStats { train_ms_total: 0.0, act_times: Default::default(), ..c.stats() };
         assert_eq!(untimed(&a), untimed(&b));
         let (sa, sb) = (a.save_state(), b.save_state());
-        let timing_bytes = 16; // train_ms_total and max_control_step_ms precede the last 5 reals
-        let head = sa.len() - 7 * 8;
+        // The stats end the state: 5 counters, then train_ms_total (timing), then 5 reals.
+        let head = sa.len() - 6 * 8;
         assert!(sa.len() == sb.len() && sa[..head] == sb[..head], "states differ before the stats");
-        assert!(sa[head + timing_bytes..] == sb[head + timing_bytes..], "non-timing stats differ");
+        assert!(sa[head + 8..] == sb[head + 8..], "non-timing stats differ");
     }
 
     #[test]

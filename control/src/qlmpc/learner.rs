@@ -1,0 +1,163 @@
+//! Q-LMPVIC's learning half (Algorithm 3, "every N_h steps"): the networks with their
+//! optimisers, the replay buffer, the actor's labels and the planner. A training event
+//! is a function of this state and of the event's input alone, so it may run on a
+//! worker thread while the controller acts (see `super::training`).
+
+use super::{analyse, stage_cost};
+use crate::actor::{Actor, Label};
+use crate::cem::{Cem, CemProblem};
+use crate::config::QlmpcConfig;
+use crate::critic::Critic;
+use crate::ensemble::{input_prior, Ensemble};
+use crate::io::Writer;
+use crate::replay::{Ring, Transition};
+use crate::rng::Rng;
+use crate::rollout::Rollout;
+
+/// The networks, their data and their optimisers.
+#[derive(Clone, Debug)]
+pub struct Learner {
+    pub ensemble: Ensemble,
+    pub actor: Actor,
+    pub critic: Critic,
+    pub buffer: Ring<Transition>,
+    pub labels: Ring<Label>,
+    /// Minibatches, the CEM's draws: everything random in a training event.
+    pub rng: Rng,
+    cem: Cem,
+    rollout: Rollout,
+}
+
+/// What one training event learns from.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct TrainInput {
+    /// The transitions observed since the previous event, oldest first.
+    pub transitions: Vec<Transition>,
+    /// The states to plan at, each with the command applied before it.
+    pub states: Vec<([f64; 3], [f64; 2])>,
+}
+
+/// The networks a controller acts with: inference copies of a learner's, taken after
+/// a training event. Nothing the controller does while acting changes them.
+#[derive(Clone, Debug)]
+pub struct Policy {
+    pub ensemble: Ensemble,
+    pub actor: Actor,
+    pub critic: Critic,
+}
+
+impl Policy {
+    /// Weights and normalisers without optimiser state ("QLMV" v1, see `Qlmpc::save_weights`).
+    pub fn write(&self, w: &mut Writer) {
+        self.ensemble.write(w, false);
+        self.actor.write(w, false);
+        self.critic.write(w);
+    }
+}
+
+impl Learner {
+    pub fn new(cfg: &QlmpcConfig, rng: &mut Rng) -> Self {
+        // The prior's position follows the configured workspace; the setpoint feature
+        // is the deflection u1 - x (see `InputMap`).
+        let prior = input_prior(cfg.setpoint_bounds, (0.0, cfg.setpoint_reach / 2.0), cfg.damping_bounds);
+        let ensemble = Ensemble::new(cfg.ensemble_members, cfg.ensemble_hidden_layers, cfg.ensemble_width, cfg.ensemble_lr, prior, true, rng);
+        let actor = Actor::new([cfg.setpoint_bounds, cfg.damping_bounds], Some(cfg.setpoint_reach), rng);
+        let critic = Critic::new(cfg.critic_scale, rng);
+        let mut ensemble = ensemble;
+        ensemble.threads = cfg.train_threads;
+        Learner {
+            ensemble,
+            actor,
+            critic,
+            buffer: Ring::new(cfg.replay_capacity),
+            labels: Ring::new(cfg.label_capacity),
+            rng: rng.fork(),
+            cem: Cem::default(),
+            rollout: Rollout::default(),
+        }
+    }
+
+    /// The inference copies the controller acts with.
+    pub fn policy(&self) -> Policy {
+        Policy { ensemble: self.ensemble.inference_copy(), actor: self.actor.clone(), critic: self.critic.clone() }
+    }
+
+    /// Stores transitions and updates the model's normalisers with them.
+    pub fn observe(&mut self, transitions: &[Transition]) {
+        for t in transitions {
+            self.ensemble.observe(t);
+            self.buffer.push(*t);
+        }
+    }
+
+    /// Solves the Lyapunov-bounded MPC at each (state, previous command) in one batch.
+    pub fn plan(&mut self, cfg: &QlmpcConfig, states: &[([f64; 3], [f64; 2])]) -> Vec<[f64; 2]> {
+        if states.is_empty() {
+            return vec![];
+        }
+        let zs: Vec<[f64; 3]> = states.iter().map(|s| s.0).collect();
+        let models = self.ensemble.affine_over(&zs, cfg.lie_periods);
+        let mut warm = vec![[0.0; 2]; zs.len()];
+        self.actor.act_batch(&zs, self.ensemble.input_map(), &mut warm);
+        let sat = [cfg.setpoint_bounds, cfg.damping_bounds];
+        let problems: Vec<CemProblem> = states
+            .iter()
+            .zip(&models)
+            .zip(&warm)
+            .map(|((&(z, prev), m), &w)| CemProblem {
+                first_bounds: analyse(cfg, z, m).bounds,
+                bounds: sat,
+                rate_limit: [cfg.setpoint_rate_limit, f64::INFINITY],
+                previous: prev,
+                init_mean: w,
+            })
+            .collect();
+        let Learner { ensemble, actor, critic, cem, rng, rollout, .. } = self;
+        let (s_n, h_n) = (cfg.cem.samples, cfg.cem.horizon);
+        let rows = problems.len() * s_n;
+        let mut terminal = vec![[0.0; 5]; rows];
+        let mut u_end = vec![[0.0; 2]; rows];
+        let mut q_end = vec![0.0; rows];
+        let stage = stage_cost(cfg.force_ref);
+        let mut cost = |seqs: &[[f64; 2]], out: &mut [f64]| {
+            let disc = rollout.run(ensemble, &zs, s_n, h_n, seqs, cfg.discount, &stage, &cfg.limits, out);
+            let z_end = rollout.terminal_states();
+            actor.act_batch(z_end, ensemble.input_map(), &mut u_end);
+            for r in 0..rows {
+                let (z, u) = (z_end[r], u_end[r]);
+                terminal[r] = [z[0], z[1], z[2], u[0], u[1]];
+            }
+            critic.q_batch(&terminal, ensemble.input_map(), &mut q_end);
+            for r in 0..rows {
+                out[r] += disc * q_end[r].max(0.0);
+            }
+        };
+        let sol = cem.solve(&cfg.cem, &problems, rng, &mut cost);
+        sol.into_iter().map(|s| s.best[0]).collect()
+    }
+
+    /// One training event: stores the new transitions, then the ensemble update, the
+    /// critic's Bellman fit, the CEM answers at the event's states and the actor's
+    /// regression toward them. Returns false when there was nothing to learn from.
+    pub fn train_event(&mut self, cfg: &QlmpcConfig, input: &TrainInput) -> bool {
+        crate::linalg::enable_flush_to_zero();
+        self.observe(&input.transitions);
+        if self.buffer.is_empty() || input.states.is_empty() {
+            return false;
+        }
+        self.ensemble.train(&self.buffer, cfg.ensemble_steps, cfg.batch_size, cfg.train_every);
+        let stage = stage_cost(cfg.force_ref);
+        let Learner { critic, actor, ensemble, buffer, rng, .. } = self;
+        critic.train(buffer, actor, ensemble.input_map(), &stage, cfg.discount, cfg.critic_steps, cfg.batch_size, cfg.critic_lr, rng);
+        let answers = self.plan(cfg, &input.states);
+        let mut f_abs = 0.0;
+        for (&(z, _), &u) in input.states.iter().zip(&answers) {
+            self.labels.push(Label { z, u });
+            f_abs += z[2].abs() / input.states.len() as f64;
+        }
+        let lr = Actor::learning_rate(cfg, f_abs);
+        let n = input.states.len();
+        self.actor.train(&self.labels, self.ensemble.input_map(), cfg.actor_steps, cfg.batch_size, n, lr, &mut self.rng);
+        true
+    }
+}
