@@ -1,6 +1,8 @@
 //! `qlmpvic bench`: the speed figures of the README, measured on this machine.
 //!
-//! Everything runs on the calling thread (one core); gemm is told not to spawn.
+//! The kernels run on the calling thread (gemm is told not to spawn); the online loops
+//! show training inline and on its worker threads. Every line names the CPU and the
+//! kernel paths it ran on.
 
 use std::time::Instant;
 
@@ -11,7 +13,13 @@ use qlmpvic_control::rng::Rng;
 use qlmpvic_control::{HighLevelController, Qlmpc};
 use qlmpvic_sim::lab::{self, LabOptions, LabScene};
 
+use crate::bench_machine::{fma_peak_gflops, tag, training_event_flops};
 use crate::{bounded_f64, CliError};
+
+/// `println!` with the machine's tag at the end of the line.
+macro_rules! say {
+    ($($t:tt)*) => { println!("{}  {}", format!($($t)*), tag()) };
+}
 
 #[derive(Args, Clone, Debug)]
 pub struct BenchArgs {
@@ -37,7 +45,11 @@ fn time_per_call(n: usize, mut f: impl FnMut()) -> f64 {
 
 pub fn bench(a: BenchArgs) -> Result<(), CliError> {
     qlmpvic_control::linalg::enable_flush_to_zero();
-    println!("qlmpvic bench (one core, release build)");
+    println!("qlmpvic bench (release build) on {}", tag());
+    let peak = fma_peak_gflops();
+    if let Some(p) = peak {
+        say!("  one core's f32 FMA peak (12 AVX2 chains): {p:.0} GFLOP/s");
+    }
     let mut rng = Rng::new(a.seed);
     let net = Mlp::new(&[5, 512, 512, 512, 512, 512, 3], Activation::Relu, Activation::Identity, &mut rng);
     let mut tape = Tape::default();
@@ -54,7 +66,7 @@ pub fn bench(a: BenchArgs) -> Result<(), CliError> {
             };
             let gflops = 2.0 * batch as f64 * (net.num_params() as f64) / t / 1e9;
             let what = if bf16 { format!("inference (bf16, {bf16_path})") } else { "forward".to_string() };
-            println!("  ensemble member {what}, batch {batch:>3}: {:>8.3} ms  ({gflops:.0} GFLOP/s)", t * 1e3);
+            say!("  ensemble member {what}, batch {batch:>3}: {:>8.3} ms  ({gflops:.0} GFLOP/s)", t * 1e3);
         }
     }
     {
@@ -70,7 +82,7 @@ pub fn bench(a: BenchArgs) -> Result<(), CliError> {
             net.backward(&mut tape, &d, &mut grad);
             adam.step(net.params_mut(), &grad, 1e-3);
         });
-        println!("  ensemble member train step (fwd+bwd+Adam), batch 32: {:>8.3} ms", t * 1e3);
+        say!("  ensemble member train step (fwd+bwd+Adam), batch 32: {:>8.3} ms", t * 1e3);
     }
     // A controller with some experience, from a short lab run.
     let scene = LabScene::lift();
@@ -81,7 +93,7 @@ pub fn bench(a: BenchArgs) -> Result<(), CliError> {
     let t = time_per_call(100_000, || {
         std::hint::black_box(q.actor_action(std::hint::black_box(z)));
     });
-    println!("  actor inference: {:>8.2} us", t * 1e6);
+    say!("  actor inference: {:>8.2} us", t * 1e6);
     let states = [(z, [0.5, 1.0]); 5];
     let t1 = time_per_call(10, || {
         q.plan(&states[..1]);
@@ -89,28 +101,93 @@ pub fn bench(a: BenchArgs) -> Result<(), CliError> {
     let t5 = time_per_call(10, || {
         q.plan(&states);
     });
-    println!("  CEM call (1 state, 15 x 7 x 4, both members): {:>8.2} ms", t1 * 1e3);
-    println!("  CEM for a training event (5 states batched):  {:>8.2} ms", t5 * 1e3);
+    say!("  CEM call (1 state, 15 x 7 x 4, both members): {:>8.2} ms", t1 * 1e3);
+    say!("  CEM for a training event (5 states batched):  {:>8.2} ms", t5 * 1e3);
     fmu_overhead(&scene, a.seed);
     panda_rtf(a.seed);
     if a.render_seconds > 0.0 {
         render_fps(a.render_seconds, a.seed)?;
     }
-    // The full online loop on the lab plant, as fast as it runs.
-    let mut q = Qlmpc::new(scene.controller_config(a.seed));
-    let opts = LabOptions { seconds: a.loop_seconds, seed: a.seed, ..LabOptions::default() };
-    let out = lab::simulate(&scene, &opts, &mut q, &mut |_| {});
-    let st = q.stats();
-    println!("  training event (ensemble + critic + 5 CEM + actor): {:>8.2} ms mean", st.mean_train_event_ms());
-    println!(
-        "  full online loop, {} sim s in {:.2} s wall: {:.1} Hz control, {:.1} Hz training ({:.1}x the paper's 6 Hz / 1.2 Hz)",
-        out.sim_seconds,
-        out.wall_seconds,
-        st.control_steps as f64 / out.wall_seconds,
-        st.train_events as f64 / out.wall_seconds,
-        (st.train_events as f64 / out.wall_seconds) / 1.2
-    );
+    paced_loop(&scene, a.seed, 2.0, a.loop_seconds / 2.0);
+    // The full online loop on the lab plant, as fast as it runs: training inline (the
+    // paper's loop), then on a worker beside the control loop with 1 and 2 threads.
+    for threads in [0, 1, 2] {
+        let mut q = Qlmpc::new(qlmpvic_control::QlmpcConfig { train_threads: threads, ..scene.controller_config(a.seed) });
+        let opts = LabOptions { seconds: a.loop_seconds, seed: a.seed, ..LabOptions::default() };
+        let out = lab::simulate(&scene, &opts, &mut q, &mut |_| {});
+        let st = q.stats();
+        let place = if threads == 0 { "inline in act".to_string() } else { format!("on a worker, {threads} thread(s)") };
+        say!(
+            "  online loop, training {place}: {} sim s in {:.1} s wall ({:.1}x real time), {:.1} training events/s, {:.1} ms each; act p99.9 {:.2} ms, max {:.1} ms, {} late",
+            out.sim_seconds,
+            out.wall_seconds,
+            out.sim_seconds / out.wall_seconds,
+            st.train_events as f64 / out.wall_seconds,
+            st.mean_train_event_ms(),
+            st.act_times.quantile_ms(0.999),
+            st.max_control_step_ms(),
+            st.late_train_events,
+        );
+        if let (Some(p), true) = (peak, threads == 2) {
+            let flops = training_event_flops(q.config());
+            let rate = flops / (st.mean_train_event_ms() * 1e-3) / 1e9;
+            say!(
+                "  training event: {:.1} GFLOP at {rate:.0} GFLOP/s, {:.0} % of one core's FMA peak ({:.0} % of {threads} cores')",
+                flops / 1e9,
+                100.0 * rate / p,
+                100.0 * rate / (p * threads as f64)
+            );
+        }
+    }
     Ok(())
+}
+
+/// A controller whose calls come at its control period of wall time divided by
+/// `speedup`, as a robot's loop calls it (sped up so the bench stays short).
+struct Paced<'a> {
+    inner: &'a mut Qlmpc,
+    start: Instant,
+    period: f64,
+    calls: u64,
+}
+
+impl HighLevelController for Paced<'_> {
+    fn name(&self) -> &'static str {
+        self.inner.name()
+    }
+    fn act(&mut self, z: qlmpvic_control::Measurement) -> qlmpvic_control::Action {
+        let due = self.start + std::time::Duration::from_secs_f64(self.calls as f64 * self.period);
+        std::thread::sleep(due.saturating_duration_since(Instant::now()));
+        self.calls += 1;
+        self.inner.act(z)
+    }
+    fn set_learning(&mut self, on: bool) {
+        self.inner.set_learning(on)
+    }
+    fn stats(&self) -> qlmpvic_control::ControllerStats {
+        self.inner.stats()
+    }
+}
+
+/// The learning lab loop with the controller called at `speedup` times its real rate:
+/// what `act` costs the control thread while training runs beside it.
+fn paced_loop(scene: &LabScene, seed: u64, speedup: f64, seconds: f64) {
+    let mut q = Qlmpc::new(scene.controller_config(seed));
+    let period = q.config().control_period / speedup;
+    let mut paced = Paced { inner: &mut q, start: Instant::now(), period, calls: 0 };
+    let opts = LabOptions { seconds, seed, ..LabOptions::default() };
+    lab::simulate(scene, &opts, &mut paced, &mut |_| {});
+    let st = q.stats();
+    say!(
+        "  online loop called at {speedup}x its 6 Hz rate, training on its worker: act median {:.3} ms, p99 {:.3} ms, p99.9 {:.3} ms, max {:.2} ms over {} calls; {} of {} training events late",
+        st.act_times.quantile_ms(0.5),
+        st.act_times.quantile_ms(0.99),
+        st.act_times.quantile_ms(0.999),
+        st.max_control_step_ms(),
+        st.act_times.count(),
+        st.late_train_events,
+        st.train_events
+    );
 }
 
 /// Per-doStep cost of the FMI 2 C API (set 3 inputs, doStep, get 2 outputs) against
@@ -162,13 +239,13 @@ fn fmu_overhead(scene: &LabScene, seed: u64) {
         }));
         fmi2FreeInstance(c);
     }
-    println!(
+    say!(
         "  FMU doStep with an action (FMI 2 C API, frozen): {:>8.2} us vs direct act {:>8.2} us (difference {:+.2} us)",
         via * 1e6,
         direct * 1e6,
         (via - direct) * 1e6
     );
-    println!("  FMU doStep with no action due (the C API glue alone):  {:>8.3} us", glue * 1e6);
+    say!("  FMU doStep with no action due (the C API glue alone):  {:>8.3} us", glue * 1e6);
 }
 
 /// Real-time factor of the Panda closed loop (physics, admittance and IK at 1 kHz, the
@@ -177,7 +254,7 @@ fn panda_rtf(seed: u64) {
     use qlmpvic_sim::panda::plant::{simulate, PandaOptions};
     use qlmpvic_sim::panda::scene::PandaScene;
     let Ok(assets) = crate::run_panda::assets_dir(None) else {
-        println!("  panda real-time factor: skipped (no assets/ found)");
+        say!("  panda real-time factor: skipped (no assets/ found)");
         return;
     };
     let Ok(scene) = PandaScene::load(&assets, "lift") else {
@@ -190,18 +267,18 @@ fn panda_rtf(seed: u64) {
         let mut c: Vec<Box<dyn HighLevelController>> = vec![Box::new(Qlmpc::new(qlmpvic_control::QlmpcConfig { learning, diagnostics, ..cfg.clone() }))];
         let opts = PandaOptions { seconds, seed, ..PandaOptions::default() };
         match simulate(&assets, &scene, &opts, &mut c, &mut |_| {}) {
-            Ok(out) => println!(
+            Ok(out) => say!(
                 "  panda closed loop, Q-LMPVIC {label}: {:.1}x real time ({seconds} sim s in {:.2} s)",
                 out.sim_seconds / out.wall_seconds,
                 out.wall_seconds
             ),
-            Err(e) => println!("  panda closed loop, Q-LMPVIC {label}: failed: {e}"),
+            Err(e) => say!("  panda closed loop, Q-LMPVIC {label}: failed: {e}"),
         }
     }
     let mut c: Vec<Box<dyn HighLevelController>> = vec![qlmpvic_control::ControllerKind::Fixed.build(cfg)];
     let opts = PandaOptions { seconds: 30.0, seed, ..PandaOptions::default() };
     if let Ok(out) = simulate(&assets, &scene, &opts, &mut c, &mut |_| {}) {
-        println!("  panda closed loop, fixed impedance (physics + admittance + IK alone): {:.1}x real time", out.sim_seconds / out.wall_seconds);
+        say!("  panda closed loop, fixed impedance (physics + admittance + IK alone): {:.1}x real time", out.sim_seconds / out.wall_seconds);
     }
 }
 
@@ -230,7 +307,7 @@ fn render_fps(seconds: f64, seed: u64) -> Result<(), CliError> {
     crate::render_cmd::render(w.r)?;
     let json: serde_json::Value =
         std::fs::read(out.join("lift/run.json")).ok().and_then(|b| serde_json::from_slice(&b).ok()).ok_or_else(|| CliError::io("render bench: no run.json"))?;
-    println!(
+    say!(
         "  render 1280x720, 4x MSAA, shadows, HUD, readback and PNG (all cores): {:.1} frames/s ({:.0} ms to draw and read back a frame) on {} ({})",
         json["render_fps"].as_f64().unwrap_or(0.0),
         json["render_ms_per_frame"].as_f64().unwrap_or(0.0),

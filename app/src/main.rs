@@ -1,6 +1,7 @@
 //! `qlmpvic`: the command line of the Q-LMPVIC project.
 
 mod bench;
+mod bench_machine;
 mod compare;
 mod demo;
 mod fmu;

@@ -131,12 +131,11 @@ pub struct QlmpcConfig {
     /// `force_sign_bound`; the sensor's dead-band already maps small forces to 0).
     pub rest_force: f64,
     /// Compute the per-action diagnostics (Sontag's law h, the Lyapunov value V, the
-    /// predicted f_h and the ensemble's disagreement; `ControllerStats`) at every action.
-    /// They cost a 7-period model rollout (about 2 ms here) and change nothing the
-    /// actor does unless `bound_actor` is on, so a plant that never reads them may turn
-    /// them off (the Panda runs do); the rollout then only happens when the actor's
-    /// output is not finite and the Sontag fallback needs it. The FMU keeps them on: they
-    /// are its outputs.
+    /// predicted f_h and the ensemble's disagreement; `ControllerStats`) of every action,
+    /// beside the control path and published one period later (`qlmpc::monitor`). They
+    /// cost a 7-period model rollout and change no command, so a plant that never reads
+    /// them may turn them off (the Panda runs do). The FMU keeps them on: they are its
+    /// outputs.
     pub diagnostics: bool,
     /// Lyapunov weights P1 (velocity) and P2 (force), eq. 32.
     pub p1: f64,

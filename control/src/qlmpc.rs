@@ -34,9 +34,11 @@ use crate::rng::Rng;
 use crate::safety::{sanitize, OutputGuard};
 
 mod learner;
+mod monitor;
 mod snapshot;
 mod training;
 
+use monitor::{Diagnosis, Monitor};
 pub use learner::{Learner, Policy, TrainInput};
 use training::{Landed, Training};
 
@@ -78,6 +80,8 @@ pub struct Qlmpc {
     policy: Policy,
     /// The learner, here or on its worker thread.
     training: Training,
+    /// The policy the last landing replaced, to be freed by the next training event.
+    retired: Option<Policy>,
     /// The acting side's draws (warm-up perturbation, exploration).
     rng: Rng,
     /// Transitions since the last training event started.
@@ -88,6 +92,8 @@ pub struct Qlmpc {
     observed: u64,
     last: Option<([f64; 3], [f64; 2])>,
     guard: OutputGuard,
+    /// The last action's diagnosis, in progress.
+    monitor: Monitor,
     stats: ControllerStats,
     /// Weights were loaded: the model already knows the inputs' effect, so the
     /// warm-up data collection (QlmpcConfig::warmup_transitions) is skipped.
@@ -105,11 +111,13 @@ impl Qlmpc {
         Qlmpc {
             policy: learner.policy(),
             training: Training::new(learner, cfg.train_threads > 0),
+            retired: None,
             fresh: Vec::with_capacity(cfg.train_every),
             pending: Vec::with_capacity(cfg.train_every),
             observed: 0,
             last: None,
-            stats: ControllerStats::default(),
+            monitor: Monitor::default(),
+            stats: ControllerStats { sontag_h: [f64::NAN; 2], lyapunov_value: f64::NAN, predicted_f_h: f64::NAN, ensemble_disagreement: f64::NAN, ..ControllerStats::default() },
             pretrained: false,
             rng,
             guard,
@@ -120,12 +128,9 @@ impl Qlmpc {
     pub fn config(&self) -> &QlmpcConfig {
         &self.cfg
     }
-    /// The model the controller acts with.
-    pub fn ensemble(&self) -> &Ensemble {
-        &self.policy.ensemble
-    }
-    pub fn ensemble_mut(&mut self) -> &mut Ensemble {
-        &mut self.policy.ensemble
+    /// The model the controller acts with (waits for a diagnosis that uses it).
+    pub fn ensemble_mut(&mut self) -> impl std::ops::DerefMut<Target = Ensemble> + '_ {
+        self.policy.model()
     }
     /// The learner's replay buffer, up to the last training event that started
     /// (waits for an event in progress).
@@ -140,8 +145,8 @@ impl Qlmpc {
 
     /// The actor's proposal at `z` (eq. 69-71), without safety processing.
     pub fn actor_action(&mut self, z: [f64; 3]) -> [f64; 2] {
-        let Policy { actor, ensemble, .. } = &mut self.policy;
-        actor.act(z, ensemble.input_map())
+        let Policy { actor, input_map, .. } = &mut self.policy;
+        actor.act(z, input_map)
     }
 
     /// Solves the Lyapunov-bounded MPC at each (state, previous command) in one batch,
@@ -167,34 +172,21 @@ impl Qlmpc {
         self.cfg.learning && !self.pretrained && self.observed.min(self.cfg.replay_capacity as u64) < self.cfg.warmup_transitions as u64
     }
 
-    /// The proposal for `z` and the diagnostics that come with it.
+    /// The proposal for `z`.
     fn propose(&mut self, z: [f64; 3]) -> [f64; 2] {
-        let actor_ok = self.policy.actor.is_finite();
         let warmup = self.in_warmup();
         let u_actor = if warmup {
             let sp = self.cfg.setpoint_bounds;
             let law = crate::baselines::setpoint_law(z[1], z[2], self.cfg.impedance.stiffness, sp);
             [law + self.cfg.warmup_setpoint_std * self.rng.normal(), self.warmup_damping()]
-        } else if actor_ok {
+        } else if self.policy.actor.is_finite() {
             self.actor_action(z)
         } else {
             [f64::NAN; 2]
         };
-        // Diagnostics and fallback need the model at z: f, g (eq. 11-13) and the
-        // prediction under the proposal (two small batches: 3 rows, then 1).
         let actor_finite = u_actor[0].is_finite() && u_actor[1].is_finite();
-        let needed = self.cfg.diagnostics || !actor_finite || (!warmup && self.cfg.bound_actor);
-        let a = if needed {
-            let models = self.policy.ensemble.affine_over(&[z], self.cfg.lie_periods);
-            let a = self.analyse(z, &models[0]);
-            self.stats.sontag_h = a.sontag_u;
-            self.stats.lyapunov_value = a.value;
-            Some(a)
-        } else {
-            self.stats.sontag_h = [f64::NAN; 2];
-            self.stats.lyapunov_value = f64::NAN;
-            None
-        };
+        // The fallback and U-bar on the executed command need the model at z now.
+        let a = (!actor_finite || (!warmup && self.cfg.bound_actor)).then(|| monitor::analysis(&self.cfg, &mut self.policy.model(), z));
         let mut u = u_actor;
         if !actor_finite {
             let a = a.as_ref().expect("analysed when the actor is not finite");
@@ -215,24 +207,22 @@ impl Qlmpc {
         if self.cfg.force_sign_bound {
             u[0] = structural_setpoint_bound(z[1], z[2], self.cfg.rest_force).clamp(u[0]);
         }
-        if !self.cfg.diagnostics {
-            self.stats.predicted_f_h = f64::NAN;
-            self.stats.ensemble_disagreement = f64::NAN;
-            return u;
-        }
-        let mut d = [[0.0; 3]];
-        let mut dis = [0.0];
-        self.policy.ensemble.predict(&[[z[0], z[1], z[2], u[0], u[1]]], &mut d, Some(&mut dis));
-        self.stats.predicted_f_h = z[2] + d[0][2];
-        self.stats.ensemble_disagreement = dis[0];
         u
+    }
+
+    /// Publishes the previous action's diagnosis in the stats.
+    fn publish(&mut self, d: Diagnosis) {
+        self.stats.sontag_h = d.sontag_u;
+        self.stats.lyapunov_value = d.lyapunov_value;
+        self.stats.predicted_f_h = d.predicted_f_h;
+        self.stats.ensemble_disagreement = d.disagreement;
     }
 
     /// Takes over what a training event brought.
     fn take(&mut self, landed: Option<Landed>) {
         let Some(l) = landed else { return };
         if let Some(p) = l.outcome_policy {
-            self.policy = p;
+            self.retired = Some(std::mem::replace(&mut self.policy, p));
             self.stats.train_events += 1;
             self.stats.train_ms_total += l.ms;
         }
@@ -245,7 +235,7 @@ impl Qlmpc {
     fn start_training(&mut self) {
         let input = TrainInput { transitions: std::mem::take(&mut self.fresh), states: std::mem::take(&mut self.pending) };
         let lands_at = self.stats.control_steps + self.cfg.train_every as u64;
-        let earlier = self.training.launch(&self.cfg, input, lands_at);
+        let earlier = self.training.launch(&self.cfg, input, lands_at, self.retired.take());
         self.take(earlier);
     }
 
@@ -307,6 +297,9 @@ impl HighLevelController for Qlmpc {
             let landed = self.training.land();
             self.take(landed);
         }
+        if let Some(d) = self.monitor.take() {
+            self.publish(d);
+        }
         let out = self.act_on(z);
         self.stats.act_times.record(t0.elapsed().as_secs_f64() * 1e3);
         out
@@ -356,6 +349,9 @@ impl Qlmpc {
         let u = self.propose(z);
         let out = self.guard.apply(Action { setpoint: u[0], damping_ratio: u[1], stiffness: self.cfg.impedance.stiffness });
         self.last = Some((z, [out.setpoint, out.damping_ratio]));
+        if self.cfg.diagnostics {
+            self.monitor.start(&self.cfg, &self.policy.ensemble, z, [out.setpoint, out.damping_ratio], self.training.threaded);
+        }
         if self.cfg.learning {
             self.pending.push((z, [prev.setpoint, prev.damping_ratio]));
             if self.pending.len() >= self.cfg.train_every {

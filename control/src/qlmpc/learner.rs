@@ -10,6 +10,8 @@ use crate::config::QlmpcConfig;
 use crate::critic::Critic;
 use crate::ensemble::{input_prior, Ensemble};
 use crate::io::Writer;
+use crate::normalizer::InputMap;
+use std::sync::{Arc, Mutex};
 use crate::replay::{Ring, Transition};
 use crate::rng::Rng;
 use crate::rollout::Rollout;
@@ -38,18 +40,30 @@ pub struct TrainInput {
 }
 
 /// The networks a controller acts with: inference copies of a learner's, taken after
-/// a training event. Nothing the controller does while acting changes them.
-#[derive(Clone, Debug)]
+/// a training event. Nothing the controller does while acting changes them. The model
+/// is shared with the diagnosis thread (`super::monitor`); the actor acts alone.
+#[derive(Debug)]
 pub struct Policy {
-    pub ensemble: Ensemble,
+    pub ensemble: Arc<Mutex<Ensemble>>,
+    /// The model's input normalisation, which the actor's inputs use too.
+    pub input_map: InputMap,
     pub actor: Actor,
     pub critic: Critic,
 }
 
 impl Policy {
+    pub fn new(ensemble: Ensemble, actor: Actor, critic: Critic) -> Self {
+        Policy { input_map: ensemble.input_map().clone(), ensemble: Arc::new(Mutex::new(ensemble)), actor, critic }
+    }
+
+    /// The model (waiting for a diagnosis that uses it).
+    pub fn model(&self) -> std::sync::MutexGuard<'_, Ensemble> {
+        self.ensemble.lock().unwrap_or_else(|p| p.into_inner())
+    }
+
     /// Weights and normalisers without optimiser state ("QLMV" v1, see `Qlmpc::save_weights`).
     pub fn write(&self, w: &mut Writer) {
-        self.ensemble.write(w, false);
+        self.model().write(w, false);
         self.actor.write(w, false);
         self.critic.write(w);
     }
@@ -79,7 +93,7 @@ impl Learner {
 
     /// The inference copies the controller acts with.
     pub fn policy(&self) -> Policy {
-        Policy { ensemble: self.ensemble.inference_copy(), actor: self.actor.clone(), critic: self.critic.clone() }
+        Policy::new(self.ensemble.inference_copy(), self.actor.clone(), self.critic.clone())
     }
 
     /// Stores transitions and updates the model's normalisers with them.

@@ -4,12 +4,14 @@
 //! Unlike a weights file it holds everything a later step depends on: the learner's
 //! networks with their Adam moments, normalisers and generators, the replay buffer and
 //! the actor's labels; a training event in progress, as the policy it makes and the
-//! period it lands at (saving waits for it); the policy acted with; the acting side's
+//! period it lands at (saving waits for it); the policy acted with; the last action's
+//! diagnosis, not yet published; the acting side's
 //! generator, the transitions and states gathered for the next event, the last command
 //! and the counters. The configuration is not in it: it is what was loaded, and a state
 //! is restored into a controller built from the same configuration. Scratch buffers and
 //! the `act` timing histogram are not either.
 
+use super::monitor::Diagnosis;
 use super::{Learner, Policy, Qlmpc};
 use crate::actor::Label;
 use crate::controller::{Action, ControllerStats};
@@ -96,7 +98,7 @@ fn read_policy(r: &mut Reader, like: &Learner) -> Result<Policy, String> {
     actor.read_into(r, false)?;
     let mut critic = like.critic.clone();
     critic.read_into(r)?;
-    Ok(Policy { ensemble: ensemble.inference_copy(), actor, critic })
+    Ok(Policy::new(ensemble.inference_copy(), actor, critic))
 }
 
 impl Qlmpc {
@@ -141,6 +143,9 @@ impl Qlmpc {
         let (z, u) = self.last.unwrap_or_default();
         write_pair(&mut w, &z, &u);
         w.u64(self.observed);
+        let diagnosis = self.monitor.peek();
+        w.bool(diagnosis.is_some());
+        diagnosis.unwrap_or(Diagnosis::NAN).to_array().into_iter().for_each(|v| w.f64(v));
         write_stats(&mut w, &self.stats);
         w.into_bytes()
     }
@@ -188,6 +193,8 @@ impl Qlmpc {
         let has_last = r.bool()?;
         let last = read_pair(&mut r)?;
         let observed = r.u64()?;
+        let has_diagnosis = r.bool()?;
+        let diagnosis = Diagnosis::from_array(r.f64_array::<5>()?);
         let stats = read_stats(&mut r)?;
         if !r.at_end() {
             return Err("trailing bytes after the controller state".into());
@@ -202,6 +209,7 @@ impl Qlmpc {
         self.pending = pending;
         self.last = has_last.then_some(last);
         self.observed = observed;
+        self.monitor.set(has_diagnosis.then_some(diagnosis));
         self.stats = stats;
         Ok(())
     }

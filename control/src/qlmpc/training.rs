@@ -65,7 +65,9 @@ impl Training {
 
     /// Starts a training event whose result lands at period `lands_at`. An event still
     /// in progress is landed first by the caller (see `Qlmpc::act`); here it is waited for.
-    pub fn launch(&mut self, cfg: &QlmpcConfig, input: TrainInput, lands_at: u64) -> Option<Landed> {
+    /// `retired` (the policy the last landing replaced) is freed on the worker, not on
+    /// the control thread.
+    pub fn launch(&mut self, cfg: &QlmpcConfig, input: TrainInput, lands_at: u64, retired: Option<Policy>) -> Option<Landed> {
         let earlier = if self.lands_at().is_some() { self.land() } else { None };
         let State::Idle(learner) = std::mem::replace(&mut self.state, State::Moving) else {
             unreachable!("the learner is idle after landing");
@@ -74,10 +76,14 @@ impl Training {
             let cfg = cfg.clone();
             let handle = std::thread::Builder::new()
                 .name("qlmpvic-train".into())
-                .spawn(move || run(&cfg, learner, &input))
+                .spawn(move || {
+                    drop(retired);
+                    run(&cfg, learner, &input)
+                })
                 .expect("spawning the training thread");
             State::Running { handle, lands_at }
         } else {
+            drop(retired);
             State::Finished { outcome: run(cfg, learner, &input), lands_at }
         };
         earlier

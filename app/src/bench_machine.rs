@@ -1,0 +1,104 @@
+//! What `qlmpvic bench` says about the machine on every line: the CPU model, the matrix
+//! kernels the build dispatched to on it, and one core's measured f32 FMA peak.
+
+use std::time::Instant;
+
+/// The CPU's model name (`/proc/cpuinfo`), or the architecture where there is none.
+pub fn cpu_model() -> String {
+    std::fs::read_to_string("/proc/cpuinfo")
+        .ok()
+        .and_then(|s| s.lines().find(|l| l.starts_with("model name")).and_then(|l| l.split(':').nth(1)).map(|m| m.trim().to_string()))
+        .unwrap_or_else(|| std::env::consts::ARCH.to_string())
+}
+
+/// The f32 gemm kernel `gemm` 0.19 (feature x86-v4) picks at run time here.
+pub fn gemm_path() -> &'static str {
+    #[cfg(target_arch = "x86_64")]
+    {
+        if is_x86_feature_detected!("avx512f") {
+            return "AVX-512";
+        }
+        if is_x86_feature_detected!("avx2") && is_x86_feature_detected!("fma") {
+            return "AVX2+FMA";
+        }
+        "SSE2"
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    "scalar/NEON"
+}
+
+/// The ensemble's inference path (`qlmpvic_control::bf16`).
+pub fn bf16_path() -> &'static str {
+    if qlmpvic_control::bf16::uses_amx() {
+        "bf16 AMX tiles"
+    } else {
+        "bf16-rounded f32 gemm"
+    }
+}
+
+/// The tag every bench line ends with.
+pub fn tag() -> &'static str {
+    static TAG: std::sync::OnceLock<String> = std::sync::OnceLock::new();
+    TAG.get_or_init(|| format!("[{}; gemm {}; inference {}]", cpu_model(), gemm_path(), bf16_path()))
+}
+
+/// One core's f32 FMA throughput [GFLOP/s]: 12 independent 8-wide FMA chains (AVX2),
+/// best of 5 rounds; `None` where the CPU has no FMA.
+pub fn fma_peak_gflops() -> Option<f64> {
+    #[cfg(target_arch = "x86_64")]
+    {
+        if !(is_x86_feature_detected!("avx2") && is_x86_feature_detected!("fma")) {
+            return None;
+        }
+        let iters = 20_000_000u64;
+        let mut best = f64::INFINITY;
+        for _ in 0..5 {
+            let t0 = Instant::now();
+            // SAFETY: AVX2 and FMA were detected above.
+            std::hint::black_box(unsafe { fma_chains(iters) });
+            best = best.min(t0.elapsed().as_secs_f64());
+        }
+        Some(iters as f64 * 12.0 * 8.0 * 2.0 / best / 1e9)
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    None
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+unsafe fn fma_chains(iters: u64) -> f32 {
+    use std::arch::x86_64::*;
+    let mut acc = [_mm256_set1_ps(0.0); 12];
+    let a = _mm256_set1_ps(std::hint::black_box(0.999_999));
+    let b = _mm256_set1_ps(std::hint::black_box(1e-7));
+    for _ in 0..iters / 1000 {
+        for _ in 0..1000 {
+            for v in acc.iter_mut() {
+                *v = _mm256_fmadd_ps(*v, a, b);
+            }
+        }
+        std::hint::black_box(&mut acc);
+    }
+    let mut s = _mm256_setzero_ps();
+    for v in acc {
+        s = _mm256_add_ps(s, v);
+    }
+    let mut out = [0.0f32; 8];
+    _mm256_storeu_ps(out.as_mut_ptr(), s);
+    out.iter().sum()
+}
+
+/// Floating-point operations of one training event on `cfg` (multiply-adds count 2):
+/// the CEM rollouts of the N_h states, the Lie-derivative rollouts, the ensemble's
+/// training steps (forward + backward = 3 forwards); the small actor and critic are left out.
+pub fn training_event_flops(cfg: &qlmpvic_control::QlmpcConfig) -> f64 {
+    let (w, l) = (cfg.ensemble_width as f64, cfg.ensemble_hidden_layers as f64);
+    let params = 5.0 * w + (l - 1.0) * w * w + w * 3.0;
+    let members = cfg.ensemble_members as f64;
+    let states = cfg.train_every as f64;
+    let forward = |rows: f64| 2.0 * rows * params * members;
+    let cem = (cfg.cem.iterations * cfg.cem.horizon) as f64 * forward(states * cfg.cem.samples as f64);
+    let lie = cfg.lie_periods as f64 * forward(3.0 * states);
+    let train = cfg.ensemble_steps as f64 * 3.0 * forward(cfg.batch_size as f64);
+    cem + lie + train
+}
