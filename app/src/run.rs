@@ -35,6 +35,12 @@ pub struct RunArgs {
     /// High-level controller: qlmpvic, mbrlc or fixed.
     #[arg(long, default_value = "qlmpvic")]
     pub controller: String,
+    /// Damping ratio of `--controller fixed`.
+    #[arg(long, default_value_t = 0.7, value_parser = bounded_f64(0.1, 5.0))]
+    pub fixed_damping_ratio: f64,
+    /// Lead gain G of `--controller fixed`'s setpoint law x_d = x + G f_h / K.
+    #[arg(long, default_value_t = 0.1, value_parser = bounded_f64(0.0, 2.0))]
+    pub fixed_lead_gain: f64,
     /// Simulated seconds of the measured run.
     #[arg(long, default_value_t = 60.0, value_parser = bounded_f64(0.001, 1e6))]
     pub seconds: f64,
@@ -97,6 +103,11 @@ pub fn build_controller_with(a: &RunArgs, cfg: qlmpvic_control::QlmpcConfig) -> 
         .ok_or_else(|| CliError::usage(format!("--controller: unknown controller '{}' (qlmpvic, mbrlc, fixed)", a.controller)))?;
     if kind != ControllerKind::Qlmpvic && (a.weights.is_some() || a.save_weights.is_some()) {
         return Err(CliError::usage("--weights/--save-weights: only the qlmpvic controller has weights files"));
+    }
+    let mut cfg = cfg;
+    if kind == ControllerKind::Fixed {
+        cfg.impedance.damping_ratio = a.fixed_damping_ratio;
+        cfg.lead_gain = a.fixed_lead_gain;
     }
     let mut c = kind.build(cfg);
     if let Some(p) = &a.weights {
@@ -185,6 +196,7 @@ pub fn summary_json(
         "late_train_events": st.late_train_events,
         "unsafe_input_events": st.unsafe_input_events,
         "fallback_events": st.fallback_events,
+        "oscillation_events": st.oscillation_events,
         "subject": {
             "stiffness": subject.stiffness, "damping": subject.damping, "mass": subject.mass,
             "reaction_delay_s": subject.reaction_delay, "fatigue_per_min": subject.fatigue_per_min,

@@ -41,6 +41,7 @@ fn combined(stats: &[ControllerStats]) -> ControllerStats {
         c.train_ms_total += s.train_ms_total;
         c.unsafe_input_events += s.unsafe_input_events;
         c.fallback_events += s.fallback_events;
+        c.oscillation_events += s.oscillation_events;
         c.act_times.merge(&s.act_times);
         c.late_train_events += s.late_train_events;
     }

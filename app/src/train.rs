@@ -42,6 +42,8 @@ pub fn train(a: TrainArgs) -> Result<(), CliError> {
         no_human_force_on_arm: false,
         assets: a.assets.clone(),
         controller: "qlmpvic".into(),
+        fixed_damping_ratio: 0.7,
+        fixed_lead_gain: 0.1,
         seconds: a.seconds,
         seed: a.seed,
         human_stiffness: None,

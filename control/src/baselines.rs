@@ -1,15 +1,16 @@
 //! The paper's comparison controllers, behind the same [`HighLevelController`] trait.
 //!
-//! * [`FixedImpedance`]: constant damping ratio (0.7) and stiffness, with the setpoint
-//!   law of the paper's reference [20].
+//! * [`FixedImpedance`]: constant damping ratio (`AxisImpedance::damping_ratio`, 0.7)
+//!   and stiffness, with the setpoint law of the paper's reference [20]; the tuned
+//!   constant baseline is this controller with another damping ratio and lead gain.
 //! * [`Mbrlc`]: reference [20], model-based RL variable impedance control: a CEM-MPC
 //!   solved every control step over stiffness in [50, 1000] N/m and damping ratio in
 //!   [0.1, 5] on its own ensemble, cost 3 |f_h| per step, horizon 7, 16 samples,
 //!   5 iterations, 8 elites, no terminal cost, and the same setpoint law.
 //!
 //! Setpoint law of [20]: at each control step the setpoint is put just ahead of the
-//! current compliant position along the human force, x_d = x + 0.1 f_h / K, clamped to
-//! the virtual walls.
+//! current compliant position along the human force, x_d = x + G f_h / K with G = 0.1,
+//! clamped to the virtual walls.
 
 use std::time::Instant;
 
@@ -22,9 +23,10 @@ use crate::rng::Rng;
 use crate::rollout::Rollout;
 use crate::safety::{sanitize, OutputGuard};
 
-/// x_d = x + 0.1 f_h / K, clamped to the walls (reference [20]).
-pub fn setpoint_law(x: f64, f_h: f64, stiffness: f64, walls: Interval) -> f64 {
-    walls.clamp(x + 0.1 * f_h / stiffness.max(1e-9))
+/// x_d = x + G f_h / K, clamped to the walls (reference [20] with G = 0.1,
+/// `QlmpcConfig::lead_gain`).
+pub fn setpoint_law(x: f64, f_h: f64, stiffness: f64, walls: Interval, gain: f64) -> f64 {
+    walls.clamp(x + gain * f_h / stiffness.max(1e-9))
 }
 
 /// Constant impedance with the setpoint law. Uses the shared config's bounds,
@@ -65,7 +67,7 @@ impl HighLevelController for FixedImpedance {
         self.guard.start_at(z.x);
         let k = self.cfg.impedance.stiffness;
         self.guard.apply(Action {
-            setpoint: setpoint_law(z.x, z.f_h, k, self.cfg.setpoint_bounds),
+            setpoint: setpoint_law(z.x, z.f_h, k, self.cfg.setpoint_bounds, self.cfg.lead_gain),
             damping_ratio: self.cfg.impedance.damping_ratio,
             stiffness: k,
         })
@@ -94,7 +96,7 @@ impl Default for MbrlcConfig {
     fn default() -> Self {
         MbrlcConfig {
             base: QlmpcConfig::default(),
-            cem: CemConfig { samples: 16, horizon: 7, iterations: 5, elites: 8, smoothing: 0.9, init_std_fraction: 0.35, min_std_fraction: 0.05 },
+            cem: CemConfig { samples: 16, horizon: 7, iterations: 5, elites: 8, smoothing: 0.9, init_std_fraction: 0.35, min_std_fraction: 0.05, ..CemConfig::default() }.plain(),
             stiffness_bounds: Interval::new(50.0, 1000.0),
             force_weight: 3.0,
         }
@@ -187,7 +189,7 @@ impl HighLevelController for Mbrlc {
             [self.cfg.base.impedance.stiffness, self.cfg.base.impedance.damping_ratio]
         };
         let walls = self.cfg.base.setpoint_bounds;
-        let out = self.guard.apply(Action { setpoint: setpoint_law(z.x, z.f_h, u[0], walls), damping_ratio: u[1], stiffness: u[0] });
+        let out = self.guard.apply(Action { setpoint: setpoint_law(z.x, z.f_h, u[0], walls, self.cfg.base.lead_gain), damping_ratio: u[1], stiffness: u[0] });
         self.last = Some((za, [out.stiffness, out.damping_ratio]));
         let b = &self.cfg.base;
         if b.learning && self.since_train >= b.train_every {

@@ -36,12 +36,64 @@ pub struct CemConfig {
     pub init_std_fraction: f64,
     /// Floor of the std as a fraction of the width, against premature collapse.
     pub min_std_fraction: f64,
+    /// Inputs drawn once per sequence and held over the horizon (one decision, not
+    /// `horizon` independent ones). Ours, for the damping ratio: with a draw per step
+    /// only the first is labelled and the clamped others pull the elites' mean up.
+    pub hold: [bool; 2],
+    /// Inputs searched in log space (mean, std, bounds and widths of ln u), so that a
+    /// spread is a factor, not an offset that the lower bound clamps.
+    pub log_space: [bool; 2],
+    /// Initial std per input, as a fraction of its width in its search space
+    /// (overrides `init_std_fraction` where set).
+    pub init_std: [Option<f64>; 2],
 }
 
 impl Default for CemConfig {
     /// Q-LMPVIC's values (section 2.7): 15 samples, horizon 7, 4 iterations, 4 elites, 0.9.
     fn default() -> Self {
-        CemConfig { samples: 15, horizon: 7, iterations: 4, elites: 4, smoothing: 0.9, init_std_fraction: 0.35, min_std_fraction: 0.05 }
+        CemConfig {
+            samples: 15,
+            horizon: 7,
+            iterations: 4,
+            elites: 4,
+            smoothing: 0.9,
+            init_std_fraction: 0.35,
+            min_std_fraction: 0.05,
+            hold: [false, true],
+            log_space: [false, true],
+            init_std: [None, Some(0.15)],
+        }
+    }
+}
+
+impl CemConfig {
+    /// Every input drawn per step, in its own units, from one initial std fraction:
+    /// Algorithm 2 as the paper states it (MBRLC's search too).
+    pub fn plain(mut self) -> Self {
+        self.hold = [false; 2];
+        self.log_space = [false; 2];
+        self.init_std = [None; 2];
+        self
+    }
+
+    fn to_space(&self, i: usize, v: f64) -> f64 {
+        if self.log_space[i] {
+            v.max(1e-9).ln()
+        } else {
+            v
+        }
+    }
+
+    fn from_space(&self, i: usize, y: f64) -> f64 {
+        if self.log_space[i] {
+            y.exp()
+        } else {
+            y
+        }
+    }
+
+    fn interval_in_space(&self, i: usize, b: Interval) -> Interval {
+        Interval::new(self.to_space(i, b.lo), self.to_space(i, b.hi))
     }
 }
 
@@ -98,8 +150,9 @@ impl Cem {
                         m[i] = m[i].clamp(p.previous[i] - r, p.previous[i] + r);
                     }
                 }
-                self.mean.push(m);
-                self.std.push([cfg.init_std_fraction * p.bounds[0].width(), cfg.init_std_fraction * p.bounds[1].width()]);
+                self.mean.push([cfg.to_space(0, m[0]), cfg.to_space(1, m[1])]);
+                let sd = |i: usize| cfg.init_std[i].unwrap_or(cfg.init_std_fraction) * cfg.interval_in_space(i, p.bounds[i]).width();
+                self.std.push([sd(0), sd(1)]);
             }
         }
         let mut best: Vec<CemSolution> = (0..p_n).map(|_| CemSolution { best: self.mean[..h_n].to_vec(), best_cost: f64::INFINITY }).collect();
@@ -113,9 +166,13 @@ impl Cem {
                         let b = if t == 0 { prob.first_bounds } else { prob.bounds };
                         let mut u = [0.0; 2];
                         for i in 0..2 {
+                            if cfg.hold[i] && t > 0 {
+                                u[i] = prev[i];
+                                continue;
+                            }
                             let raw = if it == 0 && s == 0 { m[i] } else { m[i] + sd[i] * rng.normal() };
                             let r = prob.rate_limit[i];
-                            u[i] = b[i].clamp(raw);
+                            u[i] = cfg.from_space(i, cfg.interval_in_space(i, b[i]).clamp(raw)).clamp(b[i].lo, b[i].hi);
                             if r.is_finite() {
                                 // The rate window is the hard limit: it wins over the bounds.
                                 u[i] = u[i].clamp(prev[i] - r, prev[i] + r);
@@ -143,13 +200,13 @@ impl Cem {
                 }
                 for t in 0..h_n {
                     for i in 0..2 {
-                        let vals = self.order[..elites].iter().map(|&s| self.seqs[(p * s_n + s) * h_n + t][i]);
+                        let vals = self.order[..elites].iter().map(|&s| cfg.to_space(i, self.seqs[(p * s_n + s) * h_n + t][i]));
                         let mu = vals.clone().sum::<f64>() / elites as f64;
                         let var = vals.map(|v| (v - mu) * (v - mu)).sum::<f64>() / elites as f64;
                         let a = cfg.smoothing;
                         let k = p * h_n + t;
                         self.mean[k][i] = a * mu + (1.0 - a) * self.mean[k][i];
-                        let floor = cfg.min_std_fraction * problems[p].bounds[i].width();
+                        let floor = cfg.min_std_fraction * cfg.interval_in_space(i, problems[p].bounds[i]).width();
                         self.std[k][i] = (a * var.sqrt() + (1.0 - a) * self.std[k][i]).max(floor);
                     }
                 }
@@ -191,6 +248,7 @@ mod tests {
         // 90 % of the solves land within the tolerance, and every one improves.
         let cfg = CemConfig { horizon: 1, ..CemConfig::default() };
         let target = [0.42, 1.7];
+        // (both the held, log-space damping search and the paper's plain one)
         let starts = [[0.5, 3.0], [0.35, 0.8], [0.55, 2.5], [0.32, 1.0]];
         let (mut hits, mut total) = (0, 0);
         for seed in 0..10 {
@@ -220,6 +278,49 @@ mod tests {
             let sol = Cem::default().solve(&cfg, &[problem([0.6, 4.0])], &mut rng, &mut quadratic(7, target));
             assert!(sol[0].best_cost < 0.75 * warm_cost, "seed {seed}: {} vs {warm_cost}", sol[0].best_cost);
         }
+    }
+
+    /// The geometric mean of the answers' damping ratio over many solves of a cost that
+    /// does not depend on it, from a warm start of 0.2.
+    fn damping_drift(cfg: &CemConfig) -> f64 {
+        let mut logs = 0.0;
+        let n = 300;
+        for seed in 0..n {
+            let mut rng = Rng::new(seed);
+            let mut cost = |seqs: &[[f64; 2]], out: &mut [f64]| {
+                for (c, seq) in out.iter_mut().zip(seqs.chunks(cfg.horizon)) {
+                    *c = seq.iter().map(|u| (u[0] - 0.45).powi(2)).sum();
+                }
+            };
+            let sol = Cem::default().solve(cfg, &[problem([0.5, 0.2])], &mut rng, &mut cost);
+            logs += sol[0].best[0][1].ln();
+        }
+        (logs / n as f64).exp()
+    }
+
+    #[test]
+    fn a_damping_blind_cost_leaves_the_damping_where_it_started() {
+        // The held, log-space search keeps the labelled damping near the warm start...
+        let held = damping_drift(&CemConfig::default());
+        assert!((0.16..0.25).contains(&held), "held, log-space search: {held}");
+        // ...where the paper's per-step search in linear units drifts up (the clamped
+        // draws and the six unlabelled steps pull the elites' mean).
+        let plain = damping_drift(&CemConfig::default().plain());
+        assert!(plain > 0.3, "plain search: {plain}");
+    }
+
+    #[test]
+    fn a_held_input_is_one_value_per_sequence() {
+        let cfg = CemConfig::default();
+        let mut rng = Rng::new(2);
+        let mut cost = |seqs: &[[f64; 2]], out: &mut [f64]| {
+            for (c, seq) in out.iter_mut().zip(seqs.chunks(cfg.horizon)) {
+                assert!(seq.iter().all(|u| u[1] == seq[0][1]), "the damping ratio changed inside a sequence");
+                *c = (seq[0][1] - 1.3).powi(2);
+            }
+        };
+        let sol = Cem::default().solve(&cfg, &[problem([0.5, 0.5])], &mut rng, &mut cost);
+        assert!((sol[0].best[0][1] - 1.3).abs() < 0.3, "{:?}", sol[0].best[0]);
     }
 
     #[test]

@@ -1,6 +1,7 @@
 //! Every parameter of the controller in one place, with the paper's defaults.
 
 use crate::cem::CemConfig;
+use crate::supervisor::SupervisorConfig;
 
 /// Closed interval [lo, hi].
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -71,6 +72,9 @@ pub struct QlmpcConfig {
     pub damping_bounds: Interval,
     /// Largest setpoint change per control step [m].
     pub setpoint_rate_limit: f64,
+    /// Gain G of the setpoint law x_d = x + G f_h / K of reference [20] (fixed impedance,
+    /// MBRLC, Q-LMPVIC's warm-up); 0.1 in [20].
+    pub lead_gain: f64,
     /// How far the actor may put the setpoint from the measured position [m].
     pub setpoint_reach: f64,
     /// Std of the Gaussian exploration noise added to the actor's [setpoint, damping
@@ -127,6 +131,8 @@ pub struct QlmpcConfig {
     /// and a tolerance of the dead-band's deflection, deadband / K = 4 mm, either side
     /// (4 / 0 / 1 reversals: the robot creeps off at rest faster than 5 mm/s).
     pub force_sign_bound: bool,
+    /// The damping floor raised by observed oscillation (`crate::supervisor`; ours).
+    pub supervisor: SupervisorConfig,
     /// Sensed force below which the human is taken to hold still [N] (for
     /// `force_sign_bound`; the sensor's dead-band already maps small forces to 0).
     pub rest_force: f64,
@@ -187,6 +193,7 @@ impl Default for QlmpcConfig {
             setpoint_bounds: Interval::new(0.3, 0.7),
             damping_bounds: Interval::new(0.1, 5.0),
             setpoint_rate_limit: 0.04,
+            lead_gain: 0.1,
             setpoint_reach: 0.15,
             exploration_std: [0.005, 0.2],
             warmup_transitions: 360,
@@ -197,6 +204,7 @@ impl Default for QlmpcConfig {
             lyapunov_region_force: 15.0,
             bound_actor: false,
             force_sign_bound: true,
+            supervisor: SupervisorConfig::default(),
             rest_force: 0.5,
             diagnostics: true,
             p1: 1e-5,
@@ -226,5 +234,68 @@ impl Default for QlmpcConfig {
             seed: 0,
             limits: MeasurementLimits::default(),
         }
+    }
+}
+
+impl QlmpcConfig {
+    /// Sets one parameter by name from text (`qlmpvic ... --set NAME=VALUE`); the names
+    /// are the fields' (`cem.samples`, `impedance.stiffness`, `cem.plain` = true for the
+    /// paper's plain search). An unknown name or a bad value is an error naming both.
+    pub fn set(&mut self, name: &str, value: &str) -> Result<(), String> {
+        let num = || value.trim().parse::<f64>().ok().filter(|v| v.is_finite()).ok_or_else(|| format!("{name}={value}: not a finite number"));
+        let count = || value.trim().parse::<usize>().map_err(|_| format!("{name}={value}: not a count"));
+        let flag = || value.trim().parse::<bool>().map_err(|_| format!("{name}={value}: not true or false"));
+        match name {
+            "control_period" => self.control_period = num()?,
+            "train_every" => self.train_every = count()?.max(1),
+            "setpoint_rate_limit" => self.setpoint_rate_limit = num()?,
+            "lead_gain" => self.lead_gain = num()?,
+            "setpoint_reach" => self.setpoint_reach = num()?,
+            "exploration_std.setpoint" => self.exploration_std[0] = num()?,
+            "exploration_std.damping_ratio" => self.exploration_std[1] = num()?,
+            "warmup_transitions" => self.warmup_transitions = count()?,
+            "warmup_setpoint_std" => self.warmup_setpoint_std = num()?,
+            "impedance.stiffness" => self.impedance.stiffness = num()?,
+            "impedance.damping_ratio" => self.impedance.damping_ratio = num()?,
+            "impedance.mass" => self.impedance.mass = num()?,
+            "lie_periods" => self.lie_periods = count()?.max(1),
+            "lyapunov_region_force" => self.lyapunov_region_force = num()?,
+            "bound_actor" => self.bound_actor = flag()?,
+            "force_sign_bound" => self.force_sign_bound = flag()?,
+            "diagnostics" => self.diagnostics = flag()?,
+            "supervisor.enabled" => self.supervisor.enabled = flag()?,
+            "supervisor.start" => self.supervisor.start = num()?,
+            "supervisor.raise" => self.supervisor.raise = num()?,
+            "supervisor.decay" => self.supervisor.decay = num()?,
+            "p1" => self.p1 = num()?,
+            "p2" => self.p2 = num()?,
+            "discount" => self.discount = num()?,
+            "force_ref" => self.force_ref = num()?,
+            "ensemble_steps" => self.ensemble_steps = count()?,
+            "actor_steps" => self.actor_steps = count()?,
+            "critic_steps" => self.critic_steps = count()?,
+            "train_threads" => self.train_threads = count()?,
+            "cem.samples" => self.cem.samples = count()?.max(1),
+            "cem.horizon" => self.cem.horizon = count()?.max(1),
+            "cem.iterations" => self.cem.iterations = count()?.max(1),
+            "cem.elites" => self.cem.elites = count()?.max(1),
+            "cem.init_std_fraction" => self.cem.init_std_fraction = num()?,
+            "cem.plain" => {
+                if flag()? {
+                    self.cem = self.cem.plain();
+                }
+            }
+            _ => return Err(format!("{name}: no such controller parameter")),
+        }
+        Ok(())
+    }
+
+    /// Applies `NAME=VALUE` settings in order.
+    pub fn apply(&mut self, settings: &[String]) -> Result<(), String> {
+        for s in settings {
+            let (k, v) = s.split_once('=').ok_or_else(|| format!("{s}: expected NAME=VALUE"))?;
+            self.set(k.trim(), v)?;
+        }
+        Ok(())
     }
 }

@@ -52,6 +52,8 @@ pub struct ControllerStats {
     pub unsafe_input_events: u64,
     /// Steps where the networks were unusable and the Lyapunov law h acted instead.
     pub fallback_events: u64,
+    /// Oscillations the supervisor saw (each raised the damping floor; `crate::supervisor`).
+    pub oscillation_events: u64,
     /// Sontag law h = [h1, h2] at the last state, as absolute inputs (eq. 31).
     pub sontag_h: [f64; 2],
     /// Lyapunov value V_L of the last state (eq. 32).

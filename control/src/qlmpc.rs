@@ -32,6 +32,7 @@ use crate::lyapunov::{input_bounds, sontag, structural_setpoint_bound, LieDeriva
 use crate::replay::{Ring, Transition};
 use crate::rng::Rng;
 use crate::safety::{sanitize, OutputGuard};
+use crate::supervisor::Supervisor;
 
 mod learner;
 mod monitor;
@@ -94,6 +95,8 @@ pub struct Qlmpc {
     guard: OutputGuard,
     /// The last action's diagnosis, in progress.
     monitor: Monitor,
+    /// The damping floor raised by oscillation.
+    supervisor: Supervisor,
     stats: ControllerStats,
     /// Weights were loaded: the model already knows the inputs' effect, so the
     /// warm-up data collection (QlmpcConfig::warmup_transitions) is skipped.
@@ -117,6 +120,7 @@ impl Qlmpc {
             observed: 0,
             last: None,
             monitor: Monitor::default(),
+            supervisor: Supervisor::new(),
             stats: ControllerStats { sontag_h: [f64::NAN; 2], lyapunov_value: f64::NAN, predicted_f_h: f64::NAN, ensemble_disagreement: f64::NAN, ..ControllerStats::default() },
             pretrained: false,
             rng,
@@ -177,7 +181,7 @@ impl Qlmpc {
         let warmup = self.in_warmup();
         let u_actor = if warmup {
             let sp = self.cfg.setpoint_bounds;
-            let law = crate::baselines::setpoint_law(z[1], z[2], self.cfg.impedance.stiffness, sp);
+            let law = crate::baselines::setpoint_law(z[1], z[2], self.cfg.impedance.stiffness, sp, self.cfg.lead_gain);
             [law + self.cfg.warmup_setpoint_std * self.rng.normal(), self.warmup_damping()]
         } else if self.policy.actor.is_finite() {
             self.actor_action(z)
@@ -346,7 +350,10 @@ impl Qlmpc {
             self.observed += 1;
         }
         let prev = self.guard.last();
-        let u = self.propose(z);
+        let floor = self.supervisor.observe(&self.cfg.supervisor, z[0], self.cfg.damping_bounds);
+        self.stats.oscillation_events = self.supervisor.oscillations;
+        let mut u = self.propose(z);
+        u[1] = u[1].max(floor);
         let out = self.guard.apply(Action { setpoint: u[0], damping_ratio: u[1], stiffness: self.cfg.impedance.stiffness });
         self.last = Some((z, [out.setpoint, out.damping_ratio]));
         if self.cfg.diagnostics {

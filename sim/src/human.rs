@@ -80,6 +80,37 @@ impl Subject {
     /// fatigue and tempo ranges are our choice, not measured. A task may stiffen the arm
     /// (the scenes' `human.stiffness`, `human.intrinsic_share`); the share is the base's.
     pub fn sample(base: &Subject, seed: u64) -> Subject {
+        Self::sample_with(base, seed)
+    }
+
+    /// A subject of the evaluation's wide population, drawn from `seed` (what `compare`
+    /// judges controllers on): K_h 200-1000 N/m (log-uniform), D_h 10-50 N s/m, M_h
+    /// 1.2-1.8 kg, reaction delay 0.08-0.2 s, intrinsic share 0-0.6, fatigue 0-2 %/min,
+    /// tempo 0.85-1.2, dwell 0.7-1.4.
+    ///
+    /// Where the ranges come from: endpoint stiffness of the arm holding a posture is a
+    /// few hundred N/m relaxed and rises past 1000 N/m with co-contraction (Mussa-Ivaldi,
+    /// Hogan and Bizzi 1985; Perreault, Kirsch and Crago 2004, who also report endpoint
+    /// damping of tens of N s/m); co-contraction acts as intrinsic, undelayed impedance
+    /// (Burdet et al. 2001), up to the 0.6 share the use-case scenes take; 80-200 ms
+    /// spans the long-latency reflexes to voluntary corrections; the tempo, dwell and
+    /// fatigue spreads are our choice. Stiffness and damping are drawn independently, so
+    /// the arm's own damping ratio D_h / (2 sqrt(K_h M_h)) spans about 0.1 to 1.5.
+    pub fn population(seed: u64) -> Subject {
+        let mut r = Rng::new(seed ^ 0x504F_5055);
+        Subject {
+            stiffness: r.range(200f64.ln(), 1000f64.ln()).exp(),
+            damping: r.range(10.0, 50.0),
+            mass: r.range(1.2, 1.8),
+            reaction_delay: r.range(0.08, 0.2),
+            intrinsic_share: r.range(0.0, 0.6),
+            fatigue_per_min: r.range(0.0, 0.02),
+            tempo: r.range(0.85, 1.2),
+            dwell_scale: r.range(0.7, 1.4),
+        }
+    }
+
+    fn sample_with(base: &Subject, seed: u64) -> Subject {
         let mut r = Rng::new(seed ^ 0x5355_424A);
         let j = |r: &mut Rng, v: f64, f: f64| v * r.range(1.0 - f, 1.0 + f);
         Subject {

@@ -67,6 +67,10 @@ pub struct LabOptions {
     pub seed: u64,
     /// The subject before per-seed variation.
     pub subject: Subject,
+    /// Draw the run's subject around `subject` from the seed (`Subject::sample`); when
+    /// false, `subject` is the run's subject as it is (the seed then only varies the
+    /// sensor noise).
+    pub vary_subject: bool,
     pub sensor: SensorSpec,
     /// Physics step [s].
     pub dt: f64,
@@ -83,6 +87,7 @@ impl Default for LabOptions {
             seconds: 60.0,
             seed: 0,
             subject: Subject::default(),
+            vary_subject: true,
             sensor: SensorSpec::default(),
             dt: 1e-3,
             trace_every: 10,
@@ -107,7 +112,7 @@ pub struct RunOutput {
 pub fn simulate(scene: &LabScene, opts: &LabOptions, controller: &mut dyn HighLevelController, progress: &mut dyn FnMut(f64)) -> RunOutput {
     let wall0 = Instant::now();
     controller.begin_episode();
-    let subject = Subject::sample(&opts.subject, opts.seed);
+    let subject = if opts.vary_subject { Subject::sample(&opts.subject, opts.seed) } else { opts.subject };
     let path = IntentPath::new([0.0, 0.0, scene.start], &scene.waypoints, &subject, true);
     let mut human = ScriptedHuman::new(subject, path, opts.dt);
     let mut sensor = ForceSensor::new(opts.sensor, opts.seed);

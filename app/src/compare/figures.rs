@@ -12,7 +12,7 @@ use crate::render_cmd::write_png;
 use crate::CliError;
 
 /// Controller colours, in the order of `super::CONTROLLERS`.
-pub const COLOURS: [RGBColor; 3] = [RGBColor(220, 90, 30), RGBColor(60, 120, 200), RGBColor(120, 120, 120)];
+pub const COLOURS: [RGBColor; 4] = [RGBColor(220, 90, 30), RGBColor(60, 120, 200), RGBColor(120, 120, 120), RGBColor(60, 160, 90)];
 
 fn register_font() {
     static ONCE: std::sync::Once = std::sync::Once::new();
@@ -102,7 +102,7 @@ impl Figure for CriteriaBars<'_> {
                     continue;
                 }
                 let x = c as f64;
-                chart.draw_series(std::iter::once(Rectangle::new([(x - 0.3, 0.0), (x + 0.3, *m)], COLOURS[c % 3].filled()))).map_err(|e| e.to_string())?;
+                chart.draw_series(std::iter::once(Rectangle::new([(x - 0.3, 0.0), (x + 0.3, *m)], COLOURS[c % COLOURS.len()].filled()))).map_err(|e| e.to_string())?;
                 chart.draw_series(std::iter::once(ErrorBar::new_vertical(x, m - s, *m, m + s, BLACK.stroke_width(1), 8))).map_err(|e| e.to_string())?;
             }
         }
@@ -132,10 +132,10 @@ impl Figure for ForceAndSetpoint<'_> {
             .map_err(|e| e.to_string())?;
         f.configure_mesh().label_style(("sans-serif", 12)).draw().map_err(|e| e.to_string())?;
         for (c, tr) in traces.iter().enumerate() {
-            f.draw_series(LineSeries::new(tr.iter().map(|r| (r.0, r.1)), COLOURS[c % 3].stroke_width(2)))
+            f.draw_series(LineSeries::new(tr.iter().map(|r| (r.0, r.1)), COLOURS[c % COLOURS.len()].stroke_width(2)))
                 .map_err(|e| e.to_string())?
                 .label(controllers[c])
-                .legend(legend_line(COLOURS[c % 3]));
+                .legend(legend_line(COLOURS[c % COLOURS.len()]));
         }
         draw_legend(&mut f, SeriesLabelPosition::MiddleRight)?;
         let (lo, hi) = traces.iter().flatten().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), r| (a.min(r.2.min(r.3)), b.max(r.2.max(r.3))));
@@ -152,7 +152,7 @@ impl Figure for ForceAndSetpoint<'_> {
             s.draw_series(tr.iter().step_by(4).map(|r| Circle::new((r.0, r.3), 1, BLACK.filled()))).map_err(|e| e.to_string())?;
         }
         for (c, tr) in traces.iter().enumerate() {
-            s.draw_series(LineSeries::new(tr.iter().map(|r| (r.0, r.2)), COLOURS[c % 3].stroke_width(2))).map_err(|e| e.to_string())?;
+            s.draw_series(LineSeries::new(tr.iter().map(|r| (r.0, r.2)), COLOURS[c % COLOURS.len()].stroke_width(2))).map_err(|e| e.to_string())?;
         }
         Ok(())
     }

@@ -8,11 +8,13 @@
 //! number of threads. Writes DIR/results.json, DIR/report.md, DIR/report.html and the
 //! figures DIR/criteria.{png,svg} and DIR/force_setpoint.{png,svg}.
 
+mod ablation;
 mod figures;
 mod model_study;
 mod report;
 mod stats;
 mod training;
+mod tuned;
 
 use std::path::PathBuf;
 use std::sync::atomic::{AtomicUsize, Ordering};
@@ -33,7 +35,18 @@ use crate::run::progress_bar;
 use crate::run_panda::assets_dir;
 use crate::{bounded_f64, CliError};
 
-pub const CONTROLLERS: [&str; 3] = ["qlmpvic", "mbrlc", "fixed"];
+/// The contenders, in the order of the reports: the three controllers and the tuned
+/// constant oracle (`tuned`).
+pub const CONTROLLERS: [&str; 4] = ["qlmpvic", "mbrlc", "fixed", "tuned-fixed"];
+/// Index of `tuned-fixed` in [`CONTROLLERS`].
+pub const TUNED: usize = 3;
+/// Index of `fixed` in [`CONTROLLERS`].
+pub const FIXED: usize = 2;
+
+/// The pre-training subject's seed for the subject of `seed` (another person).
+pub fn pretrain_seed(seed: u64) -> u64 {
+    seed.wrapping_add(7919)
+}
 
 #[derive(Args, Clone, Debug)]
 pub struct CompareArgs {
@@ -61,6 +74,18 @@ pub struct CompareArgs {
     /// from scratch for `--seconds`, measured minute by minute against a pre-trained one.
     #[arg(long)]
     pub training: bool,
+    /// Ablation instead: Q-LMPVIC with each of its mechanisms switched off or changed,
+    /// beside the fixed impedance, on the same subjects (DIR/ablation.md).
+    #[arg(long, conflicts_with = "training")]
+    pub ablation: bool,
+    /// The contenders to run, comma-separated (default: all of qlmpvic, mbrlc, fixed,
+    /// tuned-fixed).
+    #[arg(long, value_delimiter = ',', value_parser = clap::builder::PossibleValuesParser::new(CONTROLLERS))]
+    pub controllers: Vec<String>,
+    /// Controller parameters for every contender, NAME=VALUE (QlmpcConfig's field names,
+    /// e.g. setpoint_rate_limit=0.04, cem.plain=true); repeatable.
+    #[arg(long = "set", value_name = "NAME=VALUE")]
+    pub set: Vec<String>,
     /// Minutes of learning on the lab for the model figures (Figs. 2-4, 6, 7).
     #[arg(long, default_value_t = 5.0, value_parser = bounded_f64(0.5, 600.0))]
     pub model_minutes: f64,
@@ -102,54 +127,79 @@ impl Plant {
         }
     }
 
-    /// The subject population's base: the scene's task arm (stiffness, damping,
-    /// intrinsic share) on the Panda, the default on the lab.
-    fn subject(&self) -> Subject {
+    /// The subject of seed `seed`: the wide population (`Subject::population`) on the
+    /// lift scenes; on a use-case scene that sets the task's arm, drawn around it.
+    pub fn draw(&self, seed: u64) -> Subject {
         match self {
-            Plant::Lab(_) => Subject::default(),
-            Plant::Panda(_, s) => s.task_subject(Subject::default()),
+            Plant::Panda(_, s) if s.human.stiffness.is_some() || s.human.intrinsic_share.is_some() => Subject::sample(&s.task_subject(Subject::default()), seed),
+            _ => Subject::population(seed),
         }
     }
 
-    fn controllers(&self, kind: ControllerKind, seed: u64) -> Vec<Box<dyn HighLevelController>> {
+    fn controllers(&self, kind: ControllerKind, tweak: &dyn Fn(&mut QlmpcConfig), seed: u64) -> Vec<Box<dyn HighLevelController>> {
+        let build = |mut cfg: QlmpcConfig| {
+            tweak(&mut cfg);
+            kind.build(cfg)
+        };
         match self {
-            Plant::Lab(s) => vec![kind.build(s.controller_config(seed))],
+            Plant::Lab(s) => vec![build(s.controller_config(seed))],
             Plant::Panda(_, s) => {
                 let base = QlmpcConfig { diagnostics: false, ..QlmpcConfig::default() };
-                s.axis_configs(&base, seed).unwrap_or_default().into_iter().map(|cfg| kind.build(cfg)).collect()
+                s.axis_configs(&base, seed).unwrap_or_default().into_iter().map(build).collect()
             }
         }
     }
 
-    /// Pre-training then the measured run of one subject; the trace of the measured run.
-    fn run(&self, kind: ControllerKind, subject_seed: u64, pretrain: f64, seconds: f64) -> Result<(Vec<TraceRow>, Subject, f64), String> {
-        let mut c = self.controllers(kind, subject_seed);
+    /// A run of `seconds` with `subject` (sensor noise from `noise_seed`), after
+    /// pre-training with `pretrain` = (subject, noise seed, seconds) when given; the
+    /// trace and its sample period.
+    #[allow(clippy::too_many_arguments)]
+    pub fn run(
+        &self,
+        kind: ControllerKind,
+        tweak: &dyn Fn(&mut QlmpcConfig),
+        subject: Subject,
+        noise_seed: u64,
+        controller_seed: u64,
+        pretrain: Option<(Subject, u64, f64)>,
+        seconds: f64,
+    ) -> Result<(Vec<TraceRow>, f64), String> {
+        let mut c = self.controllers(kind, tweak, controller_seed);
         match self {
             Plant::Lab(scene) => {
-                if pretrain > 0.0 {
-                    let o = LabOptions { seconds: pretrain, seed: subject_seed.wrapping_add(7919), ..LabOptions::default() };
+                if let Some((who, seed, secs)) = pretrain {
+                    let o = LabOptions { seconds: secs, seed, subject: who, vary_subject: false, ..LabOptions::default() };
                     lab::simulate(scene, &o, c[0].as_mut(), &mut |_| {});
                 }
-                let o = LabOptions { seconds, seed: subject_seed, ..LabOptions::default() };
+                let o = LabOptions { seconds, seed: noise_seed, subject, vary_subject: false, ..LabOptions::default() };
                 let out = lab::simulate(scene, &o, c[0].as_mut(), &mut |_| {});
-                Ok((out.trace, out.subject, o.dt * o.trace_every as f64))
+                Ok((out.trace, o.dt * o.trace_every as f64))
             }
             Plant::Panda(assets, scene) => {
-                if pretrain > 0.0 {
-                    let o = PandaOptions {
-                        seconds: pretrain,
-                        seed: subject_seed.wrapping_add(7919),
-                        subject: self.subject(),
-                        repeat_task: true,
-                        ..PandaOptions::default()
-                    };
+                if let Some((who, seed, secs)) = pretrain {
+                    let o = PandaOptions { seconds: secs, seed, subject: who, vary_subject: false, repeat_task: true, ..PandaOptions::default() };
                     simulate(assets, scene, &o, &mut c, &mut |_| {}).map_err(|e| format!("pre-training: {e}"))?;
                 }
-                let o = PandaOptions { seconds, seed: subject_seed, subject: self.subject(), ..PandaOptions::default() };
+                let o = PandaOptions { seconds, seed: noise_seed, subject, vary_subject: false, ..PandaOptions::default() };
                 let out = simulate(assets, scene, &o, &mut c, &mut |_| {})?;
-                Ok((out.trace, out.subject, o.dt * o.trace_every as f64))
+                Ok((out.trace, o.dt * o.trace_every as f64))
             }
         }
+    }
+
+    /// Contender `c` with subject `s` of seed `seed`: pre-training (learners only) and
+    /// the measured run; the tuned constant first picks its (Z, G) on another seed.
+    fn contend(&self, c: usize, seed: u64, a: &CompareArgs) -> Result<(Vec<TraceRow>, f64), String> {
+        let subject = self.draw(seed);
+        let set = |cfg: &mut QlmpcConfig| cfg.apply(&a.set).expect("checked settings");
+        if c == TUNED {
+            let (z, g, _) = tuned::choose(self, &set, subject, seed, a.seconds)?;
+            return self.run(ControllerKind::Fixed, &|cfg| tuned::with(set, cfg, z, g), subject, seed, seed, None, a.seconds);
+        }
+        let kind = ControllerKind::parse(CONTROLLERS[c]).expect("a controller's name");
+        let learns = kind != ControllerKind::Fixed && a.pretrain_seconds > 0.0;
+        let pre = learns.then(|| (self.draw(pretrain_seed(seed)), pretrain_seed(seed), a.pretrain_seconds));
+        self.run(kind, &set, subject, seed, seed, pre, a.seconds)
     }
 }
 
@@ -199,10 +249,15 @@ pub fn compare(a: CompareArgs) -> Result<(), CliError> {
         }
         other => return Err(CliError::usage(format!("--plant: unknown plant '{other}' (lab, panda)"))),
     };
+    QlmpcConfig::default().apply(&a.set).map_err(|e| CliError::usage(format!("--set {e}")))?;
     ensure_dir(&a.out)?;
+    if a.ablation {
+        return ablation::ablation(&a, &plant);
+    }
     let n = a.subjects as usize;
-    // Every (subject, controller) pair, in a seeded random order.
-    let mut jobs: Vec<(usize, usize)> = (0..n).flat_map(|s| (0..CONTROLLERS.len()).map(move |c| (s, c))).collect();
+    let chosen: Vec<usize> = (0..CONTROLLERS.len()).filter(|&c| a.controllers.is_empty() || a.controllers.iter().any(|k| k == CONTROLLERS[c])).collect();
+    // Every (subject, contender) pair, in a seeded random order.
+    let mut jobs: Vec<(usize, usize)> = (0..n).flat_map(|s| chosen.iter().map(move |&c| (s, c))).collect();
     let mut rng = Rng::new(a.seed ^ 0x5eed);
     for i in (1..jobs.len()).rev() {
         let j = (rng.uniform() * (i + 1) as f64) as usize;
@@ -211,18 +266,11 @@ pub fn compare(a: CompareArgs) -> Result<(), CliError> {
     let walls = plant.walls();
     let mut runs = parallel_map(jobs.len(), a.jobs, "compare", |k| {
         let (s, c) = jobs[k];
-        let kind = ControllerKind::parse(CONTROLLERS[c]).expect("known controller");
         let seed = subject_seed(a.seed, s);
-        match plant.run(kind, seed, a.pretrain_seconds, a.seconds) {
-            Ok((trace, params, dt)) => RunResult { subject: s, controller: c, criteria: criteria(&trace, dt, walls), params, trace, stopped: None },
-            Err(e) => RunResult {
-                subject: s,
-                controller: c,
-                criteria: Criteria::undefined(),
-                params: Subject::sample(&plant.subject(), seed),
-                trace: Vec::new(),
-                stopped: Some(e),
-            },
+        let params = plant.draw(seed);
+        match plant.contend(c, seed, &a) {
+            Ok((trace, dt)) => RunResult { subject: s, controller: c, criteria: criteria(&trace, dt, walls), params, trace, stopped: None },
+            Err(e) => RunResult { subject: s, controller: c, criteria: Criteria::undefined(), params, trace: Vec::new(), stopped: Some(e) },
         }
     });
     runs.sort_by_key(|r| (r.subject, r.controller));
@@ -243,6 +291,6 @@ pub fn compare(a: CompareArgs) -> Result<(), CliError> {
     report::write_figures(&a.out, &runs)?;
     report::write_model_figures(&a.out, &model)?;
     report::write_reports(&a, &results)?;
-    eprintln!("{} runs ({} subjects x {} controllers) -> {}", runs.len(), n, CONTROLLERS.len(), a.out.display());
+    eprintln!("{} runs ({} subjects x {} contenders) -> {}", runs.len(), n, chosen.len(), a.out.display());
     Ok(())
 }

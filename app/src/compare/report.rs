@@ -8,15 +8,17 @@ use serde_json::{json, Value};
 use super::figures::{both, ClosedLoopField, CriteriaBars, ForceAndSetpoint, ModelFit, SontagMaps};
 use super::model_study::ModelStudy;
 use super::stats::{mean_std, paired_sign_flip};
-use super::{CompareArgs, RunResult, CONTROLLERS};
+use super::{CompareArgs, RunResult, CONTROLLERS, FIXED};
 use crate::output::write_atomic;
 use crate::CliError;
 
 /// Where the simulation departs from the paper's experiments (written into the reports).
 pub const DEPARTURES: &str = "The paper asked 10 people per scenario to rate each controller from 0 to 4 on seven \
 items; here scripted humans (a delayed spring-damper pulling toward a minimum-jerk intent, subjects drawn from the \
-seed: K_h, D_h and M_h within 15 % of 400 N/m, 25 N s/m and 1.5 kg, reaction delay 0.08-0.18 s, fatigue 0-2 %/min, \
-tempo and dwells within 10 %) meet the controllers, and each item is a measured criterion. A scripted human does \
+seed: K_h 200-1000 N/m, D_h 10-50 N s/m, M_h 1.2-1.8 kg, reaction delay 0.08-0.2 s, intrinsic share 0-0.6, \
+fatigue 0-2 %/min, tempo 0.85-1.2, dwells 0.7-1.4; see Subject::population) meet the controllers, and each item \
+is a measured criterion. tuned-fixed is not a controller of the paper: the best constant impedance for each subject, \
+picked from a grid on another noise seed of the same subject (an oracle). A scripted human does \
 not adapt to the robot, does not learn the task, and feels nothing: naturalness, in particular, is our composite of \
 effort, reversals and overshoot, not a perception.";
 
@@ -46,6 +48,16 @@ pub fn results_json(a: &CompareArgs, runs: &[RunResult], order: &[String]) -> Va
             m.insert(n.to_string(), json!({ "mean": num(mean), "std": num(std) }));
         }
         m.insert("stopped_runs".into(), json!(runs.iter().filter(|r| r.controller == c && r.stopped.is_some()).count()));
+        let (mine, fixed) = (values(runs, c, 0), values(runs, FIXED, 0));
+        let pairs: Vec<(f64, f64)> = runs
+            .iter()
+            .filter(|r| r.controller == c)
+            .filter_map(|r| runs.iter().find(|f| f.controller == FIXED && f.subject == r.subject).map(|f| (r.criteria.effort_rms_n, f.criteria.effort_rms_n)))
+            .filter(|(a, b)| a.is_finite() && b.is_finite())
+            .collect();
+        m.insert("subjects_below_fixed".into(), json!(pairs.iter().filter(|(a, b)| a < b).count()));
+        m.insert("subjects_compared_with_fixed".into(), json!(pairs.len()));
+        m.insert("effort_vs_fixed".into(), num(mean_std(&mine).0 / mean_std(&fixed).0));
         summary.insert(cname.to_string(), Value::Object(m));
     }
     let mut paired = serde_json::Map::new();
@@ -146,19 +158,27 @@ fn table(results: &Value) -> Vec<(String, Vec<String>, String, String)> {
     let subjects = results["subjects"].as_u64().unwrap_or(0);
     let stopped = CONTROLLERS.iter().map(|k| format!("{} of {subjects}", results["summary"][k]["stopped_runs"].as_u64().unwrap_or(0))).collect();
     rows.push(("stability_stopped_runs (reflex)".into(), stopped, String::new(), String::new()));
+    let below = CONTROLLERS
+        .iter()
+        .map(|k| {
+            let s = &results["summary"][k];
+            format!("{} of {} ({} x fixed)", s["subjects_below_fixed"].as_u64().unwrap_or(0), s["subjects_compared_with_fixed"].as_u64().unwrap_or(0), fmt(&s["effort_vs_fixed"]))
+        })
+        .collect();
+    rows.push(("effort below fixed (subjects; mean ratio)".into(), below, String::new(), String::new()));
     rows
 }
 
 pub fn write_reports(a: &CompareArgs, results: &Value) -> Result<(), CliError> {
     let rows = table(results);
     let head = format!(
-        "Q-LMPVIC against MBRLC and fixed impedance: {} simulated subjects on {}/{}, seed {}, {} s of pre-training with another subject, then {} s measured with learning on.",
+        "Q-LMPVIC against MBRLC, fixed impedance and the best constant impedance per subject (tuned-fixed, an oracle): {} simulated subjects on {}/{}, seed {}, {} s of pre-training with another subject, then {} s measured with learning on.",
         a.subjects, a.plant, a.scene, a.seed, a.pretrain_seconds, a.seconds
     );
     let mut md =
-        format!("# Controller comparison\n\n{head}\n\n| criterion | qlmpvic | mbrlc | fixed | p (qlmpvic vs mbrlc) | better |\n|---|---|---|---|---|---|\n");
+        format!("# Controller comparison\n\n{head}\n\n| criterion | qlmpvic | mbrlc | fixed | tuned-fixed | p (qlmpvic vs mbrlc) | better |\n|---|---|---|---|---|---|---|\n");
     for (n, cells, p, b) in &rows {
-        md.push_str(&format!("| {n} | {} | {} | {} | {p} | {b} |\n", cells[0], cells[1], cells[2]));
+        md.push_str(&format!("| {n} | {} | {} | {} | {} | {p} | {b} |\n", cells[0], cells[1], cells[2], cells[3]));
     }
     md.push_str("\nMean ± standard deviation over subjects; p from an exact paired sign-flip test. The criteria are defined in `sim/src/criteria.rs`. A run stopped by the Panda's reflex (a joint torque limit exceeded) counts in the last row and is left out of every mean and of the test.\n\n");
     md.push_str("![criteria](criteria.png)\n\n![force and setpoint of subject 0](force_setpoint.png)\n\n");
@@ -167,10 +187,10 @@ pub fn write_reports(a: &CompareArgs, results: &Value) -> Result<(), CliError> {
     md.push('\n');
     write_atomic(&a.out.join("report.md"), md.as_bytes())?;
     let mut html = format!(
-        "<!doctype html><html><head><meta charset=\"utf-8\"><title>qlmpvic compare</title><style>body{{font-family:sans-serif;max-width:1100px;margin:2em auto}}table{{border-collapse:collapse}}td,th{{border:1px solid #ccc;padding:4px 8px;text-align:right}}td:first-child{{text-align:left}}img{{max-width:100%}}</style></head><body><h1>Controller comparison</h1><p>{head}</p><table><tr><th>criterion</th><th>qlmpvic</th><th>mbrlc</th><th>fixed</th><th>p (qlmpvic vs mbrlc)</th><th>better</th></tr>"
+        "<!doctype html><html><head><meta charset=\"utf-8\"><title>qlmpvic compare</title><style>body{{font-family:sans-serif;max-width:1100px;margin:2em auto}}table{{border-collapse:collapse}}td,th{{border:1px solid #ccc;padding:4px 8px;text-align:right}}td:first-child{{text-align:left}}img{{max-width:100%}}</style></head><body><h1>Controller comparison</h1><p>{head}</p><table><tr><th>criterion</th><th>qlmpvic</th><th>mbrlc</th><th>fixed</th><th>tuned-fixed</th><th>p (qlmpvic vs mbrlc)</th><th>better</th></tr>"
     );
     for (n, cells, p, b) in &rows {
-        html.push_str(&format!("<tr><td>{n}</td><td>{}</td><td>{}</td><td>{}</td><td>{p}</td><td>{b}</td></tr>", cells[0], cells[1], cells[2]));
+        html.push_str(&format!("<tr><td>{n}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{p}</td><td>{b}</td></tr>", cells[0], cells[1], cells[2], cells[3]));
     }
     html.push_str("</table><p>Mean ± standard deviation over subjects; p from an exact paired sign-flip test.</p><img src=\"criteria.svg\" alt=\"criteria\"><img src=\"force_setpoint.svg\" alt=\"force and setpoint\"><h2>The model (Q-LMPVIC on the lab)</h2><img src=\"model_fit.svg\" alt=\"model fit\"><img src=\"sontag.svg\" alt=\"Sontag law\"><img src=\"closed_loop_field.svg\" alt=\"closed-loop field\"><h2>Where this departs from the paper</h2><p>");
     html.push_str(DEPARTURES);
@@ -194,6 +214,9 @@ mod tests {
             seconds: 1.0,
             jobs: None,
             training: false,
+            ablation: false,
+            controllers: vec![],
+            set: vec![],
             model_minutes: 1.0,
             assets: None,
             out: "out/compare".into(),

@@ -12,6 +12,7 @@
 //! the `act` timing histogram are not either.
 
 use super::monitor::Diagnosis;
+use crate::supervisor::Supervisor;
 use super::{Learner, Policy, Qlmpc};
 use crate::actor::Label;
 use crate::controller::{Action, ControllerStats};
@@ -21,7 +22,7 @@ use crate::replay::{Ring, Transition};
 const VERSION: u32 = 2;
 
 fn write_stats(w: &mut Writer, s: &ControllerStats) {
-    for v in [s.control_steps, s.train_events, s.unsafe_input_events, s.fallback_events, s.late_train_events] {
+    for v in [s.control_steps, s.train_events, s.unsafe_input_events, s.fallback_events, s.late_train_events, s.oscillation_events] {
         w.u64(v);
     }
     for v in [s.train_ms_total, s.sontag_h[0], s.sontag_h[1], s.lyapunov_value, s.predicted_f_h, s.ensemble_disagreement] {
@@ -30,13 +31,14 @@ fn write_stats(w: &mut Writer, s: &ControllerStats) {
 }
 
 fn read_stats(r: &mut Reader) -> Result<ControllerStats, String> {
-    let [control_steps, train_events, unsafe_input_events, fallback_events, late_train_events] = [r.u64()?, r.u64()?, r.u64()?, r.u64()?, r.u64()?];
+    let [control_steps, train_events, unsafe_input_events, fallback_events, late_train_events, oscillation_events] = [r.u64()?, r.u64()?, r.u64()?, r.u64()?, r.u64()?, r.u64()?];
     let [train_ms_total, h1, h2, lyapunov_value, predicted_f_h, ensemble_disagreement] = r.f64_array::<6>()?;
     Ok(ControllerStats {
         control_steps,
         train_events,
         train_ms_total,
         late_train_events,
+        oscillation_events,
         unsafe_input_events,
         fallback_events,
         sontag_h: [h1, h2],
@@ -143,6 +145,11 @@ impl Qlmpc {
         let (z, u) = self.last.unwrap_or_default();
         write_pair(&mut w, &z, &u);
         w.u64(self.observed);
+        let (sign, since, floor, oscillations) = self.supervisor.to_parts();
+        w.u8(sign as u8);
+        w.u64(since as u64);
+        w.f64(floor);
+        w.u64(oscillations);
         let diagnosis = self.monitor.peek();
         w.bool(diagnosis.is_some());
         diagnosis.unwrap_or(Diagnosis::NAN).to_array().into_iter().for_each(|v| w.f64(v));
@@ -193,6 +200,7 @@ impl Qlmpc {
         let has_last = r.bool()?;
         let last = read_pair(&mut r)?;
         let observed = r.u64()?;
+        let supervisor = Supervisor::from_parts(r.u8()? as i8, r.u64()?.min(u32::MAX as u64) as u32, r.f64()?, r.u64()?);
         let has_diagnosis = r.bool()?;
         let diagnosis = Diagnosis::from_array(r.f64_array::<5>()?);
         let stats = read_stats(&mut r)?;
@@ -210,6 +218,7 @@ impl Qlmpc {
         self.last = has_last.then_some(last);
         self.observed = observed;
         self.monitor.set(has_diagnosis.then_some(diagnosis));
+        self.supervisor = supervisor;
         self.stats = stats;
         Ok(())
     }
@@ -249,7 +258,7 @@ mod tests {
         let untimed = |c: &Qlmpc| ControllerStats { train_ms_total: 0.0, act_times: Default::default(), ..c.stats() };
         assert_eq!(untimed(&a), untimed(&b));
         let (sa, sb) = (a.save_state(), b.save_state());
-        // The stats end the state: 5 counters, then train_ms_total (timing), then 5 reals.
+        // The stats end the state: 6 counters, then train_ms_total (timing), then 5 reals.
         let head = sa.len() - 6 * 8;
         assert!(sa.len() == sb.len() && sa[..head] == sb[..head], "states differ before the stats");
         assert!(sa[head + 8..] == sb[head + 8..], "non-timing stats differ");

@@ -121,7 +121,7 @@ impl<C: Controllers> ClosedLoop<C> {
         let hand = panda.world.body("panda_hand").ok_or("the URDF has no panda_hand link")?;
         let p0 = panda.start_pose.translation.vector;
         let adm = panda.admittance();
-        let subject = Subject::sample(&opts.subject, opts.seed);
+        let subject = if opts.vary_subject { Subject::sample(&opts.subject, opts.seed) } else { opts.subject };
         let repeat = opts.repeat_task || scene.human.repeat;
         let path = IntentPath::new(scene.start.position, &scene.waypoints_with(scene.tip_below_tcp()), &subject, repeat);
         let cycle_time = path.duration();

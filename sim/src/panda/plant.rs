@@ -45,6 +45,8 @@ pub struct PandaOptions {
     pub seconds: f64,
     pub seed: u64,
     pub subject: Subject,
+    /// Draw the run's subject around `subject` from the seed (see `LabOptions`).
+    pub vary_subject: bool,
     pub sensor: SensorSpec,
     pub dt: f64,
     pub trace_every: usize,
@@ -63,6 +65,7 @@ impl Default for PandaOptions {
             seconds: 60.0,
             seed: 0,
             subject: Subject::default(),
+            vary_subject: true,
             sensor: SensorSpec::default(),
             dt: 1e-3,
             trace_every: 10,

@@ -1,0 +1,99 @@
+//! `qlmpvic compare --ablation`: Q-LMPVIC with each of its mechanisms beyond (or
+//! against) the paper switched off or changed, on the same subjects and protocol as the
+//! comparison, beside the fixed impedance. Writes DIR/ablation.json and DIR/ablation.md.
+
+use qlmpvic_control::{ControllerKind, QlmpcConfig};
+use qlmpvic_sim::criteria::criteria;
+use qlmpvic_sim::metrics::compute;
+use serde_json::json;
+
+use super::stats::{mean_std, paired_sign_flip};
+use super::{parallel_map, pretrain_seed, subject_seed, CompareArgs, Plant};
+use crate::output::write_atomic;
+use crate::CliError;
+
+/// A variant: its name, what it changes, and the change.
+pub struct Variant {
+    pub name: &'static str,
+    pub what: &'static str,
+    pub tweak: fn(&mut QlmpcConfig),
+}
+
+/// The variants, the shipped controller first.
+pub const VARIANTS: [Variant; 8] = [
+    Variant { name: "as shipped", what: "every mechanism as in the defaults", tweak: |_| {} },
+    Variant { name: "no structural bound", what: "force_sign_bound off: the setpoint may be put against the sensed force", tweak: |c| c.force_sign_bound = false },
+    Variant { name: "U-bar on the command", what: "bound_actor on: the learned U-bar bounds the executed command too", tweak: |c| c.bound_actor = true },
+    Variant { name: "rate limit 0.04 m", what: "the setpoint moves at most 0.04 m per period (0.24 m/s)", tweak: |c| c.setpoint_rate_limit = 0.04 },
+    Variant { name: "no exploration", what: "exploration_std = 0", tweak: |c| c.exploration_std = [0.0; 2] },
+    Variant { name: "no warm-up", what: "warmup_transitions = 0: the untrained actor acts from the start", tweak: |c| c.warmup_transitions = 0 },
+    Variant { name: "paper's CEM search", what: "damping drawn per step in linear units with the shared initial std (CemConfig::plain)", tweak: |c| c.cem = c.cem.plain() },
+    Variant { name: "one-period Lie derivatives", what: "lie_periods = 1 (eq. 11-13 as written) instead of the horizon", tweak: |c| c.lie_periods = 1 },
+];
+
+/// Index of the fixed impedance among the ablation's contenders (after the variants).
+const FIXED: usize = VARIANTS.len();
+
+pub fn ablation(a: &CompareArgs, plant: &Plant) -> Result<(), CliError> {
+    let n = a.subjects as usize;
+    let contenders = VARIANTS.len() + 1;
+    let walls = plant.walls();
+    let jobs: Vec<(usize, usize)> = (0..n).flat_map(|s| (0..contenders).map(move |c| (s, c))).collect();
+    // (effort, reversals per minute, wall violation) per job; NaN for a stopped run.
+    let results = parallel_map(jobs.len(), a.jobs, "ablation", |k| {
+        let (s, c) = jobs[k];
+        let seed = subject_seed(a.seed, s);
+        let subject = plant.draw(seed);
+        let set = |cfg: &mut QlmpcConfig| cfg.apply(&a.set).expect("checked settings");
+        let out = if c == FIXED {
+            plant.run(ControllerKind::Fixed, &set, subject, seed, seed, None, a.seconds)
+        } else {
+            let pre = (a.pretrain_seconds > 0.0).then(|| (plant.draw(pretrain_seed(seed)), pretrain_seed(seed), a.pretrain_seconds));
+            let tweak = |cfg: &mut QlmpcConfig| {
+                set(cfg);
+                (VARIANTS[c].tweak)(cfg)
+            };
+            plant.run(ControllerKind::Qlmpvic, &tweak, subject, seed, seed, pre, a.seconds)
+        };
+        match out {
+            Ok((trace, dt)) => {
+                let cr = criteria(&trace, dt, walls);
+                [cr.effort_rms_n, cr.stability_reversals * 60.0 / a.seconds, compute(&trace, dt, walls).max_wall_violation_m]
+            }
+            Err(_) => [f64::NAN; 3],
+        }
+    });
+    let of = |c: usize, i: usize| -> Vec<f64> { jobs.iter().zip(&results).filter(|((_, cc), _)| *cc == c).map(|(_, r)| r[i]).collect() };
+    let fixed_effort = of(FIXED, 0);
+    let (fixed_mean, _) = mean_std(&fixed_effort);
+    let mut rows = Vec::new();
+    let mut md = format!(
+        "# Q-LMPVIC ablation\n\n{n} subjects on {}/{}, seed {}, {} s of pre-training with another subject, then {} s measured with learning on. \
+         Effort is the human's RMS force; p from the paired sign-flip test against the shipped controller.\n\n\
+         | variant | effort [N] | x fixed | subjects below fixed | reversals / min | worst wall violation [mm] | p vs shipped |\n|---|---|---|---|---|---|---|\n",
+        a.plant, a.scene, a.seed, a.pretrain_seconds, a.seconds
+    );
+    let shipped = of(0, 0);
+    for c in 0..contenders {
+        let (name, what) = if c == FIXED { ("fixed impedance", "the paper's constant baseline") } else { (VARIANTS[c].name, VARIANTS[c].what) };
+        let effort = of(c, 0);
+        let (m, sd) = mean_std(&effort);
+        let below = effort.iter().zip(&fixed_effort).filter(|(e, f)| e < f).count();
+        let (rev, _) = mean_std(&of(c, 1));
+        let wall = of(c, 2).into_iter().fold(0.0f64, f64::max);
+        let p = if c == 0 || c == FIXED { f64::NAN } else { paired_sign_flip(&effort, &shipped, a.seed).1 };
+        let p_text = if p.is_finite() { format!("{p:.3}") } else { "-".into() };
+        md.push_str(&format!("| {name} | {m:.2} ± {sd:.2} | {:.2} | {below} of {n} | {rev:.1} | {:.1} | {p_text} |\n", m / fixed_mean, wall * 1e3));
+        rows.push(json!({ "variant": name, "change": what, "effort_rms_n": m, "effort_std": sd, "effort_vs_fixed": m / fixed_mean, "subjects_below_fixed": below, "reversals_per_min": rev, "worst_wall_violation_m": wall, "p_vs_shipped": if p.is_finite() { json!(p) } else { json!(null) }, "efforts": effort }));
+    }
+    md.push_str("\nVariants:\n\n");
+    for v in &VARIANTS {
+        md.push_str(&format!("- **{}**: {}\n", v.name, v.what));
+    }
+    let json = json!({ "plant": a.plant, "scene": a.scene, "seed": a.seed, "subjects": n, "pretrain_seconds": a.pretrain_seconds, "seconds": a.seconds, "variants": rows, "version": env!("CARGO_PKG_VERSION") });
+    write_atomic(&a.out.join("ablation.json"), serde_json::to_string_pretty(&json).unwrap().as_bytes())?;
+    write_atomic(&a.out.join("ablation.md"), md.as_bytes())?;
+    eprint!("{md}");
+    eprintln!("-> {}", a.out.join("ablation.md").display());
+    Ok(())
+}

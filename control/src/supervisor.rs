@@ -1,0 +1,123 @@
+//! A damping floor raised by observed oscillation (ours, not in the paper).
+//!
+//! The learned model's state z = [xdot, x, f_h] (eq. 3-7) cannot represent the human's
+//! reflex delay, so the MPC does not foresee the oscillation a stiff, delayed arm and a
+//! low damping ratio make together; it only sees the force it saves. The supervisor
+//! watches the measured velocity: two sign reversals beyond `speed` within
+//! `window` periods are an oscillation, and each raises the floor of the executed
+//! damping ratio by `raise` (at least to `start`); the floor decays by `decay` per period
+//! otherwise, so it returns to the learner's choice once the oscillation is gone. A
+//! function of the measurements only: deterministic, and cheap on the control path.
+
+use crate::config::Interval;
+
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SupervisorConfig {
+    pub enabled: bool,
+    /// Velocity beyond which a sign counts [m/s].
+    pub speed: f64,
+    /// Periods within which two reversals are an oscillation.
+    pub window: u32,
+    /// The floor after the first oscillation.
+    pub start: f64,
+    /// Factor on the floor at each further oscillation.
+    pub raise: f64,
+    /// Factor on the floor per period without one.
+    pub decay: f64,
+}
+
+impl Default for SupervisorConfig {
+    fn default() -> Self {
+        SupervisorConfig { enabled: true, speed: 0.005, window: 6, start: 0.5, raise: 1.4, decay: 0.995 }
+    }
+}
+
+/// What the supervisor remembers between periods.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Supervisor {
+    /// The sign of the last velocity beyond `speed` (0 before one).
+    sign: i8,
+    /// Periods since the last reversal (`u32::MAX` before one).
+    since_reversal: u32,
+    /// The current floor of the damping ratio (0: none).
+    pub floor: f64,
+    /// Oscillations seen.
+    pub oscillations: u64,
+}
+
+impl Supervisor {
+    pub fn new() -> Self {
+        Supervisor { since_reversal: u32::MAX, ..Supervisor::default() }
+    }
+
+    /// One period's measured velocity; returns the damping floor to apply now.
+    pub fn observe(&mut self, cfg: &SupervisorConfig, xdot: f64, bounds: Interval) -> f64 {
+        if !cfg.enabled {
+            return bounds.lo;
+        }
+        self.since_reversal = self.since_reversal.saturating_add(1);
+        self.floor *= cfg.decay;
+        let s = if xdot > cfg.speed {
+            1
+        } else if xdot < -cfg.speed {
+            -1
+        } else {
+            0
+        };
+        if s != 0 {
+            if self.sign != 0 && s != self.sign {
+                if self.since_reversal <= cfg.window {
+                    self.oscillations += 1;
+                    self.floor = (self.floor * cfg.raise).max(cfg.start);
+                }
+                self.since_reversal = 0;
+            }
+            self.sign = s;
+        }
+        self.floor = bounds.clamp(self.floor);
+        self.floor
+    }
+
+    /// Serialised: sign, periods since the last reversal, floor, oscillations.
+    pub fn to_parts(&self) -> (i8, u32, f64, u64) {
+        (self.sign, self.since_reversal, self.floor, self.oscillations)
+    }
+
+    pub fn from_parts(sign: i8, since_reversal: u32, floor: f64, oscillations: u64) -> Self {
+        Supervisor { sign: sign.signum(), since_reversal, floor: if floor.is_finite() { floor } else { 0.0 }, oscillations }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const B: Interval = Interval::new(0.1, 5.0);
+
+    #[test]
+    fn an_oscillation_raises_the_floor_and_steady_motion_lets_it_decay() {
+        let cfg = SupervisorConfig::default();
+        let mut s = Supervisor::new();
+        // Steady motion up, one reversal (a turn at a wall), then down: no oscillation.
+        for k in 0..40 {
+            let v = if k < 20 { 0.2 } else { -0.2 };
+            assert_eq!(s.observe(&cfg, v, B), B.lo, "period {k}");
+        }
+        // A 1.5 Hz wobble sampled at 6 Hz: reversals every 2 periods.
+        let mut floor = 0.0;
+        for k in 0..12 {
+            let v = if (k / 2) % 2 == 0 { 0.03 } else { -0.03 };
+            floor = s.observe(&cfg, v, B);
+        }
+        assert!(floor >= 1.0, "floor after a wobble: {floor}");
+        assert!(s.oscillations >= 4);
+        // Holding still: the floor decays below half in 30 s.
+        let raised = floor;
+        for _ in 0..180 {
+            floor = s.observe(&cfg, 0.0, B);
+        }
+        assert!(floor < 0.5 * raised, "floor {floor} from {raised}");
+        let off = SupervisorConfig { enabled: false, ..cfg };
+        assert_eq!(Supervisor::new().observe(&off, 0.03, B), B.lo);
+    }
+}
