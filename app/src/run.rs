@@ -53,6 +53,15 @@ pub struct RunArgs {
     /// Human arm damping D_h before per-subject variation [N s/m].
     #[arg(long, value_parser = bounded_f64(0.0, 1e4))]
     pub human_damping: Option<f64>,
+    /// Draw the subject from the wide evaluation population of `--seed`
+    /// (`Subject::population`, what `compare` uses) instead of around the defaults;
+    /// --human-stiffness and --human-damping then do not apply.
+    #[arg(long, conflicts_with_all = ["human_stiffness", "human_damping"])]
+    pub population: bool,
+    /// Controller parameters NAME=VALUE (QlmpcConfig's field names, e.g.
+    /// setpoint_rate_limit=0.04); repeatable.
+    #[arg(long = "set", value_name = "NAME=VALUE")]
+    pub set: Vec<String>,
     /// Seconds of learning with another subject before the measured run.
     #[arg(long, default_value_t = 0.0, value_parser = bounded_f64(0.0, 1e6))]
     pub pretrain_seconds: f64,
@@ -92,6 +101,8 @@ pub fn build_controller(a: &RunArgs, scene: &LabScene) -> Result<Box<dyn HighLev
 
 /// Builds the controller named in `a` on `cfg`, loading weights when asked.
 pub fn build_controller_with(a: &RunArgs, cfg: qlmpvic_control::QlmpcConfig) -> Result<Box<dyn HighLevelController>, CliError> {
+    let mut cfg = cfg;
+    cfg.apply(&a.set).map_err(|e| CliError::usage(format!("--set {e}")))?;
     if let Some(fmu) = &a.controller_fmu {
         if a.save_weights.is_some() {
             return Err(CliError::usage("--save-weights: the weights of an FMU controller stay inside the FMU"));
@@ -104,7 +115,6 @@ pub fn build_controller_with(a: &RunArgs, cfg: qlmpvic_control::QlmpcConfig) -> 
     if kind != ControllerKind::Qlmpvic && (a.weights.is_some() || a.save_weights.is_some()) {
         return Err(CliError::usage("--weights/--save-weights: only the qlmpvic controller has weights files"));
     }
-    let mut cfg = cfg;
     if kind == ControllerKind::Fixed {
         cfg.impedance.damping_ratio = a.fixed_damping_ratio;
         cfg.lead_gain = a.fixed_lead_gain;
@@ -135,17 +145,20 @@ pub fn run(a: RunArgs) -> Result<(), CliError> {
     ensure_dir(&a.out)?;
     let total = a.pretrain_seconds + a.seconds;
     let bar = progress_bar(total);
-    let subject = subject_of(&a);
+    let subject = if a.population { Subject::population(a.seed) } else { subject_of(&a) };
+    let vary_subject = !a.population;
     if a.pretrain_seconds > 0.0 {
         bar.set_message("pretrain");
-        let opts = LabOptions { seconds: a.pretrain_seconds, seed: a.seed.wrapping_add(7919), subject, ..LabOptions::default() };
+        let seed = a.seed.wrapping_add(7919);
+        let subject = if a.population { Subject::population(seed) } else { subject };
+        let opts = LabOptions { seconds: a.pretrain_seconds, seed, subject, vary_subject, ..LabOptions::default() };
         lab::simulate(&scene, &opts, controller.as_mut(), &mut |t| bar.set_position(t as u64));
     }
     if a.freeze {
         controller.set_learning(false);
     }
     bar.set_message("run");
-    let opts = LabOptions { seconds: a.seconds, seed: a.seed, subject, ..LabOptions::default() };
+    let opts = LabOptions { seconds: a.seconds, seed: a.seed, subject, vary_subject, ..LabOptions::default() };
     let base = a.pretrain_seconds;
     let out = lab::simulate(&scene, &opts, controller.as_mut(), &mut |t| bar.set_position((base + t) as u64));
     bar.finish_and_clear();

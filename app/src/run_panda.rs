@@ -87,13 +87,16 @@ pub fn prepare(a: &RunArgs, bar: &ProgressBar, diagnostics: bool, out: Option<&P
     // The scene's operator; the command line's gains win over the task's.
     let task = scene.task_subject(Subject::default());
     let subject = Subject { stiffness: a.human_stiffness.unwrap_or(task.stiffness), damping: a.human_damping.unwrap_or(task.damping), ..task };
-    let opts = PandaOptions { seconds: a.seconds, seed: a.seed, subject, human_force_on_arm: !a.no_human_force_on_arm, ..PandaOptions::default() };
+    let (subject, vary_subject) = if a.population { (Subject::population(a.seed), false) } else { (subject, true) };
+    let opts = PandaOptions { seconds: a.seconds, seed: a.seed, subject, vary_subject, human_force_on_arm: !a.no_human_force_on_arm, ..PandaOptions::default() };
     if let Some(dir) = out {
         ensure_dir(dir)?;
     }
     if a.pretrain_seconds > 0.0 {
         bar.set_message("pretrain");
-        let pre = PandaOptions { seconds: a.pretrain_seconds, seed: a.seed.wrapping_add(7919), repeat_task: true, ..opts.clone() };
+        let seed = a.seed.wrapping_add(7919);
+        let subject = if a.population { Subject::population(seed) } else { opts.subject };
+        let pre = PandaOptions { seconds: a.pretrain_seconds, seed, subject, repeat_task: true, ..opts.clone() };
         simulate(&assets, &scene, &pre, &mut controllers, &mut |t| bar.set_position(t as u64)).map_err(panda_failed)?;
     }
     if a.freeze {

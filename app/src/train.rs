@@ -48,6 +48,8 @@ pub fn train(a: TrainArgs) -> Result<(), CliError> {
         seed: a.seed,
         human_stiffness: None,
         human_damping: None,
+        population: false,
+        set: vec![],
         pretrain_seconds: 0.0,
         controller_fmu: None,
         weights: a.weights.clone(),

@@ -41,6 +41,10 @@ pub struct Actor {
     idx: Vec<usize>,
     pub bounds: [Interval; 2],
     pub setpoint_reach: Option<f64>,
+    /// Map the damping output log-uniformly onto its bounds (ours; eq. 69-71 map it
+    /// linearly): tanh 0 is then the geometric mean 0.71 of [0.1, 5], not 2.55, and a
+    /// regression step moves the ratio by a factor.
+    pub log_damping: bool,
     pub last_loss: f64,
 }
 
@@ -50,6 +54,7 @@ impl Actor {
         let b = self.bounds[i];
         match (i, self.setpoint_reach) {
             (0, Some(reach)) => b.clamp(z[1] + reach * y),
+            (1, _) if self.log_damping && b.lo > 0.0 => b.lo * (b.hi / b.lo).powf(0.5 * (y + 1.0)),
             _ => b.lo + 0.5 * (y + 1.0) * b.width(),
         }
     }
@@ -59,6 +64,7 @@ impl Actor {
         let b = self.bounds[i];
         match (i, self.setpoint_reach) {
             (0, Some(reach)) => (u - z[1]) / reach,
+            (1, _) if self.log_damping && b.lo > 0.0 => 2.0 * (u.max(1e-12) / b.lo).ln() / (b.hi / b.lo).ln().max(1e-12) - 1.0,
             _ => 2.0 * (u - b.lo) / b.width().max(1e-12) - 1.0,
         }
     }
@@ -79,6 +85,7 @@ impl Actor {
             idx: vec![],
             bounds,
             setpoint_reach,
+            log_damping: false,
             last_loss: f64::NAN,
         }
     }

@@ -70,7 +70,10 @@ pub struct QlmpcConfig {
     pub setpoint_bounds: Interval,
     /// Saturation of u2, the damping ratio.
     pub damping_bounds: Interval,
-    /// Largest setpoint change per control step [m].
+    /// Largest setpoint change per control step [m], for every controller (a safety
+    /// limit the human's motion never needs: 0.1 m per period is 0.6 m/s at 6 Hz, twice
+    /// the scripted intent's peak; 0.04 m, 0.24 m/s, held every controller back. See
+    /// docs/decisions.md).
     pub setpoint_rate_limit: f64,
     /// Gain G of the setpoint law x_d = x + G f_h / K of reference [20] (fixed impedance,
     /// MBRLC, Q-LMPVIC's warm-up); 0.1 in [20].
@@ -131,6 +134,11 @@ pub struct QlmpcConfig {
     /// and a tolerance of the dead-band's deflection, deadband / K = 4 mm, either side
     /// (4 / 0 / 1 reversals: the robot creeps off at rest faster than 5 mm/s).
     pub force_sign_bound: bool,
+    /// Largest lead gain of the executed setpoint: |x_d - x| <= max_lead_gain |f_h| / K
+    /// (ours): the setpoint law of [20] with G = 0.1 is the same form, so this bounds the
+    /// loop gain of the learned lead like a force-proportional setpoint law's. Infinite:
+    /// no bound. 0.7 (docs/decisions.md): the tuned constants take 0.2-0.5.
+    pub max_lead_gain: f64,
     /// The damping floor raised by observed oscillation (`crate::supervisor`; ours).
     pub supervisor: SupervisorConfig,
     /// Sensed force below which the human is taken to hold still [N] (for
@@ -164,6 +172,8 @@ pub struct QlmpcConfig {
     pub replay_capacity: usize,
     /// Actor Adam learning rate at strong interaction, at weak interaction, with none.
     pub actor_lr_max: f32,
+    /// The actor's damping output log-uniform on its bounds (`Actor::log_damping`; ours).
+    pub actor_log_damping: bool,
     pub actor_lr_min: f32,
     pub actor_lr_idle: f32,
     /// Force at which the actor learning rate reaches its maximum [N].
@@ -192,7 +202,7 @@ impl Default for QlmpcConfig {
             train_every: 5,
             setpoint_bounds: Interval::new(0.3, 0.7),
             damping_bounds: Interval::new(0.1, 5.0),
-            setpoint_rate_limit: 0.04,
+            setpoint_rate_limit: 0.1,
             lead_gain: 0.1,
             setpoint_reach: 0.15,
             exploration_std: [0.005, 0.2],
@@ -204,6 +214,7 @@ impl Default for QlmpcConfig {
             lyapunov_region_force: 15.0,
             bound_actor: false,
             force_sign_bound: true,
+            max_lead_gain: 0.7,
             supervisor: SupervisorConfig::default(),
             rest_force: 0.5,
             diagnostics: true,
@@ -221,6 +232,7 @@ impl Default for QlmpcConfig {
             batch_size: 32,
             replay_capacity: 3000,
             actor_lr_max: 1e-4,
+            actor_log_damping: true,
             actor_lr_min: 5e-5,
             actor_lr_idle: 1e-5,
             actor_lr_force: 20.0,
@@ -264,6 +276,7 @@ impl QlmpcConfig {
             "force_sign_bound" => self.force_sign_bound = flag()?,
             "diagnostics" => self.diagnostics = flag()?,
             "supervisor.enabled" => self.supervisor.enabled = flag()?,
+            "max_lead_gain" => self.max_lead_gain = value.trim().parse::<f64>().ok().filter(|v| *v >= 0.0).ok_or_else(|| format!("{name}={value}: not a gain >= 0"))?,
             "supervisor.start" => self.supervisor.start = num()?,
             "supervisor.raise" => self.supervisor.raise = num()?,
             "supervisor.decay" => self.supervisor.decay = num()?,
@@ -273,6 +286,7 @@ impl QlmpcConfig {
             "force_ref" => self.force_ref = num()?,
             "ensemble_steps" => self.ensemble_steps = count()?,
             "actor_steps" => self.actor_steps = count()?,
+            "actor_log_damping" => self.actor_log_damping = flag()?,
             "critic_steps" => self.critic_steps = count()?,
             "train_threads" => self.train_threads = count()?,
             "cem.samples" => self.cem.samples = count()?.max(1),

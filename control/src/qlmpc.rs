@@ -211,6 +211,10 @@ impl Qlmpc {
         if self.cfg.force_sign_bound {
             u[0] = structural_setpoint_bound(z[1], z[2], self.cfg.rest_force).clamp(u[0]);
         }
+        if self.cfg.max_lead_gain.is_finite() {
+            let cap = self.cfg.max_lead_gain * z[2].abs() / self.cfg.impedance.stiffness.max(1e-9);
+            u[0] = u[0].clamp(z[1] - cap, z[1] + cap);
+        }
         u
     }
 

@@ -28,7 +28,7 @@ pub struct SupervisorConfig {
 
 impl Default for SupervisorConfig {
     fn default() -> Self {
-        SupervisorConfig { enabled: true, speed: 0.005, window: 6, start: 0.5, raise: 1.4, decay: 0.995 }
+        SupervisorConfig { enabled: true, speed: 0.005, window: 6, start: 0.5, raise: 1.4, decay: 0.999 }
     }
 }
 
@@ -111,9 +111,9 @@ mod tests {
         }
         assert!(floor >= 1.0, "floor after a wobble: {floor}");
         assert!(s.oscillations >= 4);
-        // Holding still: the floor decays below half in 30 s.
+        // Holding still: the floor decays below half in two minutes.
         let raised = floor;
-        for _ in 0..180 {
+        for _ in 0..720 {
             floor = s.observe(&cfg, 0.0, B);
         }
         assert!(floor < 0.5 * raised, "floor {floor} from {raised}");

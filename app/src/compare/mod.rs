@@ -109,6 +109,8 @@ pub struct RunResult {
     /// stopped run counts against its controller's stability (`stopped_runs` in the
     /// summary) and is left out of every other criterion's mean and of the paired test.
     pub stopped: Option<String>,
+    /// The tuned constant's (damping ratio, lead gain), for `tuned-fixed`.
+    pub tuned: Option<(f64, f64)>,
 }
 
 enum Plant {
@@ -189,17 +191,19 @@ impl Plant {
 
     /// Contender `c` with subject `s` of seed `seed`: pre-training (learners only) and
     /// the measured run; the tuned constant first picks its (Z, G) on another seed.
-    fn contend(&self, c: usize, seed: u64, a: &CompareArgs) -> Result<(Vec<TraceRow>, f64), String> {
+    fn contend(&self, c: usize, seed: u64, a: &CompareArgs) -> Result<(Vec<TraceRow>, f64, Option<(f64, f64)>), String> {
         let subject = self.draw(seed);
         let set = |cfg: &mut QlmpcConfig| cfg.apply(&a.set).expect("checked settings");
         if c == TUNED {
             let (z, g, _) = tuned::choose(self, &set, subject, seed, a.seconds)?;
-            return self.run(ControllerKind::Fixed, &|cfg| tuned::with(set, cfg, z, g), subject, seed, seed, None, a.seconds);
+            let (trace, dt) = self.run(ControllerKind::Fixed, &|cfg| tuned::with(set, cfg, z, g), subject, seed, seed, None, a.seconds)?;
+            return Ok((trace, dt, Some((z, g))));
         }
         let kind = ControllerKind::parse(CONTROLLERS[c]).expect("a controller's name");
         let learns = kind != ControllerKind::Fixed && a.pretrain_seconds > 0.0;
         let pre = learns.then(|| (self.draw(pretrain_seed(seed)), pretrain_seed(seed), a.pretrain_seconds));
-        self.run(kind, &set, subject, seed, seed, pre, a.seconds)
+        let (trace, dt) = self.run(kind, &set, subject, seed, seed, pre, a.seconds)?;
+        Ok((trace, dt, None))
     }
 }
 
@@ -269,8 +273,8 @@ pub fn compare(a: CompareArgs) -> Result<(), CliError> {
         let seed = subject_seed(a.seed, s);
         let params = plant.draw(seed);
         match plant.contend(c, seed, &a) {
-            Ok((trace, dt)) => RunResult { subject: s, controller: c, criteria: criteria(&trace, dt, walls), params, trace, stopped: None },
-            Err(e) => RunResult { subject: s, controller: c, criteria: Criteria::undefined(), params, trace: Vec::new(), stopped: Some(e) },
+            Ok((trace, dt, tuned)) => RunResult { subject: s, controller: c, criteria: criteria(&trace, dt, walls), params, trace, stopped: None, tuned },
+            Err(e) => RunResult { subject: s, controller: c, criteria: Criteria::undefined(), params, trace: Vec::new(), stopped: Some(e), tuned: None },
         }
     });
     runs.sort_by_key(|r| (r.subject, r.controller));

@@ -81,10 +81,13 @@ pub fn results_json(a: &CompareArgs, runs: &[RunResult], order: &[String]) -> Va
                 "subject": r.subject,
                 "controller": CONTROLLERS[r.controller],
                 "stopped": r.stopped,
+                "tuned_damping_ratio": r.tuned.map(|t| t.0),
+                "tuned_lead_gain": r.tuned.map(|t| t.1),
                 "criteria": crit,
                 "subject_params": {
                     "stiffness": r.params.stiffness, "damping": r.params.damping, "mass": r.params.mass,
                     "reaction_delay_s": r.params.reaction_delay, "fatigue_per_min": r.params.fatigue_per_min,
+                    "intrinsic_share": r.params.intrinsic_share,
                     "tempo": r.params.tempo, "dwell_scale": r.params.dwell_scale,
                 },
             })
@@ -225,7 +228,7 @@ mod tests {
 
     fn run(subject: usize, controller: usize, effort: f64, stopped: Option<&str>) -> RunResult {
         let criteria = if stopped.is_some() { Criteria::undefined() } else { Criteria { effort_rms_n: effort, ..Criteria::default() } };
-        RunResult { subject, controller, criteria, params: Subject::default(), trace: Vec::new(), stopped: stopped.map(String::from) }
+        RunResult { subject, controller, criteria, params: Subject::default(), trace: Vec::new(), stopped: stopped.map(String::from), tuned: None }
     }
 
     #[test]

@@ -14,7 +14,7 @@ use super::Plant;
 
 /// The grid searched: damping ratios and lead gains.
 pub const DAMPING_RATIOS: [f64; 6] = [0.1, 0.15, 0.2, 0.3, 0.5, 0.7];
-pub const LEAD_GAINS: [f64; 4] = [0.1, 0.2, 0.3, 0.5];
+pub const LEAD_GAINS: [f64; 6] = [0.1, 0.2, 0.3, 0.5, 0.7, 1.0];
 /// Largest wall violation a tuned constant may have [m].
 pub const WALL_BAR_M: f64 = 0.005;
 

@@ -75,7 +75,8 @@ impl Learner {
         // is the deflection u1 - x (see `InputMap`).
         let prior = input_prior(cfg.setpoint_bounds, (0.0, cfg.setpoint_reach / 2.0), cfg.damping_bounds);
         let ensemble = Ensemble::new(cfg.ensemble_members, cfg.ensemble_hidden_layers, cfg.ensemble_width, cfg.ensemble_lr, prior, true, rng);
-        let actor = Actor::new([cfg.setpoint_bounds, cfg.damping_bounds], Some(cfg.setpoint_reach), rng);
+        let mut actor = Actor::new([cfg.setpoint_bounds, cfg.damping_bounds], Some(cfg.setpoint_reach), rng);
+        actor.log_damping = cfg.actor_log_damping;
         let critic = Critic::new(cfg.critic_scale, rng);
         let mut ensemble = ensemble;
         ensemble.threads = cfg.train_threads;
