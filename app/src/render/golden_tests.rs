@@ -61,7 +61,8 @@ fn report(name: &str, actual: &[u8], diff: &[u8], c: &Comparison) -> String {
 #[test]
 fn golden_lift_sealing_gun_deposition_and_gear_assembly_match() {
     let gpu = gpu();
-    let bless = std::env::var_os("QLMPVIC_BLESS").is_some();
+    // Bless only on QLMPVIC_BLESS=1 (a 0 or an empty value does not).
+    let bless = std::env::var("QLMPVIC_BLESS").as_deref() == Ok("1");
     let mut failures = Vec::new();
     for (scene, t) in SHOTS.into_iter().chain(USE_CASE_SHOTS) {
         let actual = snapshot(&gpu, &assets(), scene, 1, t, SIZE, |_, _| {}).unwrap();
