@@ -1,7 +1,7 @@
 //! The learning claims of the controller-core issue on the 1-DoF lab.
 
 use qlmpvic_control::replay::Transition;
-use qlmpvic_control::{FixedImpedance, Qlmpc};
+use qlmpvic_control::{FixedImpedance, Qlmpc, QlmpcConfig};
 use qlmpvic_sim::lab::{simulate, LabOptions, LabScene};
 use qlmpvic_sim::metrics::{rms_force_between, sign_changes, OSCILLATION_SPEED};
 
@@ -101,4 +101,47 @@ fn qlmpvic_does_not_buy_it_with_oscillation() {
     for r in claim_runs() {
         assert!(osc(&r.learned) <= osc(&r.fixed) + 2, "seed {}: oscillations {} vs {}", r.seed, osc(&r.learned), osc(&r.fixed));
     }
+}
+
+/// The population claim at test size: 6 subjects of the wide evaluation population
+/// (`Subject::population`; the controller was tuned on other subjects), 120 s of learning
+/// with another subject, then 60 s measured with learning on, as `qlmpvic compare` runs
+/// them. Q-LMPVIC's mean RMS force is well below the fixed impedance's, for nearly every
+/// subject, without buying it with dwell oscillation or a wall violation.
+#[test]
+fn qlmpvic_needs_less_force_than_fixed_across_a_population() {
+    use qlmpvic_sim::criteria::criteria;
+    use qlmpvic_sim::human::Subject;
+    let scene = LabScene::lift();
+    let seeds: Vec<u64> = (0..6u64).map(|s| 31u64.wrapping_mul(1_000_003).wrapping_add(s + 1)).collect();
+    let runs: Vec<(f64, f64, f64, f64, f64)> = std::thread::scope(|scope| {
+        let handles: Vec<_> = seeds
+            .iter()
+            .map(|&seed| {
+                let scene = scene.clone();
+                scope.spawn(move || {
+                    let opts = |seconds: f64, seed: u64, subject: Subject| LabOptions { seconds, seed, subject, vary_subject: false, ..LabOptions::default() };
+                    let mut q = Qlmpc::new(QlmpcConfig { train_threads: 1, ..scene.controller_config(seed) });
+                    simulate(&scene, &opts(120.0, seed + 7919, Subject::population(seed + 7919)), &mut q, &mut |_| {});
+                    let learned = simulate(&scene, &opts(60.0, seed, Subject::population(seed)), &mut q, &mut |_| {});
+                    let mut f = FixedImpedance::new(scene.controller_config(seed));
+                    let fixed = simulate(&scene, &opts(60.0, seed, Subject::population(seed)), &mut f, &mut |_| {});
+                    let (cq, cf) = (criteria(&learned.trace, 0.01, scene.walls), criteria(&fixed.trace, 0.01, scene.walls));
+                    (cq.effort_rms_n, cf.effort_rms_n, cq.stability_reversals, cf.stability_reversals, learned.metrics.max_wall_violation_m)
+                })
+            })
+            .collect();
+        handles.into_iter().map(|h| h.join().unwrap()).collect()
+    });
+    let n = runs.len() as f64;
+    let mean = |f: &dyn Fn(&(f64, f64, f64, f64, f64)) -> f64| runs.iter().map(f).sum::<f64>() / n;
+    let (q, f) = (mean(&|r| r.0), mean(&|r| r.1));
+    let below = runs.iter().filter(|r| r.0 < r.1).count();
+    let (rq, rf) = (mean(&|r| r.2), mean(&|r| r.3));
+    let wall = runs.iter().map(|r| r.4).fold(0.0, f64::max);
+    eprintln!("population: qlmpvic {q:.2} N, fixed {f:.2} N, {below} of 6 below, reversals {rq:.1} vs {rf:.1} per minute, wall {wall:.4} m; {runs:?}");
+    assert!(q < 0.85 * f, "mean effort {q:.2} N against fixed {f:.2} N");
+    assert!(below >= 5, "below fixed for {below} of 6 subjects");
+    assert!(rq <= rf + 2.0, "dwell reversals {rq:.1} per minute against fixed {rf:.1}");
+    assert!(wall < 0.005, "wall violation {wall} m");
 }

@@ -88,7 +88,8 @@ pub fn prepare(a: &RunArgs, bar: &ProgressBar, diagnostics: bool, out: Option<&P
     let task = scene.task_subject(Subject::default());
     let subject = Subject { stiffness: a.human_stiffness.unwrap_or(task.stiffness), damping: a.human_damping.unwrap_or(task.damping), ..task };
     let (subject, vary_subject) = if a.population { (Subject::population(a.seed), false) } else { (subject, true) };
-    let opts = PandaOptions { seconds: a.seconds, seed: a.seed, subject, vary_subject, human_force_on_arm: !a.no_human_force_on_arm, ..PandaOptions::default() };
+    let opts =
+        PandaOptions { seconds: a.seconds, seed: a.seed, subject, vary_subject, human_force_on_arm: !a.no_human_force_on_arm, ..PandaOptions::default() };
     if let Some(dir) = out {
         ensure_dir(dir)?;
     }

@@ -96,7 +96,17 @@ impl Default for MbrlcConfig {
     fn default() -> Self {
         MbrlcConfig {
             base: QlmpcConfig::default(),
-            cem: CemConfig { samples: 16, horizon: 7, iterations: 5, elites: 8, smoothing: 0.9, init_std_fraction: 0.35, min_std_fraction: 0.05, ..CemConfig::default() }.plain(),
+            cem: CemConfig {
+                samples: 16,
+                horizon: 7,
+                iterations: 5,
+                elites: 8,
+                smoothing: 0.9,
+                init_std_fraction: 0.35,
+                min_std_fraction: 0.05,
+                ..CemConfig::default()
+            }
+            .plain(),
             stiffness_bounds: Interval::new(50.0, 1000.0),
             force_weight: 3.0,
         }

@@ -276,7 +276,9 @@ impl QlmpcConfig {
             "force_sign_bound" => self.force_sign_bound = flag()?,
             "diagnostics" => self.diagnostics = flag()?,
             "supervisor.enabled" => self.supervisor.enabled = flag()?,
-            "max_lead_gain" => self.max_lead_gain = value.trim().parse::<f64>().ok().filter(|v| *v >= 0.0).ok_or_else(|| format!("{name}={value}: not a gain >= 0"))?,
+            "max_lead_gain" => {
+                self.max_lead_gain = value.trim().parse::<f64>().ok().filter(|v| *v >= 0.0).ok_or_else(|| format!("{name}={value}: not a gain >= 0"))?
+            }
             "supervisor.start" => self.supervisor.start = num()?,
             "supervisor.raise" => self.supervisor.raise = num()?,
             "supervisor.decay" => self.supervisor.decay = num()?,

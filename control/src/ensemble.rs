@@ -274,7 +274,8 @@ impl Ensemble {
         assert!(self.adams.len() == self.members.len() && self.work.len() == self.members.len(), "an inference copy is not trainable");
         crate::linalg::enable_flush_to_zero();
         let (input_map, output_norm, lr) = (&self.input_map, &self.output_norm, self.lr);
-        let mut jobs: Vec<_> = self.members.iter_mut().zip(&mut self.adams).zip(&mut self.tapes).zip(&mut self.work).map(|(((m, a), t), w)| (m, a, t, w, 0.0, 0)).collect();
+        let mut jobs: Vec<_> =
+            self.members.iter_mut().zip(&mut self.adams).zip(&mut self.tapes).zip(&mut self.work).map(|(((m, a), t), w)| (m, a, t, w, 0.0, 0)).collect();
         for_each_parallel(&mut jobs, self.threads, |(net, adam, tape, w, total, count)| {
             for _ in 0..steps {
                 minibatch(buffer.len(), batch, recent, &mut w.rng, &mut w.idx);

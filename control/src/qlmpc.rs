@@ -39,8 +39,8 @@ mod monitor;
 mod snapshot;
 mod training;
 
-use monitor::{Diagnosis, Monitor};
 pub use learner::{Learner, Policy, TrainInput};
+use monitor::{Diagnosis, Monitor};
 use training::{Landed, Training};
 
 /// Lyapunov analysis of one state under the learned model.
@@ -121,7 +121,13 @@ impl Qlmpc {
             last: None,
             monitor: Monitor::default(),
             supervisor: Supervisor::new(),
-            stats: ControllerStats { sontag_h: [f64::NAN; 2], lyapunov_value: f64::NAN, predicted_f_h: f64::NAN, ensemble_disagreement: f64::NAN, ..ControllerStats::default() },
+            stats: ControllerStats {
+                sontag_h: [f64::NAN; 2],
+                lyapunov_value: f64::NAN,
+                predicted_f_h: f64::NAN,
+                ensemble_disagreement: f64::NAN,
+                ..ControllerStats::default()
+            },
             pretrained: false,
             rng,
             guard,

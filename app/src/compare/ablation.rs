@@ -22,12 +22,32 @@ pub struct Variant {
 /// The variants, the shipped controller first.
 pub const VARIANTS: [Variant; 9] = [
     Variant { name: "as shipped", what: "every mechanism as in the defaults", tweak: |_| {} },
-    Variant { name: "no lead bound", what: "max_lead_gain = inf: the learned lead is not bounded by 0.7 |f_h| / K", tweak: |c| c.max_lead_gain = f64::INFINITY },
+    Variant {
+        name: "no lead bound",
+        what: "max_lead_gain = inf: the learned lead is not bounded by 0.7 |f_h| / K",
+        tweak: |c| c.max_lead_gain = f64::INFINITY,
+    },
     Variant { name: "no supervisor", what: "supervisor off: no damping floor after an observed oscillation", tweak: |c| c.supervisor.enabled = false },
-    Variant { name: "linear actor damping", what: "actor_log_damping off: eq. 69-71's linear map of the damping output", tweak: |c| c.actor_log_damping = false },
-    Variant { name: "paper's CEM search", what: "damping drawn per step in linear units with the shared initial std (CemConfig::plain)", tweak: |c| c.cem = c.cem.plain() },
-    Variant { name: "rate limit 0.04 m", what: "the setpoint moves at most 0.04 m per period (0.24 m/s), for Q-LMPVIC only", tweak: |c| c.setpoint_rate_limit = 0.04 },
-    Variant { name: "no structural bound", what: "force_sign_bound off: the setpoint may be put against the sensed force", tweak: |c| c.force_sign_bound = false },
+    Variant {
+        name: "linear actor damping",
+        what: "actor_log_damping off: eq. 69-71's linear map of the damping output",
+        tweak: |c| c.actor_log_damping = false,
+    },
+    Variant {
+        name: "paper's CEM search",
+        what: "damping drawn per step in linear units with the shared initial std (CemConfig::plain)",
+        tweak: |c| c.cem = c.cem.plain(),
+    },
+    Variant {
+        name: "rate limit 0.04 m",
+        what: "the setpoint moves at most 0.04 m per period (0.24 m/s), for Q-LMPVIC only",
+        tweak: |c| c.setpoint_rate_limit = 0.04,
+    },
+    Variant {
+        name: "no structural bound",
+        what: "force_sign_bound off: the setpoint may be put against the sensed force",
+        tweak: |c| c.force_sign_bound = false,
+    },
     Variant { name: "U-bar on the command", what: "bound_actor on: the learned U-bar bounds the executed command too", tweak: |c| c.bound_actor = true },
     Variant { name: "no exploration", what: "exploration_std = 0", tweak: |c| c.exploration_std = [0.0; 2] },
 ];

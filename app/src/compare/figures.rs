@@ -102,7 +102,9 @@ impl Figure for CriteriaBars<'_> {
                     continue;
                 }
                 let x = c as f64;
-                chart.draw_series(std::iter::once(Rectangle::new([(x - 0.3, 0.0), (x + 0.3, *m)], COLOURS[c % COLOURS.len()].filled()))).map_err(|e| e.to_string())?;
+                chart
+                    .draw_series(std::iter::once(Rectangle::new([(x - 0.3, 0.0), (x + 0.3, *m)], COLOURS[c % COLOURS.len()].filled())))
+                    .map_err(|e| e.to_string())?;
                 chart.draw_series(std::iter::once(ErrorBar::new_vertical(x, m - s, *m, m + s, BLACK.stroke_width(1), 8))).map_err(|e| e.to_string())?;
             }
         }

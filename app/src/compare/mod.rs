@@ -133,7 +133,9 @@ impl Plant {
     /// lift scenes; on a use-case scene that sets the task's arm, drawn around it.
     pub fn draw(&self, seed: u64) -> Subject {
         match self {
-            Plant::Panda(_, s) if s.human.stiffness.is_some() || s.human.intrinsic_share.is_some() => Subject::sample(&s.task_subject(Subject::default()), seed),
+            Plant::Panda(_, s) if s.human.stiffness.is_some() || s.human.intrinsic_share.is_some() => {
+                Subject::sample(&s.task_subject(Subject::default()), seed)
+            }
             _ => Subject::population(seed),
         }
     }

@@ -165,7 +165,12 @@ fn table(results: &Value) -> Vec<(String, Vec<String>, String, String)> {
         .iter()
         .map(|k| {
             let s = &results["summary"][k];
-            format!("{} of {} ({} x fixed)", s["subjects_below_fixed"].as_u64().unwrap_or(0), s["subjects_compared_with_fixed"].as_u64().unwrap_or(0), fmt(&s["effort_vs_fixed"]))
+            format!(
+                "{} of {} ({} x fixed)",
+                s["subjects_below_fixed"].as_u64().unwrap_or(0),
+                s["subjects_compared_with_fixed"].as_u64().unwrap_or(0),
+                fmt(&s["effort_vs_fixed"])
+            )
         })
         .collect();
     rows.push(("effort below fixed (subjects; mean ratio)".into(), below, String::new(), String::new()));
@@ -193,7 +198,10 @@ pub fn write_reports(a: &CompareArgs, results: &Value) -> Result<(), CliError> {
         "<!doctype html><html><head><meta charset=\"utf-8\"><title>qlmpvic compare</title><style>body{{font-family:sans-serif;max-width:1100px;margin:2em auto}}table{{border-collapse:collapse}}td,th{{border:1px solid #ccc;padding:4px 8px;text-align:right}}td:first-child{{text-align:left}}img{{max-width:100%}}</style></head><body><h1>Controller comparison</h1><p>{head}</p><table><tr><th>criterion</th><th>qlmpvic</th><th>mbrlc</th><th>fixed</th><th>tuned-fixed</th><th>p (qlmpvic vs mbrlc)</th><th>better</th></tr>"
     );
     for (n, cells, p, b) in &rows {
-        html.push_str(&format!("<tr><td>{n}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{p}</td><td>{b}</td></tr>", cells[0], cells[1], cells[2], cells[3]));
+        html.push_str(&format!(
+            "<tr><td>{n}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{p}</td><td>{b}</td></tr>",
+            cells[0], cells[1], cells[2], cells[3]
+        ));
     }
     html.push_str("</table><p>Mean ± standard deviation over subjects; p from an exact paired sign-flip test.</p><img src=\"criteria.svg\" alt=\"criteria\"><img src=\"force_setpoint.svg\" alt=\"force and setpoint\"><h2>The model (Q-LMPVIC on the lab)</h2><img src=\"model_fit.svg\" alt=\"model fit\"><img src=\"sontag.svg\" alt=\"Sontag law\"><img src=\"closed_loop_field.svg\" alt=\"closed-loop field\"><h2>Where this departs from the paper</h2><p>");
     html.push_str(DEPARTURES);

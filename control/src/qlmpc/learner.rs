@@ -11,10 +11,10 @@ use crate::critic::Critic;
 use crate::ensemble::{input_prior, Ensemble};
 use crate::io::Writer;
 use crate::normalizer::InputMap;
-use std::sync::{Arc, Mutex};
 use crate::replay::{Ring, Transition};
 use crate::rng::Rng;
 use crate::rollout::Rollout;
+use std::sync::{Arc, Mutex};
 
 /// The networks, their data and their optimisers.
 #[derive(Clone, Debug)]

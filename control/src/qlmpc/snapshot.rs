@@ -12,12 +12,12 @@
 //! the `act` timing histogram are not either.
 
 use super::monitor::Diagnosis;
-use crate::supervisor::Supervisor;
 use super::{Learner, Policy, Qlmpc};
 use crate::actor::Label;
 use crate::controller::{Action, ControllerStats};
 use crate::io::{Reader, Writer};
 use crate::replay::{Ring, Transition};
+use crate::supervisor::Supervisor;
 
 const VERSION: u32 = 2;
 
@@ -31,7 +31,8 @@ fn write_stats(w: &mut Writer, s: &ControllerStats) {
 }
 
 fn read_stats(r: &mut Reader) -> Result<ControllerStats, String> {
-    let [control_steps, train_events, unsafe_input_events, fallback_events, late_train_events, oscillation_events] = [r.u64()?, r.u64()?, r.u64()?, r.u64()?, r.u64()?, r.u64()?];
+    let [control_steps, train_events, unsafe_input_events, fallback_events, late_train_events, oscillation_events] =
+        [r.u64()?, r.u64()?, r.u64()?, r.u64()?, r.u64()?, r.u64()?];
     let [train_ms_total, h1, h2, lyapunov_value, predicted_f_h, ensemble_disagreement] = r.f64_array::<6>()?;
     Ok(ControllerStats {
         control_steps,

@@ -29,8 +29,14 @@ fn run(cfg: &QlmpcConfig, mut learner: Box<Learner>, input: &TrainInput) -> Outc
 
 enum State {
     Idle(Box<Learner>),
-    Running { handle: JoinHandle<Outcome>, lands_at: u64 },
-    Finished { outcome: Outcome, lands_at: u64 },
+    Running {
+        handle: JoinHandle<Outcome>,
+        lands_at: u64,
+    },
+    Finished {
+        outcome: Outcome,
+        lands_at: u64,
+    },
     /// Only between taking a state apart and putting the next one in.
     Moving,
 }
