@@ -259,7 +259,11 @@ mod tests {
         assert_eq!(r["runs"][4]["stopped"], "reflex at t = 3.000 s: joint 6");
         assert!(r["runs"][4]["criteria"]["effort_rms_n"].is_null());
         let rows = table(&r);
-        let last = rows.last().unwrap();
-        assert_eq!(last.1, vec!["0 of 2", "1 of 2", "0 of 2"]);
+        let stopped = &rows[rows.len() - 2];
+        assert_eq!(stopped.1, vec!["0 of 2", "1 of 2", "0 of 2", "0 of 2"]);
+        // Below fixed: qlmpvic on both subjects, mbrlc on the one it finished, no tuned runs.
+        assert_eq!(r["summary"]["qlmpvic"]["subjects_below_fixed"], 2);
+        assert_eq!(r["summary"]["mbrlc"]["subjects_compared_with_fixed"], 1);
+        assert_eq!(r["summary"]["tuned-fixed"]["subjects_compared_with_fixed"], 0);
     }
 }
