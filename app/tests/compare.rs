@@ -65,10 +65,16 @@ fn a_two_subject_lab_comparison_writes_every_file_and_repeats_exactly() {
         assert!(ink > 20_000, "{f}: only {ink} drawn pixels");
     }
     let json = read_json(&a.join("results.json"));
-    assert_eq!(json["runs"].as_array().unwrap().len(), 6);
-    for c in ["qlmpvic", "mbrlc", "fixed"] {
+    assert_eq!(json["runs"].as_array().unwrap().len(), 8);
+    for c in ["qlmpvic", "mbrlc", "fixed", "tuned-fixed"] {
         assert!(json["summary"][c]["effort_rms_n"]["mean"].as_f64().unwrap() > 1.0, "{c}");
     }
+    // The oracle picks its constant on another noise seed among points that include the
+    // default: it may not need more force than the default fixed impedance.
+    let effort = |c: &str| json["summary"][c]["effort_rms_n"]["mean"].as_f64().unwrap();
+    assert!(effort("tuned-fixed") < 1.02 * effort("fixed"), "tuned {} fixed {}", effort("tuned-fixed"), effort("fixed"));
+    let tuned: Vec<_> = json["runs"].as_array().unwrap().iter().filter(|r| r["controller"] == "tuned-fixed").collect();
+    assert!(tuned.iter().all(|r| r["tuned_damping_ratio"].as_f64().is_some() && r["tuned_lead_gain"].as_f64().is_some()));
     assert!(json["paired_qlmpvic_vs_mbrlc"]["effort_rms_n"]["p_value"].as_f64().is_some());
     assert!(json["model"]["losses"][0]["test"].as_f64().is_some_and(|v| v > 0.0));
     let md = std::fs::read_to_string(a.join("report.md")).unwrap();
@@ -100,5 +106,25 @@ fn training_validation_writes_a_curve_per_minute_and_the_catch_up_time() {
     assert!(std::fs::read_to_string(out.join("training.md")).unwrap().contains("| 1 |"));
     let st = qlmpvic().args(["compare", "--training", "--plant", "panda", "--subjects", "1"]).arg("--out").arg(&out).output().unwrap();
     assert_eq!(st.status.code(), Some(2), "the training validation is on the lab");
+    let _ = std::fs::remove_dir_all(&out);
+}
+
+#[test]
+fn the_ablation_writes_a_row_per_variant_and_refuses_a_bad_setting() {
+    let out = std::env::temp_dir().join(format!("qlmpvic-ablation-{}", std::process::id()));
+    let args = ["compare", "--ablation", "--plant", "lab", "--subjects", "2", "--pretrain-seconds", "0", "--seconds", "10", "--seed", "3"];
+    let st = qlmpvic().args(args).arg("--out").arg(&out).output().unwrap();
+    assert_ok(&st);
+    let json = read_json(&out.join("ablation.json"));
+    let rows = json["variants"].as_array().unwrap();
+    assert_eq!(rows.len(), 10, "9 variants and the fixed impedance");
+    assert_eq!(rows[0]["variant"], "as shipped");
+    assert!(rows.iter().all(|r| r["effort_rms_n"].as_f64().is_some_and(|e| e > 1.0)), "{rows:?}");
+    let md = std::fs::read_to_string(out.join("ablation.md")).unwrap();
+    assert!(md.contains("| no supervisor |") && md.contains("| fixed impedance |"), "{md}");
+    let bad = qlmpvic().args(args).args(["--set", "no_such=1"]).arg("--out").arg(&out).output().unwrap();
+    assert_eq!(bad.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&bad.stderr);
+    assert!(err.contains("no_such") && err.lines().count() == 1, "{err}");
     let _ = std::fs::remove_dir_all(&out);
 }
