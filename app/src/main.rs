@@ -60,7 +60,7 @@ enum Command {
     /// pre-training, into out/<use-case>/.
     #[command(mut_arg("out", |a| a.default_value("out").help("Output folder: each scene's frames, run.json and trace.csv go to OUT/<scene>/")))]
     Render(render_cmd::RenderArgs),
-    /// Compare qlmpvic, mbrlc and fixed on simulated subjects: results.json, report.md/.html, figures.
+    /// Compare qlmpvic, mbrlc, fixed and the best constant per subject (tuned-fixed) on a population of simulated subjects, or ablate Q-LMPVIC (--ablation): results.json, report.md/.html, figures.
     Compare(compare::CompareArgs),
     /// Pre-train Q-LMPVIC on a Panda scene: one weights file per controlled axis.
     Train(train::TrainArgs),
