@@ -109,7 +109,7 @@ fn qlmpvic_does_not_buy_it_with_oscillation() {
 #[test]
 fn qlmpvic_needs_less_force_than_fixed_across_a_population() {
     use qlmpvic_sim::criteria::criteria;
-    use qlmpvic_sim::human::Subject;
+    use qlmpvic_sim::human::{pretrain_seed, Subject};
     let scene = LabScene::lift();
     let seeds: Vec<u64> = (0..6u64).map(|s| 31u64.wrapping_mul(1_000_003).wrapping_add(s + 1)).collect();
     let runs: Vec<(f64, f64, f64, f64, f64)> = std::thread::scope(|scope| {
@@ -120,7 +120,7 @@ fn qlmpvic_needs_less_force_than_fixed_across_a_population() {
                 scope.spawn(move || {
                     let opts = |seconds: f64, seed: u64, subject: Subject| LabOptions { seconds, seed, subject, vary_subject: false, ..LabOptions::default() };
                     let mut q = Qlmpc::new(QlmpcConfig { train_threads: 1, ..scene.controller_config(seed) });
-                    simulate(&scene, &opts(120.0, seed + 7919, Subject::population(seed + 7919)), &mut q, &mut |_| {});
+                    simulate(&scene, &opts(120.0, pretrain_seed(seed), Subject::population(pretrain_seed(seed))), &mut q, &mut |_| {});
                     let learned = simulate(&scene, &opts(60.0, seed, Subject::population(seed)), &mut q, &mut |_| {});
                     let mut f = FixedImpedance::new(scene.controller_config(seed));
                     let fixed = simulate(&scene, &opts(60.0, seed, Subject::population(seed)), &mut f, &mut |_| {});

@@ -22,7 +22,7 @@ fn pretrained_qlmpvic_lifts_ten_times_with_less_force_than_fixed() {
     let run = |seed: u64| {
         let cfg = QlmpcConfig { setpoint_bounds: Interval::new(0.3, 0.7), seed, diagnostics: false, ..QlmpcConfig::default() };
         let mut q: Vec<Box<dyn HighLevelController>> = vec![ControllerKind::Qlmpvic.build(cfg.clone())];
-        let pre = PandaOptions { seconds: 300.0, seed: seed + 7919, ..PandaOptions::default() };
+        let pre = PandaOptions { seconds: 300.0, seed: qlmpvic_sim::human::pretrain_seed(seed), ..PandaOptions::default() };
         simulate(&assets, &scene, &pre, &mut q, &mut |_| {}).unwrap();
         // Ten up-and-down motions: 10 x (2.5 s up + 1.5 s dwell + 2.5 s down + 1.5 s dwell).
         let opts = PandaOptions { seconds: 80.0, seed, ..PandaOptions::default() };

@@ -21,7 +21,7 @@ fn pretrained_run(scene: &str, seed: u64, seconds: f64) -> PandaRunOutput {
     let configs = scene.axis_configs(&base, seed).unwrap();
     let mut controllers: Vec<Box<dyn HighLevelController>> = configs.into_iter().map(|c| ControllerKind::Qlmpvic.build(c)).collect();
     let subject = scene.task_subject(Subject::default());
-    let pre = PandaOptions { seconds: 120.0, seed: seed + 7919, subject, repeat_task: true, ..PandaOptions::default() };
+    let pre = PandaOptions { seconds: 120.0, seed: qlmpvic_sim::human::pretrain_seed(seed), subject, repeat_task: true, ..PandaOptions::default() };
     simulate(&assets(), &scene, &pre, &mut controllers, &mut |_| {}).unwrap();
     let opts = PandaOptions { seconds, seed, subject, ..PandaOptions::default() };
     simulate(&assets(), &scene, &opts, &mut controllers, &mut |_| {}).unwrap()

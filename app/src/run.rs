@@ -149,7 +149,7 @@ pub fn run(a: RunArgs) -> Result<(), CliError> {
     let vary_subject = !a.population;
     if a.pretrain_seconds > 0.0 {
         bar.set_message("pretrain");
-        let seed = a.seed.wrapping_add(7919);
+        let seed = qlmpvic_sim::human::pretrain_seed(a.seed);
         let subject = if a.population { Subject::population(seed) } else { subject };
         let opts = LabOptions { seconds: a.pretrain_seconds, seed, subject, vary_subject, ..LabOptions::default() };
         lab::simulate(&scene, &opts, controller.as_mut(), &mut |t| bar.set_position(t as u64));

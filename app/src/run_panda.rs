@@ -95,7 +95,7 @@ pub fn prepare(a: &RunArgs, bar: &ProgressBar, diagnostics: bool, out: Option<&P
     }
     if a.pretrain_seconds > 0.0 {
         bar.set_message("pretrain");
-        let seed = a.seed.wrapping_add(7919);
+        let seed = qlmpvic_sim::human::pretrain_seed(a.seed);
         let subject = if a.population { Subject::population(seed) } else { opts.subject };
         let pre = PandaOptions { seconds: a.pretrain_seconds, seed, subject, repeat_task: true, ..opts.clone() };
         simulate(&assets, &scene, &pre, &mut controllers, &mut |t| bar.set_position(t as u64)).map_err(panda_failed)?;

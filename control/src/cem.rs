@@ -246,15 +246,15 @@ mod tests {
         // One decision (horizon 1) with the paper's sample and iteration counts, from
         // warm starts 1 to 2 initial stds away. CEM is a stochastic search: at least
         // 90 % of the solves land within the tolerance, and every one improves.
-        let cfg = CemConfig { horizon: 1, ..CemConfig::default() };
         let target = [0.42, 1.7];
-        // (both the held, log-space damping search and the paper's plain one)
         let starts = [[0.5, 3.0], [0.35, 0.8], [0.55, 2.5], [0.32, 1.0]];
         let (mut hits, mut total) = (0, 0);
-        for seed in 0..10 {
+        // Both the held, log-space damping search and the paper's plain one.
+        let configs = [CemConfig { horizon: 1, ..CemConfig::default() }, CemConfig { horizon: 1, ..CemConfig::default() }.plain()];
+        for (cfg, seed) in configs.iter().flat_map(|c| (0..10).map(move |s| (c, s))) {
             let mut rng = Rng::new(seed);
             let probs: Vec<CemProblem> = starts.iter().map(|&s| problem(s)).collect();
-            let sol = Cem::default().solve(&cfg, &probs, &mut rng, &mut quadratic(1, target));
+            let sol = Cem::default().solve(cfg, &probs, &mut rng, &mut quadratic(1, target));
             for (s, st) in sol.iter().zip(&starts) {
                 let start_cost = 100.0 * (st[0] - target[0]).powi(2) + (st[1] - target[1]).powi(2);
                 assert!(s.best_cost < start_cost);

@@ -171,15 +171,19 @@ impl Qlmpc {
     /// high-damping motion and not only one-period flickers. A function of the
     /// transition count and the seed (no state of its own).
     fn warmup_damping(&self) -> f64 {
-        let seen = self.observed.min(self.cfg.replay_capacity as u64);
-        let segment = seen / self.cfg.warmup_damping_hold.max(1) as u64;
+        let segment = self.warmup_clock() / self.cfg.warmup_damping_hold.max(1) as u64;
         let mut r = Rng::new(self.cfg.seed ^ segment.wrapping_mul(0x9E37_79B9_7F4A_7C15) ^ 0xD1B5_4A32_D192_ED03);
         let b = self.cfg.damping_bounds;
         r.range(b.lo.max(1e-6).ln(), b.hi.max(b.lo.max(1e-6)).ln()).exp()
     }
 
+    /// Transitions observed, as the replay buffer counts them (it stops at its capacity).
+    fn warmup_clock(&self) -> u64 {
+        self.observed.min(self.cfg.replay_capacity as u64)
+    }
+
     fn in_warmup(&self) -> bool {
-        self.cfg.learning && !self.pretrained && self.observed.min(self.cfg.replay_capacity as u64) < self.cfg.warmup_transitions as u64
+        self.cfg.learning && !self.pretrained && self.warmup_clock() < self.cfg.warmup_transitions as u64
     }
 
     /// The proposal for `z`.

@@ -66,6 +66,12 @@ impl Default for Subject {
     }
 }
 
+/// The seed of the other subject a controller pre-trains with before it meets the
+/// subject of `seed` (the same rule in `run`, `compare` and the tests).
+pub fn pretrain_seed(seed: u64) -> u64 {
+    seed.wrapping_add(7919)
+}
+
 impl Subject {
     /// A subject drawn around `base` from `seed` (the evaluation's population generator):
     /// +-15 % on K_h, D_h, M_h, delay 0.08-0.18 s, fatigue 0-2 %/min, tempo and dwell

@@ -8,7 +8,7 @@ use qlmpvic_sim::metrics::compute;
 use serde_json::json;
 
 use super::stats::{mean_std, paired_sign_flip};
-use super::{parallel_map, pretrain_seed, subject_seed, CompareArgs, Plant};
+use super::{parallel_map, subject_seed, CompareArgs, Plant};
 use crate::output::write_atomic;
 use crate::CliError;
 
@@ -69,7 +69,7 @@ pub fn ablation(a: &CompareArgs, plant: &Plant) -> Result<(), CliError> {
         let out = if c == FIXED {
             plant.run(ControllerKind::Fixed, &set, subject, seed, seed, None, a.seconds)
         } else {
-            let pre = (a.pretrain_seconds > 0.0).then(|| (plant.draw(pretrain_seed(seed)), pretrain_seed(seed), a.pretrain_seconds));
+            let pre = plant.pretraining(seed, a.pretrain_seconds);
             let tweak = |cfg: &mut QlmpcConfig| {
                 set(cfg);
                 (VARIANTS[c].tweak)(cfg)

@@ -24,7 +24,7 @@ use clap::Args;
 use qlmpvic_control::rng::Rng;
 use qlmpvic_control::{ControllerKind, HighLevelController, Interval, QlmpcConfig};
 use qlmpvic_sim::criteria::{criteria, Criteria};
-use qlmpvic_sim::human::Subject;
+use qlmpvic_sim::human::{pretrain_seed, Subject};
 use qlmpvic_sim::lab::{self, LabOptions, LabScene};
 use qlmpvic_sim::metrics::TraceRow;
 use qlmpvic_sim::panda::plant::{simulate, PandaOptions};
@@ -42,11 +42,6 @@ pub const CONTROLLERS: [&str; 4] = ["qlmpvic", "mbrlc", "fixed", "tuned-fixed"];
 pub const TUNED: usize = 3;
 /// Index of `fixed` in [`CONTROLLERS`].
 pub const FIXED: usize = 2;
-
-/// The pre-training subject's seed for the subject of `seed` (another person).
-pub fn pretrain_seed(seed: u64) -> u64 {
-    seed.wrapping_add(7919)
-}
 
 #[derive(Args, Clone, Debug)]
 pub struct CompareArgs {
@@ -191,10 +186,15 @@ impl Plant {
         }
     }
 
+    /// Pre-training as the protocol runs it for the subject of `seed`: `seconds` with
+    /// another subject of the population; `None` for none.
+    pub fn pretraining(&self, seed: u64, seconds: f64) -> Option<(Subject, u64, f64)> {
+        (seconds > 0.0).then(|| (self.draw(pretrain_seed(seed)), pretrain_seed(seed), seconds))
+    }
+
     /// Contender `c` with subject `s` of seed `seed`: pre-training (learners only) and
     /// the measured run; the tuned constant first picks its (Z, G) on another seed.
-    fn contend(&self, c: usize, seed: u64, a: &CompareArgs) -> Result<(Vec<TraceRow>, f64, Option<(f64, f64)>), String> {
-        let subject = self.draw(seed);
+    fn contend(&self, c: usize, subject: Subject, seed: u64, a: &CompareArgs) -> Result<(Vec<TraceRow>, f64, Option<(f64, f64)>), String> {
         let set = |cfg: &mut QlmpcConfig| cfg.apply(&a.set).expect("checked settings");
         if c == TUNED {
             let (z, g, _) = tuned::choose(self, &set, subject, seed, a.seconds)?;
@@ -202,8 +202,7 @@ impl Plant {
             return Ok((trace, dt, Some((z, g))));
         }
         let kind = ControllerKind::parse(CONTROLLERS[c]).expect("a controller's name");
-        let learns = kind != ControllerKind::Fixed && a.pretrain_seconds > 0.0;
-        let pre = learns.then(|| (self.draw(pretrain_seed(seed)), pretrain_seed(seed), a.pretrain_seconds));
+        let pre = if kind == ControllerKind::Fixed { None } else { self.pretraining(seed, a.pretrain_seconds) };
         let (trace, dt) = self.run(kind, &set, subject, seed, seed, pre, a.seconds)?;
         Ok((trace, dt, None))
     }
@@ -274,7 +273,7 @@ pub fn compare(a: CompareArgs) -> Result<(), CliError> {
         let (s, c) = jobs[k];
         let seed = subject_seed(a.seed, s);
         let params = plant.draw(seed);
-        match plant.contend(c, seed, &a) {
+        match plant.contend(c, params, seed, &a) {
             Ok((trace, dt, tuned)) => RunResult { subject: s, controller: c, criteria: criteria(&trace, dt, walls), params, trace, stopped: None, tuned },
             Err(e) => RunResult { subject: s, controller: c, criteria: Criteria::undefined(), params, trace: Vec::new(), stopped: Some(e), tuned: None },
         }

@@ -36,7 +36,7 @@ fn one_subject(scene: &LabScene, seed: u64, minutes: usize, pretrain: f64) -> Su
     let per_minute = (0..minutes).map(|_| run(&mut naive, seed, 60.0)).collect();
     let mut trained = Qlmpc::new(scene.controller_config(seed));
     if pretrain > 0.0 {
-        run(&mut trained, seed.wrapping_add(7919), pretrain);
+        run(&mut trained, qlmpvic_sim::human::pretrain_seed(seed), pretrain);
     }
     SubjectTraining { per_minute, pretrained: run(&mut trained, seed, 60.0) }
 }
