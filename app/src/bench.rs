@@ -44,7 +44,7 @@ fn time_per_call(n: usize, mut f: impl FnMut()) -> f64 {
 }
 
 pub fn bench(a: BenchArgs) -> Result<(), CliError> {
-    qlmpvic_control::linalg::enable_flush_to_zero();
+    let _mode = qlmpvic_control::linalg::flush_to_zero();
     println!("qlmpvic bench (release build) on {}", tag());
     let peak = fma_peak_gflops();
     if let Some(p) = peak {

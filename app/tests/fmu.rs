@@ -91,6 +91,26 @@ fn get_state_step_set_state_replays_through_fmpy() {
     }
 }
 
+/// libcosim (the Open Simulation Platform's engine, on the FMI Library) runs the FMI 2.0
+/// FMU at 10 ms steps with the setpoint following a push, and logs no problem with the
+/// model description.
+#[test]
+fn libcosim_runs_the_fmi2_fmu_without_a_warning() {
+    let script = workspace().join("tests/fmu/libcosim_check.py");
+    let out = run_ok(Command::new(python()).arg(script).arg(built().fmu(2)));
+    assert!(out.contains("while pushed up") && out.contains("has no warning or error"), "{out}");
+}
+
+/// The FMU gives the host back its floating-point mode: Python's denormal arithmetic
+/// is the same after instantiate, doStep with training events, state calls and terminate.
+#[test]
+fn the_fmu_leaves_the_hosts_floating_point_mode_alone() {
+    for v in [2, 3] {
+        let out = fmpy(&["float-mode", built().fmu(v).to_str().unwrap()]);
+        assert!(out.contains("before and after instantiate"), "{out}");
+    }
+}
+
 /// The in-process controller on the inputs FMPy gave the FMU, acting at the same
 /// times (the FMU's rule: every t_k = k T inside the step [t, t + h)).
 fn in_process_outputs(rows: &[Vec<f64>], h: f64, seed: u64, weights: &Path) -> Vec<[f64; 2]> {

@@ -21,7 +21,7 @@ use crate::ensemble::{input_prior, Ensemble};
 use crate::replay::{Ring, Transition};
 use crate::rng::Rng;
 use crate::rollout::Rollout;
-use crate::safety::{sanitize, OutputGuard};
+use crate::safety::{InputCheck, OutputGuard};
 
 /// x_d = x + G f_h / K, clamped to the walls (reference [20] with G = 0.1,
 /// `QlmpcConfig::lead_gain`).
@@ -33,6 +33,7 @@ pub fn setpoint_law(x: f64, f_h: f64, stiffness: f64, walls: Interval, gain: f64
 /// impedance and limits; ignores everything about learning.
 pub struct FixedImpedance {
     cfg: QlmpcConfig,
+    input: InputCheck,
     guard: OutputGuard,
     stats: ControllerStats,
 }
@@ -50,7 +51,7 @@ fn guard_for(cfg: &QlmpcConfig, stiffness: Interval) -> OutputGuard {
 impl FixedImpedance {
     pub fn new(cfg: QlmpcConfig) -> Self {
         let k = cfg.impedance.stiffness;
-        FixedImpedance { guard: guard_for(&cfg, Interval::new(k, k)), cfg, stats: ControllerStats::default() }
+        FixedImpedance { guard: guard_for(&cfg, Interval::new(k, k)), input: InputCheck::default(), cfg, stats: ControllerStats::default() }
     }
 }
 
@@ -60,7 +61,7 @@ impl HighLevelController for FixedImpedance {
     }
     fn act(&mut self, z: Measurement) -> Action {
         self.stats.control_steps += 1;
-        let Some(z) = sanitize(z, &self.cfg.limits) else {
+        let Some(z) = self.input.check(z, &self.cfg.limits, self.cfg.control_period) else {
             self.stats.unsafe_input_events += 1;
             return self.guard.last();
         };
@@ -75,6 +76,7 @@ impl HighLevelController for FixedImpedance {
     fn set_learning(&mut self, _on: bool) {}
     fn begin_episode(&mut self) {
         self.guard.restart();
+        self.input.restart();
     }
     fn stats(&self) -> ControllerStats {
         self.stats
@@ -124,13 +126,14 @@ pub struct Mbrlc {
     since_train: usize,
     last: Option<([f64; 3], [f64; 2])>,
     plan: Vec<[f64; 2]>,
+    input: InputCheck,
     guard: OutputGuard,
     stats: ControllerStats,
 }
 
 impl Mbrlc {
     pub fn new(cfg: MbrlcConfig) -> Self {
-        crate::linalg::enable_flush_to_zero();
+        let _mode = crate::linalg::flush_to_zero();
         let b = &cfg.base;
         let mut rng = Rng::new(b.seed ^ 0x4D42_524C_43);
         let k = cfg.stiffness_bounds;
@@ -138,6 +141,7 @@ impl Mbrlc {
         let ensemble = Ensemble::new(b.ensemble_members, b.ensemble_hidden_layers, b.ensemble_width, b.ensemble_lr, prior, false, &mut rng);
         let k0 = cfg.stiffness_bounds.clamp(b.impedance.stiffness);
         Mbrlc {
+            input: InputCheck::default(),
             guard: guard_for(b, cfg.stiffness_bounds),
             buffer: Ring::new(b.replay_capacity),
             plan: vec![[k0, b.impedance.damping_ratio]; cfg.cem.horizon.max(1)],
@@ -178,8 +182,9 @@ impl HighLevelController for Mbrlc {
 
     fn act(&mut self, z: Measurement) -> Action {
         let t0 = Instant::now();
+        let _mode = crate::linalg::flush_to_zero();
         self.stats.control_steps += 1;
-        let Some(z) = sanitize(z, &self.cfg.base.limits) else {
+        let Some(z) = self.input.check(z, &self.cfg.base.limits, self.cfg.base.control_period) else {
             self.stats.unsafe_input_events += 1;
             self.last = None;
             return self.guard.last();
@@ -223,6 +228,7 @@ impl HighLevelController for Mbrlc {
 
     fn begin_episode(&mut self) {
         self.guard.restart();
+        self.input.restart();
         self.last = None;
         self.since_train = 0;
     }

@@ -326,7 +326,7 @@ mod tests {
     /// operands to f32 accuracy, for row counts that are and are not tile multiples.
     #[test]
     fn both_paths_give_the_product_of_the_rounded_operands() {
-        crate::linalg::enable_flush_to_zero();
+        let _mode = crate::linalg::flush_to_zero();
         let mut paths = vec![false];
         if uses_amx() {
             paths.push(true);

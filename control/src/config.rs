@@ -51,11 +51,15 @@ pub struct MeasurementLimits {
     pub max_speed: f64,
     pub position: Interval,
     pub max_force: f64,
+    /// Largest disagreement per control period between the position's change and the
+    /// change the measured velocities give (trapezoid rule) [m]: a position that jumps
+    /// (a glitch, a dropped sensor word read as 0) is rejected like a NaN.
+    pub max_jump: f64,
 }
 
 impl Default for MeasurementLimits {
     fn default() -> Self {
-        MeasurementLimits { max_speed: 3.0, position: Interval::new(-2.0, 2.0), max_force: 400.0 }
+        MeasurementLimits { max_speed: 3.0, position: Interval::new(-2.0, 2.0), max_force: 400.0, max_jump: 0.1 }
     }
 }
 

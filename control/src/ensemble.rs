@@ -76,7 +76,7 @@ fn for_each_parallel<T: Send>(items: &mut [T], threads: usize, f: impl Fn(&mut T
         for c in chunks {
             let f = &f;
             s.spawn(move || {
-                crate::linalg::enable_flush_to_zero();
+                let _mode = crate::linalg::flush_to_zero();
                 c.iter_mut().for_each(f)
             });
         }
@@ -179,6 +179,7 @@ impl Ensemble {
     /// Mean predicted delta z for each [z, u] row; optionally the members' disagreement
     /// per row (mean over the 3 outputs of the members' std, normalised units).
     pub fn predict(&mut self, rows: &[[f64; 5]], delta: &mut [[f64; 3]], mut disagreement: Option<&mut [f64]>) {
+        let _mode = crate::linalg::flush_to_zero();
         let n = rows.len();
         assert!(delta.len() >= n);
         self.fill_inputs(rows);
@@ -272,7 +273,7 @@ impl Ensemble {
             return f64::NAN;
         }
         assert!(self.adams.len() == self.members.len() && self.work.len() == self.members.len(), "an inference copy is not trainable");
-        crate::linalg::enable_flush_to_zero();
+        let _mode = crate::linalg::flush_to_zero();
         let (input_map, output_norm, lr) = (&self.input_map, &self.output_norm, self.lr);
         let mut jobs: Vec<_> =
             self.members.iter_mut().zip(&mut self.adams).zip(&mut self.tapes).zip(&mut self.work).map(|(((m, a), t), w)| (m, a, t, w, 0.0, 0)).collect();

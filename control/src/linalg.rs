@@ -105,21 +105,66 @@ fn small_matmul(m: usize, n: usize, k: usize, c: &mut [f32], accumulate: bool, a
     }
 }
 
-/// Sets flush-to-zero and denormals-are-zero on the calling thread.
+/// The calling thread's SSE control register (MXCSR), restored when dropped.
 ///
 /// Adam's second moments decay geometrically and end as denormals, which made one
-/// Adam pass about 20x slower (DESIGN.md section 3). Every learning entry point
-/// calls this; it is idempotent and per thread. A no-op off x86-64.
-pub fn enable_flush_to_zero() {
+/// Adam pass about 20x slower; every learning entry point therefore runs with
+/// flush-to-zero and denormals-are-zero ([`flush_to_zero`]). The mode belongs to the
+/// caller: the guard gives it back on every return, including unwinding from a panic,
+/// so a host (an FMI master, a Python process) never computes differently after a call.
+/// A no-op off x86-64.
+#[must_use = "the floating-point mode is restored when the guard is dropped"]
+pub struct FloatMode {
+    #[cfg_attr(not(target_arch = "x86_64"), allow(dead_code))]
+    saved: u32,
+}
+
+impl FloatMode {
+    /// Saves the mode and leaves it as it is (for entry points that call others).
+    pub fn keep() -> Self {
+        FloatMode { saved: read_mxcsr() }
+    }
+}
+
+impl Drop for FloatMode {
+    fn drop(&mut self) {
+        set_mxcsr(self.saved);
+    }
+}
+
+/// Flush-to-zero (bit 15) and denormals-are-zero (bit 6) until the guard drops.
+pub fn flush_to_zero() -> FloatMode {
+    let guard = FloatMode::keep();
+    set_mxcsr(guard.saved | 0x8040);
+    guard
+}
+
+/// The calling thread's floating-point control bits: MXCSR without its sticky
+/// exception flags (rounding, exception masks, FTZ, DAZ; 0 off x86-64).
+pub fn mxcsr() -> u32 {
+    read_mxcsr() & !0x3F
+}
+
+fn read_mxcsr() -> u32 {
+    #[allow(unused_mut)]
+    let mut csr: u32 = 0;
     #[cfg(target_arch = "x86_64")]
-    // SAFETY: stmxcsr/ldmxcsr only read and write the SSE control register; setting
-    // FTZ (bit 15) and DAZ (bit 6) changes no memory and keeps every other mode bit.
+    // SAFETY: stmxcsr only writes the SSE control register's value to `csr`.
     unsafe {
-        let mut csr: u32 = 0;
         std::arch::asm!("stmxcsr [{}]", in(reg) &mut csr, options(nostack));
-        csr |= 0x8040;
+    }
+    csr
+}
+
+fn set_mxcsr(csr: u32) {
+    #[cfg(target_arch = "x86_64")]
+    // SAFETY: ldmxcsr only loads the SSE control register; every value passed here
+    // was read from it (with at most FTZ and DAZ added), so no reserved bit is set.
+    unsafe {
         std::arch::asm!("ldmxcsr [{}]", in(reg) &csr, options(nostack));
     }
+    #[cfg(not(target_arch = "x86_64"))]
+    let _ = csr;
 }
 
 #[cfg(test)]
@@ -138,6 +183,28 @@ mod tests {
         }
         c
     }
+    /// The guard restores the mode on return and when a panic unwinds through it.
+    #[test]
+    fn the_float_mode_guard_restores_on_return_and_on_panic() {
+        let host = mxcsr();
+        let tiny = || std::hint::black_box(5e-324_f64) * std::hint::black_box(1.0);
+        assert!(tiny() > 0.0);
+        {
+            let _g = flush_to_zero();
+            if cfg!(target_arch = "x86_64") {
+                assert_eq!(tiny(), 0.0);
+            }
+        }
+        assert_eq!(mxcsr(), host);
+        assert!(tiny() > 0.0);
+        let r = std::panic::catch_unwind(|| {
+            let _g = flush_to_zero();
+            panic!("inside the guard");
+        });
+        assert!(r.is_err());
+        assert_eq!(mxcsr(), host);
+    }
+
     #[test]
     fn matmul_matches_naive_for_all_layouts_and_sizes() {
         let mut r = crate::rng::Rng::new(3);

@@ -31,7 +31,7 @@ use crate::io::{Reader, Writer};
 use crate::lyapunov::{input_bounds, sontag, structural_setpoint_bound, LieDerivatives, Lyapunov};
 use crate::replay::{Ring, Transition};
 use crate::rng::Rng;
-use crate::safety::{sanitize, OutputGuard};
+use crate::safety::{InputCheck, OutputGuard};
 use crate::supervisor::Supervisor;
 
 mod learner;
@@ -92,6 +92,7 @@ pub struct Qlmpc {
     /// Transitions observed so far (the warm-up's clock).
     observed: u64,
     last: Option<([f64; 3], [f64; 2])>,
+    input: InputCheck,
     guard: OutputGuard,
     /// The last action's diagnosis, in progress.
     monitor: Monitor,
@@ -105,7 +106,7 @@ pub struct Qlmpc {
 
 impl Qlmpc {
     pub fn new(cfg: QlmpcConfig) -> Self {
-        crate::linalg::enable_flush_to_zero();
+        let _mode = crate::linalg::flush_to_zero();
         let mut rng = Rng::new(cfg.seed);
         let learner = Learner::new(&cfg, &mut rng);
         let initial = Action { setpoint: cfg.setpoint_bounds.mid(), damping_ratio: cfg.impedance.damping_ratio, stiffness: cfg.impedance.stiffness };
@@ -119,6 +120,7 @@ impl Qlmpc {
             pending: Vec::with_capacity(cfg.train_every),
             observed: 0,
             last: None,
+            input: InputCheck::default(),
             monitor: Monitor::default(),
             supervisor: Supervisor::new(),
             stats: ControllerStats {
@@ -155,6 +157,7 @@ impl Qlmpc {
 
     /// The actor's proposal at `z` (eq. 69-71), without safety processing.
     pub fn actor_action(&mut self, z: [f64; 3]) -> [f64; 2] {
+        let _mode = crate::linalg::flush_to_zero();
         let Policy { actor, input_map, .. } = &mut self.policy;
         actor.act(z, input_map)
     }
@@ -310,6 +313,7 @@ impl HighLevelController for Qlmpc {
 
     fn act(&mut self, z: Measurement) -> Action {
         let t0 = Instant::now();
+        let _mode = crate::linalg::flush_to_zero();
         self.stats.control_steps += 1;
         if self.training.lands_at().is_some_and(|p| p <= self.stats.control_steps) {
             let landed = self.training.land();
@@ -344,6 +348,7 @@ impl HighLevelController for Qlmpc {
 
     fn begin_episode(&mut self) {
         self.guard.restart();
+        self.input.restart();
         self.last = None;
         self.pending.clear();
     }
@@ -351,10 +356,11 @@ impl HighLevelController for Qlmpc {
 
 impl Qlmpc {
     fn act_on(&mut self, z: Measurement) -> Action {
-        let Some(z) = sanitize(z, &self.cfg.limits) else {
+        let Some(z) = self.input.check(z, &self.cfg.limits, self.cfg.control_period) else {
             self.stats.unsafe_input_events += 1;
             // The interrupted transition is not learned from.
             self.last = None;
+            self.supervisor.interrupt();
             return self.guard.last();
         };
         self.guard.start_at(z.x);
@@ -410,6 +416,30 @@ mod tests {
             assert!(r.0 == inline.0 && r.1 == inline.1, "{threads} training threads changed the commands");
             assert!(r.2 == inline.2, "{threads} training threads changed the weights");
         }
+    }
+
+    /// Every entry a host calls gives it back its MXCSR, inline training included and
+    /// whatever mode the host had.
+    #[test]
+    fn the_callers_floating_point_mode_survives_every_entry() {
+        let host = crate::linalg::mxcsr();
+        let mut q = Qlmpc::new(QlmpcConfig { warmup_transitions: 20, train_threads: 0, ensemble_members: 2, ..small(3) });
+        assert_eq!(crate::linalg::mxcsr(), host, "new");
+        for k in 0..60 {
+            q.act(wave(k));
+            assert_eq!(crate::linalg::mxcsr(), host, "act {k}");
+        }
+        assert!(q.stats().train_events >= 5, "{} training events", q.stats().train_events);
+        q.plan(&[([0.5, 0.0, 5.0], [0.5, 0.7])]);
+        let state = q.save_state();
+        q.load_state(&state).unwrap();
+        q.actor_action([0.5, 0.0, 5.0]);
+        assert_eq!(crate::linalg::mxcsr(), host, "plan, state, actor");
+        let _ftz = crate::linalg::flush_to_zero();
+        let flushed = crate::linalg::mxcsr();
+        assert_ne!(flushed, host);
+        q.act(wave(61));
+        assert_eq!(crate::linalg::mxcsr(), flushed, "a host that flushes keeps flushing");
     }
 
     #[test]

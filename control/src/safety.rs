@@ -4,6 +4,8 @@
 //! * [`sanitize`] rejects a measurement with a NaN/Inf or a value outside the
 //!   plausibility limits; the controller then holds its last safe command and counts
 //!   the event.
+//! * [`InputCheck`] adds what one measurement alone cannot show: a position that
+//!   disagrees with the last accepted one and the measured velocities.
 //! * [`OutputGuard`] is the last stage of every controller: a non-finite command is
 //!   replaced by the last safe one, every command is clamped to its bounds, and the
 //!   setpoint moves at most `rate_limit` per control step.
@@ -20,6 +22,46 @@ pub fn sanitize(z: Measurement, limits: &MeasurementLimits) -> Option<Measuremen
         && limits.position.contains(z.x)
         && z.f_h.abs() <= limits.max_force;
     ok.then_some(z)
+}
+
+/// [`sanitize`] plus the consistency of consecutive measurements: x must have moved
+/// by what the measured velocities say, within `max_jump` per control period since the
+/// last accepted measurement (so a lasting offset is accepted again after a few periods).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct InputCheck {
+    /// The last accepted (xdot, x) and the periods since.
+    last: Option<(f64, f64)>,
+    elapsed: u32,
+}
+
+impl InputCheck {
+    /// `Some(z)` when `z` is safe to act on and learn from.
+    pub fn check(&mut self, z: Measurement, limits: &MeasurementLimits, period: f64) -> Option<Measurement> {
+        self.elapsed = self.elapsed.saturating_add(1);
+        let n = self.elapsed as f64;
+        let consistent = |z: &Measurement| match self.last {
+            Some((v, x)) => (z.x - x - n * period * 0.5 * (v + z.xdot)).abs() <= n * limits.max_jump,
+            None => true,
+        };
+        let z = sanitize(z, limits).filter(consistent)?;
+        self.last = Some((z.xdot, z.x));
+        self.elapsed = 0;
+        Some(z)
+    }
+
+    /// A new episode: nothing to compare the next measurement with.
+    pub fn restart(&mut self) {
+        *self = InputCheck::default();
+    }
+
+    /// What changes: the last accepted (xdot, x) and the periods since.
+    pub fn state(&self) -> (Option<(f64, f64)>, u32) {
+        (self.last, self.elapsed)
+    }
+
+    pub fn set_state(&mut self, last: Option<(f64, f64)>, elapsed: u32) {
+        *self = InputCheck { last, elapsed };
+    }
 }
 
 /// Clamps, rate-limits and remembers commands.
@@ -96,6 +138,21 @@ impl OutputGuard {
 #[cfg(test)]
 mod tests {
     use super::*;
+    #[test]
+    fn a_position_that_jumps_is_rejected_and_a_lasting_offset_accepted_again() {
+        let (l, t) = (MeasurementLimits::default(), 1.0 / 6.0);
+        let mut c = InputCheck::default();
+        assert!(c.check(Measurement::new(0.3, 0.50, 5.0), &l, t).is_some());
+        assert!(c.check(Measurement::new(0.3, 0.55, 5.0), &l, t).is_some(), "moved as the velocity says");
+        assert!(c.check(Measurement::new(0.3, 5e-324, 5.0), &l, t).is_none(), "a subnormal x, 0.6 m away");
+        assert!(c.check(Measurement::new(0.3, 0.65, 5.0), &l, t).is_some(), "two periods on, consistent again");
+        // An offset of 0.35 m that stays: rejected while it exceeds 0.1 m per period since.
+        let accepted: Vec<bool> = (1..=6).map(|k| c.check(Measurement::new(0.0, 0.30, 5.0 + k as f64), &l, t).is_some()).collect();
+        assert_eq!(accepted, [false, false, false, false, true, true]);
+        c.restart();
+        assert!(c.check(Measurement::new(0.0, -1.5, 0.0), &l, t).is_some(), "a new episode starts anywhere");
+    }
+
     #[test]
     fn guard_clamps_rate_limits_and_holds_on_nan() {
         let a0 = Action { setpoint: 0.5, damping_ratio: 0.7, stiffness: 500.0 };

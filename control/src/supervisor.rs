@@ -50,6 +50,14 @@ impl Supervisor {
         Supervisor { since_reversal: u32::MAX, ..Supervisor::default() }
     }
 
+    /// A measurement was rejected and the last command held: the watch starts again, so
+    /// reversals the hold causes are not taken for the loop's oscillation (one that goes
+    /// on is seen again within a window of valid periods). The floor stays.
+    pub fn interrupt(&mut self) {
+        self.sign = 0;
+        self.since_reversal = u32::MAX;
+    }
+
     /// One period's measured velocity; returns the damping floor to apply now.
     pub fn observe(&mut self, cfg: &SupervisorConfig, xdot: f64, bounds: Interval) -> f64 {
         if !cfg.enabled {
@@ -119,5 +127,25 @@ mod tests {
         assert!(floor < 0.5 * raised, "floor {floor} from {raised}");
         let off = SupervisorConfig { enabled: false, ..cfg };
         assert_eq!(Supervisor::new().observe(&off, 0.03, B), B.lo);
+    }
+
+    #[test]
+    fn reversals_across_a_rejected_measurement_are_not_an_oscillation() {
+        let cfg = SupervisorConfig::default();
+        let mut s = Supervisor::new();
+        // The same wobble, but a rejected measurement (a held command) every other period.
+        for k in 0..12 {
+            let v = if (k / 2) % 2 == 0 { 0.03 } else { -0.03 };
+            if k % 2 == 0 {
+                s.interrupt();
+            }
+            assert_eq!(s.observe(&cfg, v, B), B.lo, "period {k}");
+        }
+        assert_eq!(s.oscillations, 0);
+        // A wobble that goes on after the faults is seen again.
+        for k in 0..12 {
+            s.observe(&cfg, if (k / 2) % 2 == 0 { 0.03 } else { -0.03 }, B);
+        }
+        assert!(s.oscillations >= 3, "{}", s.oscillations);
     }
 }

@@ -8,6 +8,7 @@
 pub use nalgebra;
 
 pub mod criteria;
+pub mod faults;
 pub mod fmu;
 pub mod human;
 pub mod lab;

@@ -8,6 +8,8 @@
                                           scripted inputs; writes t,x,xdot,f_h,setpoint,damping_ratio
   fmpy_check.py state FMU                 get state, step, set state, step again (and through
                                           serialize/deserialize): identical outputs
+  fmpy_check.py float-mode FMU            the host's denormal arithmetic is the same before and
+                                          after instantiate, doStep (training events in) and terminate
 
 Exit status 0 when the check holds, 1 with a message otherwise.
 """
@@ -95,6 +97,9 @@ class Driver:
         vrs = [self.vr[n] for n in names]
         return list((self.fmu.getFloat64 if self.v3 else self.fmu.getReal)(vrs))
 
+    def get_int(self, name):
+        return int((self.fmu.getInt32 if self.v3 else self.fmu.getInteger)([self.vr[name]])[0])
+
     def step(self, t, h):
         self.fmu.doStep(currentCommunicationPoint=t, communicationStepSize=h)
 
@@ -169,6 +174,38 @@ def state(path):
     print(f"{path}: state of {len(blob)} bytes replays 40 steps exactly (setpoint moved {moved:.3f} m)")
 
 
+def float_mode(path):
+    """A denormal product computed by this (the host's) thread, as bits."""
+    def bits():
+        tiny = float(np.float64(5e-324)) * float(np.float64(1.0))
+        return tiny.hex()
+
+    before = bits()
+    if before == "0x0.0p+0":
+        fail("the host flushes denormals before the FMU was loaded")
+    d = Driver(path, seed=2, name="mode")
+    seen = {"instantiate": bits()}
+    inputs = push_inputs(12.0, dt=0.1)
+    for k in range(100):
+        r = inputs[k]
+        d.set(["x", "xdot", "f_h"], [r["x"], r["xdot"], r["f_h"]])
+        d.step(k * 0.1, 0.1)
+    events = d.get_int("train_events")
+    seen["doStep"] = bits()
+    s = d.get_state()
+    d.set_state(s)
+    d.free_state(s)
+    seen["state"] = bits()
+    d.close()
+    seen["terminate"] = bits()
+    changed = {k: v for k, v in seen.items() if v != before}
+    if changed:
+        fail(f"the FMU changed the host's floating-point mode: 5e-324 * 1.0 was {before}, after " + ", ".join(f"{k} {v}" for k, v in changed.items()))
+    if events < 1:
+        fail("no training event ran in 100 steps")
+    print(f"{path}: 5e-324 * 1.0 = {before} before and after instantiate, doStep ({events} train events), state, terminate")
+
+
 if __name__ == "__main__":
     cmd, args = sys.argv[1], sys.argv[2:]
     if cmd == "validate":
@@ -179,5 +216,7 @@ if __name__ == "__main__":
         drive(args[0], float(args[1]), int(args[2]), args[3])
     elif cmd == "state":
         state(args[0])
+    elif cmd == "float-mode":
+        float_mode(args[0])
     else:
         fail(f"unknown command {cmd}")

@@ -97,7 +97,7 @@ fn has_start(v: &Variable) -> bool {
 
 /// Everything before ModelVariables: root element, CoSimulation (common attributes
 /// plus `cs_attributes`), units, log categories, default experiment.
-fn preamble(version: &str, token_attr: &str, cs_attributes: &str, categories: [&str; 2]) -> String {
+fn preamble(version: &str, token_attr: &str, cs_attributes: &str) -> String {
     let mut s = header(version, token_attr);
     s.push_str(&format!(
         "  <CoSimulation modelIdentifier=\"{MODEL_IDENTIFIER}\" canHandleVariableCommunicationStepSize=\"true\" \
@@ -105,7 +105,7 @@ canBeInstantiatedOnlyOncePerProcess=\"false\" {cs_attributes}/>\n"
     ));
     units(&mut s);
     s.push_str("  <LogCategories>\n");
-    for c in categories {
+    for c in super::instance::LOG_CATEGORIES {
         s.push_str(&format!("    <Category name=\"{c}\"/>\n"));
     }
     s.push_str("  </LogCategories>\n");
@@ -121,10 +121,12 @@ pub fn fmi2() -> String {
         "guid",
         "canGetAndSetFMUstate=\"true\" canSerializeFMUstate=\"true\" canNotUseMemoryManagementFunctions=\"true\" \
 canInterpolateInputs=\"false\" canRunAsynchronuously=\"false\"",
-        ["logAll", "logError"],
     );
     let starts = start_values();
-    for (i, (v, start)) in VARIABLES.iter().zip(&starts).enumerate() {
+    // FMI 2 allows time to stay implicit, and the FMI Library rejects an independent
+    // variable without a start value (which FMI 2 forbids it to have): time is left out.
+    let listed: Vec<(&Variable, &Value)> = VARIABLES.iter().zip(&starts).filter(|(v, _)| v.causality != Causality::Independent).collect();
+    for (i, &(v, start)) in listed.iter().enumerate() {
         let initial = if is_output(v) { " initial=\"calculated\"" } else { "" };
         s.push_str(&format!(
             "    <!-- index {} -->\n    <ScalarVariable name=\"{}\" valueReference=\"{}\" description=\"{}\" causality=\"{}\" variability=\"{}\"{initial}>\n",
@@ -146,7 +148,7 @@ canInterpolateInputs=\"false\" canRunAsynchronuously=\"false\"",
         s.push_str(&format!("      <{tag}{unit}{}{start}/>\n    </ScalarVariable>\n", range(v)));
     }
     s.push_str("  </ModelVariables>\n  <ModelStructure>\n    <Outputs>\n");
-    let outputs: Vec<usize> = (0..VARIABLES.len()).filter(|&i| is_output(&VARIABLES[i])).collect();
+    let outputs: Vec<usize> = (0..listed.len()).filter(|&i| is_output(listed[i].0)).collect();
     for i in &outputs {
         s.push_str(&format!("      <Unknown index=\"{}\"/>\n", i + 1));
     }
@@ -165,7 +167,6 @@ pub fn fmi3() -> String {
         "instantiationToken",
         "canGetAndSetFMUState=\"true\" canSerializeFMUState=\"true\" hasEventMode=\"false\" \
 providesIntermediateUpdate=\"false\" canReturnEarlyAfterIntermediateUpdate=\"false\"",
-        ["logEvents", "logStatusError"],
     );
     let starts = start_values();
     for (v, start) in VARIABLES.iter().zip(&starts) {
@@ -215,11 +216,13 @@ mod tests {
         let (two, three) = (fmi2(), fmi3());
         for v in VARIABLES {
             let needle = format!("name=\"{}\" valueReference=\"{}\"", v.name, v.vr);
-            assert!(two.contains(&needle) && three.contains(&needle), "{}", v.name);
+            let in_two = v.causality != Causality::Independent;
+            assert!(two.contains(&needle) == in_two && three.contains(&needle), "{}", v.name);
         }
         assert!(two.contains(&format!("guid=\"{}\"", token())));
         assert!(three.contains(&format!("instantiationToken=\"{}\"", token())));
-        assert_eq!(two.matches("<ScalarVariable").count(), VARIABLES.len());
+        assert_eq!(two.matches("<ScalarVariable").count(), VARIABLES.len() - 1);
+        assert!(two.contains("start=\"0.001\""), "f32 parameters as their shortest decimal");
         assert!(three.contains("<Start value=\"qlmpvic.weights\"/>"));
     }
 }

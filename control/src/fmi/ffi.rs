@@ -1,5 +1,6 @@
 //! What FMI 2 and FMI 3 share at the C boundary: every entry runs inside
-//! `catch_unwind` (a panic never crosses into the master), NULL instances and NULL
+//! `catch_unwind` (a panic never crosses into the master) and gives the master back
+//! its floating-point mode (MXCSR) on every return, NULL instances and NULL
 //! arrays are refused, and FMU states are boxed snapshots whose addresses the
 //! instance remembers, so a stale or foreign state pointer is refused rather than
 //! dereferenced.
@@ -19,6 +20,7 @@ pub fn with_instance(c: *mut c_void, what: &str, f: impl FnOnce(&mut Instance) -
         return ERROR;
     }
     let raw = c as *mut Instance;
+    let _mode = crate::linalg::FloatMode::keep();
     // SAFETY: a non-NULL instance pointer is one this library handed out (the FMI contract).
     match catch_unwind(AssertUnwindSafe(|| f(unsafe { &mut *raw }))) {
         Ok(Ok(())) => OK,
@@ -38,6 +40,7 @@ pub fn unsupported(c: *mut c_void, what: &str) -> i32 {
 
 /// Runs `f` without an instance (instantiation), never unwinding into C.
 pub fn guarded<T>(fallback: T, f: impl FnOnce() -> T) -> T {
+    let _mode = crate::linalg::FloatMode::keep();
     catch_unwind(AssertUnwindSafe(f)).unwrap_or(fallback)
 }
 
@@ -179,6 +182,7 @@ pub fn free_instance(c: *mut c_void) {
     if c.is_null() {
         return;
     }
+    let _mode = crate::linalg::FloatMode::keep();
     let _ = catch_unwind(AssertUnwindSafe(|| {
         // SAFETY: the instance was boxed by instantiate; the master frees it once.
         let inst = unsafe { Box::from_raw(c as *mut Instance) };
@@ -186,6 +190,12 @@ pub fn free_instance(c: *mut c_void) {
             drop(unsafe { Box::from_raw(*s as *mut Snapshot) });
         }
     }));
+}
+
+/// The `n` category names at `p` (fmiXSetDebugLogging).
+pub fn categories(p: *const *const c_char, n: usize) -> Outcome<Vec<String>> {
+    let names = slice(p, n, "categories")?;
+    names.iter().map(|&c| c_str(c).ok_or_else(|| Failure { status: Status::Error, message: "a NULL or non-UTF-8 log category".into() })).collect()
 }
 
 /// The local path of an FMI 2 resource URI (file:///dir/ or file:/dir), percent-decoded.
@@ -219,5 +229,37 @@ mod tests {
         assert_eq!(uri_to_path("file://localhost/x").unwrap(), std::path::PathBuf::from("/x"));
         assert!(uri_to_path("http://x").is_none());
         assert_eq!(uri_to_path("file:///t/%2").unwrap(), std::path::PathBuf::from("/t/%2"));
+    }
+
+    /// The categories the description declares are the ones logged under, and
+    /// SetDebugLogging's filter is honoured; an unknown name is an error.
+    #[test]
+    fn debug_logging_honours_the_declared_categories() {
+        use std::sync::{Arc, Mutex};
+        let seen: Arc<Mutex<Vec<String>>> = Arc::default();
+        let log = seen.clone();
+        let logger: super::super::instance::Logger = Box::new(move |_, cat, _| log.lock().unwrap().push(cat.to_string()));
+        let mut inst = Instance::new("t", None, logger, false);
+        let description = super::super::description::fmi2();
+        for c in super::super::instance::LOG_CATEGORIES {
+            assert!(description.contains(&format!("<Category name=\"{c}\"/>")), "{c} not declared");
+        }
+        inst.log(Status::Ok, "event");
+        inst.log(Status::Error, "error");
+        assert_eq!(*seen.lock().unwrap(), ["logStatusError"], "events off, errors on at instantiation");
+        let names = [c"logEvents".as_ptr(), c"logStatusError".as_ptr()];
+        let named = categories(names.as_ptr(), 2).unwrap();
+        inst.set_debug_logging(true, &named[..1]).unwrap();
+        inst.set_debug_logging(false, &named[1..]).unwrap();
+        seen.lock().unwrap().clear();
+        inst.log(Status::Ok, "event");
+        inst.log(Status::Error, "error");
+        inst.log(Status::Warning, "warning");
+        assert_eq!(*seen.lock().unwrap(), ["logEvents", "logStatusWarning"]);
+        assert!(inst.set_debug_logging(true, &["logAll".to_string()]).is_err());
+        inst.set_debug_logging(false, &[]).unwrap();
+        seen.lock().unwrap().clear();
+        inst.log(Status::Error, "error");
+        assert!(seen.lock().unwrap().is_empty(), "all off");
     }
 }

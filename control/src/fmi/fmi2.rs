@@ -91,10 +91,10 @@ pub unsafe extern "C" fn fmi2FreeInstance(c: Component) {
 }
 
 #[no_mangle]
-pub unsafe extern "C" fn fmi2SetDebugLogging(c: Component, on: c_int, _n: usize, _categories: *const *const c_char) -> c_int {
+pub unsafe extern "C" fn fmi2SetDebugLogging(c: Component, on: c_int, n: usize, categories: *const *const c_char) -> c_int {
     with_instance(c, "fmi2SetDebugLogging", |i| {
-        i.logging_on = on != 0;
-        Ok(())
+        let names = ffi::categories(categories, n)?;
+        i.set_debug_logging(on != 0, &names)
     })
 }
 

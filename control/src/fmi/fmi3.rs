@@ -34,10 +34,10 @@ pub extern "C" fn fmi3GetVersion() -> *const c_char {
 }
 
 #[no_mangle]
-pub unsafe extern "C" fn fmi3SetDebugLogging(c: Inst, on: Bool, _n: usize, _categories: *const *const c_char) -> c_int {
+pub unsafe extern "C" fn fmi3SetDebugLogging(c: Inst, on: Bool, n: usize, categories: *const *const c_char) -> c_int {
     with_instance(c, "fmi3SetDebugLogging", |i| {
-        i.logging_on = on != 0;
-        Ok(())
+        let names = ffi::categories(categories, n)?;
+        i.set_debug_logging(on != 0, &names)
     })
 }
 

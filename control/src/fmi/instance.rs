@@ -33,6 +33,11 @@ pub enum Status {
     Fatal = 4,
 }
 
+/// The log categories, as the model descriptions declare them: events (training,
+/// weights loaded) are off unless logging is on; warnings and errors are on from
+/// instantiation (FMI 2.0 section 2.1.5; FMI 3.0 section 2.4.1).
+pub const LOG_CATEGORIES: [&str; 3] = ["logEvents", "logStatusWarning", "logStatusError"];
+
 /// A refused or failed call: the status to return and the message to log.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Failure {
@@ -78,7 +83,8 @@ pub struct Instance {
     /// Strings handed out by get_string live here until the next call for the same variable.
     strings: Vec<CString>,
     logger: Logger,
-    pub logging_on: bool,
+    /// Which of [`LOG_CATEGORIES`] are logged.
+    logging: [bool; 3],
     /// FMU states handed out (addresses of boxed snapshots), so a stale or foreign
     /// pointer given back is refused instead of dereferenced.
     pub states: std::collections::HashSet<usize>,
@@ -112,16 +118,34 @@ impl Instance {
             actions: 0,
             strings: VARIABLES.iter().map(|_| CString::default()).collect(),
             logger,
-            logging_on,
+            logging: [logging_on, true, true],
             states: Default::default(),
         }
     }
 
     pub fn log(&self, status: Status, message: &str) {
-        let category = if status == Status::Ok { "logEvents" } else { "logStatusError" };
-        if status != Status::Ok || self.logging_on {
-            (self.logger)(status, category, message);
+        let k = match status {
+            Status::Ok => 0,
+            Status::Warning => 1,
+            _ => 2,
+        };
+        if self.logging[k] {
+            (self.logger)(status, LOG_CATEGORIES[k], message);
         }
+    }
+
+    /// fmiXSetDebugLogging: `on` for the named categories, or all of them when none is named.
+    pub fn set_debug_logging(&mut self, on: bool, categories: &[String]) -> Outcome<()> {
+        if categories.is_empty() {
+            self.logging = [on; 3];
+        }
+        for c in categories {
+            let Some(k) = LOG_CATEGORIES.iter().position(|d| d == c) else {
+                return Err(Failure { status: Status::Error, message: format!("unknown log category {c:?}; this FMU has {}", LOG_CATEGORIES.join(", ")) });
+            };
+            self.logging[k] = on;
+        }
+        Ok(())
     }
 
     /// Logs a failure and gives back its status; an Error from inside the controller

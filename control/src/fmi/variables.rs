@@ -226,10 +226,10 @@ impl Field {
             Field::CemIterations => int(cfg.cem.iterations),
             Field::CemElites => int(cfg.cem.elites),
             Field::TrainEvery => int(cfg.train_every),
-            Field::EnsembleLr => R(cfg.ensemble_lr as f64),
-            Field::ActorLrMax => R(cfg.actor_lr_max as f64),
-            Field::ActorLrMin => R(cfg.actor_lr_min as f64),
-            Field::CriticLr => R(cfg.critic_lr as f64),
+            Field::EnsembleLr => R(decimal(cfg.ensemble_lr)),
+            Field::ActorLrMax => R(decimal(cfg.actor_lr_max)),
+            Field::ActorLrMin => R(decimal(cfg.actor_lr_min)),
+            Field::CriticLr => R(decimal(cfg.critic_lr)),
             Field::Learning => B(cfg.learning),
             Field::Seed => I(cfg.seed.min(i32::MAX as u64) as i32),
             Field::WeightsFile => Value::String(weights.to_string()),
@@ -274,6 +274,12 @@ impl Field {
             _ => {}
         }
     }
+}
+
+/// The f64 of an f32's shortest decimal (0.001, not 0.0010000000474974513): it is the
+/// text a description shows and it converts back to the same f32.
+fn decimal(v: f32) -> f64 {
+    v.to_string().parse().unwrap_or(v as f64)
 }
 
 /// Start values of every variable: parameters from the default configuration,

@@ -107,6 +107,7 @@ impl Learner {
 
     /// Solves the Lyapunov-bounded MPC at each (state, previous command) in one batch.
     pub fn plan(&mut self, cfg: &QlmpcConfig, states: &[([f64; 3], [f64; 2])]) -> Vec<[f64; 2]> {
+        let _mode = crate::linalg::flush_to_zero();
         if states.is_empty() {
             return vec![];
         }
@@ -155,7 +156,7 @@ impl Learner {
     /// critic's Bellman fit, the CEM answers at the event's states and the actor's
     /// regression toward them. Returns false when there was nothing to learn from.
     pub fn train_event(&mut self, cfg: &QlmpcConfig, input: &TrainInput) -> bool {
-        crate::linalg::enable_flush_to_zero();
+        let _mode = crate::linalg::flush_to_zero();
         self.observe(&input.transitions);
         if self.buffer.is_empty() || input.states.is_empty() {
             return false;

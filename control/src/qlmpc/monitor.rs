@@ -42,7 +42,7 @@ pub fn analysis(cfg: &QlmpcConfig, model: &mut Ensemble, z: [f64; 3]) -> Lyapuno
 
 /// The diagnosis of command `u` at `z`.
 pub fn diagnose(cfg: &QlmpcConfig, model: &mut Ensemble, z: [f64; 3], u: [f64; 2]) -> Diagnosis {
-    crate::linalg::enable_flush_to_zero();
+    let _mode = crate::linalg::flush_to_zero();
     let a = analysis(cfg, model, z);
     let mut d = [[0.0; 3]];
     let mut dis = [0.0];

@@ -19,7 +19,8 @@ use crate::io::{Reader, Writer};
 use crate::replay::{Ring, Transition};
 use crate::supervisor::Supervisor;
 
-const VERSION: u32 = 2;
+/// 3: the input check's last accepted measurement.
+const VERSION: u32 = 3;
 
 fn write_stats(w: &mut Writer, s: &ControllerStats) {
     for v in [s.control_steps, s.train_events, s.unsafe_input_events, s.fallback_events, s.late_train_events, s.oscillation_events] {
@@ -136,6 +137,12 @@ impl Qlmpc {
             w.f64(v);
         }
         w.bool(placed);
+        let (input, since) = self.input.state();
+        w.bool(input.is_some());
+        let (v, x) = input.unwrap_or_default();
+        w.f64(v);
+        w.f64(x);
+        w.u64(since as u64);
         w.u64(self.fresh.len() as u64);
         self.fresh.iter().for_each(|t| write_transition(&mut w, t));
         w.u64(self.pending.len() as u64);
@@ -187,6 +194,9 @@ impl Qlmpc {
         let rng = r.rng()?;
         let [setpoint, damping_ratio, stiffness] = r.f64_array::<3>()?;
         let placed = r.bool()?;
+        let has_input = r.bool()?;
+        let [v, x] = r.f64_array::<2>()?;
+        let since = r.u64()?.min(u32::MAX as u64) as u32;
         let limit = self.cfg.train_every as u64;
         let n = r.u64()?;
         if n > limit {
@@ -214,6 +224,7 @@ impl Qlmpc {
         self.policy = policy;
         self.rng = rng;
         self.guard.set_state(Action { setpoint, damping_ratio, stiffness }, placed);
+        self.input.set_state(has_input.then_some((v, x)), since);
         self.fresh = fresh;
         self.pending = pending;
         self.last = has_last.then_some(last);
