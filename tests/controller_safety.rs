@@ -30,7 +30,7 @@ fn outputs_stay_in_bounds_under_garbage_inputs() {
         }
         assert_eq!(f.injected, 30);
         let rejected = f.must_reject;
-        assert!((21..=30).contains(&rejected), "{rejected}: the 21 non-finite or out-of-range faults and the jumps");
+        assert_eq!(rejected, 30, "every fault is rejected");
         assert_eq!(c.stats().unsafe_input_events, rejected, "{}", kind.name());
     }
 }
@@ -92,7 +92,7 @@ fn garbage_after_the_warm_up_leaves_every_controller_acting_as_well_as_a_clean_r
             "{name}: {} faults ({} rejected), effort in the next minute {b:.2} N vs {a:.2} N clean, oscillations {} vs {}",
             hit.injected, hit.must_reject, hit.oscillations, clean.oscillations
         );
-        assert!((42..=60).contains(&hit.must_reject), "{name}: {}", hit.must_reject);
+        assert_eq!(hit.must_reject, 60, "{name}");
         assert_eq!(hit.unsafe_events, hit.must_reject, "{name}: every rejected input counted");
         assert_eq!(clean.unsafe_events, 0, "{name}: a clean run has no implausible measurement");
         if *kind != ControllerKind::Fixed {

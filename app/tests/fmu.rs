@@ -1,8 +1,8 @@
 //! The controller FMUs through a third-party master (FMPy) and through the
 //! simulator's own master (`run --controller-fmu`).
 //!
-//! FMPy runs from the workspace's .venv (made here with pip when it is missing, as
-//! .ci/run does), or from the interpreter named by QLMPVIC_PYTHON.
+//! FMPy and libcosim run from the workspace's .venv (made here with pip when it is
+//! missing, as .ci/run does), or from the interpreter named by QLMPVIC_PYTHON.
 
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -11,6 +11,7 @@ use std::sync::OnceLock;
 mod common;
 use common::{qlmpvic, read_json};
 use qlmpvic_control::{HighLevelController, Measurement, Qlmpc, QlmpcConfig};
+use qlmpvic_sim::metrics::rms_force_between;
 
 fn workspace() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).parent().unwrap().to_path_buf()
@@ -32,12 +33,14 @@ fn python() -> &'static Path {
         }
         let venv = workspace().join(".venv");
         let py = venv.join("bin/python");
-        let has_fmpy = |py: &Path| Command::new(py).args(["-c", "import fmpy"]).output().is_ok_and(|o| o.status.success());
+        let has_fmpy = |py: &Path| Command::new(py).args(["-c", "import fmpy, libcosimpy"]).output().is_ok_and(|o| o.status.success());
         if !has_fmpy(&py) {
-            run_ok(Command::new("python3").args(["-m", "venv"]).arg(&venv));
-            run_ok(Command::new(venv.join("bin/pip")).args(["install", "--quiet", "fmpy==0.3.32"]));
+            if !venv.join("bin/pip").exists() {
+                run_ok(Command::new("python3").args(["-m", "venv"]).arg(&venv));
+            }
+            run_ok(Command::new(venv.join("bin/pip")).args(["install", "--quiet", "fmpy==0.3.32", "libcosimpy==0.0.6"]));
         }
-        assert!(has_fmpy(&py), "FMPy is not importable from {}", py.display());
+        assert!(has_fmpy(&py), "FMPy or libcosimpy is not importable from {}", py.display());
         py
     })
 }
@@ -148,6 +151,52 @@ fn fmu_driven_by_fmpy_matches_the_in_process_controller() {
         }
         let moved = rows.iter().map(|r| r[4]).fold(f64::NEG_INFINITY, f64::max) - rows[0][4];
         assert!(moved > 0.05, "the setpoint hardly moved ({moved} m): the comparison would be weak");
+    }
+}
+
+/// Garbage in x, xdot and f_h reaches the learned path through the FMU (both versions,
+/// learning on, faults from 20 to 40 s): the outputs stay finite and in bounds, every
+/// rejected or refused input is counted, and the minute from 120 s needs no more force
+/// than a clean run (within 10 %).
+#[test]
+fn garbage_through_the_fmu_is_rejected_and_leaves_it_acting_as_well() {
+    use qlmpvic_sim::faults::{FaultSchedule, Faulty};
+    use qlmpvic_sim::fmu::FmuController;
+    use qlmpvic_sim::lab::{simulate, LabOptions, LabScene};
+    let b = built();
+    let scene = LabScene::lift();
+    let cfg = scene.controller_config(9);
+    let opts = LabOptions { seconds: 180.0, seed: 9, ..LabOptions::default() };
+    let run = |v: u32, schedule: FaultSchedule| {
+        let mut c = FmuController::load(&b.fmu(v), &cfg, Some(&b.weights)).unwrap();
+        let mut f = Faulty::new(&mut c, schedule, cfg.limits, cfg.control_period);
+        let out = simulate(&scene, &opts, &mut f, &mut |_| {});
+        (out, f.injected, f.must_reject)
+    };
+    let runs: Vec<_> = std::thread::scope(|s| {
+        let jobs: Vec<_> = [2, 3]
+            .into_iter()
+            .flat_map(|v| [false, true].map(|faults| (v, faults)))
+            .map(|(v, faults)| {
+                let schedule = if faults { FaultSchedule { periods: (121, 240), every: 2 } } else { FaultSchedule { periods: (1, 0), every: 1 } };
+                let run = &run;
+                s.spawn(move || (v, run(v, schedule)))
+            })
+            .collect();
+        jobs.into_iter().map(|j| j.join().unwrap()).collect()
+    });
+    for pair in runs.chunks(2) {
+        let [(v, (clean, _, _)), (_, (hit, injected, must_reject))] = pair else { unreachable!() };
+        for r in &hit.trace {
+            assert!(cfg.setpoint_bounds.contains(r.setpoint) && cfg.damping_bounds.contains(r.damping_ratio), "FMI {v}: {r:?}");
+        }
+        let (a, e) = (rms_force_between(&clean.trace, 120.0, 180.0), rms_force_between(&hit.trace, 120.0, 180.0));
+        eprintln!("FMI {v}: {injected} faults, {must_reject} rejected; effort in the minute from 120 s {e:.2} N, clean {a:.2} N");
+        assert_eq!(*injected, 60);
+        assert_eq!(hit.stats.unsafe_input_events, *must_reject, "FMI {v}: the FMU counts every rejected input");
+        assert!(*must_reject == 60 && clean.stats.unsafe_input_events == 0, "FMI {v}: {must_reject}");
+        assert!(hit.stats.train_events >= 150, "FMI {v}: {} training events", hit.stats.train_events);
+        assert!(e <= 1.10 * a, "FMI {v}: effort after the faults {e:.2} N vs {a:.2} N clean");
     }
 }
 
@@ -339,3 +388,4 @@ fn each_archive_holds_the_layout_and_exports_every_function() {
         assert!(shipped == std::fs::read(&b.weights).unwrap(), "the shipped weights are not the ones given");
     }
 }
+

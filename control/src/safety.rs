@@ -13,11 +13,24 @@
 use crate::config::{Interval, MeasurementLimits};
 use crate::controller::{Action, Measurement};
 
-/// `Some(z)` when every component is finite and inside `limits`.
+/// `Some(z)` when every component is a normal number or zero and inside `limits`.
+///
+/// A subnormal (below 2.2e-308 in magnitude, not 0) is never a sensor's reading but a
+/// corrupted word: read as the 0 it nearly is, a velocity of 0 while the arm moves or a
+/// force of 0 while the human pushes is learned from and misleads the model (measured:
+/// 12 such readings among 60 faults raised the next minute's effort by 20 %, rejected
+/// they do not; docs/decisions.md).
 pub fn sanitize(z: Measurement, limits: &MeasurementLimits) -> Option<Measurement> {
-    let ok = z.xdot.is_finite()
-        && z.x.is_finite()
-        && z.f_h.is_finite()
+    // On the bits, kept from being turned back into float compares (black_box): with
+    // denormals-are-zero on (the learner's mode, or a host's) a subnormal equals 0.0.
+    let number = |v: f64| {
+        let raw = std::hint::black_box(v.to_bits());
+        let (bits, exponent) = (raw << 1, (raw >> 52) & 0x7FF);
+        bits == 0 || (exponent != 0 && exponent != 0x7FF)
+    };
+    let ok = number(z.xdot)
+        && number(z.x)
+        && number(z.f_h)
         && z.xdot.abs() <= limits.max_speed
         && limits.position.contains(z.x)
         && z.f_h.abs() <= limits.max_force;
@@ -164,5 +177,10 @@ mod tests {
         assert!(sanitize(Measurement::new(0.0, 0.5, f64::INFINITY), &MeasurementLimits::default()).is_none());
         assert!(sanitize(Measurement::new(0.0, 0.5, 1e6), &MeasurementLimits::default()).is_none());
         assert!(sanitize(Measurement::new(0.1, 0.5, 10.0), &MeasurementLimits::default()).is_some());
+        assert!(sanitize(Measurement::new(0.0, 0.5, 0.0), &MeasurementLimits::default()).is_some(), "zero is a reading");
+        assert!(sanitize(Measurement::new(5e-324, 0.5, 10.0), &MeasurementLimits::default()).is_none(), "a subnormal is not");
+        let _daz = crate::linalg::flush_to_zero();
+        assert!(sanitize(Measurement::new(0.1, 0.5, -2.5e-310), &MeasurementLimits::default()).is_none(), "nor with DAZ on");
+        assert!(sanitize(Measurement::new(-0.0, 0.5, f64::NAN), &MeasurementLimits::default()).is_none());
     }
 }

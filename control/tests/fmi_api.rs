@@ -12,6 +12,7 @@ use qlmpvic_control::fmi::token;
 use qlmpvic_control::rng::Rng;
 
 const X: u32 = 1;
+const CONTROL_PERIOD: u32 = 100;
 const SETPOINT: u32 = 10;
 const TRAIN_EVERY: u32 = 115;
 const LEARNING: u32 = 120;
@@ -203,13 +204,15 @@ fn refusals_name_the_problem_and_leave_values_unchanged() {
         let c = new3("strict");
         assert!(!c.is_null());
         let nan = f64::NAN;
-        assert_eq!(fmi3SetFloat64(c, &X, 1, &nan, 1), 3, "NaN input refused");
+        assert_eq!(fmi3SetFloat64(c, &X, 1, &nan, 1), 0, "a NaN measurement is the controller's to reject");
+        assert_eq!(fmi3SetFloat64(c, &X, 1, &0.5, 1), 0);
+        assert_eq!(fmi3SetFloat64(c, &CONTROL_PERIOD, 1, &nan, 1), 3, "a NaN parameter is refused");
         assert_eq!(fmi3SetFloat64(c, &SETPOINT, 1, &0.5, 1), 3, "outputs cannot be set");
         assert_eq!(fmi3SetFloat64(c, &999, 1, &0.5, 1), 3, "unknown reference");
         assert_eq!(fmi3SetFloat64(c, &X, 1, null(), 1), 3, "NULL values");
         assert_eq!(fmi3DoStep(c, 0.0, 0.1, 1, null_mut(), null_mut(), null_mut(), null_mut()), 3, "doStep before init");
         // All or nothing: a batch with one bad value sets none.
-        let (vrs, vals) = ([1u32, 2], [0.42f64, f64::NAN]);
+        let (vrs, vals) = ([1u32, CONTROL_PERIOD], [0.42f64, f64::NAN]);
         assert_eq!(fmi3SetFloat64(c, vrs.as_ptr(), 2, vals.as_ptr(), 2), 3);
         configure(c, true);
         assert_eq!(fmi3EnterInitializationMode(c, 0, 0.0, 0.0, 0, 0.0), 0);

@@ -6,8 +6,7 @@
 use qlmpvic_control::safety::InputCheck;
 use qlmpvic_control::{Action, ControllerStats, HighLevelController, Measurement, MeasurementLimits};
 
-/// Every kind of bad value a sensor may deliver: non-finite, absurd, and subnormal
-/// (which is finite and in range, so it must be acted on, not rejected).
+/// Every kind of bad value a sensor may deliver: non-finite, absurd, and subnormal.
 pub const BAD_VALUES: [f64; 10] = [f64::NAN, f64::INFINITY, f64::NEG_INFINITY, 1e300, -1e300, 1e6, -1e6, 5e-324, -2.5e-310, f64::MIN_POSITIVE / 2.0];
 
 /// When and how often to corrupt.
@@ -106,9 +105,8 @@ mod tests {
             f.act(Measurement::new(0.0, 0.5, 3.0 + k as f64 * 1e-3));
         }
         assert_eq!(f.injected, 30, "periods 11, 14, ..., 98");
-        // x, xdot and f_h meet NaN, +-Inf, +-1e300, +-1e6 and three subnormals: all but the
-        // subnormal xdot and f_h are rejected (a subnormal x is a jump of 0.5 m).
-        assert_eq!(f.must_reject, 24);
-        assert_eq!(f.stats().unsafe_input_events, 24);
+        // x, xdot and f_h meet NaN, +-Inf, +-1e300, +-1e6 and three subnormals: all rejected.
+        assert_eq!(f.must_reject, 30);
+        assert_eq!(f.stats().unsafe_input_events, 30);
     }
 }

@@ -175,6 +175,9 @@ pub struct FmuController {
     vr_out: [Vr; 6],
     vr_counts: [Vr; 3],
     stats: ControllerStats,
+    /// Measurements the FMU refused at SetReal (non-finite values): counted with the
+    /// ones it rejected inside as unsafe input events.
+    refused_inputs: u64,
     /// The last command that came out, held when a call fails.
     last: Action,
     _unpacked: Unpacked,
@@ -217,6 +220,7 @@ impl FmuController {
             vr_out,
             vr_counts,
             stats: ControllerStats::default(),
+            refused_inputs: 0,
             last: Action { setpoint: cfg.setpoint_bounds.mid(), damping_ratio: cfg.impedance.damping_ratio, stiffness: cfg.impedance.stiffness },
             _unpacked: unpacked,
         };
@@ -335,7 +339,11 @@ impl FmuController {
 
     /// One control period through the C API.
     fn step(&mut self, z: Measurement) -> Result<Action, String> {
-        self.set_reals(&self.vr_in, &[z.x, z.xdot, z.f_h])?;
+        if let Err(e) = self.set_reals(&self.vr_in, &[z.x, z.xdot, z.f_h]) {
+            self.refused_inputs += 1;
+            self.stats.unsafe_input_events += 1;
+            return Err(e);
+        }
         let inst = self.instance;
         if self.v2() {
             type F = unsafe extern "C" fn(*mut c_void, f64, f64, c_int) -> c_int;
@@ -356,7 +364,7 @@ impl FmuController {
         self.stats.predicted_f_h = out[4];
         self.stats.ensemble_disagreement = out[5];
         self.stats.train_events = counts[0].max(0) as u64;
-        self.stats.unsafe_input_events = counts[1].max(0) as u64;
+        self.stats.unsafe_input_events = counts[1].max(0) as u64 + self.refused_inputs;
         self.stats.control_steps = counts[2].max(0) as u64;
         Ok(Action { setpoint: out[0], damping_ratio: out[1], stiffness: self.last.stiffness })
     }
@@ -367,12 +375,15 @@ impl HighLevelController for FmuController {
         "qlmpvic-fmu"
     }
 
-    /// A failing FMU call is reported once and the last command is held.
+    /// A failing FMU call is reported and the last command is held; a measurement the
+    /// FMU refused is held silently (counted as an unsafe input, the period not stepped).
     fn act(&mut self, z: Measurement) -> Action {
         let t0 = std::time::Instant::now();
+        let refused = self.refused_inputs;
         let u = match self.step(z) {
             Ok(u) if u.setpoint.is_finite() && u.damping_ratio.is_finite() => u,
             Ok(_) => self.last,
+            Err(_) if self.refused_inputs > refused => self.last,
             Err(e) => {
                 eprintln!("FMU controller: {e}");
                 self.last

@@ -8,8 +8,10 @@
 //! t_k lies in it, each on the inputs as set before the step (zero-order hold), so a
 //! long step acts several times and a short one acts at most once; the outputs hold
 //! their last action's value between actions. Wrong calls (wrong state, unknown value
-//! reference, type mismatch, NaN or out-of-range values) return an error status with
-//! a log message and leave everything as it was; an error inside the controller puts
+//! reference, type mismatch, NaN or out-of-range parameters) return an error status
+//! with a log message and leave everything as it was. A measurement input takes any
+//! value, NaN included: it is a sensor's reading, and the controller's safety layer
+//! rejects it at the next action (held command, `unsafe_input_events`), as in process; an error inside the controller puts
 //! the instance in the Error state, from which only reset, get, set-state and free
 //! are allowed.
 
@@ -253,7 +255,7 @@ impl Instance {
             Value::Integer(n) => Some(*n as f64),
             _ => None,
         };
-        if let Some(x) = number {
+        if let (Some(x), false) = (number, v.causality == Causality::Input) {
             if !x.is_finite() {
                 return error(format!("{} = {x} is not a finite number; value not taken", v.name));
             }
