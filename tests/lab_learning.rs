@@ -21,18 +21,27 @@ fn ensemble_beats_predicting_no_change_on_held_out_lab_data() {
     assert!(model < 0.5 * no_change, "model error {model} vs no-change {no_change}");
 }
 
+/// The same seed gives a bit-identical trace past the 60 s warm-up, through 300 s of
+/// learning (about 360 training events landing on the worker thread).
 #[test]
-fn same_seed_gives_an_identical_trace() {
+fn same_seed_gives_an_identical_trace_after_300_s_of_learning() {
     let scene = LabScene::lift();
-    let run = || {
-        let mut q = Qlmpc::new(scene.controller_config(11));
-        simulate(&scene, &LabOptions { seconds: 20.0, seed: 11, ..LabOptions::default() }, &mut q, &mut |_| {}).trace
+    let run = |seed: u64, seconds: f64| {
+        let scene = scene.clone();
+        std::thread::spawn(move || {
+            let mut q = Qlmpc::new(scene.controller_config(seed));
+            let out = simulate(&scene, &LabOptions { seconds, seed, ..LabOptions::default() }, &mut q, &mut |_| {});
+            (out.trace, out.stats.train_events)
+        })
     };
-    let (a, b) = (run(), run());
+    let (a, b) = (run(11, 310.0), run(11, 310.0));
+    let ((a, events), (b, _)) = (a.join().unwrap(), b.join().unwrap());
+    assert!(events >= 300, "{events} training events");
     assert_eq!(a.len(), b.len());
-    assert!(a.iter().zip(&b).all(|(r, s)| r == s), "traces differ");
-    let mut q = Qlmpc::new(scene.controller_config(12));
-    let c = simulate(&scene, &LabOptions { seconds: 20.0, seed: 12, ..LabOptions::default() }, &mut q, &mut |_| {}).trace;
+    if let Some(k) = (0..a.len()).find(|&k| a[k] != b[k]) {
+        panic!("traces differ from t = {} s", a[k].t);
+    }
+    let (c, _) = run(12, 20.0).join().unwrap();
     assert!(a.iter().zip(&c).any(|(r, s)| r != s), "another seed must give another trace");
 }
 

@@ -45,6 +45,41 @@ fn run_writes_run_json_and_trace_csv() {
     let _ = std::fs::remove_dir_all(&out);
 }
 
+/// A `run` killed with SIGKILL at any moment leaves run.json and trace.csv each whole
+/// (the trace byte-identical to an uninterrupted run's) or absent.
+#[test]
+fn a_run_killed_at_any_moment_leaves_whole_outputs_or_none() {
+    let args = ["run", "--plant", "lab", "--scene", "lift", "--controller", "fixed", "--seconds", "900", "--seed", "6"];
+    let reference = tmpdir("test", "kill-ref");
+    let t0 = std::time::Instant::now();
+    assert_ok(&qlmpvic().args(args).arg("--out").arg(&reference).output().unwrap());
+    let whole = t0.elapsed().as_secs_f64();
+    let trace = std::fs::read(reference.join("trace.csv")).unwrap();
+    let keys: Vec<String> = read_json(&reference.join("run.json")).as_object().unwrap().keys().cloned().collect();
+    let mut seen = [0usize; 2];
+    for (k, f) in [0.3, 0.6, 0.8, 0.9, 0.95, 0.98, 1.0, 1.02, 1.05, 1.1].into_iter().enumerate() {
+        let out = tmpdir("test", &format!("kill-{k}"));
+        let mut child = qlmpvic().args(args).arg("--out").arg(&out).stderr(std::process::Stdio::null()).spawn().unwrap();
+        std::thread::sleep(std::time::Duration::from_secs_f64(f * whole));
+        let _ = child.kill(); // SIGKILL
+        let _ = child.wait();
+        match std::fs::read(out.join("trace.csv")) {
+            Ok(t) => {
+                assert!(t == trace, "kill at {f:.2} of the run: trace.csv is not the whole trace ({} of {} bytes)", t.len(), trace.len());
+                seen[1] += 1;
+            }
+            Err(_) => seen[0] += 1,
+        }
+        if out.join("run.json").exists() {
+            let json = read_json(&out.join("run.json"));
+            assert!(keys.iter().all(|k| json.get(k).is_some()), "kill at {f:.2}: run.json is not whole");
+        }
+        let _ = std::fs::remove_dir_all(&out);
+    }
+    eprintln!("runs killed before their outputs: {}, after: {} (one run: {whole:.2} s)", seen[0], seen[1]);
+    let _ = std::fs::remove_dir_all(&reference);
+}
+
 #[test]
 fn bad_arguments_exit_2_with_one_line() {
     let cases: [&[&str]; 5] = [

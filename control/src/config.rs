@@ -141,7 +141,8 @@ pub struct QlmpcConfig {
     /// Largest lead gain of the executed setpoint: |x_d - x| <= max_lead_gain |f_h| / K
     /// (ours): the setpoint law of [20] with G = 0.1 is the same form, so this bounds the
     /// loop gain of the learned lead like a force-proportional setpoint law's. Infinite:
-    /// no bound. 0.7 (docs/decisions.md): the tuned constants take 0.2-0.5.
+    /// no bound. 1.5 (docs/decisions.md): the best constant per subject often takes the
+    /// grid's largest gain, 1.0, and the learned lead varies around it.
     pub max_lead_gain: f64,
     /// The damping floor raised by observed oscillation (`crate::supervisor`; ours).
     pub supervisor: SupervisorConfig,
@@ -218,7 +219,7 @@ impl Default for QlmpcConfig {
             lyapunov_region_force: 15.0,
             bound_actor: false,
             force_sign_bound: true,
-            max_lead_gain: 0.7,
+            max_lead_gain: 1.5,
             supervisor: SupervisorConfig::default(),
             rest_force: 0.5,
             diagnostics: true,

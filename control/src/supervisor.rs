@@ -28,7 +28,7 @@ pub struct SupervisorConfig {
 
 impl Default for SupervisorConfig {
     fn default() -> Self {
-        SupervisorConfig { enabled: true, speed: 0.005, window: 6, start: 0.5, raise: 1.4, decay: 0.999 }
+        SupervisorConfig { enabled: true, speed: 0.005, window: 6, start: 0.7, raise: 1.4, decay: 0.999 }
     }
 }
 

@@ -24,7 +24,7 @@ pub const VARIANTS: [Variant; 9] = [
     Variant { name: "as shipped", what: "every mechanism as in the defaults", tweak: |_| {} },
     Variant {
         name: "no lead bound",
-        what: "max_lead_gain = inf: the learned lead is not bounded by 0.7 |f_h| / K",
+        what: "max_lead_gain = inf: the learned lead is not bounded by 1.5 |f_h| / K",
         tweak: |c| c.max_lead_gain = f64::INFINITY,
     },
     Variant { name: "no supervisor", what: "supervisor off: no damping floor after an observed oscillation", tweak: |c| c.supervisor.enabled = false },
