@@ -90,7 +90,7 @@ fn fmpy_validates_and_simulates_both_fmus() {
 fn get_state_step_set_state_replays_through_fmpy() {
     for v in [2, 3] {
         let out = fmpy(&["state", built().fmu(v).to_str().unwrap()]);
-        assert!(out.contains("replays 40 steps exactly"), "{out}");
+        assert!(out.contains("replays 40 steps exactly") && out.contains("another instance restored from it"), "{out}");
     }
 }
 

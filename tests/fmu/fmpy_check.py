@@ -7,7 +7,8 @@
   fmpy_check.py drive FMU STEP SEED OUT   drives the FMU step by step through FMPy's API with
                                           scripted inputs; writes t,x,xdot,f_h,setpoint,damping_ratio
   fmpy_check.py state FMU                 get state, step, set state, step again (and through
-                                          serialize/deserialize): identical outputs
+                                          serialize/deserialize, and into another instance):
+                                          identical outputs
   fmpy_check.py float-mode FMU            the host's denormal arithmetic is the same before and
                                           after instantiate, doStep (training events in) and terminate
 
@@ -169,9 +170,34 @@ def state(path):
         fail("deserialized state then step gave other outputs")
     d.free_state(s)
     d.free_state(s2)
+    # Into another instance: a fresh one takes the serialized state and the next 100
+    # steps (with training events) equal the first instance's.
+    other = Driver(path, seed=99, name="other")
+    s3 = other.deserialize(blob)
+    other.set_state(s3)
+    other.free_state(s3)
+    d.set_state(d.deserialize(blob))
+
+    def steps(drv, k0, k1):
+        outs = []
+        for k in range(k0, k1):
+            r = inputs[k % len(inputs)]
+            drv.set(["x", "xdot", "f_h"], [r["x"], r["xdot"], r["f_h"]])
+            drv.step(k * h, h)
+            outs.append(drv.get(["setpoint", "damping_ratio", "predicted_f_h"]) + [drv.get_int("train_events")])
+        return outs
+
+    mine, theirs = steps(d, 40, 140), steps(other, 40, 140)
+    if mine != theirs:
+        k = next(i for i, (a, b) in enumerate(zip(mine, theirs)) if a != b)
+        fail(f"another instance restored from the state differs at step {40 + k}: {mine[k]} vs {theirs[k]}")
+    if mine[-1][3] - mine[0][3] < 5:
+        fail("too few training events in the 100 steps")
+    other.close()
     d.close()
     moved = max(abs(a[0] - first[0][0]) for a in first)
-    print(f"{path}: state of {len(blob)} bytes replays 40 steps exactly (setpoint moved {moved:.3f} m)")
+    print(f"{path}: state of {len(blob)} bytes replays 40 steps exactly (setpoint moved {moved:.3f} m); "
+          f"another instance restored from it gives the same 100 steps ({mine[-1][3] - mine[0][3]} training events)")
 
 
 def float_mode(path):
