@@ -299,6 +299,18 @@ impl Qlmpc {
         if !r.at_end() {
             return Err("trailing bytes after the critic".into());
         }
+        if !(learner.ensemble.is_finite() && learner.actor.is_finite() && learner.critic.is_finite()) {
+            return Err("the weights hold NaN or infinite numbers".into());
+        }
+        // Normalisers too: one prediction and one action at rest must be finite.
+        let _mode = crate::linalg::flush_to_zero();
+        let (z, u) = ([0.0, self.cfg.setpoint_bounds.mid(), 0.0], [self.cfg.setpoint_bounds.mid(), self.cfg.impedance.damping_ratio]);
+        let mut d = [[0.0; 3]];
+        learner.ensemble.predict(&[[z[0], z[1], z[2], u[0], u[1]]], &mut d, None);
+        let a = learner.actor.act(z, learner.ensemble.input_map());
+        if !(d[0].iter().chain(&a).all(|v| v.is_finite())) {
+            return Err("the weights' normalisers give non-finite predictions".into());
+        }
         self.policy = learner.policy();
         self.training.replace(learner, None);
         self.pretrained = true;

@@ -181,6 +181,16 @@ pub struct PandaScene {
     pub shaft: Option<ShaftSpec>,
 }
 
+/// Every number of a scene is finite: NaN or inf anywhere is an error naming the key.
+fn finite_numbers(v: &toml::Value, key: &str) -> Result<(), String> {
+    match v {
+        toml::Value::Float(f) if !f.is_finite() => Err(format!("{key}: {f} is not a finite number")),
+        toml::Value::Table(t) => t.iter().try_for_each(|(k, v)| finite_numbers(v, &if key.is_empty() { k.clone() } else { format!("{key}.{k}") })),
+        toml::Value::Array(a) => a.iter().enumerate().try_for_each(|(i, v)| finite_numbers(v, &format!("{key}[{i}]"))),
+        _ => Ok(()),
+    }
+}
+
 impl PandaScene {
     pub const NAMES: [&'static str; 4] = ["lift", "sealing-gun", "deposition", "gear-assembly"];
 
@@ -202,6 +212,9 @@ impl PandaScene {
 
     /// Parses and checks a scene; the error names the key.
     pub fn parse(text: &str) -> Result<Self, String> {
+        if let Ok(value) = text.parse::<toml::Table>() {
+            finite_numbers(&toml::Value::Table(value), "")?;
+        }
         let scene: PandaScene = toml::from_str(text).map_err(|e| {
             let line = e.span().map(|s| text[..s.start.min(text.len())].lines().count().max(1));
             let msg = e.message().lines().next().unwrap_or("invalid TOML").to_string();
