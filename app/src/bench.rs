@@ -32,6 +32,12 @@ pub struct BenchArgs {
     /// shadows, HUD, readback and PNG writing); 0 skips it.
     #[arg(long, default_value_t = 10.0, value_parser = bounded_f64(0.0, 600.0))]
     pub render_seconds: f64,
+    /// Instead of the speed measurements: a soak of Q-LMPVIC learning for this many
+    /// simulated minutes on the lab and a sixth of it on the Panda lift (memory over the
+    /// run, replay buffer, NaN / fallback / unsafe counts, effort per ten minutes); 60 is
+    /// the README's
+    #[arg(long, value_parser = bounded_f64(1.0, 1440.0))]
+    pub soak_minutes: Option<f64>,
 }
 
 fn time_per_call(n: usize, mut f: impl FnMut()) -> f64 {
@@ -44,6 +50,9 @@ fn time_per_call(n: usize, mut f: impl FnMut()) -> f64 {
 }
 
 pub fn bench(a: BenchArgs) -> Result<(), CliError> {
+    if let Some(minutes) = a.soak_minutes {
+        return crate::soak::soak(minutes, a.seed);
+    }
     let _mode = qlmpvic_control::linalg::flush_to_zero();
     println!("qlmpvic bench (release build) on {}", tag());
     let peak = fma_peak_gflops();

@@ -10,6 +10,7 @@ mod render;
 mod render_cmd;
 mod run;
 mod run_panda;
+mod soak;
 mod train;
 
 use clap::{CommandFactory, FromArgMatches, Parser, Subcommand};

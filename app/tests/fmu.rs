@@ -388,4 +388,3 @@ fn each_archive_holds_the_layout_and_exports_every_function() {
         assert!(shipped == std::fs::read(&b.weights).unwrap(), "the shipped weights are not the ones given");
     }
 }
-

@@ -28,12 +28,8 @@ pub fn sanitize(z: Measurement, limits: &MeasurementLimits) -> Option<Measuremen
         let (bits, exponent) = (raw << 1, (raw >> 52) & 0x7FF);
         bits == 0 || (exponent != 0 && exponent != 0x7FF)
     };
-    let ok = number(z.xdot)
-        && number(z.x)
-        && number(z.f_h)
-        && z.xdot.abs() <= limits.max_speed
-        && limits.position.contains(z.x)
-        && z.f_h.abs() <= limits.max_force;
+    let ok =
+        number(z.xdot) && number(z.x) && number(z.f_h) && z.xdot.abs() <= limits.max_speed && limits.position.contains(z.x) && z.f_h.abs() <= limits.max_force;
     ok.then_some(z)
 }
 

@@ -39,7 +39,7 @@ fn fuzzed_weights_files_give_an_error_or_a_network_that_acts() {
     assert!(check(&good, "the file as saved"));
     let mut rng = Rng::new(77);
     let mut outcomes = [0usize; 2]; // refused, loaded
-    // Truncated: every length in the headers, then every 4 bytes near each end, then random.
+                                    // Truncated: every length in the headers, then every 4 bytes near each end, then random.
     let mut cuts: Vec<usize> = (0..64.min(good.len())).collect();
     cuts.extend((0..good.len()).step_by(4).filter(|&n| n < 512 || n + 512 > good.len()));
     cuts.extend((0..300).map(|_| rng.below(good.len())));

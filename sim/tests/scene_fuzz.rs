@@ -19,7 +19,8 @@ fn mutate(text: &str, rng: &mut Rng) -> String {
         }
         2 => {
             // A number somewhere replaced.
-            let with: Vec<usize> = (0..lines.len()).filter(|&i| lines[i].contains(|c: char| c.is_ascii_digit()) && !lines[i].trim_start().starts_with('#')).collect();
+            let with: Vec<usize> =
+                (0..lines.len()).filter(|&i| lines[i].contains(|c: char| c.is_ascii_digit()) && !lines[i].trim_start().starts_with('#')).collect();
             if let Some(&i) = with.get(rng.below(with.len().max(1))) {
                 let l = &lines[i];
                 let start = l.find(|c: char| c.is_ascii_digit() || c == '-').unwrap_or(0);

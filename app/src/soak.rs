@@ -1,0 +1,98 @@
+//! `qlmpvic bench --soak-minutes N`: Q-LMPVIC learning for a long run on the lab (N
+//! simulated minutes) and on the Panda lift (N / 6), reporting what must stay bounded:
+//! resident memory over the run, the replay buffer, NaN / fallback / unsafe counts and the
+//! operator's effort per ten minutes (which must not drift up).
+
+use qlmpvic_control::{HighLevelController, Qlmpc};
+use qlmpvic_sim::lab::{simulate, LabOptions, LabScene};
+use qlmpvic_sim::metrics::{rms_force_between, TraceRow};
+
+use crate::bench_machine::tag;
+use crate::run::progress_bar;
+use crate::CliError;
+
+/// Resident and peak resident memory of this process [MiB] (Linux; NaN elsewhere).
+fn memory_mib() -> (f64, f64) {
+    let status = std::fs::read_to_string("/proc/self/status").unwrap_or_default();
+    let field = |name: &str| {
+        status
+            .lines()
+            .find(|l| l.starts_with(name))
+            .and_then(|l| l.split_whitespace().nth(1))
+            .and_then(|kb| kb.parse::<f64>().ok())
+            .map_or(f64::NAN, |kb| kb / 1024.0)
+    };
+    (field("VmRSS:"), field("VmHWM:"))
+}
+
+fn effort_per_window(trace: &[TraceRow], seconds: f64, window: f64) -> Vec<f64> {
+    (0..(seconds / window).ceil() as usize).map(|k| rms_force_between(trace, k as f64 * window, ((k + 1) as f64 * window).min(seconds))).collect()
+}
+
+fn non_finite(trace: &[TraceRow]) -> usize {
+    trace.iter().filter(|r| !(r.setpoint.is_finite() && r.damping_ratio.is_finite() && r.x.is_finite())).count()
+}
+
+pub fn soak(minutes: f64, seed: u64) -> Result<(), CliError> {
+    println!("qlmpvic soak on {}", tag());
+    let scene = LabScene::lift();
+    let seconds = minutes * 60.0;
+    let mut q = Qlmpc::new(scene.controller_config(seed));
+    let opts = LabOptions { seconds, seed, trace_every: 100, ..LabOptions::default() };
+    let bar = progress_bar(seconds);
+    bar.set_message("soak, lab");
+    let mut rss = Vec::new();
+    let mut next = 0.0;
+    let out = simulate(&scene, &opts, &mut q, &mut |t| {
+        bar.set_position(t as u64);
+        if t >= next {
+            rss.push((t, memory_mib().0));
+            next += seconds / 12.0;
+        }
+    });
+    bar.finish_and_clear();
+    let s = out.stats;
+    println!("  lab, {minutes} simulated minutes with learning in {:.0} s ({:.1}x real time):", out.wall_seconds, out.sim_seconds / out.wall_seconds);
+    let memory: Vec<String> = rss.iter().map(|(t, m)| format!("{:.1} min {m:.0}", t / 60.0)).collect();
+    println!("    resident memory [MiB]: {}; peak {:.0}", memory.join(", "), memory_mib().1);
+    println!(
+        "    replay buffer {} transitions (capacity {}), {} training events, {} late",
+        q.buffer().len(),
+        q.config().replay_capacity,
+        s.train_events,
+        s.late_train_events
+    );
+    println!(
+        "    non-finite commands {}, fallback events {}, unsafe inputs {}, oscillation events {}",
+        non_finite(&out.trace),
+        s.fallback_events,
+        s.unsafe_input_events,
+        s.oscillation_events
+    );
+    let efforts: Vec<String> = effort_per_window(&out.trace, seconds, 600.0).iter().map(|f| format!("{f:.2}")).collect();
+    println!("    operator's RMS force per ten minutes [N]: {}", efforts.join(", "));
+    panda(minutes / 6.0, seed)
+}
+
+fn panda(minutes: f64, seed: u64) -> Result<(), CliError> {
+    use qlmpvic_sim::panda::plant::{simulate, PandaOptions};
+    use qlmpvic_sim::panda::scene::PandaScene;
+    let assets = crate::run_panda::assets_dir(None)?;
+    let scene = PandaScene::load(&assets, "lift").map_err(CliError::usage)?;
+    let seconds = minutes * 60.0;
+    let cfg = qlmpvic_control::QlmpcConfig { setpoint_bounds: qlmpvic_control::Interval::new(0.3, 0.7), seed, diagnostics: false, ..Default::default() };
+    let mut c: Vec<Box<dyn HighLevelController>> = vec![Box::new(Qlmpc::new(cfg))];
+    let opts = PandaOptions { seconds, seed, ..PandaOptions::default() };
+    let bar = progress_bar(seconds);
+    bar.set_message("panda");
+    let out = simulate(&assets, &scene, &opts, &mut c, &mut |t| bar.set_position(t as u64)).map_err(|e| CliError::io(e.to_string()))?;
+    bar.finish_and_clear();
+    let s = c[0].stats();
+    println!("  panda lift, {minutes:.1} simulated minutes with learning in {:.0} s ({:.1}x real time):", out.wall_seconds, out.sim_seconds / out.wall_seconds);
+    println!("    peak resident memory {:.0} MiB; {} training events, {} late", memory_mib().1, s.train_events, s.late_train_events);
+    println!("    fallback events {}, unsafe inputs {}, oscillation events {}", s.fallback_events, s.unsafe_input_events, s.oscillation_events);
+    let trace = &out.trace;
+    let efforts: Vec<String> = effort_per_window(trace, seconds, 120.0).iter().map(|f| format!("{f:.2}")).collect();
+    println!("    operator's RMS force per two minutes [N]: {}", efforts.join(", "));
+    Ok(())
+}
