@@ -269,7 +269,10 @@ fn panda_rtf(seed: u64) {
     let Ok(scene) = PandaScene::load(&assets, "lift") else {
         return;
     };
-    let cfg = qlmpvic_control::QlmpcConfig { setpoint_bounds: qlmpvic_control::Interval::new(0.3, 0.7), seed, ..Default::default() };
+    // The lift's one axis, as `run --plant panda` configures it.
+    let Some(cfg) = scene.axis_configs(&Default::default(), seed).ok().and_then(|c| c.into_iter().next()) else {
+        return;
+    };
     // As `run --plant panda` builds it: no per-action diagnostics (QlmpcConfig::diagnostics).
     for (label, learning, diagnostics) in [("frozen", false, false), ("frozen, with diagnostics", false, true), ("learning", true, false)] {
         let seconds = 30.0;

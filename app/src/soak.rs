@@ -25,8 +25,11 @@ fn memory_mib() -> (f64, f64) {
     (field("VmRSS:"), field("VmHWM:"))
 }
 
-fn effort_per_window(trace: &[TraceRow], seconds: f64, window: f64) -> Vec<f64> {
-    (0..(seconds / window).ceil() as usize).map(|k| rms_force_between(trace, k as f64 * window, ((k + 1) as f64 * window).min(seconds))).collect()
+/// The RMS force of each `window` of the run, "a, b, c" [N].
+fn effort_per_window(trace: &[TraceRow], seconds: f64, window: f64) -> String {
+    let windows = (seconds / window).ceil() as usize;
+    let rms = (0..windows).map(|k| format!("{:.2}", rms_force_between(trace, k as f64 * window, ((k + 1) as f64 * window).min(seconds))));
+    rms.collect::<Vec<_>>().join(", ")
 }
 
 fn non_finite(trace: &[TraceRow]) -> usize {
@@ -69,8 +72,7 @@ pub fn soak(minutes: f64, seed: u64) -> Result<(), CliError> {
         s.unsafe_input_events,
         s.oscillation_events
     );
-    let efforts: Vec<String> = effort_per_window(&out.trace, seconds, 600.0).iter().map(|f| format!("{f:.2}")).collect();
-    println!("    operator's RMS force per ten minutes [N]: {}", efforts.join(", "));
+    println!("    operator's RMS force per ten minutes [N]: {}", effort_per_window(&out.trace, seconds, 600.0));
     panda(minutes / 6.0, seed)
 }
 
@@ -80,8 +82,10 @@ fn panda(minutes: f64, seed: u64) -> Result<(), CliError> {
     let assets = crate::run_panda::assets_dir(None)?;
     let scene = PandaScene::load(&assets, "lift").map_err(CliError::usage)?;
     let seconds = minutes * 60.0;
-    let cfg = qlmpvic_control::QlmpcConfig { setpoint_bounds: qlmpvic_control::Interval::new(0.3, 0.7), seed, diagnostics: false, ..Default::default() };
-    let mut c: Vec<Box<dyn HighLevelController>> = vec![Box::new(Qlmpc::new(cfg))];
+    // As `run --plant panda` builds its controllers.
+    let base = qlmpvic_control::QlmpcConfig { diagnostics: false, ..Default::default() };
+    let configs = scene.axis_configs(&base, seed).map_err(CliError::usage)?;
+    let mut c: Vec<Box<dyn HighLevelController>> = configs.into_iter().map(|cfg| Box::new(Qlmpc::new(cfg)) as Box<dyn HighLevelController>).collect();
     let opts = PandaOptions { seconds, seed, ..PandaOptions::default() };
     let bar = progress_bar(seconds);
     bar.set_message("panda");
@@ -91,8 +95,6 @@ fn panda(minutes: f64, seed: u64) -> Result<(), CliError> {
     println!("  panda lift, {minutes:.1} simulated minutes with learning in {:.0} s ({:.1}x real time):", out.wall_seconds, out.sim_seconds / out.wall_seconds);
     println!("    peak resident memory {:.0} MiB; {} training events, {} late", memory_mib().1, s.train_events, s.late_train_events);
     println!("    fallback events {}, unsafe inputs {}, oscillation events {}", s.fallback_events, s.unsafe_input_events, s.oscillation_events);
-    let trace = &out.trace;
-    let efforts: Vec<String> = effort_per_window(trace, seconds, 120.0).iter().map(|f| format!("{f:.2}")).collect();
-    println!("    operator's RMS force per two minutes [N]: {}", efforts.join(", "));
+    println!("    operator's RMS force per two minutes [N]: {}", effort_per_window(&out.trace, seconds, 120.0));
     Ok(())
 }

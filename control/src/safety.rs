@@ -175,8 +175,10 @@ mod tests {
         assert!(sanitize(Measurement::new(0.1, 0.5, 10.0), &MeasurementLimits::default()).is_some());
         assert!(sanitize(Measurement::new(0.0, 0.5, 0.0), &MeasurementLimits::default()).is_some(), "zero is a reading");
         assert!(sanitize(Measurement::new(5e-324, 0.5, 10.0), &MeasurementLimits::default()).is_none(), "a subnormal is not");
+        // At run time under DAZ (black_box: not folded at compile time).
         let _daz = crate::linalg::flush_to_zero();
-        assert!(sanitize(Measurement::new(0.1, 0.5, -2.5e-310), &MeasurementLimits::default()).is_none(), "nor with DAZ on");
+        let z = std::hint::black_box(Measurement::new(0.1, 0.5, -2.5e-310));
+        assert!(sanitize(z, &MeasurementLimits::default()).is_none(), "nor with DAZ on");
         assert!(sanitize(Measurement::new(-0.0, 0.5, f64::NAN), &MeasurementLimits::default()).is_none());
     }
 }

@@ -11,9 +11,9 @@
 //! reference, type mismatch, NaN or out-of-range parameters) return an error status
 //! with a log message and leave everything as it was. A measurement input takes any
 //! value, NaN included: it is a sensor's reading, and the controller's safety layer
-//! rejects it at the next action (held command, `unsafe_input_events`), as in process; an error inside the controller puts
-//! the instance in the Error state, from which only reset, get, set-state and free
-//! are allowed.
+//! rejects it at the next action (held command, `unsafe_input_events`), as in process.
+//! An error inside the controller puts the instance in the Error state, from which
+//! only reset, get, set-state and free are allowed.
 
 use std::ffi::CString;
 use std::path::{Path, PathBuf};
