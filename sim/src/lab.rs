@@ -108,61 +108,145 @@ pub struct RunOutput {
     pub wall_seconds: f64,
 }
 
+/// The lab's state between physics steps (what changes; the scene and the options are
+/// what is loaded): step = f(scene, options, state).
+#[derive(Clone, Debug)]
+pub struct LabPlant {
+    scene: LabScene,
+    opts: LabOptions,
+    pub subject: Subject,
+    human: ScriptedHuman,
+    sensor: ForceSensor,
+    mass: f64,
+    wall_damping: f64,
+    /// Physics steps taken.
+    pub steps: u64,
+    pub x: f64,
+    pub xdot: f64,
+    acc: f64,
+}
+
+/// One physics step's readings.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct LabSample {
+    /// Time at the start of the step [s].
+    pub t: f64,
+    /// Position and velocity at the start of the step (what the controller sees).
+    pub x: f64,
+    pub xdot: f64,
+    /// True interaction force [N].
+    pub f_h: f64,
+    /// The force the sensor reports [N].
+    pub f_sensed: f64,
+    /// The human's intended position [m].
+    pub x_h: f64,
+    pub dwelling: bool,
+}
+
+impl LabPlant {
+    /// The plant at rest at the scene's start, with the run's subject (drawn from the
+    /// seed around `opts.subject` when `opts.vary_subject`).
+    pub fn new(scene: &LabScene, opts: &LabOptions) -> Self {
+        let subject = if opts.vary_subject { Subject::sample(&opts.subject, opts.seed) } else { opts.subject };
+        let path = IntentPath::new([0.0, 0.0, scene.start], &scene.waypoints, &subject, true);
+        let mass = qlmpvic_control::AxisImpedance::default().mass;
+        LabPlant {
+            scene: scene.clone(),
+            opts: opts.clone(),
+            subject,
+            human: ScriptedHuman::new(subject, path, opts.dt),
+            sensor: ForceSensor::new(opts.sensor, opts.seed),
+            mass,
+            wall_damping: 2.0 * (opts.wall_stiffness * mass).sqrt(),
+            steps: 0,
+            x: scene.start,
+            xdot: 0.0,
+            acc: 0.0,
+        }
+    }
+
+    /// The time of the next step's start [s].
+    pub fn time(&self) -> f64 {
+        self.steps as f64 * self.opts.dt
+    }
+
+    /// Reads the human and the sensor at the start of the next step, without stepping:
+    /// `advance` with the same sample completes it. Split so that a controller can act
+    /// on this step's sensed force before the admittance integrates it.
+    pub fn sense(&mut self) -> LabSample {
+        let t = self.time();
+        let (f_m, intent) = self.human.force(t, [0.0, 0.0, self.x], [0.0, 0.0, self.xdot]);
+        let f_h = f_m[2] - self.subject.mass * self.acc;
+        let f_sensed = self.sensor.measure(f_h, self.opts.dt);
+        LabSample { t, x: self.x, xdot: self.xdot, f_h, f_sensed, x_h: intent.position[2], dwelling: intent.dwelling }
+    }
+
+    /// Integrates one step under the impedance `u` (eq. 1-2) and the walls.
+    pub fn advance(&mut self, sample: &LabSample, u: &Action) {
+        let walls = self.scene.walls;
+        let (x, xdot) = (self.x, self.xdot);
+        let pen = if x > walls.hi {
+            x - walls.hi
+        } else if x < walls.lo {
+            x - walls.lo
+        } else {
+            0.0
+        };
+        let f_wall = if pen != 0.0 { -self.opts.wall_stiffness * pen - self.wall_damping * xdot } else { 0.0 };
+        self.acc = axis_acceleration(self.mass, u.stiffness, u.damping_ratio, x, xdot, u.setpoint, 0.0, sample.f_sensed + f_wall);
+        self.xdot += self.acc * self.opts.dt;
+        self.x += self.xdot * self.opts.dt;
+        self.steps += 1;
+    }
+
+    /// How far the position is beyond a wall [m] (0 inside).
+    pub fn wall_violation(&self) -> f64 {
+        (self.scene.walls.lo - self.x).max(self.x - self.scene.walls.hi).max(0.0)
+    }
+}
+
+/// The impedance before the controller's first action: setpoint at the start.
+pub fn initial_action(scene: &LabScene) -> Action {
+    let imp = qlmpvic_control::AxisImpedance::default();
+    Action { setpoint: scene.start, damping_ratio: imp.damping_ratio, stiffness: imp.stiffness }
+}
+
 /// Runs `controller` on the lab plant; `progress` gets the simulated time now and then.
 pub fn simulate(scene: &LabScene, opts: &LabOptions, controller: &mut dyn HighLevelController, progress: &mut dyn FnMut(f64)) -> RunOutput {
     let wall0 = Instant::now();
     controller.begin_episode();
-    let subject = if opts.vary_subject { Subject::sample(&opts.subject, opts.seed) } else { opts.subject };
-    let path = IntentPath::new([0.0, 0.0, scene.start], &scene.waypoints, &subject, true);
-    let mut human = ScriptedHuman::new(subject, path, opts.dt);
-    let mut sensor = ForceSensor::new(opts.sensor, opts.seed);
-    let imp = qlmpvic_control::AxisImpedance::default();
-    let mut u = Action { setpoint: scene.start, damping_ratio: imp.damping_ratio, stiffness: imp.stiffness };
-    let (mut x, mut xdot, mut acc) = (scene.start, 0.0, 0.0);
+    let mut plant = LabPlant::new(scene, opts);
+    let mut u = initial_action(scene);
     let steps = (opts.seconds / opts.dt).round() as u64;
-    let wall_damping = 2.0 * (opts.wall_stiffness * imp.mass).sqrt();
     let mut next_control = 0.0;
     let mut trace = Vec::with_capacity((steps as usize) / opts.trace_every.max(1) + 1);
     for k in 0..steps {
-        let t = k as f64 * opts.dt;
-        let (f_m, intent) = human.force(t, [0.0, 0.0, x], [0.0, 0.0, xdot]);
-        let f_h = f_m[2] - subject.mass * acc;
-        let f_s = sensor.measure(f_h, opts.dt);
-        if t + 1e-9 >= next_control {
-            u = controller.act(Measurement::new(xdot, x, f_s));
+        let s = plant.sense();
+        if s.t + 1e-9 >= next_control {
+            u = controller.act(Measurement::new(s.xdot, s.x, s.f_sensed));
             next_control += opts.control_period;
         }
-        let pen = if x > scene.walls.hi {
-            x - scene.walls.hi
-        } else if x < scene.walls.lo {
-            x - scene.walls.lo
-        } else {
-            0.0
-        };
-        let f_wall = if pen != 0.0 { -opts.wall_stiffness * pen - wall_damping * xdot } else { 0.0 };
-        acc = axis_acceleration(imp.mass, u.stiffness, u.damping_ratio, x, xdot, u.setpoint, 0.0, f_s + f_wall);
-        xdot += acc * opts.dt;
-        x += xdot * opts.dt;
+        plant.advance(&s, &u);
         if k % opts.trace_every as u64 == 0 {
             trace.push(TraceRow {
-                t,
-                x,
-                xdot,
-                f_h,
-                f_sensed: f_s,
-                x_h: intent.position[2],
+                t: s.t,
+                x: plant.x,
+                xdot: plant.xdot,
+                f_h: s.f_h,
+                f_sensed: s.f_sensed,
+                x_h: s.x_h,
                 setpoint: u.setpoint,
                 damping_ratio: u.damping_ratio,
                 stiffness: u.stiffness,
-                dwelling: intent.dwelling,
+                dwelling: s.dwelling,
             });
         }
         if k % 1000 == 0 {
-            progress(t);
+            progress(s.t);
         }
     }
     let metrics = compute(&trace, opts.dt * opts.trace_every as f64, scene.walls);
-    RunOutput { trace, metrics, stats: controller.stats(), subject, sim_seconds: steps as f64 * opts.dt, wall_seconds: wall0.elapsed().as_secs_f64() }
+    RunOutput { trace, metrics, stats: controller.stats(), subject: plant.subject, sim_seconds: steps as f64 * opts.dt, wall_seconds: wall0.elapsed().as_secs_f64() }
 }
 
 #[cfg(test)]
