@@ -199,62 +199,61 @@ fn paced_loop(scene: &LabScene, seed: u64, speedup: f64, seconds: f64) {
     );
 }
 
-/// Per-doStep cost of the FMI 2 C API (set 3 inputs, doStep, get 2 outputs) against
-/// `act` on the same controller, both with learning frozen so that no training event
-/// hides the difference; the minimum of alternating rounds. A doStep with no action
-/// due shows the glue alone.
+/// Per-doStep cost of the FMU's instance glue (set 3 inputs, doStep, get 2 outputs:
+/// what each FMI 2 and FMI 3 C call does behind its NULL check) against `act` on the
+/// same controller, both with learning frozen so that no training event hides the
+/// difference; the minimum of alternating rounds. A doStep with no action due shows
+/// the glue alone.
 fn fmu_overhead(scene: &LabScene, seed: u64) {
-    use qlmpvic_control::fmi::fmi2::*;
     use qlmpvic_control::Measurement;
+    use qlmpvic_fmi::controller::Controller;
+    use qlmpvic_fmi::variables::{Type, Value};
     let n = 400;
     let mut q = Qlmpc::new(qlmpvic_control::QlmpcConfig { learning: false, ..scene.controller_config(seed) });
     let z = |k: usize| Measurement::new(0.05, 0.45 + 1e-5 * (k % 1000) as f64, 6.0);
-    let tok = std::ffi::CString::new(qlmpvic_control::fmi::token()).unwrap();
-    let empty = std::ffi::CString::new("").unwrap();
     let period = 1.0 / 6.0;
-    let (vin, vout) = ([1u32, 2, 3], [10u32, 11]);
-    let mut out = [0.0f64; 2];
-    let (mut direct, mut via, mut glue) = (f64::INFINITY, f64::INFINITY, f64::INFINITY);
-    unsafe {
-        let c = fmi2Instantiate(c"bench".as_ptr(), 1, tok.as_ptr(), std::ptr::null(), std::ptr::null(), 0, 0);
-        fmi2SetString(c, &122, 1, [empty.as_ptr()].as_ptr());
-        fmi2SetBoolean(c, &120, 1, &0);
-        fmi2SetupExperiment(c, 0, 0.0, 0.0, 0, 0.0);
-        fmi2EnterInitializationMode(c);
-        fmi2ExitInitializationMode(c);
-        let mut t = 0.0;
-        let mut k = 0;
-        let mut step = |h: f64, k: usize, t: &mut f64| {
-            let z = z(k);
-            fmi2SetReal(c, vin.as_ptr(), 3, [z.x, z.xdot, z.f_h].as_ptr());
-            fmi2DoStep(c, *t, h, 1);
-            fmi2GetReal(c, vout.as_ptr(), 2, out.as_mut_ptr());
-            *t += h;
-        };
-        for _ in 0..3 {
-            direct = direct.min(time_per_call(n, || {
-                std::hint::black_box(q.act(z(k)));
-                k += 1;
-            }));
-            // Steps of one control period from a control instant: one action each.
-            via = via.min(time_per_call(n, || {
-                step(period, k, &mut t);
-                k += 1;
-            }));
-        }
-        // Right after an action, tiny steps have no action due: the glue alone.
-        glue = glue.min(time_per_call(20_000, || {
-            step(1e-7, k, &mut t);
-        }));
-        fmi2FreeInstance(c);
+    let mut inst = qlmpvic_fmi::Instance::<Controller>::new("bench", None, Box::new(|_, _, _| {}), false);
+    let setup = inst
+        .set_many(vec![(122, Value::String(String::new())), (120, Value::Boolean(false))])
+        .and_then(|_| inst.set_start_time(0.0))
+        .and_then(|_| inst.enter_initialization())
+        .and_then(|_| inst.exit_initialization());
+    if let Err(e) = setup {
+        say!("  FMU instance: {}", e.message);
+        return;
     }
+    let (mut direct, mut via, mut glue) = (f64::INFINITY, f64::INFINITY, f64::INFINITY);
+    let mut t = 0.0;
+    let mut k = 0;
+    let mut step = |h: f64, k: usize, t: &mut f64| {
+        let z = z(k);
+        let _ = inst.set_many(vec![(1, Value::Real(z.x)), (2, Value::Real(z.xdot)), (3, Value::Real(z.f_h))]);
+        let _ = inst.do_step(*t, h);
+        let _ = std::hint::black_box((inst.get(10, Type::Real), inst.get(11, Type::Real)));
+        *t += h;
+    };
+    for _ in 0..3 {
+        direct = direct.min(time_per_call(n, || {
+            std::hint::black_box(q.act(z(k)));
+            k += 1;
+        }));
+        // Steps of one control period from a control instant: one action each.
+        via = via.min(time_per_call(n, || {
+            step(period, k, &mut t);
+            k += 1;
+        }));
+    }
+    // Right after an action, tiny steps have no action due: the glue alone.
+    glue = glue.min(time_per_call(20_000, || {
+        step(1e-7, k, &mut t);
+    }));
     say!(
-        "  FMU doStep with an action (FMI 2 C API, frozen): {:>8.2} us vs direct act {:>8.2} us (difference {:+.2} us)",
+        "  FMU doStep with an action (instance glue, frozen): {:>8.2} us vs direct act {:>8.2} us (difference {:+.2} us)",
         via * 1e6,
         direct * 1e6,
         (via - direct) * 1e6
     );
-    say!("  FMU doStep with no action due (the C API glue alone):  {:>8.3} us", glue * 1e6);
+    say!("  FMU doStep with no action due (the glue alone):       {:>8.3} us", glue * 1e6);
 }
 
 /// Real-time factor of the Panda closed loop (physics, admittance and IK at 1 kHz, the

@@ -1,18 +1,22 @@
-//! `qlmpvic fmu`: packs the controller as FMI 2.0 and FMI 3.0 co-simulation FMUs.
+//! `qlmpvic fmu`: packs the controller and the lab plant as FMI 2.0 and FMI 3.0
+//! co-simulation FMUs, and the SSP files that connect them.
 //!
-//! Each archive holds modelDescription.xml (from `qlmpvic_control::fmi::description`),
-//! the shared library as binaries/<platform>/qlmpvic.so (this workspace's
-//! qlmpvic-control cdylib, built on demand) and resources/qlmpvic.weights, the trained
-//! weights the `weights_file` parameter points to by default. Without --weights the
-//! weights come from a lab run of --train-seconds with the Q-LMPVIC learning online.
+//! Each archive holds modelDescription.xml (from `qlmpvic_fmi::description`) and the
+//! shared library as binaries/<platform>/<modelIdentifier>.so (this workspace's
+//! `fmu/controller` and `fmu/lab` cdylibs, built on demand); the controller's also
+//! holds resources/qlmpvic.weights, the trained weights the `weights_file` parameter
+//! points to by default. Without --weights the weights come from a lab run of
+//! --train-seconds with the Q-LMPVIC learning online.
 
 use std::io::Write;
 use std::path::{Path, PathBuf};
 
 use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
-use qlmpvic_control::fmi::{description, DEFAULT_WEIGHTS, MODEL_IDENTIFIER};
 use qlmpvic_control::Qlmpc;
+use qlmpvic_fmi::controller::{Controller, DEFAULT_WEIGHTS};
+use qlmpvic_fmi::lab::LabPlantModel;
+use qlmpvic_fmi::{description, Model};
 use qlmpvic_sim::lab::{self, LabOptions, LabScene};
 
 use crate::output::{ensure_dir, write_atomic};
@@ -20,7 +24,8 @@ use crate::{bounded_f64, CliError};
 
 #[derive(Args, Clone, Debug)]
 pub struct FmuArgs {
-    /// Output folder: gets qlmpvic.fmu (FMI 2.0) and qlmpvic-fmi3.fmu (FMI 3.0).
+    /// Output folder: gets qlmpvic.fmu and qlmpvic_lab.fmu (FMI 2.0), qlmpvic-fmi3.fmu and
+    /// qlmpvic_lab-fmi3.fmu (FMI 3.0), and lab-loop.ssp (the two FMI 2.0 FMUs connected).
     #[arg(long, default_value = "out/fmu")]
     pub out: PathBuf,
     /// Ship these weights (from `qlmpvic run --save-weights`) instead of training.
@@ -32,27 +37,30 @@ pub struct FmuArgs {
     /// Seed of the training run.
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
-    /// The shared library to ship (default: libqlmpvic_control.so beside this program,
-    /// built with cargo when missing).
+    /// The folder holding the FMU libraries libqlmpvic_fmu.so and libqlmpvic_lab_fmu.so
+    /// (default: beside this program, built with cargo when missing).
     #[arg(long)]
-    pub library: Option<PathBuf>,
+    pub library_dir: Option<PathBuf>,
 }
 
-/// The FMU library: in a source checkout it is (re)built with cargo first, so the
-/// archive never ships a library older than this program's variable table; an
-/// installed program uses the libqlmpvic_control.so beside it.
-fn find_library() -> Result<PathBuf, CliError> {
+/// The FMUs' libraries: (model identifier, file name) of each.
+const LIBRARIES: [(&str, &str); 2] = [(Controller::INFO.identifier, "libqlmpvic_fmu.so"), (LabPlantModel::INFO.identifier, "libqlmpvic_lab_fmu.so")];
+
+/// The folder of the FMU libraries: in a source checkout they are (re)built with cargo
+/// first, so an archive never ships a library older than this program's variable
+/// tables; an installed program uses the libraries beside it.
+fn library_dir() -> Result<PathBuf, CliError> {
     let exe = std::env::current_exe().map_err(|e| CliError::io(format!("cannot locate this program: {e}")))?;
     let dir = exe.parent().map(Path::to_path_buf).unwrap_or_default();
-    // Test binaries live in target/<profile>/deps; the library is one level up.
+    // Test binaries live in target/<profile>/deps; the libraries are one level up.
     let dir = if dir.ends_with("deps") { dir.parent().map(Path::to_path_buf).unwrap_or(dir) } else { dir };
-    let lib = dir.join("libqlmpvic_control.so");
     let workspace = Path::new(env!("CARGO_MANIFEST_DIR")).parent().map(Path::to_path_buf).unwrap_or_default();
-    if workspace.join("control/Cargo.toml").is_file() {
+    let present = LIBRARIES.iter().all(|(_, f)| dir.join(f).is_file());
+    if workspace.join("fmu/controller/Cargo.toml").is_file() {
         let release = dir.file_name().is_some_and(|n| n == "release");
         let cargo = std::env::var_os("CARGO").unwrap_or_else(|| "cargo".into());
         let mut cmd = std::process::Command::new(cargo);
-        cmd.current_dir(&workspace).args(["build", "--quiet", "-p", "qlmpvic-control", "--lib"]);
+        cmd.current_dir(&workspace).args(["build", "--quiet", "-p", "qlmpvic-fmu", "-p", "qlmpvic-fmu-lab"]);
         if release {
             cmd.arg("--release");
         }
@@ -61,15 +69,22 @@ fn find_library() -> Result<PathBuf, CliError> {
         }
         match cmd.status() {
             Ok(s) if s.success() => {}
-            Ok(_) => return Err(CliError::io("cargo build -p qlmpvic-control (the FMU library) failed")),
-            Err(e) if lib.is_file() => eprintln!("warning: cannot run cargo ({e}); shipping {} as it is", lib.display()),
-            Err(e) => return Err(CliError::io(format!("cannot run cargo to build the FMU library: {e}"))),
+            Ok(_) => return Err(CliError::io("cargo build -p qlmpvic-fmu -p qlmpvic-fmu-lab (the FMU libraries) failed")),
+            Err(e) if present => eprintln!("warning: cannot run cargo ({e}); shipping the libraries in {} as they are", dir.display()),
+            Err(e) => return Err(CliError::io(format!("cannot run cargo to build the FMU libraries: {e}"))),
         }
     }
-    if !lib.is_file() {
-        return Err(CliError::usage(format!("--library: {} not found; pass the FMU library's path", lib.display())));
+    Ok(dir)
+}
+
+/// The bytes of the library of `identifier` in `dir`.
+fn library(dir: &Path, identifier: &str) -> Result<Vec<u8>, CliError> {
+    let file = LIBRARIES.iter().find(|(id, _)| *id == identifier).map(|(_, f)| *f).unwrap_or_default();
+    let p = dir.join(file);
+    if !p.is_file() {
+        return Err(CliError::usage(format!("--library-dir: {} not found", p.display())));
     }
-    Ok(lib)
+    std::fs::read(&p).map_err(|e| CliError::io(format!("{}: {e}", p.display())))
 }
 
 fn trained_weights(a: &FmuArgs) -> Result<Vec<u8>, CliError> {
@@ -88,45 +103,74 @@ fn trained_weights(a: &FmuArgs) -> Result<Vec<u8>, CliError> {
     Ok(c.save_weights())
 }
 
-/// The bytes of one .fmu archive.
-fn archive(xml: &str, platform: &str, library: &[u8], weights: &[u8]) -> Result<Vec<u8>, CliError> {
-    let zerr = |e: zip::result::ZipError| CliError::io(format!("packing the FMU: {e}"));
+/// The bytes of a zip archive of `files` (name, bytes), deflated, with a fixed
+/// timestamp so that the same inputs give the same bytes.
+pub fn zip_archive(files: &[(&str, &[u8])]) -> Result<Vec<u8>, CliError> {
+    let zerr = |e: zip::result::ZipError| CliError::io(format!("packing an archive: {e}"));
     let mut buf = std::io::Cursor::new(Vec::new());
     {
         let mut z = zip::ZipWriter::new(&mut buf);
-        // A fixed timestamp keeps the archive the same bytes for the same inputs.
         let opts = zip::write::SimpleFileOptions::default().compression_method(zip::CompressionMethod::Deflated).last_modified_time(zip::DateTime::default());
-        let so = format!("binaries/{platform}/{MODEL_IDENTIFIER}.so");
-        let res = format!("resources/{DEFAULT_WEIGHTS}");
-        for (name, bytes) in [("modelDescription.xml", xml.as_bytes()), (so.as_str(), library), (res.as_str(), weights)] {
-            z.start_file(name, opts).map_err(zerr)?;
-            z.write_all(bytes).map_err(|e| CliError::io(format!("packing the FMU: {e}")))?;
+        for (name, bytes) in files {
+            z.start_file(*name, opts).map_err(zerr)?;
+            z.write_all(bytes).map_err(|e| CliError::io(format!("packing an archive: {e}")))?;
         }
         z.finish().map_err(zerr)?;
     }
     Ok(buf.into_inner())
 }
 
+/// The bytes of one .fmu archive of model `M`, with `resources` (name, bytes).
+fn archive<M: Model>(fmi3: bool, library: &[u8], resources: &[(&str, &[u8])]) -> Result<Vec<u8>, CliError> {
+    let (xml, platform) = if fmi3 { (description::fmi3::<M>(), "x86_64-linux") } else { (description::fmi2::<M>(), "linux64") };
+    let so = format!("binaries/{platform}/{}.so", M::INFO.identifier);
+    let names: Vec<String> = resources.iter().map(|(n, _)| format!("resources/{n}")).collect();
+    let mut files: Vec<(&str, &[u8])> = vec![("modelDescription.xml", xml.as_bytes()), (so.as_str(), library)];
+    files.extend(names.iter().zip(resources).map(|(n, (_, b))| (n.as_str(), *b)));
+    zip_archive(&files)
+}
+
+/// The file name of model `M`'s FMU.
+pub fn fmu_name<M: Model>(fmi3: bool) -> String {
+    format!("{}{}.fmu", M::INFO.identifier, if fmi3 { "-fmi3" } else { "" })
+}
+
 pub fn fmu(a: FmuArgs) -> Result<(), CliError> {
-    let library_path = match &a.library {
-        Some(p) if p.is_file() => p.clone(),
-        Some(p) => return Err(CliError::usage(format!("--library {}: no such file", p.display()))),
-        None => find_library()?,
+    let dir = match &a.library_dir {
+        Some(p) if p.is_dir() => p.clone(),
+        Some(p) => return Err(CliError::usage(format!("--library-dir {}: no such folder", p.display()))),
+        None => library_dir()?,
     };
-    let library = std::fs::read(&library_path).map_err(|e| CliError::io(format!("{}: {e}", library_path.display())))?;
+    let controller_lib = library(&dir, Controller::INFO.identifier)?;
+    let lab_lib = library(&dir, LabPlantModel::INFO.identifier)?;
     let weights = trained_weights(&a)?;
     ensure_dir(&a.out)?;
-    let two = a.out.join(format!("{MODEL_IDENTIFIER}.fmu"));
-    let three = a.out.join(format!("{MODEL_IDENTIFIER}-fmi3.fmu"));
-    write_atomic(&two, &archive(&description::fmi2(), "linux64", &library, &weights)?)?;
-    write_atomic(&three, &archive(&description::fmi3(), "x86_64-linux", &library, &weights)?)?;
-    // Self-check: both archives load and initialise through the simulator's master.
-    for f in [&two, &three] {
-        qlmpvic_sim::fmu::FmuController::load(f, &LabScene::lift().controller_config(a.seed), None).map_err(|e| {
-            let _ = (std::fs::remove_file(&two), std::fs::remove_file(&three));
+    let mut written = Vec::new();
+    for fmi3 in [false, true] {
+        let c = a.out.join(fmu_name::<Controller>(fmi3));
+        write_atomic(&c, &archive::<Controller>(fmi3, &controller_lib, &[(DEFAULT_WEIGHTS, &weights)])?)?;
+        let p = a.out.join(fmu_name::<LabPlantModel>(fmi3));
+        write_atomic(&p, &archive::<LabPlantModel>(fmi3, &lab_lib, &[])?)?;
+        written.extend([c, p]);
+    }
+    let remove_all = |w: &[PathBuf]| w.iter().for_each(|f| drop(std::fs::remove_file(f)));
+    // Self-check: every archive loads and initialises through the project's master.
+    for f in &written {
+        qlmpvic_fmi::master::check_loads(f).map_err(|e| {
+            remove_all(&written);
             CliError::io(format!("{} does not load: {e}", f.display()))
         })?;
     }
-    eprintln!("wrote {} (FMI 2.0) and {} (FMI 3.0); both load and initialise", two.display(), three.display());
+    let ssp = a.out.join("lab-loop.ssp");
+    let controller_fmu = std::fs::read(&written[0]).map_err(|e| CliError::io(format!("{}: {e}", written[0].display())))?;
+    let plant_fmu = std::fs::read(&written[1]).map_err(|e| CliError::io(format!("{}: {e}", written[1].display())))?;
+    let ssd = qlmpvic_fmi::ssp::lab_loop(&fmu_name::<Controller>(false), &fmu_name::<LabPlantModel>(false), a.seed);
+    let (cr, pr) = (format!("resources/{}", fmu_name::<Controller>(false)), format!("resources/{}", fmu_name::<LabPlantModel>(false)));
+    let files: [(&str, &[u8]); 3] = [("SystemStructure.ssd", ssd.as_bytes()), (&cr, &controller_fmu), (&pr, &plant_fmu)];
+    write_atomic(&ssp, &zip_archive(&files)?)?;
+    for f in &written {
+        eprintln!("wrote {}", f.display());
+    }
+    eprintln!("wrote {} (the controller FMU wired to the lab plant FMU); every FMU loads and initialises", ssp.display());
     Ok(())
 }

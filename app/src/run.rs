@@ -5,7 +5,7 @@ use std::path::PathBuf;
 use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
 use qlmpvic_control::{ControllerKind, ControllerStats, HighLevelController};
-use qlmpvic_sim::fmu::FmuController;
+use qlmpvic_fmi::master::FmuController;
 use qlmpvic_sim::human::Subject;
 use qlmpvic_sim::lab::{self, LabOptions, LabScene};
 use qlmpvic_sim::metrics::Metrics;

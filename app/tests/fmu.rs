@@ -6,68 +6,12 @@
 
 use std::path::{Path, PathBuf};
 use std::process::Command;
-use std::sync::OnceLock;
 
 mod common;
+use common::fmus::{built, python, run_ok, workspace};
 use common::{qlmpvic, read_json};
 use qlmpvic_control::{HighLevelController, Measurement, Qlmpc, QlmpcConfig};
 use qlmpvic_sim::metrics::rms_force_between;
-
-fn workspace() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).parent().unwrap().to_path_buf()
-}
-
-fn run_ok(cmd: &mut Command) -> String {
-    let out = cmd.output().unwrap_or_else(|e| panic!("{cmd:?}: {e}"));
-    let text = format!("{}{}", String::from_utf8_lossy(&out.stdout), String::from_utf8_lossy(&out.stderr));
-    assert!(out.status.success(), "{cmd:?} failed:\n{text}");
-    text
-}
-
-/// A Python with FMPy 0.3.32.
-fn python() -> &'static Path {
-    static PY: OnceLock<PathBuf> = OnceLock::new();
-    PY.get_or_init(|| {
-        if let Some(p) = std::env::var_os("QLMPVIC_PYTHON") {
-            return PathBuf::from(p);
-        }
-        let venv = workspace().join(".venv");
-        let py = venv.join("bin/python");
-        let has_fmpy = |py: &Path| Command::new(py).args(["-c", "import fmpy, libcosimpy"]).output().is_ok_and(|o| o.status.success());
-        if !has_fmpy(&py) {
-            if !venv.join("bin/pip").exists() {
-                run_ok(Command::new("python3").args(["-m", "venv"]).arg(&venv));
-            }
-            run_ok(Command::new(venv.join("bin/pip")).args(["install", "--quiet", "fmpy==0.3.32", "libcosimpy==0.0.6"]));
-        }
-        assert!(has_fmpy(&py), "FMPy or libcosimpy is not importable from {}", py.display());
-        py
-    })
-}
-
-struct Built {
-    dir: PathBuf,
-    weights: PathBuf,
-}
-
-impl Built {
-    fn fmu(&self, version: u32) -> PathBuf {
-        self.dir.join(if version == 2 { "qlmpvic.fmu" } else { "qlmpvic-fmi3.fmu" })
-    }
-}
-
-/// Both FMUs, built once per test binary from the weights of a short lab run.
-fn built() -> &'static Built {
-    static B: OnceLock<Built> = OnceLock::new();
-    B.get_or_init(|| {
-        let dir = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join(format!("fmu-{}", std::process::id()));
-        let _ = std::fs::remove_dir_all(&dir);
-        let weights = dir.join("trained.weights");
-        run_ok(qlmpvic().args(["run", "--seconds", "20", "--seed", "2", "--save-weights"]).arg(&weights).arg("--out").arg(dir.join("train")));
-        run_ok(qlmpvic().args(["fmu", "--weights"]).arg(&weights).arg("--out").arg(&dir));
-        Built { dir, weights }
-    })
-}
 
 fn fmpy(args: &[&str]) -> String {
     let script = workspace().join("tests/fmu/fmpy_check.py");
@@ -160,8 +104,8 @@ fn fmu_driven_by_fmpy_matches_the_in_process_controller() {
 /// than a clean run (within 10 %).
 #[test]
 fn garbage_through_the_fmu_is_rejected_and_leaves_it_acting_as_well() {
+    use qlmpvic_fmi::master::FmuController;
     use qlmpvic_sim::faults::{FaultSchedule, Faulty};
-    use qlmpvic_sim::fmu::FmuController;
     use qlmpvic_sim::lab::{simulate, LabOptions, LabScene};
     let b = built();
     let scene = LabScene::lift();
@@ -364,25 +308,32 @@ const FMI3_FUNCTIONS: [&str; 75] = [
     "fmi3ActivateModelPartition",
 ];
 
+/// The exported symbols of the library at `path` that `names` lists but it lacks.
+fn missing_functions(path: &Path, names: &[&str]) -> Vec<String> {
+    let lib = unsafe { libloading::Library::new(path) }.unwrap();
+    names.iter().filter(|n| unsafe { lib.get::<unsafe extern "C" fn()>(n.as_bytes()) }.is_err()).map(|n| n.to_string()).collect()
+}
+
 #[test]
 fn each_archive_holds_the_layout_and_exports_every_function() {
     use std::io::Read;
     let b = built();
     for (v, platform, names) in [(2, "linux64", &FMI2_FUNCTIONS[..]), (3, "x86_64-linux", &FMI3_FUNCTIONS[..])] {
-        let mut zip = zip::ZipArchive::new(std::fs::File::open(b.fmu(v)).unwrap()).unwrap();
-        let mut files: Vec<String> = zip.file_names().map(String::from).collect();
-        files.sort();
-        let so = format!("binaries/{platform}/qlmpvic.so");
-        assert_eq!(files, ["binaries/".to_string() + platform + "/qlmpvic.so", "modelDescription.xml".into(), "resources/qlmpvic.weights".into()]);
-        let mut bytes = Vec::new();
-        zip.by_name(&so).unwrap().read_to_end(&mut bytes).unwrap();
-        let path = b.dir.join(format!("probe-{v}.so"));
-        std::fs::write(&path, bytes).unwrap();
-        let lib = unsafe { libloading::Library::new(&path) }.unwrap();
-        for name in names {
-            let f: Result<libloading::Symbol<'_, unsafe extern "C" fn()>, _> = unsafe { lib.get(name.as_bytes()) };
-            assert!(f.is_ok(), "FMI {v}: {name} is not exported");
+        for (fmu, id, resources) in [(b.fmu(v), "qlmpvic", &["resources/qlmpvic.weights"][..]), (b.plant(v), "qlmpvic_lab", &[][..])] {
+            let mut zip = zip::ZipArchive::new(std::fs::File::open(&fmu).unwrap()).unwrap();
+            let mut files: Vec<String> = zip.file_names().map(String::from).collect();
+            files.sort();
+            let so = format!("binaries/{platform}/{id}.so");
+            let mut expected = vec![so.clone(), "modelDescription.xml".into()];
+            expected.extend(resources.iter().map(|r| r.to_string()));
+            assert_eq!(files, expected, "{}", fmu.display());
+            let mut bytes = Vec::new();
+            zip.by_name(&so).unwrap().read_to_end(&mut bytes).unwrap();
+            let path = b.dir.join(format!("probe-{id}-{v}.so"));
+            std::fs::write(&path, bytes).unwrap();
+            assert_eq!(missing_functions(&path, names), Vec::<String>::new(), "{}", fmu.display());
         }
+        let mut zip = zip::ZipArchive::new(std::fs::File::open(b.fmu(v)).unwrap()).unwrap();
         let mut shipped = Vec::new();
         zip.by_name("resources/qlmpvic.weights").unwrap().read_to_end(&mut shipped).unwrap();
         assert!(shipped == std::fs::read(&b.weights).unwrap(), "the shipped weights are not the ones given");

@@ -26,7 +26,6 @@ pub mod config;
 pub mod controller;
 pub mod critic;
 pub mod ensemble;
-pub mod fmi;
 pub mod impedance;
 pub mod io;
 pub mod linalg;

@@ -246,7 +246,14 @@ pub fn simulate(scene: &LabScene, opts: &LabOptions, controller: &mut dyn HighLe
         }
     }
     let metrics = compute(&trace, opts.dt * opts.trace_every as f64, scene.walls);
-    RunOutput { trace, metrics, stats: controller.stats(), subject: plant.subject, sim_seconds: steps as f64 * opts.dt, wall_seconds: wall0.elapsed().as_secs_f64() }
+    RunOutput {
+        trace,
+        metrics,
+        stats: controller.stats(),
+        subject: plant.subject,
+        sim_seconds: steps as f64 * opts.dt,
+        wall_seconds: wall0.elapsed().as_secs_f64(),
+    }
 }
 
 #[cfg(test)]

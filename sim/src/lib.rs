@@ -9,7 +9,6 @@ pub use nalgebra;
 
 pub mod criteria;
 pub mod faults;
-pub mod fmu;
 pub mod human;
 pub mod lab;
 pub mod metrics;

@@ -5,6 +5,8 @@
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
+pub mod fmus;
+
 /// The `qlmpvic` binary under test.
 pub fn qlmpvic() -> Command {
     Command::new(env!("CARGO_BIN_EXE_qlmpvic"))

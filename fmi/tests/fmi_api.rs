@@ -6,10 +6,19 @@
 use std::ffi::{c_char, c_int, c_void};
 use std::ptr::{null, null_mut};
 
-use qlmpvic_control::fmi::fmi2::*;
-use qlmpvic_control::fmi::fmi3::*;
-use qlmpvic_control::fmi::token;
 use qlmpvic_control::rng::Rng;
+use qlmpvic_fmi::controller::Controller;
+use qlmpvic_fmi::Model;
+
+// The controller FMU's C functions, compiled into this test as into the FMU's binary.
+qlmpvic_fmi::export_fmi2!(qlmpvic_fmi::controller::Controller);
+qlmpvic_fmi::export_fmi3!(qlmpvic_fmi::controller::Controller);
+use fmi2::*;
+use fmi3::*;
+
+fn token() -> String {
+    Controller::token()
+}
 
 const X: u32 = 1;
 const CONTROL_PERIOD: u32 = 100;

@@ -1,60 +1,12 @@
-//! The one variable table both model descriptions and both C APIs are generated
-//! from, so FMI 2.0 and FMI 3.0 cannot drift apart: a variable's name, value
-//! reference, type, causality, unit and start value are written here once.
+//! The controller FMU's variable table.
 //!
 //! Parameter start values are read from [`QlmpcConfig::default`] (the paper's
 //! values) through [`Field::get`], and [`Field::set`] writes them back into the
 //! configuration the controller is built from: one match, no second copy.
 
-use crate::config::QlmpcConfig;
+use qlmpvic_control::QlmpcConfig;
 
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum Type {
-    Real,
-    Integer,
-    Boolean,
-    String,
-}
-
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum Causality {
-    /// The independent variable, time.
-    Independent,
-    Parameter,
-    Input,
-    Output,
-}
-
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum Variability {
-    /// Set before initialisation only.
-    Fixed,
-    /// May also change between steps.
-    Tunable,
-    /// Changes only when the controller acts.
-    Discrete,
-    Continuous,
-}
-
-/// A variable's value.
-#[derive(Clone, Debug, PartialEq)]
-pub enum Value {
-    Real(f64),
-    Integer(i32),
-    Boolean(bool),
-    String(String),
-}
-
-impl Value {
-    pub fn ty(&self) -> Type {
-        match self {
-            Value::Real(_) => Type::Real,
-            Value::Integer(_) => Type::Integer,
-            Value::Boolean(_) => Type::Boolean,
-            Value::String(_) => Type::String,
-        }
-    }
-}
+use crate::variables::{Causality, Type, Value, Values, Variability, Variable, ANY, POS};
 
 /// What a variable stands for.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -100,22 +52,6 @@ pub enum Field {
     WeightsFile,
 }
 
-/// One row of the table.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct Variable {
-    pub name: &'static str,
-    pub vr: u32,
-    pub ty: Type,
-    pub causality: Causality,
-    pub variability: Variability,
-    /// "" for none.
-    pub unit: &'static str,
-    pub min: Option<f64>,
-    pub max: Option<f64>,
-    pub field: Field,
-    pub description: &'static str,
-}
-
 /// The default weights file, inside the FMU's resources/ folder.
 pub const DEFAULT_WEIGHTS: &str = "qlmpvic.weights";
 
@@ -128,7 +64,7 @@ const fn var(
     unit: &'static str,
     range: (Option<f64>, Option<f64>),
     description: &'static str,
-) -> Variable {
+) -> Variable<Field> {
     let variability = match (causality, ty) {
         (Causality::Parameter, _) => match field {
             Field::Learning => Variability::Tunable,
@@ -142,11 +78,9 @@ const fn var(
 
 use Causality::{Independent, Input, Output, Parameter};
 use Type::{Boolean, Integer, Real};
-const ANY: (Option<f64>, Option<f64>) = (None, None);
-const POS: (Option<f64>, Option<f64>) = (Some(0.0), None);
 
 /// Every variable, value references ascending.
-pub const VARIABLES: &[Variable] = &[
+pub const VARIABLES: &[Variable<Field>] = &[
     var(Field::Time, 0, "time", Real, Independent, "s", ANY, "Simulation time"),
     var(Field::X, 1, "x", Real, Input, "m", ANY, "Measured compliant position along the axis"),
     var(Field::Xdot, 2, "xdot", Real, Input, "m/s", ANY, "Measured compliant velocity along the axis"),
@@ -193,15 +127,6 @@ pub const VARIABLES: &[Variable] = &[
         "Weights to start from: a path, relative ones inside the FMU's resources/ folder; empty for untrained networks",
     ),
 ];
-
-/// The row of value reference `vr`.
-pub fn index_of(vr: u32) -> Option<usize> {
-    VARIABLES.binary_search_by_key(&vr, |v| v.vr).ok()
-}
-
-/// Units declared in the model descriptions: (name, exponents of kg, m, s).
-pub const UNITS: &[(&str, [i32; 3])] =
-    &[("m", [0, 1, 0]), ("m/s", [0, 1, -1]), ("N", [1, 1, -2]), ("N/m", [1, 0, -2]), ("kg", [1, 0, 0]), ("s", [0, 0, 1]), ("1", [0, 0, 0])];
 
 impl Field {
     /// The parameter's value in `cfg` (its start value when `cfg` is the default).
@@ -285,9 +210,9 @@ fn decimal(v: f32) -> f64 {
 /// Start values of every variable: parameters from the default configuration,
 /// inputs at rest in the middle of the default workspace, outputs as before the
 /// first action.
-pub fn start_values() -> Vec<Value> {
+pub fn start_values() -> Values<Field> {
     let cfg = QlmpcConfig::default();
-    VARIABLES
+    let values = VARIABLES
         .iter()
         .map(|v| match v.field {
             Field::X => Value::Real(cfg.setpoint_bounds.mid()),
@@ -297,26 +222,8 @@ pub fn start_values() -> Vec<Value> {
                 _ => Value::Real(0.0),
             }),
         })
-        .collect()
-}
-
-/// A deterministic token of the table (FMI 2 guid, FMI 3 instantiationToken): any
-/// change of a variable changes it, so an FMU's binary and description must match.
-pub fn token() -> String {
-    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
-    let mut eat = |s: &str| {
-        for b in s.bytes().chain([0u8]) {
-            h ^= b as u64;
-            h = h.wrapping_mul(0x1000_0000_01b3);
-        }
-    };
-    eat(env!("CARGO_PKG_VERSION"));
-    for v in VARIABLES {
-        eat(&format!("{}|{}|{:?}|{:?}|{:?}|{}", v.name, v.vr, v.ty, v.causality, v.variability, v.unit));
-    }
-    let a = h;
-    let b = h.rotate_left(29).wrapping_mul(0x9E37_79B9_7F4A_7C15);
-    format!("{{{:08x}-{:04x}-{:04x}-{:04x}-{:012x}}}", (a >> 32) as u32, (a >> 16) as u16, a as u16, (b >> 48) as u16, b & 0xffff_ffff_ffff)
+        .collect();
+    Values { table: VARIABLES, values }
 }
 
 #[cfg(test)]
@@ -325,21 +232,20 @@ mod tests {
 
     #[test]
     fn table_is_sorted_unique_and_round_trips_the_default_configuration() {
-        assert!(VARIABLES.windows(2).all(|w| w[0].vr < w[1].vr));
-        let names: std::collections::HashSet<_> = VARIABLES.iter().map(|v| v.name).collect();
-        assert_eq!(names.len(), VARIABLES.len());
+        let starts = start_values();
+        crate::variables::check_table(VARIABLES, &starts.values).unwrap();
         let def = QlmpcConfig::default();
         let mut cfg = QlmpcConfig { seed: 5, learning: false, control_period: 1.0, ..QlmpcConfig::default() };
-        for (v, start) in VARIABLES.iter().zip(start_values()) {
-            assert_eq!(start.ty(), v.ty, "{}", v.name);
+        for (v, start) in VARIABLES.iter().zip(starts.values.clone()) {
             if v.causality == Causality::Parameter {
                 v.field.set(&mut cfg, &start);
             }
         }
         assert_eq!(cfg, def);
-        assert_eq!(index_of(122), Some(VARIABLES.len() - 1));
-        assert_eq!(index_of(4), None);
-        assert_eq!(index_of(0), Some(0));
-        assert!(token().starts_with('{') && token().len() == 38, "{}", token());
+        assert_eq!(starts.index_of(122), Some(VARIABLES.len() - 1));
+        assert_eq!(starts.index_of(4), None);
+        assert_eq!(starts.index_of(0), Some(0));
+        let token = <crate::controller::Controller as crate::model::Model>::token();
+        assert!(token.starts_with('{') && token.len() == 38, "{token}");
     }
 }

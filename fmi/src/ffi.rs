@@ -8,19 +8,20 @@
 use std::ffi::{c_char, c_void, CStr};
 use std::panic::{catch_unwind, AssertUnwindSafe};
 
-use super::instance::{Failure, Instance, Outcome, Status};
-use super::variables::{Type, Value};
+use crate::instance::{Failure, Instance, Outcome, Status};
+use crate::model::Model;
+use crate::variables::{Type, Value};
 
 pub const OK: i32 = Status::Ok as i32;
 pub const ERROR: i32 = Status::Error as i32;
 
 /// Runs `f` on the instance behind `c`; failures are logged and turned into a status.
-pub fn with_instance(c: *mut c_void, what: &str, f: impl FnOnce(&mut Instance) -> Outcome<()>) -> i32 {
+pub fn with_instance<M: Model>(c: *mut c_void, what: &str, f: impl FnOnce(&mut Instance<M>) -> Outcome<()>) -> i32 {
     if c.is_null() {
         return ERROR;
     }
-    let raw = c as *mut Instance;
-    let _mode = crate::linalg::FloatMode::keep();
+    let raw = c as *mut Instance<M>;
+    let _mode = qlmpvic_control::linalg::FloatMode::keep();
     // SAFETY: a non-NULL instance pointer is one this library handed out (the FMI contract).
     match catch_unwind(AssertUnwindSafe(|| f(unsafe { &mut *raw }))) {
         Ok(Ok(())) => OK,
@@ -34,13 +35,13 @@ pub fn with_instance(c: *mut c_void, what: &str, f: impl FnOnce(&mut Instance) -
 }
 
 /// A call that no co-simulation FMU of this kind supports: an error with a message.
-pub fn unsupported(c: *mut c_void, what: &str) -> i32 {
-    with_instance(c, what, |_| Err(Failure { status: Status::Error, message: format!("{what} is not supported by this FMU") }))
+pub fn unsupported<M: Model>(c: *mut c_void, what: &str) -> i32 {
+    with_instance::<M>(c, what, |_| Err(Failure { status: Status::Error, message: format!("{what} is not supported by this FMU") }))
 }
 
 /// Runs `f` without an instance (instantiation), never unwinding into C.
 pub fn guarded<T>(fallback: T, f: impl FnOnce() -> T) -> T {
-    let _mode = crate::linalg::FloatMode::keep();
+    let _mode = qlmpvic_control::linalg::FloatMode::keep();
     catch_unwind(AssertUnwindSafe(f)).unwrap_or(fallback)
 }
 
@@ -76,7 +77,7 @@ pub fn c_str(p: *const c_char) -> Option<String> {
 }
 
 /// Gets values of type `ty` for `vrs` into `out` through `conv`.
-pub fn get_values<T>(inst: &mut Instance, vrs: &[u32], out: &mut [T], ty: Type, conv: impl Fn(&Value) -> T) -> Outcome<()> {
+pub fn get_values<M: Model, T>(inst: &mut Instance<M>, vrs: &[u32], out: &mut [T], ty: Type, conv: impl Fn(&Value) -> T) -> Outcome<()> {
     if out.len() != vrs.len() {
         return Err(Failure { status: Status::Error, message: format!("{} values for {} references", out.len(), vrs.len()) });
     }
@@ -87,7 +88,7 @@ pub fn get_values<T>(inst: &mut Instance, vrs: &[u32], out: &mut [T], ty: Type, 
 }
 
 /// Sets values for `vrs` from `vals` through `conv`; all or none.
-pub fn set_values<T>(inst: &mut Instance, vrs: &[u32], vals: &[T], conv: impl Fn(&T) -> Value) -> Outcome<()> {
+pub fn set_values<M: Model, T>(inst: &mut Instance<M>, vrs: &[u32], vals: &[T], conv: impl Fn(&T) -> Value) -> Outcome<()> {
     if vals.len() != vrs.len() {
         return Err(Failure { status: Status::Error, message: format!("{} values for {} references", vals.len(), vrs.len()) });
     }
@@ -97,7 +98,7 @@ pub fn set_values<T>(inst: &mut Instance, vrs: &[u32], vals: &[T], conv: impl Fn
 /// A boxed snapshot handed to the master as an FMU state.
 pub struct Snapshot(pub Vec<u8>);
 
-fn known(inst: &Instance, s: *mut c_void) -> Outcome<()> {
+fn known<M: Model>(inst: &Instance<M>, s: *mut c_void) -> Outcome<()> {
     if s.is_null() || !inst.states.contains(&(s as usize)) {
         return Err(Failure { status: Status::Error, message: "unknown FMU state (not from this instance, or freed)".into() });
     }
@@ -105,7 +106,7 @@ fn known(inst: &Instance, s: *mut c_void) -> Outcome<()> {
 }
 
 /// get FMU state: a new snapshot, or an update of `*state` when it already is one.
-pub fn get_state(inst: &mut Instance, state: *mut *mut c_void) -> Outcome<()> {
+pub fn get_state<M: Model>(inst: &mut Instance<M>, state: *mut *mut c_void) -> Outcome<()> {
     let slot = slice_mut(state, 1, "FMU state pointer")?;
     let bytes = inst.save_state()?;
     if !slot[0].is_null() && inst.states.contains(&(slot[0] as usize)) {
@@ -117,24 +118,24 @@ pub fn get_state(inst: &mut Instance, state: *mut *mut c_void) -> Outcome<()> {
     Ok(())
 }
 
-pub fn register(inst: &mut Instance, bytes: Vec<u8>) -> *mut c_void {
+pub fn register<M: Model>(inst: &mut Instance<M>, bytes: Vec<u8>) -> *mut c_void {
     let p = Box::into_raw(Box::new(Snapshot(bytes))) as *mut c_void;
     inst.states.insert(p as usize);
     p
 }
 
-pub fn snapshot<'a>(inst: &Instance, s: *mut c_void) -> Outcome<&'a Snapshot> {
+pub fn snapshot<'a, M: Model>(inst: &Instance<M>, s: *mut c_void) -> Outcome<&'a Snapshot> {
     known(inst, s)?;
     // SAFETY: checked to be a live registered snapshot.
     Ok(unsafe { &*(s as *const Snapshot) })
 }
 
-pub fn set_state(inst: &mut Instance, s: *mut c_void) -> Outcome<()> {
+pub fn set_state<M: Model>(inst: &mut Instance<M>, s: *mut c_void) -> Outcome<()> {
     let bytes = snapshot(inst, s)?.0.clone();
     inst.restore_state(&bytes)
 }
 
-pub fn free_state(inst: &mut Instance, state: *mut *mut c_void) -> Outcome<()> {
+pub fn free_state<M: Model>(inst: &mut Instance<M>, state: *mut *mut c_void) -> Outcome<()> {
     let slot = slice_mut(state, 1, "FMU state pointer")?;
     if slot[0].is_null() {
         return Ok(()); // freeing NULL is a no-op, as the standard says
@@ -147,13 +148,13 @@ pub fn free_state(inst: &mut Instance, state: *mut *mut c_void) -> Outcome<()> {
     Ok(())
 }
 
-pub fn serialized_size(inst: &Instance, s: *mut c_void, size: *mut usize) -> Outcome<()> {
+pub fn serialized_size<M: Model>(inst: &Instance<M>, s: *mut c_void, size: *mut usize) -> Outcome<()> {
     let n = snapshot(inst, s)?.0.len();
     slice_mut(size, 1, "size pointer")?[0] = n;
     Ok(())
 }
 
-pub fn serialize(inst: &Instance, s: *mut c_void, out: *mut u8, size: usize) -> Outcome<()> {
+pub fn serialize<M: Model>(inst: &Instance<M>, s: *mut c_void, out: *mut u8, size: usize) -> Outcome<()> {
     let snap = snapshot(inst, s)?;
     if size < snap.0.len() {
         return Err(Failure { status: Status::Error, message: format!("buffer of {size} bytes for a state of {}", snap.0.len()) });
@@ -162,11 +163,11 @@ pub fn serialize(inst: &Instance, s: *mut c_void, out: *mut u8, size: usize) -> 
     Ok(())
 }
 
-pub fn deserialize(inst: &mut Instance, bytes: *const u8, size: usize, state: *mut *mut c_void) -> Outcome<()> {
+pub fn deserialize<M: Model>(inst: &mut Instance<M>, bytes: *const u8, size: usize, state: *mut *mut c_void) -> Outcome<()> {
     let data = slice(bytes, size, "serialized state")?.to_vec();
     let slot = slice_mut(state, 1, "FMU state pointer")?;
     // Check the bytes now, so a bad state fails here rather than at set-state.
-    let mut probe = Instance::new(&inst.name, None, Box::new(|_, _, _| {}), false);
+    let mut probe = Instance::<M>::new(&inst.name, None, Box::new(|_, _, _| {}), false);
     probe.restore_state(&data)?;
     if !slot[0].is_null() && inst.states.contains(&(slot[0] as usize)) {
         // SAFETY: registered addresses are live boxed snapshots; reuse as the standard allows.
@@ -178,14 +179,14 @@ pub fn deserialize(inst: &mut Instance, bytes: *const u8, size: usize, state: *m
 }
 
 /// Frees an instance and the states it still holds.
-pub fn free_instance(c: *mut c_void) {
+pub fn free_instance<M: Model>(c: *mut c_void) {
     if c.is_null() {
         return;
     }
-    let _mode = crate::linalg::FloatMode::keep();
+    let _mode = qlmpvic_control::linalg::FloatMode::keep();
     let _ = catch_unwind(AssertUnwindSafe(|| {
         // SAFETY: the instance was boxed by instantiate; the master frees it once.
-        let inst = unsafe { Box::from_raw(c as *mut Instance) };
+        let inst = unsafe { Box::from_raw(c as *mut Instance<M>) };
         for s in &inst.states {
             drop(unsafe { Box::from_raw(*s as *mut Snapshot) });
         }
@@ -238,10 +239,10 @@ mod tests {
         use std::sync::{Arc, Mutex};
         let seen: Arc<Mutex<Vec<String>>> = Arc::default();
         let log = seen.clone();
-        let logger: super::super::instance::Logger = Box::new(move |_, cat, _| log.lock().unwrap().push(cat.to_string()));
-        let mut inst = Instance::new("t", None, logger, false);
-        let description = super::super::description::fmi2();
-        for c in super::super::instance::LOG_CATEGORIES {
+        let logger: crate::instance::Logger = Box::new(move |_, cat, _| log.lock().unwrap().push(cat.to_string()));
+        let mut inst = Instance::<crate::controller::Controller>::new("t", None, logger, false);
+        let description = crate::description::fmi2::<crate::controller::Controller>();
+        for c in crate::instance::LOG_CATEGORIES {
             assert!(description.contains(&format!("<Category name=\"{c}\"/>")), "{c} not declared");
         }
         inst.log(Status::Ok, "event");

@@ -1,18 +1,17 @@
-//! An FMI co-simulation master for the controller FMU: `run --controller-fmu` loads
-//! qlmpvic.fmu (FMI 2.0) or qlmpvic-fmi3.fmu (FMI 3.0) through its C API and uses it
-//! as the high-level controller, so the simulator drives the very binary that other
-//! tools load.
-//!
-//! Each `act` sets the inputs x, xdot, f_h, calls doStep over one control period and
-//! reads the outputs: the FMU acts once per such step (see
-//! `qlmpvic_control::fmi::instance`), exactly as the in-process controller does.
+//! An FMI co-simulation master for the FMUs of this project: [`Fmu`] loads an archive
+//! (FMI 2.0 or 3.0) through its C API; [`FmuController`] drives the controller FMU as
+//! the high-level controller of `qlmpvic run --controller-fmu`, so the simulator runs
+//! the very binary other tools load.
+
+mod controller;
+
+pub use controller::FmuController;
 
 use std::ffi::{c_char, c_int, c_uint, c_void, CStr, CString};
 use std::io::Read;
 use std::path::{Path, PathBuf};
 
 use libloading::{Library, Symbol};
-use qlmpvic_control::{Action, ControllerStats, HighLevelController, Measurement, QlmpcConfig};
 
 /// Which FMI the archive declares.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -111,7 +110,7 @@ fn unpack(fmu: &Path) -> Result<Unpacked, String> {
     Ok(out)
 }
 
-type Vr = c_uint;
+pub type Vr = c_uint;
 
 /// Prints the FMU's log messages. FMI 2's logger is C-variadic, which Rust cannot
 /// define; on x86-64 System V the first variadic argument travels in the register of
@@ -164,29 +163,20 @@ static CALLBACKS2: Callbacks2 = Callbacks2 { logger: log2, allocate: alloc, free
 // SAFETY: the table is immutable and holds only function pointers and NULLs.
 unsafe impl Sync for Callbacks2 {}
 
-/// The controller behind an FMU's C API.
-pub struct FmuController {
+/// A loaded and instantiated FMU; terminated and freed when dropped.
+pub struct Fmu {
     lib: Library,
-    desc: Description,
+    pub desc: Description,
     instance: *mut c_void,
-    time: f64,
-    period: f64,
-    vr_in: [Vr; 3],
-    vr_out: [Vr; 6],
-    vr_counts: [Vr; 3],
-    stats: ControllerStats,
-    /// Measurements the FMU refused at SetReal (non-finite values): counted with the
-    /// ones it rejected inside as unsafe input events.
-    refused_inputs: u64,
-    /// The last command that came out, held when a call fails.
-    last: Action,
+    /// The communication time reached.
+    pub time: f64,
     _unpacked: Unpacked,
 }
 
 // SAFETY: the instance is used from one thread at a time (through &mut self).
-unsafe impl Send for FmuController {}
+unsafe impl Send for Fmu {}
 
-fn ok(status: c_int, what: &str) -> Result<(), String> {
+pub(crate) fn ok(status: c_int, what: &str) -> Result<(), String> {
     if status <= 1 {
         Ok(())
     } else {
@@ -194,10 +184,9 @@ fn ok(status: c_int, what: &str) -> Result<(), String> {
     }
 }
 
-impl FmuController {
-    /// Loads `fmu`, sets the parameters from `cfg` (control period, setpoint bounds,
-    /// seed, learning) and the weights file (`None`: the FMU's own), and initialises.
-    pub fn load(fmu: &Path, cfg: &QlmpcConfig, weights: Option<&Path>) -> Result<Self, String> {
+impl Fmu {
+    /// Unpacks `fmu`, loads its library for the description's FMI version and instantiates it.
+    pub fn load(fmu: &Path) -> Result<Self, String> {
         let unpacked = unpack(fmu)?;
         let xml = std::fs::read_to_string(unpacked.dir.join("modelDescription.xml")).map_err(|e| format!("{}: no modelDescription.xml: {e}", fmu.display()))?;
         let desc = Description::parse(&xml).map_err(|e| format!("{}: {e}", fmu.display()))?;
@@ -205,28 +194,10 @@ impl FmuController {
         let so = unpacked.dir.join("binaries").join(platform).join(format!("{}.so", desc.model_identifier));
         // SAFETY: loading the FMU's library runs its initialisers; that is what an FMU is for.
         let lib = unsafe { Library::new(&so) }.map_err(|e| format!("{}: {e}", so.display()))?;
-        let vr = |n: &str| desc.vr(n);
-        let vr_in = [vr("x")?, vr("xdot")?, vr("f_h")?];
-        let vr_out = [vr("setpoint")?, vr("damping_ratio")?, vr("sontag_h1")?, vr("sontag_h2")?, vr("predicted_f_h")?, vr("ensemble_disagreement")?];
-        let vr_counts = [vr("train_events")?, vr("unsafe_input_events")?, vr("control_steps")?];
         let resources = unpacked.dir.join("resources");
-        let mut c = FmuController {
-            lib,
-            desc,
-            instance: std::ptr::null_mut(),
-            time: 0.0,
-            period: cfg.control_period,
-            vr_in,
-            vr_out,
-            vr_counts,
-            stats: ControllerStats::default(),
-            refused_inputs: 0,
-            last: Action { setpoint: cfg.setpoint_bounds.mid(), damping_ratio: cfg.impedance.damping_ratio, stiffness: cfg.impedance.stiffness },
-            _unpacked: unpacked,
-        };
-        c.instantiate(&resources)?;
-        c.initialise(cfg, weights)?;
-        Ok(c)
+        let mut f = Fmu { lib, desc, instance: std::ptr::null_mut(), time: 0.0, _unpacked: unpacked };
+        f.instantiate(&resources)?;
+        Ok(f)
     }
 
     fn sym<T>(&self, name: &str) -> Result<Symbol<'_, T>, String> {
@@ -234,7 +205,7 @@ impl FmuController {
         unsafe { self.lib.get(name.as_bytes()) }.map_err(|e| format!("the FMU lacks {name}: {e}"))
     }
 
-    fn v2(&self) -> bool {
+    pub fn v2(&self) -> bool {
         self.desc.version == FmiVersion::Two
     }
 
@@ -271,12 +242,12 @@ impl FmuController {
         Ok(())
     }
 
-    fn set_reals(&self, vrs: &[Vr], v: &[f64]) -> Result<(), String> {
+    pub fn set_reals(&self, vrs: &[Vr], v: &[f64]) -> Result<(), String> {
         let name = if self.v2() { "fmi2SetReal" } else { "fmi3SetFloat64" };
         ok(self.call_array(name, vrs, v.as_ptr() as *const c_void, v.len()), name)
     }
 
-    fn call_array(&self, name: &str, vrs: &[Vr], values: *const c_void, n: usize) -> c_int {
+    pub fn call_array(&self, name: &str, vrs: &[Vr], values: *const c_void, n: usize) -> c_int {
         if self.v2() {
             type F = unsafe extern "C" fn(*mut c_void, *const Vr, usize, *const c_void) -> c_int;
             match self.sym::<F>(name) {
@@ -292,27 +263,50 @@ impl FmuController {
         }
     }
 
-    fn get_array(&self, name: &str, vrs: &[Vr], out: *mut c_void, n: usize) -> Result<(), String> {
+    pub fn get_array(&self, name: &str, vrs: &[Vr], out: *mut c_void, n: usize) -> Result<(), String> {
         ok(self.call_array(name, vrs, out as *const c_void, n), name)
     }
 
-    fn initialise(&mut self, cfg: &QlmpcConfig, weights: Option<&Path>) -> Result<(), String> {
-        let d = &self.desc;
-        let reals = [d.vr("control_period")?, d.vr("setpoint_min")?, d.vr("setpoint_max")?];
-        self.set_reals(&reals, &[cfg.control_period, cfg.setpoint_bounds.lo, cfg.setpoint_bounds.hi])?;
-        let seed = [i32::try_from(cfg.seed).map_err(|_| format!("seed {} does not fit the FMU's Int32", cfg.seed))?];
-        let name = if self.v2() { "fmi2SetInteger" } else { "fmi3SetInt32" };
-        ok(self.call_array(name, &[d.vr("seed")?], seed.as_ptr() as *const c_void, 1), name)?;
-        let learning = d.vr("learning")?;
-        self.set_bool(learning, cfg.learning)?;
-        if let Some(w) = weights {
-            let abs = std::fs::canonicalize(w).map_err(|e| format!("{}: {e}", w.display()))?;
-            let s = CString::new(abs.display().to_string()).map_err(|_| "bad weights path")?;
-            let p = [s.as_ptr()];
-            let name = if self.v2() { "fmi2SetString" } else { "fmi3SetString" };
-            ok(self.call_array(name, &[d.vr("weights_file")?], p.as_ptr() as *const c_void, 1), name)?;
+    pub fn set_bool(&self, vr: Vr, on: bool) -> Result<(), String> {
+        if self.v2() {
+            let v = [on as c_int];
+            ok(self.call_array("fmi2SetBoolean", &[vr], v.as_ptr() as *const c_void, 1), "fmi2SetBoolean")
+        } else {
+            let v = [on as u8];
+            ok(self.call_array("fmi3SetBoolean", &[vr], v.as_ptr() as *const c_void, 1), "fmi3SetBoolean")
         }
+    }
+
+    /// Sets Integer (FMI 3: Int32) values.
+    pub fn set_ints(&self, vrs: &[Vr], v: &[i32]) -> Result<(), String> {
+        let name = if self.v2() { "fmi2SetInteger" } else { "fmi3SetInt32" };
+        ok(self.call_array(name, vrs, v.as_ptr() as *const c_void, v.len()), name)
+    }
+
+    /// Sets one String value.
+    pub fn set_string(&self, vr: Vr, v: &str) -> Result<(), String> {
+        let s = CString::new(v).map_err(|_| format!("a NUL in the string {v:?}"))?;
+        let p = [s.as_ptr()];
+        let name = if self.v2() { "fmi2SetString" } else { "fmi3SetString" };
+        ok(self.call_array(name, &[vr], p.as_ptr() as *const c_void, 1), name)
+    }
+
+    /// Gets Real (FMI 3: Float64) values.
+    pub fn get_reals(&self, vrs: &[Vr], out: &mut [f64]) -> Result<(), String> {
+        let get = if self.v2() { "fmi2GetReal" } else { "fmi3GetFloat64" };
+        self.get_array(get, vrs, out.as_mut_ptr() as *mut c_void, out.len())
+    }
+
+    /// Gets Integer (FMI 3: Int32) values.
+    pub fn get_ints(&self, vrs: &[Vr], out: &mut [i32]) -> Result<(), String> {
+        let get = if self.v2() { "fmi2GetInteger" } else { "fmi3GetInt32" };
+        self.get_array(get, vrs, out.as_mut_ptr() as *mut c_void, out.len())
+    }
+
+    /// Initialisation at t = 0: setup, enter and exit initialization mode.
+    pub fn initialise(&mut self) -> Result<(), String> {
         let inst = self.instance;
+        self.time = 0.0;
         if self.v2() {
             type Setup = unsafe extern "C" fn(*mut c_void, c_int, f64, f64, c_int, f64) -> c_int;
             type Plain = unsafe extern "C" fn(*mut c_void) -> c_int;
@@ -327,87 +321,31 @@ impl FmuController {
         }
     }
 
-    fn set_bool(&self, vr: Vr, on: bool) -> Result<(), String> {
-        if self.v2() {
-            let v = [on as c_int];
-            ok(self.call_array("fmi2SetBoolean", &[vr], v.as_ptr() as *const c_void, 1), "fmi2SetBoolean")
-        } else {
-            let v = [on as u8];
-            ok(self.call_array("fmi3SetBoolean", &[vr], v.as_ptr() as *const c_void, 1), "fmi3SetBoolean")
-        }
-    }
-
-    /// One control period through the C API.
-    fn step(&mut self, z: Measurement) -> Result<Action, String> {
-        if let Err(e) = self.set_reals(&self.vr_in, &[z.x, z.xdot, z.f_h]) {
-            self.refused_inputs += 1;
-            self.stats.unsafe_input_events += 1;
-            return Err(e);
-        }
+    /// One communication step of `h` from the time reached.
+    pub fn do_step(&mut self, h: f64) -> Result<(), String> {
         let inst = self.instance;
         if self.v2() {
             type F = unsafe extern "C" fn(*mut c_void, f64, f64, c_int) -> c_int;
-            ok(unsafe { self.sym::<F>("fmi2DoStep")?(inst, self.time, self.period, 1) }, "fmi2DoStep")?;
+            ok(unsafe { self.sym::<F>("fmi2DoStep")?(inst, self.time, h, 1) }, "fmi2DoStep")?;
         } else {
             type F = unsafe extern "C" fn(*mut c_void, f64, f64, u8, *mut u8, *mut u8, *mut u8, *mut f64) -> c_int;
             let (mut a, mut b, mut c, mut t) = (0u8, 0u8, 0u8, 0.0);
-            ok(unsafe { self.sym::<F>("fmi3DoStep")?(inst, self.time, self.period, 1, &mut a, &mut b, &mut c, &mut t) }, "fmi3DoStep")?;
+            ok(unsafe { self.sym::<F>("fmi3DoStep")?(inst, self.time, h, 1, &mut a, &mut b, &mut c, &mut t) }, "fmi3DoStep")?;
         }
-        self.time += self.period;
-        let mut out = [0.0f64; 6];
-        let get = if self.v2() { "fmi2GetReal" } else { "fmi3GetFloat64" };
-        self.get_array(get, &self.vr_out, out.as_mut_ptr() as *mut c_void, 6)?;
-        let mut counts = [0i32; 3];
-        let get = if self.v2() { "fmi2GetInteger" } else { "fmi3GetInt32" };
-        self.get_array(get, &self.vr_counts, counts.as_mut_ptr() as *mut c_void, 3)?;
-        self.stats.sontag_h = [out[2], out[3]];
-        self.stats.predicted_f_h = out[4];
-        self.stats.ensemble_disagreement = out[5];
-        self.stats.train_events = counts[0].max(0) as u64;
-        self.stats.unsafe_input_events = counts[1].max(0) as u64 + self.refused_inputs;
-        self.stats.control_steps = counts[2].max(0) as u64;
-        Ok(Action { setpoint: out[0], damping_ratio: out[1], stiffness: self.last.stiffness })
+        self.time += h;
+        Ok(())
     }
 }
 
-impl HighLevelController for FmuController {
-    fn name(&self) -> &'static str {
-        "qlmpvic-fmu"
-    }
-
-    /// A failing FMU call is reported and the last command is held; a measurement the
-    /// FMU refused is held silently (counted as an unsafe input, the period not stepped).
-    fn act(&mut self, z: Measurement) -> Action {
-        let t0 = std::time::Instant::now();
-        let refused = self.refused_inputs;
-        let u = match self.step(z) {
-            Ok(u) if u.setpoint.is_finite() && u.damping_ratio.is_finite() => u,
-            Ok(_) => self.last,
-            Err(_) if self.refused_inputs > refused => self.last,
-            Err(e) => {
-                eprintln!("FMU controller: {e}");
-                self.last
-            }
-        };
-        self.last = u;
-        self.stats.act_times.record(t0.elapsed().as_secs_f64() * 1e3);
-        u
-    }
-
-    fn set_learning(&mut self, on: bool) {
-        if let Ok(vr) = self.desc.vr("learning") {
-            if let Err(e) = self.set_bool(vr, on) {
-                eprintln!("FMU controller: {e}");
-            }
-        }
-    }
-
-    fn stats(&self) -> ControllerStats {
-        self.stats
-    }
+/// Loads `fmu`, initialises it with its start values and takes one step of its
+/// default experiment's size: what `qlmpvic fmu` checks of every archive it writes.
+pub fn check_loads(fmu: &Path) -> Result<(), String> {
+    let mut f = Fmu::load(fmu)?;
+    f.initialise()?;
+    f.do_step(1e-3)
 }
 
-impl Drop for FmuController {
+impl Drop for Fmu {
     fn drop(&mut self) {
         if self.instance.is_null() {
             return;
@@ -430,14 +368,14 @@ mod tests {
     use super::*;
     #[test]
     fn description_parser_reads_what_the_master_needs() {
-        let xml = qlmpvic_control::fmi::description::fmi3();
+        let xml = crate::description::fmi3::<crate::controller::Controller>();
         let d = Description::parse(&xml).unwrap();
         assert_eq!(d.version, FmiVersion::Three);
         assert_eq!(d.model_identifier, "qlmpvic");
-        assert_eq!(d.token, qlmpvic_control::fmi::token());
+        assert_eq!(d.token, <crate::controller::Controller as crate::Model>::token());
         assert_eq!(d.vr("setpoint").unwrap(), 10);
-        assert_eq!(d.variables.len(), qlmpvic_control::fmi::variables::VARIABLES.len());
-        let d2 = Description::parse(&qlmpvic_control::fmi::description::fmi2()).unwrap();
+        assert_eq!(d.variables.len(), crate::controller::VARIABLES.len());
+        let d2 = Description::parse(&crate::description::fmi2::<crate::controller::Controller>()).unwrap();
         assert_eq!((d2.version, d2.vr("weights_file").unwrap()), (FmiVersion::Two, 122));
         assert!(Description::parse("<fmiModelDescription fmiVersion=\"1.0\">").is_err());
     }

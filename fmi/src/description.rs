@@ -1,13 +1,8 @@
-//! modelDescription.xml for FMI 2.0 and FMI 3.0 co-simulation, both written from
-//! [`super::variables::VARIABLES`].
+//! modelDescription.xml for FMI 2.0 and FMI 3.0 co-simulation, both written from a
+//! model's table ([`Model::VARIABLES`]) and start values.
 
-use super::variables::{start_values, token, Causality, Type, Value, Variability, Variable, UNITS, VARIABLES};
-
-/// The modelIdentifier: the binary is binaries/<platform>/qlmpvic.so.
-pub const MODEL_IDENTIFIER: &str = "qlmpvic";
-const MODEL_NAME: &str = "Q-LMPVIC";
-const DESCRIPTION: &str = "Q-learning-based model predictive variable impedance controller (Roveda, Testa et al., \
-AI 2022), one Cartesian axis: measured [xdot, x, f_h] in, impedance [setpoint, damping ratio] out, learning online";
+use crate::model::Model;
+use crate::variables::{Causality, Type, Value, Variability, Variable, UNITS};
 
 fn esc(s: &str) -> String {
     s.replace('&', "&amp;").replace('<', "&lt;").replace('>', "&gt;").replace('"', "&quot;")
@@ -18,7 +13,7 @@ fn real(v: f64) -> String {
     format!("{v:?}")
 }
 
-fn causality(v: &Variable) -> &'static str {
+fn causality<F>(v: &Variable<F>) -> &'static str {
     match v.causality {
         Causality::Independent => "independent",
         Causality::Parameter => "parameter",
@@ -27,7 +22,7 @@ fn causality(v: &Variable) -> &'static str {
     }
 }
 
-fn variability(v: &Variable) -> &'static str {
+fn variability<F>(v: &Variable<F>) -> &'static str {
     match v.variability {
         Variability::Fixed => "fixed",
         Variability::Tunable => "tunable",
@@ -36,7 +31,7 @@ fn variability(v: &Variable) -> &'static str {
     }
 }
 
-fn range(v: &Variable) -> String {
+fn range<F>(v: &Variable<F>) -> String {
     let mut s = String::new();
     if let Some(m) = v.min {
         s += &format!(" min=\"{}\"", if v.ty == Type::Integer { format!("{}", m as i64) } else { real(m) });
@@ -70,62 +65,64 @@ fn units(out: &mut String) {
     out.push_str("  </UnitDefinitions>\n");
 }
 
-fn header(fmi_version: &str, token_attr: &str) -> String {
+fn header<M: Model>(fmi_version: &str, token_attr: &str) -> String {
     format!(
-        "<?xml version=\"1.0\" encoding=\"UTF-8\"?>\n<fmiModelDescription fmiVersion=\"{fmi_version}\" modelName=\"{MODEL_NAME}\" \
+        "<?xml version=\"1.0\" encoding=\"UTF-8\"?>\n<fmiModelDescription fmiVersion=\"{fmi_version}\" modelName=\"{}\" \
 {token_attr}=\"{}\" description=\"{}\" generationTool=\"qlmpvic {}\" variableNamingConvention=\"flat\">\n",
-        token(),
-        esc(DESCRIPTION),
+        esc(M::INFO.name),
+        M::token(),
+        esc(M::INFO.description),
         env!("CARGO_PKG_VERSION")
     )
 }
 
-fn experiment() -> String {
+fn experiment<M: Model>() -> String {
     // The stepSize is a suggestion only: doStep accepts any communication step.
-    format!("  <DefaultExperiment startTime=\"0.0\" stopTime=\"20.0\" stepSize=\"{}\"/>\n", real(0.01))
+    format!("  <DefaultExperiment startTime=\"0.0\" stopTime=\"{}\" stepSize=\"{}\"/>\n", real(M::INFO.stop_time), real(M::INFO.step_size))
 }
 
 /// Outputs are computed at initialisation; FMI 2 calls them initial="calculated".
-fn is_output(v: &Variable) -> bool {
+fn is_output<F>(v: &Variable<F>) -> bool {
     v.causality == Causality::Output
 }
 
 /// Outputs are calculated and time is independent: neither has a start value.
-fn has_start(v: &Variable) -> bool {
+fn has_start<F>(v: &Variable<F>) -> bool {
     !is_output(v) && v.causality != Causality::Independent
 }
 
 /// Everything before ModelVariables: root element, CoSimulation (common attributes
 /// plus `cs_attributes`), units, log categories, default experiment.
-fn preamble(version: &str, token_attr: &str, cs_attributes: &str) -> String {
-    let mut s = header(version, token_attr);
+fn preamble<M: Model>(version: &str, token_attr: &str, cs_attributes: &str) -> String {
+    let mut s = header::<M>(version, token_attr);
     s.push_str(&format!(
-        "  <CoSimulation modelIdentifier=\"{MODEL_IDENTIFIER}\" canHandleVariableCommunicationStepSize=\"true\" \
-canBeInstantiatedOnlyOncePerProcess=\"false\" {cs_attributes}/>\n"
+        "  <CoSimulation modelIdentifier=\"{}\" canHandleVariableCommunicationStepSize=\"true\" \
+canBeInstantiatedOnlyOncePerProcess=\"false\" {cs_attributes}/>\n",
+        M::INFO.identifier
     ));
     units(&mut s);
     s.push_str("  <LogCategories>\n");
-    for c in super::instance::LOG_CATEGORIES {
+    for c in crate::instance::LOG_CATEGORIES {
         s.push_str(&format!("    <Category name=\"{c}\"/>\n"));
     }
     s.push_str("  </LogCategories>\n");
-    s.push_str(&experiment());
+    s.push_str(&experiment::<M>());
     s.push_str("  <ModelVariables>\n");
     s
 }
 
 /// The FMI 2.0 co-simulation model description.
-pub fn fmi2() -> String {
-    let mut s = preamble(
+pub fn fmi2<M: Model>() -> String {
+    let mut s = preamble::<M>(
         "2.0",
         "guid",
         "canGetAndSetFMUstate=\"true\" canSerializeFMUstate=\"true\" canNotUseMemoryManagementFunctions=\"true\" \
 canInterpolateInputs=\"false\" canRunAsynchronuously=\"false\"",
     );
-    let starts = start_values();
+    let starts = M::start_values().values;
     // FMI 2 allows time to stay implicit, and the FMI Library rejects an independent
     // variable without a start value (which FMI 2 forbids it to have): time is left out.
-    let listed: Vec<(&Variable, &Value)> = VARIABLES.iter().zip(&starts).filter(|(v, _)| v.causality != Causality::Independent).collect();
+    let listed: Vec<(&Variable<M::Field>, &Value)> = M::VARIABLES.iter().zip(&starts).filter(|(v, _)| v.causality != Causality::Independent).collect();
     for (i, &(v, start)) in listed.iter().enumerate() {
         let initial = if is_output(v) { " initial=\"calculated\"" } else { "" };
         s.push_str(&format!(
@@ -161,15 +158,15 @@ canInterpolateInputs=\"false\" canRunAsynchronuously=\"false\"",
 }
 
 /// The FMI 3.0 co-simulation model description.
-pub fn fmi3() -> String {
-    let mut s = preamble(
+pub fn fmi3<M: Model>() -> String {
+    let mut s = preamble::<M>(
         "3.0",
         "instantiationToken",
         "canGetAndSetFMUState=\"true\" canSerializeFMUState=\"true\" hasEventMode=\"false\" \
 providesIntermediateUpdate=\"false\" canReturnEarlyAfterIntermediateUpdate=\"false\"",
     );
-    let starts = start_values();
-    for (v, start) in VARIABLES.iter().zip(&starts) {
+    let starts = M::start_values().values;
+    for (v, start) in M::VARIABLES.iter().zip(&starts) {
         let tag = match v.ty {
             Type::Real => "Float64",
             Type::Integer => "Int32",
@@ -197,10 +194,10 @@ providesIntermediateUpdate=\"false\" canReturnEarlyAfterIntermediateUpdate=\"fal
         }
     }
     s.push_str("  </ModelVariables>\n  <ModelStructure>\n");
-    for v in VARIABLES.iter().filter(|v| is_output(v)) {
+    for v in M::VARIABLES.iter().filter(|v| is_output(v)) {
         s.push_str(&format!("    <Output valueReference=\"{}\"/>\n", v.vr));
     }
-    for v in VARIABLES.iter().filter(|v| is_output(v)) {
+    for v in M::VARIABLES.iter().filter(|v| is_output(v)) {
         s.push_str(&format!("    <InitialUnknown valueReference=\"{}\"/>\n", v.vr));
     }
     s.push_str("  </ModelStructure>\n</fmiModelDescription>\n");
@@ -210,19 +207,30 @@ providesIntermediateUpdate=\"false\" canReturnEarlyAfterIntermediateUpdate=\"fal
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::controller::Controller;
+    use crate::lab::LabPlantModel;
 
-    #[test]
-    fn both_descriptions_list_every_variable_with_the_same_references() {
-        let (two, three) = (fmi2(), fmi3());
-        for v in VARIABLES {
+    fn lists_every_variable<M: Model>() {
+        let (two, three) = (fmi2::<M>(), fmi3::<M>());
+        for v in M::VARIABLES {
             let needle = format!("name=\"{}\" valueReference=\"{}\"", v.name, v.vr);
             let in_two = v.causality != Causality::Independent;
             assert!(two.contains(&needle) == in_two && three.contains(&needle), "{}", v.name);
         }
-        assert!(two.contains(&format!("guid=\"{}\"", token())));
-        assert!(three.contains(&format!("instantiationToken=\"{}\"", token())));
-        assert_eq!(two.matches("<ScalarVariable").count(), VARIABLES.len() - 1);
+        assert!(two.contains(&format!("guid=\"{}\"", M::token())));
+        assert!(three.contains(&format!("instantiationToken=\"{}\"", M::token())));
+        assert!(two.contains(&format!("modelIdentifier=\"{}\"", M::INFO.identifier)));
+        let independent = M::VARIABLES.iter().filter(|v| v.causality == Causality::Independent).count();
+        assert_eq!(two.matches("<ScalarVariable").count(), M::VARIABLES.len() - independent);
+    }
+
+    #[test]
+    fn both_descriptions_list_every_variable_with_the_same_references() {
+        lists_every_variable::<Controller>();
+        lists_every_variable::<LabPlantModel>();
+        let (two, three) = (fmi2::<Controller>(), fmi3::<Controller>());
         assert!(two.contains("start=\"0.001\""), "f32 parameters as their shortest decimal");
         assert!(three.contains("<Start value=\"qlmpvic.weights\"/>"));
+        assert_ne!(Controller::token(), LabPlantModel::token());
     }
 }

@@ -1,0 +1,362 @@
+//! The 1-DoF pHRC lab as a plant FMU ([`qlmpvic_sim::lab::LabPlant`]: admittance of
+//! eq. 1-2, the scripted human, the force sensor, the walls), stepped at its physics
+//! step (1 kHz) inside any communication step.
+//!
+//! Inputs: the impedance [setpoint, damping_ratio, stiffness]; a non-finite or
+//! non-positive one is not applied (the last valid one is held and counted). Outputs
+//! at the end of each communication step: the measured x, xdot and sensed f_h (what a
+//! controller sees; the force is the last physics step's reading), and the truth:
+//! f_h_true, the intent x_h, and the largest wall violation over the step.
+//!
+//! FMU states hold the physics steps taken and every impedance change: restoring one
+//! replays the plant from its start, which is exact because the plant is
+//! deterministic given its parameters and inputs.
+
+use std::path::Path;
+
+use qlmpvic_control::io::{Reader, Writer};
+use qlmpvic_control::{Action, AxisImpedance};
+use qlmpvic_sim::human::Subject;
+use qlmpvic_sim::lab::{initial_action, LabOptions, LabPlant, LabScene};
+
+use crate::model::{instants_before, Model, ModelInfo};
+use crate::variables::{Causality, Type, Value, Values, Variability, Variable, ANY};
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Field {
+    Time,
+    // inputs: the impedance the controller commands
+    Setpoint,
+    DampingRatio,
+    Stiffness,
+    // outputs
+    X,
+    Xdot,
+    Fh,
+    FhTrue,
+    Xh,
+    WallViolation,
+    RefusedInputs,
+    // parameters
+    Scene,
+    Seed,
+    SampleSubject,
+    HumanStiffness,
+    HumanDamping,
+    HumanMass,
+    ReactionDelay,
+    IntrinsicShare,
+    FatiguePerMin,
+    Tempo,
+    DwellScale,
+    PhysicsStep,
+    WallStiffness,
+}
+
+const fn var(
+    field: Field,
+    vr: u32,
+    name: &'static str,
+    ty: Type,
+    causality: Causality,
+    unit: &'static str,
+    range: (Option<f64>, Option<f64>),
+    description: &'static str,
+) -> Variable<Field> {
+    let variability = match (causality, ty) {
+        (Causality::Parameter, _) => Variability::Fixed,
+        (_, Type::Real) => Variability::Continuous,
+        _ => Variability::Discrete,
+    };
+    Variable { name, vr, ty, causality, variability, unit, min: range.0, max: range.1, field, description }
+}
+
+use Causality::{Independent, Input, Output, Parameter};
+use Type::{Boolean, Integer, Real};
+
+/// Every variable, value references ascending.
+pub const VARIABLES: &[Variable<Field>] = &[
+    var(Field::Time, 0, "time", Real, Independent, "s", ANY, "Simulation time"),
+    var(Field::Setpoint, 1, "setpoint", Real, Input, "m", ANY, "Impedance setpoint x_d (eq. 1)"),
+    var(Field::DampingRatio, 2, "damping_ratio", Real, Input, "1", ANY, "Damping ratio zeta; D = 2 zeta sqrt(K M) (eq. 2)"),
+    var(Field::Stiffness, 3, "stiffness", Real, Input, "N/m", ANY, "Impedance stiffness K (eq. 1)"),
+    var(Field::X, 10, "x", Real, Output, "m", ANY, "Measured compliant position along the axis"),
+    var(Field::Xdot, 11, "xdot", Real, Output, "m/s", ANY, "Measured compliant velocity along the axis"),
+    var(Field::Fh, 12, "f_h", Real, Output, "N", ANY, "Sensed human force (noise, 30 Hz low-pass, dead-band): what a controller sees"),
+    var(Field::FhTrue, 13, "f_h_true", Real, Output, "N", ANY, "True interaction force the human exerts"),
+    var(Field::Xh, 14, "x_h", Real, Output, "m", ANY, "The human's intended position"),
+    var(Field::WallViolation, 15, "wall_violation", Real, Output, "m", ANY, "Largest distance beyond a virtual wall over the last communication step"),
+    var(
+        Field::RefusedInputs,
+        16,
+        "refused_inputs",
+        Integer,
+        Output,
+        "",
+        ANY,
+        "Communication steps whose impedance input was non-finite or non-positive (held)",
+    ),
+    var(Field::Scene, 100, "scene", Type::String, Parameter, "", ANY, "Lab task (lift: up-and-down between walls at 0.3 and 0.7 m)"),
+    var(Field::Seed, 101, "seed", Integer, Parameter, "", (Some(0.0), None), "Seed of the sensor noise and, with sample_subject, of the subject"),
+    var(
+        Field::SampleSubject,
+        102,
+        "sample_subject",
+        Boolean,
+        Parameter,
+        "",
+        ANY,
+        "Draw the subject around the parameters below from the seed, as `qlmpvic run` does",
+    ),
+    var(Field::HumanStiffness, 103, "human_stiffness", Real, Parameter, "N/m", (Some(1.0), Some(1e5)), "Arm stiffness K_h (eq. 4)"),
+    var(Field::HumanDamping, 104, "human_damping", Real, Parameter, "N.s/m", (Some(0.0), Some(1e4)), "Arm damping D_h (eq. 4)"),
+    var(Field::HumanMass, 105, "human_mass", Real, Parameter, "kg", (Some(0.0), Some(100.0)), "Arm mass M_h moving with the handle"),
+    var(Field::ReactionDelay, 106, "reaction_delay", Real, Parameter, "s", (Some(0.0), Some(1.0)), "Delay of the hand's feedback"),
+    var(Field::IntrinsicShare, 107, "intrinsic_share", Real, Parameter, "1", (Some(0.0), Some(1.0)), "Share of K_h, D_h acting without the delay"),
+    var(Field::FatiguePerMin, 108, "fatigue_per_min", Real, Parameter, "1", (Some(0.0), Some(1.0)), "Fraction of K_h and D_h lost per minute of work"),
+    var(Field::Tempo, 109, "tempo", Real, Parameter, "1", (Some(0.1), Some(10.0)), "Multiplies every motion duration"),
+    var(Field::DwellScale, 110, "dwell_scale", Real, Parameter, "1", (Some(0.0), Some(10.0)), "Multiplies every dwell time"),
+    var(Field::PhysicsStep, 111, "physics_step", Real, Parameter, "s", (Some(1e-5), Some(1e-2)), "Physics step inside a communication step"),
+    var(Field::WallStiffness, 112, "wall_stiffness", Real, Parameter, "N/m", (Some(1.0), Some(1e7)), "Stiffness of the virtual walls"),
+];
+
+/// The run's options as the parameters describe them.
+fn options_of(values: &Values<Field>) -> LabOptions {
+    let d = LabOptions::default();
+    LabOptions {
+        seed: values.count(Field::Seed),
+        subject: Subject {
+            stiffness: values.real(Field::HumanStiffness),
+            damping: values.real(Field::HumanDamping),
+            mass: values.real(Field::HumanMass),
+            reaction_delay: values.real(Field::ReactionDelay),
+            intrinsic_share: values.real(Field::IntrinsicShare),
+            fatigue_per_min: values.real(Field::FatiguePerMin),
+            tempo: values.real(Field::Tempo),
+            dwell_scale: values.real(Field::DwellScale),
+        },
+        vary_subject: values.boolean(Field::SampleSubject),
+        dt: values.real(Field::PhysicsStep),
+        wall_stiffness: values.real(Field::WallStiffness),
+        ..d
+    }
+}
+
+/// The plant FMU's model.
+pub struct LabPlantModel {
+    plant: LabPlant,
+    dt: f64,
+    /// The impedance applied now.
+    held: Action,
+    /// (physics step, impedance) at every change, for state restores.
+    changes: Vec<(u64, Action)>,
+    refused: u64,
+}
+
+impl LabPlantModel {
+    fn new(values: &Values<Field>) -> Result<Self, String> {
+        let scene = LabScene::by_name(values.string(Field::Scene))?;
+        let opts = options_of(values);
+        let held = initial_action(&scene);
+        Ok(LabPlantModel { plant: LabPlant::new(&scene, &opts), dt: opts.dt, held, changes: Vec::new(), refused: 0 })
+    }
+
+    /// The impedance the inputs command, or None when one is not usable.
+    fn commanded(values: &Values<Field>) -> Option<Action> {
+        let u = Action { setpoint: values.real(Field::Setpoint), damping_ratio: values.real(Field::DampingRatio), stiffness: values.real(Field::Stiffness) };
+        (u.setpoint.is_finite() && u.damping_ratio.is_finite() && u.damping_ratio > 0.0 && u.stiffness.is_finite() && u.stiffness > 0.0).then_some(u)
+    }
+
+    /// Physics steps until `n` have been taken; the largest wall violation seen.
+    fn run_to(&mut self, n: u64) -> (Option<qlmpvic_sim::lab::LabSample>, f64) {
+        let (mut last, mut violation) = (None, 0.0f64);
+        while self.plant.steps < n {
+            let s = self.plant.sense();
+            self.plant.advance(&s, &self.held);
+            violation = violation.max(self.plant.wall_violation());
+            last = Some(s);
+        }
+        (last, violation)
+    }
+}
+
+impl Model for LabPlantModel {
+    type Field = Field;
+    const INFO: ModelInfo = ModelInfo {
+        identifier: "qlmpvic_lab",
+        name: "qlmpvic pHRC lab",
+        description: "The 1-DoF physical human-robot collaboration lab of Q-LMPVIC (Roveda, Testa et al., AI 2022): \
+admittance-controlled axis (eq. 1-2), scripted human with arm impedance and reaction delay, force sensor, virtual walls; \
+impedance [setpoint, damping_ratio, stiffness] in, measured [x, xdot, f_h] and the truth out",
+        stop_time: 120.0,
+        step_size: 1.0 / 60.0,
+    };
+    const VARIABLES: &'static [Variable<Field>] = VARIABLES;
+
+    fn start_values() -> Values<Field> {
+        let (scene, opts, imp) = (LabScene::lift(), LabOptions::default(), AxisImpedance::default());
+        let s = opts.subject;
+        let values = VARIABLES
+            .iter()
+            .map(|v| match v.field {
+                Field::Time | Field::Xdot | Field::Fh | Field::FhTrue | Field::WallViolation => Value::Real(0.0),
+                Field::Setpoint | Field::X | Field::Xh => Value::Real(scene.start),
+                Field::DampingRatio => Value::Real(imp.damping_ratio),
+                Field::Stiffness => Value::Real(imp.stiffness),
+                Field::RefusedInputs => Value::Integer(0),
+                Field::Scene => Value::String(scene.name.clone()),
+                Field::Seed => Value::Integer(0),
+                Field::SampleSubject => Value::Boolean(opts.vary_subject),
+                Field::HumanStiffness => Value::Real(s.stiffness),
+                Field::HumanDamping => Value::Real(s.damping),
+                Field::HumanMass => Value::Real(s.mass),
+                Field::ReactionDelay => Value::Real(s.reaction_delay),
+                Field::IntrinsicShare => Value::Real(s.intrinsic_share),
+                Field::FatiguePerMin => Value::Real(s.fatigue_per_min),
+                Field::Tempo => Value::Real(s.tempo),
+                Field::DwellScale => Value::Real(s.dwell_scale),
+                Field::PhysicsStep => Value::Real(opts.dt),
+                Field::WallStiffness => Value::Real(opts.wall_stiffness),
+            })
+            .collect();
+        Values { table: VARIABLES, values }
+    }
+
+    /// At rest at the scene's start.
+    fn preview(values: &mut Values<Field>) {
+        let start = LabScene::by_name(values.string(Field::Scene)).map(|s| s.start).unwrap_or(f64::NAN);
+        for (f, v) in [(Field::X, start), (Field::Xh, start), (Field::Xdot, 0.0), (Field::Fh, 0.0), (Field::FhTrue, 0.0), (Field::WallViolation, 0.0)] {
+            values.set(f, Value::Real(v));
+        }
+    }
+
+    fn build(values: &Values<Field>, _resources: Option<&Path>, _log: &dyn Fn(&str)) -> Result<Self, String> {
+        Self::new(values)
+    }
+
+    fn step(&mut self, values: &mut Values<Field>, start: f64, _t: f64, end: f64) -> Result<(), String> {
+        match Self::commanded(values) {
+            Some(u) if u != self.held => {
+                self.held = u;
+                self.changes.push((self.plant.steps, u));
+            }
+            Some(_) => {}
+            None => self.refused += 1,
+        }
+        let (last, violation) = self.run_to(instants_before(start, self.dt, end));
+        if let Some(s) = last {
+            values.set(Field::Fh, Value::Real(s.f_sensed));
+            values.set(Field::FhTrue, Value::Real(s.f_h));
+            values.set(Field::Xh, Value::Real(s.x_h));
+        }
+        values.set(Field::X, Value::Real(self.plant.x));
+        values.set(Field::Xdot, Value::Real(self.plant.xdot));
+        values.set(Field::WallViolation, Value::Real(violation));
+        values.set(Field::RefusedInputs, Value::count(self.refused));
+        Ok(())
+    }
+
+    /// Physics steps taken, refused inputs, then every impedance change.
+    fn save(&mut self) -> Vec<u8> {
+        let mut w = Writer::default();
+        w.u64(self.plant.steps);
+        w.u64(self.refused);
+        w.u64(self.changes.len() as u64);
+        for (k, u) in &self.changes {
+            w.u64(*k);
+            for v in [u.setpoint, u.damping_ratio, u.stiffness] {
+                w.f64(v);
+            }
+        }
+        w.into_bytes()
+    }
+
+    /// Replays the plant from its start through the saved impedance changes.
+    fn load(values: &Values<Field>, bytes: &[u8]) -> Result<Self, String> {
+        let mut r = Reader::new(bytes);
+        let (steps, refused, n) = (r.u64()?, r.u64()?, r.u64()? as usize);
+        if n > bytes.len() / 32 {
+            return Err("impedance change count does not match the state's length".into());
+        }
+        let mut changes = Vec::with_capacity(n);
+        for _ in 0..n {
+            let k = r.u64()?;
+            changes.push((k, Action { setpoint: r.f64()?, damping_ratio: r.f64()?, stiffness: r.f64()? }));
+        }
+        if changes.windows(2).any(|w| w[0].0 > w[1].0) || changes.last().is_some_and(|c| c.0 > steps) {
+            return Err("impedance changes out of order".into());
+        }
+        let mut m = Self::new(values)?;
+        for &(k, u) in &changes {
+            m.run_to(k);
+            m.held = u;
+        }
+        m.run_to(steps);
+        m.changes = changes;
+        m.refused = refused;
+        Ok(m)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use qlmpvic_control::{FixedImpedance, HighLevelController, Measurement};
+
+    #[test]
+    fn table_is_consistent() {
+        crate::variables::check_table(VARIABLES, &LabPlantModel::start_values().values).unwrap();
+    }
+
+    /// The plant model driven at the control period with the controller acting on its
+    /// outputs is `lab::simulate` up to the force sensor's one-step lag.
+    #[test]
+    fn stepping_the_model_follows_the_lab_run() {
+        let scene = LabScene::lift();
+        let mut values = LabPlantModel::start_values();
+        values.set(Field::Seed, Value::Integer(3));
+        let mut m = LabPlantModel::build(&values, None, &|_| {}).unwrap();
+        let cfg = scene.controller_config(3);
+        let mut c = FixedImpedance::new(cfg.clone());
+        let period = cfg.control_period;
+        let (mut t, mut sum, mut n) = (0.0, 0.0, 0);
+        for _ in 0..(30.0 / period) as usize {
+            let u = c.act(Measurement::new(values.real(Field::Xdot), values.real(Field::X), values.real(Field::Fh)));
+            values.set(Field::Setpoint, Value::Real(u.setpoint));
+            values.set(Field::DampingRatio, Value::Real(u.damping_ratio));
+            values.set(Field::Stiffness, Value::Real(u.stiffness));
+            m.step(&mut values, 0.0, t, t + period).unwrap();
+            t += period;
+            sum += values.real(Field::FhTrue).powi(2);
+            n += 1;
+        }
+        let rms = (sum / n as f64).sqrt();
+        let opts = LabOptions { seconds: 30.0, seed: 3, ..LabOptions::default() };
+        let out = qlmpvic_sim::lab::simulate(&scene, &opts, &mut FixedImpedance::new(cfg), &mut |_| {});
+        let rel = (rms / out.metrics.rms_force_n - 1.0).abs();
+        assert!(rel < 0.05, "FMU model {rms:.3} N vs lab run {:.3} N", out.metrics.rms_force_n);
+        assert_eq!(m.plant.steps, 30_000);
+    }
+
+    #[test]
+    fn a_restored_state_continues_bit_for_bit() {
+        let mut values = LabPlantModel::start_values();
+        let mut m = LabPlantModel::build(&values, None, &|_| {}).unwrap();
+        let go = |m: &mut LabPlantModel, values: &mut Values<Field>, k: usize| {
+            let t = k as f64 * 0.05;
+            values.set(Field::Setpoint, Value::Real(0.32 + 0.01 * (k % 7) as f64));
+            m.step(values, 0.0, t, t + 0.05).unwrap();
+            (values.real(Field::X), values.real(Field::Fh))
+        };
+        for k in 0..40 {
+            go(&mut m, &mut values, k);
+        }
+        let bytes = m.save();
+        let mut restored = LabPlantModel::load(&values, &bytes).unwrap();
+        let mut v2 = values.clone();
+        let a: Vec<_> = (40..80).map(|k| go(&mut m, &mut values, k)).collect();
+        let b: Vec<_> = (40..80).map(|k| go(&mut restored, &mut v2, k)).collect();
+        assert_eq!(a, b);
+        assert!(LabPlantModel::load(&values, &bytes[..bytes.len() - 3]).is_err());
+    }
+}
