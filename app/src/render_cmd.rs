@@ -222,7 +222,7 @@ pub fn render(a: RenderArgs) -> Result<(), CliError> {
     let frames_wall = wall0.elapsed().as_secs_f64();
     let (out, controllers) = stage.finish().map_err(panda_failed)?;
     bar.finish_and_clear();
-    let setup = PandaSetup { assets, scene, controllers, opts };
+    let mut setup = PandaSetup { assets, scene, controllers, opts };
     let mut json = panda_json(&a.run, &setup, &out);
     json["frames"] = serde_json::json!(frames);
     json["frames_drawn"] = serde_json::json!(drawn);
@@ -241,7 +241,7 @@ pub fn render(a: RenderArgs) -> Result<(), CliError> {
             None => serde_json::Value::Null,
         };
     }
-    write_panda_outputs(&a.run, &setup, &out, &json, &dir)?;
+    write_panda_outputs(&a.run, &mut setup, &out, &json, &dir)?;
     eprintln!("{drawn} frames ({frames} in all) at {}x{} on {} -> {}", a.view.width, a.view.height, gpu.info, dir.display());
     Ok(())
 }

@@ -69,10 +69,11 @@ pub struct RunArgs {
     /// `qlmpvic fmu`) through its C API, instead of --controller.
     #[arg(long, conflicts_with = "controller")]
     pub controller_fmu: Option<PathBuf>,
-    /// Start from weights saved by --save-weights (qlmpvic and --controller-fmu only).
+    /// Start from weights saved by --save-weights, either format (qlmpvic and --controller-fmu only).
     #[arg(long)]
     pub weights: Option<PathBuf>,
-    /// Save the learned weights here at the end (qlmpvic only).
+    /// Save the learned weights here at the end (qlmpvic only); a name ending in
+    /// .safetensors gets safetensors (networks, normalisers, Adam moments) for ML tools.
     #[arg(long)]
     pub save_weights: Option<PathBuf>,
     /// Freeze learning during the measured run (act with the current networks).
@@ -164,7 +165,7 @@ pub fn run(a: RunArgs) -> Result<(), CliError> {
     bar.finish_and_clear();
     if let Some(p) = &a.save_weights {
         // build_controller checked that the kind has weights.
-        write_atomic(p, &controller.weights().unwrap_or_default())?;
+        write_atomic(p, &controller.weights_for(p).unwrap_or_default())?;
     }
     let run_json = summary_json(&a, &scene.name, controller.name(), out.sim_seconds, out.wall_seconds, &out.metrics, &out.stats, &out.subject);
     write_atomic(&a.out.join("trace.csv"), &trace_csv(&out.trace, None))?;

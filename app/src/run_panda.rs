@@ -131,16 +131,16 @@ pub fn axis_weight_files(path: Option<&Path>, scene: &str, axes: &[&str], arg: &
 
 /// Saves each axis's learned weights where `--save-weights` says (a file for one axis,
 /// a folder of <scene>-<axis>.weights otherwise); returns the files written.
-pub fn save_weights(a: &RunArgs, setup: &PandaSetup) -> Result<Vec<PathBuf>, CliError> {
+pub fn save_weights(a: &RunArgs, setup: &mut PandaSetup) -> Result<Vec<PathBuf>, CliError> {
     let names: Vec<&str> = setup.scene.controller.axes.iter().map(|s| s.as_str()).collect();
     let files = axis_weight_files(a.save_weights.as_deref(), &setup.scene.name, &names, "--save-weights")?;
     let mut written = Vec::new();
-    for (c, f) in setup.controllers.iter().zip(files) {
+    for (c, f) in setup.controllers.iter_mut().zip(files) {
         let Some(f) = f else { continue };
         if let Some(dir) = f.parent().filter(|d| !d.as_os_str().is_empty()) {
             ensure_dir(dir)?;
         }
-        write_atomic(&f, &c.weights().unwrap_or_default())?;
+        write_atomic(&f, &c.weights_for(&f).unwrap_or_default())?;
         written.push(f);
     }
     Ok(written)
@@ -159,7 +159,7 @@ pub fn panda_json(a: &RunArgs, setup: &PandaSetup, out: &PandaRunOutput) -> serd
 }
 
 /// Saves the weights when asked, writes trace.csv and run.json into `dir`, reports.
-pub fn write_panda_outputs(a: &RunArgs, setup: &PandaSetup, out: &PandaRunOutput, json: &serde_json::Value, dir: &Path) -> Result<(), CliError> {
+pub fn write_panda_outputs(a: &RunArgs, setup: &mut PandaSetup, out: &PandaRunOutput, json: &serde_json::Value, dir: &Path) -> Result<(), CliError> {
     save_weights(a, setup)?;
     write_atomic(&dir.join("trace.csv"), &trace_csv(&out.trace, Some(&out.arm)))?;
     write_atomic(&dir.join("run.json"), serde_json::to_string_pretty(json).unwrap().as_bytes())?;
@@ -177,5 +177,5 @@ pub fn run(a: RunArgs) -> Result<(), CliError> {
     let out = simulate(&setup.assets, &setup.scene, &setup.opts, &mut setup.controllers, &mut |t| bar.set_position((base + t) as u64)).map_err(panda_failed)?;
     bar.finish_and_clear();
     let json = panda_json(&a, &setup, &out);
-    write_panda_outputs(&a, &setup, &out, &json, &a.out)
+    write_panda_outputs(&a, &mut setup, &out, &json, &a.out)
 }

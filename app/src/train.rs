@@ -65,7 +65,7 @@ pub fn train(a: TrainArgs) -> Result<(), CliError> {
         .map_err(panda_failed)?;
     bar.finish_and_clear();
     // A one-axis scene given no file name still gets the folder layout.
-    let files = save_weights(&RunArgs { save_weights: Some(a.out.clone()), ..run.clone() }, &setup)?;
+    let files = save_weights(&RunArgs { save_weights: Some(a.out.clone()), ..run.clone() }, &mut setup)?;
     let mut json = panda_json(&run, &setup, &out);
     json["trained"] = serde_json::json!(files.iter().map(|f| f.file_name().map(|n| n.to_string_lossy().to_string())).collect::<Vec<_>>());
     json["command"] = serde_json::json!(format!("qlmpvic train --scene {} --seconds {} --seed {}", a.scene, a.seconds, a.seed));

@@ -160,7 +160,22 @@ pub trait HighLevelController: Send {
     fn weights(&self) -> Option<Vec<u8>> {
         None
     }
-    /// Replaces the learned weights by `bytes` (from [`HighLevelController::weights`]);
+    /// The learned weights as safetensors (`crate::tensors`), for controllers that have them.
+    fn weights_safetensors(&mut self) -> Option<Vec<u8>> {
+        let w = self.weights()?;
+        crate::tensors::Tensors::from_weights(&w).ok().map(|t| t.to_bytes())
+    }
+    /// The weights in the format a file's name asks for: safetensors for a
+    /// `.safetensors` file, the format of [`crate::io`] otherwise.
+    fn weights_for(&mut self, path: &std::path::Path) -> Option<Vec<u8>> {
+        if path.extension().is_some_and(|e| e == "safetensors") {
+            self.weights_safetensors()
+        } else {
+            self.weights()
+        }
+    }
+    /// Replaces the learned weights by `bytes` (from [`HighLevelController::weights`]
+    /// or [`HighLevelController::weights_safetensors`]);
     /// on error nothing changes.
     fn load_weights(&mut self, _bytes: &[u8]) -> Result<(), String> {
         Err(format!("the {} controller has no weights", self.name()))

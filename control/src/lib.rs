@@ -39,6 +39,7 @@ pub mod rng;
 pub mod rollout;
 pub mod safety;
 pub mod supervisor;
+pub mod tensors;
 
 pub use baselines::{FixedImpedance, Mbrlc, MbrlcConfig};
 pub use config::{AxisImpedance, Interval, MeasurementLimits, QlmpcConfig};

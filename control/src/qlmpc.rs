@@ -281,10 +281,27 @@ impl Qlmpc {
         w.into_bytes()
     }
 
-    /// Loads weights saved by [`Qlmpc::save_weights`]; on error nothing is changed.
+    /// The weights as safetensors (`crate::tensors`): what [`Qlmpc::save_weights`]
+    /// holds, plus the learner's Adam moments (waiting for a training event in progress).
+    pub fn save_safetensors(&mut self) -> Vec<u8> {
+        let mut t = crate::tensors::Tensors::from_weights(&self.save_weights()).expect("a weights stream of this build");
+        let learner = self.training.learner();
+        let (mut e, mut a) = (Writer::default(), Writer::default());
+        learner.ensemble.write(&mut e, true);
+        learner.actor.write(&mut a, true);
+        t.add_moments(&e.into_bytes(), &a.into_bytes()).expect("streams of this build");
+        t.to_bytes()
+    }
+
+    /// Loads weights saved by [`Qlmpc::save_weights`] or [`Qlmpc::save_safetensors`];
+    /// on error nothing is changed.
     /// A controller with loaded weights skips the warm-up (it acts with its actor). A
     /// training event in progress is dropped.
     pub fn load_weights(&mut self, bytes: &[u8]) -> Result<(), String> {
+        if crate::tensors::is_safetensors(bytes) {
+            let stream = crate::tensors::Tensors::from_bytes(bytes)?.to_weights()?;
+            return self.load_weights(&stream);
+        }
         let mut learner = self.training.learner().clone();
         let mut r = Reader::new(bytes);
         r.expect_tag(b"QLMV")?;
@@ -352,6 +369,10 @@ impl HighLevelController for Qlmpc {
 
     fn weights(&self) -> Option<Vec<u8>> {
         Some(self.save_weights())
+    }
+
+    fn weights_safetensors(&mut self) -> Option<Vec<u8>> {
+        Some(self.save_safetensors())
     }
 
     fn load_weights(&mut self, bytes: &[u8]) -> Result<(), String> {

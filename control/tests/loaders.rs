@@ -75,3 +75,36 @@ fn fuzzed_weights_files_give_an_error_or_a_network_that_acts() {
     eprintln!("{} bytes: {refused} variants refused, {loaded} loaded and acted finitely", good.len());
     assert!(refused > 700, "{refused}");
 }
+
+/// The same for a safetensors file: a damaged header, truncation, flipped bits in the
+/// JSON or the data, NaN numbers: an error or a network that acts.
+#[test]
+fn fuzzed_safetensors_files_give_an_error_or_a_network_that_acts() {
+    let mut trained = Qlmpc::new(small());
+    for k in 0..40 {
+        trained.act(Measurement::new(0.05 * (k as f64).sin(), 0.5 + 0.1 * (k as f64 * 0.3).sin(), 8.0 * (k as f64 * 0.2).cos()));
+    }
+    let good = trained.save_safetensors();
+    assert!(check(&good, "the file as saved"));
+    let header = u64::from_le_bytes(good[..8].try_into().unwrap()) as usize + 8;
+    let mut rng = Rng::new(78);
+    let mut refused = 0;
+    for n in (0..header.min(2000)).step_by(7).chain((0..200).map(|_| rng.below(good.len()))) {
+        assert!(!check(&good[..n], &format!("cut at {n}")), "a file cut at {n} of {} bytes loaded", good.len());
+        refused += 1;
+    }
+    for _ in 0..300 {
+        let mut b = good.clone();
+        // Half in the JSON header, half in the tensors.
+        let i = if rng.below(2) == 0 { rng.below(header) } else { header + rng.below(good.len() - header) };
+        b[i] ^= 1 << rng.below(8);
+        refused += !check(&b, &format!("bit flip at {i}")) as usize;
+    }
+    for _ in 0..100 {
+        let mut b = good.clone();
+        let i = header + rng.below((good.len() - header) / 4) * 4;
+        b[i..i + 4].copy_from_slice(&f32::NAN.to_le_bytes());
+        check(&b, &format!("NaN at {i}"));
+    }
+    assert!(refused > 250, "{refused}");
+}

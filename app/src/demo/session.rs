@@ -328,12 +328,12 @@ impl Session {
         let dir = self.run.out.clone();
         crate::output::ensure_dir(&dir)?;
         let (out, controllers) = self.stage.run.finish().map_err(panda_failed)?;
-        let setup = PandaSetup { controllers, ..self.setup };
+        let mut setup = PandaSetup { controllers, ..self.setup };
         let mut run = self.run.clone();
         run.scene = self.panel.scene.clone();
         let mut json = panda_json(&run, &setup, &out);
         json["demo"] = serde_json::json!(true);
-        write_panda_outputs(&run, &setup, &out, &json, &dir)?;
+        write_panda_outputs(&run, &mut setup, &out, &json, &dir)?;
         Ok(dir)
     }
 }

@@ -18,7 +18,7 @@ pub fn run_ok(cmd: &mut Command) -> String {
     text
 }
 
-/// A Python with FMPy 0.3.32.
+/// A Python with FMPy 0.3.32, libcosimpy, safetensors and NumPy.
 pub fn python() -> &'static Path {
     static PY: OnceLock<PathBuf> = OnceLock::new();
     PY.get_or_init(|| {
@@ -27,14 +27,14 @@ pub fn python() -> &'static Path {
         }
         let venv = workspace().join(".venv");
         let py = venv.join("bin/python");
-        let has_fmpy = |py: &Path| Command::new(py).args(["-c", "import fmpy, libcosimpy"]).output().is_ok_and(|o| o.status.success());
+        let has_fmpy = |py: &Path| Command::new(py).args(["-c", "import fmpy, libcosimpy, safetensors, numpy"]).output().is_ok_and(|o| o.status.success());
         if !has_fmpy(&py) {
             if !venv.join("bin/pip").exists() {
                 run_ok(Command::new("python3").args(["-m", "venv"]).arg(&venv));
             }
-            run_ok(Command::new(venv.join("bin/pip")).args(["install", "--quiet", "fmpy==0.3.32", "libcosimpy==0.0.6"]));
+            run_ok(Command::new(venv.join("bin/pip")).args(["install", "--quiet", "fmpy==0.3.32", "libcosimpy==0.0.6", "safetensors==0.4.5", "numpy"]));
         }
-        assert!(has_fmpy(&py), "FMPy or libcosimpy is not importable from {}", py.display());
+        assert!(has_fmpy(&py), "FMPy, libcosimpy, safetensors or NumPy is not importable from {}", py.display());
         py
     })
 }
