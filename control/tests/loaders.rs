@@ -29,13 +29,18 @@ fn check(bytes: &[u8], what: &str) -> bool {
     }
 }
 
+/// A controller after 40 periods of a varied interaction.
+fn trained() -> Qlmpc {
+    let mut q = Qlmpc::new(small());
+    for k in 0..40 {
+        q.act(Measurement::new(0.05 * (k as f64).sin(), 0.5 + 0.1 * (k as f64 * 0.3).sin(), 8.0 * (k as f64 * 0.2).cos()));
+    }
+    q
+}
+
 #[test]
 fn fuzzed_weights_files_give_an_error_or_a_network_that_acts() {
-    let mut trained = Qlmpc::new(small());
-    for k in 0..40 {
-        trained.act(Measurement::new(0.05 * (k as f64).sin(), 0.5 + 0.1 * (k as f64 * 0.3).sin(), 8.0 * (k as f64 * 0.2).cos()));
-    }
-    let good = trained.save_weights();
+    let good = trained().save_weights();
     assert!(check(&good, "the file as saved"));
     let mut rng = Rng::new(77);
     let mut outcomes = [0usize; 2]; // refused, loaded
@@ -80,11 +85,7 @@ fn fuzzed_weights_files_give_an_error_or_a_network_that_acts() {
 /// JSON or the data, NaN numbers: an error or a network that acts.
 #[test]
 fn fuzzed_safetensors_files_give_an_error_or_a_network_that_acts() {
-    let mut trained = Qlmpc::new(small());
-    for k in 0..40 {
-        trained.act(Measurement::new(0.05 * (k as f64).sin(), 0.5 + 0.1 * (k as f64 * 0.3).sin(), 8.0 * (k as f64 * 0.2).cos()));
-    }
-    let good = trained.save_safetensors();
+    let good = trained().save_safetensors();
     assert!(check(&good, "the file as saved"));
     let header = u64::from_le_bytes(good[..8].try_into().unwrap()) as usize + 8;
     let mut rng = Rng::new(78);

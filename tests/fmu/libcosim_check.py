@@ -10,7 +10,6 @@ Exit status 0 when the check holds, 1 with a message otherwise.
 """
 import os
 import sys
-import tempfile
 
 
 def fail(msg):
@@ -56,21 +55,16 @@ def run(path):
 def main(path):
     # libcosim logs (through the FMI Library) to the process's stdout from C++: read it
     # back from a file.
-    with tempfile.TemporaryFile(mode="w+b") as log:
-        sys.stdout.flush()
-        saved = os.dup(1)
-        os.dup2(log.fileno(), 1)
+    sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+    from loop_check import with_captured_stdout
+
+    def attempt():
         try:
-            from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
-            log_output_level(CosimLogLevel.DEBUG)
-            result = run(path)
+            return run(path)
         except Failed as e:
-            result = e
-        finally:
-            sys.stdout.flush()
-            os.dup2(saved, 1)
-        log.seek(0)
-        text = log.read().decode(errors="replace")
+            return e
+
+    result, text = with_captured_stdout(attempt)
     if isinstance(result, Failed):
         fail(str(result))
     problems = [l for l in text.splitlines() if "[error]" in l or "[warning]" in l]
