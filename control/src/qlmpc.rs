@@ -290,6 +290,7 @@ impl Qlmpc {
         learner.ensemble.write(&mut e, true);
         learner.actor.write(&mut a, true);
         t.add_moments(&e.into_bytes(), &a.into_bytes()).expect("streams of this build");
+        t.metadata.insert("config".into(), format!("{:?}", self.cfg));
         t.to_bytes()
     }
 

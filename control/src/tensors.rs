@@ -14,7 +14,8 @@
 //! | `optimizer.{net}.m`, `.v`, `.t` | F32 [params], I64 [1] | the learner's Adam moments, parameters in the weights file's order |
 //!
 //! Metadata: `format` ("qlmpvic-weights"), `format_version`, `{net}.activations`
-//! (comma-separated: identity, relu, tanh) and `ensemble.relative_setpoint`. Loading
+//! (comma-separated: identity, relu, tanh), `ensemble.relative_setpoint`, and
+//! `config`, the controller's configuration as Rust's `Debug` prints it. Loading
 //! takes the networks and normalisers, as with the native format; the moments are
 //! there for tools that continue the training.
 
@@ -286,6 +287,7 @@ mod tests {
         assert_eq!(t.to_weights().unwrap(), weights);
         assert_eq!(t.tensors["ensemble.0.layers.0.weight"].1, vec![q.config().ensemble_width, 5]);
         assert!(t.tensors.contains_key("optimizer.ensemble.0.m") && t.tensors.contains_key("optimizer.actor.v"));
+        assert!(t.metadata["config"].starts_with("QlmpcConfig {") && t.metadata["config"].contains("seed: 3"));
         let mut other = Qlmpc::new(QlmpcConfig { seed: 4, ..QlmpcConfig::default() });
         assert_ne!(other.save_weights(), weights);
         other.load_weights(&file).unwrap();
