@@ -16,6 +16,7 @@ use indicatif::{ProgressBar, ProgressStyle};
 use qlmpvic_control::Qlmpc;
 use qlmpvic_fmi::controller::{Controller, DEFAULT_WEIGHTS};
 use qlmpvic_fmi::lab::LabPlantModel;
+use qlmpvic_fmi::panda::PandaPlantModel;
 use qlmpvic_fmi::{description, Model};
 use qlmpvic_sim::lab::{self, LabOptions, LabScene};
 
@@ -24,8 +25,9 @@ use crate::{bounded_f64, CliError};
 
 #[derive(Args, Clone, Debug)]
 pub struct FmuArgs {
-    /// Output folder: gets qlmpvic.fmu and qlmpvic_lab.fmu (FMI 2.0), qlmpvic-fmi3.fmu and
-    /// qlmpvic_lab-fmi3.fmu (FMI 3.0), and lab-loop.ssp (the two FMI 2.0 FMUs connected).
+    /// Output folder: gets the controller qlmpvic.fmu, the plants qlmpvic_lab.fmu and
+    /// qlmpvic_panda.fmu (FMI 2.0; -fmi3.fmu the same in FMI 3.0), and lab-loop.ssp and
+    /// panda-lift-loop.ssp (the controller wired to each plant, FMI 2.0).
     #[arg(long, default_value = "out/fmu")]
     pub out: PathBuf,
     /// Ship these weights (from `qlmpvic run --save-weights`) instead of training.
@@ -37,14 +39,25 @@ pub struct FmuArgs {
     /// Seed of the training run.
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
-    /// The folder holding the FMU libraries libqlmpvic_fmu.so and libqlmpvic_lab_fmu.so
-    /// (default: beside this program, built with cargo when missing).
+    /// The folder holding the FMU libraries libqlmpvic_fmu.so, libqlmpvic_lab_fmu.so and
+    /// libqlmpvic_panda_fmu.so (default: beside this program, built with cargo when missing).
     #[arg(long)]
     pub library_dir: Option<PathBuf>,
+    /// Folder with panda/panda.urdf and scenes/, packed into the Panda FMU (default: the
+    /// checkout's assets/).
+    #[arg(long)]
+    pub assets: Option<PathBuf>,
 }
 
 /// The FMUs' libraries: (model identifier, file name) of each.
-const LIBRARIES: [(&str, &str); 2] = [(Controller::INFO.identifier, "libqlmpvic_fmu.so"), (LabPlantModel::INFO.identifier, "libqlmpvic_lab_fmu.so")];
+const LIBRARIES: [(&str, &str); 3] = [
+    (Controller::INFO.identifier, "libqlmpvic_fmu.so"),
+    (LabPlantModel::INFO.identifier, "libqlmpvic_lab_fmu.so"),
+    (PandaPlantModel::INFO.identifier, "libqlmpvic_panda_fmu.so"),
+];
+
+/// The one-axis scenes the Panda FMU carries.
+const PANDA_SCENES: [&str; 2] = ["lift", "sealing-gun"];
 
 /// The folder of the FMU libraries: in a source checkout they are (re)built with cargo
 /// first, so an archive never ships a library older than this program's variable
@@ -60,7 +73,7 @@ fn library_dir() -> Result<PathBuf, CliError> {
         let release = dir.file_name().is_some_and(|n| n == "release");
         let cargo = std::env::var_os("CARGO").unwrap_or_else(|| "cargo".into());
         let mut cmd = std::process::Command::new(cargo);
-        cmd.current_dir(&workspace).args(["build", "--quiet", "-p", "qlmpvic-fmu", "-p", "qlmpvic-fmu-lab"]);
+        cmd.current_dir(&workspace).args(["build", "--quiet", "-p", "qlmpvic-fmu", "-p", "qlmpvic-fmu-lab", "-p", "qlmpvic-fmu-panda"]);
         if release {
             cmd.arg("--release");
         }
@@ -69,7 +82,7 @@ fn library_dir() -> Result<PathBuf, CliError> {
         }
         match cmd.status() {
             Ok(s) if s.success() => {}
-            Ok(_) => return Err(CliError::io("cargo build -p qlmpvic-fmu -p qlmpvic-fmu-lab (the FMU libraries) failed")),
+            Ok(_) => return Err(CliError::io("cargo build -p qlmpvic-fmu -p qlmpvic-fmu-lab -p qlmpvic-fmu-panda (the FMU libraries) failed")),
             Err(e) if present => eprintln!("warning: cannot run cargo ({e}); shipping the libraries in {} as they are", dir.display()),
             Err(e) => return Err(CliError::io(format!("cannot run cargo to build the FMU libraries: {e}"))),
         }
@@ -135,14 +148,43 @@ pub fn fmu_name<M: Model>(fmi3: bool) -> String {
     format!("{}{}.fmu", M::INFO.identifier, if fmi3 { "-fmi3" } else { "" })
 }
 
+/// The files the Panda FMU carries under resources/: the URDF and the one-axis scenes.
+fn panda_resources(assets: &Path) -> Result<Vec<(String, Vec<u8>)>, CliError> {
+    let mut files = vec!["panda/panda.urdf".to_string()];
+    files.extend(PANDA_SCENES.iter().map(|s| format!("scenes/{s}.toml")));
+    files
+        .into_iter()
+        .map(|f| {
+            let p = assets.join(&f);
+            std::fs::read(&p).map(|b| (f, b)).map_err(|e| CliError::usage(format!("--assets: {}: {e}", p.display())))
+        })
+        .collect()
+}
+
+/// Writes `ssd` and the FMUs it names (from `dir`) as the SSP archive `path`.
+fn write_ssp(path: &Path, ssd: &str, fmus: &[String], dir: &Path) -> Result<(), CliError> {
+    let bytes: Vec<Vec<u8>> =
+        fmus.iter().map(|f| std::fs::read(dir.join(f)).map_err(|e| CliError::io(format!("{}: {e}", dir.join(f).display())))).collect::<Result<_, _>>()?;
+    let names: Vec<String> = fmus.iter().map(|f| format!("resources/{f}")).collect();
+    let mut files: Vec<(&str, &[u8])> = vec![("SystemStructure.ssd", ssd.as_bytes())];
+    files.extend(names.iter().map(String::as_str).zip(bytes.iter().map(Vec::as_slice)));
+    write_atomic(path, &zip_archive(&files)?)
+}
+
 pub fn fmu(a: FmuArgs) -> Result<(), CliError> {
     let dir = match &a.library_dir {
         Some(p) if p.is_dir() => p.clone(),
         Some(p) => return Err(CliError::usage(format!("--library-dir {}: no such folder", p.display()))),
         None => library_dir()?,
     };
+    let assets = crate::run_panda::assets_dir(a.assets.as_deref())?;
     let controller_lib = library(&dir, Controller::INFO.identifier)?;
     let lab_lib = library(&dir, LabPlantModel::INFO.identifier)?;
+    let panda_lib = library(&dir, PandaPlantModel::INFO.identifier)?;
+    let panda_files = panda_resources(&assets)?;
+    let panda_res: Vec<(&str, &[u8])> = panda_files.iter().map(|(n, b)| (n.as_str(), b.as_slice())).collect();
+    let lift = qlmpvic_sim::panda::scene::PandaScene::load(&assets, "lift").map_err(|e| CliError::usage(format!("--assets: {e}")))?;
+    let bounds = lift.axis_configs(&Default::default(), a.seed).map_err(CliError::usage)?[0].setpoint_bounds;
     let weights = trained_weights(&a)?;
     ensure_dir(&a.out)?;
     let mut written = Vec::new();
@@ -151,26 +193,26 @@ pub fn fmu(a: FmuArgs) -> Result<(), CliError> {
         write_atomic(&c, &archive::<Controller>(fmi3, &controller_lib, &[(DEFAULT_WEIGHTS, &weights)])?)?;
         let p = a.out.join(fmu_name::<LabPlantModel>(fmi3));
         write_atomic(&p, &archive::<LabPlantModel>(fmi3, &lab_lib, &[])?)?;
-        written.extend([c, p]);
+        let q = a.out.join(fmu_name::<PandaPlantModel>(fmi3));
+        write_atomic(&q, &archive::<PandaPlantModel>(fmi3, &panda_lib, &panda_res)?)?;
+        written.extend([c, p, q]);
     }
     let remove_all = |w: &[PathBuf]| w.iter().for_each(|f| drop(std::fs::remove_file(f)));
-    // Self-check: every archive loads and initialises through the project's master.
+    // Self-check: every archive loads, initialises and takes a step through the project's master.
     for f in &written {
         qlmpvic_fmi::master::check_loads(f).map_err(|e| {
             remove_all(&written);
             CliError::io(format!("{} does not load: {e}", f.display()))
         })?;
     }
-    let ssp = a.out.join("lab-loop.ssp");
-    let controller_fmu = std::fs::read(&written[0]).map_err(|e| CliError::io(format!("{}: {e}", written[0].display())))?;
-    let plant_fmu = std::fs::read(&written[1]).map_err(|e| CliError::io(format!("{}: {e}", written[1].display())))?;
-    let ssd = qlmpvic_fmi::ssp::lab_loop(&fmu_name::<Controller>(false), &fmu_name::<LabPlantModel>(false), a.seed);
-    let (cr, pr) = (format!("resources/{}", fmu_name::<Controller>(false)), format!("resources/{}", fmu_name::<LabPlantModel>(false)));
-    let files: [(&str, &[u8]); 3] = [("SystemStructure.ssd", ssd.as_bytes()), (&cr, &controller_fmu), (&pr, &plant_fmu)];
-    write_atomic(&ssp, &zip_archive(&files)?)?;
-    for f in &written {
+    let (c, lab, panda) = (fmu_name::<Controller>(false), fmu_name::<LabPlantModel>(false), fmu_name::<PandaPlantModel>(false));
+    let lab_ssp = a.out.join("lab-loop.ssp");
+    write_ssp(&lab_ssp, &qlmpvic_fmi::ssp::lab_loop(&c, &lab, a.seed), &[c.clone(), lab], &a.out)?;
+    let panda_ssp = a.out.join("panda-lift-loop.ssp");
+    write_ssp(&panda_ssp, &qlmpvic_fmi::ssp::panda_lift_loop(&c, &panda, a.seed, (bounds.lo, bounds.hi)), &[c, panda], &a.out)?;
+    for f in written.iter().chain([&lab_ssp, &panda_ssp]) {
         eprintln!("wrote {}", f.display());
     }
-    eprintln!("wrote {} (the controller FMU wired to the lab plant FMU); every FMU loads and initialises", ssp.display());
+    eprintln!("every FMU loads, initialises and steps; the SSP files wire the controller to each plant");
     Ok(())
 }

@@ -59,7 +59,8 @@ fn the_fmu_leaves_the_hosts_floating_point_mode_alone() {
 }
 
 /// The in-process controller on the inputs FMPy gave the FMU, acting at the same
-/// times (the FMU's rule: every t_k = k T inside the step [t, t + h)).
+/// times (the FMU's rule: every t_k = k T inside the step [t, t + h), one within T / 1000
+/// of its end left to the next).
 fn in_process_outputs(rows: &[Vec<f64>], h: f64, seed: u64, weights: &Path) -> Vec<[f64; 2]> {
     let cfg = QlmpcConfig { seed, ..QlmpcConfig::default() };
     let mut c = Qlmpc::new(cfg.clone());
@@ -69,7 +70,7 @@ fn in_process_outputs(rows: &[Vec<f64>], h: f64, seed: u64, weights: &Path) -> V
     let mut out = Vec::new();
     for (k, r) in rows.iter().enumerate() {
         let end = k as f64 * h + h;
-        while (actions as f64) * cfg.control_period < end - 1e-9 * end.abs().max(1.0) {
+        while (actions as f64) * cfg.control_period < end - (1e-9 * end.abs().max(1.0)).max(1e-3 * cfg.control_period) {
             let a = c.act(Measurement::new(r[2], r[1], r[3]));
             u = [a.setpoint, a.damping_ratio];
             actions += 1;
@@ -319,7 +320,12 @@ fn each_archive_holds_the_layout_and_exports_every_function() {
     use std::io::Read;
     let b = built();
     for (v, platform, names) in [(2, "linux64", &FMI2_FUNCTIONS[..]), (3, "x86_64-linux", &FMI3_FUNCTIONS[..])] {
-        for (fmu, id, resources) in [(b.fmu(v), "qlmpvic", &["resources/qlmpvic.weights"][..]), (b.plant(v), "qlmpvic_lab", &[][..])] {
+        let panda_resources = ["resources/panda/panda.urdf", "resources/scenes/lift.toml", "resources/scenes/sealing-gun.toml"];
+        for (fmu, id, resources) in [
+            (b.fmu(v), "qlmpvic", &["resources/qlmpvic.weights"][..]),
+            (b.plant(v), "qlmpvic_lab", &[][..]),
+            (b.panda(v), "qlmpvic_panda", &panda_resources[..]),
+        ] {
             let mut zip = zip::ZipArchive::new(std::fs::File::open(&fmu).unwrap()).unwrap();
             let mut files: Vec<String> = zip.file_names().map(String::from).collect();
             files.sort();

@@ -132,6 +132,15 @@ impl Drop for FloatMode {
     }
 }
 
+/// The default mode (round to nearest, every exception masked, no flush-to-zero, no
+/// denormals-are-zero: MXCSR 0x1F80) until the guard drops: what a library entry uses
+/// so that its numbers do not depend on the mode its caller runs with.
+pub fn standard() -> FloatMode {
+    let guard = FloatMode::keep();
+    set_mxcsr(0x1F80);
+    guard
+}
+
 /// Flush-to-zero (bit 15) and denormals-are-zero (bit 6) until the guard drops.
 pub fn flush_to_zero() -> FloatMode {
     let guard = FloatMode::keep();

@@ -21,7 +21,7 @@ pub fn with_instance<M: Model>(c: *mut c_void, what: &str, f: impl FnOnce(&mut I
         return ERROR;
     }
     let raw = c as *mut Instance<M>;
-    let _mode = qlmpvic_control::linalg::FloatMode::keep();
+    let _mode = qlmpvic_control::linalg::standard();
     // SAFETY: a non-NULL instance pointer is one this library handed out (the FMI contract).
     match catch_unwind(AssertUnwindSafe(|| f(unsafe { &mut *raw }))) {
         Ok(Ok(())) => OK,
@@ -41,7 +41,7 @@ pub fn unsupported<M: Model>(c: *mut c_void, what: &str) -> i32 {
 
 /// Runs `f` without an instance (instantiation), never unwinding into C.
 pub fn guarded<T>(fallback: T, f: impl FnOnce() -> T) -> T {
-    let _mode = qlmpvic_control::linalg::FloatMode::keep();
+    let _mode = qlmpvic_control::linalg::standard();
     catch_unwind(AssertUnwindSafe(f)).unwrap_or(fallback)
 }
 
@@ -167,7 +167,7 @@ pub fn deserialize<M: Model>(inst: &mut Instance<M>, bytes: *const u8, size: usi
     let data = slice(bytes, size, "serialized state")?.to_vec();
     let slot = slice_mut(state, 1, "FMU state pointer")?;
     // Check the bytes now, so a bad state fails here rather than at set-state.
-    let mut probe = Instance::<M>::new(&inst.name, None, Box::new(|_, _, _| {}), false);
+    let mut probe = inst.probe();
     probe.restore_state(&data)?;
     if !slot[0].is_null() && inst.states.contains(&(slot[0] as usize)) {
         // SAFETY: registered addresses are live boxed snapshots; reuse as the standard allows.
@@ -183,7 +183,7 @@ pub fn free_instance<M: Model>(c: *mut c_void) {
     if c.is_null() {
         return;
     }
-    let _mode = qlmpvic_control::linalg::FloatMode::keep();
+    let _mode = qlmpvic_control::linalg::standard();
     let _ = catch_unwind(AssertUnwindSafe(|| {
         // SAFETY: the instance was boxed by instantiate; the master frees it once.
         let inst = unsafe { Box::from_raw(c as *mut Instance<M>) };

@@ -101,6 +101,11 @@ impl<M: Model> Instance<M> {
         }
     }
 
+    /// A silent instance of the same name and resources (to check a state on).
+    pub fn probe(&self) -> Self {
+        Instance::new(&self.name, self.resources.clone(), Box::new(|_, _, _| {}), false)
+    }
+
     pub fn log(&self, status: Status, message: &str) {
         let k = match status {
             Status::Ok => 0,
@@ -373,7 +378,7 @@ impl<M: Model> Instance<M> {
         if rest.len() != n || has_model != (n > 0) {
             return Err("model state length does not match".into());
         }
-        let model = if has_model { Some(M::load(&values, rest)?) } else { None };
+        let model = if has_model { Some(M::load(&values, self.resources.as_deref(), rest)?) } else { None };
         self.values = values;
         self.model = model;
         self.mode = mode;

@@ -9,67 +9,18 @@
 //! f_h_true, the intent x_h, and the largest wall violation over the step.
 //!
 //! FMU states hold the physics steps taken and every impedance change: restoring one
-//! replays the plant from its start, which is exact because the plant is
-//! deterministic given its parameters and inputs.
+//! replays the plant from its start (`crate::plant::Commands`).
 
 use std::path::Path;
 
-use qlmpvic_control::io::{Reader, Writer};
-use qlmpvic_control::{Action, AxisImpedance};
-use qlmpvic_sim::human::Subject;
+use qlmpvic_control::io::Writer;
+use qlmpvic_control::Action;
 use qlmpvic_sim::lab::{initial_action, LabOptions, LabPlant, LabScene};
 
 use crate::model::{instants_before, Model, ModelInfo};
-use crate::variables::{Causality, Type, Value, Values, Variability, Variable, ANY};
-
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum Field {
-    Time,
-    // inputs: the impedance the controller commands
-    Setpoint,
-    DampingRatio,
-    Stiffness,
-    // outputs
-    X,
-    Xdot,
-    Fh,
-    FhTrue,
-    Xh,
-    WallViolation,
-    RefusedInputs,
-    // parameters
-    Scene,
-    Seed,
-    SampleSubject,
-    HumanStiffness,
-    HumanDamping,
-    HumanMass,
-    ReactionDelay,
-    IntrinsicShare,
-    FatiguePerMin,
-    Tempo,
-    DwellScale,
-    PhysicsStep,
-    WallStiffness,
-}
-
-const fn var(
-    field: Field,
-    vr: u32,
-    name: &'static str,
-    ty: Type,
-    causality: Causality,
-    unit: &'static str,
-    range: (Option<f64>, Option<f64>),
-    description: &'static str,
-) -> Variable<Field> {
-    let variability = match (causality, ty) {
-        (Causality::Parameter, _) => Variability::Fixed,
-        (_, Type::Real) => Variability::Continuous,
-        _ => Variability::Discrete,
-    };
-    Variable { name, vr, ty, causality, variability, unit, min: range.0, max: range.1, field, description }
-}
+pub use crate::plant::Field;
+use crate::plant::{shared_start, subject_of, var, Commands};
+use crate::variables::{Causality, Type, Value, Values, Variable, ANY};
 
 use Causality::{Independent, Input, Output, Parameter};
 use Type::{Boolean, Integer, Real};
@@ -125,16 +76,7 @@ fn options_of(values: &Values<Field>) -> LabOptions {
     let d = LabOptions::default();
     LabOptions {
         seed: values.count(Field::Seed),
-        subject: Subject {
-            stiffness: values.real(Field::HumanStiffness),
-            damping: values.real(Field::HumanDamping),
-            mass: values.real(Field::HumanMass),
-            reaction_delay: values.real(Field::ReactionDelay),
-            intrinsic_share: values.real(Field::IntrinsicShare),
-            fatigue_per_min: values.real(Field::FatiguePerMin),
-            tempo: values.real(Field::Tempo),
-            dwell_scale: values.real(Field::DwellScale),
-        },
+        subject: subject_of(values),
         vary_subject: values.boolean(Field::SampleSubject),
         dt: values.real(Field::PhysicsStep),
         wall_stiffness: values.real(Field::WallStiffness),
@@ -146,34 +88,23 @@ fn options_of(values: &Values<Field>) -> LabOptions {
 pub struct LabPlantModel {
     plant: LabPlant,
     dt: f64,
-    /// The impedance applied now.
-    held: Action,
-    /// (physics step, impedance) at every change, for state restores.
-    changes: Vec<(u64, Action)>,
-    refused: u64,
+    commands: Commands,
 }
 
 impl LabPlantModel {
     fn new(values: &Values<Field>) -> Result<Self, String> {
         let scene = LabScene::by_name(values.string(Field::Scene))?;
         let opts = options_of(values);
-        let held = initial_action(&scene);
-        Ok(LabPlantModel { plant: LabPlant::new(&scene, &opts), dt: opts.dt, held, changes: Vec::new(), refused: 0 })
-    }
-
-    /// The impedance the inputs command, or None when one is not usable.
-    fn commanded(values: &Values<Field>) -> Option<Action> {
-        let u = Action { setpoint: values.real(Field::Setpoint), damping_ratio: values.real(Field::DampingRatio), stiffness: values.real(Field::Stiffness) };
-        (u.setpoint.is_finite() && u.damping_ratio.is_finite() && u.damping_ratio > 0.0 && u.stiffness.is_finite() && u.stiffness > 0.0).then_some(u)
+        Ok(LabPlantModel { plant: LabPlant::new(&scene, &opts), dt: opts.dt, commands: Commands::new(initial_action(&scene)) })
     }
 
     /// Physics steps until `n` have been taken; the largest wall violation seen.
-    fn run_to(&mut self, n: u64) -> (Option<qlmpvic_sim::lab::LabSample>, f64) {
+    fn run_to(plant: &mut LabPlant, n: u64, u: &Action) -> (Option<qlmpvic_sim::lab::LabSample>, f64) {
         let (mut last, mut violation) = (None, 0.0f64);
-        while self.plant.steps < n {
-            let s = self.plant.sense();
-            self.plant.advance(&s, &self.held);
-            violation = violation.max(self.plant.wall_violation());
+        while plant.steps < n {
+            let s = plant.sense();
+            plant.advance(&s, u);
+            violation = violation.max(plant.wall_violation());
             last = Some(s);
         }
         (last, violation)
@@ -194,29 +125,14 @@ impedance [setpoint, damping_ratio, stiffness] in, measured [x, xdot, f_h] and t
     const VARIABLES: &'static [Variable<Field>] = VARIABLES;
 
     fn start_values() -> Values<Field> {
-        let (scene, opts, imp) = (LabScene::lift(), LabOptions::default(), AxisImpedance::default());
-        let s = opts.subject;
+        let (scene, opts) = (LabScene::lift(), LabOptions::default());
         let values = VARIABLES
             .iter()
             .map(|v| match v.field {
-                Field::Time | Field::Xdot | Field::Fh | Field::FhTrue | Field::WallViolation => Value::Real(0.0),
-                Field::Setpoint | Field::X | Field::Xh => Value::Real(scene.start),
-                Field::DampingRatio => Value::Real(imp.damping_ratio),
-                Field::Stiffness => Value::Real(imp.stiffness),
-                Field::RefusedInputs => Value::Integer(0),
                 Field::Scene => Value::String(scene.name.clone()),
-                Field::Seed => Value::Integer(0),
-                Field::SampleSubject => Value::Boolean(opts.vary_subject),
-                Field::HumanStiffness => Value::Real(s.stiffness),
-                Field::HumanDamping => Value::Real(s.damping),
-                Field::HumanMass => Value::Real(s.mass),
-                Field::ReactionDelay => Value::Real(s.reaction_delay),
-                Field::IntrinsicShare => Value::Real(s.intrinsic_share),
-                Field::FatiguePerMin => Value::Real(s.fatigue_per_min),
-                Field::Tempo => Value::Real(s.tempo),
-                Field::DwellScale => Value::Real(s.dwell_scale),
                 Field::PhysicsStep => Value::Real(opts.dt),
                 Field::WallStiffness => Value::Real(opts.wall_stiffness),
+                f => shared_start(f, scene.start).expect("a shared variable"),
             })
             .collect();
         Values { table: VARIABLES, values }
@@ -235,15 +151,8 @@ impedance [setpoint, damping_ratio, stiffness] in, measured [x, xdot, f_h] and t
     }
 
     fn step(&mut self, values: &mut Values<Field>, start: f64, _t: f64, end: f64) -> Result<(), String> {
-        match Self::commanded(values) {
-            Some(u) if u != self.held => {
-                self.held = u;
-                self.changes.push((self.plant.steps, u));
-            }
-            Some(_) => {}
-            None => self.refused += 1,
-        }
-        let (last, violation) = self.run_to(instants_before(start, self.dt, end));
+        self.commands.take(values, self.plant.steps);
+        let (last, violation) = Self::run_to(&mut self.plant, instants_before(start, self.dt, end), &self.commands.held);
         if let Some(s) = last {
             values.set(Field::Fh, Value::Real(s.f_sensed));
             values.set(Field::FhTrue, Value::Real(s.f_h));
@@ -252,48 +161,27 @@ impedance [setpoint, damping_ratio, stiffness] in, measured [x, xdot, f_h] and t
         values.set(Field::X, Value::Real(self.plant.x));
         values.set(Field::Xdot, Value::Real(self.plant.xdot));
         values.set(Field::WallViolation, Value::Real(violation));
-        values.set(Field::RefusedInputs, Value::count(self.refused));
+        values.set(Field::RefusedInputs, Value::count(self.commands.refused));
         Ok(())
     }
 
     /// Physics steps taken, refused inputs, then every impedance change.
     fn save(&mut self) -> Vec<u8> {
         let mut w = Writer::default();
-        w.u64(self.plant.steps);
-        w.u64(self.refused);
-        w.u64(self.changes.len() as u64);
-        for (k, u) in &self.changes {
-            w.u64(*k);
-            for v in [u.setpoint, u.damping_ratio, u.stiffness] {
-                w.f64(v);
-            }
-        }
+        self.commands.write(&mut w, self.plant.steps);
         w.into_bytes()
     }
 
     /// Replays the plant from its start through the saved impedance changes.
-    fn load(values: &Values<Field>, bytes: &[u8]) -> Result<Self, String> {
-        let mut r = Reader::new(bytes);
-        let (steps, refused, n) = (r.u64()?, r.u64()?, r.u64()? as usize);
-        if n > bytes.len() / 32 {
-            return Err("impedance change count does not match the state's length".into());
-        }
-        let mut changes = Vec::with_capacity(n);
-        for _ in 0..n {
-            let k = r.u64()?;
-            changes.push((k, Action { setpoint: r.f64()?, damping_ratio: r.f64()?, stiffness: r.f64()? }));
-        }
-        if changes.windows(2).any(|w| w[0].0 > w[1].0) || changes.last().is_some_and(|c| c.0 > steps) {
-            return Err("impedance changes out of order".into());
-        }
+    fn load(values: &Values<Field>, _resources: Option<&Path>, bytes: &[u8]) -> Result<Self, String> {
         let mut m = Self::new(values)?;
-        for &(k, u) in &changes {
-            m.run_to(k);
-            m.held = u;
-        }
-        m.run_to(steps);
-        m.changes = changes;
-        m.refused = refused;
+        let (steps, mut commands) = Commands::read(bytes, m.commands.held)?;
+        let plant = &mut m.plant;
+        commands.replay(steps, |k, u| {
+            Self::run_to(plant, k, u);
+            Ok(())
+        })?;
+        m.commands = commands;
         Ok(m)
     }
 }
@@ -352,11 +240,11 @@ mod tests {
             go(&mut m, &mut values, k);
         }
         let bytes = m.save();
-        let mut restored = LabPlantModel::load(&values, &bytes).unwrap();
+        let mut restored = LabPlantModel::load(&values, None, &bytes).unwrap();
         let mut v2 = values.clone();
         let a: Vec<_> = (40..80).map(|k| go(&mut m, &mut values, k)).collect();
         let b: Vec<_> = (40..80).map(|k| go(&mut restored, &mut v2, k)).collect();
         assert_eq!(a, b);
-        assert!(LabPlantModel::load(&values, &bytes[..bytes.len() - 3]).is_err());
+        assert!(LabPlantModel::load(&values, None, &bytes[..bytes.len() - 3]).is_err());
     }
 }

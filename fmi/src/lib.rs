@@ -12,7 +12,9 @@
 //! | `ffi` | what both C APIs share: panic guard, float mode, NULL checks, FMU state handles |
 //! | [`fmi2`], [`fmi3`] | the 34 fmi2* and 75 fmi3* C functions, as export macros |
 //! | [`controller`] | the Q-LMPVIC controller as a model |
+//! | `plant` | what the plant models share: their variables, the impedance commands |
 //! | [`lab`] | the pHRC lab plant as a model |
+//! | [`panda`] | the rapier Panda lift as a model, along its scene's one axis |
 //! | [`master`] | a master that runs the controller FMU in `qlmpvic run` |
 //! | [`ssp`] | SSP 1.0 archives that wire the controller FMU to a plant FMU |
 //!
@@ -29,6 +31,8 @@ pub mod instance;
 pub mod lab;
 pub mod master;
 pub mod model;
+pub mod panda;
+mod plant;
 pub mod ssp;
 pub mod variables;
 

@@ -47,8 +47,9 @@ pub trait Model: Sized {
     /// The model's state as bytes (everything `step` depends on besides `values`).
     fn save(&mut self) -> Vec<u8>;
 
-    /// The model from `save`'s bytes, with the parameters in `values`.
-    fn load(values: &Values<Self::Field>, bytes: &[u8]) -> Result<Self, String>;
+    /// The model from `save`'s bytes, with the parameters in `values` (and the FMU's
+    /// resources, as at `build`).
+    fn load(values: &Values<Self::Field>, resources: Option<&Path>, bytes: &[u8]) -> Result<Self, String>;
 
     /// The FMU token of this model's table.
     fn token() -> String {
@@ -56,10 +57,13 @@ pub trait Model: Sized {
     }
 }
 
-/// The number of a model's fixed-period instants t_k = start + k period before `end`
-/// (with a relative tolerance, so that a step ending at t_k does not take it).
+/// The number of a model's fixed-period instants t_k = start + k period before `end`.
+/// An instant up to a thousandth of the period before `end` belongs to the next step:
+/// masters with an integer time base (libcosim counts nanoseconds) reach 1/60 s
+/// multiples a fraction of a nanosecond late each step, and a step ending at t_k must
+/// not take it.
 pub fn instants_before(start: f64, period: f64, end: f64) -> u64 {
-    let tol = time_tolerance(end);
+    let tol = time_tolerance(end).max(1e-3 * period);
     let n = ((end - tol - start) / period).ceil();
     if n > 0.0 {
         n as u64
@@ -98,7 +102,9 @@ mod tests {
         assert_eq!(instants_before(0.0, 0.5, 0.0), 0);
         assert_eq!(instants_before(0.0, 0.5, 0.1), 1, "t = 0 is due in [0, 0.1)");
         assert_eq!(instants_before(0.0, 0.5, 0.5), 1, "a step ending at 0.5 does not take t = 0.5");
-        assert_eq!(instants_before(0.0, 0.5, 0.5 + 1e-6), 2);
+        assert_eq!(instants_before(0.0, 0.5, 0.5 + 1e-6), 1, "a step ending just past t_k leaves it to the next");
+        assert_eq!(instants_before(0.0, 0.5, 0.5 + 1e-3), 2);
+        assert_eq!(instants_before(0.0, 1.0 / 6.0, 10.0 * 16_666_667e-9), 1, "libcosim's 10th 1/60 s point");
         assert_eq!(instants_before(1.0, 1.0 / 6.0, 2.0), 6);
         assert_eq!(instants_before(0.0, 1e-3, 1.0), 1000);
     }

@@ -1,13 +1,14 @@
 //! SystemStructure.ssd files (SSP 1.0) that wire the controller FMU to a plant FMU:
 //! the plant's measured [x, xdot, f_h] into the controller, the controller's
 //! [setpoint, damping_ratio] into the plant, parameters bound inline. `qlmpvic fmu`
-//! packs one with both FMUs under resources/ as lab-loop.ssp.
+//! packs them with their FMUs under resources/ as lab-loop.ssp and panda-lift-loop.ssp.
 
 use qlmpvic_sim::lab::LabScene;
 
 use crate::controller::Controller;
 use crate::lab::LabPlantModel;
 use crate::model::Model;
+use crate::panda::PandaPlantModel;
 use crate::variables::{Causality, Type};
 
 /// A parameter value bound in the SSD.
@@ -78,39 +79,16 @@ fn component(out: &mut String, c: &Component) {
     out.push_str("      </ssd:Component>\n");
 }
 
-/// The lab loop: component "controller" (`controller_fmu`, Q-LMPVIC learning online
-/// from its shipped weights, setpoint bounded by the lift's walls) and "plant"
-/// (`plant_fmu`, the lift scene), both seeded with `seed`; 120 s by default.
-pub fn lab_loop(controller_fmu: &str, plant_fmu: &str, seed: u64) -> String {
-    let scene = LabScene::lift();
-    let cfg = scene.controller_config(seed);
-    let seed = seed.min(i32::MAX as u64) as i64;
-    let controller = Component {
-        name: "controller",
-        source: controller_fmu.to_string(),
-        connectors: connectors::<Controller>(&["x", "xdot", "f_h", "setpoint", "damping_ratio"]),
-        bindings: vec![
-            ("control_period", Binding::Real(cfg.control_period)),
-            ("setpoint_min", Binding::Real(cfg.setpoint_bounds.lo)),
-            ("setpoint_max", Binding::Real(cfg.setpoint_bounds.hi)),
-            ("seed", Binding::Integer(seed)),
-            ("learning", Binding::Boolean(true)),
-        ],
-    };
-    let plant = Component {
-        name: "plant",
-        source: plant_fmu.to_string(),
-        connectors: connectors::<LabPlantModel>(&["setpoint", "damping_ratio", "x", "xdot", "f_h", "f_h_true", "x_h", "wall_violation"]),
-        bindings: vec![("scene", Binding::String(scene.name.clone())), ("seed", Binding::Integer(seed)), ("sample_subject", Binding::Boolean(true))],
-    };
+/// A loop of the controller FMU around a plant FMU (both tables have the plant's
+/// outputs x, xdot, f_h and the controller's setpoint, damping_ratio).
+fn closed_loop<P: Model>(name: &str, description: &str, controller: Component, plant: Component) -> String {
     let mut s = String::from(
         "<?xml version=\"1.0\" encoding=\"UTF-8\"?>\n<ssd:SystemStructureDescription \
 xmlns:ssc=\"http://ssp-standard.org/SSP1/SystemStructureCommon\" \
 xmlns:ssd=\"http://ssp-standard.org/SSP1/SystemStructureDescription\" \
-xmlns:ssv=\"http://ssp-standard.org/SSP1/SystemStructureParameterValues\" version=\"1.0\" name=\"lab-loop\" \
-generationTool=\"qlmpvic\">\n",
+xmlns:ssv=\"http://ssp-standard.org/SSP1/SystemStructureParameterValues\" version=\"1.0\" ",
     );
-    s.push_str("  <ssd:System name=\"lab-loop\" description=\"Q-LMPVIC controller FMU closing the loop around the pHRC lab plant FMU (lift scene)\">\n");
+    s.push_str(&format!("name=\"{name}\" generationTool=\"qlmpvic\">\n  <ssd:System name=\"{name}\" description=\"{}\">\n", esc(description)));
     s.push_str("    <ssd:Elements>\n");
     component(&mut s, &controller);
     component(&mut s, &plant);
@@ -126,9 +104,55 @@ generationTool=\"qlmpvic\">\n",
         s.push_str(&format!("      <ssd:Connection startElement=\"{a}\" startConnector=\"{ac}\" endElement=\"{b}\" endConnector=\"{bc}\"/>\n"));
     }
     s.push_str("    </ssd:Connections>\n  </ssd:System>\n");
-    s.push_str(&format!("  <ssd:DefaultExperiment startTime=\"0.0\" stopTime=\"{:?}\"/>\n", LabPlantModel::INFO.stop_time));
+    s.push_str(&format!("  <ssd:DefaultExperiment startTime=\"0.0\" stopTime=\"{:?}\"/>\n", P::INFO.stop_time));
     s.push_str("</ssd:SystemStructureDescription>\n");
     s
+}
+
+/// The controller component: Q-LMPVIC learning online from its shipped weights, the
+/// setpoint bounded by `bounds` [m].
+fn controller(source: &str, bounds: (f64, f64), seed: i64) -> Component<'static> {
+    Component {
+        name: "controller",
+        source: source.to_string(),
+        connectors: connectors::<Controller>(&["x", "xdot", "f_h", "setpoint", "damping_ratio"]),
+        bindings: vec![
+            ("control_period", Binding::Real(qlmpvic_control::QlmpcConfig::default().control_period)),
+            ("setpoint_min", Binding::Real(bounds.0)),
+            ("setpoint_max", Binding::Real(bounds.1)),
+            ("seed", Binding::Integer(seed)),
+            ("learning", Binding::Boolean(true)),
+        ],
+    }
+}
+
+/// The plant component of model `P` on scene `scene`.
+fn plant<P: Model>(source: &str, scene: &str, seed: i64) -> Component<'static> {
+    Component {
+        name: "plant",
+        source: source.to_string(),
+        connectors: connectors::<P>(&["setpoint", "damping_ratio", "x", "xdot", "f_h", "f_h_true", "x_h", "wall_violation"]),
+        bindings: vec![("scene", Binding::String(scene.to_string())), ("seed", Binding::Integer(seed)), ("sample_subject", Binding::Boolean(true))],
+    }
+}
+
+/// The lab loop: "controller" (`controller_fmu`, the setpoint bounded by the lift's
+/// walls) around "plant" (`plant_fmu`, the lift scene), both seeded with `seed`.
+pub fn lab_loop(controller_fmu: &str, plant_fmu: &str, seed: u64) -> String {
+    let scene = LabScene::lift();
+    let seed = seed.min(i32::MAX as u64) as i64;
+    let c = controller(controller_fmu, (scene.walls.lo, scene.walls.hi), seed);
+    let p = plant::<LabPlantModel>(plant_fmu, &scene.name, seed);
+    closed_loop::<LabPlantModel>("lab-loop", "Q-LMPVIC controller FMU closing the loop around the pHRC lab plant FMU (lift scene)", c, p)
+}
+
+/// The Panda lift loop: "controller" (`controller_fmu`, the setpoint bounded by the
+/// scene's walls along its axis, `bounds`) around "plant" (`plant_fmu`, scene lift).
+pub fn panda_lift_loop(controller_fmu: &str, plant_fmu: &str, seed: u64, bounds: (f64, f64)) -> String {
+    let seed = seed.min(i32::MAX as u64) as i64;
+    let c = controller(controller_fmu, bounds, seed);
+    let p = plant::<PandaPlantModel>(plant_fmu, "lift", seed);
+    closed_loop::<PandaPlantModel>("panda-lift-loop", "Q-LMPVIC controller FMU closing the loop around the Panda lift plant FMU (z axis)", c, p)
 }
 
 #[cfg(test)]

@@ -54,6 +54,11 @@ impl Built {
     pub fn plant(&self, version: u32) -> PathBuf {
         self.dir.join(if version == 2 { "qlmpvic_lab.fmu" } else { "qlmpvic_lab-fmi3.fmu" })
     }
+
+    /// The Panda plant FMU of FMI `version`.
+    pub fn panda(&self, version: u32) -> PathBuf {
+        self.dir.join(if version == 2 { "qlmpvic_panda.fmu" } else { "qlmpvic_panda-fmi3.fmu" })
+    }
 }
 
 /// Both FMUs, built once per test binary from the weights of a short lab run.

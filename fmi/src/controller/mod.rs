@@ -121,7 +121,7 @@ AI 2022), one Cartesian axis: measured [xdot, x, f_h] in, impedance [setpoint, d
         bytes
     }
 
-    fn load(values: &Values<Field>, bytes: &[u8]) -> Result<Self, String> {
+    fn load(values: &Values<Field>, _resources: Option<&Path>, bytes: &[u8]) -> Result<Self, String> {
         let mut r = Reader::new(bytes);
         let actions = r.u64()?;
         let mut qlmpc = Qlmpc::new(config_of(values));

@@ -328,6 +328,14 @@ impl<C: Controllers> ClosedLoop<C> {
         Ok(())
     }
 
+    /// What a controller of `axis` would measure now, and the truth: (compliant
+    /// position, its velocity, sensed force, true human force, intent) along `axis`,
+    /// and the TCP's distance beyond the walls.
+    pub fn measured(&self, axis: usize) -> ([f64; 5], f64) {
+        let a = &self.adm;
+        ([a.pose[axis], a.velocity[axis], self.f_s[axis], self.f_h[axis], self.intent[axis]], self.scene.walls.violation(self.tcp))
+    }
+
     /// (t, f_h, setpoint, damping ratio) along `axis` after the last step, without the
     /// allocation of [`Self::view`] (the HUD's plot samples it).
     pub fn view_scalars(&self, axis: usize) -> (f64, f64, f64, f64) {

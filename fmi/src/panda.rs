@@ -1,0 +1,255 @@
+//! The Panda lift as a plant FMU: the rapier Panda closed loop of `qlmpvic run --plant
+//! panda` (admittance at 1 kHz, IK, the scripted human's force on the hand, the force
+//! sensor, the walls) along the one axis its scene controls, with the impedance of that
+//! axis as the FMU's inputs. The URDF and the scenes travel in the FMU's resources/
+//! folder (`panda/panda.urdf`, `scenes/*.toml`).
+//!
+//! The inputs apply from the start of each communication step, as in the lab plant (the
+//! loop reads its controller slot every physics step, so a controller FMU decides its
+//! own instants, as `qlmpvic run`'s controller does at 1/6 s); the outputs are those of
+//! the last physics step of each communication step. A reflex stop of the arm is an error of the step. States replay
+//! the loop from its start (`crate::plant::Commands`): restoring a state of t seconds
+//! costs a run of t seconds (the loop runs at about 40x real time).
+
+use std::path::Path;
+use std::sync::{Arc, Mutex};
+
+use qlmpvic_control::io::Writer;
+use qlmpvic_control::{Action, ControllerStats, HighLevelController, Measurement};
+use qlmpvic_sim::panda::closed_loop::ClosedLoop;
+use qlmpvic_sim::panda::plant::PandaOptions;
+use qlmpvic_sim::panda::scene::PandaScene;
+
+use crate::model::{instants_before, Model, ModelInfo};
+pub use crate::plant::Field;
+use crate::plant::{shared_start, subject_of, var, Commands};
+use crate::variables::{Causality, Type, Value, Values, Variable, ANY};
+
+use Causality::{Independent, Input, Output, Parameter};
+use Type::{Boolean, Integer, Real};
+
+/// Every variable, value references ascending (those of the lab plant, without its
+/// physics step and wall stiffness).
+pub const VARIABLES: &[Variable<Field>] = &[
+    var(Field::Time, 0, "time", Real, Independent, "s", ANY, "Simulation time"),
+    var(Field::Setpoint, 1, "setpoint", Real, Input, "m", ANY, "Impedance setpoint x_d of the controlled axis (eq. 1)"),
+    var(Field::DampingRatio, 2, "damping_ratio", Real, Input, "1", ANY, "Damping ratio of the controlled axis; D = 2 zeta sqrt(K M) (eq. 2)"),
+    var(Field::Stiffness, 3, "stiffness", Real, Input, "N/m", ANY, "Impedance stiffness K of the controlled axis (eq. 1)"),
+    var(Field::X, 10, "x", Real, Output, "m", ANY, "Measured compliant position along the axis (base frame)"),
+    var(Field::Xdot, 11, "xdot", Real, Output, "m/s", ANY, "Measured compliant velocity along the axis"),
+    var(Field::Fh, 12, "f_h", Real, Output, "N", ANY, "Sensed human force along the axis: what a controller sees"),
+    var(Field::FhTrue, 13, "f_h_true", Real, Output, "N", ANY, "True force the human exerts along the axis"),
+    var(Field::Xh, 14, "x_h", Real, Output, "m", ANY, "The human's intended position along the axis"),
+    var(Field::WallViolation, 15, "wall_violation", Real, Output, "m", ANY, "Largest distance of the TCP beyond a wall over the last communication step"),
+    var(
+        Field::RefusedInputs,
+        16,
+        "refused_inputs",
+        Integer,
+        Output,
+        "",
+        ANY,
+        "Communication steps whose impedance input was non-finite or non-positive (held)",
+    ),
+    var(Field::Scene, 100, "scene", Type::String, Parameter, "", ANY, "A one-axis scene in resources/scenes (lift, sealing-gun)"),
+    var(Field::Seed, 101, "seed", Integer, Parameter, "", (Some(0.0), None), "Seed of the sensor noise and, with sample_subject, of the subject"),
+    var(
+        Field::SampleSubject,
+        102,
+        "sample_subject",
+        Boolean,
+        Parameter,
+        "",
+        ANY,
+        "Draw the subject around the parameters below from the seed, as `qlmpvic run` does",
+    ),
+    var(Field::HumanStiffness, 103, "human_stiffness", Real, Parameter, "N/m", (Some(1.0), Some(1e5)), "Arm stiffness K_h (eq. 4)"),
+    var(Field::HumanDamping, 104, "human_damping", Real, Parameter, "N.s/m", (Some(0.0), Some(1e4)), "Arm damping D_h (eq. 4)"),
+    var(Field::HumanMass, 105, "human_mass", Real, Parameter, "kg", (Some(0.0), Some(100.0)), "Arm mass M_h moving with the handle"),
+    var(Field::ReactionDelay, 106, "reaction_delay", Real, Parameter, "s", (Some(0.0), Some(1.0)), "Delay of the hand's feedback"),
+    var(Field::IntrinsicShare, 107, "intrinsic_share", Real, Parameter, "1", (Some(0.0), Some(1.0)), "Share of K_h, D_h acting without the delay"),
+    var(Field::FatiguePerMin, 108, "fatigue_per_min", Real, Parameter, "1", (Some(0.0), Some(1.0)), "Fraction of K_h and D_h lost per minute of work"),
+    var(Field::Tempo, 109, "tempo", Real, Parameter, "1", (Some(0.1), Some(10.0)), "Multiplies every motion duration"),
+    var(Field::DwellScale, 110, "dwell_scale", Real, Parameter, "1", (Some(0.0), Some(10.0)), "Multiplies every dwell time"),
+];
+
+/// The controller of the loop's axis: whatever impedance the FMU's inputs hold.
+struct Relay(Arc<Mutex<Action>>);
+
+impl HighLevelController for Relay {
+    fn name(&self) -> &'static str {
+        "fmu-inputs"
+    }
+    fn act(&mut self, _z: Measurement) -> Action {
+        *self.0.lock().unwrap_or_else(|p| p.into_inner())
+    }
+    fn set_learning(&mut self, _on: bool) {}
+    fn stats(&self) -> ControllerStats {
+        ControllerStats::default()
+    }
+}
+
+type Loop = ClosedLoop<Vec<Box<dyn HighLevelController>>>;
+
+/// The Panda plant FMU's model.
+pub struct PandaPlantModel {
+    lp: Loop,
+    axis: usize,
+    dt: f64,
+    relay: Arc<Mutex<Action>>,
+    commands: Commands,
+}
+
+impl PandaPlantModel {
+    fn new(values: &Values<Field>, resources: Option<&Path>) -> Result<Self, String> {
+        let assets = resources.ok_or("the master gave no resource location (the URDF and scenes are there)")?;
+        let name = values.string(Field::Scene);
+        if name.contains(['/', '\\']) || name.ends_with(".toml") {
+            return Err(format!("scene '{name}': a scene name of resources/scenes, not a path"));
+        }
+        let scene = PandaScene::load(assets, name)?;
+        let axes = scene.axis_indices()?;
+        let [axis] = axes[..] else {
+            return Err(format!("scene {name} controls {} axes; this FMU takes one axis's impedance", axes.len()));
+        };
+        let opts = PandaOptions {
+            seconds: 0.0,
+            seed: values.count(Field::Seed),
+            // The task's arm values win where the scene sets them, as in `qlmpvic run`.
+            subject: scene.task_subject(subject_of(values)),
+            vary_subject: values.boolean(Field::SampleSubject),
+            trace_every: 1000,
+            // The inputs apply from the step they are given in, as the lab plant's: the
+            // controller decides its own instants (the loop's slot is read every step).
+            control_period: PandaOptions::default().dt,
+            ..PandaOptions::default()
+        };
+        let initial = Action { setpoint: scene.start.position[axis], ..Self::default_command() };
+        let relay = Arc::new(Mutex::new(initial));
+        let lp = ClosedLoop::new(assets, &scene, &opts, vec![Box::new(Relay(relay.clone())) as Box<dyn HighLevelController>])?;
+        Ok(PandaPlantModel { lp, axis, dt: opts.dt, relay, commands: Commands::new(initial) })
+    }
+
+    fn default_command() -> Action {
+        let imp = qlmpvic_control::AxisImpedance::default();
+        Action { setpoint: 0.0, damping_ratio: imp.damping_ratio, stiffness: imp.stiffness }
+    }
+
+    /// Physics steps until `n` have been taken under `u`; the largest wall violation.
+    fn run_to(lp: &mut Loop, relay: &Mutex<Action>, n: u64, u: &Action) -> Result<f64, String> {
+        *relay.lock().unwrap_or_else(|p| p.into_inner()) = *u;
+        let mut violation = 0.0f64;
+        while lp.steps_taken() < n {
+            lp.step()?;
+            violation = violation.max(lp.measured(0).1);
+        }
+        Ok(violation)
+    }
+}
+
+impl Model for PandaPlantModel {
+    type Field = Field;
+    const INFO: ModelInfo = ModelInfo {
+        identifier: "qlmpvic_panda",
+        name: "qlmpvic Panda lift",
+        description: "A Franka Emika Panda (rapier multibody, position motors, gravity compensation) under a 6-DoF \
+admittance at 1 kHz, guided by a scripted human along one axis (the lift scene of Q-LMPVIC, Roveda, Testa et al., \
+AI 2022): that axis's impedance [setpoint, damping_ratio, stiffness] in, measured [x, xdot, f_h] and the truth out",
+        stop_time: 120.0,
+        step_size: 1.0 / 60.0,
+    };
+    const VARIABLES: &'static [Variable<Field>] = VARIABLES;
+
+    fn start_values() -> Values<Field> {
+        let start = 0.32;
+        let values = VARIABLES
+            .iter()
+            .map(|v| match v.field {
+                Field::Scene => Value::String("lift".into()),
+                f => shared_start(f, start).expect("a shared variable"),
+            })
+            .collect();
+        Values { table: VARIABLES, values }
+    }
+
+    fn preview(values: &mut Values<Field>) {
+        let x = values.real(Field::Setpoint);
+        for (f, v) in [(Field::X, x), (Field::Xh, x), (Field::Xdot, 0.0), (Field::Fh, 0.0), (Field::FhTrue, 0.0), (Field::WallViolation, 0.0)] {
+            values.set(f, Value::Real(v));
+        }
+    }
+
+    fn build(values: &Values<Field>, resources: Option<&Path>, log: &dyn Fn(&str)) -> Result<Self, String> {
+        let m = Self::new(values, resources)?;
+        log(&format!("loaded the Panda and scene {}", values.string(Field::Scene)));
+        Ok(m)
+    }
+
+    fn step(&mut self, values: &mut Values<Field>, start: f64, _t: f64, end: f64) -> Result<(), String> {
+        self.commands.take(values, self.lp.steps_taken());
+        let violation = Self::run_to(&mut self.lp, &self.relay, instants_before(start, self.dt, end), &self.commands.held)?;
+        let ([x, xdot, f_s, f_h, x_h], _) = self.lp.measured(self.axis);
+        for (f, v) in [(Field::X, x), (Field::Xdot, xdot), (Field::Fh, f_s), (Field::FhTrue, f_h), (Field::Xh, x_h), (Field::WallViolation, violation)] {
+            values.set(f, Value::Real(v));
+        }
+        values.set(Field::RefusedInputs, Value::count(self.commands.refused));
+        Ok(())
+    }
+
+    fn save(&mut self) -> Vec<u8> {
+        let mut w = Writer::default();
+        self.commands.write(&mut w, self.lp.steps_taken());
+        w.into_bytes()
+    }
+
+    /// Replays the loop from its start through the saved impedance changes.
+    fn load(values: &Values<Field>, resources: Option<&Path>, bytes: &[u8]) -> Result<Self, String> {
+        let mut m = Self::new(values, resources)?;
+        let (steps, mut commands) = Commands::read(bytes, m.commands.held)?;
+        let (lp, relay) = (&mut m.lp, &m.relay);
+        commands.replay(steps, |k, u| Self::run_to(lp, relay, k, u).map(|_| ()))?;
+        m.commands = commands;
+        Ok(m)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn assets() -> std::path::PathBuf {
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("../assets")
+    }
+
+    #[test]
+    fn table_is_consistent() {
+        crate::variables::check_table(VARIABLES, &PandaPlantModel::start_values().values).unwrap();
+    }
+
+    /// Pushed by the scripted human with a held impedance, the arm rises; a state saved
+    /// at 3 s and restored into a new model continues bit for bit.
+    #[test]
+    fn the_arm_follows_the_human_and_a_restored_state_continues_bit_for_bit() {
+        let mut values = PandaPlantModel::start_values();
+        let mut m = PandaPlantModel::build(&values, Some(&assets()), &|_| {}).unwrap();
+        let go = |m: &mut PandaPlantModel, values: &mut Values<Field>, k: usize| {
+            let t = k as f64 * 0.05;
+            let x = values.real(Field::X);
+            let f = values.real(Field::Fh);
+            values.set(Field::Setpoint, Value::Real((x + 0.1 * f / 500.0).clamp(0.3, 0.7)));
+            m.step(values, 0.0, t, t + 0.05).unwrap();
+            (values.real(Field::X), values.real(Field::FhTrue))
+        };
+        for k in 0..60 {
+            go(&mut m, &mut values, k);
+        }
+        assert!(values.real(Field::X) > 0.4, "the arm did not rise: x = {}", values.real(Field::X));
+        let bytes = m.save();
+        let mut restored = PandaPlantModel::load(&values, Some(&assets()), &bytes).unwrap();
+        let mut v2 = values.clone();
+        let a: Vec<_> = (60..80).map(|k| go(&mut m, &mut values, k)).collect();
+        let b: Vec<_> = (60..80).map(|k| go(&mut restored, &mut v2, k)).collect();
+        assert_eq!(a, b);
+        assert!(PandaPlantModel::build(&values, None, &|_| {}).err().is_some_and(|e| e.contains("resource")));
+    }
+}
