@@ -20,56 +20,14 @@ use qlmpvic_sim::lab::{initial_action, LabOptions, LabPlant, LabScene};
 use crate::model::{instants_before, Model, ModelInfo};
 pub use crate::plant::Field;
 use crate::plant::{shared_start, subject_of, var, Commands};
-use crate::variables::{Causality, Type, Value, Values, Variable, ANY};
-
-use Causality::{Independent, Input, Output, Parameter};
-use Type::{Boolean, Integer, Real};
+use crate::variables::{Causality, Type, Value, Values, Variable};
 
 /// Every variable, value references ascending.
-pub const VARIABLES: &[Variable<Field>] = &[
-    var(Field::Time, 0, "time", Real, Independent, "s", ANY, "Simulation time"),
-    var(Field::Setpoint, 1, "setpoint", Real, Input, "m", ANY, "Impedance setpoint x_d (eq. 1)"),
-    var(Field::DampingRatio, 2, "damping_ratio", Real, Input, "1", ANY, "Damping ratio zeta; D = 2 zeta sqrt(K M) (eq. 2)"),
-    var(Field::Stiffness, 3, "stiffness", Real, Input, "N/m", ANY, "Impedance stiffness K (eq. 1)"),
-    var(Field::X, 10, "x", Real, Output, "m", ANY, "Measured compliant position along the axis"),
-    var(Field::Xdot, 11, "xdot", Real, Output, "m/s", ANY, "Measured compliant velocity along the axis"),
-    var(Field::Fh, 12, "f_h", Real, Output, "N", ANY, "Sensed human force (noise, 30 Hz low-pass, dead-band): what a controller sees"),
-    var(Field::FhTrue, 13, "f_h_true", Real, Output, "N", ANY, "True interaction force the human exerts"),
-    var(Field::Xh, 14, "x_h", Real, Output, "m", ANY, "The human's intended position"),
-    var(Field::WallViolation, 15, "wall_violation", Real, Output, "m", ANY, "Largest distance beyond a virtual wall over the last communication step"),
-    var(
-        Field::RefusedInputs,
-        16,
-        "refused_inputs",
-        Integer,
-        Output,
-        "",
-        ANY,
-        "Communication steps whose impedance input was non-finite or non-positive (held)",
-    ),
-    var(Field::Scene, 100, "scene", Type::String, Parameter, "", ANY, "Lab task (lift: up-and-down between walls at 0.3 and 0.7 m)"),
-    var(Field::Seed, 101, "seed", Integer, Parameter, "", (Some(0.0), None), "Seed of the sensor noise and, with sample_subject, of the subject"),
-    var(
-        Field::SampleSubject,
-        102,
-        "sample_subject",
-        Boolean,
-        Parameter,
-        "",
-        ANY,
-        "Draw the subject around the parameters below from the seed, as `qlmpvic run` does",
-    ),
-    var(Field::HumanStiffness, 103, "human_stiffness", Real, Parameter, "N/m", (Some(1.0), Some(1e5)), "Arm stiffness K_h (eq. 4)"),
-    var(Field::HumanDamping, 104, "human_damping", Real, Parameter, "N.s/m", (Some(0.0), Some(1e4)), "Arm damping D_h (eq. 4)"),
-    var(Field::HumanMass, 105, "human_mass", Real, Parameter, "kg", (Some(0.0), Some(100.0)), "Arm mass M_h moving with the handle"),
-    var(Field::ReactionDelay, 106, "reaction_delay", Real, Parameter, "s", (Some(0.0), Some(1.0)), "Delay of the hand's feedback"),
-    var(Field::IntrinsicShare, 107, "intrinsic_share", Real, Parameter, "1", (Some(0.0), Some(1.0)), "Share of K_h, D_h acting without the delay"),
-    var(Field::FatiguePerMin, 108, "fatigue_per_min", Real, Parameter, "1", (Some(0.0), Some(1.0)), "Fraction of K_h and D_h lost per minute of work"),
-    var(Field::Tempo, 109, "tempo", Real, Parameter, "1", (Some(0.1), Some(10.0)), "Multiplies every motion duration"),
-    var(Field::DwellScale, 110, "dwell_scale", Real, Parameter, "1", (Some(0.0), Some(10.0)), "Multiplies every dwell time"),
-    var(Field::PhysicsStep, 111, "physics_step", Real, Parameter, "s", (Some(1e-5), Some(1e-2)), "Physics step inside a communication step"),
-    var(Field::WallStiffness, 112, "wall_stiffness", Real, Parameter, "N/m", (Some(1.0), Some(1e7)), "Stiffness of the virtual walls"),
-];
+pub const VARIABLES: &[Variable<Field>] = crate::plant_variables!(
+    "Lab task (lift: up-and-down between walls at 0.3 and 0.7 m)",
+    var(Field::PhysicsStep, 111, "physics_step", Type::Real, Causality::Parameter, "s", (Some(1e-5), Some(1e-2)), "Physics step inside a communication step"),
+    var(Field::WallStiffness, 112, "wall_stiffness", Type::Real, Causality::Parameter, "N/m", (Some(1.0), Some(1e7)), "Stiffness of the virtual walls"),
+);
 
 /// The run's options as the parameters describe them.
 fn options_of(values: &Values<Field>) -> LabOptions {

@@ -32,7 +32,8 @@ pub mod lab;
 pub mod master;
 pub mod model;
 pub mod panda;
-mod plant;
+#[doc(hidden)]
+pub mod plant;
 pub mod ssp;
 pub mod variables;
 

@@ -22,56 +22,12 @@ use qlmpvic_sim::panda::scene::PandaScene;
 
 use crate::model::{instants_before, Model, ModelInfo};
 pub use crate::plant::Field;
-use crate::plant::{shared_start, subject_of, var, Commands};
-use crate::variables::{Causality, Type, Value, Values, Variable, ANY};
-
-use Causality::{Independent, Input, Output, Parameter};
-use Type::{Boolean, Integer, Real};
+use crate::plant::{shared_start, subject_of, Commands};
+use crate::variables::{Value, Values, Variable};
 
 /// Every variable, value references ascending (those of the lab plant, without its
 /// physics step and wall stiffness).
-pub const VARIABLES: &[Variable<Field>] = &[
-    var(Field::Time, 0, "time", Real, Independent, "s", ANY, "Simulation time"),
-    var(Field::Setpoint, 1, "setpoint", Real, Input, "m", ANY, "Impedance setpoint x_d of the controlled axis (eq. 1)"),
-    var(Field::DampingRatio, 2, "damping_ratio", Real, Input, "1", ANY, "Damping ratio of the controlled axis; D = 2 zeta sqrt(K M) (eq. 2)"),
-    var(Field::Stiffness, 3, "stiffness", Real, Input, "N/m", ANY, "Impedance stiffness K of the controlled axis (eq. 1)"),
-    var(Field::X, 10, "x", Real, Output, "m", ANY, "Measured compliant position along the axis (base frame)"),
-    var(Field::Xdot, 11, "xdot", Real, Output, "m/s", ANY, "Measured compliant velocity along the axis"),
-    var(Field::Fh, 12, "f_h", Real, Output, "N", ANY, "Sensed human force along the axis: what a controller sees"),
-    var(Field::FhTrue, 13, "f_h_true", Real, Output, "N", ANY, "True force the human exerts along the axis"),
-    var(Field::Xh, 14, "x_h", Real, Output, "m", ANY, "The human's intended position along the axis"),
-    var(Field::WallViolation, 15, "wall_violation", Real, Output, "m", ANY, "Largest distance of the TCP beyond a wall over the last communication step"),
-    var(
-        Field::RefusedInputs,
-        16,
-        "refused_inputs",
-        Integer,
-        Output,
-        "",
-        ANY,
-        "Communication steps whose impedance input was non-finite or non-positive (held)",
-    ),
-    var(Field::Scene, 100, "scene", Type::String, Parameter, "", ANY, "A one-axis scene in resources/scenes (lift, sealing-gun)"),
-    var(Field::Seed, 101, "seed", Integer, Parameter, "", (Some(0.0), None), "Seed of the sensor noise and, with sample_subject, of the subject"),
-    var(
-        Field::SampleSubject,
-        102,
-        "sample_subject",
-        Boolean,
-        Parameter,
-        "",
-        ANY,
-        "Draw the subject around the parameters below from the seed, as `qlmpvic run` does",
-    ),
-    var(Field::HumanStiffness, 103, "human_stiffness", Real, Parameter, "N/m", (Some(1.0), Some(1e5)), "Arm stiffness K_h (eq. 4)"),
-    var(Field::HumanDamping, 104, "human_damping", Real, Parameter, "N.s/m", (Some(0.0), Some(1e4)), "Arm damping D_h (eq. 4)"),
-    var(Field::HumanMass, 105, "human_mass", Real, Parameter, "kg", (Some(0.0), Some(100.0)), "Arm mass M_h moving with the handle"),
-    var(Field::ReactionDelay, 106, "reaction_delay", Real, Parameter, "s", (Some(0.0), Some(1.0)), "Delay of the hand's feedback"),
-    var(Field::IntrinsicShare, 107, "intrinsic_share", Real, Parameter, "1", (Some(0.0), Some(1.0)), "Share of K_h, D_h acting without the delay"),
-    var(Field::FatiguePerMin, 108, "fatigue_per_min", Real, Parameter, "1", (Some(0.0), Some(1.0)), "Fraction of K_h and D_h lost per minute of work"),
-    var(Field::Tempo, 109, "tempo", Real, Parameter, "1", (Some(0.1), Some(10.0)), "Multiplies every motion duration"),
-    var(Field::DwellScale, 110, "dwell_scale", Real, Parameter, "1", (Some(0.0), Some(10.0)), "Multiplies every dwell time"),
-];
+pub const VARIABLES: &[Variable<Field>] = crate::plant_variables!("A one-axis scene in resources/scenes (lift, sealing-gun)",);
 
 /// The controller of the loop's axis: whatever impedance the FMU's inputs hold.
 struct Relay(Arc<Mutex<Action>>);
