@@ -161,13 +161,11 @@ fn panda_resources(assets: &Path) -> Result<Vec<(String, Vec<u8>)>, CliError> {
         .collect()
 }
 
-/// Writes `ssd` and the FMUs it names (from `dir`) as the SSP archive `path`.
-fn write_ssp(path: &Path, ssd: &str, fmus: &[String], dir: &Path) -> Result<(), CliError> {
-    let bytes: Vec<Vec<u8>> =
-        fmus.iter().map(|f| std::fs::read(dir.join(f)).map_err(|e| CliError::io(format!("{}: {e}", dir.join(f).display())))).collect::<Result<_, _>>()?;
-    let names: Vec<String> = fmus.iter().map(|f| format!("resources/{f}")).collect();
+/// Writes `ssd` and `fmus` (file name, archive bytes) as the SSP archive `path`.
+fn write_ssp(path: &Path, ssd: &str, fmus: &[(&str, &[u8])]) -> Result<(), CliError> {
+    let names: Vec<String> = fmus.iter().map(|(f, _)| format!("resources/{f}")).collect();
     let mut files: Vec<(&str, &[u8])> = vec![("SystemStructure.ssd", ssd.as_bytes())];
-    files.extend(names.iter().map(String::as_str).zip(bytes.iter().map(Vec::as_slice)));
+    files.extend(names.iter().map(String::as_str).zip(fmus.iter().map(|(_, b)| *b)));
     write_atomic(path, &zip_archive(&files)?)
 }
 
@@ -187,15 +185,18 @@ pub fn fmu(a: FmuArgs) -> Result<(), CliError> {
     let bounds = lift.axis_configs(&Default::default(), a.seed).map_err(CliError::usage)?[0].setpoint_bounds;
     let weights = trained_weights(&a)?;
     ensure_dir(&a.out)?;
-    let mut written = Vec::new();
+    // (file name, archive) of every FMU; the FMI 2.0 ones go into the SSP files too.
+    let mut archives: Vec<(String, Vec<u8>)> = Vec::new();
     for fmi3 in [false, true] {
-        let c = a.out.join(fmu_name::<Controller>(fmi3));
-        write_atomic(&c, &archive::<Controller>(fmi3, &controller_lib, &[(DEFAULT_WEIGHTS, &weights)])?)?;
-        let p = a.out.join(fmu_name::<LabPlantModel>(fmi3));
-        write_atomic(&p, &archive::<LabPlantModel>(fmi3, &lab_lib, &[])?)?;
-        let q = a.out.join(fmu_name::<PandaPlantModel>(fmi3));
-        write_atomic(&q, &archive::<PandaPlantModel>(fmi3, &panda_lib, &panda_res)?)?;
-        written.extend([c, p, q]);
+        archives.push((fmu_name::<Controller>(fmi3), archive::<Controller>(fmi3, &controller_lib, &[(DEFAULT_WEIGHTS, &weights)])?));
+        archives.push((fmu_name::<LabPlantModel>(fmi3), archive::<LabPlantModel>(fmi3, &lab_lib, &[])?));
+        archives.push((fmu_name::<PandaPlantModel>(fmi3), archive::<PandaPlantModel>(fmi3, &panda_lib, &panda_res)?));
+    }
+    let mut written = Vec::new();
+    for (name, bytes) in &archives {
+        let f = a.out.join(name);
+        write_atomic(&f, bytes)?;
+        written.push(f);
     }
     let remove_all = |w: &[PathBuf]| w.iter().for_each(|f| drop(std::fs::remove_file(f)));
     // Self-check: every archive loads, initialises and takes a step through the project's master.
@@ -205,11 +206,12 @@ pub fn fmu(a: FmuArgs) -> Result<(), CliError> {
             CliError::io(format!("{} does not load: {e}", f.display()))
         })?;
     }
-    let (c, lab, panda) = (fmu_name::<Controller>(false), fmu_name::<LabPlantModel>(false), fmu_name::<PandaPlantModel>(false));
+    let fmi2 = |name: &str| archives.iter().find(|(n, _)| n == name).map(|(n, b)| (n.as_str(), b.as_slice())).expect("packed above");
+    let (c, lab, panda) = (fmi2(&fmu_name::<Controller>(false)), fmi2(&fmu_name::<LabPlantModel>(false)), fmi2(&fmu_name::<PandaPlantModel>(false)));
     let lab_ssp = a.out.join("lab-loop.ssp");
-    write_ssp(&lab_ssp, &qlmpvic_fmi::ssp::lab_loop(&c, &lab, a.seed), &[c.clone(), lab], &a.out)?;
+    write_ssp(&lab_ssp, &qlmpvic_fmi::ssp::lab_loop(c.0, lab.0, a.seed), &[c, lab])?;
     let panda_ssp = a.out.join("panda-lift-loop.ssp");
-    write_ssp(&panda_ssp, &qlmpvic_fmi::ssp::panda_lift_loop(&c, &panda, a.seed, (bounds.lo, bounds.hi)), &[c, panda], &a.out)?;
+    write_ssp(&panda_ssp, &qlmpvic_fmi::ssp::panda_lift_loop(c.0, panda.0, a.seed, (bounds.lo, bounds.hi)), &[c, panda])?;
     for f in written.iter().chain([&lab_ssp, &panda_ssp]) {
         eprintln!("wrote {}", f.display());
     }

@@ -13,13 +13,12 @@
 
 use std::path::Path;
 
-use qlmpvic_control::io::Writer;
 use qlmpvic_control::Action;
 use qlmpvic_sim::lab::{initial_action, LabOptions, LabPlant, LabScene};
 
 use crate::model::{instants_before, Model, ModelInfo};
 pub use crate::plant::Field;
-use crate::plant::{shared_start, subject_of, var, Commands};
+use crate::plant::{preview_at, shared_start, subject_of, var, Commands};
 use crate::variables::{Causality, Type, Value, Values, Variable};
 
 /// Every variable, value references ascending.
@@ -98,10 +97,7 @@ impedance [setpoint, damping_ratio, stiffness] in, measured [x, xdot, f_h] and t
 
     /// At rest at the scene's start.
     fn preview(values: &mut Values<Field>) {
-        let start = LabScene::by_name(values.string(Field::Scene)).map(|s| s.start).unwrap_or(f64::NAN);
-        for (f, v) in [(Field::X, start), (Field::Xh, start), (Field::Xdot, 0.0), (Field::Fh, 0.0), (Field::FhTrue, 0.0), (Field::WallViolation, 0.0)] {
-            values.set(f, Value::Real(v));
-        }
+        preview_at(values, LabScene::by_name(values.string(Field::Scene)).map(|s| s.start).unwrap_or(f64::NAN));
     }
 
     fn build(values: &Values<Field>, _resources: Option<&Path>, _log: &dyn Fn(&str)) -> Result<Self, String> {
@@ -125,9 +121,7 @@ impedance [setpoint, damping_ratio, stiffness] in, measured [x, xdot, f_h] and t
 
     /// Physics steps taken, refused inputs, then every impedance change.
     fn save(&mut self) -> Vec<u8> {
-        let mut w = Writer::default();
-        self.commands.write(&mut w, self.plant.steps);
-        w.into_bytes()
+        self.commands.to_bytes(self.plant.steps)
     }
 
     /// Replays the plant from its start through the saved impedance changes.

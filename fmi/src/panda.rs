@@ -7,14 +7,13 @@
 //! The inputs apply from the start of each communication step, as in the lab plant (the
 //! loop reads its controller slot every physics step, so a controller FMU decides its
 //! own instants, as `qlmpvic run`'s controller does at 1/6 s); the outputs are those of
-//! the last physics step of each communication step. A reflex stop of the arm is an error of the step. States replay
-//! the loop from its start (`crate::plant::Commands`): restoring a state of t seconds
-//! costs a run of t seconds (the loop runs at about 40x real time).
+//! the last physics step of each communication step. A reflex stop of the arm is an
+//! error of the step. States replay the loop from its start (`crate::plant::Commands`):
+//! restoring a state of t seconds costs a run of t seconds.
 
 use std::path::Path;
 use std::sync::{Arc, Mutex};
 
-use qlmpvic_control::io::Writer;
 use qlmpvic_control::{Action, ControllerStats, HighLevelController, Measurement};
 use qlmpvic_sim::panda::closed_loop::ClosedLoop;
 use qlmpvic_sim::panda::plant::PandaOptions;
@@ -22,7 +21,7 @@ use qlmpvic_sim::panda::scene::PandaScene;
 
 use crate::model::{instants_before, Model, ModelInfo};
 pub use crate::plant::Field;
-use crate::plant::{shared_start, subject_of, Commands};
+use crate::plant::{preview_at, shared_start, subject_of, Commands};
 use crate::variables::{Value, Values, Variable};
 
 /// Every variable, value references ascending (those of the lab plant, without its
@@ -80,15 +79,11 @@ impl PandaPlantModel {
             control_period: PandaOptions::default().dt,
             ..PandaOptions::default()
         };
-        let initial = Action { setpoint: scene.start.position[axis], ..Self::default_command() };
+        let imp = qlmpvic_control::AxisImpedance::default();
+        let initial = Action { setpoint: scene.start.position[axis], damping_ratio: imp.damping_ratio, stiffness: imp.stiffness };
         let relay = Arc::new(Mutex::new(initial));
         let lp = ClosedLoop::new(assets, &scene, &opts, vec![Box::new(Relay(relay.clone())) as Box<dyn HighLevelController>])?;
         Ok(PandaPlantModel { lp, axis, dt: opts.dt, relay, commands: Commands::new(initial) })
-    }
-
-    fn default_command() -> Action {
-        let imp = qlmpvic_control::AxisImpedance::default();
-        Action { setpoint: 0.0, damping_ratio: imp.damping_ratio, stiffness: imp.stiffness }
     }
 
     /// Physics steps until `n` have been taken under `u`; the largest wall violation.
@@ -128,11 +123,9 @@ AI 2022): that axis's impedance [setpoint, damping_ratio, stiffness] in, measure
         Values { table: VARIABLES, values }
     }
 
+    /// At rest at the setpoint input (the scene's start by default).
     fn preview(values: &mut Values<Field>) {
-        let x = values.real(Field::Setpoint);
-        for (f, v) in [(Field::X, x), (Field::Xh, x), (Field::Xdot, 0.0), (Field::Fh, 0.0), (Field::FhTrue, 0.0), (Field::WallViolation, 0.0)] {
-            values.set(f, Value::Real(v));
-        }
+        preview_at(values, values.real(Field::Setpoint));
     }
 
     fn build(values: &Values<Field>, resources: Option<&Path>, log: &dyn Fn(&str)) -> Result<Self, String> {
@@ -153,9 +146,7 @@ AI 2022): that axis's impedance [setpoint, damping_ratio, stiffness] in, measure
     }
 
     fn save(&mut self) -> Vec<u8> {
-        let mut w = Writer::default();
-        self.commands.write(&mut w, self.lp.steps_taken());
-        w.into_bytes()
+        self.commands.to_bytes(self.lp.steps_taken())
     }
 
     /// Replays the loop from its start through the saved impedance changes.

@@ -152,6 +152,13 @@ pub(crate) fn shared_start(field: Field, start: f64) -> Option<Value> {
     })
 }
 
+/// The outputs of a plant at rest at `x` (initialization mode).
+pub(crate) fn preview_at(values: &mut Values<Field>, x: f64) {
+    for (f, v) in [(Field::X, x), (Field::Xh, x), (Field::Xdot, 0.0), (Field::Fh, 0.0), (Field::FhTrue, 0.0), (Field::WallViolation, 0.0)] {
+        values.set(f, Value::Real(v));
+    }
+}
+
 /// The impedance a plant applies: the last valid command of its inputs.
 #[derive(Clone, Debug, PartialEq)]
 pub(crate) struct Commands {
@@ -180,8 +187,14 @@ impl Commands {
         }
     }
 
-    /// Steps taken, refused inputs, then every change.
-    pub fn write(&self, w: &mut Writer, steps: u64) {
+    /// An FMU state of a plant at `steps`: steps taken, refused inputs, then every change.
+    pub fn to_bytes(&self, steps: u64) -> Vec<u8> {
+        let mut w = Writer::default();
+        self.write(&mut w, steps);
+        w.into_bytes()
+    }
+
+    fn write(&self, w: &mut Writer, steps: u64) {
         w.u64(steps);
         w.u64(self.refused);
         w.u64(self.changes.len() as u64);
