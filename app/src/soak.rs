@@ -32,6 +32,21 @@ fn effort_per_window(trace: &[TraceRow], seconds: f64, window: f64) -> String {
     rms.collect::<Vec<_>>().join(", ")
 }
 
+/// Least-squares slope of the resident memory after `from` seconds [MiB per ten minutes],
+/// with its range: what "bounded" is judged on.
+fn memory_trend(rss: &[(f64, f64)], from: f64) -> String {
+    let tail: Vec<(f64, f64)> = rss.iter().copied().filter(|(t, m)| *t >= from && m.is_finite()).collect();
+    if tail.len() < 3 {
+        return "too short to tell".into();
+    }
+    let n = tail.len() as f64;
+    let (mt, mm) = (tail.iter().map(|p| p.0).sum::<f64>() / n, tail.iter().map(|p| p.1).sum::<f64>() / n);
+    let cov: f64 = tail.iter().map(|(t, m)| (t - mt) * (m - mm)).sum();
+    let var: f64 = tail.iter().map(|(t, _)| (t - mt).powi(2)).sum();
+    let (lo, hi) = tail.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), (_, m)| (lo.min(*m), hi.max(*m)));
+    format!("{lo:.0}-{hi:.0} MiB, trend {:+.1} MiB per ten minutes", cov / var * 600.0)
+}
+
 fn non_finite(trace: &[TraceRow]) -> usize {
     trace.iter().filter(|r| !(r.setpoint.is_finite() && r.damping_ratio.is_finite() && r.x.is_finite())).count()
 }
@@ -50,14 +65,16 @@ pub fn soak(minutes: f64, seed: u64) -> Result<(), CliError> {
         bar.set_position(t as u64);
         if t >= next {
             rss.push((t, memory_mib().0));
-            next += seconds / 12.0;
+            next += 60.0;
         }
     });
     bar.finish_and_clear();
     let s = out.stats;
     println!("  lab, {minutes} simulated minutes with learning in {:.0} s ({:.1}x real time):", out.wall_seconds, out.sim_seconds / out.wall_seconds);
-    let memory: Vec<String> = rss.iter().map(|(t, m)| format!("{:.1} min {m:.0}", t / 60.0)).collect();
-    println!("    resident memory [MiB]: {}; peak {:.0}", memory.join(", "), memory_mib().1);
+    let memory: Vec<String> = rss.iter().map(|(_, m)| format!("{m:.0}")).collect();
+    println!("    resident memory each minute [MiB]: {}; peak {:.0}", memory.join(" "), memory_mib().1);
+    let filled = q.config().replay_capacity as f64 * q.config().control_period;
+    println!("    after the replay buffer filled ({:.1} min): {}", filled / 60.0, memory_trend(&rss, filled));
     println!(
         "    replay buffer {} transitions (capacity {}), {} training events, {} late",
         q.buffer().len(),

@@ -128,3 +128,60 @@ fn the_ablation_writes_a_row_per_variant_and_refuses_a_bad_setting() {
     assert!(err.contains("no_such") && err.lines().count() == 1, "{err}");
     let _ = std::fs::remove_dir_all(&out);
 }
+
+/// A `compare` killed with SIGKILL at any moment leaves each of its files (results.json,
+/// the reports, the figures) whole, byte-identical to an uninterrupted run's, or absent.
+#[test]
+fn a_comparison_killed_at_any_moment_leaves_whole_files_or_none() {
+    let args = [
+        "compare",
+        "--plant",
+        "lab",
+        "--subjects",
+        "3",
+        "--controllers",
+        "fixed",
+        "--pretrain-seconds",
+        "0",
+        "--seconds",
+        "60",
+        "--model-minutes",
+        "0.5",
+        "--seed",
+        "5",
+        "--jobs",
+        "1",
+    ];
+    let base = std::env::temp_dir().join(format!("qlmpvic-compare-kill-{}", std::process::id()));
+    let reference = base.join("ref");
+    let t0 = std::time::Instant::now();
+    assert_ok(&qlmpvic().args(args).arg("--out").arg(&reference).output().unwrap());
+    let whole = t0.elapsed().as_secs_f64();
+    let files: Vec<(String, Vec<u8>)> =
+        std::fs::read_dir(&reference).unwrap().map(|e| e.unwrap()).map(|e| (e.file_name().into_string().unwrap(), std::fs::read(e.path()).unwrap())).collect();
+    assert!(
+        files.iter().any(|(n, _)| n == "results.json") && files.iter().any(|(n, _)| n == "report.html"),
+        "{:?}",
+        files.iter().map(|f| &f.0).collect::<Vec<_>>()
+    );
+    let mut present = Vec::new();
+    for (k, f) in [0.2, 0.5, 0.7, 0.8, 0.85, 0.9, 0.95, 0.98, 1.0, 1.05].into_iter().enumerate() {
+        let out = base.join(format!("kill-{k}"));
+        let mut child = qlmpvic().args(args).arg("--out").arg(&out).stdout(std::process::Stdio::null()).stderr(std::process::Stdio::null()).spawn().unwrap();
+        std::thread::sleep(std::time::Duration::from_secs_f64(f * whole));
+        let _ = child.kill(); // SIGKILL
+        let _ = child.wait();
+        let mut n = 0;
+        for (name, bytes) in &files {
+            if let Ok(b) = std::fs::read(out.join(name)) {
+                assert!(&b == bytes, "kill at {f:.2} of the run: {name} is not whole ({} of {} bytes)", b.len(), bytes.len());
+                n += 1;
+            }
+        }
+        present.push(n);
+    }
+    eprintln!("files present after each kill (of {}): {present:?} (one run: {whole:.1} s)", files.len());
+    // The kills must have landed both before and among the writes, or the test shows nothing.
+    assert!(present.iter().any(|&n| n < files.len()), "{present:?}");
+    let _ = std::fs::remove_dir_all(&base);
+}

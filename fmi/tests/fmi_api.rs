@@ -235,3 +235,228 @@ fn refusals_name_the_problem_and_leave_values_unchanged() {
         fmi3FreeInstance(c);
     }
 }
+
+/// The FMI 3 API alone, every function of it, with what an FMI 3 master can get wrong
+/// beyond FMI 2: array lengths that do not match the references, every scalar type
+/// (most of which this FMU has no variable of), serialized states that are truncated,
+/// bit-flipped or random, the unsupported modes, log categories. Every call returns a
+/// defined status, the outputs stay finite and in bounds, and a state serialized from
+/// one instance and deserialized into a fresh one continues the same.
+#[test]
+fn thousands_of_random_fmi3_calls_never_crash() {
+    let mut rng = Rng::new(33);
+    let mut insts: Vec<(*mut c_void, f64)> = (0..3)
+        .map(|_| unsafe {
+            let c = new3("fuzz3");
+            assert!(!c.is_null());
+            configure(c, true);
+            (c, 0.0)
+        })
+        .collect();
+    unsafe {
+        let tok = cstr(&token());
+        assert!(fmi3InstantiateModelExchange(cstr("me").as_ptr(), tok.as_ptr(), null(), 0, 0, null_mut(), None).is_null(), "no model exchange");
+    }
+    let vrs = [0u32, 1, 2, 3, 10, 11, 12, 16, 17, 18, 100, 105, 111, 115, 120, 121, 122, 999, u32::MAX];
+    let reals = [0.45, -1.0, f64::NAN, f64::NEG_INFINITY, 1e300, 0.0, 5e-324, 12.0];
+    let strings = [cstr(""), cstr("/nonexistent/w.safetensors"), cstr("qlmpvic.weights"), cstr("\u{00e9}\u{1F916}")];
+    let mut serialized: Vec<Vec<u8>> = Vec::new();
+    let mut states: Vec<(usize, *mut c_void)> = Vec::new();
+    let mut statuses = [0usize; 5];
+    for _ in 0..4000 {
+        let i = rng.below(insts.len());
+        let (c, t) = insts[i];
+        let c = if rng.below(50) == 0 { null_mut() } else { c };
+        // Up to 4 references, any of them, and a values count that may not match.
+        let n = rng.below(5);
+        let vr: Vec<u32> = (0..8).map(|_| vrs[rng.below(vrs.len())]).collect();
+        let nv = if rng.below(4) == 0 { rng.below(5) } else { n };
+        let vrp = if rng.below(20) == 0 { null() } else { vr.as_ptr() };
+        let vals: Vec<f64> = (0..8).map(|_| reals[rng.below(reals.len())]).collect();
+        let mut out = [0.0f64; 8];
+        let mut iout = [0i32; 8];
+        let mut bout = [0u8; 8];
+        let mut sout = [null::<c_char>(); 8];
+        let op = rng.below(24);
+        let s: c_int = unsafe {
+            match op {
+                0 => fmi3SetFloat64(c, vrp, n, vals.as_ptr(), nv),
+                1 => fmi3GetFloat64(c, vrp, n, if rng.below(10) == 0 { null_mut() } else { out.as_mut_ptr() }, nv),
+                2 => fmi3SetInt32(c, vrp, n, [1i32, 0, -5, i32::MAX, 7, 1000, 3, 2].as_ptr(), nv),
+                3 => fmi3GetInt32(c, vrp, n, iout.as_mut_ptr(), nv),
+                4 => fmi3SetBoolean(c, vrp, n, [1u8, 0, 2, 255, 1, 0, 1, 0].as_ptr(), nv),
+                5 => fmi3GetBoolean(c, vrp, n, bout.as_mut_ptr(), nv),
+                6 => {
+                    let p: Vec<*const c_char> = (0..8).map(|_| if rng.below(6) == 0 { null() } else { strings[rng.below(strings.len())].as_ptr() }).collect();
+                    fmi3SetString(c, vrp, n, p.as_ptr(), nv)
+                }
+                7 => fmi3GetString(c, vrp, n, sout.as_mut_ptr(), nv),
+                // Types this FMU has no variable of.
+                8 => match rng.below(6) {
+                    0 => fmi3GetFloat32(c, vrp, n, [0f32; 8].as_mut_ptr(), nv),
+                    1 => fmi3SetInt64(c, vrp, n, [1i64; 8].as_ptr(), nv),
+                    2 => fmi3GetUInt8(c, vrp, n, [0u8; 8].as_mut_ptr(), nv),
+                    3 => fmi3SetBinary(c, vrp, n, [1usize; 8].as_ptr(), [b"x".as_ptr(); 8].as_ptr(), nv),
+                    4 => fmi3GetClock(c, vrp, n, bout.as_mut_ptr()),
+                    _ => fmi3GetIntervalDecimal(c, vrp, n, out.as_mut_ptr(), iout.as_mut_ptr()),
+                },
+                9 => fmi3EnterInitializationMode(c, rng.below(2) as u8, 1e-6, 0.0, rng.below(2) as u8, 10.0),
+                10 => fmi3ExitInitializationMode(c),
+                11..=14 => {
+                    let h = [0.1, 1.0 / 6.0, 0.7, -0.1, 0.0, f64::NAN, 3.0][rng.below(7)];
+                    let start = if rng.below(5) == 0 { t + 0.5 } else { t };
+                    let (mut a, mut b, mut e, mut last) = (9u8, 9u8, 9u8, f64::NAN);
+                    let s = fmi3DoStep(c, start, h, 1, &mut a, &mut b, &mut e, &mut last);
+                    if s == 0 {
+                        insts[i].1 = start + h;
+                        assert!(a == 0 && b == 0 && e == 0 && (last - (start + h)).abs() < 1e-9, "doStep's flags {a} {b} {e} {last}");
+                    }
+                    s
+                }
+                15 => fmi3Terminate(c),
+                16 => {
+                    insts[i].1 = 0.0;
+                    let s = fmi3Reset(c);
+                    configure(c, true);
+                    s
+                }
+                17 => {
+                    let mut st = null_mut();
+                    let s = fmi3GetFMUState(c, &mut st);
+                    if s == 0 {
+                        states.push((i, st));
+                    }
+                    s
+                }
+                18 => {
+                    let st = states.get(rng.below(states.len() + 1)).map_or(0x1234usize as *mut c_void, |s| s.1);
+                    fmi3SetFMUState(c, st)
+                }
+                19 if !states.is_empty() => {
+                    // Serialize one of this instance's states into a buffer that may be short.
+                    let k = rng.below(states.len());
+                    let mut size = 0usize;
+                    let s = fmi3SerializedFMUStateSize(c, states[k].1, &mut size);
+                    if s != 0 {
+                        s
+                    } else {
+                        let len = if rng.below(4) == 0 { size / 2 } else { size };
+                        let mut bytes = vec![0u8; len];
+                        let s = fmi3SerializeFMUState(c, states[k].1, bytes.as_mut_ptr(), len);
+                        if s == 0 {
+                            assert_eq!(len, size, "a short buffer was accepted");
+                            serialized.push(bytes);
+                        }
+                        s
+                    }
+                }
+                20 => {
+                    // Deserialize a whole, truncated, bit-flipped or random byte string.
+                    let mut bytes =
+                        serialized.get(rng.below(serialized.len() + 1)).cloned().unwrap_or_else(|| (0..rng.below(300)).map(|_| rng.below(256) as u8).collect());
+                    match rng.below(4) {
+                        0 => bytes.truncate(rng.below(bytes.len() + 1)),
+                        1 if !bytes.is_empty() => {
+                            let b = rng.below(bytes.len());
+                            bytes[b] ^= 1 << rng.below(8);
+                        }
+                        _ => {}
+                    }
+                    let mut st = null_mut();
+                    let s = fmi3DeserializeFMUState(c, bytes.as_ptr(), bytes.len(), &mut st);
+                    if s == 0 {
+                        states.push((i, st));
+                    }
+                    s
+                }
+                21 if !states.is_empty() => {
+                    let k = rng.below(states.len());
+                    let (owner, mut st) = states[k];
+                    let s = fmi3FreeFMUState(c, &mut st);
+                    if s == 0 && c == insts[owner].0 {
+                        states.swap_remove(k);
+                    }
+                    s
+                }
+                22 => {
+                    let cats = [cstr("logEvents"), cstr("logStatusError"), cstr("logNope")];
+                    let p: Vec<*const c_char> = (0..3).map(|k| cats[k].as_ptr()).collect();
+                    fmi3SetDebugLogging(c, rng.below(2) as u8, rng.below(4), p.as_ptr())
+                }
+                _ => match rng.below(5) {
+                    0 => fmi3EnterEventMode(c),
+                    1 => fmi3EnterStepMode(c),
+                    2 => fmi3EnterConfigurationMode(c),
+                    3 => fmi3SetTime(c, 1.0),
+                    _ => fmi3GetNumberOfContinuousStates(c, &mut 0usize),
+                },
+            }
+        };
+        assert!((0..=3).contains(&s), "op {op} returned {s}");
+        statuses[s as usize] += 1;
+        if s == 0 && (op == 1 || op == 3) {
+            for (k, &r) in vr[..n].iter().enumerate() {
+                if op == 1 && r == SETPOINT {
+                    assert!((0.3..=0.7).contains(&out[k]), "setpoint {}", out[k]);
+                }
+                if op == 1 && r == SETPOINT + 1 {
+                    assert!((0.1..=5.0).contains(&out[k]), "damping ratio {}", out[k]);
+                }
+                if op == 1 {
+                    assert!(!out[k].is_nan() || r <= 3, "output {r} is NaN");
+                }
+            }
+        }
+    }
+    eprintln!("statuses (ok, warning, discard, error, fatal): {statuses:?}; {} states serialized", serialized.len());
+    assert!(statuses[0] > 400 && statuses[3] > 400, "{statuses:?}");
+    assert!(!serialized.is_empty(), "no state was serialized: the test reached too little");
+    for (c, _) in insts.drain(..) {
+        unsafe { fmi3FreeInstance(c) };
+    }
+    // A state serialized from one instance continues the same in a fresh one.
+    unsafe {
+        let steps = |c: *mut c_void, k0: usize, k1: usize| -> Vec<f64> {
+            let mut out = Vec::new();
+            for k in k0..k1 {
+                let t = k as f64 / 6.0;
+                let z = [0.45 + 0.05 * (t * 0.7).sin(), 0.05 * (t * 0.7).cos(), 6.0 * (t * 0.3).sin()];
+                assert_eq!(fmi3SetFloat64(c, [1u32, 2, 3].as_ptr(), 3, z.as_ptr(), 3), 0);
+                assert_eq!(fmi3DoStep(c, t, 1.0 / 6.0, 1, null_mut(), null_mut(), null_mut(), null_mut()), 0);
+                let mut u = [0.0; 2];
+                assert_eq!(fmi3GetFloat64(c, [SETPOINT, SETPOINT + 1].as_ptr(), 2, u.as_mut_ptr(), 2), 0);
+                out.extend(u);
+            }
+            out
+        };
+        let start = |c: *mut c_void| {
+            configure(c, true);
+            fmi3SetInt32(c, &TRAIN_EVERY, 1, &5, 1);
+            assert_eq!(fmi3EnterInitializationMode(c, 0, 0.0, 0.0, 0, 0.0), 0);
+            assert_eq!(fmi3ExitInitializationMode(c), 0);
+        };
+        let a = new3("a");
+        start(a);
+        steps(a, 0, 400);
+        let mut st = null_mut();
+        assert_eq!(fmi3GetFMUState(a, &mut st), 0);
+        let mut size = 0;
+        assert_eq!(fmi3SerializedFMUStateSize(a, st, &mut size), 0);
+        let mut bytes = vec![0u8; size];
+        assert_eq!(fmi3SerializeFMUState(a, st, bytes.as_mut_ptr(), size), 0);
+        let expected = steps(a, 400, 500);
+        let b = new3("b");
+        start(b);
+        let mut st_b = null_mut();
+        assert_eq!(fmi3DeserializeFMUState(b, bytes.as_ptr(), size, &mut st_b), 0);
+        assert_eq!(fmi3SetFMUState(b, st_b), 0);
+        assert!(steps(b, 400, 500) == expected, "the fresh instance did not continue the same");
+        let mut trains = 0;
+        assert_eq!(fmi3GetInt32(b, &16, 1, &mut trains, 1), 0);
+        assert!(trains > 20, "only {trains} training events: the state carried little learning");
+        fmi3FreeFMUState(a, &mut st);
+        fmi3FreeFMUState(b, &mut st_b);
+        fmi3FreeInstance(a);
+        fmi3FreeInstance(b);
+    }
+}

@@ -1,11 +1,12 @@
 //! Mutated scene files (lines deleted or repeated, numbers replaced by NaN, inf,
 //! absurd or wrong-typed values, text cut anywhere) give a one-line error or a scene
-//! without a non-finite number; never a panic or a hang.
+//! without a non-finite number and none a real cell could not have (every length,
+//! time and force below 10^5 in SI units); never a panic or a hang.
 
 use qlmpvic_control::rng::Rng;
 use qlmpvic_sim::panda::scene::PandaScene;
 
-const NUMBERS: [&str; 8] = ["nan", "inf", "-inf", "1e300", "-1e300", "0", "-1", "\"x\""];
+const NUMBERS: [&str; 12] = ["nan", "inf", "-inf", "1e300", "-1e300", "0", "-1", "\"x\"", "1e6", "-1e6", "1e9", "5000"];
 
 fn mutate(text: &str, rng: &mut Rng) -> String {
     let mut lines: Vec<String> = text.lines().map(str::to_string).collect();
@@ -55,6 +56,11 @@ fn without_strings(debug: &str) -> String {
     out
 }
 
+/// The magnitudes of the numbers in a scene's debug text (`teeth: 24` is the one integer).
+fn numbers(shown: &str) -> impl Iterator<Item = f64> + '_ {
+    shown.split(|c: char| !(c.is_ascii_digit() || "-+.e".contains(c))).filter_map(|w| w.parse::<f64>().ok()).map(f64::abs)
+}
+
 #[test]
 fn mutated_scenes_give_a_one_line_error_or_a_finite_scene() {
     let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../assets/scenes");
@@ -76,6 +82,8 @@ fn mutated_scenes_give_a_one_line_error_or_a_finite_scene() {
                 Ok(s) => {
                     let shown = without_strings(&format!("{s:?}"));
                     assert!(!shown.contains("NaN") && !shown.contains("inf"), "{name} mutation {k} loaded a non-finite scene:\n{t}");
+                    let largest = numbers(&shown).fold(0.0, f64::max);
+                    assert!(largest < 1e5, "{name} mutation {k} loaded an absurd value ({largest}):\n{t}");
                     loaded += 1;
                 }
             }

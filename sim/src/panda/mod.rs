@@ -9,6 +9,7 @@ pub mod gear_fit;
 pub mod kinematics;
 pub mod model;
 pub mod plant;
+mod plausible;
 pub mod scene;
 pub mod visuals;
 pub mod world;

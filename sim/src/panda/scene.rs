@@ -299,7 +299,7 @@ impl PandaScene {
         if !(self.camera.fov_deg > 1.0 && self.camera.fov_deg < 170.0) {
             return Err(format!("camera.fov_deg {} is outside (1, 170)", self.camera.fov_deg));
         }
-        Ok(())
+        super::plausible::check(self)
     }
 
     /// Indices 0-2 of the controlled axes.
