@@ -80,10 +80,7 @@ fn main() {
         Ok(c) => c,
         Err(e) if !e.use_stderr() => e.exit(),
         Err(e) => {
-            // One line: clap's first line names the argument and what is wrong.
-            let msg = e.to_string();
-            let first = msg.lines().find(|l| !l.trim().is_empty()).unwrap_or("bad arguments");
-            eprintln!("{} (see qlmpvic --help)", first.trim());
+            eprintln!("{}", one_line(&e.to_string()));
             std::process::exit(2);
         }
     };
@@ -104,6 +101,19 @@ fn main() {
         eprintln!("error: {}", e.message);
         std::process::exit(e.code);
     }
+}
+
+/// Clap's whole error on one line: what is wrong, the possible values and its tip, without
+/// the usage block (`--help` has it).
+fn one_line(clap_error: &str) -> String {
+    let parts: Vec<&str> = clap_error
+        .lines()
+        .map(str::trim)
+        .take_while(|l| !l.starts_with("Usage:"))
+        .filter(|l| !l.is_empty() && !l.starts_with("For more information"))
+        .collect();
+    let text = if parts.is_empty() { "error: bad arguments".to_string() } else { parts.join("; ") };
+    format!("{text} (see qlmpvic --help)")
 }
 
 /// A clap parser for a finite number in [lo, hi].

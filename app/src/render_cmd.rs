@@ -33,8 +33,8 @@ pub struct ViewArgs {
     #[arg(long, default_value_t = 720, value_parser = clap::value_parser!(u32).range(16..=8192))]
     pub height: u32,
     /// Graphics backend: auto (a GPU, else Mesa's lavapipe or llvmpipe), vulkan or gl.
-    #[arg(long, default_value = "auto")]
-    pub backend: String,
+    #[arg(long, value_enum, default_value_t = Backend::Auto)]
+    pub backend: Backend,
     /// Draw the robot with the franka_description meshes under DIR (package:// paths
     /// resolved against it; STL, DAE, OBJ) instead of our own geometry.
     #[arg(long)]
@@ -43,7 +43,7 @@ pub struct ViewArgs {
 
 impl ViewArgs {
     pub fn backend(&self) -> Result<Backend, CliError> {
-        Backend::parse(&self.backend).map_err(|e| CliError::usage(format!("--backend: {e}")))
+        Ok(self.backend)
     }
 }
 

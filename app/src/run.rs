@@ -14,11 +14,14 @@ use serde_json::json;
 use crate::output::{ensure_dir, trace_csv, write_atomic};
 use crate::{bounded_f64, CliError};
 
+/// The plants a run can use (`--plant`).
+pub const PLANTS: [&str; 2] = ["lab", "panda"];
+
 #[derive(Args, Clone, Debug)]
 pub struct RunArgs {
     /// Plant: `panda` (the Franka Emika Panda in rapier, 1 kHz admittance and IK) or
     /// `lab` (the 1-DoF pHRC model of the paper's section 2.2).
-    #[arg(long, default_value = "panda")]
+    #[arg(long, default_value = "panda", value_parser = PLANTS)]
     pub plant: String,
     /// Scene: `lift` (the paper's scenario i); on the panda also `sealing-gun`
     /// (scenario ii), the use-cases `deposition` and `gear-assembly`, or a scene file
@@ -33,7 +36,7 @@ pub struct RunArgs {
     #[arg(long)]
     pub assets: Option<PathBuf>,
     /// High-level controller: qlmpvic, mbrlc or fixed.
-    #[arg(long, default_value = "qlmpvic")]
+    #[arg(long, default_value = "qlmpvic", value_parser = ControllerKind::ALL.map(ControllerKind::name))]
     pub controller: String,
     /// Damping ratio of `--controller fixed`.
     #[arg(long, default_value_t = 0.7, value_parser = bounded_f64(0.1, 5.0))]

@@ -71,8 +71,16 @@ pub fn soak(minutes: f64, seed: u64) -> Result<(), CliError> {
     bar.finish_and_clear();
     let s = out.stats;
     println!("  lab, {minutes} simulated minutes with learning in {:.0} s ({:.1}x real time):", out.wall_seconds, out.sim_seconds / out.wall_seconds);
-    let memory: Vec<String> = rss.iter().map(|(_, m)| format!("{m:.0}")).collect();
-    println!("    resident memory each minute [MiB]: {}; peak {:.0}", memory.join(" "), memory_mib().1);
+    // Sampled each minute; training events allocate for a moment, so each window's least
+    // reading is the baseline and its most a transient.
+    let memory: Vec<String> = rss
+        .chunks(10)
+        .map(|w| {
+            let (lo, hi) = w.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), (_, m)| (lo.min(*m), hi.max(*m)));
+            format!("{lo:.0}-{hi:.0}")
+        })
+        .collect();
+    println!("    resident memory per ten minutes, least-most [MiB]: {}; peak {:.0}", memory.join(", "), memory_mib().1);
     let filled = q.config().replay_capacity as f64 * q.config().control_period;
     println!("    after the replay buffer filled ({:.1} min): {}", filled / 60.0, memory_trend(&rss, filled));
     println!(

@@ -80,6 +80,18 @@ fn a_run_killed_at_any_moment_leaves_whole_outputs_or_none() {
     let _ = std::fs::remove_dir_all(&reference);
 }
 
+/// A typo in a closed set of choices names the choices and the nearest one, on one line.
+#[test]
+fn a_typo_in_a_choice_lists_the_choices_and_suggests_one() {
+    let st = qlmpvic().args(["run", "--plant", "pandaa"]).output().unwrap();
+    assert_eq!(st.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&st.stderr);
+    assert_eq!(err.trim().lines().count(), 1, "{err}");
+    assert!(err.contains("[possible values: lab, panda]") && err.contains("similar value exists: 'panda'"), "{err}");
+    let help = String::from_utf8_lossy(&qlmpvic().args(["render", "--help"]).output().unwrap().stdout).to_string();
+    assert!(help.contains("- vulkan: Vulkan only") && help.contains("[possible values: qlmpvic, mbrlc, fixed]"), "{help}");
+}
+
 #[test]
 fn bad_arguments_exit_2_with_one_line() {
     let cases: [&[&str]; 5] = [

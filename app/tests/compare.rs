@@ -76,6 +76,11 @@ fn a_two_subject_lab_comparison_writes_every_file_and_repeats_exactly() {
     let tuned: Vec<_> = json["runs"].as_array().unwrap().iter().filter(|r| r["controller"] == "tuned-fixed").collect();
     assert!(tuned.iter().all(|r| r["tuned_damping_ratio"].as_f64().is_some() && r["tuned_lead_gain"].as_f64().is_some()));
     assert!(json["paired_qlmpvic_vs_mbrlc"]["effort_rms_n"]["p_value"].as_f64().is_some());
+    for c in ["qlmpvic", "mbrlc", "fixed", "tuned-fixed"] {
+        let worst = json["summary"][c]["worst_wall_violation_m"].as_f64().unwrap();
+        assert!((0.0..0.005).contains(&worst), "{c}: {worst} m past a wall");
+    }
+    assert!(json["runs"].as_array().unwrap().iter().all(|r| r["wall_violation_m"].as_f64().is_some()));
     assert!(json["model"]["losses"][0]["test"].as_f64().is_some_and(|v| v > 0.0));
     let md = std::fs::read_to_string(a.join("report.md")).unwrap();
     assert!(md.contains("| effort_rms_n |") && md.contains("departs from the paper"), "{md}");

@@ -26,7 +26,7 @@ use qlmpvic_control::{ControllerKind, HighLevelController, Interval, QlmpcConfig
 use qlmpvic_sim::criteria::{criteria, Criteria};
 use qlmpvic_sim::human::{pretrain_seed, Subject};
 use qlmpvic_sim::lab::{self, LabOptions, LabScene};
-use qlmpvic_sim::metrics::TraceRow;
+use qlmpvic_sim::metrics::{compute, TraceRow};
 use qlmpvic_sim::panda::plant::{simulate, PandaOptions};
 use qlmpvic_sim::panda::scene::PandaScene;
 
@@ -49,7 +49,7 @@ pub struct CompareArgs {
     #[arg(long, default_value = "lift")]
     pub scene: String,
     /// Plant: lab or panda.
-    #[arg(long, default_value = "lab")]
+    #[arg(long, default_value = "lab", value_parser = crate::run::PLANTS)]
     pub plant: String,
     /// Simulated subjects (drawn from the seed).
     #[arg(long, default_value_t = 10, value_parser = clap::value_parser!(u32).range(1..=200))]
@@ -106,6 +106,8 @@ pub struct RunResult {
     pub stopped: Option<String>,
     /// The tuned constant's (damping ratio, lead gain), for `tuned-fixed`.
     pub tuned: Option<(f64, f64)>,
+    /// How far the compliant position went past a virtual wall [m] (NaN when stopped).
+    pub wall_violation_m: f64,
 }
 
 enum Plant {
@@ -274,8 +276,20 @@ pub fn compare(a: CompareArgs) -> Result<(), CliError> {
         let seed = subject_seed(a.seed, s);
         let params = plant.draw(seed);
         match plant.contend(c, params, seed, &a) {
-            Ok((trace, dt, tuned)) => RunResult { subject: s, controller: c, criteria: criteria(&trace, dt, walls), params, trace, stopped: None, tuned },
-            Err(e) => RunResult { subject: s, controller: c, criteria: Criteria::undefined(), params, trace: Vec::new(), stopped: Some(e), tuned: None },
+            Ok((trace, dt, tuned)) => {
+                let wall_violation_m = compute(&trace, dt, walls).max_wall_violation_m;
+                RunResult { subject: s, controller: c, criteria: criteria(&trace, dt, walls), params, trace, stopped: None, tuned, wall_violation_m }
+            }
+            Err(e) => RunResult {
+                subject: s,
+                controller: c,
+                criteria: Criteria::undefined(),
+                params,
+                trace: Vec::new(),
+                stopped: Some(e),
+                tuned: None,
+                wall_violation_m: f64::NAN,
+            },
         }
     });
     runs.sort_by_key(|r| (r.subject, r.controller));

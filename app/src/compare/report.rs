@@ -48,6 +48,9 @@ pub fn results_json(a: &CompareArgs, runs: &[RunResult], order: &[String]) -> Va
             m.insert(n.to_string(), json!({ "mean": num(mean), "std": num(std) }));
         }
         m.insert("stopped_runs".into(), json!(runs.iter().filter(|r| r.controller == c && r.stopped.is_some()).count()));
+        let walls: Vec<f64> = runs.iter().filter(|r| r.controller == c && r.wall_violation_m.is_finite()).map(|r| r.wall_violation_m).collect();
+        m.insert("worst_wall_violation_m".into(), num(walls.iter().copied().fold(f64::NAN, f64::max)));
+        m.insert("runs_over_5mm_past_a_wall".into(), json!(walls.iter().filter(|&&w| w > 0.005).count()));
         let (mine, fixed) = (values(runs, c, 0), values(runs, FIXED, 0));
         let pairs: Vec<(f64, f64)> = runs
             .iter()
@@ -81,6 +84,7 @@ pub fn results_json(a: &CompareArgs, runs: &[RunResult], order: &[String]) -> Va
                 "subject": r.subject,
                 "controller": CONTROLLERS[r.controller],
                 "stopped": r.stopped,
+                "wall_violation_m": num(r.wall_violation_m),
                 "tuned_damping_ratio": r.tuned.map(|t| t.0),
                 "tuned_lead_gain": r.tuned.map(|t| t.1),
                 "criteria": crit,
@@ -161,6 +165,15 @@ fn table(results: &Value) -> Vec<(String, Vec<String>, String, String)> {
     let subjects = results["subjects"].as_u64().unwrap_or(0);
     let stopped = CONTROLLERS.iter().map(|k| format!("{} of {subjects}", results["summary"][k]["stopped_runs"].as_u64().unwrap_or(0))).collect();
     rows.push(("stability_stopped_runs (reflex)".into(), stopped, String::new(), String::new()));
+    let walls = CONTROLLERS
+        .iter()
+        .map(|k| {
+            let s = &results["summary"][k];
+            let worst = s["worst_wall_violation_m"].as_f64().map_or("n/a".into(), |w| format!("{:.1} mm", w * 1e3));
+            format!("{worst}; {} runs over 5 mm", s["runs_over_5mm_past_a_wall"].as_u64().unwrap_or(0))
+        })
+        .collect();
+    rows.push(("worst wall violation".into(), walls, String::new(), String::new()));
     let below = CONTROLLERS
         .iter()
         .map(|k| {
@@ -236,7 +249,16 @@ mod tests {
 
     fn run(subject: usize, controller: usize, effort: f64, stopped: Option<&str>) -> RunResult {
         let criteria = if stopped.is_some() { Criteria::undefined() } else { Criteria { effort_rms_n: effort, ..Criteria::default() } };
-        RunResult { subject, controller, criteria, params: Subject::default(), trace: Vec::new(), stopped: stopped.map(String::from), tuned: None }
+        RunResult {
+            subject,
+            controller,
+            criteria,
+            params: Subject::default(),
+            trace: Vec::new(),
+            stopped: stopped.map(String::from),
+            tuned: None,
+            wall_violation_m: 0.0,
+        }
     }
 
     #[test]

@@ -4,24 +4,17 @@
 use std::fmt;
 
 /// Which wgpu backend to ask for (`--backend`).
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
 pub enum Backend {
     /// Vulkan, then GL (wgpu's order), honouring WGPU_BACKEND when set.
     Auto,
+    /// Vulkan only (Mesa's lavapipe without a GPU).
     Vulkan,
+    /// OpenGL through EGL only (Mesa's llvmpipe without a GPU).
     Gl,
 }
 
 impl Backend {
-    pub fn parse(s: &str) -> Result<Self, String> {
-        match s {
-            "auto" => Ok(Backend::Auto),
-            "vulkan" => Ok(Backend::Vulkan),
-            "gl" => Ok(Backend::Gl),
-            other => Err(format!("unknown backend '{other}' (auto, vulkan, gl)")),
-        }
-    }
-
     fn backends(self) -> wgpu::Backends {
         match self {
             Backend::Auto => wgpu::Backends::VULKAN | wgpu::Backends::GL,
