@@ -60,6 +60,8 @@ enum Command {
     /// With no --scene: both use-cases (gear-assembly, deposition), each after 120 s of
     /// pre-training, into out/<use-case>/.
     #[command(mut_arg("out", |a| a.default_value("out").help("Output folder: each scene's frames, run.json and trace.csv go to OUT/<scene>/")))]
+    #[command(mut_arg("seconds", |a| a.help("Simulated seconds of the measured run; where not given, the scene file's [defaults] (gear-assembly 20, deposition 32), else 60")))]
+    #[command(mut_arg("pretrain_seconds", |a| a.help("Seconds of learning before the measured run; where not given, the scene file's [defaults] (120 for both use-cases), else 0")))]
     Render(render_cmd::RenderArgs),
     /// Compare qlmpvic, mbrlc, fixed and the best constant per subject (tuned-fixed) on a population of simulated subjects, or ablate Q-LMPVIC (--ablation): results.json, report.md/.html, figures.
     Compare(compare::CompareArgs),

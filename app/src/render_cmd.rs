@@ -148,30 +148,29 @@ pub struct Given {
     pub pretrain: bool,
 }
 
-/// The main job: the two use-cases of the paper's section 3.6, each (scene, simulated
-/// seconds of the measured run: its whole task and a moment after).
-pub const USE_CASES: [(&str, f64); 2] = [("gear-assembly", 20.0), ("deposition", 32.0)];
-/// Pre-training before each use-case's render [s]: the paper pre-trains in simulation;
-/// 120 s is what the use-case tests use.
-pub const USE_CASE_PRETRAIN_S: f64 = 120.0;
+/// The main job: the two use-cases of the paper's section 3.6.
+pub const USE_CASES: [&str; 2] = ["gear-assembly", "deposition"];
 
-/// `qlmpvic render`: one scene, or with no `--scene` both use-cases, each after
-/// `USE_CASE_PRETRAIN_S` of learning on its own task; the frames of each scene into
-/// `<--out>/<scene>/` (default `out/<scene>/`).
+/// `qlmpvic render`: one scene, or with no `--scene` both use-cases; each with its scene
+/// file's `[defaults]` (duration, pre-training on its own task) where the command line
+/// gives none, so a use-case rendered alone is the main job's; the frames of each scene
+/// into `<--out>/<scene>/` (default `out/<scene>/`).
 pub fn render_main(a: RenderArgs, given: Given) -> Result<(), CliError> {
-    if given.scene {
-        return render(a);
-    }
-    for (scene, seconds) in USE_CASES {
+    let scenes: Vec<String> = if given.scene { vec![a.run.scene.clone()] } else { USE_CASES.map(String::from).to_vec() };
+    for scene in scenes {
         let mut b = a.clone();
-        b.run.scene = scene.to_string();
-        if !given.seconds {
-            b.run.seconds = seconds;
+        b.run.scene = scene.clone();
+        let assets = crate::run_panda::assets_dir(b.run.assets.as_deref())?;
+        let defaults = PandaScene::load(&assets, &scene).ok().and_then(|s| s.defaults);
+        if let Some(d) = defaults {
+            if !given.seconds {
+                b.run.seconds = d.seconds;
+            }
+            if !given.pretrain {
+                b.run.pretrain_seconds = d.pretrain_seconds;
+            }
+            eprintln!("{scene}: {} s of pre-training, {} s rendered", b.run.pretrain_seconds, b.run.seconds);
         }
-        if !given.pretrain {
-            b.run.pretrain_seconds = USE_CASE_PRETRAIN_S;
-        }
-        eprintln!("use-case {scene}: {} s of pre-training, {} s rendered", b.run.pretrain_seconds, b.run.seconds);
         render(b)?;
     }
     Ok(())

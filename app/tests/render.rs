@@ -250,3 +250,31 @@ fn demo_drag_script_pushes_the_hand_up_through_the_mouse_path() {
     assert!(orange > 40, "only {orange} force-arrow pixels");
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// A scene's `[defaults]` set a render's duration and pre-training where the command
+/// line does not, and the command line still wins.
+#[test]
+fn a_scene_files_defaults_set_the_renders_duration_unless_given() {
+    let out = tmpdir("render", "defaults");
+    std::fs::create_dir_all(&out).unwrap();
+    let lift = std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("../assets/scenes/lift.toml")).unwrap();
+    let scene = out.join("short.toml");
+    std::fs::write(&scene, lift.replacen("[controller]", "[defaults]\nseconds = 0.5\npretrain_seconds = 0.25\n\n[controller]", 1)).unwrap();
+    let frames = |extra: &[&str]| {
+        let dir = out.join(format!("run{}", extra.len()));
+        let st = qlmpvic()
+            .args(["render", "--controller", "fixed", "--fps", "10", "--width", "64", "--height", "64", "--scene"])
+            .arg(&scene)
+            .args(extra)
+            .arg("--out")
+            .arg(&dir)
+            .output()
+            .unwrap();
+        assert_ok(&st);
+        let json = read_json(&dir.join("lift/run.json"));
+        (json["frames"].as_u64().unwrap(), json["pretrain_seconds"].as_f64())
+    };
+    assert_eq!(frames(&[]), (5, Some(0.25)), "0.5 s at 10 frames/s after the scene's 0.25 s of pre-training");
+    assert_eq!(frames(&["--seconds", "0.3"]).0, 3, "--seconds wins over the scene's default");
+    let _ = std::fs::remove_dir_all(&out);
+}

@@ -80,6 +80,10 @@ pub fn check(s: &PandaScene) -> Result<(), String> {
         within("shaft.collar_diameter", sh.collar_diameter, 1e-3, 0.3, "m")?;
         within("shaft.collar_height", sh.collar_height, 1e-4, 0.3, "m")?;
     }
+    if let Some(d) = &s.defaults {
+        within("defaults.seconds", d.seconds, 0.1, 1e5, "s")?;
+        within("defaults.pretrain_seconds", d.pretrain_seconds, 0.0, 1e5, "s")?;
+    }
     let view = distance(s.camera.eye, s.camera.target);
     if !(1e-3..=50.0).contains(&view) {
         return Err(format!("camera: eye and target are {view} m apart, outside [0.001, 50] m"));

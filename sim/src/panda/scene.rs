@@ -150,6 +150,17 @@ pub struct ControllerSpec {
     pub axes: Vec<String>,
 }
 
+/// `[defaults]` of a use-case: how long a render shows it and how long the controller
+/// learns the task first, unless the command line says otherwise.
+#[derive(Clone, Debug, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct RunDefaults {
+    /// Simulated seconds of the measured run [s].
+    pub seconds: f64,
+    /// Simulated seconds of pre-training on the task before it [s].
+    pub pretrain_seconds: f64,
+}
+
 #[derive(Clone, Debug, Deserialize, PartialEq)]
 #[serde(deny_unknown_fields)]
 pub struct Camera {
@@ -170,6 +181,8 @@ pub struct PandaScene {
     pub human: HumanSpec,
     pub controller: ControllerSpec,
     pub camera: Camera,
+    #[serde(default)]
+    pub defaults: Option<RunDefaults>,
     #[serde(default)]
     pub panel: Option<PanelSpec>,
     #[serde(default)]
