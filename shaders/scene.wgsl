@@ -78,9 +78,19 @@ fn shadow_factor(world: vec3<f32>, n: vec3<f32>) -> f32 {
         return 1.0;
     }
     let depth = ndc.z - g.shadow.y;
-    // One bilinear comparison tap: 2x2 percentage-closer filtering by the sampler, on a
-    // map fine enough (1.4 mm a texel) for that to read as a soft edge.
-    return textureSampleCompareLevel(shadow_map, shadow_sampler, uv, depth);
+    // One bilinear comparison tap (2x2 percentage-closer filtering by the sampler); at a
+    // shadow's edge four more a texel apart (a 3x3-texel filter) soften its stair-steps.
+    let centre = textureSampleCompareLevel(shadow_map, shadow_sampler, uv, depth);
+    if (centre <= 0.0 || centre >= 1.0) {
+        return centre;
+    }
+    let o = 0.5 * g.shadow.x;
+    var lit = 0.0;
+    lit += textureSampleCompareLevel(shadow_map, shadow_sampler, uv + vec2<f32>(-o, -o), depth);
+    lit += textureSampleCompareLevel(shadow_map, shadow_sampler, uv + vec2<f32>(o, -o), depth);
+    lit += textureSampleCompareLevel(shadow_map, shadow_sampler, uv + vec2<f32>(-o, o), depth);
+    lit += textureSampleCompareLevel(shadow_map, shadow_sampler, uv + vec2<f32>(o, o), depth);
+    return 0.25 * lit;
 }
 
 fn grid_line(coord: vec2<f32>, spacing: f32, width: f32) -> f32 {

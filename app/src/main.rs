@@ -68,7 +68,7 @@ enum Command {
     /// Pre-train Q-LMPVIC on a Panda scene: one weights file per controlled axis.
     Train(train::TrainArgs),
     /// Show a Panda scene in a window in real time (drag orbit, wheel zoom, space pause,
-    /// R reset, P screenshot).
+    /// R reset, P screenshot, C next camera).
     Demo(demo::DemoArgs),
 }
 

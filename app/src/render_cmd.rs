@@ -59,7 +59,8 @@ pub struct RenderArgs {
     /// Continue an interrupted render in the same folder: keep its whole frames, draw the rest.
     #[arg(long)]
     pub resume: bool,
-    /// Also encode DIR/<scene>/<scene>.mp4 with ffmpeg (when it is installed).
+    /// Also encode DIR/<scene>/<scene>.mp4 with ffmpeg when it is installed (the main job,
+    /// without --scene, always does).
     #[arg(long)]
     pub mp4: bool,
     /// PNG encoder threads (default: the number of cores).
@@ -160,6 +161,7 @@ pub fn render_main(a: RenderArgs, given: Given) -> Result<(), CliError> {
     for scene in scenes {
         let mut b = a.clone();
         b.run.scene = scene.clone();
+        b.mp4 |= !given.scene;
         let assets = crate::run_panda::assets_dir(b.run.assets.as_deref())?;
         let defaults = PandaScene::load(&assets, &scene).ok().and_then(|s| s.defaults);
         if let Some(d) = defaults {
@@ -250,7 +252,7 @@ pub fn render(a: RenderArgs) -> Result<(), CliError> {
 fn encode_mp4(dir: &Path, scene: &str, fps: f64) -> Result<Option<PathBuf>, CliError> {
     let have = std::process::Command::new("ffmpeg").arg("-version").output().is_ok_and(|o| o.status.success());
     if !have {
-        eprintln!("--mp4: ffmpeg is not installed, no video written (Debian: apt-get install ffmpeg); the frames are in {}", dir.display());
+        eprintln!("{scene}: ffmpeg is not installed, no video written (Debian: apt-get install ffmpeg); the frames are in {}", dir.display());
         return Ok(None);
     }
     let video = dir.join(format!("{scene}.mp4"));

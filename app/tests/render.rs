@@ -75,7 +75,10 @@ fn render_with_no_scene_draws_both_use_cases_after_pre_training() {
     let err = String::from_utf8_lossy(&st.stderr);
     assert!(st.status.success(), "{err}");
     for scene in ["gear-assembly", "deposition"] {
-        assert!(err.contains(&format!("use-case {scene}: 1 s of pre-training")), "{err}");
+        assert!(err.contains(&format!("{scene}: 1 s of pre-training")), "{err}");
+        // The main job makes the video, or says why not.
+        let video = out.join(format!("{scene}/{scene}.mp4"));
+        assert!(video.is_file() || err.contains(&format!("{scene}: ffmpeg is not installed")), "{err}");
         let dir = out.join(scene);
         assert!(dir.join("frame_00001.png").is_file() && !dir.join("frame_00002.png").exists(), "{scene}");
         let json = read_json(&dir.join("run.json"));

@@ -156,6 +156,10 @@ impl Demo {
             }
             Key::Character(c) if c.eq_ignore_ascii_case("r") => session.apply(Change::Reset),
             Key::Character(c) if c.eq_ignore_ascii_case("p") => self.screenshot_now(),
+            Key::Character(c) if c.eq_ignore_ascii_case("c") => {
+                session.stage.next_shot();
+                Ok(())
+            }
             _ => Ok(()),
         }
     }
@@ -173,8 +177,8 @@ fn draw(session: &mut Session, gfx: &mut Gfx, shot: Option<&Path>) -> Result<Vec
     let status = if session.panel.paused { "paused (space)" } else { "" };
     let panel_state = session.panel.clone();
     let mut changes = Vec::new();
-    let (hud, platform) = session.stage.hud.paint_with(&view, size, status, Some(raw), |ctx, history| {
-        changes = panel::ui(ctx, &panel_state, history);
+    let (hud, platform) = session.stage.hud.paint_with(&view, size, status, Some(raw), |ctx, history, axis| {
+        changes = panel::ui(ctx, &panel_state, history, axis);
     });
     gfx.input.handle_platform_output(&gfx.window, platform);
     let frame = session.stage.frame(&list);

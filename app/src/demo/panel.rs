@@ -55,7 +55,7 @@ pub enum Change {
 pub const PANEL_WIDTH: f32 = 270.0;
 
 /// Draws the panel on the right of the window; returns the user's changes.
-pub fn ui(ctx: &egui::Context, s: &PanelState, history: &VecDeque<Sample>) -> Vec<Change> {
+pub fn ui(ctx: &egui::Context, s: &PanelState, history: &VecDeque<Sample>, axis: usize) -> Vec<Change> {
     let mut out = Vec::new();
     ctx.root_ui(|root| {
         egui::Panel::right("qlmpvic-panel").exact_size(PANEL_WIDTH).resizable(false).show(root, |ui| {
@@ -103,12 +103,13 @@ pub fn ui(ctx: &egui::Context, s: &PanelState, history: &VecDeque<Sample>) -> Ve
             }
             ui.separator();
             let t1 = s.sim_time;
-            plot(ui, history, t1, "f_h [N]", Color32::from_rgb(245, 110, 40), |h| h.f_h);
-            plot(ui, history, t1, "setpoint [m]", Color32::from_rgb(70, 190, 255), |h| h.setpoint);
-            plot(ui, history, t1, "damping ratio", Color32::from_rgb(160, 220, 120), |h| h.damping_ratio);
+            let a = ["x", "y", "z"][axis];
+            plot(ui, history, t1, &format!("f_h,{a} [N]"), Color32::from_rgb(245, 110, 40), |h| h.f_h[axis]);
+            plot(ui, history, t1, &format!("setpoint {a} [m]"), Color32::from_rgb(70, 190, 255), |h| h.setpoint[axis]);
+            plot(ui, history, t1, &format!("damping ratio {a}"), Color32::from_rgb(160, 220, 120), |h| h.damping_ratio[axis]);
             plot(ui, history, t1, "Lyapunov V", Color32::from_rgb(220, 150, 240), |h| h.lyapunov);
             ui.separator();
-            ui.small("left-drag the hand (mouse mode) to push it; right-drag orbits, wheel zooms; space pause, R reset, P screenshot");
+            ui.small("left-drag the hand (mouse mode) to push it; right-drag orbits, wheel zooms; space pause, R reset, P screenshot, C next camera");
         })
     });
     out

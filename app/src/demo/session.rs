@@ -66,7 +66,8 @@ impl Session {
         let look = look_of(&assets, &scene, args.view.mesh_root.as_deref()).map_err(CliError::usage)?;
         let mut setup = prepare(&run, bar, true, None)?;
         let controllers = std::mem::take(&mut setup.controllers);
-        let stage = Stage::new(&setup.assets, &setup.scene, &setup.opts, controllers, look).map_err(panda_failed)?;
+        let mut stage = Stage::new(&setup.assets, &setup.scene, &setup.opts, controllers, look).map_err(panda_failed)?;
+        stage.without_inset();
         let mut controllers: Vec<String> = CONTROLLERS.iter().map(|s| s.to_string()).collect();
         let controller = if run.controller_fmu.is_some() {
             controllers.push(FMU_CONTROLLER.into());
@@ -129,6 +130,7 @@ impl Session {
         // The scene's own operator (its intrinsic share; the gains are the panel's, below).
         let opts = PandaOptions { subject: scene.task_subject(Subject::default()), ..self.setup.opts.clone() };
         let mut stage = Stage::new(&assets, &scene, &opts, controllers, look).map_err(panda_failed)?;
+        stage.without_inset();
         if scene.name == self.setup.scene.name {
             stage.camera = camera;
         }

@@ -57,7 +57,7 @@ mod tests {
 
     #[test]
     fn the_scene_eye_round_trips_and_orbit_keeps_the_distance() {
-        let c = Camera::from_scene(&SceneCamera { eye: [1.5, -1.1, 0.9], target: [0.35, 0.0, 0.45], fov_deg: 40.0 });
+        let c = Camera::from_scene(&SceneCamera { name: None, eye: [1.5, -1.1, 0.9], target: [0.35, 0.0, 0.45], fov_deg: 40.0 });
         assert!((c.eye() - Vec3::new(1.5, -1.1, 0.9)).length() < 1e-5, "{}", c.eye());
         let mut o = c;
         o.orbit(0.7, 0.2);

@@ -73,7 +73,7 @@ fn golden_lift_sealing_gun_deposition_and_gear_assembly_match() {
             eprintln!("blessed {}", path.display());
             continue;
         }
-        let (c, diff) = compare(&read_png(&path), &actual);
+        let (c, diff) = compare(&read_png(&path), &actual, SIZE);
         eprintln!("{scene} at {t} s on {}: {c:?}", gpu.info);
         if !c.passes() {
             failures.push(report(&format!("{scene}_t{t:.1}"), &actual, &diff, &c));
@@ -93,11 +93,11 @@ fn golden_fails_on_a_shifted_pose_a_missing_light_or_no_hud() {
         }
     })
     .unwrap();
-    let (c, _) = compare(&golden, &shifted);
+    let (c, _) = compare(&golden, &shifted, SIZE);
     eprintln!("shifted 1 cm: {c:?}");
     assert!(!c.passes(), "a 1 cm shift of the arm passed: {c:?}");
     let dark = snapshot(&gpu, &assets(), scene, 1, t, SIZE, |_, l| l.key_light = false).unwrap();
-    let (c, _) = compare(&golden, &dark);
+    let (c, _) = compare(&golden, &dark, SIZE);
     eprintln!("no key light: {c:?}");
     assert!(!c.passes(), "no key light passed: {c:?}");
     // The HUD shows another time and force: a HUD that does not follow the loop.
@@ -107,8 +107,9 @@ fn golden_fails_on_a_shifted_pose_a_missing_light_or_no_hud() {
         v.setpoint = v.reference;
     })
     .unwrap();
-    let (c, _) = compare(&golden, &stale);
-    assert!(c.different_pixels > 20, "a stale HUD changed only {} pixels", c.different_pixels);
+    let (c, _) = compare(&golden, &stale, SIZE);
+    eprintln!("stale HUD: {c:?}");
+    assert!(!c.passes(), "a stale HUD passed: {c:?}");
 }
 
 #[test]
@@ -130,7 +131,7 @@ fn llvmpipe_gl_and_lavapipe_vulkan_agree_within_the_tolerance() {
     let (scene, t) = SHOTS[1];
     let a = snapshot(&vk, &assets(), scene, 1, t, SIZE, |_, _| {}).unwrap();
     let b = snapshot(&gl, &assets(), scene, 1, t, SIZE, |_, _| {}).unwrap();
-    let (c, diff) = compare(&a, &b);
+    let (c, diff) = compare(&a, &b, SIZE);
     eprintln!("{} vs {}: {c:?}", vk.info, gl.info);
     assert!(c.passes(), "{}", report("vulkan-vs-gl", &b, &diff, &c));
 }

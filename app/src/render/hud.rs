@@ -1,7 +1,8 @@
 //! The HUD, drawn with egui in the scene's pass (offscreen and in the window alike):
-//! sim time, controller, f_h, setpoint and damping ratio along the first controlled axis,
-//! and a scrolling plot of f_h and the setpoint over the last 10 s (the paper's Fig. 10
-//! as it happens).
+//! sim time, controller, the operator's current phase (the scene's waypoint captions),
+//! f_h, setpoint and damping ratio of every controlled axis, and a scrolling plot of f_h
+//! and the setpoint over the last 10 s (the paper's Fig. 10 as it happens) along the axis
+//! the operator pushes hardest, labelled.
 //!
 //! Everything is painted on one foreground layer with fixed geometry, so the first frame
 //! is complete (egui's windows skip their first frame to measure themselves) and the same
@@ -22,6 +23,7 @@ pub const SAMPLE_EVERY: f64 = 0.02;
 const AXES: [&str; 3] = ["x", "y", "z"];
 const FORCE_COLOUR: Color32 = Color32::from_rgb(245, 110, 40);
 const SETPOINT_COLOUR: Color32 = Color32::from_rgb(70, 190, 255);
+const PHASE_COLOUR: Color32 = Color32::from_rgb(255, 214, 90);
 
 /// egui's own fonts (Hack for numbers, Ubuntu-Light for labels) from
 /// epaint_default_fonts.
@@ -36,13 +38,16 @@ fn fonts() -> egui::FontDefinitions {
     f
 }
 
-/// One sample of the plots' history, along the first controlled axis.
+/// Seconds over which the plotted axis is chosen (the largest RMS force).
+const AXIS_WINDOW: f64 = 2.0;
+
+/// One sample of the plots' history, every axis.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Sample {
     pub t: f64,
-    pub f_h: f32,
-    pub setpoint: f32,
-    pub damping_ratio: f32,
+    pub f_h: [f32; 3],
+    pub setpoint: [f32; 3],
+    pub damping_ratio: [f32; 3],
     /// The Lyapunov value V (eq. 31) of the first controller, NaN when it has none.
     pub lyapunov: f32,
 }
@@ -53,12 +58,16 @@ pub struct Hud {
     scene: String,
     history: VecDeque<Sample>,
     next_sample: f64,
-    /// The setpoint's range (the walls along that axis), for the plot's right scale.
-    setpoint_range: (f32, f32),
+    /// The controlled axes (0-2).
+    axes: Vec<usize>,
+    /// The setpoint's range along each axis (the walls), for the plot's right scale.
+    setpoint_range: [(f32, f32); 3],
+    /// The label of the inset view, when the image has one (framed and labelled here).
+    inset: Option<String>,
 }
 
 impl Hud {
-    pub fn new(controller: &str, scene: &str, setpoint_range: (f64, f64)) -> Self {
+    pub fn new(controller: &str, scene: &str, axes: &[usize], walls: ([f64; 3], [f64; 3])) -> Self {
         let ctx = egui::Context::default();
         ctx.set_visuals(egui::Visuals::dark());
         ctx.set_fonts(fonts());
@@ -68,8 +77,23 @@ impl Hud {
             scene: scene.into(),
             history: VecDeque::new(),
             next_sample: 0.0,
-            setpoint_range: (setpoint_range.0 as f32, setpoint_range.1 as f32),
+            axes: if axes.is_empty() { vec![2] } else { axes.to_vec() },
+            setpoint_range: [0, 1, 2].map(|i| (walls.0[i] as f32, walls.1[i] as f32)),
+            inset: None,
         }
+    }
+
+    /// Frames and labels the inset view (`renderer::inset_rect`), or no inset.
+    pub fn set_inset(&mut self, label: Option<String>) {
+        self.inset = label;
+    }
+
+    /// The controlled axis with the largest RMS force over the last `AXIS_WINDOW`: the one
+    /// the plots show (the first controlled axis before any force).
+    pub fn plotted_axis(&self) -> usize {
+        let t1 = self.history.back().map_or(0.0, |s| s.t);
+        let power = |a: usize| self.history.iter().rev().take_while(|s| s.t > t1 - AXIS_WINDOW).map(|s| s.f_h[a].powi(2)).sum::<f32>();
+        self.axes.iter().copied().fold(self.axes[0], |best, a| if power(a) > power(best) * 1.0001 + 1e-6 { a } else { best })
     }
 
     /// The egui context (the window's input state is bound to it).
@@ -99,7 +123,7 @@ impl Hud {
     /// The HUD of `view` for an image of `size` pixels; `status` is an extra line
     /// (e.g. "paused").
     pub fn paint(&mut self, view: &LoopView, size: (u32, u32), status: &str) -> HudPaint {
-        self.paint_with(view, size, status, None, |_, _| {}).0
+        self.paint_with(view, size, status, None, |_, _, _| {}).0
     }
 
     /// The HUD with `extra` ui (the window's panel) in the same egui pass, on `input`
@@ -111,11 +135,11 @@ impl Hud {
         size: (u32, u32),
         status: &str,
         input: Option<egui::RawInput>,
-        extra: impl FnOnce(&egui::Context, &VecDeque<Sample>),
+        extra: impl FnOnce(&egui::Context, &VecDeque<Sample>, usize),
     ) -> (HudPaint, egui::PlatformOutput) {
         let raw = input.unwrap_or_else(|| Self::fixed_input(view.t, size));
         self.ctx.begin_pass(raw);
-        extra(&self.ctx, &self.history);
+        extra(&self.ctx, &self.history, self.plotted_axis());
         self.draw(view, status);
         let out = self.ctx.end_pass();
         let primitives = self.ctx.tessellate(out.shapes, out.pixels_per_point);
@@ -149,23 +173,50 @@ impl Hud {
         let text = Color32::from_rgb(235, 235, 235);
         let dim = Color32::from_rgb(170, 175, 185);
         let font = FontId::monospace(14.0);
-        let axis = view.axes.first().copied().unwrap_or(2);
+        let axis = self.plotted_axis();
         let a = AXES[axis];
-        let lines = [
-            (format!("t {:>8.2} s", view.t), text),
-            (format!("{} / {}", self.controller, self.scene), text),
-            (format!("f_h,{a}      {:>7.2} N", view.f_h[axis]), FORCE_COLOUR),
-            (format!("setpoint {a}  {:>7.3} m", view.setpoint[axis]), SETPOINT_COLOUR),
-            (format!("damping ratio {:>6.3}", view.damping_ratio[axis]), text),
-            (format!("stiffness  {:>6.0} N/m", view.stiffness[axis]), dim),
-        ];
-        let panel = Rect::from_min_size(Pos2::new(12.0, 12.0), Vec2::new(238.0, 20.0 * lines.len() as f32 + 14.0 + if status.is_empty() { 0.0 } else { 20.0 }));
+        let mut y = 20.0;
+        let rows = 3 + self.axes.len() + 1 + usize::from(!view.phase.is_empty()) + usize::from(!status.is_empty());
+        let panel = Rect::from_min_size(Pos2::new(12.0, 12.0), Vec2::new(300.0, 20.0 * rows as f32 + 14.0));
         painter.rect_filled(panel, 6.0, panel_bg);
-        for (k, (s, c)) in lines.iter().enumerate() {
-            painter.text(Pos2::new(24.0, 20.0 + 20.0 * k as f32), Align2::LEFT_TOP, s, font.clone(), *c);
+        let mut line = |cells: &[(f32, String, Color32)]| {
+            for (x, s, c) in cells {
+                painter.text(Pos2::new(24.0 + x, y), Align2::LEFT_TOP, s, font.clone(), *c);
+            }
+            y += 20.0;
+        };
+        line(&[(0.0, format!("t {:>8.2} s", view.t), text)]);
+        line(&[(0.0, format!("{} / {}", self.controller, self.scene), text)]);
+        if !view.phase.is_empty() {
+            line(&[(0.0, format!("> {}", view.phase), PHASE_COLOUR)]);
         }
+        line(&[(0.0, "axis".into(), dim), (50.0, "f_h [N]".into(), FORCE_COLOUR), (124.0, "x_d [m]".into(), SETPOINT_COLOUR), (200.0, "zeta".into(), dim)]);
+        for &i in &self.axes {
+            // The plotted axis in full colour, the others dimmed.
+            let (f, s, z) = if i == axis { (FORCE_COLOUR, SETPOINT_COLOUR, text) } else { (dim, dim, dim) };
+            let mark = if i == axis { ">" } else { " " };
+            line(&[
+                (0.0, format!("{mark} {}", AXES[i]), z),
+                (42.0, format!("{:>7.2}", view.f_h[i]), f),
+                (116.0, format!("{:>7.3}", view.setpoint[i]), s),
+                (192.0, format!("{:>6.3}", view.damping_ratio[i]), z),
+            ]);
+        }
+        line(&[(0.0, format!("stiffness  {:>6.0} N/m", view.stiffness[axis]), dim)]);
         if !status.is_empty() {
-            painter.text(Pos2::new(24.0, 20.0 + 20.0 * lines.len() as f32), Align2::LEFT_TOP, status, font.clone(), dim);
+            line(&[(0.0, status.to_string(), dim)]);
+        }
+
+        if let Some(label) = &self.inset {
+            // The inset's pixels in points (the HUD's unit).
+            let ppp = self.ctx.pixels_per_point();
+            let px = (screen.width() * ppp, screen.height() * ppp);
+            let (x, y, w, h) = super::renderer::inset_rect((px.0.round() as u32, px.1.round() as u32));
+            let r = Rect::from_min_size(Pos2::new(x as f32, y as f32) / ppp, Vec2::new(w as f32, h as f32) / ppp);
+            painter.rect_stroke(r, 0.0, Stroke::new(2.0, Color32::from_rgb(235, 235, 235)), egui::StrokeKind::Outside);
+            let tag = Rect::from_min_size(r.min, Vec2::new(9.0 + 7.5 * label.len() as f32, 20.0));
+            painter.rect_filled(tag, 0.0, panel_bg);
+            painter.text(tag.min + Vec2::new(5.0, 3.0), Align2::LEFT_TOP, label, FontId::proportional(13.0), text);
         }
 
         // The plot along the bottom.
@@ -200,9 +251,9 @@ impl Hud {
             }
         }
         // Force scale: symmetric, at least 10 N, rounded up to 10 N.
-        let fmax = self.history.iter().map(|h| h.f_h.abs()).fold(10.0f32, f32::max);
+        let fmax = self.history.iter().map(|h| h.f_h[axis].abs()).fold(10.0f32, f32::max);
         let fmax = (fmax / 10.0).ceil() * 10.0;
-        let (s_lo, s_hi) = self.setpoint_range;
+        let (s_lo, s_hi) = self.setpoint_range[axis];
         for (k, (fv, sv)) in [(fmax, s_hi), (0.0, 0.5 * (s_lo + s_hi)), (-fmax, s_lo)].into_iter().enumerate() {
             let y = inner.top() + inner.height() * k as f32 / 2.0;
             painter.text(Pos2::new(inner.left() - 6.0, y), Align2::RIGHT_CENTER, format!("{fv:.0}"), FontId::proportional(11.0), FORCE_COLOUR);
@@ -211,8 +262,8 @@ impl Hud {
         let x_of = |t: f64| inner.left() + inner.width() * ((t - t0) / PLOT_SECONDS).clamp(0.0, 1.0) as f32;
         let y_force = |f: f32| inner.center().y - 0.5 * inner.height() * (f / fmax).clamp(-1.0, 1.0);
         let y_set = |s: f32| inner.bottom() - inner.height() * ((s - s_lo) / (s_hi - s_lo).max(1e-6)).clamp(0.0, 1.0);
-        let force: Vec<Pos2> = self.history.iter().map(|h| Pos2::new(x_of(h.t), y_force(h.f_h))).collect();
-        let setpoint: Vec<Pos2> = self.history.iter().map(|h| Pos2::new(x_of(h.t), y_set(h.setpoint))).collect();
+        let force: Vec<Pos2> = self.history.iter().map(|h| Pos2::new(x_of(h.t), y_force(h.f_h[axis]))).collect();
+        let setpoint: Vec<Pos2> = self.history.iter().map(|h| Pos2::new(x_of(h.t), y_set(h.setpoint[axis]))).collect();
         if force.len() >= 2 {
             painter.line(setpoint, Stroke::new(2.0, SETPOINT_COLOUR));
             painter.line(force, Stroke::new(2.0, FORCE_COLOUR));

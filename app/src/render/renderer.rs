@@ -53,8 +53,19 @@ impl Default for Lighting {
 /// Everything one frame draws.
 pub struct Frame<'a> {
     pub camera: Camera,
+    /// A second view drawn as an inset in the lower right corner ([`inset_rect`]).
+    pub inset: Option<Camera>,
     pub draw: &'a DrawList,
     pub lighting: Lighting,
+}
+
+/// The inset's pixels in an image of `size`: (x, y, width, height), a third of the width
+/// at the image's aspect, in the lower right corner with a margin of 12 px at 720 rows.
+pub fn inset_rect(size: (u32, u32)) -> (u32, u32, u32, u32) {
+    let margin = (12.0 * size.1 as f32 / 720.0).round() as u32;
+    let w = (size.0 as f32 * 0.34).round() as u32;
+    let h = (w as f32 * size.1 as f32 / size.0.max(1) as f32).round() as u32;
+    (size.0.saturating_sub(w + margin), size.1.saturating_sub(h + margin), w.max(1), h.max(1))
 }
 
 /// The HUD's egui output for one frame.
@@ -78,6 +89,9 @@ pub struct Renderer {
     shadow: wgpu::RenderPipeline,
     globals: wgpu::Buffer,
     bind_group: wgpu::BindGroup,
+    /// The inset view's globals (its camera), with the same shadow map.
+    inset_globals: wgpu::Buffer,
+    inset_bind_group: wgpu::BindGroup,
     shadow_bind_group: wgpu::BindGroup,
     shadow_view: wgpu::TextureView,
     vertices: wgpu::Buffer,
@@ -154,12 +168,15 @@ impl Renderer {
             bind_group_layouts: &[Some(&shadow_bgl)],
             immediate_size: 0,
         });
-        let globals = device.create_buffer(&wgpu::BufferDescriptor {
-            label: Some("globals"),
-            size: std::mem::size_of::<Globals>() as u64,
-            usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
-            mapped_at_creation: false,
-        });
+        let uniform = |label| {
+            device.create_buffer(&wgpu::BufferDescriptor {
+                label: Some(label),
+                size: std::mem::size_of::<Globals>() as u64,
+                usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
+                mapped_at_creation: false,
+            })
+        };
+        let (globals, inset_globals) = (uniform("globals"), uniform("inset globals"));
         let shadow_tex = device.create_texture(&wgpu::TextureDescriptor {
             label: Some("shadow map"),
             size: wgpu::Extent3d { width: SHADOW_MAP_SIZE, height: SHADOW_MAP_SIZE, depth_or_array_layers: 1 },
@@ -178,15 +195,18 @@ impl Renderer {
             compare: Some(wgpu::CompareFunction::LessEqual),
             ..Default::default()
         });
-        let bind_group = device.create_bind_group(&wgpu::BindGroupDescriptor {
-            label: Some("globals"),
-            layout: &bgl,
-            entries: &[
-                wgpu::BindGroupEntry { binding: 0, resource: globals.as_entire_binding() },
-                wgpu::BindGroupEntry { binding: 1, resource: wgpu::BindingResource::TextureView(&shadow_view) },
-                wgpu::BindGroupEntry { binding: 2, resource: wgpu::BindingResource::Sampler(&shadow_sampler) },
-            ],
-        });
+        let scene_group = |label, globals: &wgpu::Buffer| {
+            device.create_bind_group(&wgpu::BindGroupDescriptor {
+                label: Some(label),
+                layout: &bgl,
+                entries: &[
+                    wgpu::BindGroupEntry { binding: 0, resource: globals.as_entire_binding() },
+                    wgpu::BindGroupEntry { binding: 1, resource: wgpu::BindingResource::TextureView(&shadow_view) },
+                    wgpu::BindGroupEntry { binding: 2, resource: wgpu::BindingResource::Sampler(&shadow_sampler) },
+                ],
+            })
+        };
+        let (bind_group, inset_bind_group) = (scene_group("globals", &globals), scene_group("inset globals", &inset_globals));
         let shadow_bind_group = device.create_bind_group(&wgpu::BindGroupDescriptor {
             label: Some("shadow globals"),
             layout: &shadow_bgl,
@@ -292,6 +312,8 @@ impl Renderer {
             shadow,
             globals,
             bind_group,
+            inset_globals,
+            inset_bind_group,
             shadow_bind_group,
             shadow_view,
             vertices,
@@ -357,16 +379,20 @@ impl Renderer {
         let (device, queue) = (&gpu.device, &gpu.queue);
         let eye = frame.camera.eye();
         let l = frame.lighting;
-        let globals = Globals {
-            view_proj: frame.camera.view_proj(size.0 as f32 / size.1 as f32).to_cols_array_2d(),
+        let globals = |camera: &Camera, aspect: f32| Globals {
+            view_proj: camera.view_proj(aspect).to_cols_array_2d(),
             light_view_proj: Self::light_view_proj().to_cols_array_2d(),
-            eye: eye.extend(1.0).to_array(),
+            eye: camera.eye().extend(1.0).to_array(),
             light_dir: KEY_LIGHT_DIR.normalize().extend(1.05).to_array(),
             sky: Vec4::new(0.42, 0.46, 0.54, 1.0).to_array(),
             ground: Vec4::new(0.20, 0.19, 0.18, 1.0).to_array(),
             shadow: [1.0 / SHADOW_MAP_SIZE as f32, 0.0005, if l.shadows { 1.0 } else { 0.0 }, if l.key_light { 1.0 } else { 0.0 }],
         };
-        queue.write_buffer(&self.globals, 0, bytemuck::bytes_of(&globals));
+        queue.write_buffer(&self.globals, 0, bytemuck::bytes_of(&globals(&frame.camera, size.0 as f32 / size.1 as f32)));
+        let inset = frame.inset.map(|c| (c, inset_rect(size)));
+        if let Some((c, r)) = &inset {
+            queue.write_buffer(&self.inset_globals, 0, bytemuck::bytes_of(&globals(c, r.2 as f32 / r.3 as f32)));
+        }
         // Opaque items batched by mesh, translucent ones back to front.
         let mut opaque: Vec<&Item> = frame.draw.opaque.iter().collect();
         opaque.sort_by_key(|i| (is_floor(i), i.mesh));
@@ -416,34 +442,37 @@ impl Renderer {
         }
         self.attachments(device, size);
         let att = self.attachments.as_ref().expect("made above");
-        let mut pass = encoder
-            .begin_render_pass(&wgpu::RenderPassDescriptor {
-                label: Some("scene"),
-                color_attachments: &[Some(wgpu::RenderPassColorAttachment {
-                    view: &att.msaa,
-                    depth_slice: None,
-                    resolve_target: Some(output),
-                    ops: wgpu::Operations { load: wgpu::LoadOp::Clear(wgpu::Color::BLACK), store: wgpu::StoreOp::Discard },
-                })],
-                depth_stencil_attachment: Some(wgpu::RenderPassDepthStencilAttachment {
-                    view: &att.depth,
-                    depth_ops: Some(wgpu::Operations { load: wgpu::LoadOp::Clear(1.0), store: wgpu::StoreOp::Discard }),
-                    stencil_ops: None,
-                }),
-                ..Default::default()
-            })
-            .forget_lifetime();
-        pass.set_pipeline(&self.opaque);
-        self.draw_batches(&mut pass, &self.bind_group, &batches);
-        pass.set_pipeline(&self.sky);
-        pass.draw(0..3, 0..1);
-        if !translucent.is_empty() {
-            pass.set_pipeline(&self.translucent);
-            let base = opaque.len() as u32;
-            for (k, item) in translucent.iter().enumerate() {
-                let r = self.ranges[item.mesh.0 as usize];
-                pass.draw_indexed(r.first_index..r.first_index + r.index_count, r.base_vertex, base + k as u32..base + k as u32 + 1);
-            }
+        // With an inset the main view is kept in the MSAA target for a second pass that
+        // draws the inset into its corner (its own depth) and resolves.
+        let mut scene_pass = |label, load: wgpu::LoadOp<wgpu::Color>, last: bool| {
+            encoder
+                .begin_render_pass(&wgpu::RenderPassDescriptor {
+                    label: Some(label),
+                    color_attachments: &[Some(wgpu::RenderPassColorAttachment {
+                        view: &att.msaa,
+                        depth_slice: None,
+                        resolve_target: last.then_some(output),
+                        ops: wgpu::Operations { load, store: if last { wgpu::StoreOp::Discard } else { wgpu::StoreOp::Store } },
+                    })],
+                    depth_stencil_attachment: Some(wgpu::RenderPassDepthStencilAttachment {
+                        view: &att.depth,
+                        depth_ops: Some(wgpu::Operations { load: wgpu::LoadOp::Clear(1.0), store: wgpu::StoreOp::Discard }),
+                        stencil_ops: None,
+                    }),
+                    ..Default::default()
+                })
+                .forget_lifetime()
+        };
+        let mut pass = scene_pass("scene", wgpu::LoadOp::Clear(wgpu::Color::BLACK), inset.is_none());
+        self.draw_view(&mut pass, &self.bind_group, &batches, &translucent, opaque.len());
+        if let Some((_, r)) = inset {
+            drop(pass);
+            pass = scene_pass("inset", wgpu::LoadOp::Load, true);
+            pass.set_viewport(r.0 as f32, r.1 as f32, r.2 as f32, r.3 as f32, 0.0, 1.0);
+            pass.set_scissor_rect(r.0, r.1, r.2, r.3);
+            self.draw_view(&mut pass, &self.inset_bind_group, &batches, &translucent, opaque.len());
+            pass.set_viewport(0.0, 0.0, size.0 as f32, size.1 as f32, 0.0, 1.0);
+            pass.set_scissor_rect(0, 0, size.0, size.1);
         }
         if let Some(h) = hud {
             self.egui.render(&mut pass, &h.primitives, &screen);
@@ -452,6 +481,30 @@ impl Renderer {
         if let Some(h) = hud {
             for id in &h.textures.free {
                 self.egui.free_texture(id);
+            }
+        }
+    }
+
+    /// One view: the opaque meshes, the sky behind them, the translucent ones (instances
+    /// after the `n_opaque` opaque ones) back to front.
+    fn draw_view(
+        &self,
+        pass: &mut wgpu::RenderPass<'_>,
+        globals: &wgpu::BindGroup,
+        batches: &[(super::geometry::MeshId, u32, u32)],
+        translucent: &[&Item],
+        n_opaque: usize,
+    ) {
+        pass.set_pipeline(&self.opaque);
+        self.draw_batches(pass, globals, batches);
+        pass.set_pipeline(&self.sky);
+        pass.draw(0..3, 0..1);
+        if !translucent.is_empty() {
+            pass.set_pipeline(&self.translucent);
+            let base = n_opaque as u32;
+            for (k, item) in translucent.iter().enumerate() {
+                let r = self.ranges[item.mesh.0 as usize];
+                pass.draw_indexed(r.first_index..r.first_index + r.index_count, r.base_vertex, base + k as u32..base + k as u32 + 1);
             }
         }
     }

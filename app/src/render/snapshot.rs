@@ -25,32 +25,45 @@ pub const PIXEL_TOLERANCE: u8 = 24;
 pub const MAX_DIFFERENT_SHARE: f64 = 0.002;
 /// The mean absolute channel difference that fails a comparison.
 pub const MAX_MEAN_DIFFERENCE: f64 = 1.0;
+/// The HUD's text panel (the top left quarter of the width, a third of the height) is
+/// held to a stricter count: a stale number there is a few dozen pixels.
+pub const MAX_HUD_DIFFERENT_PIXELS: usize = 8;
+
+fn in_hud_panel(i: usize, size: (usize, usize)) -> bool {
+    let (x, y) = (i % size.0, i / size.0);
+    4 * x < size.0 && 3 * y < size.1
+}
 
 /// What a comparison found.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Comparison {
     pub different_pixels: usize,
+    /// Of those, in the HUD's text panel.
+    pub hud_different_pixels: usize,
     pub share: f64,
     pub mean_difference: f64,
 }
 
 impl Comparison {
     pub fn passes(&self) -> bool {
-        self.share <= MAX_DIFFERENT_SHARE && self.mean_difference <= MAX_MEAN_DIFFERENCE
+        self.share <= MAX_DIFFERENT_SHARE && self.mean_difference <= MAX_MEAN_DIFFERENCE && self.hud_different_pixels <= MAX_HUD_DIFFERENT_PIXELS
     }
 }
 
-/// Compares two RGBA8 images of the same size; also returns a diff image (differences
-/// amplified, different pixels in red).
-pub fn compare(expected: &[u8], actual: &[u8]) -> (Comparison, Vec<u8>) {
+/// Compares two RGBA8 images of `size`; also returns a diff image (differences amplified,
+/// different pixels in red).
+pub fn compare(expected: &[u8], actual: &[u8], size: (u32, u32)) -> (Comparison, Vec<u8>) {
     assert_eq!(expected.len(), actual.len(), "images of different sizes");
+    assert_eq!(actual.len(), 4 * size.0 as usize * size.1 as usize, "not an image of {size:?}");
+    let size = (size.0 as usize, size.1 as usize);
     let mut diff = Vec::with_capacity(actual.len());
-    let (mut different, mut sum) = (0usize, 0u64);
-    for (e, a) in expected.chunks_exact(4).zip(actual.chunks_exact(4)) {
+    let (mut different, mut hud, mut sum) = (0usize, 0usize, 0u64);
+    for (i, (e, a)) in expected.chunks_exact(4).zip(actual.chunks_exact(4)).enumerate() {
         let d = (0..3).map(|k| e[k].abs_diff(a[k])).max().unwrap_or(0);
         sum += (0..3).map(|k| e[k].abs_diff(a[k]) as u64).sum::<u64>();
         if d > PIXEL_TOLERANCE {
             different += 1;
+            hud += usize::from(in_hud_panel(i, size));
             diff.extend_from_slice(&[255, 0, 0, 255]);
         } else {
             let g = (d as u32 * 8).min(255) as u8;
@@ -58,7 +71,10 @@ pub fn compare(expected: &[u8], actual: &[u8]) -> (Comparison, Vec<u8>) {
         }
     }
     let n = (expected.len() / 4).max(1);
-    (Comparison { different_pixels: different, share: different as f64 / n as f64, mean_difference: sum as f64 / (3 * n) as f64 }, diff)
+    (
+        Comparison { different_pixels: different, hud_different_pixels: hud, share: different as f64 / n as f64, mean_difference: sum as f64 / (3 * n) as f64 },
+        diff,
+    )
 }
 
 /// One frame of `scene` (fixed impedance, the scene's task arm, `seed`) at simulated time

@@ -21,10 +21,12 @@ pub struct Stage {
     pub look: Look,
     pub hud: Hud,
     pub camera: Camera,
+    /// The scene's shots (`[[camera]]`): the first is `camera`'s start, a second the inset.
+    pub shots: Vec<(String, Camera)>,
+    /// The view drawn in the image's corner (offscreen: the scene's second shot).
+    pub inset: Option<Camera>,
     pub overlays: Overlays,
     pub lighting: Lighting,
-    /// The first controlled axis (the HUD's).
-    pub axis: usize,
 }
 
 /// The robot's look for `scene`: our URDF's visuals, or the franka_description meshes
@@ -41,9 +43,12 @@ impl Stage {
     pub fn new(assets: &Path, scene: &PandaScene, opts: &PandaOptions, controllers: Controllers, look: Look) -> Result<Self, String> {
         let name = controllers.first().map(|c| c.name().to_string()).unwrap_or_default();
         let run = ClosedLoop::new(assets, scene, opts, controllers)?;
-        let axis = scene.axis_indices()?[0];
-        let hud = Hud::new(&name, &scene.name, (scene.walls.min[axis], scene.walls.max[axis]));
-        Ok(Stage { run, look, hud, camera: Camera::from_scene(&scene.camera), overlays: Overlays::default(), lighting: Lighting::default(), axis })
+        let shots: Vec<(String, Camera)> =
+            scene.cameras.iter().enumerate().map(|(i, c)| (c.name.clone().unwrap_or_else(|| format!("camera {}", i + 1)), Camera::from_scene(c))).collect();
+        let mut hud = Hud::new(&name, &scene.name, &scene.axis_indices()?, (scene.walls.min, scene.walls.max));
+        let inset = shots.get(1).map(|s| s.1);
+        hud.set_inset(shots.get(1).map(|s| s.0.clone()));
+        Ok(Stage { run, look, hud, camera: shots[0].1, shots, inset, overlays: Overlays::default(), lighting: Lighting::default() })
     }
 
     /// Steps the loop until its time reaches `t` (or its end), feeding the HUD's plot.
@@ -51,9 +56,10 @@ impl Stage {
         while self.run.time() < t - 1e-9 && !self.run.done() {
             self.run.step()?;
             if self.hud.sample_due(self.run.time()) {
-                let (t, f_h, setpoint, damping) = self.run.view_scalars(self.axis);
+                let (t, f_h, setpoint, damping) = self.run.view_axes();
                 let lyapunov = self.run.controllers().first().map_or(f64::NAN, |c| c.stats().lyapunov_value);
-                self.hud.record(Sample { t, f_h: f_h as f32, setpoint: setpoint as f32, damping_ratio: damping as f32, lyapunov: lyapunov as f32 });
+                let f32s = |v: [f64; 3]| v.map(|x| x as f32);
+                self.hud.record(Sample { t, f_h: f32s(f_h), setpoint: f32s(setpoint), damping_ratio: f32s(damping), lyapunov: lyapunov as f32 });
             }
         }
         Ok(())
@@ -68,7 +74,21 @@ impl Stage {
     }
 
     pub fn frame<'a>(&self, list: &'a DrawList) -> Frame<'a> {
-        Frame { camera: self.camera, draw: list, lighting: self.lighting }
+        Frame { camera: self.camera, inset: self.inset, draw: list, lighting: self.lighting }
+    }
+
+    /// Switches the view to the scene's next shot (the window's C key).
+    pub fn next_shot(&mut self) {
+        let now = self.shots.iter().position(|s| s.1.eye() == self.camera.eye() && s.1.target == self.camera.target);
+        let next = now.map_or(0, |k| (k + 1) % self.shots.len());
+        let shift = self.camera.ndc_shift_x;
+        self.camera = Camera { ndc_shift_x: shift, ..self.shots[next].1 };
+    }
+
+    /// Shows no inset (the window: it switches between the shots instead).
+    pub fn without_inset(&mut self) {
+        self.inset = None;
+        self.hud.set_inset(None);
     }
 
     /// Runs the loop to its end and returns its outputs and the controllers.

@@ -52,6 +52,8 @@ pub struct LoopView {
     pub bead: Vec<BeadPoint>,
     /// The gear-assembly's gear (lower face centre, z along its axis) [m].
     pub gear: Option<Isometry3<f64>>,
+    /// The caption of the scripted operator's current waypoint ("" without one).
+    pub phase: String,
 }
 
 /// Who pushes the hand.
@@ -91,6 +93,8 @@ pub struct ClosedLoop<C: Controllers> {
     f_s: [f64; 3],
     intent: [f64; 3],
     dwelling: bool,
+    /// The scripted operator's current intent segment (None under the mouse).
+    segment: Option<usize>,
     input: HumanInput,
     deposition: Option<Deposition>,
     assembly: Option<Assembly>,
@@ -141,6 +145,7 @@ impl<C: Controllers> ClosedLoop<C> {
             q_cmd: panda.start_q.clone(),
             tcp: [p0.x, p0.y, p0.z],
             intent: [p0.x, p0.y, p0.z],
+            segment: None,
             scene: scene.clone(),
             opts: opts.clone(),
             controllers,
@@ -258,6 +263,7 @@ impl<C: Controllers> ClosedLoop<C> {
         };
         let f_s = [0, 1, 2].map(|i| self.sensors[i].measure(f_h[i] + contact[i], dt));
         (self.f_h, self.f_s, self.intent, self.dwelling) = (f_h, f_s, intent.position, intent.dwelling);
+        self.segment = (self.input == HumanInput::Scripted).then_some(intent.segment);
         if let Some(dep) = self.deposition.as_mut() {
             let tip = tcp_pose * Point3::from(self.tip_in_tcp);
             let tip = [tip.x, tip.y, tip.z];
@@ -336,10 +342,18 @@ impl<C: Controllers> ClosedLoop<C> {
         ([a.pose[axis], a.velocity[axis], self.f_s[axis], self.f_h[axis], self.intent[axis]], self.scene.walls.violation(self.tcp))
     }
 
-    /// (t, f_h, setpoint, damping ratio) along `axis` after the last step, without the
+    /// (t, f_h, setpoint, damping ratio) of every axis after the last step, without the
     /// allocation of [`Self::view`] (the HUD's plot samples it).
-    pub fn view_scalars(&self, axis: usize) -> (f64, f64, f64, f64) {
-        (self.time(), self.f_h[axis], self.adm.setpoint[axis], self.adm.params.damping_ratio[axis])
+    pub fn view_axes(&self) -> (f64, [f64; 3], [f64; 3], [f64; 3]) {
+        let a = &self.adm;
+        (self.time(), self.f_h, [0, 1, 2].map(|i| a.setpoint[i]), [0, 1, 2].map(|i| a.params.damping_ratio[i]))
+    }
+
+    /// The caption of the waypoint the scripted operator is moving to or dwelling at.
+    fn phase(&self) -> String {
+        let wps = &self.scene.human.waypoints;
+        let current = self.segment.and_then(|s| wps.get(s % wps.len().max(1)));
+        current.and_then(|w| w.caption.clone()).unwrap_or_default()
     }
 
     /// The loop now, for the renderer and the HUD.
@@ -360,6 +374,7 @@ impl<C: Controllers> ClosedLoop<C> {
             dwelling: self.dwelling,
             bead: self.deposition.as_ref().map(|d| d.bead.clone()).unwrap_or_default(),
             gear: self.assembly.as_ref().map(|a| a.fit.pose()),
+            phase: self.phase(),
         }
     }
 

@@ -84,11 +84,14 @@ pub fn check(s: &PandaScene) -> Result<(), String> {
         within("defaults.seconds", d.seconds, 0.1, 1e5, "s")?;
         within("defaults.pretrain_seconds", d.pretrain_seconds, 0.0, 1e5, "s")?;
     }
-    let view = distance(s.camera.eye, s.camera.target);
-    if !(1e-3..=50.0).contains(&view) {
-        return Err(format!("camera: eye and target are {view} m apart, outside [0.001, 50] m"));
+    for (i, c) in s.cameras.iter().enumerate() {
+        let view = distance(c.eye, c.target);
+        if !(1e-3..=50.0).contains(&view) {
+            return Err(format!("camera[{i}]: eye and target are {view} m apart, outside [0.001, 50] m"));
+        }
+        near(&format!("camera[{i}].eye"), c.eye, 50.0)?;
     }
-    near("camera.eye", s.camera.eye, 50.0)
+    Ok(())
 }
 
 #[cfg(test)]

@@ -76,6 +76,9 @@ pub struct WaypointSpec {
     /// Open the gripper as this move begins (the gear-assembly's release).
     #[serde(default)]
     pub release: bool,
+    /// What the operator does in this move and dwell, for a video's caption.
+    #[serde(default)]
+    pub caption: Option<String>,
 }
 
 /// A work piece: a box whose top surface is centred at `top_centre` [m].
@@ -161,12 +164,32 @@ pub struct RunDefaults {
     pub pretrain_seconds: f64,
 }
 
+/// A view of the scene: `[[camera]]`, the first the wide shot, a second one the close shot
+/// of the task (a render's inset; the window switches between them).
 #[derive(Clone, Debug, Deserialize, PartialEq)]
 #[serde(deny_unknown_fields)]
 pub struct Camera {
+    /// What the shot shows, for its label ("wide", "close").
+    #[serde(default)]
+    pub name: Option<String>,
     pub eye: [f64; 3],
     pub target: [f64; 3],
     pub fov_deg: f64,
+}
+
+/// `[camera]` (one) or `[[camera]]` (several).
+fn one_or_more_cameras<'de, D: serde::Deserializer<'de>>(d: D) -> Result<Vec<Camera>, D::Error> {
+    #[derive(Deserialize)]
+    #[serde(untagged)]
+    enum Cameras {
+        One(Camera),
+        More(Vec<Camera>),
+    }
+    match Cameras::deserialize(d)? {
+        Cameras::One(c) => Ok(vec![c]),
+        Cameras::More(v) if !v.is_empty() => Ok(v),
+        Cameras::More(_) => Err(serde::de::Error::custom("camera: at least one [[camera]]")),
+    }
 }
 
 #[derive(Clone, Debug, Deserialize, PartialEq)]
@@ -180,7 +203,8 @@ pub struct PandaScene {
     pub tool: Tool,
     pub human: HumanSpec,
     pub controller: ControllerSpec,
-    pub camera: Camera,
+    #[serde(rename = "camera", deserialize_with = "one_or_more_cameras")]
+    pub cameras: Vec<Camera>,
     #[serde(default)]
     pub defaults: Option<RunDefaults>,
     #[serde(default)]
@@ -309,8 +333,10 @@ impl PandaScene {
         if axes.is_empty() {
             return Err("controller.axes is empty".into());
         }
-        if !(self.camera.fov_deg > 1.0 && self.camera.fov_deg < 170.0) {
-            return Err(format!("camera.fov_deg {} is outside (1, 170)", self.camera.fov_deg));
+        for (i, c) in self.cameras.iter().enumerate() {
+            if !(c.fov_deg > 1.0 && c.fov_deg < 170.0) {
+                return Err(format!("camera[{i}].fov_deg {} is outside (1, 170)", c.fov_deg));
+            }
         }
         super::plausible::check(self)
     }
