@@ -257,7 +257,7 @@ mod tests {
             trace: Vec::new(),
             stopped: stopped.map(String::from),
             tuned: None,
-            wall_violation_m: 0.0,
+            wall_violation_m: if stopped.is_some() { f64::NAN } else { 0.002 * subject as f64 + 0.004 * controller as f64 },
         }
     }
 
@@ -281,8 +281,12 @@ mod tests {
         assert_eq!(r["runs"][4]["stopped"], "reflex at t = 3.000 s: joint 6");
         assert!(r["runs"][4]["criteria"]["effort_rms_n"].is_null());
         let rows = table(&r);
-        let stopped = &rows[rows.len() - 2];
+        let stopped = rows.iter().find(|r| r.0.starts_with("stability_stopped_runs")).unwrap();
         assert_eq!(stopped.1, vec!["0 of 2", "1 of 2", "0 of 2", "0 of 2"]);
+        // The worst wall violation of the finished runs; mbrlc's stopped run is not one.
+        assert_eq!(r["summary"]["qlmpvic"]["worst_wall_violation_m"], 0.002);
+        assert_eq!(r["summary"]["mbrlc"]["worst_wall_violation_m"], 0.004);
+        assert_eq!(r["summary"]["fixed"]["runs_over_5mm_past_a_wall"], 2);
         // Below fixed: qlmpvic on both subjects, mbrlc on the one it finished, no tuned runs.
         assert_eq!(r["summary"]["qlmpvic"]["subjects_below_fixed"], 2);
         assert_eq!(r["summary"]["mbrlc"]["subjects_compared_with_fixed"], 1);
