@@ -12,11 +12,14 @@ use qlmpvic_sim::panda::visuals::{LinkVisual, Shape};
 
 use super::geometry::{Instance, MeshId, MeshSet, Primitives, Shading, Vertex};
 use super::mesh_file;
+use super::operator::Material;
 
 /// Arrow length per newton of human force [m/N].
 pub const ARROW_M_PER_N: f32 = 0.01;
 
 const SKIN: Vec4 = Vec4::new(0.78, 0.60, 0.50, 1.0);
+const SHIRT: Vec4 = Vec4::new(0.22, 0.42, 0.55, 1.0);
+const TROUSERS: Vec4 = Vec4::new(0.18, 0.19, 0.23, 1.0);
 const FORCE: Vec4 = Vec4::new(0.95, 0.30, 0.10, 1.0);
 const INTENT: Vec4 = Vec4::new(1.0, 0.80, 0.10, 1.0);
 const GHOST: Vec4 = Vec4::new(0.20, 0.75, 1.0, 0.35);
@@ -175,11 +178,17 @@ impl Look {
         }
         let v3 = |a: [f64; 3]| Vec3::new(a[0] as f32, a[1] as f32, a[2] as f32);
         let hand = poses.get("panda_hand").map(|m| m.w_axis.truncate()).unwrap_or(v3(view.tcp));
-        // The grip: the human holds the hand body from the side they stand on (+x).
-        let grip = hand + Vec3::new(0.055, 0.0, 0.0);
+        // The grip: the human holds the hand body from the side they stand on (+y).
+        let grip = hand + Vec3::new(0.0, 0.055, 0.0);
         if overlays.human {
-            let elbow = grip + Vec3::new(0.28, 0.06, 0.06);
-            self.capsule(&mut list.opaque, grip, elbow, 0.03, lin(SKIN));
+            for l in super::operator::figure(grip) {
+                let colour = match l.material {
+                    Material::Skin => SKIN,
+                    Material::Shirt => SHIRT,
+                    Material::Trousers => TROUSERS,
+                };
+                self.capsule(&mut list.opaque, l.a, l.b, l.r, lin(colour));
+            }
             let palm = Mat4::from_translation(grip) * Mat4::from_scale(Vec3::new(0.035, 0.048, 0.055));
             list.opaque.push(Item { mesh: self.prim.sphere, instance: Instance::new(palm, lin(SKIN), Shading::Lit { specular: 0.1 }) });
         }
@@ -225,11 +234,15 @@ impl Look {
     /// A cylinder between `a` and `b` with spheres at both ends.
     fn capsule(&self, out: &mut Vec<Item>, a: Vec3, b: Vec3, r: f32, color: Vec4) {
         let d = b - a;
-        let rot = Quat::from_rotation_arc(Vec3::Z, d.normalize());
-        let m = Mat4::from_rotation_translation(rot, (a + b) * 0.5) * Mat4::from_scale(Vec3::new(r, r, d.length()));
-        out.push(Item { mesh: self.prim.cylinder, instance: Instance::new(m, color, Shading::Lit { specular: 0.1 }) });
-        let end = Mat4::from_translation(b) * Mat4::from_scale(Vec3::splat(r));
-        out.push(Item { mesh: self.prim.sphere, instance: Instance::new(end, color, Shading::Lit { specular: 0.1 }) });
+        if d.length() > 1e-5 {
+            let rot = Quat::from_rotation_arc(Vec3::Z, d.normalize());
+            let m = Mat4::from_rotation_translation(rot, (a + b) * 0.5) * Mat4::from_scale(Vec3::new(r, r, d.length()));
+            out.push(Item { mesh: self.prim.cylinder, instance: Instance::new(m, color, Shading::Lit { specular: 0.1 }) });
+        }
+        for p in [a, b] {
+            let end = Mat4::from_translation(p) * Mat4::from_scale(Vec3::splat(r));
+            out.push(Item { mesh: self.prim.sphere, instance: Instance::new(end, color, Shading::Lit { specular: 0.1 }) });
+        }
     }
 
     /// An unlit arrow from `from` along `v`: shaft of radius `r`, head 3r wide.
