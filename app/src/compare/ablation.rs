@@ -4,7 +4,6 @@
 
 use qlmpvic_control::{ControllerKind, QlmpcConfig};
 use qlmpvic_sim::criteria::criteria;
-use qlmpvic_sim::metrics::compute;
 use serde_json::json;
 
 use super::stats::{mean_std, paired_sign_flip};
@@ -77,9 +76,9 @@ pub fn ablation(a: &CompareArgs, plant: &Plant) -> Result<(), CliError> {
             plant.run(ControllerKind::Qlmpvic, &tweak, subject, seed, seed, pre, a.seconds)
         };
         match out {
-            Ok((trace, dt)) => {
-                let cr = criteria(&trace, dt, walls);
-                [cr.effort_rms_n, cr.stability_reversals * 60.0 / a.seconds, compute(&trace, dt, walls).max_wall_violation_m]
+            Ok(m) => {
+                let cr = criteria(&m.trace, m.dt, walls);
+                [cr.effort_rms_n, cr.stability_reversals * 60.0 / a.seconds, m.wall_violation_m]
             }
             Err(_) => [f64::NAN; 3],
         }

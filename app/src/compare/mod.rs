@@ -110,6 +110,14 @@ pub struct RunResult {
     pub wall_violation_m: f64,
 }
 
+/// A measured run: the trace along the first controlled axis, its sample period, and how
+/// far the robot went past a virtual wall [m].
+pub struct Measured {
+    pub trace: Vec<TraceRow>,
+    pub dt: f64,
+    pub wall_violation_m: f64,
+}
+
 enum Plant {
     Lab(LabScene),
     Panda(PathBuf, PandaScene),
@@ -152,8 +160,7 @@ impl Plant {
     }
 
     /// A run of `seconds` with `subject` (sensor noise from `noise_seed`), after
-    /// pre-training with `pretrain` = (subject, noise seed, seconds) when given; the
-    /// trace and its sample period.
+    /// pre-training with `pretrain` = (subject, noise seed, seconds) when given.
     #[allow(clippy::too_many_arguments)]
     pub fn run(
         &self,
@@ -164,7 +171,7 @@ impl Plant {
         controller_seed: u64,
         pretrain: Option<(Subject, u64, f64)>,
         seconds: f64,
-    ) -> Result<(Vec<TraceRow>, f64), String> {
+    ) -> Result<Measured, String> {
         let mut c = self.controllers(kind, tweak, controller_seed);
         match self {
             Plant::Lab(scene) => {
@@ -174,7 +181,9 @@ impl Plant {
                 }
                 let o = LabOptions { seconds, seed: noise_seed, subject, vary_subject: false, ..LabOptions::default() };
                 let out = lab::simulate(scene, &o, c[0].as_mut(), &mut |_| {});
-                Ok((out.trace, o.dt * o.trace_every as f64))
+                let dt = o.dt * o.trace_every as f64;
+                let wall_violation_m = compute(&out.trace, dt, scene.walls).max_wall_violation_m;
+                Ok(Measured { trace: out.trace, dt, wall_violation_m })
             }
             Plant::Panda(assets, scene) => {
                 if let Some((who, seed, secs)) = pretrain {
@@ -183,7 +192,9 @@ impl Plant {
                 }
                 let o = PandaOptions { seconds, seed: noise_seed, subject, vary_subject: false, ..PandaOptions::default() };
                 let out = simulate(assets, scene, &o, &mut c, &mut |_| {})?;
-                Ok((out.trace, o.dt * o.trace_every as f64))
+                // The measured TCP against the walls on every axis (the trace's compliant
+                // reference never leaves them).
+                Ok(Measured { trace: out.trace, dt: o.dt * o.trace_every as f64, wall_violation_m: out.metrics.max_wall_violation_m })
             }
         }
     }
@@ -196,17 +207,16 @@ impl Plant {
 
     /// Contender `c` with subject `s` of seed `seed`: pre-training (learners only) and
     /// the measured run; the tuned constant first picks its (Z, G) on another seed.
-    fn contend(&self, c: usize, subject: Subject, seed: u64, a: &CompareArgs) -> Result<(Vec<TraceRow>, f64, Option<(f64, f64)>), String> {
+    fn contend(&self, c: usize, subject: Subject, seed: u64, a: &CompareArgs) -> Result<(Measured, Option<(f64, f64)>), String> {
         let set = |cfg: &mut QlmpcConfig| cfg.apply(&a.set).expect("checked settings");
         if c == TUNED {
             let (z, g, _) = tuned::choose(self, &set, subject, seed, a.seconds)?;
-            let (trace, dt) = self.run(ControllerKind::Fixed, &|cfg| tuned::with(set, cfg, z, g), subject, seed, seed, None, a.seconds)?;
-            return Ok((trace, dt, Some((z, g))));
+            let m = self.run(ControllerKind::Fixed, &|cfg| tuned::with(set, cfg, z, g), subject, seed, seed, None, a.seconds)?;
+            return Ok((m, Some((z, g))));
         }
         let kind = ControllerKind::parse(CONTROLLERS[c]).expect("a controller's name");
         let pre = if kind == ControllerKind::Fixed { None } else { self.pretraining(seed, a.pretrain_seconds) };
-        let (trace, dt) = self.run(kind, &set, subject, seed, seed, pre, a.seconds)?;
-        Ok((trace, dt, None))
+        Ok((self.run(kind, &set, subject, seed, seed, pre, a.seconds)?, None))
     }
 }
 
@@ -276,10 +286,16 @@ pub fn compare(a: CompareArgs) -> Result<(), CliError> {
         let seed = subject_seed(a.seed, s);
         let params = plant.draw(seed);
         match plant.contend(c, params, seed, &a) {
-            Ok((trace, dt, tuned)) => {
-                let wall_violation_m = compute(&trace, dt, walls).max_wall_violation_m;
-                RunResult { subject: s, controller: c, criteria: criteria(&trace, dt, walls), params, trace, stopped: None, tuned, wall_violation_m }
-            }
+            Ok((m, tuned)) => RunResult {
+                subject: s,
+                controller: c,
+                criteria: criteria(&m.trace, m.dt, walls),
+                params,
+                trace: m.trace,
+                stopped: None,
+                tuned,
+                wall_violation_m: m.wall_violation_m,
+            },
             Err(e) => RunResult {
                 subject: s,
                 controller: c,

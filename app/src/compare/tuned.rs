@@ -8,7 +8,6 @@
 use qlmpvic_control::{ControllerKind, QlmpcConfig};
 use qlmpvic_sim::criteria::criteria;
 use qlmpvic_sim::human::Subject;
-use qlmpvic_sim::metrics::compute;
 
 use super::Plant;
 
@@ -36,10 +35,9 @@ pub fn choose(plant: &Plant, base: &dyn Fn(&mut QlmpcConfig), subject: Subject, 
     let sel = selection_seed(seed);
     let walls = plant.walls();
     let measure = |z: f64, g: f64| -> Result<(f64, f64, f64), String> {
-        let (trace, dt) = plant.run(ControllerKind::Fixed, &|c| with(base, c, z, g), subject, sel, seed, None, seconds)?;
-        let c = criteria(&trace, dt, walls);
-        let m = compute(&trace, dt, walls);
-        Ok((c.effort_rms_n, c.stability_reversals, m.max_wall_violation_m))
+        let m = plant.run(ControllerKind::Fixed, &|c| with(base, c, z, g), subject, sel, seed, None, seconds)?;
+        let c = criteria(&m.trace, m.dt, walls);
+        Ok((c.effort_rms_n, c.stability_reversals, m.wall_violation_m))
     };
     let (f0, rev0, _) = measure(0.7, 0.1)?;
     let allowed = rev0 + seconds / 60.0;
