@@ -160,7 +160,7 @@ fn run_on_the_panda_writes_the_arm_columns_and_reports_bad_scenes() {
     let st = qlmpvic().args(["run", "--plant", "panda", "--seconds", "1", "--scene"]).arg(&bad).output().unwrap();
     let err = String::from_utf8_lossy(&st.stderr);
     assert_eq!(st.status.code(), Some(2), "{err}");
-    assert!(err.contains("bad.toml") && err.contains("camera.fov_deg") && err.trim().lines().count() == 1, "{err}");
+    assert!(err.contains("bad.toml") && err.contains("camera[0].fov_deg") && err.trim().lines().count() == 1, "{err}");
     let _ = std::fs::remove_dir_all(&out);
 }
 
