@@ -108,7 +108,7 @@ mod tests {
             ("max = [0.60, 0.30, 0.70]", "max = [0.60, 0.30, 1000.0]", "walls"),
             ("com = [0.0, 0.0, 0.0]", "com = [0.0, 0.0, 50.0]", "payload.com[2]"),
             ("move_time = 2.5", "move_time = 1e9", "move_time"),
-            ("eye = [1.5, -1.1, 0.9]", "eye = [0.35, 0.0, 0.45]", "camera"),
+            ("eye = [1.95, -1.75, 1.40]", "eye = [0.40, 0.20, 0.55]", "camera"),
         ] {
             let text = lift().replacen(from, to, 1);
             assert_ne!(text, lift(), "{from} not in lift.toml");
