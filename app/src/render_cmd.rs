@@ -41,12 +41,6 @@ pub struct ViewArgs {
     pub mesh_root: Option<PathBuf>,
 }
 
-impl ViewArgs {
-    pub fn backend(&self) -> Result<Backend, CliError> {
-        Ok(self.backend)
-    }
-}
-
 #[derive(Args, Clone, Debug)]
 pub struct RenderArgs {
     #[command(flatten)]
@@ -182,7 +176,7 @@ pub fn render(a: RenderArgs) -> Result<(), CliError> {
     if a.run.plant != "panda" {
         return Err(CliError::usage(format!("--plant {}: render draws the Panda only", a.run.plant)));
     }
-    let backend = a.view.backend()?;
+    let backend = a.view.backend;
     let size = (a.view.width, a.view.height);
     // Bad scene or meshes are reported before any pre-training.
     let assets = assets_dir(a.run.assets.as_deref())?;

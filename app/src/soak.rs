@@ -32,6 +32,11 @@ fn effort_per_window(trace: &[TraceRow], seconds: f64, window: f64) -> String {
     rms.collect::<Vec<_>>().join(", ")
 }
 
+/// The least and the most reading of `samples` (time, MiB).
+fn range(samples: &[(f64, f64)]) -> (f64, f64) {
+    samples.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), (_, m)| (lo.min(*m), hi.max(*m)))
+}
+
 /// Least-squares slope of the resident memory after `from` seconds [MiB per ten minutes],
 /// with its range: what "bounded" is judged on.
 fn memory_trend(rss: &[(f64, f64)], from: f64) -> String {
@@ -43,7 +48,7 @@ fn memory_trend(rss: &[(f64, f64)], from: f64) -> String {
     let (mt, mm) = (tail.iter().map(|p| p.0).sum::<f64>() / n, tail.iter().map(|p| p.1).sum::<f64>() / n);
     let cov: f64 = tail.iter().map(|(t, m)| (t - mt) * (m - mm)).sum();
     let var: f64 = tail.iter().map(|(t, _)| (t - mt).powi(2)).sum();
-    let (lo, hi) = tail.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), (_, m)| (lo.min(*m), hi.max(*m)));
+    let (lo, hi) = range(&tail);
     format!("{lo:.0}-{hi:.0} MiB, trend {:+.1} MiB per ten minutes", cov / var * 600.0)
 }
 
@@ -76,7 +81,7 @@ pub fn soak(minutes: f64, seed: u64) -> Result<(), CliError> {
     let memory: Vec<String> = rss
         .chunks(10)
         .map(|w| {
-            let (lo, hi) = w.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), (_, m)| (lo.min(*m), hi.max(*m)));
+            let (lo, hi) = range(w);
             format!("{lo:.0}-{hi:.0}")
         })
         .collect();

@@ -286,7 +286,7 @@ pub fn demo(a: DemoArgs) -> Result<(), CliError> {
     if a.run.plant != "panda" {
         return Err(CliError::usage(format!("--plant {}: the demo shows the Panda only", a.run.plant)));
     }
-    let backend = a.view.backend()?;
+    let backend = a.view.backend;
     if a.screenshot.is_some() && a.exit_after.is_none() {
         eprintln!("--screenshot without --exit-after: P writes it");
     }

@@ -139,8 +139,9 @@ impl Hud {
     ) -> (HudPaint, egui::PlatformOutput) {
         let raw = input.unwrap_or_else(|| Self::fixed_input(view.t, size));
         self.ctx.begin_pass(raw);
-        extra(&self.ctx, &self.history, self.plotted_axis());
-        self.draw(view, status);
+        let axis = self.plotted_axis();
+        extra(&self.ctx, &self.history, axis);
+        self.draw(view, status, axis);
         let out = self.ctx.end_pass();
         let primitives = self.ctx.tessellate(out.shapes, out.pixels_per_point);
         (HudPaint { primitives, textures: out.textures_delta, pixels_per_point: out.pixels_per_point }, out.platform_output)
@@ -165,7 +166,8 @@ impl Hud {
         raw
     }
 
-    fn draw(&self, view: &LoopView, status: &str) {
+    /// The HUD's panels, the plot along `axis`.
+    fn draw(&self, view: &LoopView, status: &str, axis: usize) {
         let painter = self.ctx.layer_painter(LayerId::new(Order::Foreground, Id::unique("qlmpvic hud")));
         // What the window's side panel leaves (all of it offscreen).
         let screen = self.ctx.root_ui(|ui| ui.available_rect_before_wrap());
@@ -173,7 +175,6 @@ impl Hud {
         let text = Color32::from_rgb(235, 235, 235);
         let dim = Color32::from_rgb(170, 175, 185);
         let font = FontId::monospace(14.0);
-        let axis = self.plotted_axis();
         let a = AXES[axis];
         let mut y = 20.0;
         let rows = 3 + self.axes.len() + 1 + usize::from(!view.phase.is_empty()) + usize::from(!status.is_empty());

@@ -98,7 +98,7 @@ mod tests {
     fn the_hand_reaches_the_grip_and_the_links_keep_their_lengths() {
         for grip in [Vec3::new(0.52, 0.08, 0.18), Vec3::new(0.45, 0.0, 0.68), Vec3::new(0.40, -0.14, 0.32)] {
             let limbs = figure(grip);
-            let forearm = limbs.iter().filter(|l| l.material == Material::Skin && l.r == 0.042).next().unwrap();
+            let forearm = limbs.iter().find(|l| l.material == Material::Skin && l.r == 0.042).unwrap();
             assert!((forearm.b - grip).length() < 1e-3, "the hand is {} m from the grip at {grip}", (forearm.b - grip).length());
             let upper = limbs.iter().find(|l| l.b == forearm.a).unwrap();
             assert!(((upper.b - upper.a).length() - UPPER_ARM).abs() < 1e-4 && ((forearm.b - forearm.a).length() - FOREARM).abs() < 1e-4);
