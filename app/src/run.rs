@@ -214,6 +214,8 @@ pub fn summary_json(
         "unsafe_input_events": st.unsafe_input_events,
         "fallback_events": st.fallback_events,
         "oscillation_events": st.oscillation_events,
+        "wall_brake_events": st.wall_brake_events,
+        "lyapunov_satisfied_share": st.lyapunov_satisfied_share(),
         "subject": {
             "stiffness": subject.stiffness, "damping": subject.damping, "mass": subject.mass,
             "reaction_delay_s": subject.reaction_delay, "fatigue_per_min": subject.fatigue_per_min,

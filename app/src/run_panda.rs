@@ -42,6 +42,9 @@ fn combined(stats: &[ControllerStats]) -> ControllerStats {
         c.unsafe_input_events += s.unsafe_input_events;
         c.fallback_events += s.fallback_events;
         c.oscillation_events += s.oscillation_events;
+        c.wall_brake_events += s.wall_brake_events;
+        c.lyapunov_checked += s.lyapunov_checked;
+        c.lyapunov_satisfied += s.lyapunov_satisfied;
         c.act_times.merge(&s.act_times);
         c.late_train_events += s.late_train_events;
     }

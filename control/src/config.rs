@@ -101,6 +101,11 @@ pub struct QlmpcConfig {
     /// Control periods each warm-up damping ratio is held (drawn log-uniformly).
     pub warmup_damping_hold: usize,
     pub impedance: AxisImpedance,
+    /// Control periods the wall brake looks ahead at the proposed damping ratio, before
+    /// one period at the most (`safety::wall_brake`; 0: off). Ours,
+    /// not in the paper: the warm-up's low damping ratios carried the lab arm through a
+    /// wall at 0.9 m/s (docs/decisions.md).
+    pub wall_brake_periods: f64,
     /// Control periods of model response the Lie derivatives are taken over (see
     /// `Ensemble::affine_over`); 1 is eq. 11-13 literally, 7 (default) the MPC horizon.
     /// Measured on the lab: over one period a setpoint lead changes f_h by about
@@ -215,6 +220,7 @@ impl Default for QlmpcConfig {
             warmup_setpoint_std: 0.03,
             warmup_damping_hold: 3,
             impedance: AxisImpedance::default(),
+            wall_brake_periods: 1.0,
             lie_periods: 7,
             lyapunov_region_force: 15.0,
             bound_actor: false,
@@ -275,6 +281,7 @@ impl QlmpcConfig {
             "impedance.stiffness" => self.impedance.stiffness = num()?,
             "impedance.damping_ratio" => self.impedance.damping_ratio = num()?,
             "impedance.mass" => self.impedance.mass = num()?,
+            "wall_brake_periods" => self.wall_brake_periods = num()?.max(0.0),
             "lie_periods" => self.lie_periods = count()?.max(1),
             "lyapunov_region_force" => self.lyapunov_region_force = num()?,
             "bound_actor" => self.bound_actor = flag()?,

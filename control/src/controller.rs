@@ -54,6 +54,12 @@ pub struct ControllerStats {
     pub fallback_events: u64,
     /// Oscillations the supervisor saw (each raised the damping floor; `crate::supervisor`).
     pub oscillation_events: u64,
+    /// Periods where the wall brake raised the damping ratio (`safety::wall_brake`).
+    pub wall_brake_events: u64,
+    /// Published diagnoses with |f_h| beyond the dead-band, and of those the executed
+    /// commands inside U-bar (eq. 85-87): the share that met the Lyapunov condition.
+    pub lyapunov_checked: u64,
+    pub lyapunov_satisfied: u64,
     /// Sontag law h = [h1, h2] at the last state, as absolute inputs (eq. 31).
     pub sontag_h: [f64; 2],
     /// Lyapunov value V_L of the last state (eq. 32).
@@ -134,6 +140,11 @@ impl ControllerStats {
     pub fn max_control_step_ms(&self) -> f64 {
         self.act_times.max_ms()
     }
+    /// The share of checked commands inside U-bar (`None` before any was checked).
+    pub fn lyapunov_satisfied_share(&self) -> Option<f64> {
+        (self.lyapunov_checked > 0).then(|| self.lyapunov_satisfied as f64 / self.lyapunov_checked as f64)
+    }
+
     pub fn mean_train_event_ms(&self) -> f64 {
         if self.train_events == 0 {
             0.0

@@ -31,7 +31,7 @@ use crate::io::{Reader, Writer};
 use crate::lyapunov::{input_bounds, sontag, structural_setpoint_bound, LieDerivatives, Lyapunov};
 use crate::replay::{Ring, Transition};
 use crate::rng::Rng;
-use crate::safety::{InputCheck, OutputGuard};
+use crate::safety::{wall_brake, InputCheck, OutputGuard};
 use crate::supervisor::Supervisor;
 
 mod learner;
@@ -50,8 +50,11 @@ pub struct LyapunovAnalysis {
     pub lie: LieDerivatives,
     /// Sontag's law as absolute inputs, u0 + h (eq. 31).
     pub sontag_u: [f64; 2],
-    /// U-bar intersected with the saturation (eq. 85-87).
+    /// U-bar intersected with the saturation (eq. 85-87), as applied: the saturation
+    /// alone inside the Lyapunov region.
     pub bounds: [Interval; 2],
+    /// U-bar intersected with the saturation wherever z is (eq. 85-87 as written).
+    pub ubar: [Interval; 2],
 }
 
 /// The MPC's stage cost (f_h / f_ref)^2.
@@ -70,8 +73,9 @@ pub(crate) fn analyse(cfg: &QlmpcConfig, z: [f64; 3], m: &AffineModel) -> Lyapun
     let value = lyapunov.value(z);
     // Two-mode Lyapunov MPC: inside the level set V <= V(f_rho) the inputs are free.
     let rho = 0.5 * cfg.p2 * cfg.lyapunov_region_force.powi(2);
-    let bounds = if value <= rho { sat } else { input_bounds(lie, m.u0, h, sat) };
-    LyapunovAnalysis { value, lie, sontag_u: [m.u0[0] + h[0], m.u0[1] + h[1]], bounds }
+    let ubar = input_bounds(lie, m.u0, h, sat);
+    let bounds = if value <= rho { sat } else { ubar };
+    LyapunovAnalysis { value, lie, sontag_u: [m.u0[0] + h[0], m.u0[1] + h[1]], bounds, ubar }
 }
 
 /// Q-LMPVIC on one axis.
@@ -237,6 +241,10 @@ impl Qlmpc {
         self.stats.lyapunov_value = d.lyapunov_value;
         self.stats.predicted_f_h = d.predicted_f_h;
         self.stats.ensemble_disagreement = d.disagreement;
+        if !d.lyapunov_satisfied.is_nan() {
+            self.stats.lyapunov_checked += 1;
+            self.stats.lyapunov_satisfied += (d.lyapunov_satisfied > 0.5) as u64;
+        }
     }
 
     /// Takes over what a training event brought.
@@ -408,6 +416,13 @@ impl Qlmpc {
         self.stats.oscillation_events = self.supervisor.oscillations;
         let mut u = self.propose(z);
         u[1] = u[1].max(floor);
+        if self.cfg.wall_brake_periods > 0.0 && u[0].is_finite() && u[1].is_finite() {
+            let (horizon, period) = (self.cfg.wall_brake_periods * self.cfg.control_period, self.cfg.control_period);
+            let setpoint = self.guard.setpoint_for(u[0]);
+            let braked = wall_brake(&self.cfg.impedance, self.cfg.setpoint_bounds, z, setpoint, u[1], self.cfg.damping_bounds, horizon, period);
+            self.stats.wall_brake_events += (braked > u[1]) as u64;
+            u[1] = braked;
+        }
         let out = self.guard.apply(Action { setpoint: u[0], damping_ratio: u[1], stiffness: self.cfg.impedance.stiffness });
         self.last = Some((z, [out.setpoint, out.damping_ratio]));
         if self.cfg.diagnostics {

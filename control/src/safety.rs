@@ -9,8 +9,11 @@
 //! * [`OutputGuard`] is the last stage of every controller: a non-finite command is
 //!   replaced by the last safe one, every command is clamped to its bounds, and the
 //!   setpoint moves at most `rate_limit` per control step.
+//! * [`wall_brake`] raises the damping ratio where the commanded impedance would carry
+//!   the arm through a virtual wall before the next periods can act (ours).
 
-use crate::config::{Interval, MeasurementLimits};
+use crate::config::{AxisImpedance, Interval, MeasurementLimits};
+use crate::impedance::axis_acceleration;
 use crate::controller::{Action, Measurement};
 
 /// `Some(z)` when every component is a normal number or zero and inside `limits`.
@@ -129,20 +132,57 @@ impl OutputGuard {
         self.initialised = false;
     }
 
+    /// The setpoint that goes out for a proposed (finite) one: clamped, rate-limited.
+    pub fn setpoint_for(&self, proposed: f64) -> f64 {
+        let prev = self.last.setpoint;
+        self.setpoint.clamp(self.setpoint.clamp(proposed).clamp(prev - self.rate_limit, prev + self.rate_limit))
+    }
+
     /// The command that may go out for the proposal `a`.
     pub fn apply(&mut self, a: Action) -> Action {
         let finite = a.setpoint.is_finite() && a.damping_ratio.is_finite() && a.stiffness.is_finite();
         if !finite {
             return self.last;
         }
-        let mut out = self.clamp(a);
-        let prev = self.last.setpoint;
-        out.setpoint = self.setpoint.clamp(out.setpoint.clamp(prev - self.rate_limit, prev + self.rate_limit));
+        let out = Action { setpoint: self.setpoint_for(a.setpoint), ..self.clamp(a) };
         self.last = out;
         self.initialised = true;
         out
     }
 }
+
+/// The least damping ratio from `proposed` up (by factors of 1.25, at most
+/// `bounds.hi`) at which the impedance of eq. 1-2 with `setpoint` and the force f_h =
+/// z[2] held keeps the arm's position inside `walls` for `horizon` seconds from z and
+/// then for `brake` seconds more at `bounds.hi` (the next periods' most damping);
+/// `bounds.hi` when none does. The force held is the pessimistic case: a human's force
+/// falls as the arm catches up with the intent. The walls are the setpoint's bounds
+/// (u1's saturation), so the setpoint never lies outside them, but a low damping ratio
+/// can carry the arm past a wall while the human pulls toward it.
+pub fn wall_brake(imp: &AxisImpedance, walls: Interval, z: [f64; 3], setpoint: f64, proposed: f64, bounds: Interval, horizon: f64, brake: f64) -> f64 {
+    let steps = |t: f64| (t / BRAKE_DT).ceil().max(0.0) as usize;
+    let stays_inside = |zeta: f64| {
+        let (mut xdot, mut x) = (z[0], z[1]);
+        for k in 0..steps(horizon) + steps(brake) {
+            let d = if k < steps(horizon) { zeta } else { bounds.hi };
+            xdot += BRAKE_DT * axis_acceleration(imp.mass, imp.stiffness, d, x, xdot, setpoint, 0.0, z[2]);
+            x += BRAKE_DT * xdot;
+            if !walls.contains(x) {
+                return false;
+            }
+        }
+        true
+    };
+    let mut zeta = bounds.clamp(proposed);
+    while zeta < bounds.hi && !stays_inside(zeta) {
+        zeta = (zeta * 1.25).min(bounds.hi);
+    }
+    zeta
+}
+
+/// The prediction's integration step [s] (semi-implicit Euler; the admittance's
+/// period is 1/omega_n = 0.14 s at the default impedance).
+const BRAKE_DT: f64 = 0.005;
 
 #[cfg(test)]
 mod tests {
@@ -180,5 +220,22 @@ mod tests {
         let z = std::hint::black_box(Measurement::new(0.1, 0.5, -2.5e-310));
         assert!(sanitize(z, &MeasurementLimits::default()).is_none(), "nor with DAZ on");
         assert!(sanitize(Measurement::new(-0.0, 0.5, f64::NAN), &MeasurementLimits::default()).is_none());
+    }
+
+    #[test]
+    fn the_wall_brake_damps_a_pull_toward_a_near_wall_and_leaves_the_middle_alone() {
+        let (imp, walls, bounds) = (AxisImpedance::default(), Interval::new(0.3, 0.7), Interval::new(0.1, 5.0));
+        let brake = |z: [f64; 3], sp: f64, d: f64| wall_brake(&imp, walls, z, sp, d, bounds, 1.0 / 6.0, 1.0 / 6.0);
+        // The lab's subject 70 at 14.17 s, warm-up damping 0.1: 62 mm from the wall at
+        // 0.88 m/s, pulled with 30 N (it went 8 mm past the wall).
+        let z = [-0.88, 0.362, -30.0];
+        let d = brake(z, 0.336, 0.103);
+        assert!(d > 0.5 && d <= 5.0, "braked to {d}");
+        assert_eq!(brake(z, 0.336, d), d, "a ratio that holds stays");
+        // The same pull in the middle of the walls, or away from the wall: no change.
+        assert_eq!(brake([-0.118, 0.60, -55.0], 0.53, 0.103), 0.103);
+        assert_eq!(brake([0.118, 0.461, 55.0], 0.53, 0.103), 0.103);
+        // Pushed into the wall from 5 mm: nothing holds, the most damping.
+        assert_eq!(brake([-0.05, 0.305, -80.0], 0.3, 0.7), 5.0);
     }
 }

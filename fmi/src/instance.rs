@@ -43,6 +43,11 @@ pub struct Failure {
 
 pub type Outcome<T> = Result<T, Failure>;
 
+/// The longest communication step taken [s]: an hour, 21600 control periods and 3.6e6
+/// plant steps at 1 kHz. A longer one is a master's mistake (1e9 s would run for days)
+/// and is refused with fmiError instead of hanging the host.
+pub const MAX_STEP: f64 = 3600.0;
+
 fn error<T>(message: impl Into<String>) -> Outcome<T> {
     Err(Failure { status: Status::Error, message: message.into() })
 }
@@ -269,6 +274,9 @@ impl<M: Model> Instance<M> {
         self.require(&[Mode::Step], "doStep")?;
         if !(h > 0.0 && h.is_finite() && t.is_finite()) {
             return error(format!("doStep({t}, {h}): the step size must be positive and finite"));
+        }
+        if h > MAX_STEP {
+            return error(format!("doStep({t}, {h}): a step over {MAX_STEP} s is refused (split it: one call would not return for hours)"));
         }
         if (t - self.time).abs() > time_tolerance(t) {
             return error(format!("doStep at t = {t}, but the instance is at t = {}", self.time));

@@ -228,6 +228,9 @@ fn refusals_name_the_problem_and_leave_values_unchanged() {
         let mut x = 0.0;
         assert_eq!(fmi3GetFloat64(c, &X, 1, &mut x, 1), 0);
         assert_eq!(x, 0.5, "the refused batch left x at its start value");
+        assert_eq!(fmi3ExitInitializationMode(c), 0);
+        assert_eq!(fmi3DoStep(c, 0.0, 1e9, 1, null_mut(), null_mut(), null_mut(), null_mut()), 3, "a step of 1e9 s is refused, not run");
+        assert_eq!(fmi3DoStep(c, 0.0, 0.5, 1, null_mut(), null_mut(), null_mut(), null_mut()), 0, "and the instance steps on");
         // A wrong token or kind is refused at instantiation.
         let bad = cstr("{nope}");
         assert!(fmi3InstantiateCoSimulation(cstr("x").as_ptr(), bad.as_ptr(), null(), 0, 0, 0, 0, null(), 0, null_mut(), None, null_mut()).is_null());

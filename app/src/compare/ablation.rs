@@ -19,7 +19,7 @@ pub struct Variant {
 }
 
 /// The variants, the shipped controller first.
-pub const VARIANTS: [Variant; 9] = [
+pub const VARIANTS: [Variant; 10] = [
     Variant { name: "as shipped", what: "every mechanism as in the defaults", tweak: |_| {} },
     Variant {
         name: "no lead bound",
@@ -49,6 +49,11 @@ pub const VARIANTS: [Variant; 9] = [
     },
     Variant { name: "U-bar on the command", what: "bound_actor on: the learned U-bar bounds the executed command too", tweak: |c| c.bound_actor = true },
     Variant { name: "no exploration", what: "exploration_std = 0", tweak: |c| c.exploration_std = [0.0; 2] },
+    Variant {
+        name: "no wall brake",
+        what: "wall_brake_periods = 0: no damping raised where the command would carry the arm through a wall",
+        tweak: |c| c.wall_brake_periods = 0.0,
+    },
 ];
 
 /// Index of the fixed impedance among the ablation's contenders (after the variants).

@@ -20,17 +20,21 @@ pub struct Diagnosis {
     pub lyapunov_value: f64,
     pub predicted_f_h: f64,
     pub disagreement: f64,
+    /// 1 when the executed command lies in U-bar (eq. 85-87, outside any region), 0 when
+    /// not, NaN while |f_h| is within the dead-band (no force to decrease).
+    pub lyapunov_satisfied: f64,
 }
 
 impl Diagnosis {
-    pub const NAN: Diagnosis = Diagnosis { sontag_u: [f64::NAN; 2], lyapunov_value: f64::NAN, predicted_f_h: f64::NAN, disagreement: f64::NAN };
+    pub const NAN: Diagnosis =
+        Diagnosis { sontag_u: [f64::NAN; 2], lyapunov_value: f64::NAN, predicted_f_h: f64::NAN, disagreement: f64::NAN, lyapunov_satisfied: f64::NAN };
 
-    pub fn to_array(self) -> [f64; 5] {
-        [self.sontag_u[0], self.sontag_u[1], self.lyapunov_value, self.predicted_f_h, self.disagreement]
+    pub fn to_array(self) -> [f64; 6] {
+        [self.sontag_u[0], self.sontag_u[1], self.lyapunov_value, self.predicted_f_h, self.disagreement, self.lyapunov_satisfied]
     }
 
-    pub fn from_array(a: [f64; 5]) -> Self {
-        Diagnosis { sontag_u: [a[0], a[1]], lyapunov_value: a[2], predicted_f_h: a[3], disagreement: a[4] }
+    pub fn from_array(a: [f64; 6]) -> Self {
+        Diagnosis { sontag_u: [a[0], a[1]], lyapunov_value: a[2], predicted_f_h: a[3], disagreement: a[4], lyapunov_satisfied: a[5] }
     }
 }
 
@@ -47,7 +51,9 @@ pub fn diagnose(cfg: &QlmpcConfig, model: &mut Ensemble, z: [f64; 3], u: [f64; 2
     let mut d = [[0.0; 3]];
     let mut dis = [0.0];
     model.predict(&[[z[0], z[1], z[2], u[0], u[1]]], &mut d, Some(&mut dis));
-    Diagnosis { sontag_u: a.sontag_u, lyapunov_value: a.value, predicted_f_h: z[2] + d[0][2], disagreement: dis[0] }
+    let inside = a.ubar[0].contains(u[0]) && a.ubar[1].contains(u[1]);
+    let lyapunov_satisfied = if z[2].abs() > cfg.deadband { f64::from(u8::from(inside)) } else { f64::NAN };
+    Diagnosis { sontag_u: a.sontag_u, lyapunov_value: a.value, predicted_f_h: z[2] + d[0][2], disagreement: dis[0], lyapunov_satisfied }
 }
 
 enum Job {

@@ -19,11 +19,12 @@ use crate::io::{Reader, Writer};
 use crate::replay::{Ring, Transition};
 use crate::supervisor::Supervisor;
 
-/// 3: the input check's last accepted measurement.
-const VERSION: u32 = 3;
+/// 3: the input check's last accepted measurement; 4: the wall brake's count and the
+/// Lyapunov condition's.
+const VERSION: u32 = 4;
 
 fn write_stats(w: &mut Writer, s: &ControllerStats) {
-    for v in [s.control_steps, s.train_events, s.unsafe_input_events, s.fallback_events, s.late_train_events, s.oscillation_events] {
+    for v in [s.control_steps, s.train_events, s.unsafe_input_events, s.fallback_events, s.late_train_events, s.oscillation_events, s.wall_brake_events, s.lyapunov_checked, s.lyapunov_satisfied] {
         w.u64(v);
     }
     for v in [s.train_ms_total, s.sontag_h[0], s.sontag_h[1], s.lyapunov_value, s.predicted_f_h, s.ensemble_disagreement] {
@@ -32,8 +33,8 @@ fn write_stats(w: &mut Writer, s: &ControllerStats) {
 }
 
 fn read_stats(r: &mut Reader) -> Result<ControllerStats, String> {
-    let [control_steps, train_events, unsafe_input_events, fallback_events, late_train_events, oscillation_events] =
-        [r.u64()?, r.u64()?, r.u64()?, r.u64()?, r.u64()?, r.u64()?];
+    let [control_steps, train_events, unsafe_input_events, fallback_events, late_train_events, oscillation_events, wall_brake_events, lyapunov_checked, lyapunov_satisfied] =
+        [r.u64()?, r.u64()?, r.u64()?, r.u64()?, r.u64()?, r.u64()?, r.u64()?, r.u64()?, r.u64()?];
     let [train_ms_total, h1, h2, lyapunov_value, predicted_f_h, ensemble_disagreement] = r.f64_array::<6>()?;
     Ok(ControllerStats {
         control_steps,
@@ -41,6 +42,9 @@ fn read_stats(r: &mut Reader) -> Result<ControllerStats, String> {
         train_ms_total,
         late_train_events,
         oscillation_events,
+        wall_brake_events,
+        lyapunov_checked,
+        lyapunov_satisfied,
         unsafe_input_events,
         fallback_events,
         sontag_h: [h1, h2],
@@ -213,7 +217,7 @@ impl Qlmpc {
         let observed = r.u64()?;
         let supervisor = Supervisor::from_parts(r.u8()? as i8, r.u64()?.min(u32::MAX as u64) as u32, r.f64()?, r.u64()?);
         let has_diagnosis = r.bool()?;
-        let diagnosis = Diagnosis::from_array(r.f64_array::<5>()?);
+        let diagnosis = Diagnosis::from_array(r.f64_array::<6>()?);
         let stats = read_stats(&mut r)?;
         if !r.at_end() {
             return Err("trailing bytes after the controller state".into());
