@@ -80,9 +80,12 @@ fn a_two_subject_lab_comparison_writes_every_file_and_repeats_exactly() {
         let worst = json["summary"][c]["worst_wall_violation_m"].as_f64().unwrap();
         assert!(worst.is_finite() && worst >= 0.0, "{c}: {worst}");
     }
-    // The default fixed impedance stays inside (the learners' warm-up exploration may not:
-    // README, Reliability).
-    assert!(json["summary"]["fixed"]["worst_wall_violation_m"].as_f64().unwrap() < 0.005);
+    // The fixed impedance and Q-LMPVIC's warm-up exploration (low damping ratios, held
+    // by the wall brake near a wall) stay inside.
+    for c in ["qlmpvic", "fixed"] {
+        let worst = json["summary"][c]["worst_wall_violation_m"].as_f64().unwrap();
+        assert!(worst < 0.005, "{c}: {worst} m past a wall");
+    }
     assert!(json["runs"].as_array().unwrap().iter().all(|r| r["wall_violation_m"].as_f64().is_some()));
     assert!(json["model"]["losses"][0]["test"].as_f64().is_some_and(|v| v > 0.0));
     let md = std::fs::read_to_string(a.join("report.md")).unwrap();
