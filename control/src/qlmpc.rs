@@ -529,6 +529,27 @@ mod tests {
     }
 
     #[test]
+    fn the_wall_brake_overrides_a_low_warm_up_damping_near_a_wall_and_counts_it() {
+        // The lab's subject 70 at 14.17 s: 62 mm above the lower wall at 0.88 m/s.
+        let z = Measurement::new(-0.88, 0.362, -30.0);
+        let first = |periods: f64, seed: u64| {
+            let mut q = Qlmpc::new(QlmpcConfig { wall_brake_periods: periods, ensemble_width: 16, seed, ..QlmpcConfig::default() });
+            (q.act(z).damping_ratio, q.stats().wall_brake_events)
+        };
+        let low: Vec<u64> = (0..40).filter(|&s| first(0.0, s).0 < 0.3).collect();
+        assert!(low.len() >= 5, "seeds whose warm-up draws below 0.3: {low:?}");
+        for s in low {
+            let (d, events) = first(1.0, s);
+            assert!(d > 0.5 && events == 1, "seed {s}: {d} ({events} events)");
+        }
+        // In the middle of the walls the draw goes out as it is.
+        let mid = Measurement::new(-0.2, 0.5, -10.0);
+        let mut q = Qlmpc::new(QlmpcConfig { ensemble_width: 16, seed: 1, ..QlmpcConfig::default() });
+        q.act(mid);
+        assert_eq!(q.stats().wall_brake_events, 0);
+    }
+
+    #[test]
     fn warmup_damping_is_held_and_log_uniform_in_the_bounds() {
         let mut q = Qlmpc::new(small(4));
         let mut draws = Vec::new();
