@@ -13,8 +13,8 @@
 //!   the arm through a virtual wall before the next periods can act (ours).
 
 use crate::config::{AxisImpedance, Interval, MeasurementLimits};
-use crate::impedance::axis_acceleration;
 use crate::controller::{Action, Measurement};
+use crate::impedance::axis_acceleration;
 
 /// `Some(z)` when every component is a normal number or zero and inside `limits`.
 ///

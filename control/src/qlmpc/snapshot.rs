@@ -24,7 +24,17 @@ use crate::supervisor::Supervisor;
 const VERSION: u32 = 4;
 
 fn write_stats(w: &mut Writer, s: &ControllerStats) {
-    for v in [s.control_steps, s.train_events, s.unsafe_input_events, s.fallback_events, s.late_train_events, s.oscillation_events, s.wall_brake_events, s.lyapunov_checked, s.lyapunov_satisfied] {
+    for v in [
+        s.control_steps,
+        s.train_events,
+        s.unsafe_input_events,
+        s.fallback_events,
+        s.late_train_events,
+        s.oscillation_events,
+        s.wall_brake_events,
+        s.lyapunov_checked,
+        s.lyapunov_satisfied,
+    ] {
         w.u64(v);
     }
     for v in [s.train_ms_total, s.sontag_h[0], s.sontag_h[1], s.lyapunov_value, s.predicted_f_h, s.ensemble_disagreement] {
