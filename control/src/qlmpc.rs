@@ -417,9 +417,7 @@ impl Qlmpc {
         let mut u = self.propose(z);
         u[1] = u[1].max(floor);
         if self.cfg.wall_brake_periods > 0.0 && u[0].is_finite() && u[1].is_finite() {
-            let (horizon, period) = (self.cfg.wall_brake_periods * self.cfg.control_period, self.cfg.control_period);
-            let setpoint = self.guard.setpoint_for(u[0]);
-            let braked = wall_brake(&self.cfg.impedance, self.cfg.setpoint_bounds, z, setpoint, u[1], self.cfg.damping_bounds, horizon, period);
+            let braked = wall_brake(&self.cfg, z, self.guard.setpoint_for(u[0]), u[1]);
             self.stats.wall_brake_events += (braked > u[1]) as u64;
             u[1] = braked;
         }

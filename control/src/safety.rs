@@ -12,7 +12,7 @@
 //! * [`wall_brake`] raises the damping ratio where the commanded impedance would carry
 //!   the arm through a virtual wall before the next periods can act (ours).
 
-use crate::config::{AxisImpedance, Interval, MeasurementLimits};
+use crate::config::{Interval, MeasurementLimits, QlmpcConfig};
 use crate::controller::{Action, Measurement};
 use crate::impedance::axis_acceleration;
 
@@ -151,20 +151,22 @@ impl OutputGuard {
     }
 }
 
-/// The least damping ratio from `proposed` up (by factors of 1.25, at most
-/// `bounds.hi`) at which the impedance of eq. 1-2 with `setpoint` and the force f_h =
-/// z[2] held keeps the arm's position inside `walls` for `horizon` seconds from z and
-/// then for `brake` seconds more at `bounds.hi` (the next periods' most damping);
-/// `bounds.hi` when none does. The force held is the pessimistic case: a human's force
-/// falls as the arm catches up with the intent. The walls are the setpoint's bounds
-/// (u1's saturation), so the setpoint never lies outside them, but a low damping ratio
-/// can carry the arm past a wall while the human pulls toward it.
-pub fn wall_brake(imp: &AxisImpedance, walls: Interval, z: [f64; 3], setpoint: f64, proposed: f64, bounds: Interval, horizon: f64, brake: f64) -> f64 {
-    let steps = |t: f64| (t / BRAKE_DT).ceil().max(0.0) as usize;
+/// The least damping ratio from `proposed` up (by factors of 1.25, at most the damping
+/// bound) at which the impedance of eq. 1-2 with `setpoint` and the force f_h = z[2]
+/// held keeps the arm's position inside the walls (the setpoint bounds) for
+/// `wall_brake_periods` control periods from z and one period more at the most damping
+/// (what the next period can command); the most damping when none does. The force held
+/// is the pessimistic case: a human's force falls as the arm catches up with the
+/// intent. The setpoint never lies outside the walls (u1's saturation), but a low
+/// damping ratio can carry the arm past one while the human pulls toward it.
+pub fn wall_brake(cfg: &QlmpcConfig, z: [f64; 3], setpoint: f64, proposed: f64) -> f64 {
+    let (imp, walls, bounds) = (&cfg.impedance, cfg.setpoint_bounds, cfg.damping_bounds);
+    let steps = |periods: f64| (periods * cfg.control_period / BRAKE_DT).ceil().max(0.0) as usize;
+    let (at_proposed, total) = (steps(cfg.wall_brake_periods), steps(cfg.wall_brake_periods) + steps(1.0));
     let stays_inside = |zeta: f64| {
         let (mut xdot, mut x) = (z[0], z[1]);
-        for k in 0..steps(horizon) + steps(brake) {
-            let d = if k < steps(horizon) { zeta } else { bounds.hi };
+        for k in 0..total {
+            let d = if k < at_proposed { zeta } else { bounds.hi };
             xdot += BRAKE_DT * axis_acceleration(imp.mass, imp.stiffness, d, x, xdot, setpoint, 0.0, z[2]);
             x += BRAKE_DT * xdot;
             if !walls.contains(x) {
@@ -224,8 +226,9 @@ mod tests {
 
     #[test]
     fn the_wall_brake_damps_a_pull_toward_a_near_wall_and_leaves_the_middle_alone() {
-        let (imp, walls, bounds) = (AxisImpedance::default(), Interval::new(0.3, 0.7), Interval::new(0.1, 5.0));
-        let brake = |z: [f64; 3], sp: f64, d: f64| wall_brake(&imp, walls, z, sp, d, bounds, 1.0 / 6.0, 1.0 / 6.0);
+        // The defaults: walls (setpoint bounds) 0.3-0.7 m, damping 0.1-5, M 10 kg, K 500 N/m.
+        let cfg = QlmpcConfig::default();
+        let brake = |z: [f64; 3], sp: f64, d: f64| wall_brake(&cfg, z, sp, d);
         // The lab's subject 70 at 14.17 s, warm-up damping 0.1: 62 mm from the wall at
         // 0.88 m/s, pulled with 30 N (it went 8 mm past the wall).
         let z = [-0.88, 0.362, -30.0];
