@@ -162,7 +162,8 @@ impl OutputGuard {
 pub fn wall_brake(cfg: &QlmpcConfig, z: [f64; 3], setpoint: f64, proposed: f64) -> f64 {
     let (imp, walls, bounds) = (&cfg.impedance, cfg.setpoint_bounds, cfg.damping_bounds);
     let steps = |periods: f64| (periods * cfg.control_period / BRAKE_DT).ceil().max(0.0) as usize;
-    let (at_proposed, total) = (steps(cfg.wall_brake_periods), steps(cfg.wall_brake_periods) + steps(1.0));
+    let at_proposed = steps(cfg.wall_brake_periods);
+    let total = at_proposed + steps(1.0);
     let stays_inside = |zeta: f64| {
         let (mut xdot, mut x) = (z[0], z[1]);
         for k in 0..total {
