@@ -261,7 +261,7 @@ fn fmu_overhead(scene: &LabScene, seed: u64) {
 fn panda_rtf(seed: u64) {
     use qlmpvic_sim::panda::plant::{simulate, PandaOptions};
     use qlmpvic_sim::panda::scene::PandaScene;
-    let Ok(assets) = crate::run_panda::assets_dir(None) else {
+    let Ok(assets) = crate::setup::assets_dir(None) else {
         say!("  panda real-time factor: skipped (no assets/ found)");
         return;
     };

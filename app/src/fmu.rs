@@ -175,7 +175,7 @@ pub fn fmu(a: FmuArgs) -> Result<(), CliError> {
         Some(p) => return Err(CliError::usage(format!("--library-dir {}: no such folder", p.display()))),
         None => library_dir()?,
     };
-    let assets = crate::run_panda::assets_dir(a.assets.as_deref())?;
+    let assets = crate::setup::assets_dir(a.assets.as_deref())?;
     let controller_lib = library(&dir, Controller::INFO.identifier)?;
     let lab_lib = library(&dir, LabPlantModel::INFO.identifier)?;
     let panda_lib = library(&dir, PandaPlantModel::INFO.identifier)?;

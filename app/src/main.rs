@@ -9,7 +9,7 @@ mod output;
 mod render;
 mod render_cmd;
 mod run;
-mod run_panda;
+mod setup;
 mod soak;
 mod train;
 

@@ -4,9 +4,15 @@
 use std::io::Write;
 use std::path::{Path, PathBuf};
 
-use qlmpvic_sim::metrics::TraceRow;
-use qlmpvic_sim::panda::plant::ArmSample;
+use indicatif::{ProgressBar, ProgressStyle};
+use qlmpvic_control::ControllerStats;
+use qlmpvic_sim::human::Subject;
+use qlmpvic_sim::metrics::{Metrics, TraceRow};
+use qlmpvic_sim::panda::plant::{ArmSample, PandaRunOutput};
+use serde_json::json;
 
+use crate::run::RunArgs;
+use crate::setup::{combined, save_weights, PandaSetup};
 use crate::CliError;
 
 /// Creates `dir` (and parents) or fails naming it.
@@ -58,4 +64,107 @@ pub fn trace_csv(rows: &[TraceRow], arm: Option<&[ArmSample]>) -> Vec<u8> {
         s.push('\n');
     }
     s.into_bytes()
+}
+
+/// Encodes RGBA8 `pixels` as a PNG at `path` (through `path.tmp` and a rename).
+pub fn write_png(path: &Path, size: (u32, u32), pixels: &[u8]) -> Result<(), CliError> {
+    use image::codecs::png::{CompressionType, FilterType, PngEncoder};
+    use image::ImageEncoder;
+    let mut bytes = Vec::with_capacity(pixels.len() / 3);
+    PngEncoder::new_with_quality(&mut bytes, CompressionType::Fast, FilterType::Sub)
+        .write_image(pixels, size.0, size.1, image::ExtendedColorType::Rgba8)
+        .map_err(|e| CliError::io(format!("{}: cannot encode: {e}", path.display())))?;
+    write_atomic(path, &bytes)
+}
+
+/// The run's progress bar on stderr, hidden for runs of a second or less.
+pub fn progress_bar(total_seconds: f64) -> ProgressBar {
+    let bar = if total_seconds > 1.0 { ProgressBar::new(total_seconds.ceil() as u64) } else { ProgressBar::hidden() };
+    bar.set_style(ProgressStyle::with_template("{msg:>10} [{bar:40}] {pos}/{len} sim s  {elapsed} elapsed, eta {eta}").unwrap().progress_chars("=> "));
+    bar
+}
+
+/// run.json's fields, common to every plant.
+#[allow(clippy::too_many_arguments)]
+pub fn summary_json(
+    a: &RunArgs,
+    scene: &str,
+    controller: &str,
+    sim_seconds: f64,
+    wall_seconds: f64,
+    m: &Metrics,
+    st: &ControllerStats,
+    subject: &Subject,
+) -> serde_json::Value {
+    json!({
+        "scene": scene,
+        "plant": a.plant,
+        "controller": controller,
+        "seed": a.seed,
+        "sim_seconds": sim_seconds,
+        "pretrain_seconds": a.pretrain_seconds,
+        "wall_seconds": wall_seconds,
+        "learning": !a.freeze,
+        "rms_force_n": m.rms_force_n,
+        "mean_abs_force_n": m.mean_abs_force_n,
+        "peak_force_n": m.peak_force_n,
+        "rms_jerk_m_s3": m.rms_jerk_m_s3,
+        "max_wall_violation_m": m.max_wall_violation_m,
+        "setpoint_lag_s": m.setpoint_lag_s,
+        "oscillations": m.oscillations,
+        "control_steps": st.control_steps,
+        "train_events": st.train_events,
+        "mean_train_event_ms": st.mean_train_event_ms(),
+        "max_control_step_ms": st.max_control_step_ms(),
+        "p999_control_step_ms": st.act_times.quantile_ms(0.999),
+        "late_train_events": st.late_train_events,
+        "unsafe_input_events": st.unsafe_input_events,
+        "fallback_events": st.fallback_events,
+        "oscillation_events": st.oscillation_events,
+        "wall_brake_events": st.wall_brake_events,
+        "lyapunov_satisfied_share": st.lyapunov_satisfied_share(),
+        "subject": {
+            "stiffness": subject.stiffness, "damping": subject.damping, "mass": subject.mass,
+            "reaction_delay_s": subject.reaction_delay, "fatigue_per_min": subject.fatigue_per_min,
+            "tempo": subject.tempo, "dwell_scale": subject.dwell_scale,
+        },
+        "version": env!("CARGO_PKG_VERSION"),
+    })
+}
+
+/// The one-line summary on stderr.
+pub fn report(a: &RunArgs, scene: &str, controller: &str, m: &Metrics, st: &ControllerStats) {
+    eprintln!(
+        "{controller} on {}/{scene}: rms force {:.2} N, peak {:.1} N, oscillations {}, {} train events ({:.1} ms each) -> {}",
+        a.plant,
+        m.rms_force_n,
+        m.peak_force_n,
+        m.oscillations,
+        st.train_events,
+        st.mean_train_event_ms(),
+        a.out.display()
+    );
+}
+
+/// run.json of a Panda run: the common fields, the axes and the real-time factor.
+pub fn panda_json(a: &RunArgs, setup: &PandaSetup, out: &PandaRunOutput) -> serde_json::Value {
+    let st = combined(&out.stats);
+    let mut json = summary_json(a, &setup.scene.name, setup.controllers[0].name(), out.sim_seconds, out.wall_seconds, &out.metrics, &st, &out.subject);
+    json["axes"] = serde_json::json!(setup.scene.controller.axes);
+    json["real_time_factor"] = serde_json::json!(out.sim_seconds / out.wall_seconds.max(1e-9));
+    for (name, v) in &out.task {
+        json[name.as_str()] = if v.is_finite() { serde_json::json!(v) } else { serde_json::Value::Null };
+    }
+    json
+}
+
+/// Saves the weights when asked, writes trace.csv and run.json into `dir`, reports.
+pub fn write_panda_outputs(a: &RunArgs, setup: &mut PandaSetup, out: &PandaRunOutput, json: &serde_json::Value, dir: &Path) -> Result<(), CliError> {
+    save_weights(a, setup)?;
+    write_atomic(&dir.join("trace.csv"), &trace_csv(&out.trace, Some(&out.arm)))?;
+    write_atomic(&dir.join("run.json"), serde_json::to_string_pretty(json).unwrap().as_bytes())?;
+    let mut shown = a.clone();
+    shown.out = dir.to_path_buf();
+    report(&shown, &setup.scene.name, setup.controllers[0].name(), &out.metrics, &combined(&out.stats));
+    Ok(())
 }

@@ -12,15 +12,17 @@ use std::time::Instant;
 
 use clap::Args;
 
-use crate::output::write_atomic;
+use crate::output::progress_bar;
+use crate::output::write_png;
 use crate::render::gpu::{Backend, Gpu};
 use crate::render::offscreen::{Offscreen, FORMAT};
 use crate::render::renderer::Renderer;
 use crate::render::stage::{look_of, Stage};
-use crate::run::{progress_bar, RunArgs};
+use crate::run::RunArgs;
 use qlmpvic_sim::panda::scene::PandaScene;
 
-use crate::run_panda::{assets_dir, panda_failed, panda_json, prepare, write_panda_outputs, PandaSetup};
+use crate::output::{panda_json, write_panda_outputs};
+use crate::setup::{assets_dir, panda_failed, prepare, PandaSetup};
 use crate::{bounded_f64, CliError};
 
 /// What every front-end of the renderer takes: image size, backend, meshes.
@@ -85,17 +87,6 @@ fn clear_frames(dir: &Path) -> Result<(), CliError> {
     Ok(())
 }
 
-/// Encodes RGBA8 `pixels` as a PNG at `path` (through `path.tmp` and a rename).
-pub fn write_png(path: &Path, size: (u32, u32), pixels: &[u8]) -> Result<(), CliError> {
-    use image::codecs::png::{CompressionType, FilterType, PngEncoder};
-    use image::ImageEncoder;
-    let mut bytes = Vec::with_capacity(pixels.len() / 3);
-    PngEncoder::new_with_quality(&mut bytes, CompressionType::Fast, FilterType::Sub)
-        .write_image(pixels, size.0, size.1, image::ExtendedColorType::Rgba8)
-        .map_err(|e| CliError::io(format!("{}: cannot encode: {e}", path.display())))?;
-    write_atomic(path, &bytes)
-}
-
 /// A pool of PNG encoders fed through a bounded queue.
 struct Encoders {
     tx: Option<mpsc::SyncSender<(PathBuf, Vec<u8>)>>,
@@ -156,7 +147,7 @@ pub fn render_main(a: RenderArgs, given: Given) -> Result<(), CliError> {
         let mut b = a.clone();
         b.run.scene = scene.clone();
         b.mp4 |= !given.scene;
-        let assets = crate::run_panda::assets_dir(b.run.assets.as_deref())?;
+        let assets = crate::setup::assets_dir(b.run.assets.as_deref())?;
         let defaults = PandaScene::load(&assets, &scene).ok().and_then(|s| s.defaults);
         if let Some(d) = defaults {
             if !given.seconds {

@@ -3,15 +3,13 @@
 use std::path::PathBuf;
 
 use clap::Args;
-use indicatif::{ProgressBar, ProgressStyle};
-use qlmpvic_control::{ControllerKind, ControllerStats, HighLevelController};
-use qlmpvic_fmi::master::FmuController;
+use qlmpvic_control::ControllerKind;
 use qlmpvic_sim::human::Subject;
 use qlmpvic_sim::lab::{self, LabOptions, LabScene};
-use qlmpvic_sim::metrics::Metrics;
-use serde_json::json;
+use qlmpvic_sim::panda::plant::simulate;
 
-use crate::output::{ensure_dir, trace_csv, write_atomic};
+use crate::output::{ensure_dir, panda_json, progress_bar, report, summary_json, trace_csv, write_atomic, write_panda_outputs};
+use crate::setup::{build_controller, panda_failed, prepare, subject_of};
 use crate::{bounded_f64, CliError};
 
 /// The plants a run can use (`--plant`).
@@ -87,63 +85,28 @@ pub struct RunArgs {
     pub out: PathBuf,
 }
 
-pub fn subject_of(a: &RunArgs) -> Subject {
-    let mut s = Subject::default();
-    if let Some(k) = a.human_stiffness {
-        s.stiffness = k;
-    }
-    if let Some(d) = a.human_damping {
-        s.damping = d;
-    }
-    s
-}
-
-/// Builds the controller named in `a` for the lab scene, loading weights when asked.
-pub fn build_controller(a: &RunArgs, scene: &LabScene) -> Result<Box<dyn HighLevelController>, CliError> {
-    build_controller_with(a, scene.controller_config(a.seed))
-}
-
-/// Builds the controller named in `a` on `cfg`, loading weights when asked.
-pub fn build_controller_with(a: &RunArgs, cfg: qlmpvic_control::QlmpcConfig) -> Result<Box<dyn HighLevelController>, CliError> {
-    let mut cfg = cfg;
-    cfg.apply(&a.set).map_err(|e| CliError::usage(format!("--set {e}")))?;
-    if let Some(fmu) = &a.controller_fmu {
-        if a.save_weights.is_some() {
-            return Err(CliError::usage("--save-weights: the weights of an FMU controller stay inside the FMU"));
+impl RunArgs {
+    /// `run`'s defaults, as its command line has them (one source: the clap attributes).
+    pub fn defaults() -> RunArgs {
+        #[derive(clap::Parser)]
+        struct Only {
+            #[command(flatten)]
+            run: RunArgs,
         }
-        let c = FmuController::load(fmu, &cfg, a.weights.as_deref()).map_err(|e| CliError::usage(format!("--controller-fmu {}: {e}", fmu.display())))?;
-        return Ok(Box::new(c));
+        <Only as clap::Parser>::parse_from(["qlmpvic"]).run
     }
-    let kind = ControllerKind::parse(&a.controller)
-        .ok_or_else(|| CliError::usage(format!("--controller: unknown controller '{}' (qlmpvic, mbrlc, fixed)", a.controller)))?;
-    if kind != ControllerKind::Qlmpvic && (a.weights.is_some() || a.save_weights.is_some()) {
-        return Err(CliError::usage("--weights/--save-weights: only the qlmpvic controller has weights files"));
-    }
-    if kind == ControllerKind::Fixed {
-        cfg.impedance.damping_ratio = a.fixed_damping_ratio;
-        cfg.lead_gain = a.fixed_lead_gain;
-    }
-    let mut c = kind.build(cfg);
-    if let Some(p) = &a.weights {
-        let bytes = std::fs::read(p).map_err(|e| CliError::usage(format!("--weights {}: {e}", p.display())))?;
-        c.load_weights(&bytes).map_err(|e| CliError::usage(format!("--weights {}: {e}", p.display())))?;
-    }
-    Ok(c)
-}
-
-/// The run's progress bar on stderr, hidden for runs of a second or less.
-pub fn progress_bar(total_seconds: f64) -> ProgressBar {
-    let bar = if total_seconds > 1.0 { ProgressBar::new(total_seconds.ceil() as u64) } else { ProgressBar::hidden() };
-    bar.set_style(ProgressStyle::with_template("{msg:>10} [{bar:40}] {pos}/{len} sim s  {elapsed} elapsed, eta {eta}").unwrap().progress_chars("=> "));
-    bar
 }
 
 pub fn run(a: RunArgs) -> Result<(), CliError> {
     match a.plant.as_str() {
-        "lab" => {}
-        "panda" => return crate::run_panda::run(a),
-        other => return Err(CliError::usage(format!("--plant: unknown plant '{other}' (lab, panda)"))),
+        "lab" => run_lab(a),
+        "panda" => run_panda(a),
+        other => Err(CliError::usage(format!("--plant: unknown plant '{other}' (lab, panda)"))),
     }
+}
+
+/// The 1-DoF lab plant: one controller, one axis.
+fn run_lab(a: RunArgs) -> Result<(), CliError> {
     let scene = LabScene::by_name(&a.scene).map_err(|e| CliError::usage(format!("--scene: {e}")))?;
     let mut controller = build_controller(&a, &scene)?;
     ensure_dir(&a.out)?;
@@ -177,64 +140,15 @@ pub fn run(a: RunArgs) -> Result<(), CliError> {
     Ok(())
 }
 
-/// run.json's fields, common to every plant.
-#[allow(clippy::too_many_arguments)]
-pub fn summary_json(
-    a: &RunArgs,
-    scene: &str,
-    controller: &str,
-    sim_seconds: f64,
-    wall_seconds: f64,
-    m: &Metrics,
-    st: &ControllerStats,
-    subject: &Subject,
-) -> serde_json::Value {
-    json!({
-        "scene": scene,
-        "plant": a.plant,
-        "controller": controller,
-        "seed": a.seed,
-        "sim_seconds": sim_seconds,
-        "pretrain_seconds": a.pretrain_seconds,
-        "wall_seconds": wall_seconds,
-        "learning": !a.freeze,
-        "rms_force_n": m.rms_force_n,
-        "mean_abs_force_n": m.mean_abs_force_n,
-        "peak_force_n": m.peak_force_n,
-        "rms_jerk_m_s3": m.rms_jerk_m_s3,
-        "max_wall_violation_m": m.max_wall_violation_m,
-        "setpoint_lag_s": m.setpoint_lag_s,
-        "oscillations": m.oscillations,
-        "control_steps": st.control_steps,
-        "train_events": st.train_events,
-        "mean_train_event_ms": st.mean_train_event_ms(),
-        "max_control_step_ms": st.max_control_step_ms(),
-        "p999_control_step_ms": st.act_times.quantile_ms(0.999),
-        "late_train_events": st.late_train_events,
-        "unsafe_input_events": st.unsafe_input_events,
-        "fallback_events": st.fallback_events,
-        "oscillation_events": st.oscillation_events,
-        "wall_brake_events": st.wall_brake_events,
-        "lyapunov_satisfied_share": st.lyapunov_satisfied_share(),
-        "subject": {
-            "stiffness": subject.stiffness, "damping": subject.damping, "mass": subject.mass,
-            "reaction_delay_s": subject.reaction_delay, "fatigue_per_min": subject.fatigue_per_min,
-            "tempo": subject.tempo, "dwell_scale": subject.dwell_scale,
-        },
-        "version": env!("CARGO_PKG_VERSION"),
-    })
-}
-
-/// The one-line summary on stderr.
-pub fn report(a: &RunArgs, scene: &str, controller: &str, m: &Metrics, st: &ControllerStats) {
-    eprintln!(
-        "{controller} on {}/{scene}: rms force {:.2} N, peak {:.1} N, oscillations {}, {} train events ({:.1} ms each) -> {}",
-        a.plant,
-        m.rms_force_n,
-        m.peak_force_n,
-        m.oscillations,
-        st.train_events,
-        st.mean_train_event_ms(),
-        a.out.display()
-    );
+/// The rapier Panda: one controller per controlled axis of the scene, with the same
+/// outputs as the lab plus the arm's columns.
+fn run_panda(a: RunArgs) -> Result<(), CliError> {
+    let bar = progress_bar(a.pretrain_seconds + a.seconds);
+    let mut setup = prepare(&a, &bar, false, Some(&a.out))?;
+    bar.set_message("run");
+    let base = a.pretrain_seconds;
+    let out = simulate(&setup.assets, &setup.scene, &setup.opts, &mut setup.controllers, &mut |t| bar.set_position((base + t) as u64)).map_err(panda_failed)?;
+    bar.finish_and_clear();
+    let json = panda_json(&a, &setup, &out);
+    write_panda_outputs(&a, &mut setup, &out, &json, &a.out)
 }

@@ -8,7 +8,7 @@ use qlmpvic_sim::lab::{simulate, LabOptions, LabScene};
 use qlmpvic_sim::metrics::{rms_force_between, TraceRow};
 
 use crate::bench_machine::tag;
-use crate::run::progress_bar;
+use crate::output::progress_bar;
 use crate::CliError;
 
 /// Resident and peak resident memory of this process [MiB] (Linux; NaN elsewhere).
@@ -109,7 +109,7 @@ pub fn soak(minutes: f64, seed: u64) -> Result<(), CliError> {
 fn panda(minutes: f64, seed: u64) -> Result<(), CliError> {
     use qlmpvic_sim::panda::plant::{simulate, PandaOptions};
     use qlmpvic_sim::panda::scene::PandaScene;
-    let assets = crate::run_panda::assets_dir(None)?;
+    let assets = crate::setup::assets_dir(None)?;
     let scene = PandaScene::load(&assets, "lift").map_err(CliError::usage)?;
     let seconds = minutes * 60.0;
     // As `run --plant panda` builds its controllers.

@@ -8,9 +8,11 @@ use std::path::PathBuf;
 
 use clap::Args;
 
+use crate::output::panda_json;
+use crate::output::progress_bar;
 use crate::output::write_atomic;
-use crate::run::{progress_bar, RunArgs};
-use crate::run_panda::{panda_failed, panda_json, prepare, save_weights};
+use crate::run::RunArgs;
+use crate::setup::{panda_failed, prepare, save_weights};
 use crate::{bounded_f64, CliError};
 
 #[derive(Args, Clone, Debug)]
@@ -39,23 +41,13 @@ pub fn train(a: TrainArgs) -> Result<(), CliError> {
     let run = RunArgs {
         plant: "panda".into(),
         scene: a.scene.clone(),
-        no_human_force_on_arm: false,
         assets: a.assets.clone(),
-        controller: "qlmpvic".into(),
-        fixed_damping_ratio: 0.7,
-        fixed_lead_gain: 0.1,
         seconds: a.seconds,
         seed: a.seed,
-        human_stiffness: None,
-        human_damping: None,
-        population: false,
-        set: vec![],
-        pretrain_seconds: 0.0,
-        controller_fmu: None,
         weights: a.weights.clone(),
         save_weights: Some(a.out.clone()),
-        freeze: false,
         out: a.out.clone(),
+        ..RunArgs::defaults()
     };
     let bar = progress_bar(a.seconds);
     let mut setup = prepare(&run, &bar, false, Some(&a.out))?;

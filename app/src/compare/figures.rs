@@ -8,7 +8,7 @@ use plotters::coord::Shift;
 use plotters::prelude::*;
 
 use crate::output::write_atomic;
-use crate::render_cmd::write_png;
+use crate::output::write_png;
 use crate::CliError;
 
 /// Controller colours, in the order of `super::CONTROLLERS`.

@@ -30,9 +30,9 @@ use qlmpvic_sim::metrics::{compute, TraceRow};
 use qlmpvic_sim::panda::plant::{simulate, PandaOptions};
 use qlmpvic_sim::panda::scene::PandaScene;
 
+use crate::output::progress_bar;
 use crate::output::{ensure_dir, write_atomic};
-use crate::run::progress_bar;
-use crate::run_panda::assets_dir;
+use crate::setup::assets_dir;
 use crate::{bounded_f64, CliError};
 
 /// The contenders, in the order of the reports: the three controllers and the tuned

@@ -15,9 +15,10 @@ use qlmpvic_sim::panda::scene::PandaScene;
 use super::panel::{Change, PanelState, CONTROLLERS, FMU_CONTROLLER};
 use super::script::{Entry, Point};
 use super::DemoArgs;
+use crate::output::{panda_json, write_panda_outputs};
 use crate::render::stage::{look_of, Stage};
 use crate::run::RunArgs;
-use crate::run_panda::{assets_dir, panda_failed, panda_json, prepare, write_panda_outputs, PandaSetup};
+use crate::setup::{assets_dir, panda_failed, prepare, PandaSetup};
 use crate::CliError;
 
 /// The mouse's spring on the hand: stiffness [N/m], damping [N s/m], force limit [N].

@@ -10,7 +10,7 @@ use std::path::{Path, PathBuf};
 
 use super::gpu::{Backend, Gpu};
 use super::snapshot::{compare, snapshot, Comparison};
-use crate::render_cmd::write_png;
+use crate::output::write_png;
 
 const SIZE: (u32, u32) = (480, 270);
 const SHOTS: [(&str, f64); 2] = [("lift", 2.0), ("sealing-gun", 3.0)];

@@ -1,17 +1,63 @@
-//! `qlmpvic run --plant panda`: the controllers on the rapier Panda, one per controlled
-//! axis of the scene, with the same outputs as the lab plus the arm's columns.
+//! What a command builds from its arguments before it runs: the subject, the controllers
+//! (loaded, pre-trained, frozen as asked), the Panda scene and its assets.
 
 use std::path::{Path, PathBuf};
 
 use indicatif::ProgressBar;
-use qlmpvic_control::{ControllerStats, HighLevelController, QlmpcConfig};
+use qlmpvic_control::{ControllerKind, ControllerStats, HighLevelController, QlmpcConfig};
+use qlmpvic_fmi::master::FmuController;
 use qlmpvic_sim::human::Subject;
-use qlmpvic_sim::panda::plant::{simulate, PandaOptions, PandaRunOutput};
+use qlmpvic_sim::lab::LabScene;
+use qlmpvic_sim::panda::plant::{simulate, PandaOptions};
 use qlmpvic_sim::panda::scene::PandaScene;
 
-use crate::output::{ensure_dir, trace_csv, write_atomic};
-use crate::run::{build_controller_with, progress_bar, report, summary_json, RunArgs};
+use crate::output::{ensure_dir, write_atomic};
+use crate::run::RunArgs;
 use crate::CliError;
+
+pub fn subject_of(a: &RunArgs) -> Subject {
+    let mut s = Subject::default();
+    if let Some(k) = a.human_stiffness {
+        s.stiffness = k;
+    }
+    if let Some(d) = a.human_damping {
+        s.damping = d;
+    }
+    s
+}
+
+/// Builds the controller named in `a` for the lab scene, loading weights when asked.
+pub fn build_controller(a: &RunArgs, scene: &LabScene) -> Result<Box<dyn HighLevelController>, CliError> {
+    build_controller_with(a, scene.controller_config(a.seed))
+}
+
+/// Builds the controller named in `a` on `cfg`, loading weights when asked.
+pub fn build_controller_with(a: &RunArgs, cfg: QlmpcConfig) -> Result<Box<dyn HighLevelController>, CliError> {
+    let mut cfg = cfg;
+    cfg.apply(&a.set).map_err(|e| CliError::usage(format!("--set {e}")))?;
+    if let Some(fmu) = &a.controller_fmu {
+        if a.save_weights.is_some() {
+            return Err(CliError::usage("--save-weights: the weights of an FMU controller stay inside the FMU"));
+        }
+        let c = FmuController::load(fmu, &cfg, a.weights.as_deref()).map_err(|e| CliError::usage(format!("--controller-fmu {}: {e}", fmu.display())))?;
+        return Ok(Box::new(c));
+    }
+    let kind = ControllerKind::parse(&a.controller)
+        .ok_or_else(|| CliError::usage(format!("--controller: unknown controller '{}' (qlmpvic, mbrlc, fixed)", a.controller)))?;
+    if kind != ControllerKind::Qlmpvic && (a.weights.is_some() || a.save_weights.is_some()) {
+        return Err(CliError::usage("--weights/--save-weights: only the qlmpvic controller has weights files"));
+    }
+    if kind == ControllerKind::Fixed {
+        cfg.impedance.damping_ratio = a.fixed_damping_ratio;
+        cfg.lead_gain = a.fixed_lead_gain;
+    }
+    let mut c = kind.build(cfg);
+    if let Some(p) = &a.weights {
+        let bytes = std::fs::read(p).map_err(|e| CliError::usage(format!("--weights {}: {e}", p.display())))?;
+        c.load_weights(&bytes).map_err(|e| CliError::usage(format!("--weights {}: {e}", p.display())))?;
+    }
+    Ok(c)
+}
 
 /// The assets folder: --assets, else the checkout's assets/, else ./assets.
 pub fn assets_dir(given: Option<&Path>) -> Result<PathBuf, CliError> {
@@ -33,7 +79,7 @@ pub fn assets_dir(given: Option<&Path>) -> Result<PathBuf, CliError> {
 }
 
 /// Sums the axes' counters, keeps the largest step time.
-fn combined(stats: &[ControllerStats]) -> ControllerStats {
+pub fn combined(stats: &[ControllerStats]) -> ControllerStats {
     let mut c = ControllerStats::default();
     for s in stats {
         c.control_steps += s.control_steps;
@@ -147,38 +193,4 @@ pub fn save_weights(a: &RunArgs, setup: &mut PandaSetup) -> Result<Vec<PathBuf>,
         written.push(f);
     }
     Ok(written)
-}
-
-/// run.json of a Panda run: the common fields, the axes and the real-time factor.
-pub fn panda_json(a: &RunArgs, setup: &PandaSetup, out: &PandaRunOutput) -> serde_json::Value {
-    let st = combined(&out.stats);
-    let mut json = summary_json(a, &setup.scene.name, setup.controllers[0].name(), out.sim_seconds, out.wall_seconds, &out.metrics, &st, &out.subject);
-    json["axes"] = serde_json::json!(setup.scene.controller.axes);
-    json["real_time_factor"] = serde_json::json!(out.sim_seconds / out.wall_seconds.max(1e-9));
-    for (name, v) in &out.task {
-        json[name.as_str()] = if v.is_finite() { serde_json::json!(v) } else { serde_json::Value::Null };
-    }
-    json
-}
-
-/// Saves the weights when asked, writes trace.csv and run.json into `dir`, reports.
-pub fn write_panda_outputs(a: &RunArgs, setup: &mut PandaSetup, out: &PandaRunOutput, json: &serde_json::Value, dir: &Path) -> Result<(), CliError> {
-    save_weights(a, setup)?;
-    write_atomic(&dir.join("trace.csv"), &trace_csv(&out.trace, Some(&out.arm)))?;
-    write_atomic(&dir.join("run.json"), serde_json::to_string_pretty(json).unwrap().as_bytes())?;
-    let mut shown = a.clone();
-    shown.out = dir.to_path_buf();
-    report(&shown, &setup.scene.name, setup.controllers[0].name(), &out.metrics, &combined(&out.stats));
-    Ok(())
-}
-
-pub fn run(a: RunArgs) -> Result<(), CliError> {
-    let bar = progress_bar(a.pretrain_seconds + a.seconds);
-    let mut setup = prepare(&a, &bar, false, Some(&a.out))?;
-    bar.set_message("run");
-    let base = a.pretrain_seconds;
-    let out = simulate(&setup.assets, &setup.scene, &setup.opts, &mut setup.controllers, &mut |t| bar.set_position((base + t) as u64)).map_err(panda_failed)?;
-    bar.finish_and_clear();
-    let json = panda_json(&a, &setup, &out);
-    write_panda_outputs(&a, &mut setup, &out, &json, &a.out)
 }
