@@ -1,7 +1,7 @@
 //! bf16 matrix products for the ensemble's inference (the MPC rollouts).
 //!
 //! The rollouts of a training event are about 9 GFLOP of 512 x 512 layer products
-//! (README, "Speed"); in f32 they cannot reach the 70 ms on one core of the
+//! (README, "Speed"); in f32 they cannot reach a 70 ms training event on one core of the
 //! machines here (AVX-512 FMA peak 174-187 GFLOP/s). So the ensemble's inference
 //! (`Ensemble::predict`: the rollouts, the Lie derivatives, the diagnostics) rounds
 //! the weights and activations of its 512 x 512 layers to bfloat16 (round to nearest

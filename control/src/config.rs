@@ -294,7 +294,6 @@ impl QlmpcConfig {
             "supervisor.start" => self.supervisor.start = num()?,
             "supervisor.raise" => self.supervisor.raise = num()?,
             "supervisor.decay" => self.supervisor.decay = num()?,
-            "supervisor.rest_resets" => self.supervisor.rest_resets = flag()?,
             "p1" => self.p1 = num()?,
             "p2" => self.p2 = num()?,
             "discount" => self.discount = num()?,

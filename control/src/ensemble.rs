@@ -86,7 +86,8 @@ fn for_each_parallel<T: Send>(items: &mut [T], threads: usize, f: impl Fn(&mut T
     });
 }
 
-/// The authors' normalisation of [z, u] (DESIGN.md section 3), used as the prior.
+/// The authors' published normalisation of [z, u] (mean and std of xdot, x, f_h,
+/// setpoint, damping ratio), used as the prior.
 pub const PRIOR_MEAN_ZU: [f64; 5] = [0.0064, 0.495, 0.458, 0.5, 2.55];
 pub const PRIOR_STD_ZU: [f64; 5] = [0.103, 0.065, 2.48, 0.2, 2.45];
 

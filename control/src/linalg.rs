@@ -1,7 +1,7 @@
 //! Row-major f32 matrix products on the `gemm` crate, plus the FPU set-up the
 //! learning loops need.
 //!
-//! `gemm` was picked by measurement (see DESIGN.md section 3 and `qlmpvic bench`):
+//! `gemm` was picked by measurement (`qlmpvic bench`):
 //! with its `x86-v4` feature it dispatches at run time to AVX-512 (AVX2 fallback)
 //! and beat candle and nalgebra/matrixmultiply on the batch sizes used here
 //! (1 to 150 rows of 512-wide layers). Tiny products (actor inference) take a plain

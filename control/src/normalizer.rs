@@ -1,7 +1,7 @@
 //! Running input/output normalisation for the networks (section 2.3).
 //!
 //! Welford's running mean and variance, started from a prior (the authors'
-//! published statistics, DESIGN.md section 3) that counts as `prior_count`
+//! published statistics, `ensemble::PRIOR_MEAN_ZU`) that counts as `prior_count`
 //! pseudo-samples, so the first transitions do not blow the scale up. A floor on
 //! the standard deviation keeps a constant channel (e.g. no force yet) finite.
 

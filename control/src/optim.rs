@@ -1,7 +1,7 @@
 //! Optimizers over a network's flat parameter vector: Adam (ensemble, actor) and
 //! plain SGD (critic, eq. 81). Each optimizer owns its state and lives as long as its
 //! network, so Adam's moments survive across online updates (the authors' code
-//! re-created the optimizer each update and lost them; DESIGN.md section 3).
+//! re-created the optimizer each update and lost them).
 
 /// Adam (Kingma & Ba) with bias correction, one fused loop over all parameters.
 #[derive(Clone, Debug, PartialEq)]

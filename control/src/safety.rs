@@ -1,5 +1,5 @@
-//! The safety layer between sensors, networks and the robot (issue: "NaN or absurd
-//! sensor values never reach the robot").
+//! The safety layer between sensors, networks and the robot: NaN or absurd sensor
+//! values never reach the robot.
 //!
 //! * [`sanitize`] rejects a measurement with a NaN/Inf or a value outside the
 //!   plausibility limits; the controller then holds its last safe command and counts

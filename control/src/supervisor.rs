@@ -24,15 +24,11 @@ pub struct SupervisorConfig {
     pub raise: f64,
     /// Factor on the floor per period without one.
     pub decay: f64,
-    /// A period at rest (|xdot| <= `speed`) ends the watch: a reversal after the arm came
-    /// to rest is a new move (out of a dwell, back from a wall), not the loop's
-    /// oscillation, which never rests at 6 Hz sampling (docs/decisions.md).
-    pub rest_resets: bool,
 }
 
 impl Default for SupervisorConfig {
     fn default() -> Self {
-        SupervisorConfig { enabled: true, speed: 0.005, window: 6, start: 0.7, raise: 1.4, decay: 0.999, rest_resets: false }
+        SupervisorConfig { enabled: true, speed: 0.005, window: 6, start: 0.7, raise: 1.4, decay: 0.999 }
     }
 }
 
@@ -85,8 +81,6 @@ impl Supervisor {
                 self.since_reversal = 0;
             }
             self.sign = s;
-        } else if cfg.rest_resets {
-            self.sign = 0;
         }
         self.floor = bounds.clamp(self.floor);
         self.floor

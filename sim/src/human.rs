@@ -1,4 +1,4 @@
-//! The scripted human (DESIGN.md section 4): an intent that follows minimum-jerk
+//! The scripted human: an intent that follows minimum-jerk
 //! segments between task waypoints with dwell times, and a hand that pulls the
 //! robot toward it through a spring-damper, f = K_h (x_h - x) + D_h (xdot_h - xdot),
 //! reacting to the robot's motion with a delay and tiring slowly.
@@ -60,7 +60,7 @@ pub struct Subject {
 }
 
 impl Default for Subject {
-    /// The defaults: K_h 400 N/m, D_h 25 N s/m, M_h 1.5 kg.
+    /// The default operator: K_h 400 N/m, D_h 25 N s/m, M_h 1.5 kg.
     fn default() -> Self {
         Subject { stiffness: 400.0, damping: 25.0, mass: 1.5, reaction_delay: 0.12, intrinsic_share: 0.0, fatigue_per_min: 0.01, tempo: 1.0, dwell_scale: 1.0 }
     }
@@ -77,8 +77,8 @@ impl Subject {
     /// +-15 % on K_h, D_h, M_h, delay 0.08-0.18 s, fatigue 0-2 %/min, tempo and dwell
     /// +-10 %.
     ///
-    /// Where the ranges come from: the base values (400 N/m, 25 N s/m, 1.5 kg) are the
-    /// issue's; hand stiffness of a few hundred N/m for a relaxed arm guiding a handle is
+    /// Where the ranges come from: the base values (400 N/m, 25 N s/m, 1.5 kg) are a
+    /// moderate operator; hand stiffness of a few hundred N/m for a relaxed arm guiding a handle is
     /// the order measured in arm-stiffness studies (Mussa-Ivaldi, Hogan and Bizzi 1985
     /// report hundreds of N/m at the hand); 1.5 kg is the forearm and hand of a 70 kg adult
     /// in the usual anthropometric tables (about 2.2 % of body mass, Winter); 80-180 ms

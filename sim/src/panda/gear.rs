@@ -133,7 +133,8 @@ impl GearSpec {
 
     /// The contact shape: `n` convex wedges of the rim between the bore and the root
     /// circle, in the gear's frame [m]. Each wedge's inner face is the chord whose middle
-    /// touches the bore (inner vertices at r_bore / cos(pi / n), DESIGN.md section 4), cut by
+    /// touches the bore (inner vertices at r_bore / cos(pi / n), so the bore stays round to the
+    /// shaft whatever n), cut by
     /// the chamfer at its lower edge; the teeth only matter for the drawing.
     pub fn wedges(&self, n: usize) -> Vec<Vec<[f64; 3]>> {
         let half = PI / n as f64;

@@ -1,7 +1,7 @@
 //! The gear-onto-shaft contact (use-case i of the paper's section 3.6) in a rapier world
 //! of its own, in millimetres, coupled to the arm through the gripper.
 //!
-//! Why a second world (DESIGN.md section 4): a 0.5 mm clearance fit fails in metres
+//! Why a second world: a 0.5 mm clearance fit fails in metres
 //! (parry's tolerances are about 1 mm absolute). This world has `length_unit` 1000, gravity
 //! and lengths x1000 (forces in mN, torques in uN m), contact recycling off, prediction
 //! distance 0.2 mm, contacts at 500 Hz and 4 solver iterations. The gear is a dynamic body
@@ -37,7 +37,7 @@ pub const WEDGES: usize = 32;
 pub const FRICTION: f32 = 0.2;
 /// The gear is at rest below this speed [m/s].
 pub const REST_SPEED: f64 = 0.005;
-/// Seated: within 2 mm of full depth (the criterion), the axes within 2 mm
+/// Seated: within 2 mm of full depth (the use-case's criterion), the axes within 2 mm
 /// (a gear around the shaft cannot be further off than its clearance and a tilt).
 pub const SEATED_DEPTH: f64 = 0.002;
 pub const SEATED_RADIAL: f64 = 0.002;

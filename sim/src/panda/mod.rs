@@ -1,6 +1,5 @@
-//! The Franka Emika Panda (issue "Rapier Panda simulator"; in progress): the arm
-//! model read from assets/panda/panda.urdf and its kinematics. The rapier world,
-//! the 1 kHz impedance loop and the scenes come next.
+//! The Franka Emika Panda: the arm model read from assets/panda/panda.urdf and its
+//! kinematics, the rapier world, the 1 kHz impedance loop, the scenes and their tasks.
 
 pub mod closed_loop;
 pub mod deposition;

@@ -1,4 +1,4 @@
-//! The closed loop on the Panda (issue "Rapier Panda simulator"): physics and the
+//! The closed loop on the Panda: physics and the
 //! admittance at 1 kHz, the high-level controllers at their own period.
 //!
 //! Each 1 ms step:

@@ -2,7 +2,7 @@
 //! z-up world stepped at 1 kHz, joint motors in position mode and gravity
 //! compensation.
 //!
-//! Choices (see DESIGN.md, section 4, for the loader's gotchas):
+//! Choices:
 //! * Gravity compensation is ideal: the arm's own links have gravity scale 0, which is
 //!   what the Panda's model-based compensation g(q) achieves on the robot. Payloads and
 //!   tools attached later keep their weight unless the scene says the controller knows it.
