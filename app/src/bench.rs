@@ -164,6 +164,9 @@ impl HighLevelController for Paced<'_> {
     fn name(&self) -> &'static str {
         self.inner.name()
     }
+    fn control_period(&self) -> f64 {
+        self.inner.control_period()
+    }
     fn act(&mut self, z: qlmpvic_control::Measurement) -> qlmpvic_control::Action {
         let due = self.start + std::time::Duration::from_secs_f64(self.calls as f64 * self.period);
         std::thread::sleep(due.saturating_duration_since(Instant::now()));

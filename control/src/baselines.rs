@@ -59,6 +59,9 @@ impl HighLevelController for FixedImpedance {
     fn name(&self) -> &'static str {
         "fixed"
     }
+    fn control_period(&self) -> f64 {
+        self.cfg.control_period
+    }
     fn act(&mut self, z: Measurement) -> Action {
         self.stats.control_steps += 1;
         let Some(z) = self.input.check(z, &self.cfg.limits, self.cfg.control_period) else {
@@ -178,6 +181,10 @@ impl Mbrlc {
 impl HighLevelController for Mbrlc {
     fn name(&self) -> &'static str {
         "mbrlc"
+    }
+
+    fn control_period(&self) -> f64 {
+        self.cfg.base.control_period
     }
 
     fn act(&mut self, z: Measurement) -> Action {

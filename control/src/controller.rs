@@ -154,10 +154,36 @@ impl ControllerStats {
     }
 }
 
+/// When a high-level controller is due (Algorithm 3's period T, 6 Hz in the paper): the
+/// one clock of every plant's loop, started at t = 0.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ControlClock {
+    period: f64,
+    next: f64,
+}
+
+impl ControlClock {
+    pub fn new(period: f64) -> Self {
+        ControlClock { period, next: 0.0 }
+    }
+
+    /// Whether a period is due at `t` [s] (up to 1 ns early counts); moves on to the next
+    /// period when it is.
+    pub fn due(&mut self, t: f64) -> bool {
+        let due = t + 1e-9 >= self.next;
+        if due {
+            self.next += self.period;
+        }
+        due
+    }
+}
+
 /// A high-level impedance controller acting at its own control period.
 pub trait HighLevelController: Send {
     /// Short name: `qlmpvic`, `mbrlc` or `fixed`.
     fn name(&self) -> &'static str;
+    /// The period [s] a plant calls [`Self::act`] at (its configuration's).
+    fn control_period(&self) -> f64;
     /// One control period: the measured state in, the command out. Never returns a
     /// non-finite or out-of-bounds command, whatever `z` holds.
     fn act(&mut self, z: Measurement) -> Action;
@@ -195,7 +221,19 @@ pub trait HighLevelController: Send {
 
 #[cfg(test)]
 mod tests {
-    use super::ActTimes;
+    use super::{ActTimes, ControlClock};
+
+    #[test]
+    fn the_clock_is_due_once_per_period_on_a_physics_grid() {
+        // 1 ms steps for 10 s at 6 Hz: 60 periods, at the steps nearest k / 6 s from above.
+        let mut clock = ControlClock::new(1.0 / 6.0);
+        let due: Vec<u64> = (0..10_000u64).filter(|&k| clock.due(k as f64 * 1e-3)).collect();
+        assert_eq!(due.len(), 60);
+        assert_eq!(&due[..4], &[0, 167, 334, 500]);
+        // A time a rounding error below the instant still counts (1 ns).
+        let mut c = ControlClock::new(0.5);
+        assert!(c.due(0.0) && !c.due(0.4999) && c.due(0.5 - 1e-12));
+    }
 
     #[test]
     fn act_time_quantiles_bracket_the_recorded_durations() {

@@ -43,7 +43,7 @@ pub mod tensors;
 
 pub use baselines::{FixedImpedance, Mbrlc, MbrlcConfig};
 pub use config::{AxisImpedance, Interval, MeasurementLimits, QlmpcConfig};
-pub use controller::{Action, ControllerStats, HighLevelController, Measurement};
+pub use controller::{Action, ControlClock, ControllerStats, HighLevelController, Measurement};
 pub use qlmpc::Qlmpc;
 
 /// The three high-level controllers by name.

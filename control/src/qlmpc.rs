@@ -349,6 +349,10 @@ impl HighLevelController for Qlmpc {
         "qlmpvic"
     }
 
+    fn control_period(&self) -> f64 {
+        self.cfg.control_period
+    }
+
     fn act(&mut self, z: Measurement) -> Action {
         let t0 = Instant::now();
         let _mode = crate::linalg::flush_to_zero();

@@ -28,12 +28,16 @@ use crate::variables::{Value, Values, Variable};
 /// physics step and wall stiffness).
 pub const VARIABLES: &[Variable<Field>] = crate::plant_variables!("A one-axis scene in resources/scenes (lift, sealing-gun)",);
 
-/// The controller of the loop's axis: whatever impedance the FMU's inputs hold.
-struct Relay(Arc<Mutex<Action>>);
+/// The controller of the loop's axis: whatever impedance the FMU's inputs hold, read at
+/// every physics step (its period is the step).
+struct Relay(Arc<Mutex<Action>>, f64);
 
 impl HighLevelController for Relay {
     fn name(&self) -> &'static str {
         "fmu-inputs"
+    }
+    fn control_period(&self) -> f64 {
+        self.1
     }
     fn act(&mut self, _z: Measurement) -> Action {
         *self.0.lock().unwrap_or_else(|p| p.into_inner())
@@ -74,15 +78,12 @@ impl PandaPlantModel {
             subject: scene.task_subject(subject_of(values)),
             vary_subject: values.boolean(Field::SampleSubject),
             trace_every: 1000,
-            // The inputs apply from the step they are given in, as the lab plant's: the
-            // controller decides its own instants (the loop's slot is read every step).
-            control_period: PandaOptions::default().dt,
             ..PandaOptions::default()
         };
         let imp = qlmpvic_control::AxisImpedance::default();
         let initial = Action { setpoint: scene.start.position[axis], damping_ratio: imp.damping_ratio, stiffness: imp.stiffness };
         let relay = Arc::new(Mutex::new(initial));
-        let lp = ClosedLoop::new(assets, &scene, &opts, vec![Box::new(Relay(relay.clone())) as Box<dyn HighLevelController>])?;
+        let lp = ClosedLoop::new(assets, &scene, &opts, vec![Box::new(Relay(relay.clone(), opts.dt)) as Box<dyn HighLevelController>])?;
         Ok(PandaPlantModel { lp, axis, dt: opts.dt, relay, commands: Commands::new(initial) })
     }
 

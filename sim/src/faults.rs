@@ -62,6 +62,10 @@ impl HighLevelController for Faulty<'_> {
         self.inner.name()
     }
 
+    fn control_period(&self) -> f64 {
+        self.inner.control_period()
+    }
+
     fn act(&mut self, z: Measurement) -> Action {
         self.period += 1;
         let z = self.corrupt(z);

@@ -14,7 +14,7 @@
 use std::time::Instant;
 
 use qlmpvic_control::impedance::axis_acceleration;
-use qlmpvic_control::{Action, ControllerStats, HighLevelController, Interval, Measurement, QlmpcConfig};
+use qlmpvic_control::{Action, ControlClock, ControllerStats, HighLevelController, Interval, Measurement, QlmpcConfig};
 
 use crate::human::{IntentPath, ScriptedHuman, Subject, Waypoint};
 use crate::metrics::{compute, Metrics, TraceRow};
@@ -77,8 +77,6 @@ pub struct LabOptions {
     /// Trace sample period in physics steps.
     pub trace_every: usize,
     pub wall_stiffness: f64,
-    /// High-level control period [s].
-    pub control_period: f64,
 }
 
 impl Default for LabOptions {
@@ -92,7 +90,6 @@ impl Default for LabOptions {
             dt: 1e-3,
             trace_every: 10,
             wall_stiffness: 2e4,
-            control_period: 1.0 / 6.0,
         }
     }
 }
@@ -218,13 +215,12 @@ pub fn simulate(scene: &LabScene, opts: &LabOptions, controller: &mut dyn HighLe
     let mut plant = LabPlant::new(scene, opts);
     let mut u = initial_action(scene);
     let steps = (opts.seconds / opts.dt).round() as u64;
-    let mut next_control = 0.0;
+    let mut clock = ControlClock::new(controller.control_period());
     let mut trace = Vec::with_capacity((steps as usize) / opts.trace_every.max(1) + 1);
     for k in 0..steps {
         let s = plant.sense();
-        if s.t + 1e-9 >= next_control {
+        if clock.due(s.t) {
             u = controller.act(Measurement::new(s.xdot, s.x, s.f_sensed));
-            next_control += opts.control_period;
         }
         plant.advance(&s, &u);
         if k % opts.trace_every as u64 == 0 {

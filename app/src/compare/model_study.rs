@@ -30,6 +30,9 @@ impl HighLevelController for Recorder<'_> {
     fn name(&self) -> &'static str {
         self.inner.name()
     }
+    fn control_period(&self) -> f64 {
+        self.inner.control_period()
+    }
     fn act(&mut self, z: Measurement) -> Action {
         let a = self.inner.act(z);
         self.log.push((z, a));

@@ -85,6 +85,10 @@ impl HighLevelController for FmuController {
         "qlmpvic-fmu"
     }
 
+    fn control_period(&self) -> f64 {
+        self.period
+    }
+
     /// A failing FMU call is reported and the last command is held; a measurement the
     /// FMU refused is held silently (counted as an unsafe input, the period not stepped).
     fn act(&mut self, z: Measurement) -> Action {

@@ -10,7 +10,7 @@ use std::time::Instant;
 
 use nalgebra::{Isometry3, Point3, Vector3};
 use qlmpvic_control::impedance::CartesianAdmittance;
-use qlmpvic_control::{HighLevelController, Interval, Measurement};
+use qlmpvic_control::{ControlClock, HighLevelController, Interval, Measurement};
 use rapier3d::prelude::{RigidBodyHandle, Vector as RVec};
 
 use super::deposition::{BeadPoint, Deposition};
@@ -102,7 +102,7 @@ pub struct ClosedLoop<C: Controllers> {
     tip_in_tcp: Vector3<f64>,
     tip: [f64; 3],
     cycle_time: f64,
-    next_control: f64,
+    clock: ControlClock,
     max_violation: f64,
     k: u64,
     steps: u64,
@@ -120,6 +120,11 @@ impl<C: Controllers> ClosedLoop<C> {
         let n = controllers.borrow().len();
         if n != axes.len() {
             return Err(format!("scene {} controls {} axes but {n} controllers were given", scene.name, axes.len()));
+        }
+        // One clock for the axes: their controllers must share a period.
+        let periods: Vec<f64> = controllers.borrow().iter().map(|c| c.control_period()).collect();
+        if periods.iter().any(|p| !(p.is_finite() && *p > 0.0) || *p != periods[0]) {
+            return Err(format!("the axes' controllers act at periods {periods:?} s; one positive period for all is needed"));
         }
         let mut panda = Panda::load(assets, scene, opts.dt)?;
         let hand = panda.world.body("panda_hand").ok_or("the URDF has no panda_hand link")?;
@@ -166,7 +171,7 @@ impl<C: Controllers> ClosedLoop<C> {
             tip_in_tcp: scene.tool.tip.map_or(Vector3::zeros(), |t| Vector3::new(t[0], t[1], t[2] - HAND_TCP_Z)),
             tip: [p0.x, p0.y, p0.z],
             cycle_time,
-            next_control: 0.0,
+            clock: ControlClock::new(periods[0]),
             max_violation: 0.0,
             k: 0,
             steps,
@@ -273,14 +278,13 @@ impl<C: Controllers> ClosedLoop<C> {
             dep.step(tip, speed, trigger);
         }
         let adm = &mut self.adm;
-        if t + 1e-9 >= self.next_control {
+        if self.clock.due(t) {
             for (c, &i) in self.controllers.borrow_mut().iter_mut().zip(&self.axes) {
                 let u = c.act(Measurement::new(adm.velocity[i], adm.pose[i], f_s[i]));
                 adm.setpoint[i] = u.setpoint;
                 adm.params.damping_ratio[i] = u.damping_ratio;
                 adm.params.stiffness[i] = u.stiffness;
             }
-            self.next_control += self.opts.control_period;
         }
         self.acc = adm.step([f_s[0], f_s[1], f_s[2], 0.0, 0.0, 0.0], dt);
         for i in 0..3 {

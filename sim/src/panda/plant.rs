@@ -50,7 +50,6 @@ pub struct PandaOptions {
     pub sensor: SensorSpec,
     pub dt: f64,
     pub trace_every: usize,
-    pub control_period: f64,
     /// Apply the human's force to the hand body in rapier (against the position motors);
     /// off, the force only reaches the controller through the sensor.
     pub human_force_on_arm: bool,
@@ -69,7 +68,6 @@ impl Default for PandaOptions {
             sensor: SensorSpec::default(),
             dt: 1e-3,
             trace_every: 10,
-            control_period: 1.0 / 6.0,
             human_force_on_arm: true,
             repeat_task: false,
         }
