@@ -17,7 +17,7 @@ use qlmpvic_sim::panda::scene::PandaScene;
 use super::gpu::Gpu;
 use super::offscreen::{Offscreen, FORMAT};
 use super::renderer::{Lighting, Renderer};
-use super::stage::{look_of, Controllers, Stage};
+use super::stage::{look_of, OwnedControllers, Stage};
 
 /// A channel difference above this counts a pixel as different.
 pub const PIXEL_TOLERANCE: u8 = 24;
@@ -92,7 +92,7 @@ pub fn snapshot(
 ) -> Result<Vec<u8>, String> {
     let scene = PandaScene::load(assets, scene)?;
     let look = look_of(assets, &scene, None)?;
-    let controllers: Controllers = scene
+    let controllers: OwnedControllers = scene
         .axis_indices()?
         .into_iter()
         .map(|i| {

@@ -14,10 +14,10 @@ use super::hud::{Hud, HudPaint, Sample};
 use super::look::{DrawList, Look, Overlays};
 use super::renderer::{Frame, Lighting};
 
-pub type Controllers = Vec<Box<dyn HighLevelController>>;
+pub type OwnedControllers = Vec<Box<dyn HighLevelController>>;
 
 pub struct Stage {
-    pub run: ClosedLoop<Controllers>,
+    pub run: ClosedLoop<OwnedControllers>,
     pub look: Look,
     pub hud: Hud,
     pub camera: Camera,
@@ -40,7 +40,7 @@ pub fn look_of(assets: &Path, scene: &PandaScene, mesh_root: Option<&Path>) -> R
 }
 
 impl Stage {
-    pub fn new(assets: &Path, scene: &PandaScene, opts: &PandaOptions, controllers: Controllers, look: Look) -> Result<Self, String> {
+    pub fn new(assets: &Path, scene: &PandaScene, opts: &PandaOptions, controllers: OwnedControllers, look: Look) -> Result<Self, String> {
         let name = controllers.first().map(|c| c.name().to_string()).unwrap_or_default();
         let run = ClosedLoop::new(assets, scene, opts, controllers)?;
         let shots: Vec<(String, Camera)> =
@@ -92,7 +92,7 @@ impl Stage {
     }
 
     /// Runs the loop to its end and returns its outputs and the controllers.
-    pub fn finish(mut self) -> Result<(PandaRunOutput, Controllers), String> {
+    pub fn finish(mut self) -> Result<(PandaRunOutput, OwnedControllers), String> {
         self.advance_to(f64::INFINITY)?;
         self.run.finish()
     }

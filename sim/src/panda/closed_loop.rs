@@ -69,11 +69,11 @@ pub enum HumanInput {
 
 /// The controllers of a loop: borrowed (`&mut [Box<dyn HighLevelController>]`) or owned
 /// (`Vec<..>`).
-pub trait Controllers: BorrowMut<[Box<dyn HighLevelController>]> {}
-impl<T: BorrowMut<[Box<dyn HighLevelController>]>> Controllers for T {}
+pub trait AxisControllers: BorrowMut<[Box<dyn HighLevelController>]> {}
+impl<T: BorrowMut<[Box<dyn HighLevelController>]>> AxisControllers for T {}
 
 /// The Panda, the human, the sensors and the controllers, one `dt` at a time.
-pub struct ClosedLoop<C: Controllers> {
+pub struct ClosedLoop<C: AxisControllers> {
     scene: PandaScene,
     opts: PandaOptions,
     controllers: C,
@@ -111,7 +111,7 @@ pub struct ClosedLoop<C: Controllers> {
     wall0: Instant,
 }
 
-impl<C: Controllers> ClosedLoop<C> {
+impl<C: AxisControllers> ClosedLoop<C> {
     /// Loads the arm for `scene` and begins an episode of each controller (one per axis of
     /// `scene.controller.axes`).
     pub fn new(assets: &Path, scene: &PandaScene, opts: &PandaOptions, mut controllers: C) -> Result<Self, String> {
