@@ -235,9 +235,19 @@ impl<C: AxisControllers> ClosedLoop<C> {
         &mut self.controllers
     }
 
-    /// One step of `opts.dt`: sensing, the controllers when their period is due, the
-    /// admittance, the walls, the IK and the physics.
+    /// One step of `opts.dt`: sense, control (when the period is due), actuate, record.
     pub fn step(&mut self) -> Result<(), String> {
+        let (t, q) = self.sense()?;
+        self.control(t);
+        self.actuate();
+        self.record(t, &q);
+        self.k += 1;
+        Ok(())
+    }
+
+    /// The arm's pose, the human's force, the contact and the sensors at the step's start;
+    /// the deposition's bead. Returns the time and the joint positions.
+    fn sense(&mut self) -> Result<(f64, Vec<f64>), String> {
         let (dt, k) = (self.opts.dt, self.k);
         let t = self.time();
         let q = self.panda.world.joint_positions();
@@ -250,8 +260,7 @@ impl<C: AxisControllers> ClosedLoop<C> {
         let tcp = [tcp_pose.translation.x, tcp_pose.translation.y, tcp_pose.translation.z];
         let tcp_vel = [0, 1, 2].map(|i| if k == 0 { 0.0 } else { (tcp[i] - self.tcp[i]) / dt });
         self.tcp = tcp;
-        let walls = &self.scene.walls;
-        self.max_violation = self.max_violation.max(walls.violation(tcp));
+        self.max_violation = self.max_violation.max(self.scene.walls.violation(tcp));
         let (f_h, intent) = match self.input {
             HumanInput::Scripted => {
                 let (f_m, intent) = self.human.force(t, tcp, tcp_vel);
@@ -277,15 +286,29 @@ impl<C: AxisControllers> ClosedLoop<C> {
             let trigger = dep.trigger(intent.following && self.input == HumanInput::Scripted, tip);
             dep.step(tip, speed, trigger);
         }
-        let adm = &mut self.adm;
-        if self.clock.due(t) {
-            for (c, &i) in self.controllers.borrow_mut().iter_mut().zip(&self.axes) {
-                let u = c.act(Measurement::new(adm.velocity[i], adm.pose[i], f_s[i]));
-                adm.setpoint[i] = u.setpoint;
-                adm.params.damping_ratio[i] = u.damping_ratio;
-                adm.params.stiffness[i] = u.stiffness;
-            }
+        Ok((t, q))
+    }
+
+    /// Each axis's controller, when its period is due: the sensed state in, the
+    /// admittance's setpoint and impedance out.
+    fn control(&mut self, t: f64) {
+        if !self.clock.due(t) {
+            return;
         }
+        let adm = &mut self.adm;
+        for (c, &i) in self.controllers.borrow_mut().iter_mut().zip(&self.axes) {
+            let u = c.act(Measurement::new(adm.velocity[i], adm.pose[i], self.f_s[i]));
+            adm.setpoint[i] = u.setpoint;
+            adm.params.damping_ratio[i] = u.damping_ratio;
+            adm.params.stiffness[i] = u.stiffness;
+        }
+    }
+
+    /// The admittance (eq. 1-2) held inside the walls, the IK's joint command, the forces
+    /// on the hand, and one physics step.
+    fn actuate(&mut self) {
+        let (dt, f_s, f_h, walls) = (self.opts.dt, self.f_s, self.f_h, &self.scene.walls);
+        let adm = &mut self.adm;
         self.acc = adm.step([f_s[0], f_s[1], f_s[2], 0.0, 0.0, 0.0], dt);
         for i in 0..3 {
             let clamped = adm.pose[i].clamp(walls.min[i], walls.max[i]);
@@ -296,46 +319,47 @@ impl<C: AxisControllers> ClosedLoop<C> {
             }
         }
         self.panda.command(&mut self.q_cmd, &self.adm.pose, &self.max_step);
-        {
-            let body = &mut self.panda.world.world.bodies[self.hand];
-            // Both: rapier keeps user torques (add_force_at_point's too) until reset.
-            body.reset_forces(false);
-            body.reset_torques(false);
-            if self.opts.human_force_on_arm {
-                body.add_force(RVec::new(f_h[0] as f32, f_h[1] as f32, f_h[2] as f32), true);
-            }
-            if let Some(a) = &self.assembly {
-                let r = a.reaction;
-                let p = |x: [f64; 3]| RVec::new(x[0] as f32, x[1] as f32, x[2] as f32);
-                body.add_force_at_point(p(r.force), p(r.point), true);
-                body.add_torque(p(r.torque), true);
-            }
-            if self.gun_weight > 0.0 {
-                let com = body.mass_properties().world_com;
-                body.add_force_at_point(RVec::new(0.0, 0.0, -self.gun_weight as f32), com, true);
-            }
+        let body = &mut self.panda.world.world.bodies[self.hand];
+        // Both: rapier keeps user torques (add_force_at_point's too) until reset.
+        body.reset_forces(false);
+        body.reset_torques(false);
+        if self.opts.human_force_on_arm {
+            body.add_force(RVec::new(f_h[0] as f32, f_h[1] as f32, f_h[2] as f32), true);
+        }
+        if let Some(a) = &self.assembly {
+            let r = a.reaction;
+            let p = |x: [f64; 3]| RVec::new(x[0] as f32, x[1] as f32, x[2] as f32);
+            body.add_force_at_point(p(r.force), p(r.point), true);
+            body.add_torque(p(r.torque), true);
+        }
+        if self.gun_weight > 0.0 {
+            let com = body.mass_properties().world_com;
+            body.add_force_at_point(RVec::new(0.0, 0.0, -self.gun_weight as f32), com, true);
         }
         self.panda.world.step();
-        if k % self.opts.trace_every as u64 == 0 {
-            let (first, adm) = (self.axes[0], &self.adm);
-            self.trace.push(TraceRow {
-                t,
-                x: adm.pose[first],
-                xdot: adm.velocity[first],
-                f_h: f_h[first],
-                f_sensed: f_s[first],
-                x_h: intent.position[first],
-                setpoint: adm.setpoint[first],
-                damping_ratio: adm.params.damping_ratio[first],
-                stiffness: adm.params.stiffness[first],
-                dwelling: intent.dwelling,
-            });
-            let mut qa = [0.0; 7];
-            qa.copy_from_slice(&q[..7]);
-            self.arm.push(ArmSample { tcp, q: qa });
+    }
+
+    /// The trace's row and the arm's sample every `trace_every` steps.
+    fn record(&mut self, t: f64, q: &[f64]) {
+        if self.k % self.opts.trace_every as u64 != 0 {
+            return;
         }
-        self.k += 1;
-        Ok(())
+        let (first, adm) = (self.axes[0], &self.adm);
+        self.trace.push(TraceRow {
+            t,
+            x: adm.pose[first],
+            xdot: adm.velocity[first],
+            f_h: self.f_h[first],
+            f_sensed: self.f_s[first],
+            x_h: self.intent[first],
+            setpoint: adm.setpoint[first],
+            damping_ratio: adm.params.damping_ratio[first],
+            stiffness: adm.params.stiffness[first],
+            dwelling: self.dwelling,
+        });
+        let mut qa = [0.0; 7];
+        qa.copy_from_slice(&q[..7]);
+        self.arm.push(ArmSample { tcp: self.tcp, q: qa });
     }
 
     /// What a controller of `axis` would measure now, and the truth: (compliant
