@@ -72,20 +72,32 @@ pub enum HumanInput {
 pub trait AxisControllers: BorrowMut<[Box<dyn HighLevelController>]> {}
 impl<T: BorrowMut<[Box<dyn HighLevelController>]>> AxisControllers for T {}
 
-/// The Panda, the human, the sensors and the controllers, one `dt` at a time.
-pub struct ClosedLoop<C: AxisControllers> {
+/// What a loop loaded and never changes (MuJoCo's model): the scene, the options, the
+/// controlled axes, the run's subject and the arm's fixed quantities.
+struct LoopModel {
     scene: PandaScene,
     opts: PandaOptions,
-    controllers: C,
     axes: Vec<usize>,
-    panda: Panda,
     hand: RigidBodyHandle,
-    adm: CartesianAdmittance,
     subject: Subject,
-    human: ScriptedHuman,
-    sensors: Vec<ForceSensor>,
+    /// Largest joint command change per step.
     max_step: Vec<f64>,
     gun_weight: f64,
+    /// The tool tip in the TCP frame.
+    tip_in_tcp: Vector3<f64>,
+    cycle_time: f64,
+    steps: u64,
+}
+
+/// The Panda, the human, the sensors and the controllers, one `dt` at a time: the loaded
+/// [`LoopModel`] and what changes each step (MuJoCo's data).
+pub struct ClosedLoop<C: AxisControllers> {
+    model: LoopModel,
+    controllers: C,
+    panda: Panda,
+    adm: CartesianAdmittance,
+    human: ScriptedHuman,
+    sensors: Vec<ForceSensor>,
     q_cmd: Vec<f64>,
     tcp: [f64; 3],
     acc: [f64; 6],
@@ -98,14 +110,11 @@ pub struct ClosedLoop<C: AxisControllers> {
     input: HumanInput,
     deposition: Option<Deposition>,
     assembly: Option<Assembly>,
-    /// The tool tip in the TCP frame, and where it was a step ago.
-    tip_in_tcp: Vector3<f64>,
+    /// Where the tool tip was a step ago.
     tip: [f64; 3],
-    cycle_time: f64,
     clock: ControlClock,
     max_violation: f64,
     k: u64,
-    steps: u64,
     trace: Vec<TraceRow>,
     arm: Vec<ArmSample>,
     wall0: Instant,
@@ -144,21 +153,27 @@ impl<C: AxisControllers> ClosedLoop<C> {
         }
         let steps = (opts.seconds / opts.dt).round() as u64;
         let samples = steps as usize / opts.trace_every.max(1) + 1;
-        Ok(ClosedLoop {
+        let model = LoopModel {
             max_step: panda.max_joint_steps(opts.dt),
             gun_weight: if scene.payload.compensated { 0.0 } else { scene.payload.mass * 9.81 },
+            scene: scene.clone(),
+            opts: opts.clone(),
+            axes,
+            hand,
+            subject,
+            tip_in_tcp: scene.tool.tip.map_or(Vector3::zeros(), |t| Vector3::new(t[0], t[1], t[2] - HAND_TCP_Z)),
+            cycle_time,
+            steps,
+        };
+        Ok(ClosedLoop {
+            model,
             q_cmd: panda.start_q.clone(),
             tcp: [p0.x, p0.y, p0.z],
             intent: [p0.x, p0.y, p0.z],
             segment: None,
-            scene: scene.clone(),
-            opts: opts.clone(),
             controllers,
-            axes,
             panda,
-            hand,
             adm,
-            subject,
             human,
             sensors,
             acc: [0.0; 6],
@@ -168,13 +183,10 @@ impl<C: AxisControllers> ClosedLoop<C> {
             input: HumanInput::Scripted,
             deposition: Deposition::of(scene),
             assembly,
-            tip_in_tcp: scene.tool.tip.map_or(Vector3::zeros(), |t| Vector3::new(t[0], t[1], t[2] - HAND_TCP_Z)),
             tip: [p0.x, p0.y, p0.z],
-            cycle_time,
             clock: ControlClock::new(periods[0]),
             max_violation: 0.0,
             k: 0,
-            steps,
             trace: Vec::with_capacity(samples),
             arm: Vec::with_capacity(samples),
             wall0,
@@ -183,7 +195,7 @@ impl<C: AxisControllers> ClosedLoop<C> {
 
     /// Simulated time of the next step [s].
     pub fn time(&self) -> f64 {
-        self.k as f64 * self.opts.dt
+        self.k as f64 * self.model.opts.dt
     }
 
     pub fn steps_taken(&self) -> u64 {
@@ -192,11 +204,11 @@ impl<C: AxisControllers> ClosedLoop<C> {
 
     /// Whether `opts.seconds` have been simulated.
     pub fn done(&self) -> bool {
-        self.k >= self.steps
+        self.k >= self.model.steps
     }
 
     pub fn scene(&self) -> &PandaScene {
-        &self.scene
+        &self.model.scene
     }
 
     pub fn controllers(&self) -> &[Box<dyn HighLevelController>] {
@@ -204,7 +216,7 @@ impl<C: AxisControllers> ClosedLoop<C> {
     }
 
     pub fn subject(&self) -> &Subject {
-        &self.subject
+        &self.model.subject
     }
 
     /// Switches who pushes the hand from the next step on.
@@ -221,8 +233,8 @@ impl<C: AxisControllers> ClosedLoop<C> {
     pub fn set_human_gains(&mut self, stiffness: f64, damping: f64) {
         self.human.subject.stiffness = stiffness;
         self.human.subject.damping = damping;
-        self.subject.stiffness = stiffness;
-        self.subject.damping = damping;
+        self.model.subject.stiffness = stiffness;
+        self.model.subject.damping = damping;
     }
 
     pub fn controllers_mut(&mut self) -> &mut [Box<dyn HighLevelController>] {
@@ -248,7 +260,7 @@ impl<C: AxisControllers> ClosedLoop<C> {
     /// The arm's pose, the human's force, the contact and the sensors at the step's start;
     /// the deposition's bead. Returns the time and the joint positions.
     fn sense(&mut self) -> Result<(f64, Vec<f64>), String> {
-        let (dt, k) = (self.opts.dt, self.k);
+        let (dt, k) = (self.model.opts.dt, self.k);
         let t = self.time();
         let q = self.panda.world.joint_positions();
         // Reflex, as the real arm's: a joint far from its command (or not finite) means
@@ -260,11 +272,11 @@ impl<C: AxisControllers> ClosedLoop<C> {
         let tcp = [tcp_pose.translation.x, tcp_pose.translation.y, tcp_pose.translation.z];
         let tcp_vel = [0, 1, 2].map(|i| if k == 0 { 0.0 } else { (tcp[i] - self.tcp[i]) / dt });
         self.tcp = tcp;
-        self.max_violation = self.max_violation.max(self.scene.walls.violation(tcp));
+        self.max_violation = self.max_violation.max(self.model.scene.walls.violation(tcp));
         let (f_h, intent) = match self.input {
             HumanInput::Scripted => {
                 let (f_m, intent) = self.human.force(t, tcp, tcp_vel);
-                ([0, 1, 2].map(|i| f_m[i] - self.subject.mass * self.acc[i]), intent)
+                ([0, 1, 2].map(|i| f_m[i] - self.model.subject.mass * self.acc[i]), intent)
             }
             HumanInput::Spring { anchor, stiffness, damping, max_force } => {
                 let f = [0, 1, 2].map(|i| stiffness * (anchor[i] - tcp[i]) - damping * tcp_vel[i]);
@@ -279,7 +291,7 @@ impl<C: AxisControllers> ClosedLoop<C> {
         (self.f_h, self.f_s, self.intent, self.dwelling) = (f_h, f_s, intent.position, intent.dwelling);
         self.segment = (self.input == HumanInput::Scripted).then_some(intent.segment);
         if let Some(dep) = self.deposition.as_mut() {
-            let tip = tcp_pose * Point3::from(self.tip_in_tcp);
+            let tip = tcp_pose * Point3::from(self.model.tip_in_tcp);
             let tip = [tip.x, tip.y, tip.z];
             let speed = if k == 0 { 0.0 } else { (0..3).map(|i| (tip[i] - self.tip[i]).powi(2)).sum::<f64>().sqrt() / dt };
             self.tip = tip;
@@ -296,7 +308,7 @@ impl<C: AxisControllers> ClosedLoop<C> {
             return;
         }
         let adm = &mut self.adm;
-        for (c, &i) in self.controllers.borrow_mut().iter_mut().zip(&self.axes) {
+        for (c, &i) in self.controllers.borrow_mut().iter_mut().zip(&self.model.axes) {
             let u = c.act(Measurement::new(adm.velocity[i], adm.pose[i], self.f_s[i]));
             adm.setpoint[i] = u.setpoint;
             adm.params.damping_ratio[i] = u.damping_ratio;
@@ -307,7 +319,7 @@ impl<C: AxisControllers> ClosedLoop<C> {
     /// The admittance (eq. 1-2) held inside the walls, the IK's joint command, the forces
     /// on the hand, and one physics step.
     fn actuate(&mut self) {
-        let (dt, f_s, f_h, walls) = (self.opts.dt, self.f_s, self.f_h, &self.scene.walls);
+        let (dt, f_s, f_h, walls) = (self.model.opts.dt, self.f_s, self.f_h, &self.model.scene.walls);
         let adm = &mut self.adm;
         self.acc = adm.step([f_s[0], f_s[1], f_s[2], 0.0, 0.0, 0.0], dt);
         for i in 0..3 {
@@ -318,12 +330,12 @@ impl<C: AxisControllers> ClosedLoop<C> {
                 self.acc[i] = 0.0;
             }
         }
-        self.panda.command(&mut self.q_cmd, &self.adm.pose, &self.max_step);
-        let body = &mut self.panda.world.world.bodies[self.hand];
+        self.panda.command(&mut self.q_cmd, &self.adm.pose, &self.model.max_step);
+        let body = &mut self.panda.world.world.bodies[self.model.hand];
         // Both: rapier keeps user torques (add_force_at_point's too) until reset.
         body.reset_forces(false);
         body.reset_torques(false);
-        if self.opts.human_force_on_arm {
+        if self.model.opts.human_force_on_arm {
             body.add_force(RVec::new(f_h[0] as f32, f_h[1] as f32, f_h[2] as f32), true);
         }
         if let Some(a) = &self.assembly {
@@ -332,19 +344,19 @@ impl<C: AxisControllers> ClosedLoop<C> {
             body.add_force_at_point(p(r.force), p(r.point), true);
             body.add_torque(p(r.torque), true);
         }
-        if self.gun_weight > 0.0 {
+        if self.model.gun_weight > 0.0 {
             let com = body.mass_properties().world_com;
-            body.add_force_at_point(RVec::new(0.0, 0.0, -self.gun_weight as f32), com, true);
+            body.add_force_at_point(RVec::new(0.0, 0.0, -self.model.gun_weight as f32), com, true);
         }
         self.panda.world.step();
     }
 
     /// The trace's row and the arm's sample every `trace_every` steps.
     fn record(&mut self, t: f64, q: &[f64]) {
-        if self.k % self.opts.trace_every as u64 != 0 {
+        if self.k % self.model.opts.trace_every as u64 != 0 {
             return;
         }
-        let (first, adm) = (self.axes[0], &self.adm);
+        let (first, adm) = (self.model.axes[0], &self.adm);
         self.trace.push(TraceRow {
             t,
             x: adm.pose[first],
@@ -367,7 +379,7 @@ impl<C: AxisControllers> ClosedLoop<C> {
     /// and the TCP's distance beyond the walls.
     pub fn measured(&self, axis: usize) -> ([f64; 5], f64) {
         let a = &self.adm;
-        ([a.pose[axis], a.velocity[axis], self.f_s[axis], self.f_h[axis], self.intent[axis]], self.scene.walls.violation(self.tcp))
+        ([a.pose[axis], a.velocity[axis], self.f_s[axis], self.f_h[axis], self.intent[axis]], self.model.scene.walls.violation(self.tcp))
     }
 
     /// (t, f_h, setpoint, damping ratio) of every axis after the last step, without the
@@ -379,7 +391,7 @@ impl<C: AxisControllers> ClosedLoop<C> {
 
     /// The caption of the waypoint the scripted operator is moving to or dwelling at.
     fn phase(&self) -> String {
-        let wps = &self.scene.human.waypoints;
+        let wps = &self.model.scene.human.waypoints;
         let current = self.segment.and_then(|s| wps.get(s % wps.len().max(1)));
         current.and_then(|w| w.caption.clone()).unwrap_or_default()
     }
@@ -398,7 +410,7 @@ impl<C: AxisControllers> ClosedLoop<C> {
             reference: [a.pose[0], a.pose[1], a.pose[2]],
             damping_ratio: [a.params.damping_ratio[0], a.params.damping_ratio[1], a.params.damping_ratio[2]],
             stiffness: [a.params.stiffness[0], a.params.stiffness[1], a.params.stiffness[2]],
-            axes: self.axes.clone(),
+            axes: self.model.axes.clone(),
             dwelling: self.dwelling,
             bead: self.deposition.as_ref().map(|d| d.bead.clone()).unwrap_or_default(),
             gear: self.assembly.as_ref().map(|a| a.fit.pose()),
@@ -410,16 +422,16 @@ impl<C: AxisControllers> ClosedLoop<C> {
     /// controllers back.
     pub fn finish(self) -> Result<(PandaRunOutput, C), String> {
         if self.trace.iter().any(|r| !(r.x.is_finite() && r.f_h.is_finite())) {
-            return Err(format!("scene {}: the simulation produced NaN", self.scene.name));
+            return Err(format!("scene {}: the simulation produced NaN", self.model.scene.name));
         }
-        let (first, walls) = (self.axes[0], &self.scene.walls);
-        let mut metrics = compute(&self.trace, self.opts.dt * self.opts.trace_every as f64, Interval::new(walls.min[first], walls.max[first]));
+        let (first, walls) = (self.model.axes[0], &self.model.scene.walls);
+        let mut metrics = compute(&self.trace, self.model.opts.dt * self.model.opts.trace_every as f64, Interval::new(walls.min[first], walls.max[first]));
         metrics.max_wall_violation_m = self.max_violation;
         let mut task = Vec::new();
         if let Some(d) = &self.deposition {
             task = d.metrics();
-            task.push(("cycle_time_s".into(), self.cycle_time));
-            task.push(("task_complete".into(), if self.time() + 1e-9 >= self.cycle_time { 1.0 } else { 0.0 }));
+            task.push(("cycle_time_s".into(), self.model.cycle_time));
+            task.push(("task_complete".into(), if self.time() + 1e-9 >= self.model.cycle_time { 1.0 } else { 0.0 }));
         }
         if let Some(a) = &self.assembly {
             task = a.metrics(self.time());
@@ -430,8 +442,8 @@ impl<C: AxisControllers> ClosedLoop<C> {
             trace: self.trace,
             arm: self.arm,
             metrics,
-            subject: self.subject,
-            sim_seconds: self.k as f64 * self.opts.dt,
+            subject: self.model.subject,
+            sim_seconds: self.k as f64 * self.model.opts.dt,
             wall_seconds: self.wall0.elapsed().as_secs_f64(),
         };
         Ok((out, self.controllers))
