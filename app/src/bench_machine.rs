@@ -92,13 +92,13 @@ unsafe fn fma_chains(iters: u64) -> f32 {
 /// the CEM rollouts of the N_h states, the Lie-derivative rollouts, the ensemble's
 /// training steps (forward + backward = 3 forwards); the small actor and critic are left out.
 pub fn training_event_flops(cfg: &qlmpvic_control::QlmpcConfig) -> f64 {
-    let (w, l) = (cfg.ensemble_width as f64, cfg.ensemble_hidden_layers as f64);
+    let (w, l) = (cfg.ensemble.width as f64, cfg.ensemble.hidden_layers as f64);
     let params = 5.0 * w + (l - 1.0) * w * w + w * 3.0;
-    let members = cfg.ensemble_members as f64;
+    let members = cfg.ensemble.members as f64;
     let states = cfg.train_every as f64;
     let forward = |rows: f64| 2.0 * rows * params * members;
     let cem = (cfg.cem.iterations * cfg.cem.horizon) as f64 * forward(states * cfg.cem.samples as f64);
-    let lie = cfg.lie_periods as f64 * forward(3.0 * states);
-    let train = cfg.ensemble_steps as f64 * 3.0 * forward(cfg.batch_size as f64);
+    let lie = cfg.lyapunov.lie_periods as f64 * forward(3.0 * states);
+    let train = cfg.ensemble.steps as f64 * 3.0 * forward(cfg.batch_size as f64);
     cem + lie + train
 }

@@ -122,10 +122,10 @@ impl Actor {
     /// Learning rate for an interaction of mean absolute force `f_abs` (eq. 75 schedule).
     pub fn learning_rate(cfg: &crate::config::QlmpcConfig, f_abs: f64) -> f32 {
         if f_abs < cfg.deadband {
-            return cfg.actor_lr_idle;
+            return cfg.actor.lr_idle;
         }
-        let w = ((f_abs - cfg.deadband) / (cfg.actor_lr_force - cfg.deadband).max(1e-9)).clamp(0.0, 1.0) as f32;
-        cfg.actor_lr_min + w * (cfg.actor_lr_max - cfg.actor_lr_min)
+        let w = ((f_abs - cfg.deadband) / (cfg.actor.lr_force - cfg.deadband).max(1e-9)).clamp(0.0, 1.0) as f32;
+        cfg.actor.lr_min + w * (cfg.actor.lr_max - cfg.actor.lr_min)
     }
 
     /// Regression toward the labels (eq. 72-74); returns the last loss.

@@ -141,7 +141,7 @@ impl Mbrlc {
         let mut rng = Rng::new(b.seed ^ 0x4D42_524C_43);
         let k = cfg.stiffness_bounds;
         let prior = input_prior(b.setpoint_bounds, (k.mid(), k.width() / 2.0), b.damping_bounds);
-        let ensemble = Ensemble::new(b.ensemble_members, b.ensemble_hidden_layers, b.ensemble_width, b.ensemble_lr, prior, false, &mut rng);
+        let ensemble = Ensemble::new(b.ensemble.members, b.ensemble.hidden_layers, b.ensemble.width, b.ensemble.lr, prior, false, &mut rng);
         let k0 = cfg.stiffness_bounds.clamp(b.impedance.stiffness);
         Mbrlc {
             input: InputCheck::default(),
@@ -216,7 +216,7 @@ impl HighLevelController for Mbrlc {
         let b = &self.cfg.base;
         if b.learning && self.since_train >= b.train_every {
             let t1 = Instant::now();
-            self.ensemble.train(&self.buffer, b.ensemble_steps, b.batch_size, b.train_every);
+            self.ensemble.train(&self.buffer, b.ensemble.steps, b.batch_size, b.train_every);
             self.since_train = 0;
             self.stats.train_events += 1;
             self.stats.train_ms_total += t1.elapsed().as_secs_f64() * 1e3;

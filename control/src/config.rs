@@ -106,26 +106,6 @@ pub struct QlmpcConfig {
     /// not in the paper: the warm-up's low damping ratios carried the lab arm through a
     /// wall at 0.9 m/s (docs/decisions.md).
     pub wall_brake_periods: f64,
-    /// Control periods of model response the Lie derivatives are taken over (see
-    /// `Ensemble::affine_over`); 1 is eq. 11-13 literally, 7 (default) the MPC horizon.
-    /// Measured on the lab: over one period a setpoint lead changes f_h by about
-    /// -18 N/m, less than the hidden intent's scatter, and the learned sign flips from
-    /// state to state, so U-bar pushed the setpoint against the human; over the horizon
-    /// the effect is large and the learned sign right.
-    pub lie_periods: usize,
-    /// Force f_rho of the Lyapunov region: where V <= 1/2 P2 f_rho^2 (only small forces,
-    /// velocity counts little with P1) the U-bar bounds are not applied. This is the
-    /// two-mode form of Lyapunov-based MPC (Mhaskar et al.): outside the region the
-    /// input must decrease V at least as fast as Sontag's law, inside it is free. The
-    /// paper does not say; without the region U-bar is bang-bang around the dead-band
-    /// (Sontag's law saturates for any small force) and the robot wobbles in dwells.
-    pub lyapunov_region_force: f64,
-    /// Apply U-bar to the actor's executed command as well as to the MPC's first input.
-    /// Off by default: on the lab it lowered the force further on two seeds out of
-    /// three, but on the third a wrong-signed bound at a state the model had not seen
-    /// pinned the setpoint at a wall while the human pulled the other way with 77 N.
-    /// Bounds from a learned model must not be able to lock the robot against the human.
-    pub bound_actor: bool,
     /// Bound the executed setpoint by `lyapunov::structural_setpoint_bound`: U-bar's
     /// setpoint case with b1's sign from the plant's structure (a setpoint raise lowers
     /// f_h) rather than from the learned model, so it cannot lock the robot against the
@@ -161,41 +141,20 @@ pub struct QlmpcConfig {
     /// them may turn them off (the Panda runs do). The FMU keeps them on: they are its
     /// outputs.
     pub diagnostics: bool,
-    /// Lyapunov weights P1 (velocity) and P2 (force), eq. 32.
-    pub p1: f64,
-    pub p2: f64,
+    pub lyapunov: LyapunovConfig,
     pub cem: CemConfig,
+    pub ensemble: EnsembleConfig,
+    pub actor: ActorConfig,
+    pub critic: CriticConfig,
     /// Discount gamma of the MPC cost and the Bellman target (eq. 78).
     pub discount: f64,
     /// Force scale of the stage cost (f_h / f_ref)^2 [N]; scaling does not move the optimum.
     pub force_ref: f64,
     /// Force below which there is "no interaction" (the sensor dead-band) [N].
     pub deadband: f64,
-    pub ensemble_members: usize,
-    pub ensemble_hidden_layers: usize,
-    pub ensemble_width: usize,
-    pub ensemble_lr: f32,
-    /// Adam minibatch steps per member and training event.
-    pub ensemble_steps: usize,
     pub batch_size: usize,
     /// Transitions kept for the ensemble and critic.
     pub replay_capacity: usize,
-    /// Actor Adam learning rate at strong interaction, at weak interaction, with none.
-    pub actor_lr_max: f32,
-    /// The actor's damping output log-uniform on its bounds (`Actor::log_damping`; ours).
-    pub actor_log_damping: bool,
-    pub actor_lr_min: f32,
-    pub actor_lr_idle: f32,
-    /// Force at which the actor learning rate reaches its maximum [N].
-    pub actor_lr_force: f64,
-    /// Actor minibatch steps per training event, over the recent CEM answers.
-    pub actor_steps: usize,
-    /// CEM answers kept for the actor's regression.
-    pub label_capacity: usize,
-    pub critic_lr: f32,
-    pub critic_steps: usize,
-    /// Critic output scale: Q = critic_scale * network output.
-    pub critic_scale: f64,
     pub learning: bool,
     /// Where training events run: 0 inline inside `act` (the paper's loop), n >= 1 on a
     /// worker thread beside the control loop, with the ensemble's members on up to n
@@ -221,37 +180,21 @@ impl Default for QlmpcConfig {
             warmup_damping_hold: 3,
             impedance: AxisImpedance::default(),
             wall_brake_periods: 1.0,
-            lie_periods: 7,
-            lyapunov_region_force: 15.0,
-            bound_actor: false,
             force_sign_bound: true,
             max_lead_gain: 1.5,
             supervisor: SupervisorConfig::default(),
             rest_force: 0.5,
             diagnostics: true,
-            p1: 1e-5,
-            p2: 4e-4,
+            lyapunov: LyapunovConfig::default(),
             cem: CemConfig::default(),
+            ensemble: EnsembleConfig::default(),
+            actor: ActorConfig::default(),
+            critic: CriticConfig::default(),
             discount: 0.9,
             force_ref: 10.0,
             deadband: 2.0,
-            ensemble_members: 2,
-            ensemble_hidden_layers: 5,
-            ensemble_width: 512,
-            ensemble_lr: 1e-3,
-            ensemble_steps: 2,
             batch_size: 32,
             replay_capacity: 3000,
-            actor_lr_max: 1e-4,
-            actor_log_damping: true,
-            actor_lr_min: 5e-5,
-            actor_lr_idle: 1e-5,
-            actor_lr_force: 20.0,
-            actor_steps: 20,
-            label_capacity: 1000,
-            critic_lr: 1e-3,
-            critic_steps: 8,
-            critic_scale: 10.0,
             learning: true,
             train_threads: 2,
             seed: 0,
@@ -260,10 +203,89 @@ impl Default for QlmpcConfig {
     }
 }
 
+/// The Lyapunov function (eq. 32) and the bounds U-bar (eq. 85-87).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct LyapunovConfig {
+    /// Weights P1 (velocity) and P2 (force) of V, eq. 32.
+    pub p1: f64,
+    pub p2: f64,
+    /// Control periods of model response the Lie derivatives are taken over
+    /// (`Ensemble::affine_over`); 1 is eq. 11-13 literally (docs/decisions.md).
+    pub lie_periods: usize,
+    /// Force f_rho of the Lyapunov region: where V <= 1/2 P2 f_rho^2, U-bar is not applied
+    /// (the two-mode Lyapunov-based MPC of Mhaskar et al.; docs/decisions.md).
+    pub region_force: f64,
+    /// Apply U-bar to the actor's executed command too (off: it once locked the robot
+    /// against the human; docs/decisions.md).
+    pub bound_actor: bool,
+}
+
+impl Default for LyapunovConfig {
+    fn default() -> Self {
+        LyapunovConfig { p1: 1e-5, p2: 4e-4, lie_periods: 7, region_force: 15.0, bound_actor: false }
+    }
+}
+
+/// The ensemble model (section 2.4): members, network shape, training.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct EnsembleConfig {
+    pub members: usize,
+    pub hidden_layers: usize,
+    pub width: usize,
+    pub lr: f32,
+    /// Adam minibatch steps per member and training event.
+    pub steps: usize,
+}
+
+impl Default for EnsembleConfig {
+    fn default() -> Self {
+        EnsembleConfig { members: 2, hidden_layers: 5, width: 512, lr: 1e-3, steps: 2 }
+    }
+}
+
+/// The actor (section 2.8, eq. 69-74), regressed on the CEM's answers.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ActorConfig {
+    /// Adam learning rate at strong interaction, at weak interaction, with none.
+    pub lr_max: f32,
+    pub lr_min: f32,
+    pub lr_idle: f32,
+    /// Force at which the learning rate reaches its maximum [N].
+    pub lr_force: f64,
+    /// Minibatch steps per training event, over the recent CEM answers.
+    pub steps: usize,
+    /// CEM answers kept for the regression.
+    pub label_capacity: usize,
+    /// The damping output log-uniform on its bounds (`Actor::log_damping`; ours).
+    pub log_damping: bool,
+}
+
+impl Default for ActorConfig {
+    fn default() -> Self {
+        ActorConfig { lr_max: 1e-4, lr_min: 5e-5, lr_idle: 1e-5, lr_force: 20.0, steps: 20, label_capacity: 1000, log_damping: true }
+    }
+}
+
+/// The critic (eq. 78-81).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct CriticConfig {
+    pub lr: f32,
+    pub steps: usize,
+    /// Output scale: Q = scale * network output.
+    pub scale: f64,
+}
+
+impl Default for CriticConfig {
+    fn default() -> Self {
+        CriticConfig { lr: 1e-3, steps: 8, scale: 10.0 }
+    }
+}
+
 impl QlmpcConfig {
     /// Sets one parameter by name from text (`qlmpvic ... --set NAME=VALUE`); the names
-    /// are the fields' (`cem.samples`, `impedance.stiffness`, `cem.plain` = true for the
-    /// paper's plain search). An unknown name or a bad value is an error naming both.
+    /// are the fields' (`cem.samples`, `impedance.stiffness`, `lyapunov.lyapunov.bound_actor`,
+    /// `cem.plain` = true for the paper's plain search; the parts' fields also by their
+    /// older flat names, `bound_actor`, `ensemble_steps`). An unknown name or a bad value is an error naming both.
     pub fn set(&mut self, name: &str, value: &str) -> Result<(), String> {
         let num = || value.trim().parse::<f64>().ok().filter(|v| v.is_finite()).ok_or_else(|| format!("{name}={value}: not a finite number"));
         let count = || value.trim().parse::<usize>().map_err(|_| format!("{name}={value}: not a count"));
@@ -282,9 +304,9 @@ impl QlmpcConfig {
             "impedance.damping_ratio" => self.impedance.damping_ratio = num()?,
             "impedance.mass" => self.impedance.mass = num()?,
             "wall_brake_periods" => self.wall_brake_periods = num()?.max(0.0),
-            "lie_periods" => self.lie_periods = count()?.max(1),
-            "lyapunov_region_force" => self.lyapunov_region_force = num()?,
-            "bound_actor" => self.bound_actor = flag()?,
+            "lyapunov.lie_periods" | "lie_periods" => self.lyapunov.lie_periods = count()?.max(1),
+            "lyapunov.region_force" | "lyapunov_region_force" => self.lyapunov.region_force = num()?,
+            "lyapunov.bound_actor" | "bound_actor" => self.lyapunov.bound_actor = flag()?,
             "force_sign_bound" => self.force_sign_bound = flag()?,
             "diagnostics" => self.diagnostics = flag()?,
             "supervisor.enabled" => self.supervisor.enabled = flag()?,
@@ -294,14 +316,14 @@ impl QlmpcConfig {
             "supervisor.start" => self.supervisor.start = num()?,
             "supervisor.raise" => self.supervisor.raise = num()?,
             "supervisor.decay" => self.supervisor.decay = num()?,
-            "p1" => self.p1 = num()?,
-            "p2" => self.p2 = num()?,
+            "lyapunov.p1" | "p1" => self.lyapunov.p1 = num()?,
+            "lyapunov.p2" | "p2" => self.lyapunov.p2 = num()?,
             "discount" => self.discount = num()?,
             "force_ref" => self.force_ref = num()?,
-            "ensemble_steps" => self.ensemble_steps = count()?,
-            "actor_steps" => self.actor_steps = count()?,
-            "actor_log_damping" => self.actor_log_damping = flag()?,
-            "critic_steps" => self.critic_steps = count()?,
+            "ensemble.steps" | "ensemble_steps" => self.ensemble.steps = count()?,
+            "actor.steps" | "actor_steps" => self.actor.steps = count()?,
+            "actor.log_damping" | "actor_log_damping" => self.actor.log_damping = flag()?,
+            "critic.steps" | "critic_steps" => self.critic.steps = count()?,
             "train_threads" => self.train_threads = count()?,
             "cem.samples" => self.cem.samples = count()?.max(1),
             "cem.horizon" => self.cem.horizon = count()?.max(1),

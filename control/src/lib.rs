@@ -42,7 +42,7 @@ pub mod supervisor;
 pub mod tensors;
 
 pub use baselines::{FixedImpedance, Mbrlc, MbrlcConfig};
-pub use config::{AxisImpedance, Interval, MeasurementLimits, QlmpcConfig};
+pub use config::{ActorConfig, AxisImpedance, CriticConfig, EnsembleConfig, Interval, LyapunovConfig, MeasurementLimits, QlmpcConfig};
 pub use controller::{Action, ControlClock, ControllerStats, HighLevelController, Measurement};
 pub use qlmpc::Qlmpc;
 

@@ -64,7 +64,7 @@ pub(crate) fn stage_cost(force_ref: f64) -> impl Fn(&[f64; 3]) -> f64 {
 
 /// The Lyapunov quantities at `z` given the affine model there.
 pub(crate) fn analyse(cfg: &QlmpcConfig, z: [f64; 3], m: &AffineModel) -> LyapunovAnalysis {
-    let lyapunov = Lyapunov { p1: cfg.p1, p2: cfg.p2 };
+    let lyapunov = Lyapunov { p1: cfg.lyapunov.p1, p2: cfg.lyapunov.p2 };
     let dt = cfg.control_period;
     let rate = |v: [f64; 3]| [v[0] / dt, v[1] / dt, v[2] / dt];
     let lie = lyapunov.lie(z, rate(m.f), [rate(m.g[0]), rate(m.g[1])]);
@@ -72,7 +72,7 @@ pub(crate) fn analyse(cfg: &QlmpcConfig, z: [f64; 3], m: &AffineModel) -> Lyapun
     let sat = [cfg.setpoint_bounds, cfg.damping_bounds];
     let value = lyapunov.value(z);
     // Two-mode Lyapunov MPC: inside the level set V <= V(f_rho) the inputs are free.
-    let rho = 0.5 * cfg.p2 * cfg.lyapunov_region_force.powi(2);
+    let rho = 0.5 * cfg.lyapunov.p2 * cfg.lyapunov.region_force.powi(2);
     let ubar = input_bounds(lie, m.u0, h, sat);
     let bounds = if value <= rho { sat } else { ubar };
     LyapunovAnalysis { value, lie, sontag_u: [m.u0[0] + h[0], m.u0[1] + h[1]], bounds, ubar }
@@ -207,7 +207,7 @@ impl Qlmpc {
         };
         let actor_finite = u_actor[0].is_finite() && u_actor[1].is_finite();
         // The fallback and U-bar on the executed command need the model at z now.
-        let a = (!actor_finite || (!warmup && self.cfg.bound_actor)).then(|| monitor::analysis(&self.cfg, &mut self.policy.model(), z));
+        let a = (!actor_finite || (!warmup && self.cfg.lyapunov.bound_actor)).then(|| monitor::analysis(&self.cfg, &mut self.policy.model(), z));
         let mut u = u_actor;
         if !actor_finite {
             let a = a.as_ref().expect("analysed when the actor is not finite");
@@ -221,7 +221,7 @@ impl Qlmpc {
                 u[i] += scale * self.cfg.exploration_std[i] * self.rng.normal();
             }
         }
-        if let (false, true, Some(a)) = (warmup, self.cfg.bound_actor, a.as_ref()) {
+        if let (false, true, Some(a)) = (warmup, self.cfg.lyapunov.bound_actor, a.as_ref()) {
             // U-bar bounds the executed input too, not only the MPC's first input.
             u = [a.bounds[0].clamp(u[0]), a.bounds[1].clamp(u[1])];
         }
@@ -443,9 +443,10 @@ impl Qlmpc {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::config::EnsembleConfig;
 
     fn small(seed: u64) -> QlmpcConfig {
-        QlmpcConfig { ensemble_width: 32, ensemble_hidden_layers: 2, seed, ..QlmpcConfig::default() }
+        QlmpcConfig { seed, ensemble: EnsembleConfig { width: 32, hidden_layers: 2, ..EnsembleConfig::default() }, ..QlmpcConfig::default() }
     }
 
     fn wave(k: usize) -> Measurement {
@@ -456,7 +457,12 @@ mod tests {
     #[test]
     fn commands_do_not_depend_on_where_or_on_how_many_threads_training_runs() {
         let run = |threads: usize| {
-            let mut q = Qlmpc::new(QlmpcConfig { warmup_transitions: 20, train_threads: threads, ensemble_members: 3, ..small(8) });
+            let mut q = Qlmpc::new(QlmpcConfig {
+                warmup_transitions: 20,
+                train_threads: threads,
+                ensemble: EnsembleConfig { members: 3, ..small(8).ensemble },
+                ..small(8)
+            });
             let u: Vec<Action> = (0..120).map(|k| q.act(wave(k))).collect();
             (u, q.stats().train_events, q.save_weights())
         };
@@ -474,7 +480,8 @@ mod tests {
     #[test]
     fn the_callers_floating_point_mode_survives_every_entry() {
         let host = crate::linalg::mxcsr();
-        let mut q = Qlmpc::new(QlmpcConfig { warmup_transitions: 20, train_threads: 0, ensemble_members: 2, ..small(3) });
+        let mut q =
+            Qlmpc::new(QlmpcConfig { warmup_transitions: 20, train_threads: 0, ensemble: EnsembleConfig { members: 2, ..small(3).ensemble }, ..small(3) });
         assert_eq!(crate::linalg::mxcsr(), host, "new");
         for k in 0..60 {
             q.act(wave(k));
@@ -535,7 +542,12 @@ mod tests {
         // The lab's subject 70 at 14.17 s: 62 mm above the lower wall at 0.88 m/s.
         let z = Measurement::new(-0.88, 0.362, -30.0);
         let first = |periods: f64, seed: u64| {
-            let mut q = Qlmpc::new(QlmpcConfig { wall_brake_periods: periods, ensemble_width: 16, seed, ..QlmpcConfig::default() });
+            let mut q = Qlmpc::new(QlmpcConfig {
+                wall_brake_periods: periods,
+                seed,
+                ensemble: EnsembleConfig { width: 16, ..EnsembleConfig::default() },
+                ..QlmpcConfig::default()
+            });
             (q.act(z).damping_ratio, q.stats().wall_brake_events)
         };
         let low: Vec<u64> = (0..40).filter(|&s| first(0.0, s).0 < 0.3).collect();
@@ -546,7 +558,7 @@ mod tests {
         }
         // In the middle of the walls the draw goes out as it is.
         let mid = Measurement::new(-0.2, 0.5, -10.0);
-        let mut q = Qlmpc::new(QlmpcConfig { ensemble_width: 16, seed: 1, ..QlmpcConfig::default() });
+        let mut q = Qlmpc::new(QlmpcConfig { seed: 1, ensemble: EnsembleConfig { width: 16, ..EnsembleConfig::default() }, ..QlmpcConfig::default() });
         q.act(mid);
         assert_eq!(q.stats().wall_brake_events, 0);
     }

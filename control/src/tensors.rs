@@ -285,7 +285,7 @@ mod tests {
         assert!(is_safetensors(&file) && !is_safetensors(&weights));
         let t = Tensors::from_bytes(&file).unwrap();
         assert_eq!(t.to_weights().unwrap(), weights);
-        assert_eq!(t.tensors["ensemble.0.layers.0.weight"].1, vec![q.config().ensemble_width, 5]);
+        assert_eq!(t.tensors["ensemble.0.layers.0.weight"].1, vec![q.config().ensemble.width, 5]);
         assert!(t.tensors.contains_key("optimizer.ensemble.0.m") && t.tensors.contains_key("optimizer.actor.v"));
         assert!(t.metadata["config"].starts_with("QlmpcConfig {") && t.metadata["config"].contains("seed: 3"));
         let mut other = Qlmpc::new(QlmpcConfig { seed: 4, ..QlmpcConfig::default() });

@@ -3,10 +3,10 @@
 //! finitely; never a panic, a hang or a NaN network. Scene files: `sim`'s tests.
 
 use qlmpvic_control::rng::Rng;
-use qlmpvic_control::{HighLevelController, Measurement, Qlmpc, QlmpcConfig};
+use qlmpvic_control::{EnsembleConfig, HighLevelController, Measurement, Qlmpc, QlmpcConfig};
 
 fn small() -> QlmpcConfig {
-    QlmpcConfig { ensemble_width: 24, ensemble_hidden_layers: 2, seed: 5, train_threads: 0, ..QlmpcConfig::default() }
+    QlmpcConfig { seed: 5, train_threads: 0, ensemble: EnsembleConfig { width: 24, hidden_layers: 2, ..EnsembleConfig::default() }, ..QlmpcConfig::default() }
 }
 
 /// Loads `bytes` into a fresh controller: an error must be one line; a success must act.

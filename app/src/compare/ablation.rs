@@ -30,7 +30,7 @@ pub const VARIANTS: [Variant; 10] = [
     Variant {
         name: "linear actor damping",
         what: "actor_log_damping off: eq. 69-71's linear map of the damping output",
-        tweak: |c| c.actor_log_damping = false,
+        tweak: |c| c.actor.log_damping = false,
     },
     Variant {
         name: "paper's CEM search",
@@ -47,7 +47,11 @@ pub const VARIANTS: [Variant; 10] = [
         what: "force_sign_bound off: the setpoint may be put against the sensed force",
         tweak: |c| c.force_sign_bound = false,
     },
-    Variant { name: "U-bar on the command", what: "bound_actor on: the learned U-bar bounds the executed command too", tweak: |c| c.bound_actor = true },
+    Variant {
+        name: "U-bar on the command",
+        what: "bound_actor on: the learned U-bar bounds the executed command too",
+        tweak: |c| c.lyapunov.bound_actor = true,
+    },
     Variant { name: "no exploration", what: "exploration_std = 0", tweak: |c| c.exploration_std = [0.0; 2] },
     Variant {
         name: "no wall brake",

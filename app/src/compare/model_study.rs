@@ -96,7 +96,7 @@ pub fn study(scene: &LabScene, seed: u64, minutes: f64) -> ModelStudy {
     s.xs = (0..GRID).map(|i| lo + (hi - lo) * i as f64 / (GRID - 1) as f64).collect();
     s.vs = (0..GRID).map(|j| -0.5 + j as f64 / (GRID - 1) as f64).collect();
     let states: Vec<[f64; 3]> = s.xs.iter().flat_map(|&x| s.vs.iter().map(move |&v| [v, x, MAP_FORCE])).collect();
-    let lie_periods = q.config().lie_periods;
+    let lie_periods = q.config().lyapunov.lie_periods;
     let models = q.ensemble_mut().affine_over(&states, lie_periods);
     let h: Vec<[f64; 2]> = states
         .iter()

@@ -74,10 +74,10 @@ impl Learner {
         // The prior's position follows the configured workspace; the setpoint feature
         // is the deflection u1 - x (see `InputMap`).
         let prior = input_prior(cfg.setpoint_bounds, (0.0, cfg.setpoint_reach / 2.0), cfg.damping_bounds);
-        let ensemble = Ensemble::new(cfg.ensemble_members, cfg.ensemble_hidden_layers, cfg.ensemble_width, cfg.ensemble_lr, prior, true, rng);
+        let ensemble = Ensemble::new(cfg.ensemble.members, cfg.ensemble.hidden_layers, cfg.ensemble.width, cfg.ensemble.lr, prior, true, rng);
         let mut actor = Actor::new([cfg.setpoint_bounds, cfg.damping_bounds], Some(cfg.setpoint_reach), rng);
-        actor.log_damping = cfg.actor_log_damping;
-        let critic = Critic::new(cfg.critic_scale, rng);
+        actor.log_damping = cfg.actor.log_damping;
+        let critic = Critic::new(cfg.critic.scale, rng);
         let mut ensemble = ensemble;
         ensemble.threads = cfg.train_threads;
         Learner {
@@ -85,7 +85,7 @@ impl Learner {
             actor,
             critic,
             buffer: Ring::new(cfg.replay_capacity),
-            labels: Ring::new(cfg.label_capacity),
+            labels: Ring::new(cfg.actor.label_capacity),
             rng: rng.fork(),
             cem: Cem::default(),
             rollout: Rollout::default(),
@@ -112,7 +112,7 @@ impl Learner {
             return vec![];
         }
         let zs: Vec<[f64; 3]> = states.iter().map(|s| s.0).collect();
-        let models = self.ensemble.affine_over(&zs, cfg.lie_periods);
+        let models = self.ensemble.affine_over(&zs, cfg.lyapunov.lie_periods);
         let mut warm = vec![[0.0; 2]; zs.len()];
         self.actor.act_batch(&zs, self.ensemble.input_map(), &mut warm);
         let sat = [cfg.setpoint_bounds, cfg.damping_bounds];
@@ -161,10 +161,10 @@ impl Learner {
         if self.buffer.is_empty() || input.states.is_empty() {
             return false;
         }
-        self.ensemble.train(&self.buffer, cfg.ensemble_steps, cfg.batch_size, cfg.train_every);
+        self.ensemble.train(&self.buffer, cfg.ensemble.steps, cfg.batch_size, cfg.train_every);
         let stage = stage_cost(cfg.force_ref);
         let Learner { critic, actor, ensemble, buffer, rng, .. } = self;
-        critic.train(buffer, actor, ensemble.input_map(), &stage, cfg.discount, cfg.critic_steps, cfg.batch_size, cfg.critic_lr, rng);
+        critic.train(buffer, actor, ensemble.input_map(), &stage, cfg.discount, cfg.critic.steps, cfg.batch_size, cfg.critic.lr, rng);
         let answers = self.plan(cfg, &input.states);
         let mut f_abs = 0.0;
         for (&(z, _), &u) in input.states.iter().zip(&answers) {
@@ -173,7 +173,7 @@ impl Learner {
         }
         let lr = Actor::learning_rate(cfg, f_abs);
         let n = input.states.len();
-        self.actor.train(&self.labels, self.ensemble.input_map(), cfg.actor_steps, cfg.batch_size, n, lr, &mut self.rng);
+        self.actor.train(&self.labels, self.ensemble.input_map(), cfg.actor.steps, cfg.batch_size, n, lr, &mut self.rng);
         true
     }
 }

@@ -40,7 +40,7 @@ impl Diagnosis {
 
 /// The Lyapunov analysis at `z` under the model (eq. 11-13, 31, 85-87).
 pub fn analysis(cfg: &QlmpcConfig, model: &mut Ensemble, z: [f64; 3]) -> LyapunovAnalysis {
-    let m = model.affine_over(&[z], cfg.lie_periods);
+    let m = model.affine_over(&[z], cfg.lyapunov.lie_periods);
     analyse(cfg, z, &m[0])
 }
 

@@ -196,7 +196,7 @@ impl Qlmpc {
         learner.critic.read_into(&mut r)?;
         learner.rng = r.rng()?;
         learner.buffer = read_ring(&mut r, self.cfg.replay_capacity, read_transition)?;
-        learner.labels = read_ring(&mut r, self.cfg.label_capacity, |r| read_pair(r).map(|(z, u)| Label { z, u }))?;
+        learner.labels = read_ring(&mut r, self.cfg.actor.label_capacity, |r| read_pair(r).map(|(z, u)| Label { z, u }))?;
         let landing = if r.bool()? {
             let at = r.u64()?;
             let made = if r.bool()? { Some(read_policy(&mut r, &learner)?) } else { None };
@@ -252,12 +252,17 @@ impl Qlmpc {
 
 #[cfg(test)]
 mod tests {
-    use crate::config::QlmpcConfig;
+    use crate::config::{EnsembleConfig, QlmpcConfig};
     use crate::controller::{ControllerStats, HighLevelController, Measurement};
     use crate::qlmpc::Qlmpc;
 
     fn small() -> QlmpcConfig {
-        QlmpcConfig { ensemble_width: 32, ensemble_hidden_layers: 2, warmup_transitions: 12, seed: 3, ..QlmpcConfig::default() }
+        QlmpcConfig {
+            warmup_transitions: 12,
+            seed: 3,
+            ensemble: EnsembleConfig { width: 32, hidden_layers: 2, ..EnsembleConfig::default() },
+            ..QlmpcConfig::default()
+        }
     }
 
     /// A made-up but smooth measurement sequence that triggers training events.
@@ -300,7 +305,7 @@ mod tests {
         let before = a.save_state();
         assert!(a.load_state(&good[..good.len() - 3]).is_err());
         assert!(a.load_state(b"QLMS").is_err());
-        let mut wrong = Qlmpc::new(QlmpcConfig { ensemble_width: 16, ..small() });
+        let mut wrong = Qlmpc::new(QlmpcConfig { ensemble: EnsembleConfig { width: 16, ..small().ensemble }, ..small() });
         assert!(wrong.load_state(&good).is_err());
         assert!(a.save_state() == before, "a refused state changed the controller");
     }
