@@ -107,21 +107,8 @@ pub struct QlmpcConfig {
     /// wall at 0.9 m/s (docs/decisions.md).
     pub wall_brake_periods: f64,
     /// Bound the executed setpoint by `lyapunov::structural_setpoint_bound`: U-bar's
-    /// setpoint case with b1's sign from the plant's structure (a setpoint raise lowers
-    /// f_h) rather than from the learned model, so it cannot lock the robot against the
-    /// human as `bound_actor` did: the setpoint may follow the measured force but not be
-    /// put against it, and stays at the position while there is no force. Our choice
-    /// where the paper is silent: V of eq. 32 has zero gradient at rest, so U-bar from
-    /// the model cannot stop the learned anticipation of the scripted human (the MPC
-    /// leads toward the next move while the human still dwells). Measured on the lab,
-    /// last minute of 300 s, seeds 1 / 2 / 3: dwell reversals 2 / 0 / 1 with it against
-    /// 28 / 22 / 26 without, RMS force 15.1 / 18.7 / 14.2 N against 17.1 / 17.4 / 16.4
-    /// (fixed: 18.9 / 19.2 / 18.7). It costs the Panda lift its head start out of the
-    /// dwells (seed 1: 19.2 N against 14.9 without; seeds 2 / 3: 14.8 / 13.3). Tried and
-    /// not kept: bounding the MPC's first input by it as well (reversals 6 / 0 / 2, force
-    /// 16.4 / 19.1 / 15.9 N: the actor then learns answers the model cannot tell apart),
-    /// and a tolerance of the dead-band's deflection, deadband / K = 4 mm, either side
-    /// (4 / 0 / 1 reversals: the robot creeps off at rest faster than 5 mm/s).
+    /// setpoint case with b1's sign from the plant's structure, not the learned model
+    /// (ours; docs/decisions.md).
     pub force_sign_bound: bool,
     /// Largest lead gain of the executed setpoint: |x_d - x| <= max_lead_gain |f_h| / K
     /// (ours): the setpoint law of [20] with G = 0.1 is the same form, so this bounds the
