@@ -1,6 +1,7 @@
 //! The Franka Emika Panda: the arm model read from assets/panda/panda.urdf and its
 //! kinematics, the rapier world, the 1 kHz impedance loop, the scenes and their tasks.
 
+mod assembly;
 pub mod closed_loop;
 pub mod deposition;
 pub mod gear;
