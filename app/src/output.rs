@@ -1,5 +1,6 @@
-//! Writing run outputs: every file goes to a temporary name first and is renamed
-//! into place, so an interrupted run never leaves a half-written file.
+//! What commands write and show: run.json, trace.csv, PNGs (every file goes to a
+//! temporary name first and is renamed into place, so an interrupted run never leaves a
+//! half-written file), the progress bar and the one-line report.
 
 use std::io::Write;
 use std::path::{Path, PathBuf};

@@ -15,6 +15,7 @@ use crate::output::{ensure_dir, write_atomic};
 use crate::run::RunArgs;
 use crate::CliError;
 
+/// The default operator with the gains `--human-stiffness` / `--human-damping` give.
 pub fn subject_of(a: &RunArgs) -> Subject {
     let mut s = Subject::default();
     if let Some(k) = a.human_stiffness {
