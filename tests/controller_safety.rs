@@ -19,7 +19,7 @@ fn outputs_stay_in_bounds_under_garbage_inputs() {
     let cfg = QlmpcConfig { seed: 3, ..QlmpcConfig::default() };
     for kind in ControllerKind::ALL {
         let mut c = kind.build(cfg.clone());
-        let mut f = Faulty::new(c.as_mut(), FaultSchedule { periods: (1, 90), every: 3 }, cfg.limits, cfg.control_period);
+        let mut f = Faulty::new(c.as_mut(), FaultSchedule { periods: (1, 90), every: 3 }, cfg.limits);
         for k in 0..120usize {
             // A consistent motion: x = 0.5 + 0.2 sin(w t), xdot its derivative.
             let (w, t) = (1.0, k as f64 * cfg.control_period);
@@ -53,7 +53,7 @@ fn lab(c: &mut dyn HighLevelController, faults: bool, cfg: &QlmpcConfig) -> Lab 
     let scene = LabScene::lift();
     let opts = LabOptions { seconds: SECONDS, seed: 17, ..LabOptions::default() };
     let schedule = if faults { FAULTS } else { FaultSchedule { periods: (1, 0), every: 1 } };
-    let mut f = Faulty::new(c, schedule, cfg.limits, cfg.control_period);
+    let mut f = Faulty::new(c, schedule, cfg.limits);
     let out = simulate(&scene, &opts, &mut f, &mut |_| {});
     let (injected, must_reject) = (f.injected, f.must_reject);
     Lab {

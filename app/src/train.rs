@@ -8,9 +8,7 @@ use std::path::PathBuf;
 
 use clap::Args;
 
-use crate::output::panda_json;
-use crate::output::progress_bar;
-use crate::output::write_atomic;
+use crate::output::{panda_json, progress_bar, write_atomic};
 use crate::run::RunArgs;
 use crate::setup::{panda_failed, prepare, save_weights};
 use crate::{bounded_f64, CliError};
@@ -56,8 +54,9 @@ pub fn train(a: TrainArgs) -> Result<(), CliError> {
     let out = qlmpvic_sim::panda::plant::simulate(&setup.assets, &setup.scene, &setup.opts, &mut setup.controllers, &mut |t| bar.set_position(t as u64))
         .map_err(panda_failed)?;
     bar.finish_and_clear();
-    // A one-axis scene given no file name still gets the folder layout.
-    let files = save_weights(&RunArgs { save_weights: Some(a.out.clone()), ..run.clone() }, &mut setup)?;
+    // A one-axis scene given no file name still gets the folder layout (save_weights is
+    // the --out folder).
+    let files = save_weights(&run, &mut setup)?;
     let mut json = panda_json(&run, &setup, &out);
     json["trained"] = serde_json::json!(files.iter().map(|f| f.file_name().map(|n| n.to_string_lossy().to_string())).collect::<Vec<_>>());
     json["command"] = serde_json::json!(format!("qlmpvic train --scene {} --seconds {} --seed {}", a.scene, a.seconds, a.seed));

@@ -114,7 +114,7 @@ fn garbage_through_the_fmu_is_rejected_and_leaves_it_acting_as_well() {
     let opts = LabOptions { seconds: 180.0, seed: 9, ..LabOptions::default() };
     let run = |v: u32, schedule: FaultSchedule| {
         let mut c = FmuController::load(&b.fmu(v), &cfg, Some(&b.weights)).unwrap();
-        let mut f = Faulty::new(&mut c, schedule, cfg.limits, cfg.control_period);
+        let mut f = Faulty::new(&mut c, schedule, cfg.limits);
         let out = simulate(&scene, &opts, &mut f, &mut |_| {});
         (out, f.injected, f.must_reject)
     };

@@ -24,7 +24,6 @@ pub struct Faulty<'a> {
     inner: &'a mut dyn HighLevelController,
     schedule: FaultSchedule,
     limits: MeasurementLimits,
-    control_period: f64,
     check: InputCheck,
     period: u64,
     /// Faults injected so far.
@@ -35,9 +34,9 @@ pub struct Faulty<'a> {
 }
 
 impl<'a> Faulty<'a> {
-    /// `limits` and `control_period` as the controller's configuration has them.
-    pub fn new(inner: &'a mut dyn HighLevelController, schedule: FaultSchedule, limits: MeasurementLimits, control_period: f64) -> Self {
-        Faulty { inner, schedule, limits, control_period, check: InputCheck::default(), period: 0, injected: 0, must_reject: 0 }
+    /// `limits` as the controller's configuration has them (its period it tells itself).
+    pub fn new(inner: &'a mut dyn HighLevelController, schedule: FaultSchedule, limits: MeasurementLimits) -> Self {
+        Faulty { inner, schedule, limits, check: InputCheck::default(), period: 0, injected: 0, must_reject: 0 }
     }
 
     fn corrupt(&mut self, z: Measurement) -> Measurement {
@@ -69,7 +68,7 @@ impl HighLevelController for Faulty<'_> {
     fn act(&mut self, z: Measurement) -> Action {
         self.period += 1;
         let z = self.corrupt(z);
-        self.must_reject += self.check.check(z, &self.limits, self.control_period).is_none() as u64;
+        self.must_reject += self.check.check(z, &self.limits, self.inner.control_period()).is_none() as u64;
         self.inner.act(z)
     }
 
@@ -104,7 +103,7 @@ mod tests {
     fn every_field_meets_every_bad_value_inside_the_window_only() {
         let cfg = QlmpcConfig::default();
         let mut c = ControllerKind::Fixed.build(cfg.clone());
-        let mut f = Faulty::new(c.as_mut(), FaultSchedule { periods: (11, 100), every: 3 }, cfg.limits, cfg.control_period);
+        let mut f = Faulty::new(c.as_mut(), FaultSchedule { periods: (11, 100), every: 3 }, cfg.limits);
         for k in 0..200 {
             f.act(Measurement::new(0.0, 0.5, 3.0 + k as f64 * 1e-3));
         }
