@@ -4,8 +4,9 @@
 
 use qlmpvic_control::{ControllerKind, HighLevelController, Measurement, QlmpcConfig};
 use qlmpvic_sim::faults::{FaultSchedule, Faulty};
-use qlmpvic_sim::lab::{simulate, LabOptions, LabScene};
+use qlmpvic_sim::lab::{simulate, LabScene};
 use qlmpvic_sim::metrics::{rms_force_between, TraceRow};
+use qlmpvic_sim::plant::RunOptions;
 
 fn assert_in_bounds(cfg: &QlmpcConfig, name: &str, setpoint: f64, damping_ratio: f64) {
     assert!(setpoint.is_finite() && damping_ratio.is_finite(), "{name}: {setpoint}, {damping_ratio}");
@@ -51,18 +52,18 @@ struct Lab {
 
 fn lab(c: &mut dyn HighLevelController, faults: bool, cfg: &QlmpcConfig) -> Lab {
     let scene = LabScene::lift();
-    let opts = LabOptions { seconds: SECONDS, seed: 17, ..LabOptions::default() };
+    let opts = RunOptions { seconds: SECONDS, seed: 17, ..RunOptions::default() };
     let schedule = if faults { FAULTS } else { FaultSchedule { periods: (1, 0), every: 1 } };
     let mut f = Faulty::new(c, schedule, cfg.limits);
     let out = simulate(&scene, &opts, &mut f, &mut |_| {});
     let (injected, must_reject) = (f.injected, f.must_reject);
     Lab {
         trace: out.trace,
-        train_events: out.stats.train_events,
-        unsafe_events: out.stats.unsafe_input_events,
+        train_events: out.stats[0].train_events,
+        unsafe_events: out.stats[0].unsafe_input_events,
         injected,
         must_reject,
-        oscillations: out.stats.oscillation_events,
+        oscillations: out.stats[0].oscillation_events,
     }
 }
 

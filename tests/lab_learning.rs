@@ -2,17 +2,18 @@
 
 use qlmpvic_control::replay::Transition;
 use qlmpvic_control::{FixedImpedance, Qlmpc, QlmpcConfig};
-use qlmpvic_sim::lab::{simulate, LabOptions, LabScene};
+use qlmpvic_sim::lab::{simulate, LabScene};
 use qlmpvic_sim::metrics::{rms_force_between, sign_changes, OSCILLATION_SPEED};
+use qlmpvic_sim::plant::RunOptions;
 
 #[test]
 fn ensemble_beats_predicting_no_change_on_held_out_lab_data() {
     let scene = LabScene::lift();
     // Training data: 70 s with Q-LMPVIC learning (its warm-up explores); held out: another subject.
     let mut q = Qlmpc::new(scene.controller_config(5));
-    simulate(&scene, &LabOptions { seconds: 70.0, seed: 5, ..LabOptions::default() }, &mut q, &mut |_| {});
+    simulate(&scene, &RunOptions { seconds: 70.0, seed: 5, ..RunOptions::default() }, &mut q, &mut |_| {});
     let mut probe = Qlmpc::new(scene.controller_config(6));
-    simulate(&scene, &LabOptions { seconds: 40.0, seed: 99, ..LabOptions::default() }, &mut probe, &mut |_| {});
+    simulate(&scene, &RunOptions { seconds: 40.0, seed: 99, ..RunOptions::default() }, &mut probe, &mut |_| {});
     let held: Vec<Transition> = probe.buffer().iter().copied().collect();
     assert!(held.len() > 200);
     let scale = [0.1, 0.05, 10.0];
@@ -30,8 +31,8 @@ fn same_seed_gives_an_identical_trace_after_300_s_of_learning() {
         let scene = scene.clone();
         std::thread::spawn(move || {
             let mut q = Qlmpc::new(scene.controller_config(seed));
-            let out = simulate(&scene, &LabOptions { seconds, seed, ..LabOptions::default() }, &mut q, &mut |_| {});
-            (out.trace, out.stats.train_events)
+            let out = simulate(&scene, &RunOptions { seconds, seed, ..RunOptions::default() }, &mut q, &mut |_| {});
+            (out.trace, out.stats[0].train_events)
         })
     };
     let (a, b) = (run(11, 310.0), run(11, 310.0));
@@ -62,7 +63,7 @@ fn claim_runs() -> &'static [ClaimRun] {
             .map(|seed| {
                 let scene = scene.clone();
                 std::thread::spawn(move || {
-                    let opts = LabOptions { seconds: 300.0, seed, ..LabOptions::default() };
+                    let opts = RunOptions { seconds: 300.0, seed, ..RunOptions::default() };
                     let mut q = Qlmpc::new(scene.controller_config(seed));
                     let learned = simulate(&scene, &opts, &mut q, &mut |_| {}).trace;
                     let mut f = FixedImpedance::new(scene.controller_config(seed));
@@ -127,7 +128,7 @@ fn qlmpvic_needs_less_force_than_fixed_across_a_population() {
             .map(|&seed| {
                 let scene = scene.clone();
                 scope.spawn(move || {
-                    let opts = |seconds: f64, seed: u64, subject: Subject| LabOptions { seconds, seed, subject, vary_subject: false, ..LabOptions::default() };
+                    let opts = |seconds: f64, seed: u64, subject: Subject| RunOptions { seconds, seed, subject, vary_subject: false, ..RunOptions::default() };
                     let mut q = Qlmpc::new(QlmpcConfig { train_threads: 1, ..scene.controller_config(seed) });
                     simulate(&scene, &opts(120.0, pretrain_seed(seed), Subject::population(pretrain_seed(seed))), &mut q, &mut |_| {});
                     let learned = simulate(&scene, &opts(60.0, seed, Subject::population(seed)), &mut q, &mut |_| {});

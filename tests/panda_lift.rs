@@ -5,8 +5,9 @@
 use std::path::Path;
 
 use qlmpvic_control::{ControllerKind, HighLevelController, Interval, QlmpcConfig};
-use qlmpvic_sim::panda::plant::{simulate, PandaOptions};
+use qlmpvic_sim::panda::plant::simulate;
 use qlmpvic_sim::panda::scene::PandaScene;
+use qlmpvic_sim::plant::RunOptions;
 
 /// Pre-trained on another subject for 300 s (as `run --pretrain-seconds 300` does), then
 /// 80 s measured with learning on, for seeds 1, 2 and 3 (run two at a time): every run
@@ -22,10 +23,10 @@ fn pretrained_qlmpvic_lifts_ten_times_with_less_force_than_fixed() {
     let run = |seed: u64| {
         let cfg = QlmpcConfig { setpoint_bounds: Interval::new(0.3, 0.7), seed, diagnostics: false, ..QlmpcConfig::default() };
         let mut q: Vec<Box<dyn HighLevelController>> = vec![ControllerKind::Qlmpvic.build(cfg.clone())];
-        let pre = PandaOptions { seconds: 300.0, seed: qlmpvic_sim::human::pretrain_seed(seed), ..PandaOptions::default() };
+        let pre = RunOptions { seconds: 300.0, seed: qlmpvic_sim::human::pretrain_seed(seed), ..RunOptions::default() };
         simulate(&assets, &scene, &pre, &mut q, &mut |_| {}).unwrap();
         // Ten up-and-down motions: 10 x (2.5 s up + 1.5 s dwell + 2.5 s down + 1.5 s dwell).
-        let opts = PandaOptions { seconds: 80.0, seed, ..PandaOptions::default() };
+        let opts = RunOptions { seconds: 80.0, seed, ..RunOptions::default() };
         let learned = simulate(&assets, &scene, &opts, &mut q, &mut |_| {}).unwrap();
         let mut f: Vec<Box<dyn HighLevelController>> = vec![ControllerKind::Fixed.build(cfg)];
         let fixed = simulate(&assets, &scene, &opts, &mut f, &mut |_| {}).unwrap();

@@ -7,31 +7,32 @@ use std::path::{Path, PathBuf};
 
 use qlmpvic_control::{ControllerKind, HighLevelController, QlmpcConfig};
 use qlmpvic_sim::human::Subject;
-use qlmpvic_sim::panda::plant::{simulate, PandaOptions, PandaRunOutput};
+use qlmpvic_sim::panda::plant::simulate;
 use qlmpvic_sim::panda::scene::PandaScene;
+use qlmpvic_sim::plant::{RunOptions, RunOutput};
 
 fn assets() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("assets")
 }
 
 /// `qlmpvic run --scene <scene> --seed <seed> --pretrain-seconds 120 --seconds <seconds>`.
-fn pretrained_run(scene: &str, seed: u64, seconds: f64) -> PandaRunOutput {
+fn pretrained_run(scene: &str, seed: u64, seconds: f64) -> RunOutput {
     let scene = PandaScene::load(&assets(), scene).unwrap();
     let base = QlmpcConfig { diagnostics: false, ..QlmpcConfig::default() };
     let configs = scene.axis_configs(&base, seed).unwrap();
     let mut controllers: Vec<Box<dyn HighLevelController>> = configs.into_iter().map(|c| ControllerKind::Qlmpvic.build(c)).collect();
     let subject = scene.task_subject(Subject::default());
-    let pre = PandaOptions { seconds: 120.0, seed: qlmpvic_sim::human::pretrain_seed(seed), subject, repeat_task: true, ..PandaOptions::default() };
+    let pre = RunOptions { seconds: 120.0, seed: qlmpvic_sim::human::pretrain_seed(seed), subject, repeat_task: true, ..RunOptions::default() };
     simulate(&assets(), &scene, &pre, &mut controllers, &mut |_| {}).unwrap();
-    let opts = PandaOptions { seconds, seed, subject, ..PandaOptions::default() };
+    let opts = RunOptions { seconds, seed, subject, ..RunOptions::default() };
     simulate(&assets(), &scene, &opts, &mut controllers, &mut |_| {}).unwrap()
 }
 
-fn task(out: &PandaRunOutput, key: &str) -> f64 {
+fn task(out: &RunOutput, key: &str) -> f64 {
     out.task.iter().find(|(k, _)| k == key).map(|(_, v)| *v).unwrap_or_else(|| panic!("no {key} in {:?}", out.task))
 }
 
-fn three_seeds(scene: &str, seconds: f64) -> Vec<PandaRunOutput> {
+fn three_seeds(scene: &str, seconds: f64) -> Vec<RunOutput> {
     std::thread::scope(|s| {
         let runs: Vec<_> = (0..3).map(|seed| s.spawn(move || pretrained_run(scene, seed, seconds))).collect();
         runs.into_iter().map(|h| h.join().unwrap()).collect()

@@ -11,7 +11,8 @@ use qlmpvic_control::mlp::{mse_loss, Activation, Mlp, Tape};
 use qlmpvic_control::optim::Adam;
 use qlmpvic_control::rng::Rng;
 use qlmpvic_control::{HighLevelController, Qlmpc};
-use qlmpvic_sim::lab::{self, LabOptions, LabScene};
+use qlmpvic_sim::lab::{self, LabScene};
+use qlmpvic_sim::plant::RunOptions;
 
 use crate::bench_machine::{fma_peak_gflops, tag, training_event_flops};
 use crate::{bounded_f64, CliError};
@@ -96,7 +97,7 @@ pub fn bench(a: BenchArgs) -> Result<(), CliError> {
     // A controller with some experience, from a short lab run.
     let scene = LabScene::lift();
     let mut q = Qlmpc::new(scene.controller_config(a.seed));
-    let warm = LabOptions { seconds: 20.0, seed: a.seed, ..LabOptions::default() };
+    let warm = RunOptions { seconds: 20.0, seed: a.seed, ..RunOptions::default() };
     lab::simulate(&scene, &warm, &mut q, &mut |_| {});
     let z = [0.1, 0.5, 8.0];
     let t = time_per_call(100_000, || {
@@ -122,7 +123,7 @@ pub fn bench(a: BenchArgs) -> Result<(), CliError> {
     // paper's loop), then on a worker beside the control loop with 1 and 2 threads.
     for threads in [0, 1, 2] {
         let mut q = Qlmpc::new(qlmpvic_control::QlmpcConfig { train_threads: threads, ..scene.controller_config(a.seed) });
-        let opts = LabOptions { seconds: a.loop_seconds, seed: a.seed, ..LabOptions::default() };
+        let opts = RunOptions { seconds: a.loop_seconds, seed: a.seed, ..RunOptions::default() };
         let out = lab::simulate(&scene, &opts, &mut q, &mut |_| {});
         let st = q.stats();
         let place = if threads == 0 { "inline in act".to_string() } else { format!("on a worker, {threads} thread(s)") };
@@ -187,7 +188,7 @@ fn paced_loop(scene: &LabScene, seed: u64, speedup: f64, seconds: f64) {
     let mut q = Qlmpc::new(scene.controller_config(seed));
     let period = q.config().control_period / speedup;
     let mut paced = Paced { inner: &mut q, start: Instant::now(), period, calls: 0 };
-    let opts = LabOptions { seconds, seed, ..LabOptions::default() };
+    let opts = RunOptions { seconds, seed, ..RunOptions::default() };
     lab::simulate(scene, &opts, &mut paced, &mut |_| {});
     let st = q.stats();
     say!(
@@ -262,8 +263,9 @@ fn fmu_overhead(scene: &LabScene, seed: u64) {
 /// Real-time factor of the Panda closed loop (physics, admittance and IK at 1 kHz, the
 /// controller at 6 Hz) on the lift scene: with learning frozen and with learning on.
 fn panda_rtf(seed: u64) {
-    use qlmpvic_sim::panda::plant::{simulate, PandaOptions};
+    use qlmpvic_sim::panda::plant::simulate;
     use qlmpvic_sim::panda::scene::PandaScene;
+    use qlmpvic_sim::plant::RunOptions;
     let Ok(assets) = crate::setup::assets_dir(None) else {
         say!("  panda real-time factor: skipped (no assets/ found)");
         return;
@@ -279,7 +281,7 @@ fn panda_rtf(seed: u64) {
     for (label, learning, diagnostics) in [("frozen", false, false), ("frozen, with diagnostics", false, true), ("learning", true, false)] {
         let seconds = 30.0;
         let mut c: Vec<Box<dyn HighLevelController>> = vec![Box::new(Qlmpc::new(qlmpvic_control::QlmpcConfig { learning, diagnostics, ..cfg.clone() }))];
-        let opts = PandaOptions { seconds, seed, ..PandaOptions::default() };
+        let opts = RunOptions { seconds, seed, ..RunOptions::default() };
         match simulate(&assets, &scene, &opts, &mut c, &mut |_| {}) {
             Ok(out) => say!(
                 "  panda closed loop, Q-LMPVIC {label}: {:.1}x real time ({seconds} sim s in {:.2} s)",
@@ -290,7 +292,7 @@ fn panda_rtf(seed: u64) {
         }
     }
     let mut c: Vec<Box<dyn HighLevelController>> = vec![qlmpvic_control::ControllerKind::Fixed.build(cfg)];
-    let opts = PandaOptions { seconds: 30.0, seed, ..PandaOptions::default() };
+    let opts = RunOptions { seconds: 30.0, seed, ..RunOptions::default() };
     if let Ok(out) = simulate(&assets, &scene, &opts, &mut c, &mut |_| {}) {
         say!("  panda closed loop, fixed impedance (physics + admittance + IK alone): {:.1}x real time", out.sim_seconds / out.wall_seconds);
     }

@@ -18,7 +18,8 @@ use qlmpvic_fmi::controller::{Controller, DEFAULT_WEIGHTS};
 use qlmpvic_fmi::lab::LabPlantModel;
 use qlmpvic_fmi::panda::PandaPlantModel;
 use qlmpvic_fmi::{description, Model};
-use qlmpvic_sim::lab::{self, LabOptions, LabScene};
+use qlmpvic_sim::lab::{self, LabScene};
+use qlmpvic_sim::plant::RunOptions;
 
 use crate::output::{ensure_dir, write_atomic};
 use crate::{bounded_f64, CliError};
@@ -110,7 +111,7 @@ fn trained_weights(a: &FmuArgs) -> Result<Vec<u8>, CliError> {
     }
     let bar = ProgressBar::new(a.train_seconds.ceil() as u64);
     bar.set_style(ProgressStyle::with_template("train weights [{bar:40}] {pos}/{len} sim s, eta {eta}").unwrap().progress_chars("=> "));
-    let opts = LabOptions { seconds: a.train_seconds, seed: a.seed, ..LabOptions::default() };
+    let opts = RunOptions { seconds: a.train_seconds, seed: a.seed, ..RunOptions::default() };
     lab::simulate(&scene, &opts, &mut c, &mut |t| bar.set_position(t as u64));
     bar.finish_and_clear();
     Ok(c.save_weights())

@@ -9,11 +9,12 @@ use indicatif::{ProgressBar, ProgressStyle};
 use qlmpvic_control::ControllerStats;
 use qlmpvic_sim::human::Subject;
 use qlmpvic_sim::metrics::{Metrics, TraceRow};
-use qlmpvic_sim::panda::plant::{ArmSample, PandaRunOutput};
+use qlmpvic_sim::panda::plant::ArmSample;
+use qlmpvic_sim::plant::RunOutput;
 use serde_json::json;
 
 use crate::run::RunArgs;
-use crate::setup::{combined, save_weights, PandaSetup};
+use crate::setup::{combined, save_weights, Setup};
 use crate::CliError;
 
 /// Creates `dir` (and parents) or fails naming it.
@@ -147,11 +148,12 @@ pub fn report(a: &RunArgs, scene: &str, controller: &str, m: &Metrics, st: &Cont
     );
 }
 
-/// run.json of a Panda run: the common fields, the axes and the real-time factor.
-pub fn panda_json(a: &RunArgs, setup: &PandaSetup, out: &PandaRunOutput) -> serde_json::Value {
+/// run.json of a run: the common fields, the axes, the real-time factor and the task's
+/// own measures.
+pub fn run_json(a: &RunArgs, setup: &Setup, out: &RunOutput) -> serde_json::Value {
     let st = combined(&out.stats);
-    let mut json = summary_json(a, &setup.scene.name, setup.controllers[0].name(), out.sim_seconds, out.wall_seconds, &out.metrics, &st, &out.subject);
-    json["axes"] = serde_json::json!(setup.scene.controller.axes);
+    let mut json = summary_json(a, setup.plant.scene_name(), setup.controllers[0].name(), out.sim_seconds, out.wall_seconds, &out.metrics, &st, &out.subject);
+    json["axes"] = serde_json::json!(setup.plant.axes());
     json["real_time_factor"] = serde_json::json!(out.sim_seconds / out.wall_seconds.max(1e-9));
     for (name, v) in &out.task {
         json[name.as_str()] = if v.is_finite() { serde_json::json!(v) } else { serde_json::Value::Null };
@@ -159,13 +161,15 @@ pub fn panda_json(a: &RunArgs, setup: &PandaSetup, out: &PandaRunOutput) -> serd
     json
 }
 
-/// Saves the weights when asked, writes trace.csv and run.json into `dir`, reports.
-pub fn write_panda_outputs(a: &RunArgs, setup: &mut PandaSetup, out: &PandaRunOutput, json: &serde_json::Value, dir: &Path) -> Result<(), CliError> {
+/// Saves the weights when asked, writes trace.csv (with the arm's columns on the Panda)
+/// and run.json into `dir`, reports.
+pub fn write_outputs(a: &RunArgs, setup: &mut Setup, out: &RunOutput, json: &serde_json::Value, dir: &Path) -> Result<(), CliError> {
     save_weights(a, setup)?;
-    write_atomic(&dir.join("trace.csv"), &trace_csv(&out.trace, Some(&out.arm)))?;
+    let arm = (!out.arm.is_empty()).then_some(&out.arm[..]);
+    write_atomic(&dir.join("trace.csv"), &trace_csv(&out.trace, arm))?;
     write_atomic(&dir.join("run.json"), serde_json::to_string_pretty(json).unwrap().as_bytes())?;
     let mut shown = a.clone();
     shown.out = dir.to_path_buf();
-    report(&shown, &setup.scene.name, setup.controllers[0].name(), &out.metrics, &combined(&out.stats));
+    report(&shown, setup.plant.scene_name(), setup.controllers[0].name(), &out.metrics, &combined(&out.stats));
     Ok(())
 }

@@ -21,8 +21,8 @@ use crate::render::stage::{look_of, Stage};
 use crate::run::RunArgs;
 use qlmpvic_sim::panda::scene::PandaScene;
 
-use crate::output::{panda_json, write_panda_outputs};
-use crate::setup::{assets_dir, panda_failed, prepare, PandaSetup};
+use crate::output::{run_json, write_outputs};
+use crate::setup::{assets_dir, panda_failed, prepare, Setup};
 use crate::{bounded_f64, CliError};
 
 /// What every front-end of the renderer takes: image size, backend, meshes.
@@ -181,8 +181,8 @@ pub fn render(a: RenderArgs) -> Result<(), CliError> {
     let frames = ((a.run.seconds * a.fps) - 1e-9).ceil().max(1.0) as usize;
     let mut renderer = Renderer::new(&gpu, FORMAT, &look.meshes);
     let mut target = Offscreen::new(&gpu, size, FORMAT);
-    let controllers = setup.controllers;
-    let (assets, scene, opts) = (setup.assets.clone(), setup.scene.clone(), setup.opts.clone());
+    let (assets, scene) = setup.panda().map(|(a, s)| (a.to_path_buf(), s.clone()))?;
+    let Setup { plant, controllers, opts } = setup;
     let mut stage = Stage::new(&assets, &scene, &opts, controllers, look).map_err(panda_failed)?;
     let threads = a.encoders.map(|n| n as usize).unwrap_or_else(|| std::thread::available_parallelism().map_or(2, |n| n.get()));
     let encoders = Encoders::new(threads, size);
@@ -208,8 +208,8 @@ pub fn render(a: RenderArgs) -> Result<(), CliError> {
     let frames_wall = wall0.elapsed().as_secs_f64();
     let (out, controllers) = stage.finish().map_err(panda_failed)?;
     bar.finish_and_clear();
-    let mut setup = PandaSetup { assets, scene, controllers, opts };
-    let mut json = panda_json(&a.run, &setup, &out);
+    let mut setup = Setup { plant, controllers, opts };
+    let mut json = run_json(&a.run, &setup, &out);
     json["frames"] = serde_json::json!(frames);
     json["frames_drawn"] = serde_json::json!(drawn);
     json["fps"] = serde_json::json!(a.fps);
@@ -222,12 +222,12 @@ pub fn render(a: RenderArgs) -> Result<(), CliError> {
     json["render_fps"] = serde_json::json!(if frames_wall > 0.0 { drawn as f64 / frames_wall } else { 0.0 });
     json["render_ms_per_frame"] = serde_json::json!(if drawn > 0 { 1e3 * render_wall / drawn as f64 } else { 0.0 });
     if a.mp4 {
-        json["video"] = match encode_mp4(&dir, &setup.scene.name, a.fps)? {
+        json["video"] = match encode_mp4(&dir, &scene.name, a.fps)? {
             Some(p) => serde_json::json!(p.file_name().map(|f| f.to_string_lossy().to_string())),
             None => serde_json::Value::Null,
         };
     }
-    write_panda_outputs(&a.run, &mut setup, &out, &json, &dir)?;
+    write_outputs(&a.run, &mut setup, &out, &json, &dir)?;
     eprintln!("{drawn} frames ({frames} in all) at {}x{} on {} -> {}", a.view.width, a.view.height, gpu.info, dir.display());
     Ok(())
 }

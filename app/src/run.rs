@@ -1,25 +1,20 @@
-//! `qlmpvic run`: one controller on one plant, written to run.json and trace.csv.
+//! `qlmpvic run`: a plant with its controllers, written to run.json and trace.csv.
 
 use std::path::PathBuf;
 
 use clap::Args;
 use qlmpvic_control::ControllerKind;
-use qlmpvic_sim::human::Subject;
-use qlmpvic_sim::lab::{self, LabOptions, LabScene};
-use qlmpvic_sim::panda::plant::simulate;
+use qlmpvic_sim::plant::PlantKind;
 
-use crate::output::{ensure_dir, panda_json, progress_bar, report, summary_json, trace_csv, write_atomic, write_panda_outputs};
-use crate::setup::{build_controller, panda_failed, prepare, subject_of};
+use crate::output::{progress_bar, run_json, write_outputs};
+use crate::setup::{plant_failed, prepare};
 use crate::{bounded_f64, CliError};
-
-/// The plants a run can use (`--plant`).
-pub const PLANTS: [&str; 2] = ["lab", "panda"];
 
 #[derive(Args, Clone, Debug)]
 pub struct RunArgs {
     /// Plant: `panda` (the Franka Emika Panda in rapier, 1 kHz admittance and IK) or
     /// `lab` (the 1-DoF pHRC model of the paper's section 2.2).
-    #[arg(long, default_value = "panda", value_parser = PLANTS)]
+    #[arg(long, default_value = "panda", value_parser = PlantKind::ALL.map(PlantKind::name))]
     pub plant: String,
     /// Scene: `lift` (the paper's scenario i); on the panda also `sealing-gun`
     /// (scenario ii), the use-cases `deposition` and `gear-assembly`, or a scene file
@@ -54,9 +49,10 @@ pub struct RunArgs {
     /// Human arm damping D_h before per-subject variation [N s/m].
     #[arg(long, value_parser = bounded_f64(0.0, 1e4))]
     pub human_damping: Option<f64>,
-    /// Draw the subject from the wide evaluation population of `--seed`
-    /// (`Subject::population`, what `compare` uses) instead of around the defaults;
-    /// --human-stiffness and --human-damping then do not apply.
+    /// Draw the subject of `--seed` as `compare` does (the wide evaluation population,
+    /// `Subject::population`; on a use-case scene that sets the task's arm, around it)
+    /// instead of around the defaults; --human-stiffness and --human-damping then do
+    /// not apply.
     #[arg(long, conflicts_with_all = ["human_stiffness", "human_damping"])]
     pub population: bool,
     /// Controller parameters NAME=VALUE (QlmpcConfig's field names, e.g.
@@ -97,58 +93,19 @@ impl RunArgs {
     }
 }
 
+/// One controller per controlled axis on the plant `a` names: pre-training as asked,
+/// then the measured run, written to run.json and trace.csv.
 pub fn run(a: RunArgs) -> Result<(), CliError> {
-    match a.plant.as_str() {
-        "lab" => run_lab(a),
-        "panda" => run_panda(a),
-        other => Err(CliError::usage(format!("--plant: unknown plant '{other}' (lab, panda)"))),
-    }
-}
-
-/// The 1-DoF lab plant: one controller, one axis.
-fn run_lab(a: RunArgs) -> Result<(), CliError> {
-    let scene = LabScene::by_name(&a.scene).map_err(|e| CliError::usage(format!("--scene: {e}")))?;
-    let mut controller = build_controller(&a, &scene)?;
-    ensure_dir(&a.out)?;
-    let total = a.pretrain_seconds + a.seconds;
-    let bar = progress_bar(total);
-    let subject = if a.population { Subject::population(a.seed) } else { subject_of(&a) };
-    let vary_subject = !a.population;
-    if a.pretrain_seconds > 0.0 {
-        bar.set_message("pretrain");
-        let seed = qlmpvic_sim::human::pretrain_seed(a.seed);
-        let subject = if a.population { Subject::population(seed) } else { subject };
-        let opts = LabOptions { seconds: a.pretrain_seconds, seed, subject, vary_subject, ..LabOptions::default() };
-        lab::simulate(&scene, &opts, controller.as_mut(), &mut |t| bar.set_position(t as u64));
-    }
-    if a.freeze {
-        controller.set_learning(false);
-    }
-    bar.set_message("run");
-    let opts = LabOptions { seconds: a.seconds, seed: a.seed, subject, vary_subject, ..LabOptions::default() };
-    let base = a.pretrain_seconds;
-    let out = lab::simulate(&scene, &opts, controller.as_mut(), &mut |t| bar.set_position((base + t) as u64));
-    bar.finish_and_clear();
-    if let Some(p) = &a.save_weights {
-        // build_controller checked that the kind has weights.
-        write_atomic(p, &controller.weights_for(p).unwrap_or_default())?;
-    }
-    let run_json = summary_json(&a, &scene.name, controller.name(), out.sim_seconds, out.wall_seconds, &out.metrics, &out.stats, &out.subject);
-    write_atomic(&a.out.join("trace.csv"), &trace_csv(&out.trace, None))?;
-    write_atomic(&a.out.join("run.json"), serde_json::to_string_pretty(&run_json).unwrap().as_bytes())?;
-    report(&a, &scene.name, controller.name(), &out.metrics, &out.stats);
-    Ok(())
-}
-
-/// The rapier Panda: one controller per controlled axis of the scene, with the same
-/// outputs as the lab plus the arm's columns.
-fn run_panda(a: RunArgs) -> Result<(), CliError> {
     let bar = progress_bar(a.pretrain_seconds + a.seconds);
-    let mut setup = prepare(&a, &bar, false, Some(&a.out))?;
+    // The lab's run.json reports the Lyapunov quantities (a model rollout per action,
+    // cheap there); the Panda runs skip them.
+    let diagnostics = a.plant == PlantKind::Lab.name();
+    let mut setup = prepare(&a, &bar, diagnostics, Some(&a.out))?;
     bar.set_message("run");
     let base = a.pretrain_seconds;
-    let out = simulate(&setup.assets, &setup.scene, &setup.opts, &mut setup.controllers, &mut |t| bar.set_position((base + t) as u64)).map_err(panda_failed)?;
+    let out =
+        setup.plant.simulate(&setup.opts, &mut setup.controllers, &mut |t| bar.set_position((base + t) as u64)).map_err(|e| plant_failed(&setup.plant, e))?;
     bar.finish_and_clear();
-    let json = panda_json(&a, &setup, &out);
-    write_panda_outputs(&a, &mut setup, &out, &json, &a.out)
+    let json = run_json(&a, &setup, &out);
+    write_outputs(&a, &mut setup, &out, &json, &a.out)
 }

@@ -1,5 +1,5 @@
 //! What a command builds from its arguments before it runs: the subject, the controllers
-//! (loaded, pre-trained, frozen as asked), the Panda scene and its assets.
+//! (loaded, pre-trained, frozen as asked), the plant and the measured run's options.
 
 use std::path::{Path, PathBuf};
 
@@ -7,30 +7,12 @@ use indicatif::ProgressBar;
 use qlmpvic_control::{ControllerKind, ControllerStats, HighLevelController, QlmpcConfig};
 use qlmpvic_fmi::master::FmuController;
 use qlmpvic_sim::human::Subject;
-use qlmpvic_sim::lab::LabScene;
-use qlmpvic_sim::panda::plant::{simulate, PandaOptions};
 use qlmpvic_sim::panda::scene::PandaScene;
+use qlmpvic_sim::plant::{Plant, PlantKind, RunOptions};
 
 use crate::output::{ensure_dir, write_atomic};
 use crate::run::RunArgs;
 use crate::CliError;
-
-/// The default operator with the gains `--human-stiffness` / `--human-damping` give.
-pub fn subject_of(a: &RunArgs) -> Subject {
-    let mut s = Subject::default();
-    if let Some(k) = a.human_stiffness {
-        s.stiffness = k;
-    }
-    if let Some(d) = a.human_damping {
-        s.damping = d;
-    }
-    s
-}
-
-/// Builds the controller named in `a` for the lab scene, loading weights when asked.
-pub fn build_controller(a: &RunArgs, scene: &LabScene) -> Result<Box<dyn HighLevelController>, CliError> {
-    build_controller_with(a, scene.controller_config(a.seed))
-}
 
 /// Builds the controller named in `a` on `cfg`, loading weights when asked.
 pub fn build_controller_with(a: &RunArgs, cfg: QlmpcConfig) -> Result<Box<dyn HighLevelController>, CliError> {
@@ -98,66 +80,86 @@ pub fn combined(stats: &[ControllerStats]) -> ControllerStats {
     c
 }
 
-/// What a measured Panda run needs, ready: the scene, its controllers (built, loaded,
+/// The plant `a` names (`--plant`, `--scene`, `--assets`), loaded.
+pub fn plant_of(a: &RunArgs) -> Result<Plant, CliError> {
+    let plant = match PlantKind::parse(&a.plant) {
+        Some(PlantKind::Lab) => Plant::lab(&a.scene),
+        Some(PlantKind::Panda) => Plant::panda(&assets_dir(a.assets.as_deref())?, &a.scene),
+        None => return Err(CliError::usage(format!("--plant: unknown plant '{}' (lab, panda)", a.plant))),
+    };
+    plant.map_err(|e| CliError::usage(format!("--scene: {e}")))
+}
+
+/// What a measured run needs, ready: the plant, its controllers (built, loaded,
 /// pre-trained and frozen as `a` says) and the options of the measured run.
-pub struct PandaSetup {
-    pub assets: PathBuf,
-    pub scene: PandaScene,
+pub struct Setup {
+    pub plant: Plant,
     pub controllers: Vec<Box<dyn HighLevelController>>,
-    pub opts: PandaOptions,
+    pub opts: RunOptions,
+}
+
+impl Setup {
+    /// The Panda's assets folder and scene (render and demo draw the Panda only).
+    pub fn panda(&self) -> Result<(&Path, &PandaScene), CliError> {
+        match &self.plant {
+            Plant::Panda { assets, scene } => Ok((assets, scene)),
+            Plant::Lab(_) => Err(CliError::usage("--plant lab: only the Panda is drawn")),
+        }
+    }
 }
 
 /// Builds the controllers (one per controlled axis) and runs the pre-training, showing it
 /// on `bar`. `diagnostics`: whether the Q-LMPVIC controllers compute their per-action
-/// diagnostics (the demo plots the Lyapunov value; runs and renders read none).
+/// diagnostics (a model rollout per action: the lab's run.json and the demo report the
+/// Lyapunov quantities; Panda runs and renders skip them).
 /// `out`: the output folder, created once the scene and weights are checked (a bad
 /// argument leaves nothing behind) and before the pre-training (an unwritable folder is
 /// found before minutes of work).
-pub fn prepare(a: &RunArgs, bar: &ProgressBar, diagnostics: bool, out: Option<&Path>) -> Result<PandaSetup, CliError> {
-    let assets = assets_dir(a.assets.as_deref())?;
-    let scene = PandaScene::load(&assets, &a.scene).map_err(|e| CliError::usage(format!("--scene: {e}")))?;
-    let axes = scene.axis_indices().map_err(|e| CliError::usage(format!("--scene: {e}")))?;
-    let names: Vec<&str> = scene.controller.axes.iter().map(|s| s.as_str()).collect();
-    let weights = axis_weight_files(a.weights.as_deref(), &scene.name, &names, "--weights")?;
+pub fn prepare(a: &RunArgs, bar: &ProgressBar, diagnostics: bool, out: Option<&Path>) -> Result<Setup, CliError> {
+    let plant = plant_of(a)?;
+    let axes = plant.axes();
+    let names: Vec<&str> = axes.iter().map(|s| s.as_str()).collect();
+    let weights = axis_weight_files(a.weights.as_deref(), plant.scene_name(), &names, "--weights")?;
     if let Some(p) = &a.weights {
         if weights.iter().any(|w| w.as_ref().is_some_and(|w| !w.is_file())) {
             let missing: Vec<String> = weights.iter().flatten().filter(|w| !w.is_file()).map(|w| w.display().to_string()).collect();
             return Err(CliError::usage(format!("--weights {}: missing {}", p.display(), missing.join(", "))));
         }
     }
-    // Each axis its own networks (seeds differ per axis). Diagnostics cost a model rollout
-    // per action (QlmpcConfig::diagnostics).
+    // Each axis its own networks (seeds differ per axis).
     let base = QlmpcConfig { diagnostics, ..QlmpcConfig::default() };
-    let configs = scene.axis_configs(&base, a.seed).map_err(|e| CliError::usage(format!("--scene: {e}")))?;
+    let configs = plant.controller_configs(&base, a.seed).map_err(|e| CliError::usage(format!("--scene: {e}")))?;
     let mut controllers: Vec<Box<dyn HighLevelController>> = Vec::with_capacity(axes.len());
     for (k, cfg) in configs.into_iter().enumerate() {
         let per_axis = RunArgs { weights: weights[k].clone(), ..a.clone() };
         controllers.push(build_controller_with(&per_axis, cfg)?);
     }
     // The scene's operator; the command line's gains win over the task's.
-    let task = scene.task_subject(Subject::default());
+    let task = plant.operator();
     let subject = Subject { stiffness: a.human_stiffness.unwrap_or(task.stiffness), damping: a.human_damping.unwrap_or(task.damping), ..task };
-    let (subject, vary_subject) = if a.population { (Subject::population(a.seed), false) } else { (subject, true) };
-    let opts =
-        PandaOptions { seconds: a.seconds, seed: a.seed, subject, vary_subject, human_force_on_arm: !a.no_human_force_on_arm, ..PandaOptions::default() };
+    let (subject, vary_subject) = if a.population { (plant.draw(a.seed), false) } else { (subject, true) };
+    let opts = RunOptions { seconds: a.seconds, seed: a.seed, subject, vary_subject, human_force_on_arm: !a.no_human_force_on_arm, ..RunOptions::default() };
     if let Some(dir) = out {
         ensure_dir(dir)?;
     }
     if a.pretrain_seconds > 0.0 {
         bar.set_message("pretrain");
-        let seed = qlmpvic_sim::human::pretrain_seed(a.seed);
-        let subject = if a.population { Subject::population(seed) } else { opts.subject };
-        let pre = PandaOptions { seconds: a.pretrain_seconds, seed, subject, repeat_task: true, ..opts.clone() };
-        simulate(&assets, &scene, &pre, &mut controllers, &mut |t| bar.set_position(t as u64)).map_err(panda_failed)?;
+        let pre = plant.pretraining(&opts, a.pretrain_seconds, a.population);
+        plant.simulate(&pre, &mut controllers, &mut |t| bar.set_position(t as u64)).map_err(|e| plant_failed(&plant, e))?;
     }
     if a.freeze {
         controllers.iter_mut().for_each(|c| c.set_learning(false));
     }
-    Ok(PandaSetup { assets, scene, controllers, opts })
+    Ok(Setup { plant, controllers, opts })
 }
 
 pub fn panda_failed(e: String) -> CliError {
     CliError::io(format!("panda: {e}"))
+}
+
+/// A run on `plant` that stopped with `e`.
+pub fn plant_failed(plant: &Plant, e: String) -> CliError {
+    CliError::io(format!("{}: {e}", plant.kind().name()))
 }
 
 /// The weights file of each controlled axis: `path` itself for a one-axis scene given a
@@ -181,9 +183,10 @@ pub fn axis_weight_files(path: Option<&Path>, scene: &str, axes: &[&str], arg: &
 
 /// Saves each axis's learned weights where `--save-weights` says (a file for one axis,
 /// a folder of <scene>-<axis>.weights otherwise); returns the files written.
-pub fn save_weights(a: &RunArgs, setup: &mut PandaSetup) -> Result<Vec<PathBuf>, CliError> {
-    let names: Vec<&str> = setup.scene.controller.axes.iter().map(|s| s.as_str()).collect();
-    let files = axis_weight_files(a.save_weights.as_deref(), &setup.scene.name, &names, "--save-weights")?;
+pub fn save_weights(a: &RunArgs, setup: &mut Setup) -> Result<Vec<PathBuf>, CliError> {
+    let axes = setup.plant.axes();
+    let names: Vec<&str> = axes.iter().map(|s| s.as_str()).collect();
+    let files = axis_weight_files(a.save_weights.as_deref(), setup.plant.scene_name(), &names, "--save-weights")?;
     let mut written = Vec::new();
     for (c, f) in setup.controllers.iter_mut().zip(files) {
         let Some(f) = f else { continue };

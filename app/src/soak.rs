@@ -4,8 +4,9 @@
 //! operator's effort per ten minutes (which must not drift up).
 
 use qlmpvic_control::{HighLevelController, Qlmpc};
-use qlmpvic_sim::lab::{simulate, LabOptions, LabScene};
+use qlmpvic_sim::lab::{simulate, LabScene};
 use qlmpvic_sim::metrics::{rms_force_between, TraceRow};
+use qlmpvic_sim::plant::RunOptions;
 
 use crate::bench_machine::tag;
 use crate::output::progress_bar;
@@ -61,7 +62,7 @@ pub fn soak(minutes: f64, seed: u64) -> Result<(), CliError> {
     let scene = LabScene::lift();
     let seconds = minutes * 60.0;
     let mut q = Qlmpc::new(scene.controller_config(seed));
-    let opts = LabOptions { seconds, seed, trace_every: 100, ..LabOptions::default() };
+    let opts = RunOptions { seconds, seed, trace_every: 100, ..RunOptions::default() };
     let bar = progress_bar(seconds);
     bar.set_message("soak, lab");
     let mut rss = Vec::new();
@@ -74,7 +75,7 @@ pub fn soak(minutes: f64, seed: u64) -> Result<(), CliError> {
         }
     });
     bar.finish_and_clear();
-    let s = out.stats;
+    let s = &out.stats[0];
     println!("  lab, {minutes} simulated minutes with learning in {:.0} s ({:.1}x real time):", out.wall_seconds, out.sim_seconds / out.wall_seconds);
     // Sampled each minute; training events allocate for a moment, so each window's least
     // reading is the baseline and its most a transient.
@@ -107,8 +108,9 @@ pub fn soak(minutes: f64, seed: u64) -> Result<(), CliError> {
 }
 
 fn panda(minutes: f64, seed: u64) -> Result<(), CliError> {
-    use qlmpvic_sim::panda::plant::{simulate, PandaOptions};
+    use qlmpvic_sim::panda::plant::simulate;
     use qlmpvic_sim::panda::scene::PandaScene;
+    use qlmpvic_sim::plant::RunOptions;
     let assets = crate::setup::assets_dir(None)?;
     let scene = PandaScene::load(&assets, "lift").map_err(CliError::usage)?;
     let seconds = minutes * 60.0;
@@ -116,7 +118,7 @@ fn panda(minutes: f64, seed: u64) -> Result<(), CliError> {
     let base = qlmpvic_control::QlmpcConfig { diagnostics: false, ..Default::default() };
     let configs = scene.axis_configs(&base, seed).map_err(CliError::usage)?;
     let mut c: Vec<Box<dyn HighLevelController>> = configs.into_iter().map(|cfg| Box::new(Qlmpc::new(cfg)) as Box<dyn HighLevelController>).collect();
-    let opts = PandaOptions { seconds, seed, ..PandaOptions::default() };
+    let opts = RunOptions { seconds, seed, ..RunOptions::default() };
     let bar = progress_bar(seconds);
     bar.set_message("panda");
     let out = simulate(&assets, &scene, &opts, &mut c, &mut |t| bar.set_position(t as u64)).map_err(|e| CliError::io(e.to_string()))?;

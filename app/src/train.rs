@@ -8,7 +8,7 @@ use std::path::PathBuf;
 
 use clap::Args;
 
-use crate::output::{panda_json, progress_bar, write_atomic};
+use crate::output::{progress_bar, run_json, write_atomic};
 use crate::run::RunArgs;
 use crate::setup::{panda_failed, prepare, save_weights};
 use crate::{bounded_f64, CliError};
@@ -51,21 +51,20 @@ pub fn train(a: TrainArgs) -> Result<(), CliError> {
     let mut setup = prepare(&run, &bar, false, Some(&a.out))?;
     setup.opts.repeat_task = true;
     bar.set_message("train");
-    let out = qlmpvic_sim::panda::plant::simulate(&setup.assets, &setup.scene, &setup.opts, &mut setup.controllers, &mut |t| bar.set_position(t as u64))
-        .map_err(panda_failed)?;
+    let out = setup.plant.simulate(&setup.opts, &mut setup.controllers, &mut |t| bar.set_position(t as u64)).map_err(panda_failed)?;
     bar.finish_and_clear();
     // A one-axis scene given no file name still gets the folder layout (save_weights is
     // the --out folder).
     let files = save_weights(&run, &mut setup)?;
-    let mut json = panda_json(&run, &setup, &out);
+    let mut json = run_json(&run, &setup, &out);
     json["trained"] = serde_json::json!(files.iter().map(|f| f.file_name().map(|n| n.to_string_lossy().to_string())).collect::<Vec<_>>());
     json["command"] = serde_json::json!(format!("qlmpvic train --scene {} --seconds {} --seed {}", a.scene, a.seconds, a.seed));
-    let report = a.out.join(format!("{}-train.json", setup.scene.name));
+    let report = a.out.join(format!("{}-train.json", setup.plant.scene_name()));
     write_atomic(&report, serde_json::to_string_pretty(&json).unwrap().as_bytes())?;
     eprintln!(
         "trained {} s on {} (rms force {:.2} N, {} train events) -> {}",
         a.seconds,
-        setup.scene.name,
+        setup.plant.scene_name(),
         out.metrics.rms_force_n,
         json["train_events"],
         files.iter().map(|f| f.display().to_string()).collect::<Vec<_>>().join(", ")

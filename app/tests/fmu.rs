@@ -107,11 +107,12 @@ fn fmu_driven_by_fmpy_matches_the_in_process_controller() {
 fn garbage_through_the_fmu_is_rejected_and_leaves_it_acting_as_well() {
     use qlmpvic_fmi::master::FmuController;
     use qlmpvic_sim::faults::{FaultSchedule, Faulty};
-    use qlmpvic_sim::lab::{simulate, LabOptions, LabScene};
+    use qlmpvic_sim::lab::{simulate, LabScene};
+    use qlmpvic_sim::plant::RunOptions;
     let b = built();
     let scene = LabScene::lift();
     let cfg = scene.controller_config(9);
-    let opts = LabOptions { seconds: 180.0, seed: 9, ..LabOptions::default() };
+    let opts = RunOptions { seconds: 180.0, seed: 9, ..RunOptions::default() };
     let run = |v: u32, schedule: FaultSchedule| {
         let mut c = FmuController::load(&b.fmu(v), &cfg, Some(&b.weights)).unwrap();
         let mut f = Faulty::new(&mut c, schedule, cfg.limits);
@@ -138,9 +139,9 @@ fn garbage_through_the_fmu_is_rejected_and_leaves_it_acting_as_well() {
         let (a, e) = (rms_force_between(&clean.trace, 120.0, 180.0), rms_force_between(&hit.trace, 120.0, 180.0));
         eprintln!("FMI {v}: {injected} faults, {must_reject} rejected; effort in the minute from 120 s {e:.2} N, clean {a:.2} N");
         assert_eq!(*injected, 60);
-        assert_eq!(hit.stats.unsafe_input_events, *must_reject, "FMI {v}: the FMU counts every rejected input");
-        assert!(*must_reject == 60 && clean.stats.unsafe_input_events == 0, "FMI {v}: {must_reject}");
-        assert!(hit.stats.train_events >= 150, "FMI {v}: {} training events", hit.stats.train_events);
+        assert_eq!(hit.stats[0].unsafe_input_events, *must_reject, "FMI {v}: the FMU counts every rejected input");
+        assert!(*must_reject == 60 && clean.stats[0].unsafe_input_events == 0, "FMI {v}: {must_reject}");
+        assert!(hit.stats[0].train_events >= 150, "FMI {v}: {} training events", hit.stats[0].train_events);
         assert!(e <= 1.10 * a, "FMI {v}: effort after the faults {e:.2} N vs {a:.2} N clean");
     }
 }

@@ -14,7 +14,8 @@
 use std::path::Path;
 
 use qlmpvic_control::Action;
-use qlmpvic_sim::lab::{initial_action, LabOptions, LabPlant, LabScene};
+use qlmpvic_sim::lab::{initial_action, LabPlant, LabScene};
+use qlmpvic_sim::plant::RunOptions;
 
 use crate::model::{instants_before, Model, ModelInfo};
 pub use crate::plant::Field;
@@ -29,14 +30,13 @@ pub const VARIABLES: &[Variable<Field>] = crate::plant_variables!(
 );
 
 /// The run's options as the parameters describe them.
-fn options_of(values: &Values<Field>) -> LabOptions {
-    let d = LabOptions::default();
-    LabOptions {
+fn options_of(values: &Values<Field>) -> RunOptions {
+    let d = RunOptions::default();
+    RunOptions {
         seed: values.count(Field::Seed),
         subject: subject_of(values),
         vary_subject: values.boolean(Field::SampleSubject),
         dt: values.real(Field::PhysicsStep),
-        wall_stiffness: values.real(Field::WallStiffness),
         ..d
     }
 }
@@ -50,7 +50,7 @@ pub struct LabPlantModel {
 
 impl LabPlantModel {
     fn new(values: &Values<Field>) -> Result<Self, String> {
-        let scene = LabScene::by_name(values.string(Field::Scene))?;
+        let scene = LabScene { wall_stiffness: values.real(Field::WallStiffness), ..LabScene::by_name(values.string(Field::Scene))? };
         let opts = options_of(values);
         Ok(LabPlantModel { plant: LabPlant::new(&scene, &opts), dt: opts.dt, commands: Commands::new(initial_action(&scene)) })
     }
@@ -82,13 +82,13 @@ impedance [setpoint, damping_ratio, stiffness] in, measured [x, xdot, f_h] and t
     const VARIABLES: &'static [Variable<Field>] = VARIABLES;
 
     fn start_values() -> Values<Field> {
-        let (scene, opts) = (LabScene::lift(), LabOptions::default());
+        let (scene, opts) = (LabScene::lift(), RunOptions::default());
         let values = VARIABLES
             .iter()
             .map(|v| match v.field {
                 Field::Scene => Value::String(scene.name.clone()),
                 Field::PhysicsStep => Value::Real(opts.dt),
-                Field::WallStiffness => Value::Real(opts.wall_stiffness),
+                Field::WallStiffness => Value::Real(scene.wall_stiffness),
                 f => shared_start(f, scene.start).expect("a shared variable"),
             })
             .collect();
@@ -171,7 +171,7 @@ mod tests {
             n += 1;
         }
         let rms = (sum / n as f64).sqrt();
-        let opts = LabOptions { seconds: 30.0, seed: 3, ..LabOptions::default() };
+        let opts = RunOptions { seconds: 30.0, seed: 3, ..RunOptions::default() };
         let out = qlmpvic_sim::lab::simulate(&scene, &opts, &mut FixedImpedance::new(cfg), &mut |_| {});
         let rel = (rms / out.metrics.rms_force_n - 1.0).abs();
         assert!(rel < 0.05, "FMU model {rms:.3} N vs lab run {:.3} N", out.metrics.rms_force_n);

@@ -16,8 +16,8 @@ use std::sync::{Arc, Mutex};
 
 use qlmpvic_control::{Action, ControllerStats, HighLevelController, Measurement};
 use qlmpvic_sim::panda::closed_loop::ClosedLoop;
-use qlmpvic_sim::panda::plant::PandaOptions;
 use qlmpvic_sim::panda::scene::PandaScene;
+use qlmpvic_sim::plant::RunOptions;
 
 use crate::model::{instants_before, Model, ModelInfo};
 pub use crate::plant::Field;
@@ -71,14 +71,14 @@ impl PandaPlantModel {
         let [axis] = axes[..] else {
             return Err(format!("scene {name} controls {} axes; this FMU takes one axis's impedance", axes.len()));
         };
-        let opts = PandaOptions {
+        let opts = RunOptions {
             seconds: 0.0,
             seed: values.count(Field::Seed),
             // The task's arm values win where the scene sets them, as in `qlmpvic run`.
             subject: scene.task_subject(subject_of(values)),
             vary_subject: values.boolean(Field::SampleSubject),
             trace_every: 1000,
-            ..PandaOptions::default()
+            ..RunOptions::default()
         };
         let imp = qlmpvic_control::AxisImpedance::default();
         let initial = Action { setpoint: scene.start.position[axis], damping_ratio: imp.damping_ratio, stiffness: imp.stiffness };

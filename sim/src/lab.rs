@@ -14,11 +14,12 @@
 use std::time::Instant;
 
 use qlmpvic_control::impedance::axis_acceleration;
-use qlmpvic_control::{Action, ControlClock, ControllerStats, HighLevelController, Interval, Measurement, QlmpcConfig};
+use qlmpvic_control::{Action, ControlClock, HighLevelController, Interval, Measurement, QlmpcConfig};
 
 use crate::human::{IntentPath, ScriptedHuman, Subject, Waypoint};
-use crate::metrics::{compute, Metrics, TraceRow};
-use crate::sensor::{ForceSensor, SensorSpec};
+use crate::metrics::{compute, TraceRow};
+use crate::plant::{RunOptions, RunOutput};
+use crate::sensor::ForceSensor;
 
 /// A lab task: walls, start position and the human's waypoints along the axis.
 #[derive(Clone, Debug, PartialEq)]
@@ -27,6 +28,8 @@ pub struct LabScene {
     pub walls: Interval,
     pub start: f64,
     pub waypoints: Vec<Waypoint>,
+    /// Stiffness of the virtual walls [N/m] (critically damped).
+    pub wall_stiffness: f64,
 }
 
 impl LabScene {
@@ -43,7 +46,7 @@ impl LabScene {
             waypoints.push(Waypoint::new([0.0, 0.0, hi], 2.5, 1.5));
             waypoints.push(Waypoint::new([0.0, 0.0, lo], 2.5, 1.5));
         }
-        LabScene { name: "lift".into(), walls, start: lo, waypoints }
+        LabScene { name: "lift".into(), walls, start: lo, waypoints, wall_stiffness: 2e4 }
     }
 
     pub fn by_name(name: &str) -> Result<Self, String> {
@@ -60,57 +63,12 @@ impl LabScene {
     }
 }
 
-/// How to run the lab.
-#[derive(Clone, Debug, PartialEq)]
-pub struct LabOptions {
-    pub seconds: f64,
-    pub seed: u64,
-    /// The subject before per-seed variation.
-    pub subject: Subject,
-    /// Draw the run's subject around `subject` from the seed (`Subject::sample`); when
-    /// false, `subject` is the run's subject as it is (the seed then only varies the
-    /// sensor noise).
-    pub vary_subject: bool,
-    pub sensor: SensorSpec,
-    /// Physics step [s].
-    pub dt: f64,
-    /// Trace sample period in physics steps.
-    pub trace_every: usize,
-    pub wall_stiffness: f64,
-}
-
-impl Default for LabOptions {
-    fn default() -> Self {
-        LabOptions {
-            seconds: 60.0,
-            seed: 0,
-            subject: Subject::default(),
-            vary_subject: true,
-            sensor: SensorSpec::default(),
-            dt: 1e-3,
-            trace_every: 10,
-            wall_stiffness: 2e4,
-        }
-    }
-}
-
-/// What a run produced.
-#[derive(Clone, Debug)]
-pub struct RunOutput {
-    pub trace: Vec<TraceRow>,
-    pub metrics: Metrics,
-    pub stats: ControllerStats,
-    pub subject: Subject,
-    pub sim_seconds: f64,
-    pub wall_seconds: f64,
-}
-
 /// The lab's state between physics steps (what changes; the scene and the options are
 /// what is loaded): step = f(scene, options, state).
 #[derive(Clone, Debug)]
 pub struct LabPlant {
     scene: LabScene,
-    opts: LabOptions,
+    opts: RunOptions,
     pub subject: Subject,
     human: ScriptedHuman,
     sensor: ForceSensor,
@@ -143,7 +101,7 @@ pub struct LabSample {
 impl LabPlant {
     /// The plant at rest at the scene's start, with the run's subject (drawn from the
     /// seed around `opts.subject` when `opts.vary_subject`).
-    pub fn new(scene: &LabScene, opts: &LabOptions) -> Self {
+    pub fn new(scene: &LabScene, opts: &RunOptions) -> Self {
         let subject = if opts.vary_subject { Subject::sample(&opts.subject, opts.seed) } else { opts.subject };
         let path = IntentPath::new([0.0, 0.0, scene.start], &scene.waypoints, &subject, true);
         let mass = qlmpvic_control::AxisImpedance::default().mass;
@@ -154,7 +112,7 @@ impl LabPlant {
             human: ScriptedHuman::new(subject, path, opts.dt),
             sensor: ForceSensor::new(opts.sensor, opts.seed),
             mass,
-            wall_damping: 2.0 * (opts.wall_stiffness * mass).sqrt(),
+            wall_damping: 2.0 * (scene.wall_stiffness * mass).sqrt(),
             steps: 0,
             x: scene.start,
             xdot: 0.0,
@@ -189,7 +147,7 @@ impl LabPlant {
         } else {
             0.0
         };
-        let f_wall = if pen != 0.0 { -self.opts.wall_stiffness * pen - self.wall_damping * xdot } else { 0.0 };
+        let f_wall = if pen != 0.0 { -self.scene.wall_stiffness * pen - self.wall_damping * xdot } else { 0.0 };
         self.acc = axis_acceleration(self.mass, u.stiffness, u.damping_ratio, x, xdot, u.setpoint, 0.0, sample.f_sensed + f_wall);
         self.xdot += self.acc * self.opts.dt;
         self.x += self.xdot * self.opts.dt;
@@ -209,7 +167,7 @@ pub fn initial_action(scene: &LabScene) -> Action {
 }
 
 /// Runs `controller` on the lab plant; `progress` gets the simulated time now and then.
-pub fn simulate(scene: &LabScene, opts: &LabOptions, controller: &mut dyn HighLevelController, progress: &mut dyn FnMut(f64)) -> RunOutput {
+pub fn simulate(scene: &LabScene, opts: &RunOptions, controller: &mut dyn HighLevelController, progress: &mut dyn FnMut(f64)) -> RunOutput {
     let wall0 = Instant::now();
     controller.begin_episode();
     let mut plant = LabPlant::new(scene, opts);
@@ -244,11 +202,13 @@ pub fn simulate(scene: &LabScene, opts: &LabOptions, controller: &mut dyn HighLe
     let metrics = compute(&trace, opts.dt * opts.trace_every as f64, scene.walls);
     RunOutput {
         trace,
+        arm: Vec::new(),
         metrics,
-        stats: controller.stats(),
+        stats: vec![controller.stats()],
         subject: plant.subject,
         sim_seconds: steps as f64 * opts.dt,
         wall_seconds: wall0.elapsed().as_secs_f64(),
+        task: Vec::new(),
     }
 }
 
@@ -260,7 +220,7 @@ mod tests {
     #[test]
     fn fixed_impedance_follows_the_human_between_the_walls() {
         let scene = LabScene::lift();
-        let opts = LabOptions { seconds: 20.0, ..LabOptions::default() };
+        let opts = RunOptions { seconds: 20.0, ..RunOptions::default() };
         let mut c = FixedImpedance::new(scene.controller_config(0));
         let out = simulate(&scene, &opts, &mut c, &mut |_| {});
         // The robot reaches the top: within 3 cm of the upper target at the end of the first dwell.
@@ -268,6 +228,6 @@ mod tests {
         assert!(top > 0.65, "top {top}");
         assert!(out.metrics.max_wall_violation_m < 0.005);
         assert!(out.metrics.rms_force_n > 5.0 && out.metrics.rms_force_n < 80.0, "{}", out.metrics.rms_force_n);
-        assert_eq!(out.stats.control_steps, 120);
+        assert_eq!(out.stats[0].control_steps, 120);
     }
 }

@@ -1,8 +1,8 @@
 //! # qlmpvic-sim
 //!
-//! Plants for the Q-LMPVIC controller: the 1-DoF pHRC lab ([`lab`]), the scripted
-//! human ([`human`]), the force sensor ([`sensor`]) and the objective measures of a
-//! run ([`metrics`]).
+//! Plants for the Q-LMPVIC controller: the 1-DoF pHRC lab ([`lab`]) and the rapier
+//! Panda ([`panda`]) behind one interface ([`plant`]), the scripted human ([`human`]),
+//! the force sensor ([`sensor`]) and the objective measures of a run ([`metrics`]).
 
 /// The nalgebra the simulator's poses are in.
 pub use nalgebra;
@@ -13,5 +13,6 @@ pub mod human;
 pub mod lab;
 pub mod metrics;
 pub mod panda;
+pub mod plant;
 pub mod polyline;
 pub mod sensor;

@@ -7,9 +7,10 @@ use qlmpvic_sim::criteria::criteria;
 use serde_json::json;
 
 use super::stats::{mean_std, paired_sign_flip};
-use super::{parallel_map, subject_seed, CompareArgs, Plant};
+use super::{parallel_map, subject_seed, CompareArgs, Protocol};
 use crate::output::write_atomic;
 use crate::CliError;
+use qlmpvic_sim::plant::Plant;
 
 /// A variant: its name, what it changes, and the change.
 pub struct Variant {
@@ -77,7 +78,7 @@ pub fn ablation(a: &CompareArgs, plant: &Plant) -> Result<(), CliError> {
         let out = if c == FIXED {
             plant.run(ControllerKind::Fixed, &set, subject, seed, seed, None, a.seconds)
         } else {
-            let pre = plant.pretraining(seed, a.pretrain_seconds);
+            let pre = plant.pretraining_for(seed, a.pretrain_seconds);
             let tweak = |cfg: &mut QlmpcConfig| {
                 set(cfg);
                 (VARIANTS[c].tweak)(cfg)

@@ -22,17 +22,16 @@ use std::sync::Mutex;
 
 use clap::Args;
 use qlmpvic_control::rng::Rng;
-use qlmpvic_control::{ControllerKind, HighLevelController, Interval, QlmpcConfig};
+use qlmpvic_control::{ControllerKind, HighLevelController, QlmpcConfig};
 use qlmpvic_sim::criteria::{criteria, Criteria};
-use qlmpvic_sim::human::{pretrain_seed, Subject};
-use qlmpvic_sim::lab::{self, LabOptions, LabScene};
-use qlmpvic_sim::metrics::{compute, TraceRow};
-use qlmpvic_sim::panda::plant::{simulate, PandaOptions};
-use qlmpvic_sim::panda::scene::PandaScene;
+use qlmpvic_sim::human::Subject;
+use qlmpvic_sim::lab::LabScene;
+use qlmpvic_sim::metrics::TraceRow;
+use qlmpvic_sim::plant::{Plant, PlantKind, RunOptions};
 
-use crate::output::progress_bar;
-use crate::output::{ensure_dir, write_atomic};
-use crate::setup::assets_dir;
+use crate::output::{ensure_dir, progress_bar, write_atomic};
+use crate::run::RunArgs;
+use crate::setup::plant_of;
 use crate::{bounded_f64, CliError};
 
 /// The contenders, in the order of the reports: the three controllers and the tuned
@@ -49,7 +48,7 @@ pub struct CompareArgs {
     #[arg(long, default_value = "lift")]
     pub scene: String,
     /// Plant: lab or panda.
-    #[arg(long, default_value = "lab", value_parser = crate::run::PLANTS)]
+    #[arg(long, default_value = "lab", value_parser = PlantKind::ALL.map(PlantKind::name))]
     pub plant: String,
     /// Simulated subjects (drawn from the seed).
     #[arg(long, default_value_t = 10, value_parser = clap::value_parser!(u32).range(1..=200))]
@@ -118,95 +117,63 @@ pub struct Measured {
     pub wall_violation_m: f64,
 }
 
-enum Plant {
-    Lab(LabScene),
-    Panda(PathBuf, PandaScene),
-}
-
-impl Plant {
-    fn walls(&self) -> Interval {
-        match self {
-            Plant::Lab(s) => s.walls,
-            Plant::Panda(_, s) => {
-                let i = s.axis_indices().map(|a| a[0]).unwrap_or(2);
-                Interval::new(s.walls.min[i], s.walls.max[i])
-            }
-        }
-    }
-
-    /// The subject of seed `seed`: the wide population (`Subject::population`) on the
-    /// lift scenes; on a use-case scene that sets the task's arm, drawn around it.
-    pub fn draw(&self, seed: u64) -> Subject {
-        match self {
-            Plant::Panda(_, s) if s.human.stiffness.is_some() || s.human.intrinsic_share.is_some() => {
-                Subject::sample(&s.task_subject(Subject::default()), seed)
-            }
-            _ => Subject::population(seed),
-        }
-    }
-
-    fn controllers(&self, kind: ControllerKind, tweak: &dyn Fn(&mut QlmpcConfig), seed: u64) -> Vec<Box<dyn HighLevelController>> {
-        let build = |mut cfg: QlmpcConfig| {
-            tweak(&mut cfg);
-            kind.build(cfg)
-        };
-        match self {
-            Plant::Lab(s) => vec![build(s.controller_config(seed))],
-            Plant::Panda(_, s) => {
-                let base = QlmpcConfig { diagnostics: false, ..QlmpcConfig::default() };
-                s.axis_configs(&base, seed).unwrap_or_default().into_iter().map(build).collect()
-            }
-        }
-    }
-
-    /// A run of `seconds` with `subject` (sensor noise from `noise_seed`), after
-    /// pre-training with `pretrain` = (subject, noise seed, seconds) when given.
+/// The comparison's protocol on a plant: the contenders' controllers, pre-training with
+/// another subject, the measured run.
+pub trait Protocol {
+    fn controllers(&self, kind: ControllerKind, tweak: &dyn Fn(&mut QlmpcConfig), seed: u64) -> Vec<Box<dyn HighLevelController>>;
+    /// A run of `seconds` with `subject` (sensor noise from `noise_seed`), after `pretrain`
+    /// when given.
     #[allow(clippy::too_many_arguments)]
-    pub fn run(
+    fn run(
         &self,
         kind: ControllerKind,
         tweak: &dyn Fn(&mut QlmpcConfig),
         subject: Subject,
         noise_seed: u64,
         controller_seed: u64,
-        pretrain: Option<(Subject, u64, f64)>,
+        pretrain: Option<RunOptions>,
+        seconds: f64,
+    ) -> Result<Measured, String>;
+    /// Pre-training as the protocol runs it for the subject of `seed`: `seconds` with
+    /// another subject of the population; `None` for none.
+    fn pretraining_for(&self, seed: u64, seconds: f64) -> Option<RunOptions>;
+    /// Contender `c` with subject `s` of seed `seed`: pre-training (learners only) and
+    /// the measured run; the tuned constant first picks its (Z, G) on another seed.
+    fn contend(&self, c: usize, subject: Subject, seed: u64, a: &CompareArgs) -> Result<(Measured, Option<(f64, f64)>), String>;
+}
+
+impl Protocol for Plant {
+    fn controllers(&self, kind: ControllerKind, tweak: &dyn Fn(&mut QlmpcConfig), seed: u64) -> Vec<Box<dyn HighLevelController>> {
+        let base = QlmpcConfig { diagnostics: false, ..QlmpcConfig::default() };
+        let build = |mut cfg: QlmpcConfig| {
+            tweak(&mut cfg);
+            kind.build(cfg)
+        };
+        self.controller_configs(&base, seed).unwrap_or_default().into_iter().map(build).collect()
+    }
+
+    fn run(
+        &self,
+        kind: ControllerKind,
+        tweak: &dyn Fn(&mut QlmpcConfig),
+        subject: Subject,
+        noise_seed: u64,
+        controller_seed: u64,
+        pretrain: Option<RunOptions>,
         seconds: f64,
     ) -> Result<Measured, String> {
         let mut c = self.controllers(kind, tweak, controller_seed);
-        match self {
-            Plant::Lab(scene) => {
-                if let Some((who, seed, secs)) = pretrain {
-                    let o = LabOptions { seconds: secs, seed, subject: who, vary_subject: false, ..LabOptions::default() };
-                    lab::simulate(scene, &o, c[0].as_mut(), &mut |_| {});
-                }
-                let o = LabOptions { seconds, seed: noise_seed, subject, vary_subject: false, ..LabOptions::default() };
-                let out = lab::simulate(scene, &o, c[0].as_mut(), &mut |_| {});
-                let dt = o.dt * o.trace_every as f64;
-                let wall_violation_m = compute(&out.trace, dt, scene.walls).max_wall_violation_m;
-                Ok(Measured { trace: out.trace, dt, wall_violation_m })
-            }
-            Plant::Panda(assets, scene) => {
-                if let Some((who, seed, secs)) = pretrain {
-                    let o = PandaOptions { seconds: secs, seed, subject: who, vary_subject: false, repeat_task: true, ..PandaOptions::default() };
-                    simulate(assets, scene, &o, &mut c, &mut |_| {}).map_err(|e| format!("pre-training: {e}"))?;
-                }
-                let o = PandaOptions { seconds, seed: noise_seed, subject, vary_subject: false, ..PandaOptions::default() };
-                let out = simulate(assets, scene, &o, &mut c, &mut |_| {})?;
-                // The measured TCP against the walls on every axis (the trace's compliant
-                // reference never leaves them).
-                Ok(Measured { trace: out.trace, dt: o.dt * o.trace_every as f64, wall_violation_m: out.metrics.max_wall_violation_m })
-            }
-        }
+        let o = RunOptions { seconds, seed: noise_seed, subject, vary_subject: false, ..RunOptions::default() };
+        let out = self.pretrain_then_run(&mut c, pretrain.as_ref(), false, &o, &mut |_, _| {})?;
+        // The measured position against the walls on every axis (on the Panda, the trace's
+        // compliant reference never leaves them).
+        Ok(Measured { trace: out.trace, dt: o.trace_period(), wall_violation_m: out.metrics.max_wall_violation_m })
     }
 
-    /// Pre-training as the protocol runs it for the subject of `seed`: `seconds` with
-    /// another subject of the population; `None` for none.
-    pub fn pretraining(&self, seed: u64, seconds: f64) -> Option<(Subject, u64, f64)> {
-        (seconds > 0.0).then(|| (self.draw(pretrain_seed(seed)), pretrain_seed(seed), seconds))
+    fn pretraining_for(&self, seed: u64, seconds: f64) -> Option<RunOptions> {
+        (seconds > 0.0).then(|| self.pretraining(&RunOptions { seed, vary_subject: false, ..RunOptions::default() }, seconds, true))
     }
 
-    /// Contender `c` with subject `s` of seed `seed`: pre-training (learners only) and
-    /// the measured run; the tuned constant first picks its (Z, G) on another seed.
     fn contend(&self, c: usize, subject: Subject, seed: u64, a: &CompareArgs) -> Result<(Measured, Option<(f64, f64)>), String> {
         let set = |cfg: &mut QlmpcConfig| cfg.apply(&a.set).expect("checked settings");
         if c == TUNED {
@@ -215,7 +182,7 @@ impl Plant {
             return Ok((m, Some((z, g))));
         }
         let kind = ControllerKind::parse(CONTROLLERS[c]).expect("a controller's name");
-        let pre = if kind == ControllerKind::Fixed { None } else { self.pretraining(seed, a.pretrain_seconds) };
+        let pre = if kind == ControllerKind::Fixed { None } else { self.pretraining_for(seed, a.pretrain_seconds) };
         Ok((self.run(kind, &set, subject, seed, seed, pre, a.seconds)?, None))
     }
 }
@@ -257,15 +224,7 @@ pub fn compare(a: CompareArgs) -> Result<(), CliError> {
     if a.training {
         return training::training(&a);
     }
-    let plant = match a.plant.as_str() {
-        "lab" => Plant::Lab(LabScene::by_name(&a.scene).map_err(|e| CliError::usage(format!("--scene: {e}")))?),
-        "panda" => {
-            let assets = assets_dir(a.assets.as_deref())?;
-            let scene = PandaScene::load(&assets, &a.scene).map_err(|e| CliError::usage(format!("--scene: {e}")))?;
-            Plant::Panda(assets, scene)
-        }
-        other => return Err(CliError::usage(format!("--plant: unknown plant '{other}' (lab, panda)"))),
-    };
+    let plant = plant_of(&RunArgs { plant: a.plant.clone(), scene: a.scene.clone(), assets: a.assets.clone(), ..RunArgs::defaults() })?;
     QlmpcConfig::default().apply(&a.set).map_err(|e| CliError::usage(format!("--set {e}")))?;
     ensure_dir(&a.out)?;
     if a.ablation {

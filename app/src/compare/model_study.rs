@@ -11,7 +11,8 @@
 
 use qlmpvic_control::replay::Transition;
 use qlmpvic_control::{Action, ControllerStats, FixedImpedance, HighLevelController, Measurement, Qlmpc};
-use qlmpvic_sim::lab::{self, LabOptions, LabScene};
+use qlmpvic_sim::lab::{self, LabScene};
+use qlmpvic_sim::plant::RunOptions;
 
 /// Error scales of (xdot, x, f_h).
 pub const ERROR_SCALE: [f64; 3] = [0.1, 0.01, 10.0];
@@ -72,13 +73,13 @@ pub struct ModelStudy {
 pub fn study(scene: &LabScene, seed: u64, minutes: f64) -> ModelStudy {
     let mut fixed = FixedImpedance::new(scene.controller_config(seed));
     let mut rec = Recorder { inner: &mut fixed, log: Vec::new() };
-    lab::simulate(scene, &LabOptions { seconds: 60.0, seed: seed.wrapping_add(555), ..LabOptions::default() }, &mut rec, &mut |_| {});
+    lab::simulate(scene, &RunOptions { seconds: 60.0, seed: seed.wrapping_add(555), ..RunOptions::default() }, &mut rec, &mut |_| {});
     let test = transitions(&rec.log);
     let mut q = Qlmpc::new(scene.controller_config(seed));
     let mut s = ModelStudy::default();
     let chunks = ((minutes * 60.0) / 30.0).ceil().max(1.0) as usize;
     for k in 0..chunks {
-        lab::simulate(scene, &LabOptions { seconds: 30.0, seed: seed.wrapping_add(k as u64), ..LabOptions::default() }, &mut q, &mut |_| {});
+        lab::simulate(scene, &RunOptions { seconds: 30.0, seed: seed.wrapping_add(k as u64), ..RunOptions::default() }, &mut q, &mut |_| {});
         let recent: Vec<Transition> = {
             let b = q.buffer();
             (b.len().saturating_sub(500)..b.len()).map(|i| *b.get(i)).collect()

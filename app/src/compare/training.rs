@@ -9,7 +9,8 @@
 
 use qlmpvic_control::Qlmpc;
 use qlmpvic_sim::criteria::{criteria, Criteria};
-use qlmpvic_sim::lab::{self, LabOptions, LabScene};
+use qlmpvic_sim::lab::{self, LabScene};
+use qlmpvic_sim::plant::RunOptions;
 use serde_json::{json, Value};
 
 use super::figures::{both, TrainingCurve};
@@ -28,7 +29,7 @@ struct SubjectTraining {
 
 fn one_subject(scene: &LabScene, seed: u64, minutes: usize, pretrain: f64) -> SubjectTraining {
     let run = |q: &mut Qlmpc, seed: u64, seconds: f64| {
-        let o = LabOptions { seconds, seed, ..LabOptions::default() };
+        let o = RunOptions { seconds, seed, ..RunOptions::default() };
         let out = lab::simulate(scene, &o, q, &mut |_| {});
         criteria(&out.trace, o.dt * o.trace_every as f64, scene.walls)
     };

@@ -9,7 +9,8 @@ use qlmpvic_control::{ControllerKind, QlmpcConfig};
 use qlmpvic_sim::criteria::criteria;
 use qlmpvic_sim::human::Subject;
 
-use super::Plant;
+use super::Protocol;
+use qlmpvic_sim::plant::Plant;
 
 /// The grid searched: damping ratios and lead gains.
 pub const DAMPING_RATIOS: [f64; 6] = [0.1, 0.15, 0.2, 0.3, 0.5, 0.7];

@@ -9,16 +9,16 @@ use glam::Vec3;
 use indicatif::ProgressBar;
 use qlmpvic_sim::human::Subject;
 use qlmpvic_sim::panda::closed_loop::HumanInput;
-use qlmpvic_sim::panda::plant::PandaOptions;
 use qlmpvic_sim::panda::scene::PandaScene;
+use qlmpvic_sim::plant::{Plant, RunOptions};
 
 use super::panel::{Change, PanelState, CONTROLLERS, FMU_CONTROLLER};
 use super::script::{Entry, Point};
 use super::DemoArgs;
-use crate::output::{panda_json, write_panda_outputs};
+use crate::output::{run_json, write_outputs};
 use crate::render::stage::{look_of, Stage};
 use crate::run::RunArgs;
-use crate::setup::{assets_dir, panda_failed, prepare, PandaSetup};
+use crate::setup::{assets_dir, panda_failed, prepare, Setup};
 use crate::CliError;
 
 /// The mouse's spring on the hand: stiffness [N/m], damping [N s/m], force limit [N].
@@ -44,7 +44,7 @@ pub struct Session {
     pub stage: Stage,
     pub panel: PanelState,
     pub size: (u32, u32),
-    setup: PandaSetup,
+    setup: Setup,
     drag: Option<Drag>,
     cursor: (f64, f64),
     script: Vec<Entry>,
@@ -67,7 +67,7 @@ impl Session {
         let look = look_of(&assets, &scene, args.view.mesh_root.as_deref()).map_err(CliError::usage)?;
         let mut setup = prepare(&run, bar, true, None)?;
         let controllers = std::mem::take(&mut setup.controllers);
-        let mut stage = Stage::new(&setup.assets, &setup.scene, &setup.opts, controllers, look).map_err(panda_failed)?;
+        let mut stage = Stage::new(&assets, &scene, &setup.opts, controllers, look).map_err(panda_failed)?;
         stage.without_inset();
         let mut controllers: Vec<String> = CONTROLLERS.iter().map(|s| s.to_string()).collect();
         let controller = if run.controller_fmu.is_some() {
@@ -101,11 +101,11 @@ impl Session {
     /// A fresh loop of the current scene; `keep` keeps the controllers (and what they
     /// learned), else new ones are built for the panel's choice (without pre-training).
     fn rebuild(&mut self, keep: bool) -> Result<(), CliError> {
-        let assets = self.setup.assets.clone();
+        let (assets, current) = self.setup.panda().map(|(a, s)| (a.to_path_buf(), s.name.clone()))?;
         let scene = PandaScene::load(&assets, &self.panel.scene).map_err(|e| CliError::usage(format!("scene: {e}")))?;
         let look = look_of(&assets, &scene, self.args.view.mesh_root.as_deref()).map_err(CliError::usage)?;
         let camera = self.stage.camera;
-        let controllers = if keep && scene.name == self.setup.scene.name {
+        let controllers = if keep && scene.name == current {
             // The old loop is replaced below; its controllers move to the new one.
             std::mem::take(self.stage.run.controllers_owner_mut())
         } else {
@@ -122,22 +122,22 @@ impl Session {
                 }
             }
             let setup = prepare(&run, &ProgressBar::hidden(), true, None)?;
-            if scene.name != self.setup.scene.name {
+            if scene.name != current {
                 // Another scene brings its own operator's gains.
                 (self.panel.stiffness, self.panel.damping) = (setup.opts.subject.stiffness, setup.opts.subject.damping);
             }
             setup.controllers
         };
         // The scene's own operator (its intrinsic share; the gains are the panel's, below).
-        let opts = PandaOptions { subject: scene.task_subject(Subject::default()), ..self.setup.opts.clone() };
+        let opts = RunOptions { subject: scene.task_subject(Subject::default()), ..self.setup.opts.clone() };
         let mut stage = Stage::new(&assets, &scene, &opts, controllers, look).map_err(panda_failed)?;
         stage.without_inset();
-        if scene.name == self.setup.scene.name {
+        if scene.name == current {
             stage.camera = camera;
         }
         // The window's input state is bound to the HUD's egui context: keep it.
         stage.hud.set_context(self.stage.hud.context().clone());
-        self.setup.scene = scene;
+        self.setup.plant = Plant::Panda { assets, scene };
         self.stage = stage;
         self.drag = None;
         self.stage.run.set_human_gains(self.panel.stiffness, self.panel.damping);
@@ -331,12 +331,12 @@ impl Session {
         let dir = self.run.out.clone();
         crate::output::ensure_dir(&dir)?;
         let (out, controllers) = self.stage.run.finish().map_err(panda_failed)?;
-        let mut setup = PandaSetup { controllers, ..self.setup };
+        let mut setup = Setup { controllers, ..self.setup };
         let mut run = self.run.clone();
         run.scene = self.panel.scene.clone();
-        let mut json = panda_json(&run, &setup, &out);
+        let mut json = run_json(&run, &setup, &out);
         json["demo"] = serde_json::json!(true);
-        write_panda_outputs(&run, &mut setup, &out, &json, &dir)?;
+        write_outputs(&run, &mut setup, &out, &json, &dir)?;
         Ok(dir)
     }
 }

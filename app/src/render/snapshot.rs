@@ -11,8 +11,8 @@ use std::path::Path;
 use qlmpvic_control::{ControllerKind, Interval, QlmpcConfig};
 use qlmpvic_sim::human::Subject;
 use qlmpvic_sim::panda::closed_loop::LoopView;
-use qlmpvic_sim::panda::plant::PandaOptions;
 use qlmpvic_sim::panda::scene::PandaScene;
+use qlmpvic_sim::plant::RunOptions;
 
 use super::gpu::Gpu;
 use super::offscreen::{Offscreen, FORMAT};
@@ -100,7 +100,7 @@ pub fn snapshot(
             ControllerKind::Fixed.build(cfg)
         })
         .collect();
-    let opts = PandaOptions { seconds: t + 1.0, seed, subject: scene.task_subject(Subject::default()), ..PandaOptions::default() };
+    let opts = RunOptions { seconds: t + 1.0, seed, subject: scene.task_subject(Subject::default()), ..RunOptions::default() };
     let mut renderer = Renderer::new(gpu, FORMAT, &look.meshes);
     let mut stage = Stage::new(assets, &scene, &opts, controllers, look)?;
     stage.advance_to(t)?;

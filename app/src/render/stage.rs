@@ -5,9 +5,9 @@ use std::path::Path;
 
 use qlmpvic_control::HighLevelController;
 use qlmpvic_sim::panda::closed_loop::{ClosedLoop, LoopView};
-use qlmpvic_sim::panda::plant::{PandaOptions, PandaRunOutput};
 use qlmpvic_sim::panda::scene::PandaScene;
 use qlmpvic_sim::panda::visuals::{load_visuals, with_franka_meshes};
+use qlmpvic_sim::plant::{RunOptions, RunOutput};
 
 use super::camera::Camera;
 use super::hud::{Hud, HudPaint, Sample};
@@ -40,7 +40,7 @@ pub fn look_of(assets: &Path, scene: &PandaScene, mesh_root: Option<&Path>) -> R
 }
 
 impl Stage {
-    pub fn new(assets: &Path, scene: &PandaScene, opts: &PandaOptions, controllers: OwnedControllers, look: Look) -> Result<Self, String> {
+    pub fn new(assets: &Path, scene: &PandaScene, opts: &RunOptions, controllers: OwnedControllers, look: Look) -> Result<Self, String> {
         let name = controllers.first().map(|c| c.name().to_string()).unwrap_or_default();
         let run = ClosedLoop::new(assets, scene, opts, controllers)?;
         let shots: Vec<(String, Camera)> =
@@ -92,7 +92,7 @@ impl Stage {
     }
 
     /// Runs the loop to its end and returns its outputs and the controllers.
-    pub fn finish(mut self) -> Result<(PandaRunOutput, OwnedControllers), String> {
+    pub fn finish(mut self) -> Result<(RunOutput, OwnedControllers), String> {
         self.advance_to(f64::INFINITY)?;
         self.run.finish()
     }

@@ -16,10 +16,11 @@ use rapier3d::prelude::{RigidBodyHandle, Vector as RVec};
 use super::assembly::Assembly;
 use super::deposition::{BeadPoint, Deposition};
 use super::kinematics::tool_pose;
-use super::plant::{ArmSample, Panda, PandaOptions, PandaRunOutput, REFLEX_TRACKING_RAD};
+use super::plant::{ArmSample, Panda, REFLEX_TRACKING_RAD};
 use super::scene::{PandaScene, HAND_TCP_Z};
 use crate::human::{limit_norm, Aim, Intent, IntentPath, ScriptedHuman, Subject};
 use crate::metrics::{compute, TraceRow};
+use crate::plant::{RunOptions, RunOutput};
 use crate::sensor::ForceSensor;
 
 /// The largest visual correction of a scene's operator [m] (`HumanSpec::aim_time`).
@@ -75,7 +76,7 @@ impl<T: BorrowMut<[Box<dyn HighLevelController>]>> AxisControllers for T {}
 /// controlled axes, the run's subject and the arm's fixed quantities.
 struct LoopModel {
     scene: PandaScene,
-    opts: PandaOptions,
+    opts: RunOptions,
     axes: Vec<usize>,
     hand: RigidBodyHandle,
     subject: Subject,
@@ -122,7 +123,7 @@ pub struct ClosedLoop<C: AxisControllers> {
 impl<C: AxisControllers> ClosedLoop<C> {
     /// Loads the arm for `scene` and begins an episode of each controller (one per axis of
     /// `scene.controller.axes`).
-    pub fn new(assets: &Path, scene: &PandaScene, opts: &PandaOptions, mut controllers: C) -> Result<Self, String> {
+    pub fn new(assets: &Path, scene: &PandaScene, opts: &RunOptions, mut controllers: C) -> Result<Self, String> {
         let wall0 = Instant::now();
         let axes = scene.axis_indices()?;
         let n = controllers.borrow().len();
@@ -419,7 +420,7 @@ impl<C: AxisControllers> ClosedLoop<C> {
 
     /// The trace, the metrics and the controllers' counters of the steps taken, and the
     /// controllers back.
-    pub fn finish(self) -> Result<(PandaRunOutput, C), String> {
+    pub fn finish(self) -> Result<(RunOutput, C), String> {
         if self.trace.iter().any(|r| !(r.x.is_finite() && r.f_h.is_finite())) {
             return Err(format!("scene {}: the simulation produced NaN", self.model.scene.name));
         }
@@ -435,7 +436,7 @@ impl<C: AxisControllers> ClosedLoop<C> {
         if let Some(a) = &self.assembly {
             task = a.metrics(self.time());
         }
-        let out = PandaRunOutput {
+        let out = RunOutput {
             task,
             stats: self.controllers.borrow().iter().map(|c| c.stats()).collect(),
             trace: self.trace,
@@ -460,7 +461,7 @@ mod tests {
         let scene = PandaScene::load(&assets, "lift").unwrap();
         let cfg = QlmpcConfig { setpoint_bounds: Interval::new(0.3, 0.7), ..QlmpcConfig::default() };
         let controllers = vec![ControllerKind::Fixed.build(cfg)];
-        let opts = PandaOptions { seconds: 4.0, ..PandaOptions::default() };
+        let opts = RunOptions { seconds: 4.0, ..RunOptions::default() };
         let mut run = ClosedLoop::new(&assets, &scene, &opts, controllers).unwrap();
         let z0 = run.view().tcp[2];
         let anchor = [0.4, 0.0, z0 + 0.2];

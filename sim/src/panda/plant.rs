@@ -24,7 +24,7 @@ use std::path::Path;
 
 use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
 use qlmpvic_control::impedance::{CartesianAdmittance, CartesianImpedance};
-use qlmpvic_control::{ControllerStats, HighLevelController};
+use qlmpvic_control::HighLevelController;
 use rapier3d::prelude::{MassProperties, Vector as RVec};
 
 pub use super::closed_loop::ClosedLoop;
@@ -32,70 +32,18 @@ use super::kinematics::{dls_step, solve_ik, tool_pose, IkSettings};
 use super::scene::PandaScene;
 use super::world::PandaWorld;
 use super::{ArmModel, READY_POSE};
-use crate::human::Subject;
-use crate::metrics::{Metrics, TraceRow};
-use crate::sensor::SensorSpec;
+use crate::plant::{RunOptions, RunOutput};
 
 /// Joint tracking error that stops a run [rad].
 pub const REFLEX_TRACKING_RAD: f64 = 0.1;
 
-/// How to run the Panda.
-#[derive(Clone, Debug, PartialEq)]
-pub struct PandaOptions {
-    pub seconds: f64,
-    pub seed: u64,
-    pub subject: Subject,
-    /// Draw the run's subject around `subject` from the seed (see `LabOptions`).
-    pub vary_subject: bool,
-    pub sensor: SensorSpec,
-    pub dt: f64,
-    pub trace_every: usize,
-    /// Apply the human's force to the hand body in rapier (against the position motors);
-    /// off, the force only reaches the controller through the sensor.
-    pub human_force_on_arm: bool,
-    /// Repeat the human's task for as long as the run lasts even where the scene does it
-    /// once (pre-training on a use-case).
-    pub repeat_task: bool,
-}
-
-impl Default for PandaOptions {
-    fn default() -> Self {
-        PandaOptions {
-            seconds: 60.0,
-            seed: 0,
-            subject: Subject::default(),
-            vary_subject: true,
-            sensor: SensorSpec::default(),
-            dt: 1e-3,
-            trace_every: 10,
-            human_force_on_arm: true,
-            repeat_task: false,
-        }
-    }
-}
-
-/// One trace sample of the arm beyond the controlled axis's [`TraceRow`].
+/// One trace sample of the arm beyond the controlled axis's [`TraceRow`](crate::metrics::TraceRow).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct ArmSample {
     /// Measured TCP position [m].
     pub tcp: [f64; 3],
     /// Measured joint positions [rad].
     pub q: [f64; 7],
-}
-
-#[derive(Clone, Debug)]
-pub struct PandaRunOutput {
-    /// Along the first controlled axis.
-    pub trace: Vec<TraceRow>,
-    pub arm: Vec<ArmSample>,
-    pub metrics: Metrics,
-    /// One per controlled axis.
-    pub stats: Vec<ControllerStats>,
-    pub subject: Subject,
-    pub sim_seconds: f64,
-    pub wall_seconds: f64,
-    /// The use-case's own measures (deposition: path error, coverage, ...), by name.
-    pub task: Vec<(String, f64)>,
 }
 
 fn pose_of(p: &[f64; 6]) -> Isometry3<f64> {
@@ -155,10 +103,10 @@ impl Panda {
 pub fn simulate(
     assets: &Path,
     scene: &PandaScene,
-    opts: &PandaOptions,
+    opts: &RunOptions,
     controllers: &mut [Box<dyn HighLevelController>],
     progress: &mut dyn FnMut(f64),
-) -> Result<PandaRunOutput, String> {
+) -> Result<RunOutput, String> {
     let mut run = ClosedLoop::new(assets, scene, opts, controllers)?;
     while !run.done() {
         run.step()?;
@@ -202,7 +150,7 @@ mod tests {
     }
 
     /// `scene` under `opts` with the fixed impedance on every controlled axis.
-    fn run_fixed(scene: &PandaScene, opts: &PandaOptions) -> PandaRunOutput {
+    fn run_fixed(scene: &PandaScene, opts: &RunOptions) -> RunOutput {
         let mut c = fixed_for(scene, opts.seed);
         simulate(&assets(), scene, opts, &mut c, &mut |_| {}).unwrap()
     }
@@ -234,8 +182,8 @@ mod tests {
     #[test]
     fn the_lift_scene_runs_between_the_walls_deterministically() {
         let scene = PandaScene::load(&assets(), "lift").unwrap();
-        let opts = PandaOptions { seconds: 12.0, seed: 2, ..PandaOptions::default() };
-        let run = |seed| run_fixed(&scene, &PandaOptions { seed, ..opts.clone() });
+        let opts = RunOptions { seconds: 12.0, seed: 2, ..RunOptions::default() };
+        let run = |seed| run_fixed(&scene, &RunOptions { seed, ..opts.clone() });
         let out = run(2);
         // The first move goes up to 0.68 m in 2.5 s (after the reaction delay), dwells 1.5 s.
         let top = out.arm.iter().zip(&out.trace).filter(|(_, r)| r.t > 3.0 && r.t < 4.2).map(|(a, _)| a.tcp[2]).fold(0.0, f64::max);
@@ -248,22 +196,22 @@ mod tests {
         assert!(run(3).trace != out.trace);
         // The human's force acts on the arm body: the motors hold it, but it shows as a
         // (sub-millimetre) tracking error that the sensor-only run does not have.
-        let lag = |o: &PandaRunOutput| o.trace.iter().zip(&o.arm).map(|(r, a)| (a.tcp[2] - r.x).abs()).fold(0.0, f64::max);
-        let sensor_only = run_fixed(&scene, &PandaOptions { human_force_on_arm: false, ..opts.clone() });
+        let lag = |o: &RunOutput| o.trace.iter().zip(&o.arm).map(|(r, a)| (a.tcp[2] - r.x).abs()).fold(0.0, f64::max);
+        let sensor_only = run_fixed(&scene, &RunOptions { human_force_on_arm: false, ..opts.clone() });
         assert!(lag(&out) < 3e-3 && lag(&sensor_only) < 3e-3, "{} {}", lag(&out), lag(&sensor_only));
         assert!(out.arm != sensor_only.arm, "the force on the arm changed nothing");
     }
 
-    fn task(out: &PandaRunOutput, key: &str) -> f64 {
+    fn task(out: &RunOutput, key: &str) -> f64 {
         out.task.iter().find(|(k, _)| k == key).map(|(_, v)| *v).unwrap_or_else(|| panic!("no {key} in {:?}", out.task))
     }
 
     #[test]
     fn the_gear_goes_onto_the_shaft_for_three_subjects_and_a_10_mm_misaligned_push_jams() {
         let scene = PandaScene::load(&assets(), "gear-assembly").unwrap();
-        let opts = PandaOptions { seconds: 18.0, ..PandaOptions::default() };
+        let opts = RunOptions { seconds: 18.0, ..RunOptions::default() };
         for seed in 0..3 {
-            let out = run_fixed(&scene, &PandaOptions { seed, ..opts.clone() });
+            let out = run_fixed(&scene, &RunOptions { seed, ..opts.clone() });
             assert_eq!(task(&out, "insertion_success"), 1.0, "seed {seed}: {:?}", out.task);
             assert!(task(&out, "final_depth_error_m").abs() < 0.002 && task(&out, "final_radial_error_m") < 0.002, "{:?}", out.task);
             assert!(task(&out, "cycle_time_s") < 13.0 && task(&out, "peak_contact_force_n") > 1.0, "{:?}", out.task);
@@ -275,7 +223,7 @@ mod tests {
                 p[0] += 0.01;
             }
         }
-        let out = run_fixed(&off, &PandaOptions { seed: 0, ..opts.clone() });
+        let out = run_fixed(&off, &RunOptions { seed: 0, ..opts.clone() });
         assert_eq!(task(&out, "insertion_success"), 0.0, "{:?}", out.task);
         // When the gripper opened the gear sat on the shaft's top, not around it.
         let held = task(&out, "released_depth_error_m");
