@@ -20,7 +20,7 @@ use crate::controller::{Action, ControllerStats, HighLevelController, Measuremen
 use crate::ensemble::{input_prior, Ensemble};
 use crate::replay::{Ring, Transition};
 use crate::rng::Rng;
-use crate::rollout::Rollout;
+use crate::rollout::{Batch, Rollout};
 use crate::safety::{InputCheck, OutputGuard};
 
 /// x_d = x + G f_h / K, clamped to the walls (reference [20] with G = 0.1,
@@ -170,7 +170,8 @@ impl Mbrlc {
         let stage = move |z: &[f64; 3]| w * z[2].abs() / f_ref;
         let (s_n, h_n) = (cfg.cem.samples, cfg.cem.horizon);
         let mut cost = |seqs: &[[f64; 2]], out: &mut [f64]| {
-            rollout.run(ensemble, &[z], s_n, h_n, seqs, 1.0, &stage, &cfg.base.limits, out);
+            let batch = Batch { starts: &[z], samples: s_n, horizon: h_n, discount: 1.0, limits: &cfg.base.limits };
+            rollout.run(ensemble, &batch, seqs, &stage, out);
         };
         let sol = cem.solve(&cfg.cem, &[prob], rng, &mut cost);
         self.plan = sol[0].best.clone();

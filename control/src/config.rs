@@ -213,6 +213,13 @@ impl Default for LyapunovConfig {
     }
 }
 
+impl LyapunovConfig {
+    /// V of eq. 32 with these weights.
+    pub fn function(&self) -> crate::lyapunov::Lyapunov {
+        crate::lyapunov::Lyapunov { p1: self.p1, p2: self.p2 }
+    }
+}
+
 /// The ensemble model (section 2.4): members, network shape, training.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct EnsembleConfig {
@@ -278,7 +285,10 @@ impl QlmpcConfig {
         let count = || value.trim().parse::<usize>().map_err(|_| format!("{name}={value}: not a count"));
         let flag = || value.trim().parse::<bool>().map_err(|_| format!("{name}={value}: not true or false"));
         match name {
-            "control_period" => self.control_period = num()?,
+            "control_period" => {
+                self.control_period =
+                    num().and_then(|p| (p > 0.0 && p <= 60.0).then_some(p).ok_or_else(|| format!("{name}={value}: not a period in (0, 60] s")))?
+            }
             "train_every" => self.train_every = count()?.max(1),
             "setpoint_rate_limit" => self.setpoint_rate_limit = num()?,
             "lead_gain" => self.lead_gain = num()?,
@@ -334,5 +344,24 @@ impl QlmpcConfig {
             self.set(k.trim(), v)?;
         }
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn settings_by_name_reach_their_part_and_bad_values_are_refused() {
+        let mut c = QlmpcConfig::default();
+        c.apply(&["lyapunov.bound_actor=true".into(), "cem.samples=9".into(), "control_period=0.1".into()]).unwrap();
+        assert!(c.lyapunov.bound_actor);
+        assert_eq!((c.cem.samples, c.control_period), (9, 0.1));
+        for bad in ["control_period=0", "control_period=-0.2", "control_period=NaN", "cem.samples=x", "no_such=1", "lead_gain"] {
+            let mut c = QlmpcConfig::default();
+            let e = c.apply(&[bad.into()]).expect_err(bad);
+            assert!(e.contains(bad.split('=').next().unwrap()), "{bad}: {e}");
+            assert_eq!(c, QlmpcConfig::default(), "{bad} changed the config");
+        }
     }
 }

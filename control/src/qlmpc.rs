@@ -28,7 +28,7 @@ use crate::config::{Interval, QlmpcConfig};
 use crate::controller::{Action, ControllerStats, HighLevelController, Measurement};
 use crate::ensemble::{AffineModel, Ensemble};
 use crate::io::{Reader, Writer};
-use crate::lyapunov::{input_bounds, sontag, structural_setpoint_bound, LieDerivatives, Lyapunov};
+use crate::lyapunov::{input_bounds, sontag, structural_setpoint_bound, LieDerivatives};
 use crate::replay::{Ring, Transition};
 use crate::rng::Rng;
 use crate::safety::{wall_brake, InputCheck, OutputGuard};
@@ -64,7 +64,7 @@ pub(crate) fn stage_cost(force_ref: f64) -> impl Fn(&[f64; 3]) -> f64 {
 
 /// The Lyapunov quantities at `z` given the affine model there.
 pub(crate) fn analyse(cfg: &QlmpcConfig, z: [f64; 3], m: &AffineModel) -> LyapunovAnalysis {
-    let lyapunov = Lyapunov { p1: cfg.lyapunov.p1, p2: cfg.lyapunov.p2 };
+    let lyapunov = cfg.lyapunov.function();
     let dt = cfg.control_period;
     let rate = |v: [f64; 3]| [v[0] / dt, v[1] / dt, v[2] / dt];
     let lie = lyapunov.lie(z, rate(m.f), [rate(m.g[0]), rate(m.g[1])]);

@@ -16,24 +16,24 @@ pub struct Rollout {
     delta: Vec<[f64; 3]>,
 }
 
+/// What a batch of rollouts shares: the problems' start states, how many sequences each
+/// has, the horizon, the discount of the stage costs and the limits predictions stay in.
+#[derive(Clone, Copy, Debug)]
+pub struct Batch<'a> {
+    pub starts: &'a [[f64; 3]],
+    pub samples: usize,
+    pub horizon: usize,
+    pub discount: f64,
+    pub limits: &'a MeasurementLimits,
+}
+
 impl Rollout {
     /// Rolls every sequence out from its problem's start state and writes
     /// `sum_t discount^t stage(z_t+1)` into `out`. `seqs` is laid out as in
-    /// [`crate::cem::Cem::solve`]; sequence `r` starts from `starts[r / samples]`.
+    /// [`crate::cem::Cem::solve`]; sequence `r` starts from `batch.starts[r / samples]`.
     /// Returns `discount^horizon`, the weight of a terminal cost.
-    #[allow(clippy::too_many_arguments)]
-    pub fn run(
-        &mut self,
-        ensemble: &mut Ensemble,
-        starts: &[[f64; 3]],
-        samples: usize,
-        horizon: usize,
-        seqs: &[[f64; 2]],
-        discount: f64,
-        stage: &dyn Fn(&[f64; 3]) -> f64,
-        limits: &MeasurementLimits,
-        out: &mut [f64],
-    ) -> f64 {
+    pub fn run(&mut self, ensemble: &mut Ensemble, batch: &Batch, seqs: &[[f64; 2]], stage: &dyn Fn(&[f64; 3]) -> f64, out: &mut [f64]) -> f64 {
+        let Batch { starts, samples, horizon, discount, limits } = *batch;
         let rows = starts.len() * samples;
         assert_eq!(seqs.len(), rows * horizon);
         self.z.clear();

@@ -11,7 +11,6 @@ use egui::{Color32, Pos2, Sense, Stroke, Vec2};
 
 use crate::render::hud::{Sample, PLOT_SECONDS};
 
-pub const CONTROLLERS: [&str; 3] = ["qlmpvic", "mbrlc", "fixed"];
 /// The choice for the FMU given with --controller-fmu.
 pub const FMU_CONTROLLER: &str = "fmu";
 

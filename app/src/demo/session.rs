@@ -7,12 +7,13 @@ use std::path::PathBuf;
 
 use glam::Vec3;
 use indicatif::ProgressBar;
+use qlmpvic_control::ControllerKind;
 use qlmpvic_sim::human::Subject;
 use qlmpvic_sim::panda::closed_loop::HumanInput;
 use qlmpvic_sim::panda::scene::PandaScene;
 use qlmpvic_sim::plant::{Plant, RunOptions};
 
-use super::panel::{Change, PanelState, CONTROLLERS, FMU_CONTROLLER};
+use super::panel::{Change, PanelState, FMU_CONTROLLER};
 use super::script::{Entry, Point};
 use super::DemoArgs;
 use crate::output::{run_json, write_outputs};
@@ -69,7 +70,7 @@ impl Session {
         let controllers = std::mem::take(&mut setup.controllers);
         let mut stage = Stage::new(&assets, &scene, &setup.opts, controllers, look).map_err(panda_failed)?;
         stage.without_inset();
-        let mut controllers: Vec<String> = CONTROLLERS.iter().map(|s| s.to_string()).collect();
+        let mut controllers: Vec<String> = ControllerKind::ALL.iter().map(|k| k.name().to_string()).collect();
         let controller = if run.controller_fmu.is_some() {
             controllers.push(FMU_CONTROLLER.into());
             FMU_CONTROLLER.to_string()

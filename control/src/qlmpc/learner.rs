@@ -13,7 +13,7 @@ use crate::io::Writer;
 use crate::normalizer::InputMap;
 use crate::replay::{Ring, Transition};
 use crate::rng::Rng;
-use crate::rollout::Rollout;
+use crate::rollout::{Batch, Rollout};
 use std::sync::{Arc, Mutex};
 
 /// The networks, their data and their optimisers.
@@ -136,7 +136,8 @@ impl Learner {
         let mut q_end = vec![0.0; rows];
         let stage = stage_cost(cfg.force_ref);
         let mut cost = |seqs: &[[f64; 2]], out: &mut [f64]| {
-            let disc = rollout.run(ensemble, &zs, s_n, h_n, seqs, cfg.discount, &stage, &cfg.limits, out);
+            let batch = Batch { starts: &zs, samples: s_n, horizon: h_n, discount: cfg.discount, limits: &cfg.limits };
+            let disc = rollout.run(ensemble, &batch, seqs, &stage, out);
             let z_end = rollout.terminal_states();
             actor.act_batch(z_end, ensemble.input_map(), &mut u_end);
             for r in 0..rows {
