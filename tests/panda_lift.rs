@@ -5,7 +5,7 @@
 use std::path::Path;
 
 use qlmpvic_control::{ControllerKind, HighLevelController, Interval, QlmpcConfig};
-use qlmpvic_sim::panda::plant::simulate;
+use qlmpvic_sim::panda::closed_loop::simulate;
 use qlmpvic_sim::panda::scene::PandaScene;
 use qlmpvic_sim::plant::RunOptions;
 

@@ -7,7 +7,7 @@ use std::path::{Path, PathBuf};
 
 use qlmpvic_control::{ControllerKind, HighLevelController, QlmpcConfig};
 use qlmpvic_sim::human::Subject;
-use qlmpvic_sim::panda::plant::simulate;
+use qlmpvic_sim::panda::closed_loop::simulate;
 use qlmpvic_sim::panda::scene::PandaScene;
 use qlmpvic_sim::plant::{RunOptions, RunOutput};
 

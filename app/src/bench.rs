@@ -263,7 +263,7 @@ fn fmu_overhead(scene: &LabScene, seed: u64) {
 /// Real-time factor of the Panda closed loop (physics, admittance and IK at 1 kHz, the
 /// controller at 6 Hz) on the lift scene: with learning frozen and with learning on.
 fn panda_rtf(seed: u64) {
-    use qlmpvic_sim::panda::plant::simulate;
+    use qlmpvic_sim::panda::closed_loop::simulate;
     use qlmpvic_sim::panda::scene::PandaScene;
     use qlmpvic_sim::plant::RunOptions;
     let Ok(assets) = crate::setup::assets_dir(None) else {

@@ -1,5 +1,6 @@
 //! `qlmpvic`: the command line of the Q-LMPVIC project.
 
+mod args;
 mod bench;
 mod bench_machine;
 mod compare;
@@ -8,6 +9,7 @@ mod fmu;
 mod output;
 mod render;
 mod render_cmd;
+mod results;
 mod run;
 mod setup;
 mod soak;
@@ -51,7 +53,7 @@ struct Cli {
 #[derive(Subcommand)]
 enum Command {
     /// Run one controller on a plant and write run.json and trace.csv.
-    Run(run::RunArgs),
+    Run(args::RunArgs),
     /// Measure actor inference, one CEM call, one training event and the online loop's rates.
     Bench(bench::BenchArgs),
     /// Pack the controller as FMI 2.0 and 3.0 co-simulation FMUs (with trained weights).

@@ -12,16 +12,16 @@ use std::time::Instant;
 
 use clap::Args;
 
+use crate::args::RunArgs;
 use crate::output::progress_bar;
 use crate::output::write_png;
 use crate::render::gpu::{Backend, Gpu};
 use crate::render::offscreen::{Offscreen, FORMAT};
 use crate::render::renderer::Renderer;
 use crate::render::stage::{look_of, Stage};
-use crate::run::RunArgs;
 use qlmpvic_sim::panda::scene::PandaScene;
 
-use crate::output::{run_json, write_outputs};
+use crate::results::{run_json, write_outputs};
 use crate::setup::{assets_dir, panda_failed, prepare, Setup};
 use crate::{bounded_f64, CliError};
 
@@ -142,6 +142,7 @@ pub const USE_CASES: [&str; 2] = ["gear-assembly", "deposition"];
 /// gives none, so a use-case rendered alone is the main job's; the frames of each scene
 /// into `<--out>/<scene>/` (default `out/<scene>/`).
 pub fn render_main(a: RenderArgs, given: Given) -> Result<(), CliError> {
+    check_plant(&a)?;
     let scenes: Vec<String> = if given.scene { vec![a.run.scene.clone()] } else { USE_CASES.map(String::from).to_vec() };
     for scene in scenes {
         let mut b = a.clone();
@@ -163,10 +164,15 @@ pub fn render_main(a: RenderArgs, given: Given) -> Result<(), CliError> {
     Ok(())
 }
 
-pub fn render(a: RenderArgs) -> Result<(), CliError> {
+fn check_plant(a: &RenderArgs) -> Result<(), CliError> {
     if a.run.plant != "panda" {
         return Err(CliError::usage(format!("--plant {}: render draws the Panda only", a.run.plant)));
     }
+    Ok(())
+}
+
+pub fn render(a: RenderArgs) -> Result<(), CliError> {
+    check_plant(&a)?;
     let backend = a.view.backend;
     let size = (a.view.width, a.view.height);
     // Bad scene or meshes are reported before any pre-training.

@@ -10,8 +10,8 @@ use qlmpvic_sim::human::Subject;
 use qlmpvic_sim::panda::scene::PandaScene;
 use qlmpvic_sim::plant::{Plant, PlantKind, RunOptions};
 
+use crate::args::RunArgs;
 use crate::output::{ensure_dir, write_atomic};
-use crate::run::RunArgs;
 use crate::CliError;
 
 /// Builds the controller named in `a` on `cfg`, loading weights when asked.

@@ -108,7 +108,7 @@ pub fn soak(minutes: f64, seed: u64) -> Result<(), CliError> {
 }
 
 fn panda(minutes: f64, seed: u64) -> Result<(), CliError> {
-    use qlmpvic_sim::panda::plant::simulate;
+    use qlmpvic_sim::panda::closed_loop::simulate;
     use qlmpvic_sim::panda::scene::PandaScene;
     use qlmpvic_sim::plant::RunOptions;
     let assets = crate::setup::assets_dir(None)?;

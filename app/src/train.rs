@@ -8,8 +8,9 @@ use std::path::PathBuf;
 
 use clap::Args;
 
-use crate::output::{progress_bar, run_json, write_atomic};
-use crate::run::RunArgs;
+use crate::args::RunArgs;
+use crate::output::{progress_bar, write_atomic};
+use crate::results::run_json;
 use crate::setup::{panda_failed, prepare, save_weights};
 use crate::{bounded_f64, CliError};
 

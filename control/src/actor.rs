@@ -14,7 +14,7 @@
 //! CEM answers (the newest always included), since one step of lr 1e-4 per event
 //! would need hours to move the policy.
 
-use crate::config::Interval;
+use crate::interval::Interval;
 use crate::io::{Reader, Writer};
 use crate::mlp::{mse_loss, Activation, Mlp, Tape};
 use crate::normalizer::InputMap;

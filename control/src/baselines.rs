@@ -15,9 +15,10 @@
 use std::time::Instant;
 
 use crate::cem::{Cem, CemConfig, CemProblem};
-use crate::config::{Interval, QlmpcConfig};
+use crate::config::QlmpcConfig;
 use crate::controller::{Action, ControllerStats, HighLevelController, Measurement};
 use crate::ensemble::{input_prior, Ensemble};
+use crate::interval::Interval;
 use crate::replay::{Ring, Transition};
 use crate::rng::Rng;
 use crate::rollout::{Batch, Rollout};

@@ -21,7 +21,7 @@
 //! * The std never falls below 5 % of an input's width: with 15 samples and 4 elites
 //!   the distribution otherwise collapses early on about one problem in five.
 
-use crate::config::Interval;
+use crate::interval::Interval;
 use crate::rng::Rng;
 
 #[derive(Clone, Copy, Debug, PartialEq)]

@@ -1,32 +1,8 @@
 //! Every parameter of the controller in one place, with the paper's defaults.
 
 use crate::cem::CemConfig;
+use crate::interval::Interval;
 use crate::supervisor::SupervisorConfig;
-
-/// Closed interval [lo, hi].
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct Interval {
-    pub lo: f64,
-    pub hi: f64,
-}
-
-impl Interval {
-    pub const fn new(lo: f64, hi: f64) -> Self {
-        Interval { lo, hi }
-    }
-    pub fn clamp(&self, v: f64) -> f64 {
-        v.max(self.lo).min(self.hi)
-    }
-    pub fn contains(&self, v: f64) -> bool {
-        v >= self.lo && v <= self.hi
-    }
-    pub fn width(&self) -> f64 {
-        self.hi - self.lo
-    }
-    pub fn mid(&self) -> f64 {
-        0.5 * (self.lo + self.hi)
-    }
-}
 
 /// Impedance of the controlled axis (section 2.1, eq. 1-2).
 #[derive(Clone, Copy, Debug, PartialEq)]

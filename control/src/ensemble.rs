@@ -14,7 +14,7 @@
 //! physical units.
 
 use crate::bf16::Bf16Weights;
-use crate::config::Interval;
+use crate::interval::Interval;
 use crate::io::{Reader, Writer};
 use crate::mlp::{mse_loss, Activation, Mlp, Tape};
 use crate::normalizer::{InputMap, Normalizer};

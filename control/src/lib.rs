@@ -27,6 +27,7 @@ pub mod controller;
 pub mod critic;
 pub mod ensemble;
 pub mod impedance;
+pub mod interval;
 pub mod io;
 pub mod linalg;
 pub mod lyapunov;
@@ -42,8 +43,9 @@ pub mod supervisor;
 pub mod tensors;
 
 pub use baselines::{FixedImpedance, Mbrlc, MbrlcConfig};
-pub use config::{ActorConfig, AxisImpedance, CriticConfig, EnsembleConfig, Interval, LyapunovConfig, MeasurementLimits, QlmpcConfig};
+pub use config::{ActorConfig, AxisImpedance, CriticConfig, EnsembleConfig, LyapunovConfig, MeasurementLimits, QlmpcConfig};
 pub use controller::{Action, ControlClock, ControllerStats, HighLevelController, Measurement};
+pub use interval::Interval;
 pub use qlmpc::Qlmpc;
 
 /// The three high-level controllers by name.

@@ -22,7 +22,7 @@
 //! * When U-bar and the saturation limits do not intersect, the bound collapses to the
 //!   saturation limit nearest to u0 + h: the admissible input with the most decrease.
 
-use crate::config::Interval;
+use crate::interval::Interval;
 
 /// Lyapunov function of eq. 32.
 #[derive(Clone, Copy, Debug, PartialEq)]

@@ -24,9 +24,10 @@
 
 use std::time::Instant;
 
-use crate::config::{Interval, QlmpcConfig};
+use crate::config::QlmpcConfig;
 use crate::controller::{Action, ControllerStats, HighLevelController, Measurement};
 use crate::ensemble::{AffineModel, Ensemble};
+use crate::interval::Interval;
 use crate::io::{Reader, Writer};
 use crate::lyapunov::{input_bounds, sontag, structural_setpoint_bound, LieDerivatives};
 use crate::replay::{Ring, Transition};

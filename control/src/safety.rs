@@ -12,9 +12,10 @@
 //! * [`wall_brake`] raises the damping ratio where the commanded impedance would carry
 //!   the arm through a virtual wall before the next periods can act (ours).
 
-use crate::config::{Interval, MeasurementLimits, QlmpcConfig};
+use crate::config::{MeasurementLimits, QlmpcConfig};
 use crate::controller::{Action, Measurement};
 use crate::impedance::axis_acceleration;
+use crate::interval::Interval;
 
 /// `Some(z)` when every component is a normal number or zero and inside `limits`.
 ///

@@ -9,7 +9,7 @@
 //! otherwise, so it returns to the learner's choice once the oscillation is gone. A
 //! function of the measurements only: deterministic, and cheap on the control path.
 
-use crate::config::Interval;
+use crate::interval::Interval;
 
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct SupervisorConfig {

@@ -18,7 +18,7 @@ use qlmpvic_control::{Action, ControlClock, HighLevelController, Interval, Measu
 
 use crate::human::{IntentPath, ScriptedHuman, Subject, Waypoint};
 use crate::metrics::{compute, TraceRow};
-use crate::plant::{RunOptions, RunOutput};
+use crate::run::{RunOptions, RunOutput};
 use crate::sensor::ForceSensor;
 
 /// A lab task: walls, start position and the human's waypoints along the axis.

@@ -15,4 +15,5 @@ pub mod metrics;
 pub mod panda;
 pub mod plant;
 pub mod polyline;
+pub mod run;
 pub mod sensor;

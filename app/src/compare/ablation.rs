@@ -7,7 +7,7 @@ use qlmpvic_sim::criteria::criteria;
 use serde_json::json;
 
 use super::stats::{mean_std, paired_sign_flip};
-use super::{parallel_map, subject_seed, CompareArgs, Protocol};
+use super::{measure, parallel_map, pretraining, subject_seed, CompareArgs};
 use crate::output::write_atomic;
 use crate::CliError;
 use qlmpvic_sim::plant::Plant;
@@ -76,14 +76,14 @@ pub fn ablation(a: &CompareArgs, plant: &Plant) -> Result<(), CliError> {
         let subject = plant.draw(seed);
         let set = |cfg: &mut QlmpcConfig| cfg.apply(&a.set).expect("checked settings");
         let out = if c == FIXED {
-            plant.run(ControllerKind::Fixed, &set, subject, seed, seed, None, a.seconds)
+            measure(plant, ControllerKind::Fixed, &set, subject, seed, seed, None, a.seconds)
         } else {
-            let pre = plant.pretraining_for(seed, a.pretrain_seconds);
+            let pre = pretraining(plant, seed, a.pretrain_seconds);
             let tweak = |cfg: &mut QlmpcConfig| {
                 set(cfg);
                 (VARIANTS[c].tweak)(cfg)
             };
-            plant.run(ControllerKind::Qlmpvic, &tweak, subject, seed, seed, pre, a.seconds)
+            measure(plant, ControllerKind::Qlmpvic, &tweak, subject, seed, seed, pre, a.seconds)
         };
         match out {
             Ok(m) => {

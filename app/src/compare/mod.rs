@@ -29,8 +29,8 @@ use qlmpvic_sim::lab::LabScene;
 use qlmpvic_sim::metrics::TraceRow;
 use qlmpvic_sim::plant::{Plant, PlantKind, RunOptions};
 
+use crate::args::RunArgs;
 use crate::output::{ensure_dir, progress_bar, write_atomic};
-use crate::run::RunArgs;
 use crate::setup::plant_of;
 use crate::{bounded_f64, CliError};
 
@@ -117,74 +117,55 @@ pub struct Measured {
     pub wall_violation_m: f64,
 }
 
-/// The comparison's protocol on a plant: the contenders' controllers, pre-training with
-/// another subject, the measured run.
-pub trait Protocol {
-    fn controllers(&self, kind: ControllerKind, tweak: &dyn Fn(&mut QlmpcConfig), seed: u64) -> Vec<Box<dyn HighLevelController>>;
-    /// A run of `seconds` with `subject` (sensor noise from `noise_seed`), after `pretrain`
-    /// when given.
-    #[allow(clippy::too_many_arguments)]
-    fn run(
-        &self,
-        kind: ControllerKind,
-        tweak: &dyn Fn(&mut QlmpcConfig),
-        subject: Subject,
-        noise_seed: u64,
-        controller_seed: u64,
-        pretrain: Option<RunOptions>,
-        seconds: f64,
-    ) -> Result<Measured, String>;
-    /// Pre-training as the protocol runs it for the subject of `seed`: `seconds` with
-    /// another subject of the population; `None` for none.
-    fn pretraining_for(&self, seed: u64, seconds: f64) -> Option<RunOptions>;
-    /// Contender `c` with subject `s` of seed `seed`: pre-training (learners only) and
-    /// the measured run; the tuned constant first picks its (Z, G) on another seed.
-    fn contend(&self, c: usize, subject: Subject, seed: u64, a: &CompareArgs) -> Result<(Measured, Option<(f64, f64)>), String>;
+/// The contenders' controllers on `plant`, one per controlled axis, `tweak`ed.
+fn controllers(plant: &Plant, kind: ControllerKind, tweak: &dyn Fn(&mut QlmpcConfig), seed: u64) -> Vec<Box<dyn HighLevelController>> {
+    let base = QlmpcConfig { diagnostics: false, ..QlmpcConfig::default() };
+    let build = |mut cfg: QlmpcConfig| {
+        tweak(&mut cfg);
+        kind.build(cfg)
+    };
+    plant.controller_configs(&base, seed).unwrap_or_default().into_iter().map(build).collect()
 }
 
-impl Protocol for Plant {
-    fn controllers(&self, kind: ControllerKind, tweak: &dyn Fn(&mut QlmpcConfig), seed: u64) -> Vec<Box<dyn HighLevelController>> {
-        let base = QlmpcConfig { diagnostics: false, ..QlmpcConfig::default() };
-        let build = |mut cfg: QlmpcConfig| {
-            tweak(&mut cfg);
-            kind.build(cfg)
-        };
-        self.controller_configs(&base, seed).unwrap_or_default().into_iter().map(build).collect()
-    }
+/// A run of `seconds` on `plant` with `subject` (sensor noise from `noise_seed`), after
+/// `pretrain` when given.
+#[allow(clippy::too_many_arguments)]
+pub fn measure(
+    plant: &Plant,
+    kind: ControllerKind,
+    tweak: &dyn Fn(&mut QlmpcConfig),
+    subject: Subject,
+    noise_seed: u64,
+    controller_seed: u64,
+    pretrain: Option<RunOptions>,
+    seconds: f64,
+) -> Result<Measured, String> {
+    let mut c = controllers(plant, kind, tweak, controller_seed);
+    let o = RunOptions { seconds, seed: noise_seed, subject, vary_subject: false, ..RunOptions::default() };
+    let out = plant.pretrain_then_run(&mut c, pretrain.as_ref(), false, &o, &mut |_, _| {})?;
+    // The measured position against the walls on every axis (on the Panda, the trace's
+    // compliant reference never leaves them).
+    Ok(Measured { trace: out.trace, dt: o.trace_period(), wall_violation_m: out.metrics.max_wall_violation_m })
+}
 
-    fn run(
-        &self,
-        kind: ControllerKind,
-        tweak: &dyn Fn(&mut QlmpcConfig),
-        subject: Subject,
-        noise_seed: u64,
-        controller_seed: u64,
-        pretrain: Option<RunOptions>,
-        seconds: f64,
-    ) -> Result<Measured, String> {
-        let mut c = self.controllers(kind, tweak, controller_seed);
-        let o = RunOptions { seconds, seed: noise_seed, subject, vary_subject: false, ..RunOptions::default() };
-        let out = self.pretrain_then_run(&mut c, pretrain.as_ref(), false, &o, &mut |_, _| {})?;
-        // The measured position against the walls on every axis (on the Panda, the trace's
-        // compliant reference never leaves them).
-        Ok(Measured { trace: out.trace, dt: o.trace_period(), wall_violation_m: out.metrics.max_wall_violation_m })
-    }
+/// Pre-training as the protocol runs it for the subject of `seed`: `seconds` with
+/// another subject of the population; `None` for none.
+pub fn pretraining(plant: &Plant, seed: u64, seconds: f64) -> Option<RunOptions> {
+    (seconds > 0.0).then(|| plant.pretraining(&RunOptions { seed, vary_subject: false, ..RunOptions::default() }, seconds, true))
+}
 
-    fn pretraining_for(&self, seed: u64, seconds: f64) -> Option<RunOptions> {
-        (seconds > 0.0).then(|| self.pretraining(&RunOptions { seed, vary_subject: false, ..RunOptions::default() }, seconds, true))
+/// Contender `c` with subject `s` of seed `seed`: pre-training (learners only) and the
+/// measured run; the tuned constant first picks its (Z, G) on another seed.
+fn contend(plant: &Plant, c: usize, subject: Subject, seed: u64, a: &CompareArgs) -> Result<(Measured, Option<(f64, f64)>), String> {
+    let set = |cfg: &mut QlmpcConfig| cfg.apply(&a.set).expect("checked settings");
+    if c == TUNED {
+        let (z, g, _) = tuned::choose(plant, &set, subject, seed, a.seconds)?;
+        let m = measure(plant, ControllerKind::Fixed, &|cfg| tuned::with(set, cfg, z, g), subject, seed, seed, None, a.seconds)?;
+        return Ok((m, Some((z, g))));
     }
-
-    fn contend(&self, c: usize, subject: Subject, seed: u64, a: &CompareArgs) -> Result<(Measured, Option<(f64, f64)>), String> {
-        let set = |cfg: &mut QlmpcConfig| cfg.apply(&a.set).expect("checked settings");
-        if c == TUNED {
-            let (z, g, _) = tuned::choose(self, &set, subject, seed, a.seconds)?;
-            let m = self.run(ControllerKind::Fixed, &|cfg| tuned::with(set, cfg, z, g), subject, seed, seed, None, a.seconds)?;
-            return Ok((m, Some((z, g))));
-        }
-        let kind = ControllerKind::parse(CONTROLLERS[c]).expect("a controller's name");
-        let pre = if kind == ControllerKind::Fixed { None } else { self.pretraining_for(seed, a.pretrain_seconds) };
-        Ok((self.run(kind, &set, subject, seed, seed, pre, a.seconds)?, None))
-    }
+    let kind = ControllerKind::parse(CONTROLLERS[c]).expect("a controller's name");
+    let pre = if kind == ControllerKind::Fixed { None } else { pretraining(plant, seed, a.pretrain_seconds) };
+    Ok((measure(plant, kind, &set, subject, seed, seed, pre, a.seconds)?, None))
 }
 
 /// The seed of subject `s` of a comparison seeded `seed` (the same in every mode).
@@ -244,7 +225,7 @@ pub fn compare(a: CompareArgs) -> Result<(), CliError> {
         let (s, c) = jobs[k];
         let seed = subject_seed(a.seed, s);
         let params = plant.draw(seed);
-        match plant.contend(c, params, seed, &a) {
+        match contend(&plant, c, params, seed, &a) {
             Ok((m, tuned)) => RunResult {
                 subject: s,
                 controller: c,

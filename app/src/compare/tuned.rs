@@ -9,7 +9,7 @@ use qlmpvic_control::{ControllerKind, QlmpcConfig};
 use qlmpvic_sim::criteria::criteria;
 use qlmpvic_sim::human::Subject;
 
-use super::Protocol;
+use super::measure;
 use qlmpvic_sim::plant::Plant;
 
 /// The grid searched: damping ratios and lead gains.
@@ -36,7 +36,7 @@ pub fn choose(plant: &Plant, base: &dyn Fn(&mut QlmpcConfig), subject: Subject, 
     let sel = selection_seed(seed);
     let walls = plant.walls();
     let measure = |z: f64, g: f64| -> Result<(f64, f64, f64), String> {
-        let m = plant.run(ControllerKind::Fixed, &|c| with(base, c, z, g), subject, sel, seed, None, seconds)?;
+        let m = measure(plant, ControllerKind::Fixed, &|c| with(base, c, z, g), subject, sel, seed, None, seconds)?;
         let c = criteria(&m.trace, m.dt, walls);
         Ok((c.effort_rms_n, c.stability_reversals, m.wall_violation_m))
     };

@@ -16,9 +16,9 @@ use qlmpvic_sim::plant::{Plant, RunOptions};
 use super::panel::{Change, PanelState, FMU_CONTROLLER};
 use super::script::{Entry, Point};
 use super::DemoArgs;
-use crate::output::{run_json, write_outputs};
+use crate::args::RunArgs;
 use crate::render::stage::{look_of, Stage};
-use crate::run::RunArgs;
+use crate::results::{run_json, write_outputs};
 use crate::setup::{assets_dir, panda_failed, prepare, Setup};
 use crate::CliError;
 

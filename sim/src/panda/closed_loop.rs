@@ -1,5 +1,5 @@
 //! The closed loop on the Panda as a value that steps (what changes each step, apart
-//! from the loaded [`Panda`] and scene): [`simulate`](super::plant::simulate) runs it to
+//! from the loaded [`Panda`] and scene): [`simulate`] runs it to
 //! the end, the renderer steps it between video frames and reads a [`LoopView`].
 //!
 //! The order within one step of `dt` is the one documented in [`super::plant`].
@@ -16,11 +16,11 @@ use rapier3d::prelude::{RigidBodyHandle, Vector as RVec};
 use super::assembly::Assembly;
 use super::deposition::{BeadPoint, Deposition};
 use super::kinematics::tool_pose;
-use super::plant::{ArmSample, Panda, REFLEX_TRACKING_RAD};
+use super::plant::{Panda, REFLEX_TRACKING_RAD};
 use super::scene::{PandaScene, HAND_TCP_Z};
 use crate::human::{limit_norm, Aim, Intent, IntentPath, ScriptedHuman, Subject};
 use crate::metrics::{compute, TraceRow};
-use crate::plant::{RunOptions, RunOutput};
+use crate::run::{ArmSample, RunOptions, RunOutput};
 use crate::sensor::ForceSensor;
 
 /// The largest visual correction of a scene's operator [m] (`HumanSpec::aim_time`).
@@ -448,6 +448,24 @@ impl<C: AxisControllers> ClosedLoop<C> {
         };
         Ok((out, self.controllers))
     }
+}
+
+/// Runs `controllers` (one per axis of `scene.controller.axes`) on the Panda.
+pub fn simulate(
+    assets: &Path,
+    scene: &PandaScene,
+    opts: &RunOptions,
+    controllers: &mut [Box<dyn HighLevelController>],
+    progress: &mut dyn FnMut(f64),
+) -> Result<RunOutput, String> {
+    let mut run = ClosedLoop::new(assets, scene, opts, controllers)?;
+    while !run.done() {
+        run.step()?;
+        if run.steps_taken() % 1000 == 0 {
+            progress(run.time());
+        }
+    }
+    run.finish().map(|(out, _)| out)
 }
 
 #[cfg(test)]

@@ -11,6 +11,7 @@ pub mod model;
 pub mod plant;
 mod plausible;
 pub mod scene;
+mod scene_file;
 pub mod visuals;
 pub mod world;
 

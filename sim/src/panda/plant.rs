@@ -1,5 +1,6 @@
-//! The closed loop on the Panda: physics and the
-//! admittance at 1 kHz, the high-level controllers at their own period.
+//! The loaded Panda ([`Panda`]: model, rapier world, start pose) and the closed loop it
+//! runs in ([`super::closed_loop`]): physics and the admittance at 1 kHz, the high-level
+//! controllers at their own period.
 //!
 //! Each 1 ms step:
 //!   the human's force on the hand  f_h = K_h (x_h - x) + D_h (xdot_h - xdot) - M_h a_ref,
@@ -24,27 +25,15 @@ use std::path::Path;
 
 use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
 use qlmpvic_control::impedance::{CartesianAdmittance, CartesianImpedance};
-use qlmpvic_control::HighLevelController;
 use rapier3d::prelude::{MassProperties, Vector as RVec};
 
-pub use super::closed_loop::ClosedLoop;
 use super::kinematics::{dls_step, solve_ik, tool_pose, IkSettings};
 use super::scene::PandaScene;
 use super::world::PandaWorld;
 use super::{ArmModel, READY_POSE};
-use crate::plant::{RunOptions, RunOutput};
 
 /// Joint tracking error that stops a run [rad].
 pub const REFLEX_TRACKING_RAD: f64 = 0.1;
-
-/// One trace sample of the arm beyond the controlled axis's [`TraceRow`](crate::metrics::TraceRow).
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct ArmSample {
-    /// Measured TCP position [m].
-    pub tcp: [f64; 3],
-    /// Measured joint positions [rad].
-    pub q: [f64; 7],
-}
 
 fn pose_of(p: &[f64; 6]) -> Isometry3<f64> {
     Isometry3::from_parts(Translation3::new(p[0], p[1], p[2]), UnitQuaternion::from_euler_angles(p[3], p[4], p[5]))
@@ -99,24 +88,6 @@ impl Panda {
     }
 }
 
-/// Runs `controllers` (one per axis of `scene.controller.axes`) on the Panda.
-pub fn simulate(
-    assets: &Path,
-    scene: &PandaScene,
-    opts: &RunOptions,
-    controllers: &mut [Box<dyn HighLevelController>],
-    progress: &mut dyn FnMut(f64),
-) -> Result<RunOutput, String> {
-    let mut run = ClosedLoop::new(assets, scene, opts, controllers)?;
-    while !run.done() {
-        run.step()?;
-        if run.steps_taken() % 1000 == 0 {
-            progress(run.time());
-        }
-    }
-    run.finish().map(|(out, _)| out)
-}
-
 /// The tool's measured position at the start and at the end of each phase of constant
 /// force on the hand, with the default fixed impedance (K 500 N/m, zeta 0.7, setpoint
 /// held at the start) and no human: for the f/K check.
@@ -143,7 +114,9 @@ pub fn push_response(assets: &Path, scene: &PandaScene, phases: &[(Vector3<f64>,
 #[cfg(test)]
 mod tests {
     use super::*;
-    use qlmpvic_control::{ControllerKind, Interval, QlmpcConfig};
+    use crate::panda::closed_loop::simulate;
+    use crate::run::{RunOptions, RunOutput};
+    use qlmpvic_control::{ControllerKind, HighLevelController, Interval, QlmpcConfig};
 
     fn assets() -> std::path::PathBuf {
         Path::new(env!("CARGO_MANIFEST_DIR")).join("../assets")
