@@ -16,7 +16,7 @@
 
 use crate::interval::Interval;
 use crate::io::{Reader, Writer};
-use crate::mlp::{mse_loss, Activation, Mlp, Tape};
+use crate::mlp::{mse_loss, Activation, Mlp, Scratch};
 use crate::normalizer::InputMap;
 use crate::optim::Adam;
 use crate::replay::{minibatch, Ring};
@@ -33,12 +33,7 @@ pub struct Label {
 pub struct Actor {
     net: Mlp,
     adam: Adam,
-    tape: Tape,
-    grad: Vec<f32>,
-    d_out: Vec<f32>,
-    x_buf: Vec<f32>,
-    y_buf: Vec<f32>,
-    idx: Vec<usize>,
+    s: Scratch,
     pub bounds: [Interval; 2],
     pub setpoint_reach: Option<f64>,
     /// Map the damping output log-uniformly onto its bounds (ours; eq. 69-71 map it
@@ -73,21 +68,7 @@ impl Actor {
     /// setpoint output is relative, x + r y, then saturated (our choice, see the module doc).
     pub fn new(bounds: [Interval; 2], setpoint_reach: Option<f64>, rng: &mut Rng) -> Self {
         let net = Mlp::new(&[3, 64, 64, 2], Activation::Tanh, Activation::Tanh, rng);
-        let n = net.num_params();
-        Actor {
-            adam: Adam::new(n),
-            net,
-            tape: Tape::default(),
-            grad: vec![0.0; n],
-            d_out: vec![],
-            x_buf: vec![],
-            y_buf: vec![],
-            idx: vec![],
-            bounds,
-            setpoint_reach,
-            log_damping: false,
-            last_loss: f64::NAN,
-        }
+        Actor { adam: Adam::new(net.num_params()), s: Scratch::for_net(&net), net, bounds, setpoint_reach, log_damping: false, last_loss: f64::NAN }
     }
 
     pub fn net(&self) -> &Mlp {
@@ -99,12 +80,12 @@ impl Actor {
 
     /// u = denormalised tanh output (eq. 69-71) for each state.
     pub fn act_batch(&mut self, zs: &[[f64; 3]], norm: &InputMap, out: &mut [[f64; 2]]) {
-        self.x_buf.clear();
+        self.s.x.clear();
         for z in zs {
-            norm.push_state(z, &mut self.x_buf);
+            norm.push_state(z, &mut self.s.x);
         }
-        self.net.forward(&self.x_buf, zs.len(), &mut self.tape);
-        let y = self.tape.output();
+        self.net.forward(&self.s.x, zs.len(), &mut self.s.tape);
+        let y = self.s.tape.output();
         for (r, o) in out.iter_mut().enumerate().take(zs.len()) {
             for i in 0..2 {
                 o[i] = self.denormalize(i, y[r * 2 + i] as f64, &zs[r]);
@@ -135,24 +116,24 @@ impl Actor {
             return f64::NAN;
         }
         for _ in 0..steps {
-            minibatch(labels.len(), batch, recent, rng, &mut self.idx);
-            self.x_buf.clear();
-            self.y_buf.clear();
-            for &i in &self.idx {
+            minibatch(labels.len(), batch, recent, rng, &mut self.s.idx);
+            self.s.x.clear();
+            self.s.y.clear();
+            for &i in &self.s.idx {
                 let l = labels.get(i);
-                norm.push_state(&l.z, &mut self.x_buf);
+                norm.push_state(&l.z, &mut self.s.x);
                 for j in 0..2 {
                     let y = self.normalize(j, l.u[j], &l.z);
-                    self.y_buf.push(y.clamp(-0.995, 0.995) as f32);
+                    self.s.y.push(y.clamp(-0.995, 0.995) as f32);
                 }
             }
-            self.net.forward(&self.x_buf, self.idx.len(), &mut self.tape);
-            let loss = mse_loss(self.tape.output(), &self.y_buf, &mut self.d_out);
+            self.net.forward(&self.s.x, self.s.idx.len(), &mut self.s.tape);
+            let loss = mse_loss(self.s.tape.output(), &self.s.y, &mut self.s.d_out);
             if !loss.is_finite() {
                 continue;
             }
-            self.net.backward(&mut self.tape, &self.d_out, &mut self.grad);
-            self.adam.step(self.net.params_mut(), &self.grad, lr);
+            self.net.backward(&mut self.s.tape, &self.s.d_out, &mut self.s.grad);
+            self.adam.step(self.net.params_mut(), &self.s.grad, lr);
             self.last_loss = loss as f64;
         }
         self.last_loss

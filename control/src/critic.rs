@@ -9,7 +9,7 @@
 //! Unlike the authors' code, the whole network is fitted: no term is dropped.
 
 use crate::io::{Reader, Writer};
-use crate::mlp::{mse_loss, Activation, Mlp, Tape};
+use crate::mlp::{mse_loss, Activation, Mlp, Scratch};
 use crate::normalizer::InputMap;
 use crate::optim::sgd_step;
 use crate::replay::{minibatch, Ring, Transition};
@@ -18,12 +18,7 @@ use crate::rng::Rng;
 #[derive(Clone, Debug)]
 pub struct Critic {
     net: Mlp,
-    tape: Tape,
-    grad: Vec<f32>,
-    d_out: Vec<f32>,
-    x_buf: Vec<f32>,
-    y_buf: Vec<f32>,
-    idx: Vec<usize>,
+    s: Scratch,
     pub scale: f64,
     pub last_loss: f64,
 }
@@ -31,8 +26,7 @@ pub struct Critic {
 impl Critic {
     pub fn new(scale: f64, rng: &mut Rng) -> Self {
         let net = Mlp::new(&[5, 128, 128, 1], Activation::Relu, Activation::Identity, rng);
-        let n = net.num_params();
-        Critic { net, tape: Tape::default(), grad: vec![0.0; n], d_out: vec![], x_buf: vec![], y_buf: vec![], idx: vec![], scale, last_loss: f64::NAN }
+        Critic { s: Scratch::for_net(&net), net, scale, last_loss: f64::NAN }
     }
 
     pub fn is_finite(&self) -> bool {
@@ -41,12 +35,12 @@ impl Critic {
 
     /// Q for each [z, u] row.
     pub fn q_batch(&mut self, rows: &[[f64; 5]], norm: &InputMap, out: &mut [f64]) {
-        self.x_buf.clear();
+        self.s.x.clear();
         for r in rows {
-            norm.push_row(r, &mut self.x_buf);
+            norm.push_row(r, &mut self.s.x);
         }
-        self.net.forward(&self.x_buf, rows.len(), &mut self.tape);
-        for (o, &y) in out.iter_mut().zip(self.tape.output()) {
+        self.net.forward(&self.s.x, rows.len(), &mut self.s.tape);
+        for (o, &y) in out.iter_mut().zip(self.s.tape.output()) {
             *o = self.scale * y as f64;
         }
     }
@@ -74,8 +68,8 @@ impl Critic {
         let mut q_next = vec![0.0; batch];
         let mut targets = Vec::with_capacity(batch);
         for _ in 0..steps {
-            minibatch(buffer.len(), batch, 0, rng, &mut self.idx);
-            let idx = std::mem::take(&mut self.idx);
+            minibatch(buffer.len(), batch, 0, rng, &mut self.s.idx);
+            let idx = std::mem::take(&mut self.s.idx);
             next_states.clear();
             next_states.extend(idx.iter().map(|&i| buffer.get(i).z_next));
             actor.act_batch(&next_states, norm, &mut next_u);
@@ -87,20 +81,20 @@ impl Critic {
                 let t = buffer.get(i);
                 targets.push(stage_cost(&t.z_next) + discount * q_next[k]);
             }
-            self.x_buf.clear();
+            self.s.x.clear();
             for &i in &idx {
-                norm.push_row(&buffer.get(i).input(), &mut self.x_buf);
+                norm.push_row(&buffer.get(i).input(), &mut self.s.x);
             }
-            self.y_buf.clear();
-            self.y_buf.extend(targets.iter().map(|&y| (y / self.scale) as f32));
-            self.net.forward(&self.x_buf, idx.len(), &mut self.tape);
-            let loss = mse_loss(self.tape.output(), &self.y_buf, &mut self.d_out);
-            self.idx = idx;
+            self.s.y.clear();
+            self.s.y.extend(targets.iter().map(|&y| (y / self.scale) as f32));
+            self.net.forward(&self.s.x, idx.len(), &mut self.s.tape);
+            let loss = mse_loss(self.s.tape.output(), &self.s.y, &mut self.s.d_out);
+            self.s.idx = idx;
             if !loss.is_finite() {
                 continue;
             }
-            self.net.backward(&mut self.tape, &self.d_out, &mut self.grad);
-            sgd_step(self.net.params_mut(), &self.grad, lr);
+            self.net.backward(&mut self.s.tape, &self.s.d_out, &mut self.s.grad);
+            sgd_step(self.net.params_mut(), &self.s.grad, lr);
             self.last_loss = loss as f64;
         }
         self.last_loss

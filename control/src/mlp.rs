@@ -47,6 +47,25 @@ pub struct Mlp {
     params: Vec<f32>,
 }
 
+/// What fitting a network reuses between steps: the tape, the gradient, the output's
+/// loss gradient, the input and target rows and the minibatch's indices.
+#[derive(Clone, Debug, Default)]
+pub struct Scratch {
+    pub tape: Tape,
+    pub grad: Vec<f32>,
+    pub d_out: Vec<f32>,
+    pub x: Vec<f32>,
+    pub y: Vec<f32>,
+    pub idx: Vec<usize>,
+}
+
+impl Scratch {
+    /// Empty buffers, the gradient sized for `net`.
+    pub fn for_net(net: &Mlp) -> Self {
+        Scratch { grad: vec![0.0; net.num_params()], ..Scratch::default() }
+    }
+}
+
 /// Per-batch activations kept for the backward pass (what changes each step).
 #[derive(Clone, Debug, Default)]
 pub struct Tape {
