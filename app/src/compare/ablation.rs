@@ -20,7 +20,7 @@ pub struct Variant {
 }
 
 /// The variants, the shipped controller first.
-pub const VARIANTS: [Variant; 10] = [
+pub const VARIANTS: [Variant; 12] = [
     Variant { name: "as shipped", what: "every mechanism as in the defaults", tweak: |_| {} },
     Variant {
         name: "no lead bound",
@@ -54,6 +54,16 @@ pub const VARIANTS: [Variant; 10] = [
         tweak: |c| c.lyapunov.bound_actor = true,
     },
     Variant { name: "no exploration", what: "exploration_std = 0", tweak: |c| c.exploration_std = [0.0; 2] },
+    Variant {
+        name: "no Lyapunov region",
+        what: "lyapunov.region_force = 0: U-bar bounds the MPC's first input at every state, not only beyond 15 N",
+        tweak: |c| c.lyapunov.region_force = 0.0,
+    },
+    Variant {
+        name: "one-period Lie derivatives",
+        what: "lyapunov.lie_periods = 1: eq. 11-13 over one control period instead of the MPC's 7",
+        tweak: |c| c.lyapunov.lie_periods = 1,
+    },
     Variant {
         name: "no wall brake",
         what: "wall_brake_periods = 0: no damping raised where the command would carry the arm through a wall",
