@@ -80,12 +80,12 @@ pub fn combined(stats: &[ControllerStats]) -> ControllerStats {
     c
 }
 
-/// The plant `a` names (`--plant`, `--scene`, `--assets`), loaded.
-pub fn plant_of(a: &RunArgs) -> Result<Plant, CliError> {
-    let plant = match PlantKind::parse(&a.plant) {
-        Some(PlantKind::Lab) => Plant::lab(&a.scene),
-        Some(PlantKind::Panda) => Plant::panda(&assets_dir(a.assets.as_deref())?, &a.scene),
-        None => return Err(CliError::usage(format!("--plant: unknown plant '{}' (lab, panda)", a.plant))),
+/// The plant `--plant`, `--scene` and `--assets` name, loaded.
+pub fn plant_of(plant: &str, scene: &str, assets: Option<&Path>) -> Result<Plant, CliError> {
+    let plant = match PlantKind::parse(plant) {
+        Some(PlantKind::Lab) => Plant::lab(scene),
+        Some(PlantKind::Panda) => Plant::panda(&assets_dir(assets)?, scene),
+        None => return Err(CliError::usage(format!("--plant: unknown plant '{plant}' (lab, panda)"))),
     };
     plant.map_err(|e| CliError::usage(format!("--scene: {e}")))
 }
@@ -116,7 +116,7 @@ impl Setup {
 /// argument leaves nothing behind) and before the pre-training (an unwritable folder is
 /// found before minutes of work).
 pub fn prepare(a: &RunArgs, bar: &ProgressBar, diagnostics: bool, out: Option<&Path>) -> Result<Setup, CliError> {
-    let plant = plant_of(a)?;
+    let plant = plant_of(&a.plant, &a.scene, a.assets.as_deref())?;
     let axes = plant.axes();
     let names: Vec<&str> = axes.iter().map(|s| s.as_str()).collect();
     let weights = axis_weight_files(a.weights.as_deref(), plant.scene_name(), &names, "--weights")?;

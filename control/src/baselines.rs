@@ -170,8 +170,9 @@ impl Mbrlc {
         let (w, f_ref) = (cfg.force_weight, cfg.base.force_ref);
         let stage = move |z: &[f64; 3]| w * z[2].abs() / f_ref;
         let (s_n, h_n) = (cfg.cem.samples, cfg.cem.horizon);
+        let starts = [z];
+        let batch = Batch { starts: &starts, samples: s_n, horizon: h_n, discount: 1.0, limits: &cfg.base.limits };
         let mut cost = |seqs: &[[f64; 2]], out: &mut [f64]| {
-            let batch = Batch { starts: &[z], samples: s_n, horizon: h_n, discount: 1.0, limits: &cfg.base.limits };
             rollout.run(ensemble, &batch, seqs, &stage, out);
         };
         let sol = cem.solve(&cfg.cem, &[prob], rng, &mut cost);

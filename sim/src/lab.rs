@@ -59,7 +59,12 @@ impl LabScene {
     /// The controller configuration for this scene: the paper's defaults with the
     /// setpoint bounded by the walls.
     pub fn controller_config(&self, seed: u64) -> QlmpcConfig {
-        QlmpcConfig { setpoint_bounds: self.walls, seed, ..QlmpcConfig::default() }
+        self.controller_config_on(&QlmpcConfig::default(), seed)
+    }
+
+    /// `base` with the setpoint bounded by the walls and the seed `seed`.
+    pub fn controller_config_on(&self, base: &QlmpcConfig, seed: u64) -> QlmpcConfig {
+        QlmpcConfig { setpoint_bounds: self.walls, seed, ..base.clone() }
     }
 }
 

@@ -108,7 +108,7 @@ impl Plant {
     /// setpoint bounds and its own seed.
     pub fn controller_configs(&self, base: &QlmpcConfig, seed: u64) -> Result<Vec<QlmpcConfig>, String> {
         match self {
-            Plant::Lab(s) => Ok(vec![QlmpcConfig { setpoint_bounds: s.walls, seed, ..base.clone() }]),
+            Plant::Lab(s) => Ok(vec![s.controller_config_on(base, seed)]),
             Plant::Panda { scene, .. } => scene.axis_configs(base, seed),
         }
     }

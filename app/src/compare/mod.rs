@@ -29,7 +29,6 @@ use qlmpvic_sim::lab::LabScene;
 use qlmpvic_sim::metrics::TraceRow;
 use qlmpvic_sim::plant::{Plant, PlantKind, RunOptions};
 
-use crate::args::RunArgs;
 use crate::output::{ensure_dir, progress_bar, write_atomic};
 use crate::setup::plant_of;
 use crate::{bounded_f64, CliError};
@@ -205,7 +204,7 @@ pub fn compare(a: CompareArgs) -> Result<(), CliError> {
     if a.training {
         return training::training(&a);
     }
-    let plant = plant_of(&RunArgs { plant: a.plant.clone(), scene: a.scene.clone(), assets: a.assets.clone(), ..RunArgs::defaults() })?;
+    let plant = plant_of(&a.plant, &a.scene, a.assets.as_deref())?;
     QlmpcConfig::default().apply(&a.set).map_err(|e| CliError::usage(format!("--set {e}")))?;
     ensure_dir(&a.out)?;
     if a.ablation {

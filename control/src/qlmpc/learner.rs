@@ -135,8 +135,8 @@ impl Learner {
         let mut u_end = vec![[0.0; 2]; rows];
         let mut q_end = vec![0.0; rows];
         let stage = stage_cost(cfg.force_ref);
+        let batch = Batch { starts: &zs, samples: s_n, horizon: h_n, discount: cfg.discount, limits: &cfg.limits };
         let mut cost = |seqs: &[[f64; 2]], out: &mut [f64]| {
-            let batch = Batch { starts: &zs, samples: s_n, horizon: h_n, discount: cfg.discount, limits: &cfg.limits };
             let disc = rollout.run(ensemble, &batch, seqs, &stage, out);
             let z_end = rollout.terminal_states();
             actor.act_batch(z_end, ensemble.input_map(), &mut u_end);
