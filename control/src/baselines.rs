@@ -24,11 +24,7 @@ use crate::rng::Rng;
 use crate::rollout::{Batch, Rollout};
 use crate::safety::{InputCheck, OutputGuard};
 
-/// x_d = x + G f_h / K, clamped to the walls (reference [20] with G = 0.1,
-/// `QlmpcConfig::lead_gain`).
-pub fn setpoint_law(x: f64, f_h: f64, stiffness: f64, walls: Interval, gain: f64) -> f64 {
-    walls.clamp(x + gain * f_h / stiffness.max(1e-9))
-}
+pub use crate::impedance::setpoint_law;
 
 /// Constant impedance with the setpoint law. Uses the shared config's bounds,
 /// impedance and limits; ignores everything about learning.
@@ -171,7 +167,7 @@ impl Mbrlc {
         let stage = move |z: &[f64; 3]| w * z[2].abs() / f_ref;
         let (s_n, h_n) = (cfg.cem.samples, cfg.cem.horizon);
         let starts = [z];
-        let batch = Batch { starts: &starts, samples: s_n, horizon: h_n, discount: 1.0, limits: &cfg.base.limits };
+        let batch = Batch { starts: &starts, samples: s_n, horizon: h_n, discount: 1.0, limits: &cfg.base.limits, lead: None };
         let mut cost = |seqs: &[[f64; 2]], out: &mut [f64]| {
             rollout.run(ensemble, &batch, seqs, &stage, out);
         };

@@ -46,6 +46,10 @@ pub struct CemConfig {
     /// Initial std per input, as a fraction of its width in its search space
     /// (overrides `init_std_fraction` where set).
     pub init_std: [Option<f64>; 2],
+    /// Q-LMPVIC's setpoint searched as the lead gain G of x_d = x + G f_h / K, in
+    /// [0, max_lead_gain], each step's setpoint from the predicted state (ours; the
+    /// paper searches the setpoint itself). See docs/decisions.md.
+    pub lead_law: bool,
 }
 
 impl Default for CemConfig {
@@ -59,9 +63,10 @@ impl Default for CemConfig {
             smoothing: 0.9,
             init_std_fraction: 0.35,
             min_std_fraction: 0.05,
-            hold: [false, true],
+            hold: [true, true],
             log_space: [false, true],
             init_std: [None, Some(0.15)],
+            lead_law: true,
         }
     }
 }
@@ -73,6 +78,7 @@ impl CemConfig {
         self.hold = [false; 2];
         self.log_space = [false; 2];
         self.init_std = [None; 2];
+        self.lead_law = false;
         self
     }
 
@@ -325,7 +331,8 @@ mod tests {
 
     #[test]
     fn respects_first_bounds_rate_limit_and_saturation() {
-        let cfg = CemConfig::default();
+        // The setpoint searched as a position, drawn per step.
+        let cfg = CemConfig { hold: [false, true], lead_law: false, ..CemConfig::default() };
         let mut p = problem([0.5, 2.0]);
         p.first_bounds = [Interval::new(0.55, 0.6), Interval::new(0.1, 1.0)];
         p.rate_limit = [0.04, f64::INFINITY];

@@ -228,11 +228,13 @@ pub struct ActorConfig {
     pub label_capacity: usize,
     /// The damping output log-uniform on its bounds (`Actor::log_damping`; ours).
     pub log_damping: bool,
+    /// Under the lead law, output the lead gain instead of the setpoint (`SetpointOutput`).
+    pub lead_output: bool,
 }
 
 impl Default for ActorConfig {
     fn default() -> Self {
-        ActorConfig { lr_max: 1e-4, lr_min: 5e-5, lr_idle: 1e-5, lr_force: 20.0, steps: 20, label_capacity: 1000, log_damping: true }
+        ActorConfig { lr_max: 1e-4, lr_min: 5e-5, lr_idle: 1e-5, lr_force: 20.0, steps: 20, label_capacity: 1000, log_damping: true, lead_output: false }
     }
 }
 
@@ -289,6 +291,8 @@ impl QlmpcConfig {
             "supervisor.start" => self.supervisor.start = num()?,
             "supervisor.raise" => self.supervisor.raise = num()?,
             "supervisor.decay" => self.supervisor.decay = num()?,
+            "supervisor.lead_cut" => self.supervisor.lead_cut = num()?.max(0.0),
+            "supervisor.damping_floor" => self.supervisor.damping_floor = flag()?,
             "lyapunov.p1" | "p1" => self.lyapunov.p1 = num()?,
             "lyapunov.p2" | "p2" => self.lyapunov.p2 = num()?,
             "discount" => self.discount = num()?,
@@ -296,6 +300,7 @@ impl QlmpcConfig {
             "ensemble.steps" | "ensemble_steps" => self.ensemble.steps = count()?,
             "actor.steps" | "actor_steps" => self.actor.steps = count()?,
             "actor.log_damping" | "actor_log_damping" => self.actor.log_damping = flag()?,
+            "actor.lead_output" => self.actor.lead_output = flag()?,
             "critic.steps" | "critic_steps" => self.critic.steps = count()?,
             "train_threads" => self.train_threads = count()?,
             "cem.samples" => self.cem.samples = count()?.max(1),
@@ -303,6 +308,11 @@ impl QlmpcConfig {
             "cem.iterations" => self.cem.iterations = count()?.max(1),
             "cem.elites" => self.cem.elites = count()?.max(1),
             "cem.init_std_fraction" => self.cem.init_std_fraction = num()?,
+            "cem.lead_law" => {
+                // Off: the setpoint searched as a position, drawn per step (as before).
+                self.cem.lead_law = flag()?;
+                self.cem.hold[0] = self.cem.lead_law;
+            }
             "cem.plain" => {
                 if flag()? {
                     self.cem = self.cem.plain();
@@ -311,6 +321,13 @@ impl QlmpcConfig {
             _ => return Err(format!("{name}: no such controller parameter")),
         }
         Ok(())
+    }
+
+    /// The setpoint law the MPC searches and the actor outputs, where `cem.lead_law`
+    /// (gains [0, max_lead_gain], at most 3 where the lead is unbounded).
+    pub fn lead_law(&self) -> Option<crate::impedance::LeadLaw> {
+        let gains = Interval::new(0.0, self.max_lead_gain.min(3.0));
+        self.cem.lead_law.then_some(crate::impedance::LeadLaw { stiffness: self.impedance.stiffness, walls: self.setpoint_bounds, gains })
     }
 
     /// Applies `NAME=VALUE` settings in order.

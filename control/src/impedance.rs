@@ -7,6 +7,49 @@
 //! omega = S_omega(phi) phid. Integrated by semi-implicit Euler at the 1 kHz loop rate.
 //! The compliant pose it produces is the reference the robot's inner loop tracks.
 
+use crate::interval::Interval;
+
+/// x_d = x + G f_h / K, clamped to the walls (reference [20] with G = 0.1,
+/// `QlmpcConfig::lead_gain`).
+pub fn setpoint_law(x: f64, f_h: f64, stiffness: f64, walls: Interval, gain: f64) -> f64 {
+    walls.clamp(x + gain * f_h / stiffness.max(1e-9))
+}
+
+/// The setpoint law x_d = x + G f_h / K inside the walls with G in `gains`, as
+/// Q-LMPVIC's setpoint input (`CemConfig::lead_law`).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct LeadLaw {
+    pub stiffness: f64,
+    pub walls: Interval,
+    pub gains: Interval,
+}
+
+impl LeadLaw {
+    /// The setpoint at state z (`[xdot, x, f_h]`) for lead gain `gain`.
+    pub fn setpoint(&self, z: &[f64; 3], gain: f64) -> f64 {
+        setpoint_law(z[1], z[2], self.stiffness, self.walls, gain)
+    }
+
+    /// The gain that puts the setpoint at `setpoint` from z; None without a force to lead by.
+    pub fn gain(&self, z: &[f64; 3], setpoint: f64) -> Option<f64> {
+        (z[2].abs() > 1e-6).then(|| (setpoint - z[1]) * self.stiffness / z[2]).filter(|g| g.is_finite())
+    }
+
+    /// The gains whose setpoints from z lie in `setpoints` (all of them without a
+    /// force; the gain nearest to them where none does).
+    pub fn gains_within(&self, z: &[f64; 3], setpoints: Interval) -> Interval {
+        let gains = self.gains;
+        let (Some(a), Some(b)) = (self.gain(z, setpoints.lo), self.gain(z, setpoints.hi)) else { return gains };
+        let (lo, hi) = (a.min(b).max(gains.lo), a.max(b).min(gains.hi));
+        if lo <= hi {
+            Interval::new(lo, hi)
+        } else {
+            let g = gains.clamp(if a.max(b) < gains.lo { gains.lo } else { gains.hi });
+            Interval::new(g, g)
+        }
+    }
+}
+
 /// Damping from stiffness, mass and damping ratio: D = 2 zeta sqrt(K M) (eq. 2).
 pub fn damping(stiffness: f64, mass: f64, damping_ratio: f64) -> f64 {
     2.0 * damping_ratio * (stiffness * mass).sqrt()
@@ -99,6 +142,24 @@ impl CartesianAdmittance {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_lead_law_maps_gains_to_setpoints_and_setpoint_bounds_to_gains() {
+        let law = LeadLaw { stiffness: 500.0, walls: Interval::new(0.3, 0.7), gains: Interval::new(0.0, 1.5) };
+        let z = [0.0, 0.5, 10.0];
+        assert!((law.setpoint(&z, 1.0) - 0.52).abs() < 1e-12);
+        assert!((law.gain(&z, 0.51).unwrap() - 0.5).abs() < 1e-12);
+        assert_eq!(law.gain(&[0.0, 0.5, 0.0], 0.51), None);
+        assert_eq!(law.setpoint(&[0.0, 0.69, 10.0], 1.5), 0.7, "inside the walls");
+        // Setpoints [0.505, 0.51] pulled by +10 N: gains [0.25, 0.5]; by -10 N the same
+        // setpoints need negative gains, outside [0, 1.5]: the nearest, 0.
+        let g = law.gains_within(&z, Interval::new(0.505, 0.51));
+        assert!((g.lo - 0.25).abs() < 1e-9 && (g.hi - 0.5).abs() < 1e-9, "{g:?}");
+        assert_eq!(law.gains_within(&[0.0, 0.5, -10.0], Interval::new(0.505, 0.51)), Interval::new(0.0, 0.0));
+        assert_eq!(law.gains_within(&[0.0, 0.5, 0.0], Interval::new(0.505, 0.51)), law.gains, "no force, any gain");
+        // Bounds beyond the largest gain's setpoint: the largest gain.
+        assert_eq!(law.gains_within(&z, Interval::new(0.6, 0.7)), Interval::new(1.5, 1.5));
+    }
 
     #[test]
     fn constant_force_settles_at_f_over_k_with_the_designed_damping() {

@@ -168,7 +168,7 @@ impl Qlmpc {
     }
 
     /// Solves the Lyapunov-bounded MPC at each (state, previous command) in one batch,
-    /// with the learner's networks (waits for an event in progress).
+    /// with the learner's networks (waits for an event in progress); see `Learner::plan`.
     pub fn plan(&mut self, states: &[([f64; 3], [f64; 2])]) -> Vec<[f64; 2]> {
         let cfg = self.cfg.clone();
         self.training.learner().plan(&cfg, states)
@@ -194,8 +194,8 @@ impl Qlmpc {
         self.cfg.learning && !self.pretrained && self.warmup_clock() < self.cfg.warmup_transitions as u64
     }
 
-    /// The proposal for `z`.
-    fn propose(&mut self, z: [f64; 3]) -> [f64; 2] {
+    /// The proposal for `z`, its lead bound scaled by `lead_factor`.
+    fn propose(&mut self, z: [f64; 3], lead_factor: f64) -> [f64; 2] {
         let warmup = self.in_warmup();
         let u_actor = if warmup {
             let sp = self.cfg.setpoint_bounds;
@@ -230,7 +230,7 @@ impl Qlmpc {
             u[0] = structural_setpoint_bound(z[1], z[2], self.cfg.rest_force).clamp(u[0]);
         }
         if self.cfg.max_lead_gain.is_finite() {
-            let cap = self.cfg.max_lead_gain * z[2].abs() / self.cfg.impedance.stiffness.max(1e-9);
+            let cap = lead_factor * self.cfg.max_lead_gain * z[2].abs() / self.cfg.impedance.stiffness.max(1e-9);
             u[0] = u[0].clamp(z[1] - cap, z[1] + cap);
         }
         u
@@ -419,8 +419,10 @@ impl Qlmpc {
         let prev = self.guard.last();
         let floor = self.supervisor.observe(&self.cfg.supervisor, z[0], self.cfg.damping_bounds);
         self.stats.oscillation_events = self.supervisor.oscillations;
-        let mut u = self.propose(z);
-        u[1] = u[1].max(floor);
+        let mut u = self.propose(z, self.cfg.supervisor.lead_factor(floor));
+        if self.cfg.supervisor.damping_floor {
+            u[1] = u[1].max(floor);
+        }
         if self.cfg.wall_brake_periods > 0.0 && u[0].is_finite() && u[1].is_finite() {
             let braked = wall_brake(&self.cfg, z, self.guard.setpoint_for(u[0]), u[1]);
             self.stats.wall_brake_events += (braked > u[1]) as u64;

@@ -8,6 +8,7 @@
 
 use crate::config::MeasurementLimits;
 use crate::ensemble::Ensemble;
+use crate::impedance::LeadLaw;
 
 #[derive(Default, Debug, Clone)]
 pub struct Rollout {
@@ -25,6 +26,9 @@ pub struct Batch<'a> {
     pub horizon: usize,
     pub discount: f64,
     pub limits: &'a MeasurementLimits,
+    /// Where set, a sequence's first input is the lead gain G of the setpoint law and
+    /// each step's setpoint is x_t + G f_h,t / K from the predicted state (`CemConfig::lead_law`).
+    pub lead: Option<LeadLaw>,
 }
 
 impl Rollout {
@@ -33,7 +37,7 @@ impl Rollout {
     /// [`crate::cem::Cem::solve`]; sequence `r` starts from `batch.starts[r / samples]`.
     /// Returns `discount^horizon`, the weight of a terminal cost.
     pub fn run(&mut self, ensemble: &mut Ensemble, batch: &Batch, seqs: &[[f64; 2]], stage: &dyn Fn(&[f64; 3]) -> f64, out: &mut [f64]) -> f64 {
-        let Batch { starts, samples, horizon, discount, limits } = *batch;
+        let Batch { starts, samples, horizon, discount, limits, lead } = *batch;
         let rows = starts.len() * samples;
         assert_eq!(seqs.len(), rows * horizon);
         self.z.clear();
@@ -45,7 +49,8 @@ impl Rollout {
         for t in 0..horizon {
             for r in 0..rows {
                 let (z, u) = (self.z[r], seqs[r * horizon + t]);
-                self.inputs[r] = [z[0], z[1], z[2], u[0], u[1]];
+                let setpoint = lead.map_or(u[0], |law| law.setpoint(&z, u[0]));
+                self.inputs[r] = [z[0], z[1], z[2], setpoint, u[1]];
             }
             ensemble.predict(&self.inputs, &mut self.delta, None);
             for r in 0..rows {

@@ -24,11 +24,27 @@ pub struct SupervisorConfig {
     pub raise: f64,
     /// Factor on the floor per period without one.
     pub decay: f64,
+    /// The lead bound is scaled by min(1, lead_cut / floor) (0: not at all): an
+    /// oscillation cuts the loop gain as well as raising the damping.
+    pub lead_cut: f64,
+    /// The floor bounds the executed damping ratio (off: it only cuts the lead).
+    pub damping_floor: bool,
+}
+
+impl SupervisorConfig {
+    /// The factor on the lead bound at damping floor `floor`.
+    pub fn lead_factor(&self, floor: f64) -> f64 {
+        if self.lead_cut > 0.0 && floor > self.lead_cut {
+            self.lead_cut / floor
+        } else {
+            1.0
+        }
+    }
 }
 
 impl Default for SupervisorConfig {
     fn default() -> Self {
-        SupervisorConfig { enabled: true, speed: 0.005, window: 6, start: 0.7, raise: 1.4, decay: 0.999 }
+        SupervisorConfig { enabled: true, speed: 0.005, window: 6, start: 0.7, raise: 1.4, decay: 0.999, lead_cut: 0.0, damping_floor: true }
     }
 }
 

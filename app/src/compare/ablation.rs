@@ -20,7 +20,7 @@ pub struct Variant {
 }
 
 /// The variants, the shipped controller first.
-pub const VARIANTS: [Variant; 12] = [
+pub const VARIANTS: [Variant; 13] = [
     Variant { name: "as shipped", what: "every mechanism as in the defaults", tweak: |_| {} },
     Variant {
         name: "no lead bound",
@@ -34,8 +34,16 @@ pub const VARIANTS: [Variant; 12] = [
         tweak: |c| c.actor.log_damping = false,
     },
     Variant {
+        name: "setpoint searched as a position",
+        what: "cem.lead_law off: the MPC draws the setpoint itself at each step, not the lead gain of x + G f_h / K",
+        tweak: |c| {
+            c.cem.lead_law = false;
+            c.cem.hold[0] = false;
+        },
+    },
+    Variant {
         name: "paper's CEM search",
-        what: "damping drawn per step in linear units with the shared initial std (CemConfig::plain)",
+        what: "setpoint and damping drawn per step in linear units with the shared initial std (CemConfig::plain)",
         tweak: |c| c.cem = c.cem.plain(),
     },
     Variant {

@@ -4,7 +4,7 @@
 //! worker thread while the controller acts (see `super::training`).
 
 use super::{analyse, stage_cost};
-use crate::actor::{Actor, Label};
+use crate::actor::{Actor, Label, SetpointOutput};
 use crate::cem::{Cem, CemProblem};
 use crate::config::QlmpcConfig;
 use crate::critic::Critic;
@@ -75,7 +75,11 @@ impl Learner {
         // is the deflection u1 - x (see `InputMap`).
         let prior = input_prior(cfg.setpoint_bounds, (0.0, cfg.setpoint_reach / 2.0), cfg.damping_bounds);
         let ensemble = Ensemble::new(cfg.ensemble.members, cfg.ensemble.hidden_layers, cfg.ensemble.width, cfg.ensemble.lr, prior, true, rng);
-        let mut actor = Actor::new([cfg.setpoint_bounds, cfg.damping_bounds], Some(cfg.setpoint_reach), rng);
+        let setpoint = match cfg.lead_law() {
+            Some(law) if cfg.actor.lead_output => SetpointOutput::Lead(law),
+            _ => SetpointOutput::Reach(cfg.setpoint_reach),
+        };
+        let mut actor = Actor::new([cfg.setpoint_bounds, cfg.damping_bounds], setpoint, rng);
         actor.log_damping = cfg.actor.log_damping;
         let critic = Critic::new(cfg.critic.scale, rng);
         let mut ensemble = ensemble;
@@ -105,7 +109,9 @@ impl Learner {
         }
     }
 
-    /// Solves the Lyapunov-bounded MPC at each (state, previous command) in one batch.
+    /// Solves the Lyapunov-bounded MPC at each (state, previous command) in one batch;
+    /// the answers are in the actor's terms (`Label`): [lead gain, damping ratio] for an
+    /// actor that outputs the lead gain, [setpoint, damping ratio] otherwise.
     pub fn plan(&mut self, cfg: &QlmpcConfig, states: &[([f64; 3], [f64; 2])]) -> Vec<[f64; 2]> {
         let _mode = crate::linalg::flush_to_zero();
         if states.is_empty() {
@@ -114,18 +120,34 @@ impl Learner {
         let zs: Vec<[f64; 3]> = states.iter().map(|s| s.0).collect();
         let models = self.ensemble.affine_over(&zs, cfg.lyapunov.lie_periods);
         let mut warm = vec![[0.0; 2]; zs.len()];
-        self.actor.act_batch(&zs, self.ensemble.input_map(), &mut warm);
+        self.actor.decide_batch(&zs, self.ensemble.input_map(), &mut warm);
         let sat = [cfg.setpoint_bounds, cfg.damping_bounds];
+        let lead = cfg.lead_law();
+        // An actor that outputs the setpoint under the lead law: its gains, and its labels'
+        // setpoints, through the law.
+        let convert = lead.filter(|_| !matches!(self.actor.setpoint, SetpointOutput::Lead(_)));
+        if let Some(law) = convert {
+            for (w, z) in warm.iter_mut().zip(&zs) {
+                w[0] = law.gains.clamp(law.gain(z, w[0]).unwrap_or(cfg.lead_gain));
+            }
+        }
         let problems: Vec<CemProblem> = states
             .iter()
             .zip(&models)
             .zip(&warm)
-            .map(|((&(z, prev), m), &w)| CemProblem {
-                first_bounds: analyse(cfg, z, m).bounds,
-                bounds: sat,
-                rate_limit: [cfg.setpoint_rate_limit, f64::INFINITY],
-                previous: prev,
-                init_mean: w,
+            .map(|((&(z, prev), m), &w)| {
+                let first_bounds = analyse(cfg, z, m).bounds;
+                match lead {
+                    None => CemProblem { first_bounds, bounds: sat, rate_limit: [cfg.setpoint_rate_limit, f64::INFINITY], previous: prev, init_mean: w },
+                    Some(law) => CemProblem {
+                        // The rate limit is the guard's, on the executed setpoint.
+                        first_bounds: [law.gains_within(&z, first_bounds[0]), first_bounds[1]],
+                        bounds: [law.gains, sat[1]],
+                        rate_limit: [f64::INFINITY; 2],
+                        previous: prev,
+                        init_mean: w,
+                    },
+                }
             })
             .collect();
         let Learner { ensemble, actor, critic, cem, rng, rollout, .. } = self;
@@ -135,7 +157,7 @@ impl Learner {
         let mut u_end = vec![[0.0; 2]; rows];
         let mut q_end = vec![0.0; rows];
         let stage = stage_cost(cfg.force_ref);
-        let batch = Batch { starts: &zs, samples: s_n, horizon: h_n, discount: cfg.discount, limits: &cfg.limits };
+        let batch = Batch { starts: &zs, samples: s_n, horizon: h_n, discount: cfg.discount, limits: &cfg.limits, lead };
         let mut cost = |seqs: &[[f64; 2]], out: &mut [f64]| {
             let disc = rollout.run(ensemble, &batch, seqs, &stage, out);
             let z_end = rollout.terminal_states();
@@ -150,7 +172,7 @@ impl Learner {
             }
         };
         let sol = cem.solve(&cfg.cem, &problems, rng, &mut cost);
-        sol.into_iter().map(|s| s.best[0]).collect()
+        sol.into_iter().zip(&zs).map(|(s, z)| [convert.map_or(s.best[0][0], |law| law.setpoint(z, s.best[0][0])), s.best[0][1]]).collect()
     }
 
     /// One training event: stores the new transitions, then the ensemble update, the
