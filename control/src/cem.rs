@@ -47,8 +47,9 @@ pub struct CemConfig {
     /// (overrides `init_std_fraction` where set).
     pub init_std: [Option<f64>; 2],
     /// Q-LMPVIC's setpoint searched as the lead gain G of x_d = x + G f_h / K, in
-    /// [0, max_lead_gain], each step's setpoint from the predicted state (ours; the
-    /// paper searches the setpoint itself). See docs/decisions.md.
+    /// [0, max_lead_gain], each step's setpoint from the predicted state (ours, off; the
+    /// paper searches the setpoint itself). `--set cem.lead_law=true` also holds G over
+    /// the horizon. See docs/decisions.md.
     pub lead_law: bool,
 }
 
@@ -63,10 +64,10 @@ impl Default for CemConfig {
             smoothing: 0.9,
             init_std_fraction: 0.35,
             min_std_fraction: 0.05,
-            hold: [true, true],
+            hold: [false, true],
             log_space: [false, true],
             init_std: [None, Some(0.15)],
-            lead_law: true,
+            lead_law: false,
         }
     }
 }

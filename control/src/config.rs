@@ -309,7 +309,7 @@ impl QlmpcConfig {
             "cem.elites" => self.cem.elites = count()?.max(1),
             "cem.init_std_fraction" => self.cem.init_std_fraction = num()?,
             "cem.lead_law" => {
-                // Off: the setpoint searched as a position, drawn per step (as before).
+                // On: one gain held over the horizon; off: the setpoint drawn per step.
                 self.cem.lead_law = flag()?;
                 self.cem.hold[0] = self.cem.lead_law;
             }

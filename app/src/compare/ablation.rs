@@ -34,16 +34,16 @@ pub const VARIANTS: [Variant; 13] = [
         tweak: |c| c.actor.log_damping = false,
     },
     Variant {
-        name: "setpoint searched as a position",
-        what: "cem.lead_law off: the MPC draws the setpoint itself at each step, not the lead gain of x + G f_h / K",
+        name: "setpoint searched as the lead gain",
+        what: "cem.lead_law on: the MPC holds one lead gain G of x + G f_h / K over the horizon instead of drawing the setpoint per step",
         tweak: |c| {
-            c.cem.lead_law = false;
-            c.cem.hold[0] = false;
+            c.cem.lead_law = true;
+            c.cem.hold[0] = true;
         },
     },
     Variant {
         name: "paper's CEM search",
-        what: "setpoint and damping drawn per step in linear units with the shared initial std (CemConfig::plain)",
+        what: "damping drawn per step in linear units with the shared initial std (CemConfig::plain)",
         tweak: |c| c.cem = c.cem.plain(),
     },
     Variant {
