@@ -10,20 +10,20 @@ use qlmpvic_sim::plant::RunOptions;
 
 fn assert_in_bounds(cfg: &QlmpcConfig, name: &str, setpoint: f64, damping_ratio: f64) {
     assert!(setpoint.is_finite() && damping_ratio.is_finite(), "{name}: {setpoint}, {damping_ratio}");
-    assert!(cfg.setpoint_bounds.contains(setpoint), "{name}: setpoint {setpoint}");
-    assert!(cfg.damping_bounds.contains(damping_ratio), "{name}: damping ratio {damping_ratio}");
+    assert!(cfg.base.setpoint_bounds.contains(setpoint), "{name}: setpoint {setpoint}");
+    assert!(cfg.base.damping_bounds.contains(damping_ratio), "{name}: damping ratio {damping_ratio}");
 }
 
 /// Every field meets every bad value, every third period, from the first call on.
 #[test]
 fn outputs_stay_in_bounds_under_garbage_inputs() {
-    let cfg = QlmpcConfig { seed: 3, ..QlmpcConfig::default() };
+    let cfg = QlmpcConfig::default().with_seed(3);
     for kind in ControllerKind::ALL {
         let mut c = kind.build(cfg.clone());
-        let mut f = Faulty::new(c.as_mut(), FaultSchedule { periods: (1, 90), every: 3 }, cfg.limits);
+        let mut f = Faulty::new(c.as_mut(), FaultSchedule { periods: (1, 90), every: 3 }, cfg.base.limits);
         for k in 0..120usize {
             // A consistent motion: x = 0.5 + 0.2 sin(w t), xdot its derivative.
-            let (w, t) = (1.0, k as f64 * cfg.control_period);
+            let (w, t) = (1.0, k as f64 * cfg.base.control_period);
             let z = Measurement::new(0.2 * w * (w * t).cos(), 0.5 + 0.2 * (w * t).sin(), 10.0 * ((k % 9) as f64 - 4.0));
             let a = f.act(z);
             assert_in_bounds(&cfg, kind.name(), a.setpoint, a.damping_ratio);
@@ -54,7 +54,7 @@ fn lab(c: &mut dyn HighLevelController, faults: bool, cfg: &QlmpcConfig) -> Lab 
     let scene = LabScene::lift();
     let opts = RunOptions { seconds: SECONDS, seed: 17, ..RunOptions::default() };
     let schedule = if faults { FAULTS } else { FaultSchedule { periods: (1, 0), every: 1 } };
-    let mut f = Faulty::new(c, schedule, cfg.limits);
+    let mut f = Faulty::new(c, schedule, cfg.base.limits);
     let out = simulate(&scene, &opts, &mut f, &mut |_| {});
     let (injected, must_reject) = (f.injected, f.must_reject);
     Lab {

@@ -66,7 +66,7 @@ fn claim_runs() -> &'static [ClaimRun] {
                     let opts = RunOptions { seconds: 300.0, seed, ..RunOptions::default() };
                     let mut q = Qlmpc::new(scene.controller_config(seed));
                     let learned = simulate(&scene, &opts, &mut q, &mut |_| {}).trace;
-                    let mut f = FixedImpedance::new(scene.controller_config(seed));
+                    let mut f = FixedImpedance::new(scene.controller_config(seed).base);
                     let fixed = simulate(&scene, &opts, &mut f, &mut |_| {}).trace;
                     ClaimRun { seed, learned, fixed }
                 })
@@ -132,7 +132,7 @@ fn qlmpvic_needs_less_force_than_fixed_across_a_population() {
                     let mut q = Qlmpc::new(QlmpcConfig { train_threads: 1, ..scene.controller_config(seed) });
                     simulate(&scene, &opts(120.0, pretrain_seed(seed), Subject::population(pretrain_seed(seed))), &mut q, &mut |_| {});
                     let learned = simulate(&scene, &opts(60.0, seed, Subject::population(seed)), &mut q, &mut |_| {});
-                    let mut f = FixedImpedance::new(scene.controller_config(seed));
+                    let mut f = FixedImpedance::new(scene.controller_config(seed).base);
                     let fixed = simulate(&scene, &opts(60.0, seed, Subject::population(seed)), &mut f, &mut |_| {});
                     let (cq, cf) = (criteria(&learned.trace, 0.01, scene.walls), criteria(&fixed.trace, 0.01, scene.walls));
                     (cq.effort_rms_n, cf.effort_rms_n, cq.stability_reversals, cf.stability_reversals, learned.metrics.max_wall_violation_m)

@@ -21,7 +21,7 @@ fn pretrained_qlmpvic_lifts_ten_times_with_less_force_than_fixed() {
     let assets = Path::new(env!("CARGO_MANIFEST_DIR")).join("assets");
     let scene = PandaScene::load(&assets, "lift").unwrap();
     let run = |seed: u64| {
-        let cfg = QlmpcConfig { setpoint_bounds: Interval::new(0.3, 0.7), seed, diagnostics: false, ..QlmpcConfig::default() };
+        let cfg = QlmpcConfig { diagnostics: false, ..QlmpcConfig::default() }.with_setpoint_bounds(Interval::new(0.3, 0.7)).with_seed(seed);
         let mut q: Vec<Box<dyn HighLevelController>> = vec![ControllerKind::Qlmpvic.build(cfg.clone())];
         let pre = RunOptions { seconds: 300.0, seed: qlmpvic_sim::human::pretrain_seed(seed), ..RunOptions::default() };
         simulate(&assets, &scene, &pre, &mut q, &mut |_| {}).unwrap();

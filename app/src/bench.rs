@@ -186,7 +186,7 @@ impl HighLevelController for Paced<'_> {
 /// what `act` costs the control thread while training runs beside it.
 fn paced_loop(scene: &LabScene, seed: u64, speedup: f64, seconds: f64) {
     let mut q = Qlmpc::new(scene.controller_config(seed));
-    let period = q.config().control_period / speedup;
+    let period = q.config().base.control_period / speedup;
     let mut paced = Paced { inner: &mut q, start: Instant::now(), period, calls: 0 };
     let opts = RunOptions { seconds, seed, ..RunOptions::default() };
     lab::simulate(scene, &opts, &mut paced, &mut |_| {});
@@ -213,7 +213,7 @@ fn fmu_overhead(scene: &LabScene, seed: u64) {
     use qlmpvic_fmi::controller::Controller;
     use qlmpvic_fmi::variables::{Type, Value};
     let n = 400;
-    let mut q = Qlmpc::new(qlmpvic_control::QlmpcConfig { learning: false, ..scene.controller_config(seed) });
+    let mut q = Qlmpc::new(scene.controller_config(seed).with_learning(false));
     let z = |k: usize| Measurement::new(0.05, 0.45 + 1e-5 * (k % 1000) as f64, 6.0);
     let period = 1.0 / 6.0;
     let mut inst = qlmpvic_fmi::Instance::<Controller>::new("bench", None, Box::new(|_, _, _| {}), false);
@@ -280,7 +280,8 @@ fn panda_rtf(seed: u64) {
     // As `run --plant panda` builds it: no per-action diagnostics (QlmpcConfig::diagnostics).
     for (label, learning, diagnostics) in [("frozen", false, false), ("frozen, with diagnostics", false, true), ("learning", true, false)] {
         let seconds = 30.0;
-        let mut c: Vec<Box<dyn HighLevelController>> = vec![Box::new(Qlmpc::new(qlmpvic_control::QlmpcConfig { learning, diagnostics, ..cfg.clone() }))];
+        let mut c: Vec<Box<dyn HighLevelController>> =
+            vec![Box::new(Qlmpc::new(qlmpvic_control::QlmpcConfig { diagnostics, ..cfg.clone() }.with_learning(learning)))];
         let opts = RunOptions { seconds, seed, ..RunOptions::default() };
         match simulate(&assets, &scene, &opts, &mut c, &mut |_| {}) {
             Ok(out) => say!(

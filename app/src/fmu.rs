@@ -183,7 +183,7 @@ pub fn fmu(a: FmuArgs) -> Result<(), CliError> {
     let panda_files = panda_resources(&assets)?;
     let panda_res: Vec<(&str, &[u8])> = panda_files.iter().map(|(n, b)| (n.as_str(), b.as_slice())).collect();
     let lift = qlmpvic_sim::panda::scene::PandaScene::load(&assets, "lift").map_err(|e| CliError::usage(format!("--assets: {e}")))?;
-    let bounds = lift.axis_configs(&Default::default(), a.seed).map_err(CliError::usage)?[0].setpoint_bounds;
+    let bounds = lift.axis_configs(&Default::default(), a.seed).map_err(CliError::usage)?[0].base.setpoint_bounds;
     let weights = trained_weights(&a)?;
     ensure_dir(&a.out)?;
     // (file name, archive) of every FMU; the FMI 2.0 ones go into the SSP files too.

@@ -31,8 +31,8 @@ pub fn build_controller_with(a: &RunArgs, cfg: QlmpcConfig) -> Result<Box<dyn Hi
         return Err(CliError::usage("--weights/--save-weights: only the qlmpvic controller has weights files"));
     }
     if kind == ControllerKind::Fixed {
-        cfg.impedance.damping_ratio = a.fixed_damping_ratio;
-        cfg.lead_gain = a.fixed_lead_gain;
+        cfg.base.impedance.damping_ratio = a.fixed_damping_ratio;
+        cfg.base.lead_gain = a.fixed_lead_gain;
     }
     let mut c = kind.build(cfg);
     if let Some(p) = &a.weights {

@@ -87,7 +87,7 @@ pub fn soak(minutes: f64, seed: u64) -> Result<(), CliError> {
         })
         .collect();
     println!("    resident memory per ten minutes, least-most [MiB]: {}; peak {:.0}", memory.join(", "), memory_mib().1);
-    let filled = q.config().replay_capacity as f64 * q.config().control_period;
+    let filled = q.config().replay_capacity as f64 * q.config().base.control_period;
     println!("    after the replay buffer filled ({:.1} min): {}", filled / 60.0, memory_trend(&rss, filled));
     println!(
         "    replay buffer {} transitions (capacity {}), {} training events, {} late",

@@ -62,7 +62,7 @@ fn the_fmu_leaves_the_hosts_floating_point_mode_alone() {
 /// times (the FMU's rule: every t_k = k T inside the step [t, t + h), one within T / 1000
 /// of its end left to the next).
 fn in_process_outputs(rows: &[Vec<f64>], h: f64, seed: u64, weights: &Path) -> Vec<[f64; 2]> {
-    let cfg = QlmpcConfig { seed, ..QlmpcConfig::default() };
+    let cfg = QlmpcConfig::default().with_seed(seed);
     let mut c = Qlmpc::new(cfg.clone());
     c.load_weights(&std::fs::read(weights).unwrap()).unwrap();
     let mut actions = 0u64;
@@ -70,7 +70,7 @@ fn in_process_outputs(rows: &[Vec<f64>], h: f64, seed: u64, weights: &Path) -> V
     let mut out = Vec::new();
     for (k, r) in rows.iter().enumerate() {
         let end = k as f64 * h + h;
-        while (actions as f64) * cfg.control_period < end - (1e-9 * end.abs().max(1.0)).max(1e-3 * cfg.control_period) {
+        while (actions as f64) * cfg.base.control_period < end - (1e-9 * end.abs().max(1.0)).max(1e-3 * cfg.base.control_period) {
             let a = c.act(Measurement::new(r[2], r[1], r[3]));
             u = [a.setpoint, a.damping_ratio];
             actions += 1;
@@ -115,7 +115,7 @@ fn garbage_through_the_fmu_is_rejected_and_leaves_it_acting_as_well() {
     let opts = RunOptions { seconds: 180.0, seed: 9, ..RunOptions::default() };
     let run = |v: u32, schedule: FaultSchedule| {
         let mut c = FmuController::load(&b.fmu(v), &cfg, Some(&b.weights)).unwrap();
-        let mut f = Faulty::new(&mut c, schedule, cfg.limits);
+        let mut f = Faulty::new(&mut c, schedule, cfg.base.limits);
         let out = simulate(&scene, &opts, &mut f, &mut |_| {});
         (out, f.injected, f.must_reject)
     };
@@ -134,7 +134,7 @@ fn garbage_through_the_fmu_is_rejected_and_leaves_it_acting_as_well() {
     for pair in runs.chunks(2) {
         let [(v, (clean, _, _)), (_, (hit, injected, must_reject))] = pair else { unreachable!() };
         for r in &hit.trace {
-            assert!(cfg.setpoint_bounds.contains(r.setpoint) && cfg.damping_bounds.contains(r.damping_ratio), "FMI {v}: {r:?}");
+            assert!(cfg.base.setpoint_bounds.contains(r.setpoint) && cfg.base.damping_bounds.contains(r.damping_ratio), "FMI {v}: {r:?}");
         }
         let (a, e) = (rms_force_between(&clean.trace, 120.0, 180.0), rms_force_between(&hit.trace, 120.0, 180.0));
         eprintln!("FMI {v}: {injected} faults, {must_reject} rejected; effort in the minute from 120 s {e:.2} N, clean {a:.2} N");

@@ -15,7 +15,7 @@
 use std::time::Instant;
 
 use crate::cem::{Cem, CemConfig, CemProblem};
-use crate::config::QlmpcConfig;
+use crate::config::{ControllerConfig, EnsembleConfig, QlmpcConfig};
 use crate::controller::{Action, ControllerStats, HighLevelController, Measurement};
 use crate::ensemble::{input_prior, Ensemble};
 use crate::interval::Interval;
@@ -26,16 +26,16 @@ use crate::safety::{InputCheck, OutputGuard};
 
 pub use crate::impedance::setpoint_law;
 
-/// Constant impedance with the setpoint law. Uses the shared config's bounds,
-/// impedance and limits; ignores everything about learning.
+/// Constant impedance with the setpoint law: the shared config's bounds, impedance and
+/// limits; it does not learn.
 pub struct FixedImpedance {
-    cfg: QlmpcConfig,
+    cfg: ControllerConfig,
     input: InputCheck,
     guard: OutputGuard,
     stats: ControllerStats,
 }
 
-fn guard_for(cfg: &QlmpcConfig, stiffness: Interval) -> OutputGuard {
+fn guard_for(cfg: &ControllerConfig, stiffness: Interval) -> OutputGuard {
     OutputGuard::new(
         cfg.setpoint_bounds,
         cfg.damping_bounds,
@@ -46,7 +46,7 @@ fn guard_for(cfg: &QlmpcConfig, stiffness: Interval) -> OutputGuard {
 }
 
 impl FixedImpedance {
-    pub fn new(cfg: QlmpcConfig) -> Self {
+    pub fn new(cfg: ControllerConfig) -> Self {
         let k = cfg.impedance.stiffness;
         FixedImpedance { guard: guard_for(&cfg, Interval::new(k, k)), input: InputCheck::default(), cfg, stats: ControllerStats::default() }
     }
@@ -86,18 +86,46 @@ impl HighLevelController for FixedImpedance {
 /// Parameters of the MBRLC baseline.
 #[derive(Clone, Debug, PartialEq)]
 pub struct MbrlcConfig {
-    /// Shared parameters (period, bounds, impedance, ensemble size, limits, seed).
-    pub base: QlmpcConfig,
+    /// Shared parameters (period, bounds, impedance, limits, seed, learning).
+    pub base: ControllerConfig,
+    /// The model and its training, as Q-LMPVIC's (`MbrlcConfig::like`).
+    pub ensemble: EnsembleConfig,
+    pub train_every: usize,
+    pub batch_size: usize,
+    pub replay_capacity: usize,
+    /// Force scale of the stage cost [N].
+    pub force_ref: f64,
     pub cem: CemConfig,
     pub stiffness_bounds: Interval,
     /// Weight of |f_h| in the stage cost.
     pub force_weight: f64,
 }
 
-impl Default for MbrlcConfig {
-    fn default() -> Self {
+impl MbrlcConfig {
+    /// MBRLC with Q-LMPVIC's shared part, model and training: a comparison of the two
+    /// differs only in what is their own.
+    pub fn like(q: &QlmpcConfig) -> Self {
         MbrlcConfig {
-            base: QlmpcConfig::default(),
+            base: q.base.clone(),
+            ensemble: q.ensemble,
+            train_every: q.train_every,
+            batch_size: q.batch_size,
+            replay_capacity: q.replay_capacity,
+            force_ref: q.force_ref,
+            ..MbrlcConfig::default_own()
+        }
+    }
+
+    /// MBRLC's own parts (reference [20]) with Q-LMPVIC's defaults for the rest.
+    fn default_own() -> Self {
+        let q = QlmpcConfig::default();
+        MbrlcConfig {
+            base: q.base,
+            ensemble: q.ensemble,
+            train_every: q.train_every,
+            batch_size: q.batch_size,
+            replay_capacity: q.replay_capacity,
+            force_ref: q.force_ref,
             cem: CemConfig {
                 samples: 16,
                 horizon: 7,
@@ -112,6 +140,12 @@ impl Default for MbrlcConfig {
             stiffness_bounds: Interval::new(50.0, 1000.0),
             force_weight: 3.0,
         }
+    }
+}
+
+impl Default for MbrlcConfig {
+    fn default() -> Self {
+        MbrlcConfig::default_own()
     }
 }
 
@@ -138,12 +172,13 @@ impl Mbrlc {
         let mut rng = Rng::new(b.seed ^ 0x4D42_524C_43);
         let k = cfg.stiffness_bounds;
         let prior = input_prior(b.setpoint_bounds, (k.mid(), k.width() / 2.0), b.damping_bounds);
-        let ensemble = Ensemble::new(b.ensemble.members, b.ensemble.hidden_layers, b.ensemble.width, b.ensemble.lr, prior, false, &mut rng);
+        let e = cfg.ensemble;
+        let ensemble = Ensemble::new(e.members, e.hidden_layers, e.width, e.lr, prior, false, &mut rng);
         let k0 = cfg.stiffness_bounds.clamp(b.impedance.stiffness);
         Mbrlc {
             input: InputCheck::default(),
             guard: guard_for(b, cfg.stiffness_bounds),
-            buffer: Ring::new(b.replay_capacity),
+            buffer: Ring::new(cfg.replay_capacity),
             plan: vec![[k0, b.impedance.damping_ratio]; cfg.cem.horizon.max(1)],
             ensemble,
             cem: Cem::default(),
@@ -163,7 +198,7 @@ impl Mbrlc {
         let warm = if self.plan.len() > 1 { self.plan[1] } else { self.plan[0] };
         let prob = CemProblem { first_bounds: sat, bounds: sat, rate_limit: [f64::INFINITY; 2], previous: self.plan[0], init_mean: warm };
         let Mbrlc { cfg, ensemble, cem, rollout, rng, .. } = self;
-        let (w, f_ref) = (cfg.force_weight, cfg.base.force_ref);
+        let (w, f_ref) = (cfg.force_weight, cfg.force_ref);
         let stage = move |z: &[f64; 3]| w * z[2].abs() / f_ref;
         let (s_n, h_n) = (cfg.cem.samples, cfg.cem.horizon);
         let starts = [z];
@@ -212,10 +247,10 @@ impl HighLevelController for Mbrlc {
         let walls = self.cfg.base.setpoint_bounds;
         let out = self.guard.apply(Action { setpoint: setpoint_law(z.x, z.f_h, u[0], walls, self.cfg.base.lead_gain), damping_ratio: u[1], stiffness: u[0] });
         self.last = Some((za, [out.stiffness, out.damping_ratio]));
-        let b = &self.cfg.base;
-        if b.learning && self.since_train >= b.train_every {
+        let c = &self.cfg;
+        if c.base.learning && self.since_train >= c.train_every {
             let t1 = Instant::now();
-            self.ensemble.train(&self.buffer, b.ensemble.steps, b.batch_size, b.train_every);
+            self.ensemble.train(&self.buffer, c.ensemble.steps, c.batch_size, c.train_every);
             self.since_train = 0;
             self.stats.train_events += 1;
             self.stats.train_ms_total += t1.elapsed().as_secs_f64() * 1e3;

@@ -39,13 +39,13 @@ impl Default for MeasurementLimits {
     }
 }
 
-/// Q-LMPVIC configuration (sections 2.3-2.8), defaults as in the paper.
+/// What every high-level controller shares (Q-LMPVIC, MBRLC, the fixed impedance): the
+/// control period, the inputs' saturation, the setpoint law and rate limit, the
+/// reference impedance, the measurement limits, the seed and whether it learns.
 #[derive(Clone, Debug, PartialEq)]
-pub struct QlmpcConfig {
+pub struct ControllerConfig {
     /// High-level control period [s] (paper: 6 Hz).
     pub control_period: f64,
-    /// Transitions between training events N_h (Algorithm 3).
-    pub train_every: usize,
     /// Saturation of u1, the setpoint [m] (the paper's virtual walls).
     pub setpoint_bounds: Interval,
     /// Saturation of u2, the damping ratio.
@@ -58,6 +58,35 @@ pub struct QlmpcConfig {
     /// Gain G of the setpoint law x_d = x + G f_h / K of reference [20] (fixed impedance,
     /// MBRLC, Q-LMPVIC's warm-up); 0.1 in [20].
     pub lead_gain: f64,
+    pub impedance: AxisImpedance,
+    pub learning: bool,
+    pub seed: u64,
+    pub limits: MeasurementLimits,
+}
+
+impl Default for ControllerConfig {
+    fn default() -> Self {
+        ControllerConfig {
+            control_period: 1.0 / 6.0,
+            setpoint_bounds: Interval::new(0.3, 0.7),
+            damping_bounds: Interval::new(0.1, 5.0),
+            setpoint_rate_limit: 0.1,
+            lead_gain: 0.1,
+            impedance: AxisImpedance::default(),
+            learning: true,
+            seed: 0,
+            limits: MeasurementLimits::default(),
+        }
+    }
+}
+
+/// Q-LMPVIC configuration (sections 2.3-2.8), defaults as in the paper: the shared part
+/// and the learner's.
+#[derive(Clone, Debug, PartialEq)]
+pub struct QlmpcConfig {
+    pub base: ControllerConfig,
+    /// Transitions between training events N_h (Algorithm 3).
+    pub train_every: usize,
     /// How far the actor may put the setpoint from the measured position [m].
     pub setpoint_reach: f64,
     /// Std of the Gaussian exploration noise added to the actor's [setpoint, damping
@@ -76,7 +105,6 @@ pub struct QlmpcConfig {
     pub warmup_setpoint_std: f64,
     /// Control periods each warm-up damping ratio is held (drawn log-uniformly).
     pub warmup_damping_hold: usize,
-    pub impedance: AxisImpedance,
     /// Control periods the wall brake looks ahead at the proposed damping ratio, before
     /// one period at the most (`safety::wall_brake`; 0: off). Ours,
     /// not in the paper: the warm-up's low damping ratios carried the lab arm through a
@@ -118,30 +146,22 @@ pub struct QlmpcConfig {
     pub batch_size: usize,
     /// Transitions kept for the ensemble and critic.
     pub replay_capacity: usize,
-    pub learning: bool,
     /// Where training events run: 0 inline inside `act` (the paper's loop), n >= 1 on a
     /// worker thread beside the control loop, with the ensemble's members on up to n
     /// threads. The commands are the same for every value (see `qlmpc::training`).
     pub train_threads: usize,
-    pub seed: u64,
-    pub limits: MeasurementLimits,
 }
 
 impl Default for QlmpcConfig {
     fn default() -> Self {
         QlmpcConfig {
-            control_period: 1.0 / 6.0,
+            base: ControllerConfig::default(),
             train_every: 5,
-            setpoint_bounds: Interval::new(0.3, 0.7),
-            damping_bounds: Interval::new(0.1, 5.0),
-            setpoint_rate_limit: 0.1,
-            lead_gain: 0.1,
             setpoint_reach: 0.15,
             exploration_std: [0.005, 0.2],
             warmup_transitions: 360,
             warmup_setpoint_std: 0.03,
             warmup_damping_hold: 3,
-            impedance: AxisImpedance::default(),
             wall_brake_periods: 1.0,
             force_sign_bound: true,
             max_lead_gain: 1.5,
@@ -158,10 +178,7 @@ impl Default for QlmpcConfig {
             deadband: 2.0,
             batch_size: 32,
             replay_capacity: 3000,
-            learning: true,
             train_threads: 2,
-            seed: 0,
-            limits: MeasurementLimits::default(),
         }
     }
 }
@@ -264,20 +281,20 @@ impl QlmpcConfig {
         let flag = || value.trim().parse::<bool>().map_err(|_| format!("{name}={value}: not true or false"));
         match name {
             "control_period" => {
-                self.control_period =
+                self.base.control_period =
                     num().and_then(|p| (p > 0.0 && p <= 60.0).then_some(p).ok_or_else(|| format!("{name}={value}: not a period in (0, 60] s")))?
             }
             "train_every" => self.train_every = count()?.max(1),
-            "setpoint_rate_limit" => self.setpoint_rate_limit = num()?,
-            "lead_gain" => self.lead_gain = num()?,
+            "setpoint_rate_limit" => self.base.setpoint_rate_limit = num()?,
+            "lead_gain" => self.base.lead_gain = num()?,
             "setpoint_reach" => self.setpoint_reach = num()?,
             "exploration_std.setpoint" => self.exploration_std[0] = num()?,
             "exploration_std.damping_ratio" => self.exploration_std[1] = num()?,
             "warmup_transitions" => self.warmup_transitions = count()?,
             "warmup_setpoint_std" => self.warmup_setpoint_std = num()?,
-            "impedance.stiffness" => self.impedance.stiffness = num()?,
-            "impedance.damping_ratio" => self.impedance.damping_ratio = num()?,
-            "impedance.mass" => self.impedance.mass = num()?,
+            "impedance.stiffness" => self.base.impedance.stiffness = num()?,
+            "impedance.damping_ratio" => self.base.impedance.damping_ratio = num()?,
+            "impedance.mass" => self.base.impedance.mass = num()?,
             "wall_brake_periods" => self.wall_brake_periods = num()?.max(0.0),
             "lyapunov.lie_periods" | "lie_periods" => self.lyapunov.lie_periods = count()?.max(1),
             "lyapunov.region_force" | "lyapunov_region_force" => self.lyapunov.region_force = num()?,
@@ -327,7 +344,25 @@ impl QlmpcConfig {
     /// (gains [0, max_lead_gain], at most 3 where the lead is unbounded).
     pub fn lead_law(&self) -> Option<crate::impedance::LeadLaw> {
         let gains = Interval::new(0.0, self.max_lead_gain.min(3.0));
-        self.cem.lead_law.then_some(crate::impedance::LeadLaw { stiffness: self.impedance.stiffness, walls: self.setpoint_bounds, gains })
+        self.cem.lead_law.then_some(crate::impedance::LeadLaw { stiffness: self.base.impedance.stiffness, walls: self.base.setpoint_bounds, gains })
+    }
+
+    /// This configuration with the setpoint saturated to `walls`.
+    pub fn with_setpoint_bounds(mut self, walls: Interval) -> Self {
+        self.base.setpoint_bounds = walls;
+        self
+    }
+
+    /// This configuration learning or not.
+    pub fn with_learning(mut self, on: bool) -> Self {
+        self.base.learning = on;
+        self
+    }
+
+    /// This configuration with another seed.
+    pub fn with_seed(mut self, seed: u64) -> Self {
+        self.base.seed = seed;
+        self
     }
 
     /// Applies `NAME=VALUE` settings in order.
@@ -349,7 +384,7 @@ mod tests {
         let mut c = QlmpcConfig::default();
         c.apply(&["lyapunov.bound_actor=true".into(), "cem.samples=9".into(), "control_period=0.1".into()]).unwrap();
         assert!(c.lyapunov.bound_actor);
-        assert_eq!((c.cem.samples, c.control_period), (9, 0.1));
+        assert_eq!((c.cem.samples, c.base.control_period), (9, 0.1));
         for bad in ["control_period=0", "control_period=-0.2", "control_period=NaN", "cem.samples=x", "no_such=1", "lead_gain"] {
             let mut c = QlmpcConfig::default();
             let e = c.apply(&[bad.into()]).expect_err(bad);

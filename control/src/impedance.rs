@@ -10,7 +10,7 @@
 use crate::interval::Interval;
 
 /// x_d = x + G f_h / K, clamped to the walls (reference [20] with G = 0.1,
-/// `QlmpcConfig::lead_gain`).
+/// `ControllerConfig::lead_gain`).
 pub fn setpoint_law(x: f64, f_h: f64, stiffness: f64, walls: Interval, gain: f64) -> f64 {
     walls.clamp(x + gain * f_h / stiffness.max(1e-9))
 }

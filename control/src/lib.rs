@@ -43,7 +43,7 @@ pub mod supervisor;
 pub mod tensors;
 
 pub use baselines::{FixedImpedance, Mbrlc, MbrlcConfig};
-pub use config::{ActorConfig, AxisImpedance, CriticConfig, EnsembleConfig, LyapunovConfig, MeasurementLimits, QlmpcConfig};
+pub use config::{ActorConfig, AxisImpedance, ControllerConfig, CriticConfig, EnsembleConfig, LyapunovConfig, MeasurementLimits, QlmpcConfig};
 pub use controller::{Action, ControlClock, ControllerStats, HighLevelController, Measurement};
 pub use interval::Interval;
 pub use qlmpc::Qlmpc;
@@ -71,12 +71,13 @@ impl ControllerKind {
         Self::ALL.into_iter().find(|k| k.name() == s)
     }
 
-    /// A controller of this kind on the shared configuration (MBRLC keeps its own CEM sizes).
+    /// A controller of this kind on Q-LMPVIC's configuration: the fixed impedance takes its
+    /// shared part, MBRLC that and the model's settings (`MbrlcConfig::like`).
     pub fn build(self, cfg: QlmpcConfig) -> Box<dyn HighLevelController> {
         match self {
             ControllerKind::Qlmpvic => Box::new(Qlmpc::new(cfg)),
-            ControllerKind::Fixed => Box::new(FixedImpedance::new(cfg)),
-            ControllerKind::Mbrlc => Box::new(Mbrlc::new(MbrlcConfig { base: cfg, ..MbrlcConfig::default() })),
+            ControllerKind::Fixed => Box::new(FixedImpedance::new(cfg.base)),
+            ControllerKind::Mbrlc => Box::new(Mbrlc::new(MbrlcConfig::like(&cfg))),
         }
     }
 }

@@ -66,11 +66,11 @@ pub(crate) fn stage_cost(force_ref: f64) -> impl Fn(&[f64; 3]) -> f64 {
 /// The Lyapunov quantities at `z` given the affine model there.
 pub(crate) fn analyse(cfg: &QlmpcConfig, z: [f64; 3], m: &AffineModel) -> LyapunovAnalysis {
     let lyapunov = cfg.lyapunov.function();
-    let dt = cfg.control_period;
+    let dt = cfg.base.control_period;
     let rate = |v: [f64; 3]| [v[0] / dt, v[1] / dt, v[2] / dt];
     let lie = lyapunov.lie(z, rate(m.f), [rate(m.g[0]), rate(m.g[1])]);
     let h = sontag(lie);
-    let sat = [cfg.setpoint_bounds, cfg.damping_bounds];
+    let sat = [cfg.base.setpoint_bounds, cfg.base.damping_bounds];
     let value = lyapunov.value(z);
     // Two-mode Lyapunov MPC: inside the level set V <= V(f_rho) the inputs are free.
     let rho = 0.5 * cfg.lyapunov.p2 * cfg.lyapunov.region_force.powi(2);
@@ -112,11 +112,12 @@ pub struct Qlmpc {
 impl Qlmpc {
     pub fn new(cfg: QlmpcConfig) -> Self {
         let _mode = crate::linalg::flush_to_zero();
-        let mut rng = Rng::new(cfg.seed);
+        let mut rng = Rng::new(cfg.base.seed);
         let learner = Learner::new(&cfg, &mut rng);
-        let initial = Action { setpoint: cfg.setpoint_bounds.mid(), damping_ratio: cfg.impedance.damping_ratio, stiffness: cfg.impedance.stiffness };
-        let k = cfg.impedance.stiffness;
-        let guard = OutputGuard::new(cfg.setpoint_bounds, cfg.damping_bounds, Interval::new(k, k), cfg.setpoint_rate_limit, initial);
+        let initial =
+            Action { setpoint: cfg.base.setpoint_bounds.mid(), damping_ratio: cfg.base.impedance.damping_ratio, stiffness: cfg.base.impedance.stiffness };
+        let k = cfg.base.impedance.stiffness;
+        let guard = OutputGuard::new(cfg.base.setpoint_bounds, cfg.base.damping_bounds, Interval::new(k, k), cfg.base.setpoint_rate_limit, initial);
         Qlmpc {
             policy: learner.policy(),
             training: Training::new(learner, cfg.train_threads > 0),
@@ -180,8 +181,8 @@ impl Qlmpc {
     /// transition count and the seed (no state of its own).
     fn warmup_damping(&self) -> f64 {
         let segment = self.warmup_clock() / self.cfg.warmup_damping_hold.max(1) as u64;
-        let mut r = Rng::new(self.cfg.seed ^ segment.wrapping_mul(0x9E37_79B9_7F4A_7C15) ^ 0xD1B5_4A32_D192_ED03);
-        let b = self.cfg.damping_bounds;
+        let mut r = Rng::new(self.cfg.base.seed ^ segment.wrapping_mul(0x9E37_79B9_7F4A_7C15) ^ 0xD1B5_4A32_D192_ED03);
+        let b = self.cfg.base.damping_bounds;
         r.range(b.lo.max(1e-6).ln(), b.hi.max(b.lo.max(1e-6)).ln()).exp()
     }
 
@@ -191,15 +192,15 @@ impl Qlmpc {
     }
 
     fn in_warmup(&self) -> bool {
-        self.cfg.learning && !self.pretrained && self.warmup_clock() < self.cfg.warmup_transitions as u64
+        self.cfg.base.learning && !self.pretrained && self.warmup_clock() < self.cfg.warmup_transitions as u64
     }
 
     /// The proposal for `z`, its lead bound scaled by `lead_factor`.
     fn propose(&mut self, z: [f64; 3], lead_factor: f64) -> [f64; 2] {
         let warmup = self.in_warmup();
         let u_actor = if warmup {
-            let sp = self.cfg.setpoint_bounds;
-            let law = crate::baselines::setpoint_law(z[1], z[2], self.cfg.impedance.stiffness, sp, self.cfg.lead_gain);
+            let sp = self.cfg.base.setpoint_bounds;
+            let law = crate::baselines::setpoint_law(z[1], z[2], self.cfg.base.impedance.stiffness, sp, self.cfg.base.lead_gain);
             [law + self.cfg.warmup_setpoint_std * self.rng.normal(), self.warmup_damping()]
         } else if self.policy.actor.is_finite() {
             self.actor_action(z)
@@ -214,7 +215,7 @@ impl Qlmpc {
             let a = a.as_ref().expect("analysed when the actor is not finite");
             self.stats.fallback_events += 1;
             u = [a.bounds[0].clamp(a.sontag_u[0]), a.bounds[1].clamp(a.sontag_u[1])];
-        } else if self.cfg.learning && !warmup {
+        } else if self.cfg.base.learning && !warmup {
             // Exploration while learning (our addition, see QlmpcConfig::exploration_std).
             // Scaled by the interaction: no jitter while the human holds still.
             let scale = (z[2].abs() / self.cfg.force_ref).min(1.0);
@@ -230,7 +231,7 @@ impl Qlmpc {
             u[0] = structural_setpoint_bound(z[1], z[2], self.cfg.rest_force).clamp(u[0]);
         }
         if self.cfg.max_lead_gain.is_finite() {
-            let cap = lead_factor * self.cfg.max_lead_gain * z[2].abs() / self.cfg.impedance.stiffness.max(1e-9);
+            let cap = lead_factor * self.cfg.max_lead_gain * z[2].abs() / self.cfg.base.impedance.stiffness.max(1e-9);
             u[0] = u[0].clamp(z[1] - cap, z[1] + cap);
         }
         u
@@ -331,7 +332,7 @@ impl Qlmpc {
         }
         // Normalisers too: one prediction and one action at rest must be finite.
         let _mode = crate::linalg::flush_to_zero();
-        let (z, u) = ([0.0, self.cfg.setpoint_bounds.mid(), 0.0], [self.cfg.setpoint_bounds.mid(), self.cfg.impedance.damping_ratio]);
+        let (z, u) = ([0.0, self.cfg.base.setpoint_bounds.mid(), 0.0], [self.cfg.base.setpoint_bounds.mid(), self.cfg.base.impedance.damping_ratio]);
         let mut d = [[0.0; 3]];
         learner.ensemble.predict(&[[z[0], z[1], z[2], u[0], u[1]]], &mut d, None);
         let a = learner.actor.act(z, learner.ensemble.input_map());
@@ -351,7 +352,7 @@ impl HighLevelController for Qlmpc {
     }
 
     fn control_period(&self) -> f64 {
-        self.cfg.control_period
+        self.cfg.base.control_period
     }
 
     fn act(&mut self, z: Measurement) -> Action {
@@ -371,10 +372,10 @@ impl HighLevelController for Qlmpc {
     }
 
     fn set_learning(&mut self, on: bool) {
-        if !on && self.cfg.learning {
+        if !on && self.cfg.base.learning {
             self.finish_training();
         }
-        self.cfg.learning = on;
+        self.cfg.base.learning = on;
     }
 
     fn stats(&self) -> ControllerStats {
@@ -403,7 +404,7 @@ impl HighLevelController for Qlmpc {
 
 impl Qlmpc {
     fn act_on(&mut self, z: Measurement) -> Action {
-        let Some(z) = self.input.check(z, &self.cfg.limits, self.cfg.control_period) else {
+        let Some(z) = self.input.check(z, &self.cfg.base.limits, self.cfg.base.control_period) else {
             self.stats.unsafe_input_events += 1;
             // The interrupted transition is not learned from.
             self.last = None;
@@ -412,12 +413,12 @@ impl Qlmpc {
         };
         self.guard.start_at(z.x);
         let z = z.as_array();
-        if let (Some((zp, up)), true) = (self.last, self.cfg.learning) {
+        if let (Some((zp, up)), true) = (self.last, self.cfg.base.learning) {
             self.fresh.push(Transition { z: zp, u: up, z_next: z });
             self.observed += 1;
         }
         let prev = self.guard.last();
-        let floor = self.supervisor.observe(&self.cfg.supervisor, z[0], self.cfg.damping_bounds);
+        let floor = self.supervisor.observe(&self.cfg.supervisor, z[0], self.cfg.base.damping_bounds);
         self.stats.oscillation_events = self.supervisor.oscillations;
         let mut u = self.propose(z, self.cfg.supervisor.lead_factor(floor));
         if self.cfg.supervisor.damping_floor {
@@ -428,12 +429,12 @@ impl Qlmpc {
             self.stats.wall_brake_events += (braked > u[1]) as u64;
             u[1] = braked;
         }
-        let out = self.guard.apply(Action { setpoint: u[0], damping_ratio: u[1], stiffness: self.cfg.impedance.stiffness });
+        let out = self.guard.apply(Action { setpoint: u[0], damping_ratio: u[1], stiffness: self.cfg.base.impedance.stiffness });
         self.last = Some((z, [out.setpoint, out.damping_ratio]));
         if self.cfg.diagnostics {
             self.monitor.start(&self.cfg, &self.policy.ensemble, z, [out.setpoint, out.damping_ratio], self.training.threaded);
         }
-        if self.cfg.learning {
+        if self.cfg.base.learning {
             self.pending.push((z, [prev.setpoint, prev.damping_ratio]));
             if self.pending.len() >= self.cfg.train_every {
                 self.start_training();
@@ -449,7 +450,7 @@ mod tests {
     use crate::config::EnsembleConfig;
 
     fn small(seed: u64) -> QlmpcConfig {
-        QlmpcConfig { seed, ensemble: EnsembleConfig { width: 32, hidden_layers: 2, ..EnsembleConfig::default() }, ..QlmpcConfig::default() }
+        QlmpcConfig { ensemble: EnsembleConfig { width: 32, hidden_layers: 2, ..EnsembleConfig::default() }, ..QlmpcConfig::default() }.with_seed(seed)
     }
 
     fn wave(k: usize) -> Measurement {
@@ -545,12 +546,10 @@ mod tests {
         // The lab's subject 70 at 14.17 s: 62 mm above the lower wall at 0.88 m/s.
         let z = Measurement::new(-0.88, 0.362, -30.0);
         let first = |periods: f64, seed: u64| {
-            let mut q = Qlmpc::new(QlmpcConfig {
-                wall_brake_periods: periods,
-                seed,
-                ensemble: EnsembleConfig { width: 16, ..EnsembleConfig::default() },
-                ..QlmpcConfig::default()
-            });
+            let mut q = Qlmpc::new(
+                QlmpcConfig { wall_brake_periods: periods, ensemble: EnsembleConfig { width: 16, ..EnsembleConfig::default() }, ..QlmpcConfig::default() }
+                    .with_seed(seed),
+            );
             (q.act(z).damping_ratio, q.stats().wall_brake_events)
         };
         let low: Vec<u64> = (0..40).filter(|&s| first(0.0, s).0 < 0.3).collect();
@@ -561,7 +560,7 @@ mod tests {
         }
         // In the middle of the walls the draw goes out as it is.
         let mid = Measurement::new(-0.2, 0.5, -10.0);
-        let mut q = Qlmpc::new(QlmpcConfig { seed: 1, ensemble: EnsembleConfig { width: 16, ..EnsembleConfig::default() }, ..QlmpcConfig::default() });
+        let mut q = Qlmpc::new(QlmpcConfig { ensemble: EnsembleConfig { width: 16, ..EnsembleConfig::default() }, ..QlmpcConfig::default() }.with_seed(1));
         q.act(mid);
         assert_eq!(q.stats().wall_brake_events, 0);
     }
@@ -572,7 +571,7 @@ mod tests {
         let mut draws = Vec::new();
         for k in 0..600 {
             let d = q.warmup_damping();
-            assert!(q.cfg.damping_bounds.contains(d), "{d}");
+            assert!(q.cfg.base.damping_bounds.contains(d), "{d}");
             if k % q.cfg.warmup_damping_hold == 0 {
                 draws.push(d);
             } else {
@@ -594,7 +593,7 @@ mod tests {
         let q = Qlmpc::new(small(5));
         // A model in which a setpoint lead lowers the force and raising damping raises it.
         let m = AffineModel { u0: [0.5, 1.0], f: [0.01, 0.002, 3.0], g: [[2.0, 0.3, -150.0], [-0.02, 0.0, 2.0]] };
-        let sat = [q.cfg.setpoint_bounds, q.cfg.damping_bounds];
+        let sat = [q.cfg.base.setpoint_bounds, q.cfg.base.damping_bounds];
         let inside = q.analyse([0.05, 0.5, 10.0], &m);
         assert_eq!(inside.bounds, sat, "|f_h| = 10 N < f_rho = 15 N: free");
         let outside = q.analyse([0.2, 0.5, 30.0], &m);

@@ -161,8 +161,8 @@ impl OutputGuard {
 /// intent. The setpoint never lies outside the walls (u1's saturation), but a low
 /// damping ratio can carry the arm past one while the human pulls toward it.
 pub fn wall_brake(cfg: &QlmpcConfig, z: [f64; 3], setpoint: f64, proposed: f64) -> f64 {
-    let (imp, walls, bounds) = (&cfg.impedance, cfg.setpoint_bounds, cfg.damping_bounds);
-    let steps = |periods: f64| (periods * cfg.control_period / BRAKE_DT).ceil().max(0.0) as usize;
+    let (imp, walls, bounds) = (&cfg.base.impedance, cfg.base.setpoint_bounds, cfg.base.damping_bounds);
+    let steps = |periods: f64| (periods * cfg.base.control_period / BRAKE_DT).ceil().max(0.0) as usize;
     let at_proposed = steps(cfg.wall_brake_periods);
     let total = at_proposed + steps(1.0);
     let stays_inside = |zeta: f64| {

@@ -279,7 +279,7 @@ mod tests {
 
     #[test]
     fn weights_round_trip_through_safetensors_bit_for_bit() {
-        let mut q = Qlmpc::new(QlmpcConfig { seed: 3, ..QlmpcConfig::default() });
+        let mut q = Qlmpc::new(QlmpcConfig::default().with_seed(3));
         let weights = q.save_weights();
         let file = q.save_safetensors();
         assert!(is_safetensors(&file) && !is_safetensors(&weights));
@@ -288,7 +288,7 @@ mod tests {
         assert_eq!(t.tensors["ensemble.0.layers.0.weight"].1, vec![q.config().ensemble.width, 5]);
         assert!(t.tensors.contains_key("optimizer.ensemble.0.m") && t.tensors.contains_key("optimizer.actor.v"));
         assert!(t.metadata["config"].starts_with("QlmpcConfig {") && t.metadata["config"].contains("seed: 3"));
-        let mut other = Qlmpc::new(QlmpcConfig { seed: 4, ..QlmpcConfig::default() });
+        let mut other = Qlmpc::new(QlmpcConfig::default().with_seed(4));
         assert_ne!(other.save_weights(), weights);
         other.load_weights(&file).unwrap();
         assert_eq!(other.save_weights(), weights);

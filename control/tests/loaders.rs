@@ -6,7 +6,8 @@ use qlmpvic_control::rng::Rng;
 use qlmpvic_control::{EnsembleConfig, HighLevelController, Measurement, Qlmpc, QlmpcConfig};
 
 fn small() -> QlmpcConfig {
-    QlmpcConfig { seed: 5, train_threads: 0, ensemble: EnsembleConfig { width: 24, hidden_layers: 2, ..EnsembleConfig::default() }, ..QlmpcConfig::default() }
+    QlmpcConfig { train_threads: 0, ensemble: EnsembleConfig { width: 24, hidden_layers: 2, ..EnsembleConfig::default() }, ..QlmpcConfig::default() }
+        .with_seed(5)
 }
 
 /// Loads `bytes` into a fresh controller: an error must be one line; a success must act.

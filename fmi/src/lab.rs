@@ -156,7 +156,7 @@ mod tests {
         let mut values = LabPlantModel::start_values();
         values.set(Field::Seed, Value::Integer(3));
         let mut m = LabPlantModel::build(&values, None, &|_| {}).unwrap();
-        let cfg = scene.controller_config(3);
+        let cfg = scene.controller_config(3).base;
         let mut c = FixedImpedance::new(cfg.clone());
         let period = cfg.control_period;
         let (mut t, mut sum, mut n) = (0.0, 0.0, 0);

@@ -117,7 +117,7 @@ fn controller(source: &str, bounds: (f64, f64), seed: i64) -> Component<'static>
         source: source.to_string(),
         connectors: connectors::<Controller>(&["x", "xdot", "f_h", "setpoint", "damping_ratio"]),
         bindings: vec![
-            ("control_period", Binding::Real(qlmpvic_control::QlmpcConfig::default().control_period)),
+            ("control_period", Binding::Real(qlmpvic_control::QlmpcConfig::default().base.control_period)),
             ("setpoint_min", Binding::Real(bounds.0)),
             ("setpoint_max", Binding::Real(bounds.1)),
             ("seed", Binding::Integer(seed)),

@@ -103,7 +103,7 @@ mod tests {
     fn every_field_meets_every_bad_value_inside_the_window_only() {
         let cfg = QlmpcConfig::default();
         let mut c = ControllerKind::Fixed.build(cfg.clone());
-        let mut f = Faulty::new(c.as_mut(), FaultSchedule { periods: (11, 100), every: 3 }, cfg.limits);
+        let mut f = Faulty::new(c.as_mut(), FaultSchedule { periods: (11, 100), every: 3 }, cfg.base.limits);
         for k in 0..200 {
             f.act(Measurement::new(0.0, 0.5, 3.0 + k as f64 * 1e-3));
         }

@@ -64,7 +64,7 @@ impl LabScene {
 
     /// `base` with the setpoint bounded by the walls and the seed `seed`.
     pub fn controller_config_on(&self, base: &QlmpcConfig, seed: u64) -> QlmpcConfig {
-        QlmpcConfig { setpoint_bounds: self.walls, seed, ..base.clone() }
+        base.clone().with_setpoint_bounds(self.walls).with_seed(seed)
     }
 }
 
@@ -226,7 +226,7 @@ mod tests {
     fn fixed_impedance_follows_the_human_between_the_walls() {
         let scene = LabScene::lift();
         let opts = RunOptions { seconds: 20.0, ..RunOptions::default() };
-        let mut c = FixedImpedance::new(scene.controller_config(0));
+        let mut c = FixedImpedance::new(scene.controller_config(0).base);
         let out = simulate(&scene, &opts, &mut c, &mut |_| {});
         // The robot reaches the top: within 3 cm of the upper target at the end of the first dwell.
         let top = out.trace.iter().filter(|r| r.t > 3.5 && r.t < 4.0).map(|r| r.x).fold(0.0, f64::max);

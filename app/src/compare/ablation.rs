@@ -49,7 +49,7 @@ pub const VARIANTS: [Variant; 13] = [
     Variant {
         name: "rate limit 0.04 m",
         what: "the setpoint moves at most 0.04 m per period (0.24 m/s), for Q-LMPVIC only",
-        tweak: |c| c.setpoint_rate_limit = 0.04,
+        tweak: |c| c.base.setpoint_rate_limit = 0.04,
     },
     Variant {
         name: "no structural bound",

@@ -71,7 +71,7 @@ pub struct ModelStudy {
 
 /// Learns for `minutes` (in chunks of 30 s) and studies the model; deterministic in `seed`.
 pub fn study(scene: &LabScene, seed: u64, minutes: f64) -> ModelStudy {
-    let mut fixed = FixedImpedance::new(scene.controller_config(seed));
+    let mut fixed = FixedImpedance::new(scene.controller_config(seed).base);
     let mut rec = Recorder { inner: &mut fixed, log: Vec::new() };
     lab::simulate(scene, &RunOptions { seconds: 60.0, seed: seed.wrapping_add(555), ..RunOptions::default() }, &mut rec, &mut |_| {});
     let test = transitions(&rec.log);
@@ -91,7 +91,7 @@ pub fn study(scene: &LabScene, seed: u64, minutes: f64) -> ModelStudy {
     let rows: Vec<[f64; 5]> = test.iter().map(|t| t.input()).collect();
     let mut d = vec![[0.0; 3]; rows.len()];
     q.ensemble_mut().predict(&rows, &mut d, None);
-    let dt = q.config().control_period;
+    let dt = q.config().base.control_period;
     s.prediction = test.iter().zip(&d).enumerate().map(|(k, (t, d))| (k as f64 * dt, t.z_next[2], t.z[2] + d[2])).collect();
     let (lo, hi) = (scene.walls.lo, scene.walls.hi);
     s.xs = (0..GRID).map(|i| lo + (hi - lo) * i as f64 / (GRID - 1) as f64).collect();

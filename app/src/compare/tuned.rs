@@ -26,8 +26,8 @@ pub fn selection_seed(seed: u64) -> u64 {
 /// A fixed impedance with damping ratio `z` and lead gain `g` on `cfg` after `base`.
 pub fn with(base: impl Fn(&mut QlmpcConfig), cfg: &mut QlmpcConfig, z: f64, g: f64) {
     base(cfg);
-    cfg.impedance.damping_ratio = z;
-    cfg.lead_gain = g;
+    cfg.base.impedance.damping_ratio = z;
+    cfg.base.lead_gain = g;
 }
 
 /// The (Z, G) of the grid that the tuned baseline takes for `subject`, with the

@@ -96,7 +96,7 @@ pub fn snapshot(
         .axis_indices()?
         .into_iter()
         .map(|i| {
-            let cfg = QlmpcConfig { setpoint_bounds: Interval::new(scene.walls.min[i], scene.walls.max[i]), seed, ..QlmpcConfig::default() };
+            let cfg = QlmpcConfig::default().with_setpoint_bounds(Interval::new(scene.walls.min[i], scene.walls.max[i])).with_seed(seed);
             ControllerKind::Fixed.build(cfg)
         })
         .collect();

@@ -73,13 +73,13 @@ impl Learner {
     pub fn new(cfg: &QlmpcConfig, rng: &mut Rng) -> Self {
         // The prior's position follows the configured workspace; the setpoint feature
         // is the deflection u1 - x (see `InputMap`).
-        let prior = input_prior(cfg.setpoint_bounds, (0.0, cfg.setpoint_reach / 2.0), cfg.damping_bounds);
+        let prior = input_prior(cfg.base.setpoint_bounds, (0.0, cfg.setpoint_reach / 2.0), cfg.base.damping_bounds);
         let ensemble = Ensemble::new(cfg.ensemble.members, cfg.ensemble.hidden_layers, cfg.ensemble.width, cfg.ensemble.lr, prior, true, rng);
         let setpoint = match cfg.lead_law() {
             Some(law) if cfg.actor.lead_output => SetpointOutput::Lead(law),
             _ => SetpointOutput::Reach(cfg.setpoint_reach),
         };
-        let mut actor = Actor::new([cfg.setpoint_bounds, cfg.damping_bounds], setpoint, rng);
+        let mut actor = Actor::new([cfg.base.setpoint_bounds, cfg.base.damping_bounds], setpoint, rng);
         actor.log_damping = cfg.actor.log_damping;
         let critic = Critic::new(cfg.critic.scale, rng);
         let mut ensemble = ensemble;
@@ -121,14 +121,14 @@ impl Learner {
         let models = self.ensemble.affine_over(&zs, cfg.lyapunov.lie_periods);
         let mut warm = vec![[0.0; 2]; zs.len()];
         self.actor.decide_batch(&zs, self.ensemble.input_map(), &mut warm);
-        let sat = [cfg.setpoint_bounds, cfg.damping_bounds];
+        let sat = [cfg.base.setpoint_bounds, cfg.base.damping_bounds];
         let lead = cfg.lead_law();
         // An actor that outputs the setpoint under the lead law: its gains, and its labels'
         // setpoints, through the law.
         let convert = lead.filter(|_| !matches!(self.actor.setpoint, SetpointOutput::Lead(_)));
         if let Some(law) = convert {
             for (w, z) in warm.iter_mut().zip(&zs) {
-                w[0] = law.gains.clamp(law.gain(z, w[0]).unwrap_or(cfg.lead_gain));
+                w[0] = law.gains.clamp(law.gain(z, w[0]).unwrap_or(cfg.base.lead_gain));
             }
         }
         let problems: Vec<CemProblem> = states
@@ -138,7 +138,7 @@ impl Learner {
             .map(|((&(z, prev), m), &w)| {
                 let first_bounds = analyse(cfg, z, m).bounds;
                 match lead {
-                    None => CemProblem { first_bounds, bounds: sat, rate_limit: [cfg.setpoint_rate_limit, f64::INFINITY], previous: prev, init_mean: w },
+                    None => CemProblem { first_bounds, bounds: sat, rate_limit: [cfg.base.setpoint_rate_limit, f64::INFINITY], previous: prev, init_mean: w },
                     Some(law) => CemProblem {
                         // The rate limit is the guard's, on the executed setpoint.
                         first_bounds: [law.gains_within(&z, first_bounds[0]), first_bounds[1]],
@@ -157,7 +157,7 @@ impl Learner {
         let mut u_end = vec![[0.0; 2]; rows];
         let mut q_end = vec![0.0; rows];
         let stage = stage_cost(cfg.force_ref);
-        let batch = Batch { starts: &zs, samples: s_n, horizon: h_n, discount: cfg.discount, limits: &cfg.limits, lead };
+        let batch = Batch { starts: &zs, samples: s_n, horizon: h_n, discount: cfg.discount, limits: &cfg.base.limits, lead };
         let mut cost = |seqs: &[[f64; 2]], out: &mut [f64]| {
             let disc = rollout.run(ensemble, &batch, seqs, &stage, out);
             let z_end = rollout.terminal_states();

@@ -126,7 +126,7 @@ impl Qlmpc {
         let mut w = Writer::default();
         w.tag(b"QLMS");
         w.u32(VERSION);
-        w.bool(self.cfg.learning);
+        w.bool(self.cfg.base.learning);
         w.bool(self.pretrained);
         let lands_at = self.training.lands_at();
         let (learner, made) = self.training.parts();
@@ -232,7 +232,7 @@ impl Qlmpc {
         if !r.at_end() {
             return Err("trailing bytes after the controller state".into());
         }
-        self.cfg.learning = learning;
+        self.cfg.base.learning = learning;
         self.pretrained = pretrained;
         self.training.replace(learner, landing);
         self.policy = policy;
@@ -257,12 +257,8 @@ mod tests {
     use crate::qlmpc::Qlmpc;
 
     fn small() -> QlmpcConfig {
-        QlmpcConfig {
-            warmup_transitions: 12,
-            seed: 3,
-            ensemble: EnsembleConfig { width: 32, hidden_layers: 2, ..EnsembleConfig::default() },
-            ..QlmpcConfig::default()
-        }
+        QlmpcConfig { warmup_transitions: 12, ensemble: EnsembleConfig { width: 32, hidden_layers: 2, ..EnsembleConfig::default() }, ..QlmpcConfig::default() }
+            .with_seed(3)
     }
 
     /// A made-up but smooth measurement sequence that triggers training events.
@@ -281,7 +277,7 @@ mod tests {
         let later: Vec<_> = (23..48).map(|k| a.act(z(k))).collect();
         assert!(a.stats().train_events >= 8, "{:?}", a.stats());
         // A fresh controller of the same configuration but another seed, given the state.
-        let mut b = Qlmpc::new(QlmpcConfig { seed: 99, ..small() });
+        let mut b = Qlmpc::new(small().with_seed(99));
         b.load_state(&saved).unwrap();
         let replay: Vec<_> = (23..48).map(|k| b.act(z(k))).collect();
         assert_eq!(later, replay);

@@ -56,19 +56,19 @@ AI 2022), one Cartesian axis: measured [xdot, x, f_h] in, impedance [setpoint, d
     /// setpoint at the measured position (clamped), the nominal damping ratio.
     fn preview(values: &mut Values<Field>) {
         let cfg = config_of(values);
-        let sp = Interval::new(cfg.setpoint_bounds.lo.min(cfg.setpoint_bounds.hi), cfg.setpoint_bounds.hi);
+        let sp = Interval::new(cfg.base.setpoint_bounds.lo.min(cfg.base.setpoint_bounds.hi), cfg.base.setpoint_bounds.hi);
         let x = values.real(Field::X);
         values.set(Field::Setpoint, Value::Real(sp.clamp(x)));
-        values.set(Field::DampingRatio, Value::Real(cfg.damping_bounds.clamp(cfg.impedance.damping_ratio)));
+        values.set(Field::DampingRatio, Value::Real(cfg.base.damping_bounds.clamp(cfg.base.impedance.damping_ratio)));
     }
 
     fn build(values: &Values<Field>, resources: Option<&Path>, log: &dyn Fn(&str)) -> Result<Self, String> {
         let cfg = config_of(values);
-        if !(cfg.setpoint_bounds.lo < cfg.setpoint_bounds.hi) {
-            return Err(format!("setpoint_min {} must be below setpoint_max {}", cfg.setpoint_bounds.lo, cfg.setpoint_bounds.hi));
+        if !(cfg.base.setpoint_bounds.lo < cfg.base.setpoint_bounds.hi) {
+            return Err(format!("setpoint_min {} must be below setpoint_max {}", cfg.base.setpoint_bounds.lo, cfg.base.setpoint_bounds.hi));
         }
-        if !(cfg.damping_bounds.lo < cfg.damping_bounds.hi) {
-            return Err(format!("damping_min {} must be below damping_max {}", cfg.damping_bounds.lo, cfg.damping_bounds.hi));
+        if !(cfg.base.damping_bounds.lo < cfg.base.damping_bounds.hi) {
+            return Err(format!("damping_min {} must be below damping_max {}", cfg.base.damping_bounds.lo, cfg.base.damping_bounds.hi));
         }
         if cfg.cem.elites > cfg.cem.samples {
             return Err(format!("cem_elites {} exceeds cem_samples {}", cfg.cem.elites, cfg.cem.samples));
@@ -83,7 +83,7 @@ AI 2022), one Cartesian axis: measured [xdot, x, f_h] in, impedance [setpoint, d
     }
 
     fn step(&mut self, values: &mut Values<Field>, start: f64, _t: f64, end: f64) -> Result<(), String> {
-        let period = config_of(values).control_period;
+        let period = config_of(values).base.control_period;
         let z = Measurement::new(values.real(Field::Xdot), values.real(Field::X), values.real(Field::Fh));
         let due = instants_before(start, period, end);
         let mut last = None;

@@ -135,14 +135,14 @@ impl Field {
         use Value::{Boolean as B, Integer as I, Real as R};
         let int = |v: usize| I(v.min(i32::MAX as usize) as i32);
         Some(match self {
-            Field::ControlPeriod => R(cfg.control_period),
-            Field::SetpointMin => R(cfg.setpoint_bounds.lo),
-            Field::SetpointMax => R(cfg.setpoint_bounds.hi),
-            Field::DampingMin => R(cfg.damping_bounds.lo),
-            Field::DampingMax => R(cfg.damping_bounds.hi),
-            Field::SetpointRateLimit => R(cfg.setpoint_rate_limit),
-            Field::Stiffness => R(cfg.impedance.stiffness),
-            Field::Mass => R(cfg.impedance.mass),
+            Field::ControlPeriod => R(cfg.base.control_period),
+            Field::SetpointMin => R(cfg.base.setpoint_bounds.lo),
+            Field::SetpointMax => R(cfg.base.setpoint_bounds.hi),
+            Field::DampingMin => R(cfg.base.damping_bounds.lo),
+            Field::DampingMax => R(cfg.base.damping_bounds.hi),
+            Field::SetpointRateLimit => R(cfg.base.setpoint_rate_limit),
+            Field::Stiffness => R(cfg.base.impedance.stiffness),
+            Field::Mass => R(cfg.base.impedance.mass),
             Field::P1 => R(cfg.lyapunov.p1),
             Field::P2 => R(cfg.lyapunov.p2),
             Field::Discount => R(cfg.discount),
@@ -155,8 +155,8 @@ impl Field {
             Field::ActorLrMax => R(decimal(cfg.actor.lr_max)),
             Field::ActorLrMin => R(decimal(cfg.actor.lr_min)),
             Field::CriticLr => R(decimal(cfg.critic.lr)),
-            Field::Learning => B(cfg.learning),
-            Field::Seed => I(cfg.seed.min(i32::MAX as u64) as i32),
+            Field::Learning => B(cfg.base.learning),
+            Field::Seed => I(cfg.base.seed.min(i32::MAX as u64) as i32),
             Field::WeightsFile => Value::String(weights.to_string()),
             _ => return None,
         })
@@ -174,14 +174,14 @@ impl Field {
             }
         };
         match self {
-            Field::ControlPeriod => cfg.control_period = r(),
-            Field::SetpointMin => cfg.setpoint_bounds.lo = r(),
-            Field::SetpointMax => cfg.setpoint_bounds.hi = r(),
-            Field::DampingMin => cfg.damping_bounds.lo = r(),
-            Field::DampingMax => cfg.damping_bounds.hi = r(),
-            Field::SetpointRateLimit => cfg.setpoint_rate_limit = r(),
-            Field::Stiffness => cfg.impedance.stiffness = r(),
-            Field::Mass => cfg.impedance.mass = r(),
+            Field::ControlPeriod => cfg.base.control_period = r(),
+            Field::SetpointMin => cfg.base.setpoint_bounds.lo = r(),
+            Field::SetpointMax => cfg.base.setpoint_bounds.hi = r(),
+            Field::DampingMin => cfg.base.damping_bounds.lo = r(),
+            Field::DampingMax => cfg.base.damping_bounds.hi = r(),
+            Field::SetpointRateLimit => cfg.base.setpoint_rate_limit = r(),
+            Field::Stiffness => cfg.base.impedance.stiffness = r(),
+            Field::Mass => cfg.base.impedance.mass = r(),
             Field::P1 => cfg.lyapunov.p1 = r(),
             Field::P2 => cfg.lyapunov.p2 = r(),
             Field::Discount => cfg.discount = r(),
@@ -194,8 +194,8 @@ impl Field {
             Field::ActorLrMax => cfg.actor.lr_max = r() as f32,
             Field::ActorLrMin => cfg.actor.lr_min = r() as f32,
             Field::CriticLr => cfg.critic.lr = r() as f32,
-            Field::Learning => cfg.learning = matches!(v, Value::Boolean(true)),
-            Field::Seed => cfg.seed = n() as u64,
+            Field::Learning => cfg.base.learning = matches!(v, Value::Boolean(true)),
+            Field::Seed => cfg.base.seed = n() as u64,
             _ => {}
         }
     }
@@ -215,7 +215,7 @@ pub fn start_values() -> Values<Field> {
     let values = VARIABLES
         .iter()
         .map(|v| match v.field {
-            Field::X => Value::Real(cfg.setpoint_bounds.mid()),
+            Field::X => Value::Real(cfg.base.setpoint_bounds.mid()),
             Field::Time | Field::Xdot | Field::Fh => Value::Real(0.0),
             f => f.get(&cfg, DEFAULT_WEIGHTS).unwrap_or(match v.ty {
                 Type::Integer => Value::Integer(0),
@@ -235,7 +235,8 @@ mod tests {
         let starts = start_values();
         crate::variables::check_table(VARIABLES, &starts.values).unwrap();
         let def = QlmpcConfig::default();
-        let mut cfg = QlmpcConfig { seed: 5, learning: false, control_period: 1.0, ..QlmpcConfig::default() };
+        let mut cfg = QlmpcConfig::default().with_seed(5).with_learning(false);
+        cfg.base.control_period = 1.0;
         for (v, start) in VARIABLES.iter().zip(starts.values.clone()) {
             if v.causality == Causality::Parameter {
                 v.field.set(&mut cfg, &start);

@@ -36,11 +36,11 @@ impl FmuController {
         let vr_counts = [vr("train_events")?, vr("unsafe_input_events")?, vr("control_steps")?];
         fmu.set_reals(
             &[vr("control_period")?, vr("setpoint_min")?, vr("setpoint_max")?],
-            &[cfg.control_period, cfg.setpoint_bounds.lo, cfg.setpoint_bounds.hi],
+            &[cfg.base.control_period, cfg.base.setpoint_bounds.lo, cfg.base.setpoint_bounds.hi],
         )?;
-        let seed = i32::try_from(cfg.seed).map_err(|_| format!("seed {} does not fit the FMU's Int32", cfg.seed))?;
+        let seed = i32::try_from(cfg.base.seed).map_err(|_| format!("seed {} does not fit the FMU's Int32", cfg.base.seed))?;
         fmu.set_ints(&[vr("seed")?], &[seed])?;
-        fmu.set_bool(vr("learning")?, cfg.learning)?;
+        fmu.set_bool(vr("learning")?, cfg.base.learning)?;
         if let Some(w) = weights {
             let abs = std::fs::canonicalize(w).map_err(|e| format!("{}: {e}", w.display()))?;
             fmu.set_string(vr("weights_file")?, &abs.display().to_string())?;
@@ -48,13 +48,13 @@ impl FmuController {
         fmu.initialise()?;
         Ok(FmuController {
             fmu,
-            period: cfg.control_period,
+            period: cfg.base.control_period,
             vr_in,
             vr_out,
             vr_counts,
             stats: ControllerStats::default(),
             refused_inputs: 0,
-            last: Action { setpoint: cfg.setpoint_bounds.mid(), damping_ratio: cfg.impedance.damping_ratio, stiffness: cfg.impedance.stiffness },
+            last: Action { setpoint: cfg.base.setpoint_bounds.mid(), damping_ratio: cfg.base.impedance.damping_ratio, stiffness: cfg.base.impedance.stiffness },
         })
     }
 

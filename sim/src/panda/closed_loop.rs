@@ -477,7 +477,7 @@ mod tests {
     fn a_spring_from_an_anchor_above_lifts_the_tcp_through_the_sensor_and_the_admittance() {
         let assets = Path::new(env!("CARGO_MANIFEST_DIR")).join("../assets");
         let scene = PandaScene::load(&assets, "lift").unwrap();
-        let cfg = QlmpcConfig { setpoint_bounds: Interval::new(0.3, 0.7), ..QlmpcConfig::default() };
+        let cfg = QlmpcConfig::default().with_setpoint_bounds(Interval::new(0.3, 0.7));
         let controllers = vec![ControllerKind::Fixed.build(cfg)];
         let opts = RunOptions { seconds: 4.0, ..RunOptions::default() };
         let mut run = ClosedLoop::new(&assets, &scene, &opts, controllers).unwrap();

@@ -135,7 +135,7 @@ mod tests {
             .unwrap()
             .into_iter()
             .map(|i| {
-                let cfg = QlmpcConfig { setpoint_bounds: Interval::new(w.min[i], w.max[i]), seed, ..QlmpcConfig::default() };
+                let cfg = QlmpcConfig::default().with_setpoint_bounds(Interval::new(w.min[i], w.max[i])).with_seed(seed);
                 ControllerKind::Fixed.build(cfg)
             })
             .collect()

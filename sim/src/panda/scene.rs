@@ -317,7 +317,7 @@ impl PandaScene {
             .axis_indices()?
             .into_iter()
             .enumerate()
-            .map(|(k, i)| QlmpcConfig { setpoint_bounds: Interval::new(w.min[i], w.max[i]), seed: seed.wrapping_add(1000 * k as u64), ..base.clone() })
+            .map(|(k, i)| base.clone().with_setpoint_bounds(Interval::new(w.min[i], w.max[i])).with_seed(seed.wrapping_add(1000 * k as u64)))
             .collect())
     }
 
