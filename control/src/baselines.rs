@@ -35,20 +35,10 @@ pub struct FixedImpedance {
     stats: ControllerStats,
 }
 
-fn guard_for(cfg: &ControllerConfig, stiffness: Interval) -> OutputGuard {
-    OutputGuard::new(
-        cfg.setpoint_bounds,
-        cfg.damping_bounds,
-        stiffness,
-        cfg.setpoint_rate_limit,
-        Action { setpoint: cfg.setpoint_bounds.mid(), damping_ratio: cfg.impedance.damping_ratio, stiffness: stiffness.clamp(cfg.impedance.stiffness) },
-    )
-}
-
 impl FixedImpedance {
     pub fn new(cfg: ControllerConfig) -> Self {
         let k = cfg.impedance.stiffness;
-        FixedImpedance { guard: guard_for(&cfg, Interval::new(k, k)), input: InputCheck::default(), cfg, stats: ControllerStats::default() }
+        FixedImpedance { guard: OutputGuard::for_config(&cfg, Interval::new(k, k)), input: InputCheck::default(), cfg, stats: ControllerStats::default() }
     }
 }
 
@@ -177,7 +167,7 @@ impl Mbrlc {
         let k0 = cfg.stiffness_bounds.clamp(b.impedance.stiffness);
         Mbrlc {
             input: InputCheck::default(),
-            guard: guard_for(b, cfg.stiffness_bounds),
+            guard: OutputGuard::for_config(b, cfg.stiffness_bounds),
             buffer: Ring::new(cfg.replay_capacity),
             plan: vec![[k0, b.impedance.damping_ratio]; cfg.cem.horizon.max(1)],
             ensemble,

@@ -114,10 +114,8 @@ impl Qlmpc {
         let _mode = crate::linalg::flush_to_zero();
         let mut rng = Rng::new(cfg.base.seed);
         let learner = Learner::new(&cfg, &mut rng);
-        let initial =
-            Action { setpoint: cfg.base.setpoint_bounds.mid(), damping_ratio: cfg.base.impedance.damping_ratio, stiffness: cfg.base.impedance.stiffness };
         let k = cfg.base.impedance.stiffness;
-        let guard = OutputGuard::new(cfg.base.setpoint_bounds, cfg.base.damping_bounds, Interval::new(k, k), cfg.base.setpoint_rate_limit, initial);
+        let guard = OutputGuard::for_config(&cfg.base, Interval::new(k, k));
         Qlmpc {
             policy: learner.policy(),
             training: Training::new(learner, cfg.train_threads > 0),
@@ -200,7 +198,7 @@ impl Qlmpc {
         let warmup = self.in_warmup();
         let u_actor = if warmup {
             let sp = self.cfg.base.setpoint_bounds;
-            let law = crate::baselines::setpoint_law(z[1], z[2], self.cfg.base.impedance.stiffness, sp, self.cfg.base.lead_gain);
+            let law = crate::impedance::setpoint_law(z[1], z[2], self.cfg.base.impedance.stiffness, sp, self.cfg.base.lead_gain);
             [law + self.cfg.warmup_setpoint_std * self.rng.normal(), self.warmup_damping()]
         } else if self.policy.actor.is_finite() {
             self.actor_action(z)

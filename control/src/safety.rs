@@ -12,7 +12,7 @@
 //! * [`wall_brake`] raises the damping ratio where the commanded impedance would carry
 //!   the arm through a virtual wall before the next periods can act (ours).
 
-use crate::config::{MeasurementLimits, QlmpcConfig};
+use crate::config::{ControllerConfig, MeasurementLimits, QlmpcConfig};
 use crate::controller::{Action, Measurement};
 use crate::impedance::axis_acceleration;
 use crate::interval::Interval;
@@ -93,6 +93,14 @@ impl OutputGuard {
         let mut g = OutputGuard { setpoint, damping_ratio, stiffness, rate_limit, last: initial, initialised: false };
         g.last = g.clamp(initial);
         g
+    }
+
+    /// The guard of a controller on `cfg` with stiffness in `stiffness`, starting at the
+    /// walls' middle with the reference impedance.
+    pub fn for_config(cfg: &ControllerConfig, stiffness: Interval) -> Self {
+        let initial =
+            Action { setpoint: cfg.setpoint_bounds.mid(), damping_ratio: cfg.impedance.damping_ratio, stiffness: stiffness.clamp(cfg.impedance.stiffness) };
+        OutputGuard::new(cfg.setpoint_bounds, cfg.damping_bounds, stiffness, cfg.setpoint_rate_limit, initial)
     }
 
     fn clamp(&self, a: Action) -> Action {
