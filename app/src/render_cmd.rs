@@ -22,7 +22,7 @@ use crate::render::stage::{look_of, Stage};
 use qlmpvic_sim::panda::scene::PandaScene;
 
 use crate::results::{run_json, write_outputs};
-use crate::setup::{assets_dir, panda_failed, prepare, Setup};
+use crate::setup::{panda_failed, panda_of, plant_of, prepare_on, Setup};
 use crate::{bounded_f64, CliError};
 
 /// What every front-end of the renderer takes: image size, backend, meshes.
@@ -176,13 +176,13 @@ pub fn render(a: RenderArgs) -> Result<(), CliError> {
     let backend = a.view.backend;
     let size = (a.view.width, a.view.height);
     // Bad scene or meshes are reported before any pre-training.
-    let assets = assets_dir(a.run.assets.as_deref())?;
-    let scene = PandaScene::load(&assets, &a.run.scene).map_err(|e| CliError::usage(format!("--scene: {e}")))?;
-    let look = look_of(&assets, &scene, a.view.mesh_root.as_deref()).map_err(CliError::usage)?;
+    let plant = plant_of(&a.run.plant, &a.run.scene, a.run.assets.as_deref())?;
+    let (assets, scene) = panda_of(&plant)?;
+    let look = look_of(assets, scene, a.view.mesh_root.as_deref()).map_err(CliError::usage)?;
     let gpu = Gpu::headless(backend).map_err(CliError::io)?;
     let bar = progress_bar(a.run.pretrain_seconds + a.run.seconds);
     let dir = a.run.out.join(&scene.name);
-    let setup = prepare(&a.run, &bar, false, Some(&dir))?;
+    let setup = prepare_on(plant, &a.run, &bar, false, Some(&dir))?;
     let done_before = if a.resume { whole_frames(&dir) } else { clear_frames(&dir).map(|_| 0)? };
     let frames = ((a.run.seconds * a.fps) - 1e-9).ceil().max(1.0) as usize;
     let mut renderer = Renderer::new(&gpu, FORMAT, &look.meshes);

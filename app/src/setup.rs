@@ -101,10 +101,15 @@ pub struct Setup {
 impl Setup {
     /// The Panda's assets folder and scene (render and demo draw the Panda only).
     pub fn panda(&self) -> Result<(&Path, &PandaScene), CliError> {
-        match &self.plant {
-            Plant::Panda { assets, scene } => Ok((assets, scene)),
-            Plant::Lab(_) => Err(CliError::usage("--plant lab: only the Panda is drawn")),
-        }
+        panda_of(&self.plant)
+    }
+}
+
+/// The Panda plant's assets folder and scene; an error for the lab, which is not drawn.
+pub fn panda_of(plant: &Plant) -> Result<(&Path, &PandaScene), CliError> {
+    match plant {
+        Plant::Panda { assets, scene } => Ok((assets, scene)),
+        Plant::Lab(_) => Err(CliError::usage("--plant lab: only the Panda is drawn")),
     }
 }
 
@@ -116,7 +121,11 @@ impl Setup {
 /// argument leaves nothing behind) and before the pre-training (an unwritable folder is
 /// found before minutes of work).
 pub fn prepare(a: &RunArgs, bar: &ProgressBar, diagnostics: bool, out: Option<&Path>) -> Result<Setup, CliError> {
-    let plant = plant_of(&a.plant, &a.scene, a.assets.as_deref())?;
+    prepare_on(plant_of(&a.plant, &a.scene, a.assets.as_deref())?, a, bar, diagnostics, out)
+}
+
+/// [`prepare`] on a plant already loaded (the renderers check its scene's look first).
+pub fn prepare_on(plant: Plant, a: &RunArgs, bar: &ProgressBar, diagnostics: bool, out: Option<&Path>) -> Result<Setup, CliError> {
     let axes = plant.axes();
     let names: Vec<&str> = axes.iter().map(|s| s.as_str()).collect();
     let weights = axis_weight_files(a.weights.as_deref(), plant.scene_name(), &names, "--weights")?;

@@ -174,22 +174,30 @@ fn display(k: u32) -> Display {
     Display { name, server: Some(server) }
 }
 
-#[test]
-fn demo_under_xvfb_writes_a_screenshot_of_the_scene_with_its_hud() {
-    let display = display(0);
-    let dir = tmpdir("render", "demo");
-    std::fs::create_dir_all(&dir).unwrap();
+/// Runs `demo --controller fixed` with `args` on display `k`, its run written under
+/// `dir`; the screenshot it took on exit.
+fn demo(k: u32, dir: &Path, args: &[&str]) -> image::RgbaImage {
+    let display = display(k);
     let shot = dir.join("shot.png");
     let st = qlmpvic()
         .env("DISPLAY", &display.name)
-        .args(["demo", "--controller", "fixed", "--width", "960", "--height", "540", "--exit-after", "2", "--screenshot"])
+        .args(["demo", "--controller", "fixed"])
+        .args(args)
+        .arg("--screenshot")
         .arg(&shot)
         .arg("--out")
         .arg(dir.join("run"))
         .output()
         .unwrap();
     assert_ok(&st);
-    let img = image::open(&shot).unwrap().to_rgba8();
+    image::open(&shot).unwrap().to_rgba8()
+}
+
+#[test]
+fn demo_under_xvfb_writes_a_screenshot_of_the_scene_with_its_hud() {
+    let dir = tmpdir("render", "demo");
+    std::fs::create_dir_all(&dir).unwrap();
+    let img = demo(0, &dir, &["--width", "960", "--height", "540", "--exit-after", "2"]);
     assert_eq!(img.dimensions(), (960, 540));
     // Not blank: many distinct colours, the HUD's dark panel in the top-left corner, the
     // white arm left of the side panel.
@@ -206,27 +214,14 @@ fn demo_under_xvfb_writes_a_screenshot_of_the_scene_with_its_hud() {
 
 #[test]
 fn demo_drag_script_pushes_the_hand_up_through_the_mouse_path() {
-    let display = display(1);
     let dir = tmpdir("render", "drag");
     std::fs::create_dir_all(&dir).unwrap();
     let script = dir.join("drag.txt");
     // Grab the hand at 0.5 s and pull the cursor 200 px up (about 40 cm on the drag plane,
     // past the upper wall at 0.7 m) over 1.5 s; hold: the spring keeps pulling at the wall.
     std::fs::write(&script, "0.5 @ 0 0\n0.8 @ 0 -50\n1.1 @ 0 -100\n1.4 @ 0 -150\n1.7 @ 0 -200\n9 @ 0 -200\n").unwrap();
-    let shot = dir.join("shot.png");
     let (w, h) = (1024u32, 576u32);
-    let st = qlmpvic()
-        .env("DISPLAY", &display.name)
-        .args(["demo", "--controller", "fixed", "--width", &w.to_string(), "--height", &h.to_string(), "--exit-after", "3.5"])
-        .arg("--drag-script")
-        .arg(&script)
-        .arg("--screenshot")
-        .arg(&shot)
-        .arg("--out")
-        .arg(dir.join("run"))
-        .output()
-        .unwrap();
-    assert_ok(&st);
+    let img = demo(1, &dir, &["--width", &w.to_string(), "--height", &h.to_string(), "--exit-after", "3.5", "--drag-script", script.to_str().unwrap()]);
     let csv = std::fs::read_to_string(dir.join("run/trace.csv")).unwrap();
     let mut lines = csv.lines();
     let header: Vec<&str> = lines.next().unwrap().split(',').collect();
@@ -237,7 +232,6 @@ fn demo_drag_script_pushes_the_hand_up_through_the_mouse_path() {
     let z_end = rows.last().unwrap()[zc];
     assert!(z_end - z0 > 0.10, "the hand rose {:.3} m", z_end - z0);
     assert!(rows.iter().any(|r| r[fc] > 20.0), "no upward pull in the trace");
-    let img = image::open(&shot).unwrap().to_rgba8();
     assert_eq!(img.dimensions(), (w, h));
     // The panel on the right: egui's dark grey.
     let panel = img.get_pixel(w - 20, h / 2).0;

@@ -16,7 +16,7 @@ use std::time::Instant;
 
 use crate::cem::{Cem, CemConfig, CemProblem};
 use crate::config::{ControllerConfig, EnsembleConfig, QlmpcConfig};
-use crate::controller::{Action, ControllerStats, HighLevelController, Measurement};
+use crate::controller::{Action, ActTimer, ControllerStats, HighLevelController, Measurement};
 use crate::ensemble::{input_prior, Ensemble};
 use crate::interval::Interval;
 use crate::replay::{Ring, Transition};
@@ -50,18 +50,17 @@ impl HighLevelController for FixedImpedance {
         self.cfg.control_period
     }
     fn act(&mut self, z: Measurement) -> Action {
-        self.stats.control_steps += 1;
-        let Some(z) = self.input.check(z, &self.cfg.limits, self.cfg.control_period) else {
-            self.stats.unsafe_input_events += 1;
-            return self.guard.last();
+        let timer = ActTimer::start(&mut self.stats);
+        let out = match self.input.admit(z, &self.cfg, &mut self.guard, &mut self.stats) {
+            Ok(z) => {
+                let k = self.cfg.impedance.stiffness;
+                let setpoint = setpoint_law(z.x, z.f_h, k, self.cfg.setpoint_bounds, self.cfg.lead_gain);
+                self.guard.apply(Action { setpoint, damping_ratio: self.cfg.impedance.damping_ratio, stiffness: k })
+            }
+            Err(held) => held,
         };
-        self.guard.start_at(z.x);
-        let k = self.cfg.impedance.stiffness;
-        self.guard.apply(Action {
-            setpoint: setpoint_law(z.x, z.f_h, k, self.cfg.setpoint_bounds, self.cfg.lead_gain),
-            damping_ratio: self.cfg.impedance.damping_ratio,
-            stiffness: k,
-        })
+        timer.stop(&mut self.stats);
+        out
     }
     fn set_learning(&mut self, _on: bool) {}
     fn begin_episode(&mut self) {
@@ -203,6 +202,13 @@ impl Mbrlc {
 }
 
 impl HighLevelController for Mbrlc {
+    fn act(&mut self, z: Measurement) -> Action {
+        let timer = ActTimer::start(&mut self.stats);
+        let out = self.act_on(z);
+        timer.stop(&mut self.stats);
+        out
+    }
+
     fn name(&self) -> &'static str {
         "mbrlc"
     }
@@ -211,16 +217,31 @@ impl HighLevelController for Mbrlc {
         self.cfg.base.control_period
     }
 
-    fn act(&mut self, z: Measurement) -> Action {
-        let t0 = Instant::now();
-        let _mode = crate::linalg::flush_to_zero();
-        self.stats.control_steps += 1;
-        let Some(z) = self.input.check(z, &self.cfg.base.limits, self.cfg.base.control_period) else {
-            self.stats.unsafe_input_events += 1;
-            self.last = None;
-            return self.guard.last();
+    fn set_learning(&mut self, on: bool) {
+        self.cfg.base.learning = on;
+    }
+
+    fn stats(&self) -> ControllerStats {
+        self.stats
+    }
+
+    fn begin_episode(&mut self) {
+        self.guard.restart();
+        self.input.restart();
+        self.last = None;
+        self.since_train = 0;
+    }
+}
+
+impl Mbrlc {
+    fn act_on(&mut self, z: Measurement) -> Action {
+        let z = match self.input.admit(z, &self.cfg.base, &mut self.guard, &mut self.stats) {
+            Ok(z) => z,
+            Err(held) => {
+                self.last = None;
+                return held;
+            }
         };
-        self.guard.start_at(z.x);
         let za = z.as_array();
         if let Some((zp, up)) = self.last {
             let t = Transition { z: zp, u: up, z_next: za };
@@ -245,22 +266,6 @@ impl HighLevelController for Mbrlc {
             self.stats.train_events += 1;
             self.stats.train_ms_total += t1.elapsed().as_secs_f64() * 1e3;
         }
-        self.stats.act_times.record(t0.elapsed().as_secs_f64() * 1e3);
         out
-    }
-
-    fn set_learning(&mut self, on: bool) {
-        self.cfg.base.learning = on;
-    }
-
-    fn stats(&self) -> ControllerStats {
-        self.stats
-    }
-
-    fn begin_episode(&mut self) {
-        self.guard.restart();
-        self.input.restart();
-        self.last = None;
-        self.since_train = 0;
     }
 }

@@ -135,6 +135,24 @@ impl ActTimes {
     }
 }
 
+/// One call of `act` as every controller counts it: flush-to-zero on for its length
+/// (`crate::linalg::flush_to_zero`), the call counted and its duration recorded.
+pub(crate) struct ActTimer {
+    t0: std::time::Instant,
+    _mode: crate::linalg::FloatMode,
+}
+
+impl ActTimer {
+    pub(crate) fn start(stats: &mut ControllerStats) -> Self {
+        stats.control_steps += 1;
+        ActTimer { t0: std::time::Instant::now(), _mode: crate::linalg::flush_to_zero() }
+    }
+
+    pub(crate) fn stop(self, stats: &mut ControllerStats) {
+        stats.act_times.record(self.t0.elapsed().as_secs_f64() * 1e3);
+    }
+}
+
 impl ControllerStats {
     /// Longest single call of `act` [ms].
     pub fn max_control_step_ms(&self) -> f64 {

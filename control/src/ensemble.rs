@@ -16,7 +16,7 @@
 use crate::bf16::Bf16Weights;
 use crate::interval::Interval;
 use crate::io::{Reader, Writer};
-use crate::mlp::{mse_loss, Activation, Mlp, Tape};
+use crate::mlp::{mse_loss, Activation, Mlp, Scratch, Tape};
 use crate::normalizer::{InputMap, Normalizer};
 use crate::optim::Adam;
 use crate::replay::{minibatch, Ring, Transition};
@@ -56,11 +56,7 @@ pub struct Ensemble {
 #[derive(Clone, Debug)]
 struct MemberWork {
     rng: Rng,
-    grad: Vec<f32>,
-    d_out: Vec<f32>,
-    x: Vec<f32>,
-    y: Vec<f32>,
-    idx: Vec<usize>,
+    s: Scratch,
 }
 
 /// Runs `f` on every item, on up to `threads` threads (the caller's among them).
@@ -122,7 +118,7 @@ impl Ensemble {
         Ensemble {
             adams: members_v.iter().map(|_| Adam::new(n)).collect(),
             tapes: members_v.iter().map(|_| Tape::default()).collect(),
-            work: members_v.iter().map(|_| MemberWork { rng: base.fork(), grad: vec![0.0; n], d_out: vec![], x: vec![], y: vec![], idx: vec![] }).collect(),
+            work: members_v.iter().map(|_| MemberWork { rng: base.fork(), s: Scratch::for_net(&members_v[0]) }).collect(),
             members: members_v,
             fast: None,
             input_map: InputMap { norm: Normalizer::with_prior(&pm, &ps, 50.0, &min_in), relative_setpoint },
@@ -276,35 +272,35 @@ impl Ensemble {
         assert!(self.adams.len() == self.members.len() && self.work.len() == self.members.len(), "an inference copy is not trainable");
         let _mode = crate::linalg::flush_to_zero();
         let (input_map, output_norm, lr) = (&self.input_map, &self.output_norm, self.lr);
-        let mut jobs: Vec<_> =
-            self.members.iter_mut().zip(&mut self.adams).zip(&mut self.tapes).zip(&mut self.work).map(|(((m, a), t), w)| (m, a, t, w, 0.0, 0)).collect();
-        for_each_parallel(&mut jobs, self.threads, |(net, adam, tape, w, total, count)| {
+        let mut jobs: Vec<_> = self.members.iter_mut().zip(&mut self.adams).zip(&mut self.work).map(|((m, a), w)| (m, a, w, 0.0, 0)).collect();
+        for_each_parallel(&mut jobs, self.threads, |(net, adam, w, total, count)| {
+            let s = &mut w.s;
             for _ in 0..steps {
-                minibatch(buffer.len(), batch, recent, &mut w.rng, &mut w.idx);
-                w.x.clear();
-                w.y.clear();
-                for &i in &w.idx {
+                minibatch(buffer.len(), batch, recent, &mut w.rng, &mut s.idx);
+                s.x.clear();
+                s.y.clear();
+                for &i in &s.idx {
                     let t = buffer.get(i);
-                    input_map.push_row(&t.input(), &mut w.x);
+                    input_map.push_row(&t.input(), &mut s.x);
                     for (j, &v) in t.delta().iter().enumerate() {
-                        w.y.push(output_norm.normalize(j, v));
+                        s.y.push(output_norm.normalize(j, v));
                     }
                 }
-                net.forward(&w.x, w.idx.len(), tape);
-                let loss = mse_loss(tape.output(), &w.y, &mut w.d_out);
+                net.forward(&s.x, s.idx.len(), &mut s.tape);
+                let loss = mse_loss(s.tape.output(), &s.y, &mut s.d_out);
                 if !loss.is_finite() {
                     continue;
                 }
-                net.backward(tape, &w.d_out, &mut w.grad);
-                if !w.grad.iter().all(|g| g.is_finite()) {
+                net.backward(&mut s.tape, &s.d_out, &mut s.grad);
+                if !s.grad.iter().all(|g| g.is_finite()) {
                     continue;
                 }
-                adam.step(net.params_mut(), &w.grad, lr);
+                adam.step(net.params_mut(), &s.grad, lr);
                 *total += loss as f64;
                 *count += 1;
             }
         });
-        let (total, count) = jobs.iter().fold((0.0, 0), |(t, c), j| (t + j.4, c + j.5));
+        let (total, count) = jobs.iter().fold((0.0, 0), |(t, c), j| (t + j.3, c + j.4));
         self.fast = None;
         self.last_loss = if count > 0 { total / count as f64 } else { f64::NAN };
         self.last_loss

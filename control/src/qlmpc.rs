@@ -22,10 +22,8 @@
 //! finite (diverged weights), the Sontag law h clipped to the bounds acts instead,
 //! and if the ensemble is unusable too, the last safe command is held.
 
-use std::time::Instant;
-
 use crate::config::QlmpcConfig;
-use crate::controller::{Action, ControllerStats, HighLevelController, Measurement};
+use crate::controller::{Action, ActTimer, ControllerStats, HighLevelController, Measurement};
 use crate::ensemble::{AffineModel, Ensemble};
 use crate::interval::Interval;
 use crate::io::{Reader, Writer};
@@ -345,18 +343,8 @@ impl Qlmpc {
 }
 
 impl HighLevelController for Qlmpc {
-    fn name(&self) -> &'static str {
-        "qlmpvic"
-    }
-
-    fn control_period(&self) -> f64 {
-        self.cfg.base.control_period
-    }
-
     fn act(&mut self, z: Measurement) -> Action {
-        let t0 = Instant::now();
-        let _mode = crate::linalg::flush_to_zero();
-        self.stats.control_steps += 1;
+        let timer = ActTimer::start(&mut self.stats);
         if self.training.lands_at().is_some_and(|p| p <= self.stats.control_steps) {
             let landed = self.training.land();
             self.take(landed);
@@ -365,8 +353,16 @@ impl HighLevelController for Qlmpc {
             self.publish(d);
         }
         let out = self.act_on(z);
-        self.stats.act_times.record(t0.elapsed().as_secs_f64() * 1e3);
+        timer.stop(&mut self.stats);
         out
+    }
+
+    fn name(&self) -> &'static str {
+        "qlmpvic"
+    }
+
+    fn control_period(&self) -> f64 {
+        self.cfg.base.control_period
     }
 
     fn set_learning(&mut self, on: bool) {
@@ -402,14 +398,15 @@ impl HighLevelController for Qlmpc {
 
 impl Qlmpc {
     fn act_on(&mut self, z: Measurement) -> Action {
-        let Some(z) = self.input.check(z, &self.cfg.base.limits, self.cfg.base.control_period) else {
-            self.stats.unsafe_input_events += 1;
-            // The interrupted transition is not learned from.
-            self.last = None;
-            self.supervisor.interrupt();
-            return self.guard.last();
+        let z = match self.input.admit(z, &self.cfg.base, &mut self.guard, &mut self.stats) {
+            Ok(z) => z,
+            Err(held) => {
+                // The interrupted transition is not learned from.
+                self.last = None;
+                self.supervisor.interrupt();
+                return held;
+            }
         };
-        self.guard.start_at(z.x);
         let z = z.as_array();
         if let (Some((zp, up)), true) = (self.last, self.cfg.base.learning) {
             self.fresh.push(Transition { z: zp, u: up, z_next: z });
@@ -443,159 +440,4 @@ impl Qlmpc {
 }
 
 #[cfg(test)]
-mod tests {
-    use super::*;
-    use crate::config::EnsembleConfig;
-
-    fn small(seed: u64) -> QlmpcConfig {
-        QlmpcConfig { ensemble: EnsembleConfig { width: 32, hidden_layers: 2, ..EnsembleConfig::default() }, ..QlmpcConfig::default() }.with_seed(seed)
-    }
-
-    fn wave(k: usize) -> Measurement {
-        let t = k as f64 * 0.17;
-        Measurement::new(0.2 * t.cos(), 0.5 + 0.15 * t.sin(), 12.0 * (0.7 * t).sin())
-    }
-
-    #[test]
-    fn commands_do_not_depend_on_where_or_on_how_many_threads_training_runs() {
-        let run = |threads: usize| {
-            let mut q = Qlmpc::new(QlmpcConfig {
-                warmup_transitions: 20,
-                train_threads: threads,
-                ensemble: EnsembleConfig { members: 3, ..small(8).ensemble },
-                ..small(8)
-            });
-            let u: Vec<Action> = (0..120).map(|k| q.act(wave(k))).collect();
-            (u, q.stats().train_events, q.save_weights())
-        };
-        let inline = run(0);
-        assert!(inline.1 >= 20, "{} training events", inline.1);
-        for threads in [1, 2] {
-            let r = run(threads);
-            assert!(r.0 == inline.0 && r.1 == inline.1, "{threads} training threads changed the commands");
-            assert!(r.2 == inline.2, "{threads} training threads changed the weights");
-        }
-    }
-
-    /// Every entry a host calls gives it back its MXCSR, inline training included and
-    /// whatever mode the host had.
-    #[test]
-    fn the_callers_floating_point_mode_survives_every_entry() {
-        let host = crate::linalg::mxcsr();
-        let mut q =
-            Qlmpc::new(QlmpcConfig { warmup_transitions: 20, train_threads: 0, ensemble: EnsembleConfig { members: 2, ..small(3).ensemble }, ..small(3) });
-        assert_eq!(crate::linalg::mxcsr(), host, "new");
-        for k in 0..60 {
-            q.act(wave(k));
-            assert_eq!(crate::linalg::mxcsr(), host, "act {k}");
-        }
-        assert!(q.stats().train_events >= 5, "{} training events", q.stats().train_events);
-        q.plan(&[([0.5, 0.0, 5.0], [0.5, 0.7])]);
-        let state = q.save_state();
-        q.load_state(&state).unwrap();
-        q.actor_action([0.5, 0.0, 5.0]);
-        assert_eq!(crate::linalg::mxcsr(), host, "plan, state, actor");
-        let _ftz = crate::linalg::flush_to_zero();
-        let flushed = crate::linalg::mxcsr();
-        assert_ne!(flushed, host);
-        q.act(wave(61));
-        assert_eq!(crate::linalg::mxcsr(), flushed, "a host that flushes keeps flushing");
-    }
-
-    #[test]
-    fn a_training_event_lands_n_h_periods_after_it_started() {
-        // No warm-up: the first event starts at period 5, with the 5th state.
-        let mut q = Qlmpc::new(QlmpcConfig { warmup_transitions: 0, ..small(9) });
-        let before = q.save_weights();
-        for k in 0..9 {
-            q.act(wave(k));
-            assert_eq!(q.stats().train_events, 0, "landed early, at period {}", k + 1);
-            assert!(q.save_weights() == before, "the acting networks changed before the landing");
-        }
-        q.act(wave(9));
-        assert_eq!(q.stats().train_events, 1, "the event started at period 5 lands at period 10");
-        assert!(q.save_weights() != before);
-        // Learning off lands the event in progress at once.
-        for k in 10..14 {
-            q.act(wave(k));
-        }
-        q.set_learning(false);
-        assert_eq!(q.stats().train_events, 2);
-    }
-
-    #[test]
-    fn diagnostics_off_changes_no_action_and_leaves_the_stats_nan() {
-        let cfg = QlmpcConfig { warmup_transitions: 20, train_every: 5, ..small(6) };
-        let mut on = Qlmpc::new(cfg.clone());
-        let mut off = Qlmpc::new(QlmpcConfig { diagnostics: false, ..cfg });
-        for k in 0..90 {
-            let t = k as f64 * 0.17;
-            let z = Measurement::new(0.2 * t.cos(), 0.5 + 0.15 * t.sin(), 12.0 * (0.7 * t).sin());
-            let (a, b) = (on.act(z), off.act(z));
-            assert_eq!(a, b, "step {k}");
-        }
-        assert!(on.stats().train_events > 10, "{}", on.stats().train_events);
-        assert!(on.stats().lyapunov_value.is_finite() && on.stats().predicted_f_h.is_finite());
-        assert!(off.stats().lyapunov_value.is_nan() && off.stats().predicted_f_h.is_nan() && off.stats().sontag_h[0].is_nan());
-    }
-
-    #[test]
-    fn the_wall_brake_overrides_a_low_warm_up_damping_near_a_wall_and_counts_it() {
-        // The lab's subject 70 at 14.17 s: 62 mm above the lower wall at 0.88 m/s.
-        let z = Measurement::new(-0.88, 0.362, -30.0);
-        let first = |periods: f64, seed: u64| {
-            let mut q = Qlmpc::new(
-                QlmpcConfig { wall_brake_periods: periods, ensemble: EnsembleConfig { width: 16, ..EnsembleConfig::default() }, ..QlmpcConfig::default() }
-                    .with_seed(seed),
-            );
-            (q.act(z).damping_ratio, q.stats().wall_brake_events)
-        };
-        let low: Vec<u64> = (0..40).filter(|&s| first(0.0, s).0 < 0.3).collect();
-        assert!(low.len() >= 5, "seeds whose warm-up draws below 0.3: {low:?}");
-        for s in low {
-            let (d, events) = first(1.0, s);
-            assert!(d > 0.5 && events == 1, "seed {s}: {d} ({events} events)");
-        }
-        // In the middle of the walls the draw goes out as it is.
-        let mid = Measurement::new(-0.2, 0.5, -10.0);
-        let mut q = Qlmpc::new(QlmpcConfig { ensemble: EnsembleConfig { width: 16, ..EnsembleConfig::default() }, ..QlmpcConfig::default() }.with_seed(1));
-        q.act(mid);
-        assert_eq!(q.stats().wall_brake_events, 0);
-    }
-
-    #[test]
-    fn warmup_damping_is_held_and_log_uniform_in_the_bounds() {
-        let mut q = Qlmpc::new(small(4));
-        let mut draws = Vec::new();
-        for k in 0..600 {
-            let d = q.warmup_damping();
-            assert!(q.cfg.base.damping_bounds.contains(d), "{d}");
-            if k % q.cfg.warmup_damping_hold == 0 {
-                draws.push(d);
-            } else {
-                assert_eq!(d, *draws.last().unwrap(), "changed inside a hold");
-            }
-            q.observed += 1;
-        }
-        // Log-uniform on [0.1, 5]: the median is near the geometric mean 0.71, and a
-        // quarter of the draws lie below 0.27.
-        draws.sort_by(f64::total_cmp);
-        let median = draws[draws.len() / 2];
-        assert!((0.45..1.1).contains(&median), "median {median}");
-        let low = draws.iter().filter(|&&d| d < 0.27).count() as f64 / draws.len() as f64;
-        assert!((0.15..0.35).contains(&low), "share below 0.27: {low}");
-    }
-
-    #[test]
-    fn lyapunov_bounds_apply_outside_the_region_only() {
-        let q = Qlmpc::new(small(5));
-        // A model in which a setpoint lead lowers the force and raising damping raises it.
-        let m = AffineModel { u0: [0.5, 1.0], f: [0.01, 0.002, 3.0], g: [[2.0, 0.3, -150.0], [-0.02, 0.0, 2.0]] };
-        let sat = [q.cfg.base.setpoint_bounds, q.cfg.base.damping_bounds];
-        let inside = q.analyse([0.05, 0.5, 10.0], &m);
-        assert_eq!(inside.bounds, sat, "|f_h| = 10 N < f_rho = 15 N: free");
-        let outside = q.analyse([0.2, 0.5, 30.0], &m);
-        assert!(outside.bounds[0].lo > 0.5, "pushed up hard: the setpoint must lead, {:?}", outside.bounds);
-        assert!(outside.bounds[1].hi < sat[1].hi, "and the damping may not rise, {:?}", outside.bounds);
-    }
-}
+mod tests;

@@ -13,7 +13,7 @@
 //!   the arm through a virtual wall before the next periods can act (ours).
 
 use crate::config::{ControllerConfig, MeasurementLimits, QlmpcConfig};
-use crate::controller::{Action, Measurement};
+use crate::controller::{Action, ControllerStats, Measurement};
 use crate::impedance::axis_acceleration;
 use crate::interval::Interval;
 
@@ -60,6 +60,21 @@ impl InputCheck {
         self.last = Some((z.xdot, z.x));
         self.elapsed = 0;
         Some(z)
+    }
+
+    /// The way in of every controller: `Ok(z)` to act on, with `guard` started at its
+    /// position; or the command to hold (the guard's last), the rejection counted.
+    pub fn admit(&mut self, z: Measurement, cfg: &ControllerConfig, guard: &mut OutputGuard, stats: &mut ControllerStats) -> Result<Measurement, Action> {
+        match self.check(z, &cfg.limits, cfg.control_period) {
+            Some(z) => {
+                guard.start_at(z.x);
+                Ok(z)
+            }
+            None => {
+                stats.unsafe_input_events += 1;
+                Err(guard.last())
+            }
+        }
     }
 
     /// A new episode: nothing to compare the next measurement with.

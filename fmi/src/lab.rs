@@ -19,8 +19,8 @@ use qlmpvic_sim::plant::RunOptions;
 
 use crate::model::{instants_before, Model, ModelInfo};
 pub use crate::plant::Field;
-use crate::plant::{preview_at, shared_start, subject_of, var, Commands};
-use crate::variables::{Causality, Type, Value, Values, Variable};
+use crate::plant::{preview_at, shared_start, subject_of, Commands};
+use crate::variables::{var, Causality, Type, Value, Values, Variable};
 
 /// Every variable, value references ascending.
 pub const VARIABLES: &[Variable<Field>] = crate::plant_variables!(
@@ -56,7 +56,7 @@ impl LabPlantModel {
     }
 
     /// Physics steps until `n` have been taken; the largest wall violation seen.
-    fn run_to(plant: &mut LabPlant, n: u64, u: &Action) -> (Option<qlmpvic_sim::lab::LabSample>, f64) {
+    fn run_to(plant: &mut LabPlant, n: u64, u: &Action) -> (Option<qlmpvic_sim::metrics::TraceRow>, f64) {
         let (mut last, mut violation) = (None, 0.0f64);
         while plant.steps < n {
             let s = plant.sense();

@@ -8,7 +8,7 @@ use qlmpvic_control::io::{Reader, Writer};
 use qlmpvic_control::{Action, AxisImpedance};
 use qlmpvic_sim::human::Subject;
 
-use crate::variables::{Causality, Type, Value, Values, Variability, Variable};
+use crate::variables::{Value, Values};
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Field {
@@ -41,24 +41,6 @@ pub enum Field {
     WallStiffness,
 }
 
-pub const fn var(
-    field: Field,
-    vr: u32,
-    name: &'static str,
-    ty: Type,
-    causality: Causality,
-    unit: &'static str,
-    range: (Option<f64>, Option<f64>),
-    description: &'static str,
-) -> Variable<Field> {
-    let variability = match (causality, ty) {
-        (Causality::Parameter, _) => Variability::Fixed,
-        (_, Type::Real) => Variability::Continuous,
-        _ => Variability::Discrete,
-    };
-    Variable { name, vr, ty, causality, variability, unit, min: range.0, max: range.1, field, description }
-}
-
 /// A plant's variable table: the shared rows (time, the impedance inputs, the measured
 /// and true outputs, the scene with description `$scene`, the seed and the subject),
 /// then the plant's own rows (value references above 110).
@@ -70,17 +52,17 @@ macro_rules! plant_variables {
         use $crate::variables::Type::{Boolean, Integer, Real};
         use $crate::variables::ANY;
         &[
-    $crate::plant::var($crate::plant::Field::Time, 0, "time", Real, Independent, "s", ANY, "Simulation time"),
-    $crate::plant::var($crate::plant::Field::Setpoint, 1, "setpoint", Real, Input, "m", ANY, "Impedance setpoint x_d (eq. 1)"),
-    $crate::plant::var($crate::plant::Field::DampingRatio, 2, "damping_ratio", Real, Input, "1", ANY, "Damping ratio zeta; D = 2 zeta sqrt(K M) (eq. 2)"),
-    $crate::plant::var($crate::plant::Field::Stiffness, 3, "stiffness", Real, Input, "N/m", ANY, "Impedance stiffness K (eq. 1)"),
-    $crate::plant::var($crate::plant::Field::X, 10, "x", Real, Output, "m", ANY, "Measured compliant position along the axis"),
-    $crate::plant::var($crate::plant::Field::Xdot, 11, "xdot", Real, Output, "m/s", ANY, "Measured compliant velocity along the axis"),
-    $crate::plant::var($crate::plant::Field::Fh, 12, "f_h", Real, Output, "N", ANY, "Sensed human force (noise, 30 Hz low-pass, dead-band): what a controller sees"),
-    $crate::plant::var($crate::plant::Field::FhTrue, 13, "f_h_true", Real, Output, "N", ANY, "True interaction force the human exerts"),
-    $crate::plant::var($crate::plant::Field::Xh, 14, "x_h", Real, Output, "m", ANY, "The human's intended position"),
-    $crate::plant::var($crate::plant::Field::WallViolation, 15, "wall_violation", Real, Output, "m", ANY, "Largest distance beyond a virtual wall over the last communication step"),
-    $crate::plant::var(
+    $crate::variables::var($crate::plant::Field::Time, 0, "time", Real, Independent, "s", ANY, "Simulation time"),
+    $crate::variables::var($crate::plant::Field::Setpoint, 1, "setpoint", Real, Input, "m", ANY, "Impedance setpoint x_d (eq. 1)"),
+    $crate::variables::var($crate::plant::Field::DampingRatio, 2, "damping_ratio", Real, Input, "1", ANY, "Damping ratio zeta; D = 2 zeta sqrt(K M) (eq. 2)"),
+    $crate::variables::var($crate::plant::Field::Stiffness, 3, "stiffness", Real, Input, "N/m", ANY, "Impedance stiffness K (eq. 1)"),
+    $crate::variables::var($crate::plant::Field::X, 10, "x", Real, Output, "m", ANY, "Measured compliant position along the axis"),
+    $crate::variables::var($crate::plant::Field::Xdot, 11, "xdot", Real, Output, "m/s", ANY, "Measured compliant velocity along the axis"),
+    $crate::variables::var($crate::plant::Field::Fh, 12, "f_h", Real, Output, "N", ANY, "Sensed human force (noise, 30 Hz low-pass, dead-band): what a controller sees"),
+    $crate::variables::var($crate::plant::Field::FhTrue, 13, "f_h_true", Real, Output, "N", ANY, "True interaction force the human exerts"),
+    $crate::variables::var($crate::plant::Field::Xh, 14, "x_h", Real, Output, "m", ANY, "The human's intended position"),
+    $crate::variables::var($crate::plant::Field::WallViolation, 15, "wall_violation", Real, Output, "m", ANY, "Largest distance beyond a virtual wall over the last communication step"),
+    $crate::variables::var(
         $crate::plant::Field::RefusedInputs,
         16,
         "refused_inputs",
@@ -90,9 +72,9 @@ macro_rules! plant_variables {
         ANY,
         "Communication steps whose impedance input was non-finite or non-positive (held)",
     ),
-            $crate::plant::var($crate::plant::Field::Scene, 100, "scene", $crate::variables::Type::String, Parameter, "", ANY, $scene),
-    $crate::plant::var($crate::plant::Field::Seed, 101, "seed", Integer, Parameter, "", (Some(0.0), None), "Seed of the sensor noise and, with sample_subject, of the subject"),
-    $crate::plant::var(
+            $crate::variables::var($crate::plant::Field::Scene, 100, "scene", $crate::variables::Type::String, Parameter, "", ANY, $scene),
+    $crate::variables::var($crate::plant::Field::Seed, 101, "seed", Integer, Parameter, "", (Some(0.0), None), "Seed of the sensor noise and, with sample_subject, of the subject"),
+    $crate::variables::var(
         $crate::plant::Field::SampleSubject,
         102,
         "sample_subject",
@@ -102,14 +84,14 @@ macro_rules! plant_variables {
         ANY,
         "Draw the subject around the parameters below from the seed, as `qlmpvic run` does",
     ),
-    $crate::plant::var($crate::plant::Field::HumanStiffness, 103, "human_stiffness", Real, Parameter, "N/m", (Some(1.0), Some(1e5)), "Arm stiffness K_h (eq. 4)"),
-    $crate::plant::var($crate::plant::Field::HumanDamping, 104, "human_damping", Real, Parameter, "N.s/m", (Some(0.0), Some(1e4)), "Arm damping D_h (eq. 4)"),
-    $crate::plant::var($crate::plant::Field::HumanMass, 105, "human_mass", Real, Parameter, "kg", (Some(0.0), Some(100.0)), "Arm mass M_h moving with the handle"),
-    $crate::plant::var($crate::plant::Field::ReactionDelay, 106, "reaction_delay", Real, Parameter, "s", (Some(0.0), Some(1.0)), "Delay of the hand's feedback"),
-    $crate::plant::var($crate::plant::Field::IntrinsicShare, 107, "intrinsic_share", Real, Parameter, "1", (Some(0.0), Some(1.0)), "Share of K_h, D_h acting without the delay"),
-    $crate::plant::var($crate::plant::Field::FatiguePerMin, 108, "fatigue_per_min", Real, Parameter, "1", (Some(0.0), Some(1.0)), "Fraction of K_h and D_h lost per minute of work"),
-    $crate::plant::var($crate::plant::Field::Tempo, 109, "tempo", Real, Parameter, "1", (Some(0.1), Some(10.0)), "Multiplies every motion duration"),
-    $crate::plant::var($crate::plant::Field::DwellScale, 110, "dwell_scale", Real, Parameter, "1", (Some(0.0), Some(10.0)), "Multiplies every dwell time"),
+    $crate::variables::var($crate::plant::Field::HumanStiffness, 103, "human_stiffness", Real, Parameter, "N/m", (Some(1.0), Some(1e5)), "Arm stiffness K_h (eq. 4)"),
+    $crate::variables::var($crate::plant::Field::HumanDamping, 104, "human_damping", Real, Parameter, "N.s/m", (Some(0.0), Some(1e4)), "Arm damping D_h (eq. 4)"),
+    $crate::variables::var($crate::plant::Field::HumanMass, 105, "human_mass", Real, Parameter, "kg", (Some(0.0), Some(100.0)), "Arm mass M_h moving with the handle"),
+    $crate::variables::var($crate::plant::Field::ReactionDelay, 106, "reaction_delay", Real, Parameter, "s", (Some(0.0), Some(1.0)), "Delay of the hand's feedback"),
+    $crate::variables::var($crate::plant::Field::IntrinsicShare, 107, "intrinsic_share", Real, Parameter, "1", (Some(0.0), Some(1.0)), "Share of K_h, D_h acting without the delay"),
+    $crate::variables::var($crate::plant::Field::FatiguePerMin, 108, "fatigue_per_min", Real, Parameter, "1", (Some(0.0), Some(1.0)), "Fraction of K_h and D_h lost per minute of work"),
+    $crate::variables::var($crate::plant::Field::Tempo, 109, "tempo", Real, Parameter, "1", (Some(0.1), Some(10.0)), "Multiplies every motion duration"),
+    $crate::variables::var($crate::plant::Field::DwellScale, 110, "dwell_scale", Real, Parameter, "1", (Some(0.0), Some(10.0)), "Multiplies every dwell time"),
             $($own,)*
         ]
     }};

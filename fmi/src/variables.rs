@@ -72,6 +72,28 @@ pub struct Variable<F: 'static> {
     pub description: &'static str,
 }
 
+/// A row with the variability its causality and type give: parameters fixed, real
+/// inputs and outputs continuous, the rest discrete. A model with other rules changes
+/// the field afterwards (the controller's outputs are sampled: discrete).
+#[allow(clippy::too_many_arguments)]
+pub const fn var<F: Copy>(
+    field: F,
+    vr: u32,
+    name: &'static str,
+    ty: Type,
+    causality: Causality,
+    unit: &'static str,
+    range: (Option<f64>, Option<f64>),
+    description: &'static str,
+) -> Variable<F> {
+    let variability = match (causality, ty) {
+        (Causality::Parameter, _) => Variability::Fixed,
+        (_, Type::Real) => Variability::Continuous,
+        _ => Variability::Discrete,
+    };
+    Variable { name, vr, ty, causality, variability, unit, min: range.0, max: range.1, field, description }
+}
+
 /// No bounds.
 pub const ANY: (Option<f64>, Option<f64>) = (None, None);
 /// Not negative.

@@ -86,23 +86,6 @@ pub struct LabPlant {
     acc: f64,
 }
 
-/// One physics step's readings.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct LabSample {
-    /// Time at the start of the step [s].
-    pub t: f64,
-    /// Position and velocity at the start of the step (what the controller sees).
-    pub x: f64,
-    pub xdot: f64,
-    /// True interaction force [N].
-    pub f_h: f64,
-    /// The force the sensor reports [N].
-    pub f_sensed: f64,
-    /// The human's intended position [m].
-    pub x_h: f64,
-    pub dwelling: bool,
-}
-
 impl LabPlant {
     /// The plant at rest at the scene's start, with the run's subject (drawn from the
     /// seed around `opts.subject` when `opts.vary_subject`).
@@ -132,17 +115,18 @@ impl LabPlant {
 
     /// Reads the human and the sensor at the start of the next step, without stepping:
     /// `advance` with the same sample completes it. Split so that a controller can act
-    /// on this step's sensed force before the admittance integrates it.
-    pub fn sense(&mut self) -> LabSample {
+    /// on this step's sensed force before the admittance integrates it. The readings are
+    /// a trace row at the step's start, its command fields zero.
+    pub fn sense(&mut self) -> TraceRow {
         let t = self.time();
         let (f_m, intent) = self.human.force(t, [0.0, 0.0, self.x], [0.0, 0.0, self.xdot]);
         let f_h = f_m[2] - self.subject.mass * self.acc;
         let f_sensed = self.sensor.measure(f_h, self.opts.dt);
-        LabSample { t, x: self.x, xdot: self.xdot, f_h, f_sensed, x_h: intent.position[2], dwelling: intent.dwelling }
+        TraceRow { t, x: self.x, xdot: self.xdot, f_h, f_sensed, x_h: intent.position[2], dwelling: intent.dwelling, ..TraceRow::default() }
     }
 
     /// Integrates one step under the impedance `u` (eq. 1-2) and the walls.
-    pub fn advance(&mut self, sample: &LabSample, u: &Action) {
+    pub fn advance(&mut self, sample: &TraceRow, u: &Action) {
         let walls = self.scene.walls;
         let (x, xdot) = (self.x, self.xdot);
         let pen = if x > walls.hi {
@@ -187,18 +171,8 @@ pub fn simulate(scene: &LabScene, opts: &RunOptions, controller: &mut dyn HighLe
         }
         plant.advance(&s, &u);
         if k % opts.trace_every as u64 == 0 {
-            trace.push(TraceRow {
-                t: s.t,
-                x: plant.x,
-                xdot: plant.xdot,
-                f_h: s.f_h,
-                f_sensed: s.f_sensed,
-                x_h: s.x_h,
-                setpoint: u.setpoint,
-                damping_ratio: u.damping_ratio,
-                stiffness: u.stiffness,
-                dwelling: s.dwelling,
-            });
+            let commanded = TraceRow { setpoint: u.setpoint, damping_ratio: u.damping_ratio, stiffness: u.stiffness, ..s };
+            trace.push(TraceRow { x: plant.x, xdot: plant.xdot, ..commanded });
         }
         if k % 1000 == 0 {
             progress(s.t);

@@ -19,7 +19,7 @@ use super::DemoArgs;
 use crate::args::RunArgs;
 use crate::render::stage::{look_of, Stage};
 use crate::results::{run_json, write_outputs};
-use crate::setup::{assets_dir, panda_failed, prepare, Setup};
+use crate::setup::{panda_failed, panda_of, plant_of, prepare, prepare_on, Setup};
 use crate::CliError;
 
 /// The mouse's spring on the hand: stiffness [N/m], damping [N s/m], force limit [N].
@@ -59,16 +59,17 @@ impl Session {
         let mut run = args.run.clone();
         // The demo runs until closed (the scene restarts at its end); --seconds is one pass.
         run.seconds = run.seconds.max(args.exit_after.unwrap_or(0.0) + 1.0);
-        let assets = assets_dir(run.assets.as_deref())?;
         let mut scenes: Vec<String> = PandaScene::NAMES.iter().map(|s| s.to_string()).collect();
         if !scenes.contains(&run.scene) {
             scenes.push(run.scene.clone());
         }
-        let scene = PandaScene::load(&assets, &run.scene).map_err(|e| CliError::usage(format!("--scene: {e}")))?;
-        let look = look_of(&assets, &scene, args.view.mesh_root.as_deref()).map_err(CliError::usage)?;
-        let mut setup = prepare(&run, bar, true, None)?;
+        let plant = plant_of(&run.plant, &run.scene, run.assets.as_deref())?;
+        let (assets, scene) = panda_of(&plant)?;
+        let look = look_of(assets, scene, args.view.mesh_root.as_deref()).map_err(CliError::usage)?;
+        let mut setup = prepare_on(plant, &run, bar, true, None)?;
         let controllers = std::mem::take(&mut setup.controllers);
-        let mut stage = Stage::new(&assets, &scene, &setup.opts, controllers, look).map_err(panda_failed)?;
+        let (assets, scene) = setup.panda()?;
+        let mut stage = Stage::new(assets, scene, &setup.opts, controllers, look).map_err(panda_failed)?;
         stage.without_inset();
         let mut controllers: Vec<String> = ControllerKind::ALL.iter().map(|k| k.name().to_string()).collect();
         let controller = if run.controller_fmu.is_some() {

@@ -8,7 +8,7 @@
 
 use std::path::Path;
 
-use qlmpvic_control::{ControllerKind, Interval, QlmpcConfig};
+use qlmpvic_control::{ControllerKind, QlmpcConfig};
 use qlmpvic_sim::human::Subject;
 use qlmpvic_sim::panda::closed_loop::LoopView;
 use qlmpvic_sim::panda::scene::PandaScene;
@@ -92,14 +92,7 @@ pub fn snapshot(
 ) -> Result<Vec<u8>, String> {
     let scene = PandaScene::load(assets, scene)?;
     let look = look_of(assets, &scene, None)?;
-    let controllers: OwnedControllers = scene
-        .axis_indices()?
-        .into_iter()
-        .map(|i| {
-            let cfg = QlmpcConfig::default().with_setpoint_bounds(Interval::new(scene.walls.min[i], scene.walls.max[i])).with_seed(seed);
-            ControllerKind::Fixed.build(cfg)
-        })
-        .collect();
+    let controllers: OwnedControllers = scene.axis_configs(&QlmpcConfig::default(), seed)?.into_iter().map(|cfg| ControllerKind::Fixed.build(cfg)).collect();
     let opts = RunOptions { seconds: t + 1.0, seed, subject: scene.task_subject(Subject::default()), ..RunOptions::default() };
     let mut renderer = Renderer::new(gpu, FORMAT, &look.meshes);
     let mut stage = Stage::new(assets, &scene, &opts, controllers, look)?;

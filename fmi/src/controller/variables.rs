@@ -6,7 +6,7 @@
 
 use qlmpvic_control::QlmpcConfig;
 
-use crate::variables::{Causality, Type, Value, Values, Variability, Variable, ANY, POS};
+use crate::variables::{var, Causality, Type, Value, Values, Variability, Variable, ANY, POS};
 
 /// What a variable stands for.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -55,32 +55,28 @@ pub enum Field {
 /// The default weights file, inside the FMU's resources/ folder.
 pub const DEFAULT_WEIGHTS: &str = "qlmpvic.weights";
 
-const fn var(
-    field: Field,
-    vr: u32,
-    name: &'static str,
-    ty: Type,
-    causality: Causality,
-    unit: &'static str,
-    range: (Option<f64>, Option<f64>),
-    description: &'static str,
-) -> Variable<Field> {
-    let variability = match (causality, ty) {
-        (Causality::Parameter, _) => match field {
-            Field::Learning => Variability::Tunable,
-            _ => Variability::Fixed,
-        },
-        (Causality::Input | Causality::Independent, _) => Variability::Continuous,
-        (Causality::Output, _) => Variability::Discrete,
-    };
-    Variable { name, vr, ty, causality, variability, unit, min: range.0, max: range.1, field, description }
+/// The controller's rules on top of [`var`]'s: it is sampled, so every output is
+/// discrete (it changes only when a control period is due), and `learning` may be
+/// switched between steps (tunable).
+const fn sampled<const N: usize>(mut rows: [Variable<Field>; N]) -> [Variable<Field>; N] {
+    let mut i = 0;
+    while i < N {
+        if matches!(rows[i].causality, Causality::Output) {
+            rows[i].variability = Variability::Discrete;
+        }
+        if matches!(rows[i].field, Field::Learning) {
+            rows[i].variability = Variability::Tunable;
+        }
+        i += 1;
+    }
+    rows
 }
 
 use Causality::{Independent, Input, Output, Parameter};
 use Type::{Boolean, Integer, Real};
 
 /// Every variable, value references ascending.
-pub const VARIABLES: &[Variable<Field>] = &[
+pub const VARIABLES: &[Variable<Field>] = &sampled([
     var(Field::Time, 0, "time", Real, Independent, "s", ANY, "Simulation time"),
     var(Field::X, 1, "x", Real, Input, "m", ANY, "Measured compliant position along the axis"),
     var(Field::Xdot, 2, "xdot", Real, Input, "m/s", ANY, "Measured compliant velocity along the axis"),
@@ -126,7 +122,7 @@ pub const VARIABLES: &[Variable<Field>] = &[
         ANY,
         "Weights to start from: a path, relative ones inside the FMU's resources/ folder; empty for untrained networks",
     ),
-];
+]);
 
 impl Field {
     /// The parameter's value in `cfg` (its start value when `cfg` is the default).
