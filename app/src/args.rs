@@ -1,5 +1,6 @@
-//! `run`'s arguments, which `render`, `demo`, `train` and `compare` share: the plant, the
-//! scene, the controller, the subject, the protocol and the output folder.
+//! The argument groups the commands share: `run`'s (which `render`, `demo`, `train` and
+//! `compare` flatten: the plant, the scene, the controller, the subject, the protocol and
+//! the output folder) and the renderer's view (size, backend, meshes).
 
 use std::path::PathBuf;
 
@@ -8,6 +9,7 @@ use qlmpvic_control::ControllerKind;
 use qlmpvic_sim::plant::PlantKind;
 
 use crate::bounded_f64;
+use crate::render::gpu::Backend;
 
 #[derive(Args, Clone, Debug)]
 pub struct RunArgs {
@@ -90,4 +92,22 @@ impl RunArgs {
         }
         <Only as clap::Parser>::parse_from(["qlmpvic"]).run
     }
+}
+
+/// What every front-end of the renderer takes: image size, backend, meshes.
+#[derive(Args, Clone, Debug)]
+pub struct ViewArgs {
+    /// Image (or window) width [px].
+    #[arg(long, default_value_t = 1280, value_parser = clap::value_parser!(u32).range(16..=8192))]
+    pub width: u32,
+    /// Image (or window) height [px].
+    #[arg(long, default_value_t = 720, value_parser = clap::value_parser!(u32).range(16..=8192))]
+    pub height: u32,
+    /// Graphics backend: auto (a GPU, else Mesa's lavapipe or llvmpipe), vulkan or gl.
+    #[arg(long, value_enum, default_value_t = Backend::Auto)]
+    pub backend: Backend,
+    /// Draw the robot with the franka_description meshes under DIR (package:// paths
+    /// resolved against it; STL, DAE, OBJ) instead of our own geometry.
+    #[arg(long)]
+    pub mesh_root: Option<PathBuf>,
 }

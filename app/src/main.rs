@@ -1,19 +1,14 @@
 //! `qlmpvic`: the command line of the Q-LMPVIC project.
 
 mod args;
-mod bench;
 mod bench_machine;
-mod compare;
-mod demo;
-mod fmu;
+mod cmd;
 mod output;
 mod render;
-mod render_cmd;
 mod results;
-mod run;
 mod setup;
-mod soak;
-mod train;
+
+use cmd::{bench, compare, demo, fmu, run, train};
 
 use clap::{CommandFactory, FromArgMatches, Parser, Subcommand};
 
@@ -64,7 +59,7 @@ enum Command {
     #[command(mut_arg("out", |a| a.default_value("out").help("Output folder: each scene's frames, run.json and trace.csv go to OUT/<scene>/")))]
     #[command(mut_arg("seconds", |a| a.help("Simulated seconds of the measured run; where not given, the scene file's [defaults] (gear-assembly 20, deposition 32), else 60")))]
     #[command(mut_arg("pretrain_seconds", |a| a.help("Seconds of learning before the measured run; where not given, the scene file's [defaults] (120 for both use-cases), else 0")))]
-    Render(render_cmd::RenderArgs),
+    Render(cmd::render::RenderArgs),
     /// Compare qlmpvic, mbrlc, fixed and the best constant per subject (tuned-fixed) on a population of simulated subjects, or ablate Q-LMPVIC (--ablation): results.json, report.md/.html, figures.
     Compare(compare::CompareArgs),
     /// Pre-train Q-LMPVIC on a Panda scene: one weights file per controlled axis.
@@ -94,8 +89,8 @@ fn main() {
         Command::Fmu(a) => fmu::fmu(a),
         Command::Render(a) => {
             let given = |id: &str| matches.subcommand_matches("render").and_then(|m| m.value_source(id)) == Some(clap::parser::ValueSource::CommandLine);
-            let defaults = render_cmd::Given { scene: given("scene"), seconds: given("seconds"), pretrain: given("pretrain_seconds") };
-            render_cmd::render_main(a, defaults)
+            let defaults = cmd::render::Given { scene: given("scene"), seconds: given("seconds"), pretrain: given("pretrain_seconds") };
+            cmd::render::render_main(a, defaults)
         }
         Command::Demo(a) => demo::demo(a),
         Command::Train(a) => train::train(a),

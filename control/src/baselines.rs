@@ -16,7 +16,7 @@ use std::time::Instant;
 
 use crate::cem::{Cem, CemConfig, CemProblem};
 use crate::config::{ControllerConfig, EnsembleConfig, QlmpcConfig};
-use crate::controller::{Action, ActTimer, ControllerStats, HighLevelController, Measurement};
+use crate::controller::{ActTimer, Action, ControllerStats, HighLevelController, Measurement};
 use crate::ensemble::{input_prior, Ensemble};
 use crate::interval::Interval;
 use crate::replay::{Ring, Transition};

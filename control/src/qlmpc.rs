@@ -23,7 +23,7 @@
 //! and if the ensemble is unusable too, the last safe command is held.
 
 use crate::config::QlmpcConfig;
-use crate::controller::{Action, ActTimer, ControllerStats, HighLevelController, Measurement};
+use crate::controller::{ActTimer, Action, ControllerStats, HighLevelController, Measurement};
 use crate::ensemble::{AffineModel, Ensemble};
 use crate::interval::Interval;
 use crate::io::{Reader, Writer};

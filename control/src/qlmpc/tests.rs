@@ -38,8 +38,7 @@ fn commands_do_not_depend_on_where_or_on_how_many_threads_training_runs() {
 #[test]
 fn the_callers_floating_point_mode_survives_every_entry() {
     let host = crate::linalg::mxcsr();
-    let mut q =
-        Qlmpc::new(QlmpcConfig { warmup_transitions: 20, train_threads: 0, ensemble: EnsembleConfig { members: 2, ..small(3).ensemble }, ..small(3) });
+    let mut q = Qlmpc::new(QlmpcConfig { warmup_transitions: 20, train_threads: 0, ensemble: EnsembleConfig { members: 2, ..small(3).ensemble }, ..small(3) });
     assert_eq!(crate::linalg::mxcsr(), host, "new");
     for k in 0..60 {
         q.act(wave(k));

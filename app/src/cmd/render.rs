@@ -12,10 +12,10 @@ use std::time::Instant;
 
 use clap::Args;
 
-use crate::args::RunArgs;
+use crate::args::{RunArgs, ViewArgs};
 use crate::output::progress_bar;
 use crate::output::write_png;
-use crate::render::gpu::{Backend, Gpu};
+use crate::render::gpu::Gpu;
 use crate::render::offscreen::{Offscreen, FORMAT};
 use crate::render::renderer::Renderer;
 use crate::render::stage::{look_of, Stage};
@@ -24,24 +24,6 @@ use qlmpvic_sim::panda::scene::PandaScene;
 use crate::results::{run_json, write_outputs};
 use crate::setup::{panda_failed, panda_of, plant_of, prepare_on, Setup};
 use crate::{bounded_f64, CliError};
-
-/// What every front-end of the renderer takes: image size, backend, meshes.
-#[derive(Args, Clone, Debug)]
-pub struct ViewArgs {
-    /// Image (or window) width [px].
-    #[arg(long, default_value_t = 1280, value_parser = clap::value_parser!(u32).range(16..=8192))]
-    pub width: u32,
-    /// Image (or window) height [px].
-    #[arg(long, default_value_t = 720, value_parser = clap::value_parser!(u32).range(16..=8192))]
-    pub height: u32,
-    /// Graphics backend: auto (a GPU, else Mesa's lavapipe or llvmpipe), vulkan or gl.
-    #[arg(long, value_enum, default_value_t = Backend::Auto)]
-    pub backend: Backend,
-    /// Draw the robot with the franka_description meshes under DIR (package:// paths
-    /// resolved against it; STL, DAE, OBJ) instead of our own geometry.
-    #[arg(long)]
-    pub mesh_root: Option<PathBuf>,
-}
 
 #[derive(Args, Clone, Debug)]
 pub struct RenderArgs {

@@ -27,12 +27,12 @@ use winit::window::{Window, WindowId};
 use self::panel::Change;
 use self::session::Session;
 use crate::args::RunArgs;
+use crate::args::ViewArgs;
 use crate::output::progress_bar;
 use crate::output::write_png;
 use crate::render::gpu::{Backend, Gpu};
 use crate::render::offscreen::Offscreen;
 use crate::render::renderer::Renderer;
-use crate::render_cmd::ViewArgs;
 use crate::{bounded_f64, CliError};
 
 #[derive(Args, Clone, Debug)]

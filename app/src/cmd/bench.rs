@@ -52,7 +52,7 @@ fn time_per_call(n: usize, mut f: impl FnMut()) -> f64 {
 
 pub fn bench(a: BenchArgs) -> Result<(), CliError> {
     if let Some(minutes) = a.soak_minutes {
-        return crate::soak::soak(minutes, a.seed);
+        return super::soak::soak(minutes, a.seed);
     }
     let _mode = qlmpvic_control::linalg::flush_to_zero();
     println!("qlmpvic bench (release build) on {}", tag());
@@ -306,7 +306,7 @@ fn render_fps(seconds: f64, seed: u64) -> Result<(), CliError> {
     #[derive(Parser)]
     struct Wrap {
         #[command(flatten)]
-        r: crate::render_cmd::RenderArgs,
+        r: super::render::RenderArgs,
     }
     let out = std::env::temp_dir().join(format!("qlmpvic-bench-render-{}", std::process::id()));
     let args = [
@@ -321,7 +321,7 @@ fn render_fps(seconds: f64, seed: u64) -> Result<(), CliError> {
         out.display().to_string(),
     ];
     let w = Wrap::try_parse_from(args).map_err(|e| CliError::usage(e.to_string()))?;
-    crate::render_cmd::render(w.r)?;
+    super::render::render(w.r)?;
     let json: serde_json::Value =
         std::fs::read(out.join("lift/run.json")).ok().and_then(|b| serde_json::from_slice(&b).ok()).ok_or_else(|| CliError::io("render bench: no run.json"))?;
     say!(
