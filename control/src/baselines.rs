@@ -19,7 +19,7 @@ use crate::config::{ControllerConfig, EnsembleConfig, QlmpcConfig};
 use crate::controller::{ActTimer, Action, ControllerStats, HighLevelController, Measurement};
 use crate::ensemble::{input_prior, Ensemble};
 use crate::interval::Interval;
-use crate::replay::{Ring, Transition};
+use crate::replay::{history_of, History, Ring, Transition};
 use crate::rng::Rng;
 use crate::rollout::{Batch, Rollout};
 use crate::safety::{InputCheck, OutputGuard};
@@ -147,7 +147,8 @@ pub struct Mbrlc {
     rng: Rng,
     buffer: Ring<Transition>,
     since_train: usize,
-    last: Option<([f64; 3], [f64; 2])>,
+    /// The last acted-on measurement, the command and the measurement's history.
+    last: Option<([f64; 3], [f64; 2], History)>,
     plan: Vec<[f64; 2]>,
     input: InputCheck,
     guard: OutputGuard,
@@ -162,7 +163,7 @@ impl Mbrlc {
         let k = cfg.stiffness_bounds;
         let prior = input_prior(b.setpoint_bounds, (k.mid(), k.width() / 2.0), b.damping_bounds);
         let e = cfg.ensemble;
-        let ensemble = Ensemble::new(e.members, e.hidden_layers, e.width, e.lr, prior, false, &mut rng);
+        let ensemble = Ensemble::new(e.members, e.hidden_layers, e.width, e.lr, prior, false, e.history, &mut rng);
         let k0 = cfg.stiffness_bounds.clamp(b.impedance.stiffness);
         Mbrlc {
             input: InputCheck::default(),
@@ -181,7 +182,7 @@ impl Mbrlc {
     }
 
     /// One CEM solve over [K, zeta] at `z`, warm-started from the previous plan shifted by one.
-    fn solve(&mut self, z: [f64; 3]) -> [f64; 2] {
+    fn solve(&mut self, z: [f64; 3], h: History) -> [f64; 2] {
         let b = &self.cfg.base;
         let sat = [self.cfg.stiffness_bounds, b.damping_bounds];
         let warm = if self.plan.len() > 1 { self.plan[1] } else { self.plan[0] };
@@ -191,7 +192,7 @@ impl Mbrlc {
         let stage = move |z: &[f64; 3]| w * z[2].abs() / f_ref;
         let (s_n, h_n) = (cfg.cem.samples, cfg.cem.horizon);
         let starts = [z];
-        let batch = Batch { starts: &starts, samples: s_n, horizon: h_n, discount: 1.0, limits: &cfg.base.limits, lead: None };
+        let batch = Batch { starts: &starts, histories: &[h], samples: s_n, horizon: h_n, discount: 1.0, limits: &cfg.base.limits, lead: None };
         let mut cost = |seqs: &[[f64; 2]], out: &mut [f64]| {
             rollout.run(ensemble, &batch, seqs, &stage, out);
         };
@@ -243,21 +244,22 @@ impl Mbrlc {
             }
         };
         let za = z.as_array();
-        if let Some((zp, up)) = self.last {
-            let t = Transition { z: zp, u: up, z_next: za };
+        let h = self.last.map_or(history_of(&za), |(zp, ..)| history_of(&zp));
+        if let Some((zp, up, hp)) = self.last {
+            let t = Transition { z: zp, u: up, z_next: za, h: hp };
             self.ensemble.observe(&t);
             self.buffer.push(t);
             self.since_train += 1;
         }
         let u = if self.ensemble.is_finite() {
-            self.solve(za)
+            self.solve(za, h)
         } else {
             self.stats.fallback_events += 1;
             [self.cfg.base.impedance.stiffness, self.cfg.base.impedance.damping_ratio]
         };
         let walls = self.cfg.base.setpoint_bounds;
         let out = self.guard.apply(Action { setpoint: setpoint_law(z.x, z.f_h, u[0], walls, self.cfg.base.lead_gain), damping_ratio: u[1], stiffness: u[0] });
-        self.last = Some((za, [out.stiffness, out.damping_ratio]));
+        self.last = Some((za, [out.stiffness, out.damping_ratio], h));
         let c = &self.cfg;
         if c.base.learning && self.since_train >= c.train_every {
             let t1 = Instant::now();

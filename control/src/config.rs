@@ -222,11 +222,14 @@ pub struct EnsembleConfig {
     pub lr: f32,
     /// Adam minibatch steps per member and training event.
     pub steps: usize,
+    /// The model also reads [xdot, f_h] one control period back (`replay::History`;
+    /// ours, docs/decisions.md).
+    pub history: bool,
 }
 
 impl Default for EnsembleConfig {
     fn default() -> Self {
-        EnsembleConfig { members: 2, hidden_layers: 5, width: 512, lr: 1e-3, steps: 2 }
+        EnsembleConfig { members: 2, hidden_layers: 5, width: 512, lr: 1e-3, steps: 2, history: false }
     }
 }
 
@@ -315,6 +318,7 @@ impl QlmpcConfig {
             "discount" => self.discount = num()?,
             "force_ref" => self.force_ref = num()?,
             "ensemble.steps" | "ensemble_steps" => self.ensemble.steps = count()?,
+            "ensemble.history" => self.ensemble.history = flag()?,
             "actor.steps" | "actor_steps" => self.actor.steps = count()?,
             "actor.log_damping" | "actor_log_damping" => self.actor.log_damping = flag()?,
             "actor.lead_output" => self.actor.lead_output = flag()?,

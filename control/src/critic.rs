@@ -83,7 +83,8 @@ impl Critic {
             }
             self.s.x.clear();
             for &i in &idx {
-                norm.push_row(&buffer.get(i).input(), &mut self.s.x);
+                // Q reads [z, u], not the model's history.
+                norm.push_row(&buffer.get(i).input()[..5], &mut self.s.x);
             }
             self.s.y.clear();
             self.s.y.extend(targets.iter().map(|&y| (y / self.scale) as f32));

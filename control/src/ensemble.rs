@@ -19,7 +19,7 @@ use crate::io::{Reader, Writer};
 use crate::mlp::{mse_loss, Activation, Mlp, Scratch, Tape};
 use crate::normalizer::{InputMap, Normalizer};
 use crate::optim::Adam;
-use crate::replay::{minibatch, Ring, Transition};
+use crate::replay::{minibatch, model_row, History, ModelRow, Ring, Transition};
 use crate::rng::Rng;
 
 /// Discrete control-affine model at one state, in physical units per control period.
@@ -44,6 +44,8 @@ pub struct Ensemble {
     input_map: InputMap,
     output_norm: Normalizer,
     x_buf: Vec<f32>,
+    /// Input width: 5 ([z, u]) or 7 (with the history).
+    inputs: usize,
     pub lr: f32,
     /// Threads the members are trained and evaluated on (1: in turn on the caller's).
     /// The results do not depend on it: each member has its own data and generator.
@@ -102,17 +104,31 @@ pub fn input_prior(position: Interval, u1: (f64, f64), u2: Interval) -> ([f64; 5
 }
 
 impl Ensemble {
-    /// `members` networks with `hidden` layers of `width` units, inputs [z (3), u (2)].
-    /// `input_prior` gives the prior mean/std of the input features (see [`InputMap`]);
-    /// the delta-z prior is derived from it.
-    pub fn new(members: usize, hidden: usize, width: usize, lr: f32, input_prior: ([f64; 5], [f64; 5]), relative_setpoint: bool, rng: &mut Rng) -> Self {
-        let mut sizes = vec![5];
+    /// `members` networks with `hidden` layers of `width` units, inputs [z (3), u (2)]
+    /// and with `history` the state's [`History`] (2). `input_prior` gives the prior
+    /// mean/std of the [z, u] features (see [`InputMap`]; the history's are z's); the
+    /// delta-z prior is derived from it.
+    #[allow(clippy::too_many_arguments)]
+    pub fn new(
+        members: usize,
+        hidden: usize,
+        width: usize,
+        lr: f32,
+        input_prior: ([f64; 5], [f64; 5]),
+        relative_setpoint: bool,
+        history: bool,
+        rng: &mut Rng,
+    ) -> Self {
+        let inputs = if history { 7 } else { 5 };
+        let mut sizes = vec![inputs];
         sizes.extend(std::iter::repeat(width).take(hidden));
         sizes.push(3);
         let members_v: Vec<Mlp> = (0..members.max(1)).map(|_| Mlp::new(&sizes, Activation::Relu, Activation::Identity, rng)).collect();
         let n = members_v[0].num_params();
-        let (pm, ps) = input_prior;
-        let min_in = [1e-3, 1e-3, 0.1, 1e-3, 1e-2];
+        let (pm5, ps5) = input_prior;
+        let pm = [pm5[0], pm5[1], pm5[2], pm5[3], pm5[4], pm5[0], pm5[2]];
+        let ps = [ps5[0], ps5[1], ps5[2], ps5[3], ps5[4], ps5[0], ps5[2]];
+        let min_in = [1e-3, 1e-3, 0.1, 1e-3, 1e-2, 1e-3, 0.1];
         let out_std = [ps[0] * 0.5, ps[0] * 0.1, ps[2] * 0.5];
         let mut base = rng.fork();
         Ensemble {
@@ -121,7 +137,8 @@ impl Ensemble {
             work: members_v.iter().map(|_| MemberWork { rng: base.fork(), s: Scratch::for_net(&members_v[0]) }).collect(),
             members: members_v,
             fast: None,
-            input_map: InputMap { norm: Normalizer::with_prior(&pm, &ps, 50.0, &min_in), relative_setpoint },
+            input_map: InputMap { norm: Normalizer::with_prior(&pm[..inputs], &ps[..inputs], 50.0, &min_in[..inputs]), relative_setpoint },
+            inputs,
             output_norm: Normalizer::with_prior(&[0.0; 3], &out_std, 50.0, &[1e-4, 1e-5, 0.05]),
             x_buf: Vec::new(),
             lr,
@@ -144,6 +161,7 @@ impl Ensemble {
             input_map: self.input_map.clone(),
             output_norm: self.output_norm.clone(),
             x_buf: vec![],
+            inputs: self.inputs,
             lr: self.lr,
             threads: 1,
             last_loss: self.last_loss,
@@ -160,22 +178,27 @@ impl Ensemble {
         self.members.iter().all(|m| m.is_finite())
     }
 
+    /// Whether the model reads the state's history (`EnsembleConfig::history`).
+    pub fn has_history(&self) -> bool {
+        self.inputs == 7
+    }
+
     /// Updates the normalisation statistics with a new transition.
     pub fn observe(&mut self, t: &Transition) {
-        self.input_map.update(&t.input());
+        self.input_map.update(&t.input()[..self.inputs]);
         self.output_norm.update(&t.delta());
     }
 
-    fn fill_inputs(&mut self, rows: &[[f64; 5]]) {
+    fn fill_inputs(&mut self, rows: &[ModelRow]) {
         self.x_buf.clear();
         for r in rows {
-            self.input_map.push_row(r, &mut self.x_buf);
+            self.input_map.push_row(&r[..self.inputs], &mut self.x_buf);
         }
     }
 
-    /// Mean predicted delta z for each [z, u] row; optionally the members' disagreement
-    /// per row (mean over the 3 outputs of the members' std, normalised units).
-    pub fn predict(&mut self, rows: &[[f64; 5]], delta: &mut [[f64; 3]], mut disagreement: Option<&mut [f64]>) {
+    /// Mean predicted delta z for each [z, u, history] row; optionally the members'
+    /// disagreement per row (mean over the 3 outputs of the members' std, normalised units).
+    pub fn predict(&mut self, rows: &[ModelRow], delta: &mut [[f64; 3]], mut disagreement: Option<&mut [f64]>) {
         let _mode = crate::linalg::flush_to_zero();
         let n = rows.len();
         assert!(delta.len() >= n);
@@ -210,8 +233,8 @@ impl Ensemble {
     }
 
     /// Control-affine decomposition (eq. 11-13) at each state, from one control period.
-    pub fn affine(&mut self, states: &[[f64; 3]]) -> Vec<AffineModel> {
-        self.affine_over(states, 1)
+    pub fn affine(&mut self, states: &[[f64; 3]], histories: &[History]) -> Vec<AffineModel> {
+        self.affine_over(states, histories, 1)
     }
 
     /// Control-affine decomposition from the model's response over `periods` control
@@ -222,14 +245,14 @@ impl Ensemble {
     /// velocity change carries into the force (see `QlmpcConfig::lie_periods`). With
     /// the relative setpoint feature the setpoint input is held as a lead over the
     /// rolled-out position.
-    pub fn affine_over(&mut self, states: &[[f64; 3]], periods: usize) -> Vec<AffineModel> {
+    pub fn affine_over(&mut self, states: &[[f64; 3]], histories: &[History], periods: usize) -> Vec<AffineModel> {
         let s = self.input_map.u_std();
         let u0s: Vec<[f64; 2]> = states.iter().map(|z| self.input_map.u0(z)).collect();
         let mut rows = Vec::with_capacity(states.len() * 3);
-        for (z, &u0) in states.iter().zip(&u0s) {
-            rows.push([z[0], z[1], z[2], u0[0], u0[1]]);
-            rows.push([z[0], z[1], z[2], u0[0] + s[0], u0[1]]);
-            rows.push([z[0], z[1], z[2], u0[0], u0[1] + s[1]]);
+        for ((z, &u0), h) in states.iter().zip(&u0s).zip(histories) {
+            rows.push(model_row(z, &u0, h));
+            rows.push(model_row(z, &[u0[0] + s[0], u0[1]], h));
+            rows.push(model_row(z, &[u0[0], u0[1] + s[1]], h));
         }
         let periods = periods.max(1);
         // The setpoint is held relative to the rolled-out position (a held lead), as the
@@ -240,6 +263,7 @@ impl Ensemble {
         for _ in 0..periods {
             self.predict(&rows, &mut d, None);
             for (r, dz) in rows.iter_mut().zip(&d) {
+                (r[5], r[6]) = (r[0], r[2]);
                 for j in 0..3 {
                     r[j] += dz[j];
                 }
@@ -271,7 +295,7 @@ impl Ensemble {
         }
         assert!(self.adams.len() == self.members.len() && self.work.len() == self.members.len(), "an inference copy is not trainable");
         let _mode = crate::linalg::flush_to_zero();
-        let (input_map, output_norm, lr) = (&self.input_map, &self.output_norm, self.lr);
+        let (input_map, output_norm, lr, inputs) = (&self.input_map, &self.output_norm, self.lr, self.inputs);
         let mut jobs: Vec<_> = self.members.iter_mut().zip(&mut self.adams).zip(&mut self.work).map(|((m, a), w)| (m, a, w, 0.0, 0)).collect();
         for_each_parallel(&mut jobs, self.threads, |(net, adam, w, total, count)| {
             let s = &mut w.s;
@@ -281,7 +305,7 @@ impl Ensemble {
                 s.y.clear();
                 for &i in &s.idx {
                     let t = buffer.get(i);
-                    input_map.push_row(&t.input(), &mut s.x);
+                    input_map.push_row(&t.input()[..inputs], &mut s.x);
                     for (j, &v) in t.delta().iter().enumerate() {
                         s.y.push(output_norm.normalize(j, v));
                     }
@@ -309,7 +333,7 @@ impl Ensemble {
     /// Mean squared one-step prediction error of z_k+1 over `data`, per state component
     /// divided by `scale` (so components of different units can be summed).
     pub fn prediction_error(&mut self, data: &[Transition], scale: [f64; 3]) -> f64 {
-        let rows: Vec<[f64; 5]> = data.iter().map(|t| t.input()).collect();
+        let rows: Vec<ModelRow> = data.iter().map(|t| t.input()).collect();
         let mut d = vec![[0.0; 3]; rows.len()];
         self.predict(&rows, &mut d, None);
         let mut e = 0.0;
@@ -350,8 +374,14 @@ impl Ensemble {
         }
         let input_map = InputMap::read(r)?;
         let output_norm = Normalizer::read(r)?;
-        if input_map.norm.dim() != 5 || output_norm.dim() != 3 {
-            return Err("ensemble normaliser has the wrong dimension".into());
+        if input_map.norm.dim() != self.inputs || output_norm.dim() != 3 {
+            let history = |n: usize| if n == 7 { "with" } else { "without" };
+            return Err(format!(
+                "the weights' model reads {} inputs ({} the history), the controller's {} (ensemble.history)",
+                input_map.norm.dim(),
+                history(input_map.norm.dim()),
+                self.inputs
+            ));
         }
         let mut members = Vec::with_capacity(n);
         let mut adams = Vec::with_capacity(n);

@@ -134,17 +134,19 @@ pub struct InputMap {
 }
 
 impl InputMap {
-    pub fn features(&self, row: &[f64; 5]) -> [f64; 5] {
-        let mut r = *row;
+    /// The features of a row [z, u] or [z, u, history] (`row.len()` of them).
+    pub fn features(&self, row: &[f64]) -> [f64; 7] {
+        let mut r = [0.0; 7];
+        r[..row.len()].copy_from_slice(row);
         if self.relative_setpoint {
             r[3] -= r[1];
         }
         r
     }
 
-    /// Appends the normalised features of `row` to `out`.
-    pub fn push_row(&self, row: &[f64; 5], out: &mut Vec<f32>) {
-        for (i, &v) in self.features(row).iter().enumerate() {
+    /// Appends the normalised features of `row` ([z, u] or [z, u, history]) to `out`.
+    pub fn push_row(&self, row: &[f64], out: &mut Vec<f32>) {
+        for (i, &v) in self.features(row)[..row.len()].iter().enumerate() {
             out.push(self.norm.normalize(i, v));
         }
     }
@@ -156,9 +158,9 @@ impl InputMap {
         }
     }
 
-    pub fn update(&mut self, row: &[f64; 5]) {
+    pub fn update(&mut self, row: &[f64]) {
         let f = self.features(row);
-        self.norm.update(&f);
+        self.norm.update(&f[..row.len()]);
     }
 
     /// The inputs at normalised feature 0 for state `z`, in absolute units.

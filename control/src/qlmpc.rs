@@ -28,7 +28,7 @@ use crate::ensemble::{AffineModel, Ensemble};
 use crate::interval::Interval;
 use crate::io::{Reader, Writer};
 use crate::lyapunov::{input_bounds, sontag, structural_setpoint_bound, LieDerivatives};
-use crate::replay::{Ring, Transition};
+use crate::replay::{history_of, History, Ring, Transition};
 use crate::rng::Rng;
 use crate::safety::{wall_brake, InputCheck, OutputGuard};
 use crate::supervisor::Supervisor;
@@ -38,7 +38,7 @@ mod monitor;
 mod snapshot;
 mod training;
 
-pub use learner::{Learner, Policy, TrainInput};
+pub use learner::{Learner, PlanState, Policy, TrainInput};
 use monitor::{Diagnosis, Monitor};
 use training::{Landed, Training};
 
@@ -91,10 +91,11 @@ pub struct Qlmpc {
     /// Transitions since the last training event started.
     fresh: Vec<Transition>,
     /// States since the last training event started with the command applied before each.
-    pending: Vec<([f64; 3], [f64; 2])>,
+    pending: Vec<PlanState>,
     /// Transitions observed so far (the warm-up's clock).
     observed: u64,
-    last: Option<([f64; 3], [f64; 2])>,
+    /// The last acted-on measurement, the command and the measurement's history.
+    last: Option<([f64; 3], [f64; 2], History)>,
     input: InputCheck,
     guard: OutputGuard,
     /// The last action's diagnosis, in progress.
@@ -166,7 +167,7 @@ impl Qlmpc {
 
     /// Solves the Lyapunov-bounded MPC at each (state, previous command) in one batch,
     /// with the learner's networks (waits for an event in progress); see `Learner::plan`.
-    pub fn plan(&mut self, states: &[([f64; 3], [f64; 2])]) -> Vec<[f64; 2]> {
+    pub fn plan(&mut self, states: &[PlanState]) -> Vec<[f64; 2]> {
         let cfg = self.cfg.clone();
         self.training.learner().plan(&cfg, states)
     }
@@ -192,7 +193,7 @@ impl Qlmpc {
     }
 
     /// The proposal for `z`, its lead bound scaled by `lead_factor`.
-    fn propose(&mut self, z: [f64; 3], lead_factor: f64) -> [f64; 2] {
+    fn propose(&mut self, z: [f64; 3], h: History, lead_factor: f64) -> [f64; 2] {
         let warmup = self.in_warmup();
         let u_actor = if warmup {
             let sp = self.cfg.base.setpoint_bounds;
@@ -205,7 +206,7 @@ impl Qlmpc {
         };
         let actor_finite = u_actor[0].is_finite() && u_actor[1].is_finite();
         // The fallback and U-bar on the executed command need the model at z now.
-        let a = (!actor_finite || (!warmup && self.cfg.lyapunov.bound_actor)).then(|| monitor::analysis(&self.cfg, &mut self.policy.model(), z));
+        let a = (!actor_finite || (!warmup && self.cfg.lyapunov.bound_actor)).then(|| monitor::analysis(&self.cfg, &mut self.policy.model(), z, h));
         let mut u = u_actor;
         if !actor_finite {
             let a = a.as_ref().expect("analysed when the actor is not finite");
@@ -330,7 +331,7 @@ impl Qlmpc {
         let _mode = crate::linalg::flush_to_zero();
         let (z, u) = ([0.0, self.cfg.base.setpoint_bounds.mid(), 0.0], [self.cfg.base.setpoint_bounds.mid(), self.cfg.base.impedance.damping_ratio]);
         let mut d = [[0.0; 3]];
-        learner.ensemble.predict(&[[z[0], z[1], z[2], u[0], u[1]]], &mut d, None);
+        learner.ensemble.predict(&[crate::replay::model_row(&z, &u, &history_of(&z))], &mut d, None);
         let a = learner.actor.act(z, learner.ensemble.input_map());
         if !(d[0].iter().chain(&a).all(|v| v.is_finite())) {
             return Err("the weights' normalisers give non-finite predictions".into());
@@ -408,14 +409,15 @@ impl Qlmpc {
             }
         };
         let z = z.as_array();
-        if let (Some((zp, up)), true) = (self.last, self.cfg.base.learning) {
-            self.fresh.push(Transition { z: zp, u: up, z_next: z });
+        let h = self.last.map_or(history_of(&z), |(zp, ..)| history_of(&zp));
+        if let (Some((zp, up, hp)), true) = (self.last, self.cfg.base.learning) {
+            self.fresh.push(Transition { z: zp, u: up, z_next: z, h: hp });
             self.observed += 1;
         }
         let prev = self.guard.last();
         let floor = self.supervisor.observe(&self.cfg.supervisor, z[0], self.cfg.base.damping_bounds);
         self.stats.oscillation_events = self.supervisor.oscillations;
-        let mut u = self.propose(z, self.cfg.supervisor.lead_factor(floor));
+        let mut u = self.propose(z, h, self.cfg.supervisor.lead_factor(floor));
         if self.cfg.supervisor.damping_floor {
             u[1] = u[1].max(floor);
         }
@@ -425,12 +427,12 @@ impl Qlmpc {
             u[1] = braked;
         }
         let out = self.guard.apply(Action { setpoint: u[0], damping_ratio: u[1], stiffness: self.cfg.base.impedance.stiffness });
-        self.last = Some((z, [out.setpoint, out.damping_ratio]));
+        self.last = Some((z, [out.setpoint, out.damping_ratio], h));
         if self.cfg.diagnostics {
-            self.monitor.start(&self.cfg, &self.policy.ensemble, z, [out.setpoint, out.damping_ratio], self.training.threaded);
+            self.monitor.start(&self.cfg, &self.policy.ensemble, z, h, [out.setpoint, out.damping_ratio], self.training.threaded);
         }
         if self.cfg.base.learning {
-            self.pending.push((z, [prev.setpoint, prev.damping_ratio]));
+            self.pending.push(PlanState { z, previous: [prev.setpoint, prev.damping_ratio], h });
             if self.pending.len() >= self.cfg.train_every {
                 self.start_training();
             }

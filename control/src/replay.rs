@@ -1,17 +1,37 @@
 //! Ring buffer of transitions (z_k, u_k, z_{k+1}) shared by the ensemble and the critic.
 
+/// The model's history input at a state: [xdot, f_h] of the measurement one control
+/// period before it (`EnsembleConfig::history`; ours). A state with none before it
+/// (an episode's first) takes its own.
+pub type History = [f64; 2];
+
+/// The history that the state after `z` has.
+pub fn history_of(z: &[f64; 3]) -> History {
+    [z[0], z[2]]
+}
+
+/// A model input row [z, u, history]; a model without the history reads the first 5.
+pub type ModelRow = [f64; 7];
+
+/// The model row of state `z` with its history `h` under command `u`.
+pub fn model_row(z: &[f64; 3], u: &[f64; 2], h: &History) -> ModelRow {
+    [z[0], z[1], z[2], u[0], u[1], h[0], h[1]]
+}
+
 /// One control period of experience along one axis.
 #[derive(Clone, Copy, Debug, PartialEq, Default)]
 pub struct Transition {
     pub z: [f64; 3],
     pub u: [f64; 2],
     pub z_next: [f64; 3],
+    /// The history at `z`.
+    pub h: History,
 }
 
 impl Transition {
-    /// Network input row [z, u].
-    pub fn input(&self) -> [f64; 5] {
-        [self.z[0], self.z[1], self.z[2], self.u[0], self.u[1]]
+    /// Network input row [z, u, history].
+    pub fn input(&self) -> ModelRow {
+        model_row(&self.z, &self.u, &self.h)
     }
     /// Ensemble target delta z.
     pub fn delta(&self) -> [f64; 3] {

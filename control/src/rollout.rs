@@ -9,11 +9,13 @@
 use crate::config::MeasurementLimits;
 use crate::ensemble::Ensemble;
 use crate::impedance::LeadLaw;
+use crate::replay::{history_of, model_row, History, ModelRow};
 
 #[derive(Default, Debug, Clone)]
 pub struct Rollout {
     z: Vec<[f64; 3]>,
-    inputs: Vec<[f64; 5]>,
+    h: Vec<History>,
+    inputs: Vec<ModelRow>,
     delta: Vec<[f64; 3]>,
 }
 
@@ -22,6 +24,8 @@ pub struct Rollout {
 #[derive(Clone, Copy, Debug)]
 pub struct Batch<'a> {
     pub starts: &'a [[f64; 3]],
+    /// The start states' histories.
+    pub histories: &'a [History],
     pub samples: usize,
     pub horizon: usize,
     pub discount: f64,
@@ -37,12 +41,15 @@ impl Rollout {
     /// [`crate::cem::Cem::solve`]; sequence `r` starts from `batch.starts[r / samples]`.
     /// Returns `discount^horizon`, the weight of a terminal cost.
     pub fn run(&mut self, ensemble: &mut Ensemble, batch: &Batch, seqs: &[[f64; 2]], stage: &dyn Fn(&[f64; 3]) -> f64, out: &mut [f64]) -> f64 {
-        let Batch { starts, samples, horizon, discount, limits, lead } = *batch;
+        let Batch { starts, histories, samples, horizon, discount, limits, lead } = *batch;
         let rows = starts.len() * samples;
         assert_eq!(seqs.len(), rows * horizon);
+        assert_eq!(histories.len(), starts.len());
         self.z.clear();
         self.z.extend((0..rows).map(|r| starts[r / samples]));
-        self.inputs.resize(rows, [0.0; 5]);
+        self.h.clear();
+        self.h.extend((0..rows).map(|r| histories[r / samples]));
+        self.inputs.resize(rows, [0.0; 7]);
         self.delta.resize(rows, [0.0; 3]);
         out[..rows].fill(0.0);
         let mut disc = 1.0;
@@ -50,11 +57,12 @@ impl Rollout {
             for r in 0..rows {
                 let (z, u) = (self.z[r], seqs[r * horizon + t]);
                 let setpoint = lead.map_or(u[0], |law| law.setpoint(&z, u[0]));
-                self.inputs[r] = [z[0], z[1], z[2], setpoint, u[1]];
+                self.inputs[r] = model_row(&z, &[setpoint, u[1]], &self.h[r]);
             }
             ensemble.predict(&self.inputs, &mut self.delta, None);
             for r in 0..rows {
                 let z = &mut self.z[r];
+                self.h[r] = history_of(z);
                 z[0] = (z[0] + self.delta[r][0]).clamp(-limits.max_speed, limits.max_speed);
                 z[1] = limits.position.clamp(z[1] + self.delta[r][1]);
                 z[2] = (z[2] + self.delta[r][2]).clamp(-limits.max_force, limits.max_force);

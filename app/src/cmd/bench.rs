@@ -10,6 +10,7 @@ use clap::Args;
 use qlmpvic_control::mlp::{mse_loss, Activation, Mlp, Tape};
 use qlmpvic_control::optim::Adam;
 use qlmpvic_control::rng::Rng;
+use qlmpvic_control::qlmpc::PlanState;
 use qlmpvic_control::{HighLevelController, Qlmpc};
 use qlmpvic_sim::lab::{self, LabScene};
 use qlmpvic_sim::plant::RunOptions;
@@ -104,7 +105,7 @@ pub fn bench(a: BenchArgs) -> Result<(), CliError> {
         std::hint::black_box(q.actor_action(std::hint::black_box(z)));
     });
     say!("  actor inference: {:>8.2} us", t * 1e6);
-    let states = [(z, [0.5, 1.0]); 5];
+    let states = [PlanState::new(z, [0.5, 1.0]); 5];
     let t1 = time_per_call(10, || {
         q.plan(&states[..1]);
     });

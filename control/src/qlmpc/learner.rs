@@ -11,7 +11,7 @@ use crate::critic::Critic;
 use crate::ensemble::{input_prior, Ensemble};
 use crate::io::Writer;
 use crate::normalizer::InputMap;
-use crate::replay::{Ring, Transition};
+use crate::replay::{history_of, History, Ring, Transition};
 use crate::rng::Rng;
 use crate::rollout::{Batch, Rollout};
 use std::sync::{Arc, Mutex};
@@ -30,13 +30,28 @@ pub struct Learner {
     rollout: Rollout,
 }
 
+/// A state to plan at: the measurement, the command applied before it, its history.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct PlanState {
+    pub z: [f64; 3],
+    pub previous: [f64; 2],
+    pub h: History,
+}
+
+impl PlanState {
+    /// A state with no measurement before it (its history its own).
+    pub fn new(z: [f64; 3], previous: [f64; 2]) -> Self {
+        PlanState { z, previous, h: history_of(&z) }
+    }
+}
+
 /// What one training event learns from.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct TrainInput {
     /// The transitions observed since the previous event, oldest first.
     pub transitions: Vec<Transition>,
-    /// The states to plan at, each with the command applied before it.
-    pub states: Vec<([f64; 3], [f64; 2])>,
+    /// The states to plan at.
+    pub states: Vec<PlanState>,
 }
 
 /// The networks a controller acts with: inference copies of a learner's, taken after
@@ -74,7 +89,8 @@ impl Learner {
         // The prior's position follows the configured workspace; the setpoint feature
         // is the deflection u1 - x (see `InputMap`).
         let prior = input_prior(cfg.base.setpoint_bounds, (0.0, cfg.setpoint_reach / 2.0), cfg.base.damping_bounds);
-        let ensemble = Ensemble::new(cfg.ensemble.members, cfg.ensemble.hidden_layers, cfg.ensemble.width, cfg.ensemble.lr, prior, true, rng);
+        let e = &cfg.ensemble;
+        let ensemble = Ensemble::new(e.members, e.hidden_layers, e.width, e.lr, prior, true, e.history, rng);
         let setpoint = match cfg.lead_law() {
             Some(law) if cfg.actor.lead_output => SetpointOutput::Lead(law),
             _ => SetpointOutput::Reach(cfg.setpoint_reach),
@@ -112,13 +128,14 @@ impl Learner {
     /// Solves the Lyapunov-bounded MPC at each (state, previous command) in one batch;
     /// the answers are in the actor's terms (`Label`): [lead gain, damping ratio] for an
     /// actor that outputs the lead gain, [setpoint, damping ratio] otherwise.
-    pub fn plan(&mut self, cfg: &QlmpcConfig, states: &[([f64; 3], [f64; 2])]) -> Vec<[f64; 2]> {
+    pub fn plan(&mut self, cfg: &QlmpcConfig, states: &[PlanState]) -> Vec<[f64; 2]> {
         let _mode = crate::linalg::flush_to_zero();
         if states.is_empty() {
             return vec![];
         }
-        let zs: Vec<[f64; 3]> = states.iter().map(|s| s.0).collect();
-        let models = self.ensemble.affine_over(&zs, cfg.lyapunov.lie_periods);
+        let zs: Vec<[f64; 3]> = states.iter().map(|s| s.z).collect();
+        let hs: Vec<History> = states.iter().map(|s| s.h).collect();
+        let models = self.ensemble.affine_over(&zs, &hs, cfg.lyapunov.lie_periods);
         let mut warm = vec![[0.0; 2]; zs.len()];
         self.actor.decide_batch(&zs, self.ensemble.input_map(), &mut warm);
         let sat = [cfg.base.setpoint_bounds, cfg.base.damping_bounds];
@@ -135,7 +152,7 @@ impl Learner {
             .iter()
             .zip(&models)
             .zip(&warm)
-            .map(|((&(z, prev), m), &w)| {
+            .map(|((&PlanState { z, previous: prev, .. }, m), &w)| {
                 let first_bounds = analyse(cfg, z, m).bounds;
                 match lead {
                     None => CemProblem { first_bounds, bounds: sat, rate_limit: [cfg.base.setpoint_rate_limit, f64::INFINITY], previous: prev, init_mean: w },
@@ -157,7 +174,7 @@ impl Learner {
         let mut u_end = vec![[0.0; 2]; rows];
         let mut q_end = vec![0.0; rows];
         let stage = stage_cost(cfg.force_ref);
-        let batch = Batch { starts: &zs, samples: s_n, horizon: h_n, discount: cfg.discount, limits: &cfg.base.limits, lead };
+        let batch = Batch { starts: &zs, histories: &hs, samples: s_n, horizon: h_n, discount: cfg.discount, limits: &cfg.base.limits, lead };
         let mut cost = |seqs: &[[f64; 2]], out: &mut [f64]| {
             let disc = rollout.run(ensemble, &batch, seqs, &stage, out);
             let z_end = rollout.terminal_states();
@@ -190,7 +207,8 @@ impl Learner {
         critic.train(buffer, actor, ensemble.input_map(), &stage, cfg.discount, cfg.critic.steps, cfg.batch_size, cfg.critic.lr, rng);
         let answers = self.plan(cfg, &input.states);
         let mut f_abs = 0.0;
-        for (&(z, _), &u) in input.states.iter().zip(&answers) {
+        for (s, &u) in input.states.iter().zip(&answers) {
+            let z = s.z;
             self.labels.push(Label { z, u });
             f_abs += z[2].abs() / input.states.len() as f64;
         }

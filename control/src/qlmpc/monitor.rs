@@ -11,6 +11,7 @@ use std::thread::JoinHandle;
 use super::{analyse, LyapunovAnalysis};
 use crate::config::QlmpcConfig;
 use crate::ensemble::Ensemble;
+use crate::replay::{model_row, History};
 
 /// The diagnosis of one action.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -39,18 +40,18 @@ impl Diagnosis {
 }
 
 /// The Lyapunov analysis at `z` under the model (eq. 11-13, 31, 85-87).
-pub fn analysis(cfg: &QlmpcConfig, model: &mut Ensemble, z: [f64; 3]) -> LyapunovAnalysis {
-    let m = model.affine_over(&[z], cfg.lyapunov.lie_periods);
+pub fn analysis(cfg: &QlmpcConfig, model: &mut Ensemble, z: [f64; 3], h: History) -> LyapunovAnalysis {
+    let m = model.affine_over(&[z], &[h], cfg.lyapunov.lie_periods);
     analyse(cfg, z, &m[0])
 }
 
 /// The diagnosis of command `u` at `z`.
-pub fn diagnose(cfg: &QlmpcConfig, model: &mut Ensemble, z: [f64; 3], u: [f64; 2]) -> Diagnosis {
+pub fn diagnose(cfg: &QlmpcConfig, model: &mut Ensemble, z: [f64; 3], h: History, u: [f64; 2]) -> Diagnosis {
     let _mode = crate::linalg::flush_to_zero();
-    let a = analysis(cfg, model, z);
+    let a = analysis(cfg, model, z, h);
     let mut d = [[0.0; 3]];
     let mut dis = [0.0];
-    model.predict(&[[z[0], z[1], z[2], u[0], u[1]]], &mut d, Some(&mut dis));
+    model.predict(&[model_row(&z, &u, &h)], &mut d, Some(&mut dis));
     let inside = a.ubar[0].contains(u[0]) && a.ubar[1].contains(u[1]);
     let lyapunov_satisfied = if z[2].abs() > cfg.deadband { f64::from(u8::from(inside)) } else { f64::NAN };
     Diagnosis { sontag_u: a.sontag_u, lyapunov_value: a.value, predicted_f_h: z[2] + d[0][2], disagreement: dis[0], lyapunov_satisfied }
@@ -69,10 +70,10 @@ pub struct Monitor {
 
 impl Monitor {
     /// Starts the diagnosis of `u` at `z` (on a thread when `threaded`).
-    pub fn start(&mut self, cfg: &QlmpcConfig, model: &Arc<Mutex<Ensemble>>, z: [f64; 3], u: [f64; 2], threaded: bool) {
+    pub fn start(&mut self, cfg: &QlmpcConfig, model: &Arc<Mutex<Ensemble>>, z: [f64; 3], h: History, u: [f64; 2], threaded: bool) {
         self.take();
         let (cfg, model) = (cfg.clone(), Arc::clone(model));
-        let run = move || diagnose(&cfg, &mut model.lock().unwrap_or_else(|p| p.into_inner()), z, u);
+        let run = move || diagnose(&cfg, &mut model.lock().unwrap_or_else(|p| p.into_inner()), z, h, u);
         self.job = Some(if threaded {
             Job::Running(std::thread::Builder::new().name("qlmpvic-diagnose".into()).spawn(run).expect("spawning the diagnosis thread"))
         } else {

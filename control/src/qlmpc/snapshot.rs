@@ -12,16 +12,16 @@
 //! the `act` timing histogram are not either.
 
 use super::monitor::Diagnosis;
-use super::{Learner, Policy, Qlmpc};
+use super::{Learner, PlanState, Policy, Qlmpc};
 use crate::actor::Label;
 use crate::controller::{Action, ControllerStats};
 use crate::io::{Reader, Writer};
-use crate::replay::{Ring, Transition};
+use crate::replay::{History, Ring, Transition};
 use crate::supervisor::Supervisor;
 
 /// 3: the input check's last accepted measurement; 4: the wall brake's count and the
-/// Lyapunov condition's.
-const VERSION: u32 = 4;
+/// Lyapunov condition's; 5: the model's history input with every transition and state.
+const VERSION: u32 = 5;
 
 fn write_stats(w: &mut Writer, s: &ControllerStats) {
     for v in [
@@ -98,14 +98,25 @@ fn read_pair(r: &mut Reader) -> Result<([f64; 3], [f64; 2]), String> {
 
 fn write_transition(w: &mut Writer, t: &Transition) {
     write_pair(w, &t.z, &t.u);
-    for v in t.z_next {
+    for v in t.z_next.into_iter().chain(t.h) {
         w.f64(v);
     }
 }
 
 fn read_transition(r: &mut Reader) -> Result<Transition, String> {
     let (z, u) = read_pair(r)?;
-    Ok(Transition { z, u, z_next: r.f64_array::<3>()? })
+    Ok(Transition { z, u, z_next: r.f64_array::<3>()?, h: r.f64_array::<2>()? })
+}
+
+/// A state with the command before it and its history.
+fn write_state(w: &mut Writer, z: &[f64; 3], u: &[f64; 2], h: &History) {
+    write_pair(w, z, u);
+    h.iter().for_each(|&v| w.f64(v));
+}
+
+fn read_state(r: &mut Reader) -> Result<PlanState, String> {
+    let (z, previous) = read_pair(r)?;
+    Ok(PlanState { z, previous, h: r.f64_array::<2>()? })
 }
 
 /// A policy's networks, read on the learner's architecture.
@@ -160,12 +171,12 @@ impl Qlmpc {
         w.u64(self.fresh.len() as u64);
         self.fresh.iter().for_each(|t| write_transition(&mut w, t));
         w.u64(self.pending.len() as u64);
-        for (z, u) in &self.pending {
-            write_pair(&mut w, z, u);
+        for s in &self.pending {
+            write_state(&mut w, &s.z, &s.previous, &s.h);
         }
         w.bool(self.last.is_some());
-        let (z, u) = self.last.unwrap_or_default();
-        write_pair(&mut w, &z, &u);
+        let (z, u, h) = self.last.unwrap_or_default();
+        write_state(&mut w, &z, &u, &h);
         w.u64(self.observed);
         let (sign, since, floor, oscillations) = self.supervisor.to_parts();
         w.u8(sign as u8);
@@ -221,9 +232,9 @@ impl Qlmpc {
         if n > limit {
             return Err(format!("state holds {n} pending states, more than N_h = {limit}"));
         }
-        let pending = (0..n).map(|_| read_pair(&mut r)).collect::<Result<Vec<_>, _>>()?;
+        let pending = (0..n).map(|_| read_state(&mut r)).collect::<Result<Vec<_>, _>>()?;
         let has_last = r.bool()?;
-        let last = read_pair(&mut r)?;
+        let last = read_state(&mut r).map(|s| (s.z, s.previous, s.h))?;
         let observed = r.u64()?;
         let supervisor = Supervisor::from_parts(r.u8()? as i8, r.u64()?.min(u32::MAX as u64) as u32, r.f64()?, r.u64()?);
         let has_diagnosis = r.bool()?;

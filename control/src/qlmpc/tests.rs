@@ -45,7 +45,7 @@ fn the_callers_floating_point_mode_survives_every_entry() {
         assert_eq!(crate::linalg::mxcsr(), host, "act {k}");
     }
     assert!(q.stats().train_events >= 5, "{} training events", q.stats().train_events);
-    q.plan(&[([0.5, 0.0, 5.0], [0.5, 0.7])]);
+    q.plan(&[PlanState::new([0.5, 0.0, 5.0], [0.5, 0.7])]);
     let state = q.save_state();
     q.load_state(&state).unwrap();
     q.actor_action([0.5, 0.0, 5.0]);

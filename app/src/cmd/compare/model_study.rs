@@ -9,7 +9,7 @@
 //! (0.1 m/s, 0.01 m, 10 N) and summed; the (xdot, x) maps hold f_h at 10 N (the human
 //! pushing), since the state is three-dimensional and the figures are planes.
 
-use qlmpvic_control::replay::Transition;
+use qlmpvic_control::replay::{history_of, model_row, History, ModelRow, Transition};
 use qlmpvic_control::{Action, ControllerStats, FixedImpedance, HighLevelController, Measurement, Qlmpc};
 use qlmpvic_sim::lab::{self, LabScene};
 use qlmpvic_sim::plant::RunOptions;
@@ -47,9 +47,14 @@ impl HighLevelController for Recorder<'_> {
     }
 }
 
+/// The log's transitions, each with the history of its state (the first its own).
 fn transitions(log: &[(Measurement, Action)]) -> Vec<Transition> {
-    log.windows(2)
-        .map(|w| Transition { z: [w[0].0.xdot, w[0].0.x, w[0].0.f_h], u: [w[0].1.setpoint, w[0].1.damping_ratio], z_next: [w[1].0.xdot, w[1].0.x, w[1].0.f_h] })
+    let z = |k: usize| log[k].0.as_array();
+    (1..log.len())
+        .map(|k| {
+            let (p, u) = (k - 1, log[k - 1].1);
+            Transition { z: z(p), u: [u.setpoint, u.damping_ratio], z_next: z(k), h: history_of(&z(p.saturating_sub(1))) }
+        })
         .collect()
 }
 
@@ -88,7 +93,7 @@ pub fn study(scene: &LabScene, seed: u64, minutes: f64) -> ModelStudy {
         let test_err = q.ensemble_mut().prediction_error(&test, ERROR_SCALE);
         s.losses.push(((k + 1) as f64 * 0.5, train, test_err));
     }
-    let rows: Vec<[f64; 5]> = test.iter().map(|t| t.input()).collect();
+    let rows: Vec<ModelRow> = test.iter().map(|t| t.input()).collect();
     let mut d = vec![[0.0; 3]; rows.len()];
     q.ensemble_mut().predict(&rows, &mut d, None);
     let dt = q.config().base.control_period;
@@ -98,7 +103,9 @@ pub fn study(scene: &LabScene, seed: u64, minutes: f64) -> ModelStudy {
     s.vs = (0..GRID).map(|j| -0.5 + j as f64 / (GRID - 1) as f64).collect();
     let states: Vec<[f64; 3]> = s.xs.iter().flat_map(|&x| s.vs.iter().map(move |&v| [v, x, MAP_FORCE])).collect();
     let lie_periods = q.config().lyapunov.lie_periods;
-    let models = q.ensemble_mut().affine_over(&states, lie_periods);
+    // At rest on the map: each state's history its own.
+    let histories: Vec<History> = states.iter().map(history_of).collect();
+    let models = q.ensemble_mut().affine_over(&states, &histories, lie_periods);
     let h: Vec<[f64; 2]> = states
         .iter()
         .zip(&models)
@@ -114,7 +121,7 @@ pub fn study(scene: &LabScene, seed: u64, minutes: f64) -> ModelStudy {
         let z = [v, x, MAP_FORCE];
         let u = q.actor_action(z);
         let mut d = [[0.0; 3]];
-        q.ensemble_mut().predict(&[[z[0], z[1], z[2], u[0], u[1]]], &mut d, None);
+        q.ensemble_mut().predict(&[model_row(&z, &u, &history_of(&z))], &mut d, None);
         (d[0][1], d[0][0])
     };
     for &x in s.xs.iter().step_by(2) {
