@@ -258,7 +258,9 @@ pub fn compare(a: CompareArgs) -> Result<(), CliError> {
         return Err(CliError::io(format!("compare: every run stopped; the first: {first}")));
     }
     let order: Vec<String> = jobs.iter().map(|&(s, c)| format!("{}:{}", s, CONTROLLERS[c])).collect();
-    let model = model_study::study(&LabScene::lift(), a.seed, a.model_minutes);
+    let mut base = QlmpcConfig::default();
+    base.apply(&a.set).expect("checked settings");
+    let model = model_study::study(&LabScene::lift(), &base, a.seed, a.model_minutes);
     let mut results = report::results_json(&a, &runs, &order);
     results["model"] = report::model_json(&model);
     write_atomic(&a.out.join("results.json"), serde_json::to_string_pretty(&results).unwrap().as_bytes())?;

@@ -10,7 +10,7 @@
 //! pushing), since the state is three-dimensional and the figures are planes.
 
 use qlmpvic_control::replay::{history_of, model_row, History, ModelRow, Transition};
-use qlmpvic_control::{Action, ControllerStats, FixedImpedance, HighLevelController, Measurement, Qlmpc};
+use qlmpvic_control::{Action, ControllerStats, FixedImpedance, HighLevelController, Measurement, Qlmpc, QlmpcConfig};
 use qlmpvic_sim::lab::{self, LabScene};
 use qlmpvic_sim::plant::RunOptions;
 
@@ -74,13 +74,14 @@ pub struct ModelStudy {
     pub streams: Vec<Vec<(f64, f64)>>,
 }
 
-/// Learns for `minutes` (in chunks of 30 s) and studies the model; deterministic in `seed`.
-pub fn study(scene: &LabScene, seed: u64, minutes: f64) -> ModelStudy {
+/// Learns for `minutes` (in chunks of 30 s) with the controller `base` configures and
+/// studies its model; deterministic in `seed`.
+pub fn study(scene: &LabScene, base: &QlmpcConfig, seed: u64, minutes: f64) -> ModelStudy {
     let mut fixed = FixedImpedance::new(scene.controller_config(seed).base);
     let mut rec = Recorder { inner: &mut fixed, log: Vec::new() };
     lab::simulate(scene, &RunOptions { seconds: 60.0, seed: seed.wrapping_add(555), ..RunOptions::default() }, &mut rec, &mut |_| {});
     let test = transitions(&rec.log);
-    let mut q = Qlmpc::new(scene.controller_config(seed));
+    let mut q = Qlmpc::new(scene.controller_config_on(base, seed));
     let mut s = ModelStudy::default();
     let chunks = ((minutes * 60.0) / 30.0).ceil().max(1.0) as usize;
     for k in 0..chunks {
