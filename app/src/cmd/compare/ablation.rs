@@ -20,7 +20,7 @@ pub struct Variant {
 }
 
 /// The variants, the shipped controller first.
-pub const VARIANTS: [Variant; 13] = [
+pub const VARIANTS: [Variant; 14] = [
     Variant { name: "as shipped", what: "every mechanism as in the defaults", tweak: |_| {} },
     Variant {
         name: "no lead bound",
@@ -40,6 +40,11 @@ pub const VARIANTS: [Variant; 13] = [
             c.cem.lead_law = true;
             c.cem.hold[0] = true;
         },
+    },
+    Variant {
+        name: "model with history",
+        what: "ensemble.history on: the model also reads xdot and f_h one control period back",
+        tweak: |c| c.ensemble.history = true,
     },
     Variant {
         name: "paper's CEM search",
