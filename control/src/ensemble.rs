@@ -415,3 +415,44 @@ pub fn no_change_error(data: &[Transition], scale: [f64; 3]) -> f64 {
     let e: f64 = data.iter().map(|t| t.delta()).map(|d| (0..3).map(|i| (d[i] / scale[i]).powi(2)).sum::<f64>()).sum();
     e / data.len().max(1) as f64
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Transitions whose force change is the velocity one period back (a reflex delay):
+    /// nothing in [z, u] predicts it.
+    fn delayed(n: usize, rng: &mut Rng) -> Vec<Transition> {
+        (0..n)
+            .map(|_| {
+                let z = [rng.range(-0.2, 0.2), rng.range(0.3, 0.7), rng.range(-10.0, 10.0)];
+                let h = [rng.range(-0.2, 0.2), rng.range(-10.0, 10.0)];
+                let u = [z[1] + rng.range(-0.05, 0.05), rng.range(0.1, 2.0)];
+                Transition { z, u, z_next: [z[0], z[1] + 0.1 * z[0], z[2] - 30.0 * h[0]], h }
+            })
+            .collect()
+    }
+
+    fn fitted_error(history: bool) -> f64 {
+        let mut rng = Rng::new(5);
+        let prior = input_prior(Interval::new(0.3, 0.7), (0.0, 0.05), Interval::new(0.1, 2.0));
+        let mut e = Ensemble::new(2, 2, 32, 3e-3, prior, true, history, &mut rng);
+        let mut buffer = Ring::new(4000);
+        for t in delayed(3000, &mut rng) {
+            e.observe(&t);
+            buffer.push(t);
+        }
+        for _ in 0..40 {
+            e.train(&buffer, 25, 64, 0);
+        }
+        e.prediction_error(&delayed(500, &mut rng), [0.1, 0.05, 5.0])
+    }
+
+    #[test]
+    fn a_model_with_history_learns_a_delayed_response_one_without_cannot() {
+        let (with, without) = (fitted_error(true), fitted_error(false));
+        // The delayed term's variance is (30 * 0.115 / 5)^2 = 0.48 in these units.
+        assert!(without > 0.3, "without history: {without}");
+        assert!(with < 0.25 * without, "with history {with}, without {without}");
+    }
+}
