@@ -19,7 +19,7 @@ use crate::config::{ControllerConfig, EnsembleConfig, QlmpcConfig};
 use crate::controller::{ActTimer, Action, ControllerStats, HighLevelController, Measurement};
 use crate::ensemble::{input_prior, Ensemble};
 use crate::interval::Interval;
-use crate::replay::{history_of, History, Ring, Transition};
+use crate::replay::{step_from, Acted, History, Ring, Transition};
 use crate::rng::Rng;
 use crate::rollout::{Batch, Rollout};
 use crate::safety::{InputCheck, OutputGuard};
@@ -91,25 +91,11 @@ pub struct MbrlcConfig {
 }
 
 impl MbrlcConfig {
-    /// MBRLC with Q-LMPVIC's shared part, model and training: a comparison of the two
-    /// differs only in what is their own.
+    /// MBRLC's own parts (reference [20]) with Q-LMPVIC's shared part, model and
+    /// training: a comparison of the two differs only in what is their own.
     pub fn like(q: &QlmpcConfig) -> Self {
         MbrlcConfig {
             base: q.base.clone(),
-            ensemble: q.ensemble,
-            train_every: q.train_every,
-            batch_size: q.batch_size,
-            replay_capacity: q.replay_capacity,
-            force_ref: q.force_ref,
-            ..MbrlcConfig::default_own()
-        }
-    }
-
-    /// MBRLC's own parts (reference [20]) with Q-LMPVIC's defaults for the rest.
-    fn default_own() -> Self {
-        let q = QlmpcConfig::default();
-        MbrlcConfig {
-            base: q.base,
             ensemble: q.ensemble,
             train_every: q.train_every,
             batch_size: q.batch_size,
@@ -134,7 +120,7 @@ impl MbrlcConfig {
 
 impl Default for MbrlcConfig {
     fn default() -> Self {
-        MbrlcConfig::default_own()
+        MbrlcConfig::like(&QlmpcConfig::default())
     }
 }
 
@@ -148,7 +134,7 @@ pub struct Mbrlc {
     buffer: Ring<Transition>,
     since_train: usize,
     /// The last acted-on measurement, the command and the measurement's history.
-    last: Option<([f64; 3], [f64; 2], History)>,
+    last: Option<Acted>,
     plan: Vec<[f64; 2]>,
     input: InputCheck,
     guard: OutputGuard,
@@ -244,9 +230,8 @@ impl Mbrlc {
             }
         };
         let za = z.as_array();
-        let h = self.last.map_or(history_of(&za), |(zp, ..)| history_of(&zp));
-        if let Some((zp, up, hp)) = self.last {
-            let t = Transition { z: zp, u: up, z_next: za, h: hp };
+        let (h, done) = step_from(self.last, za);
+        if let Some(t) = done {
             self.ensemble.observe(&t);
             self.buffer.push(t);
             self.since_train += 1;

@@ -178,11 +178,6 @@ impl Ensemble {
         self.members.iter().all(|m| m.is_finite())
     }
 
-    /// Whether the model reads the state's history (`EnsembleConfig::history`).
-    pub fn has_history(&self) -> bool {
-        self.inputs == 7
-    }
-
     /// Updates the normalisation statistics with a new transition.
     pub fn observe(&mut self, t: &Transition) {
         self.input_map.update(&t.input()[..self.inputs]);
@@ -263,6 +258,7 @@ impl Ensemble {
         for _ in 0..periods {
             self.predict(&rows, &mut d, None);
             for (r, dz) in rows.iter_mut().zip(&d) {
+                // The history shifts to the state before this step (`replay::history_of`).
                 (r[5], r[6]) = (r[0], r[2]);
                 for j in 0..3 {
                     r[j] += dz[j];

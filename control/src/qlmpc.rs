@@ -28,7 +28,7 @@ use crate::ensemble::{AffineModel, Ensemble};
 use crate::interval::Interval;
 use crate::io::{Reader, Writer};
 use crate::lyapunov::{input_bounds, sontag, structural_setpoint_bound, LieDerivatives};
-use crate::replay::{history_of, History, Ring, Transition};
+use crate::replay::{history_of, model_row, step_from, Acted, History, Ring, Transition};
 use crate::rng::Rng;
 use crate::safety::{wall_brake, InputCheck, OutputGuard};
 use crate::supervisor::Supervisor;
@@ -95,7 +95,7 @@ pub struct Qlmpc {
     /// Transitions observed so far (the warm-up's clock).
     observed: u64,
     /// The last acted-on measurement, the command and the measurement's history.
-    last: Option<([f64; 3], [f64; 2], History)>,
+    last: Option<Acted>,
     input: InputCheck,
     guard: OutputGuard,
     /// The last action's diagnosis, in progress.
@@ -331,7 +331,7 @@ impl Qlmpc {
         let _mode = crate::linalg::flush_to_zero();
         let (z, u) = ([0.0, self.cfg.base.setpoint_bounds.mid(), 0.0], [self.cfg.base.setpoint_bounds.mid(), self.cfg.base.impedance.damping_ratio]);
         let mut d = [[0.0; 3]];
-        learner.ensemble.predict(&[crate::replay::model_row(&z, &u, &history_of(&z))], &mut d, None);
+        learner.ensemble.predict(&[model_row(&z, &u, &history_of(&z))], &mut d, None);
         let a = learner.actor.act(z, learner.ensemble.input_map());
         if !(d[0].iter().chain(&a).all(|v| v.is_finite())) {
             return Err("the weights' normalisers give non-finite predictions".into());
@@ -409,9 +409,9 @@ impl Qlmpc {
             }
         };
         let z = z.as_array();
-        let h = self.last.map_or(history_of(&z), |(zp, ..)| history_of(&zp));
-        if let (Some((zp, up, hp)), true) = (self.last, self.cfg.base.learning) {
-            self.fresh.push(Transition { z: zp, u: up, z_next: z, h: hp });
+        let (h, done) = step_from(self.last, z);
+        if let (Some(t), true) = (done, self.cfg.base.learning) {
+            self.fresh.push(t);
             self.observed += 1;
         }
         let prev = self.guard.last();

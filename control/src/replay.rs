@@ -10,6 +10,18 @@ pub fn history_of(z: &[f64; 3]) -> History {
     [z[0], z[2]]
 }
 
+/// The last acted-on state, the command applied at it and its history.
+pub type Acted = ([f64; 3], [f64; 2], History);
+
+/// Measurement `z` after `last` (`None` at an episode's start or after a rejected
+/// measurement): z's history, and the transition it completes.
+pub fn step_from(last: Option<Acted>, z: [f64; 3]) -> (History, Option<Transition>) {
+    match last {
+        Some((zp, u, h)) => (history_of(&zp), Some(Transition { z: zp, u, z_next: z, h })),
+        None => (history_of(&z), None),
+    }
+}
+
 /// A model input row [z, u, history]; a model without the history reads the first 5.
 pub type ModelRow = [f64; 7];
 
