@@ -1,8 +1,11 @@
 // The scene pass: lit meshes (Blinn-Phong) with a filtered shadow map from one key
-// light and hemisphere ambient; unlit markers; the floor with a subtle grid; the same
-// entry points serve the opaque and the translucent pipelines (alpha from the
-// instance colour). Lighting is computed in linear light and encoded to sRGB here: the
-// target is a plain 8-bit format, shared with the egui HUD, which blends in sRGB space.
+// light and hemisphere ambient; unlit markers; the floor with a subtle grid. Each kind
+// of instance has its own fragment entry point (fs_lit, fs_unlit, fs_floor), serving
+// the opaque and the translucent pipelines (alpha from the instance colour): a CPU
+// rasteriser (lavapipe, llvmpipe) runs every branch of a shader for every pixel, so one
+// shader with a branch per kind would pay for all of them. Lighting is computed in
+// linear light and encoded to sRGB here: the target is a plain 8-bit format, shared
+// with the HUD, which blends in sRGB space.
 
 struct Globals {
     view_proj: mat4x4<f32>,
@@ -66,8 +69,10 @@ fn vs_shadow(v: VertexIn, i: InstanceIn) -> @builtin(position) vec4<f32> {
     return g.light_view_proj * model * vec4<f32>(v.position, 1.0);
 }
 
-// Percentage-closer filtering by the comparison sampler.
-fn shadow_factor(world: vec3<f32>, n: vec3<f32>) -> f32 {
+// Percentage-closer filtering by the comparison sampler: one bilinear tap (2x2 texels),
+// and with `soft` (the floor, where the arm's and the operator's shadows are long) four
+// more half a texel apart (a 3x3-texel filter) against the stair-steps of their edges.
+fn shadow_factor(world: vec3<f32>, n: vec3<f32>, soft: bool) -> f32 {
     if (g.shadow.z < 0.5) {
         return 1.0;
     }
@@ -78,10 +83,9 @@ fn shadow_factor(world: vec3<f32>, n: vec3<f32>) -> f32 {
         return 1.0;
     }
     let depth = ndc.z - g.shadow.y;
-    // One bilinear comparison tap (2x2 percentage-closer filtering by the sampler); at a
-    // shadow's edge four more a texel apart (a 3x3-texel filter) soften its stair-steps.
     let centre = textureSampleCompareLevel(shadow_map, shadow_sampler, uv, depth);
-    if (centre <= 0.0 || centre >= 1.0) {
+    // (A CPU rasteriser pays for the extra taps wherever `soft` holds, edge or not.)
+    if (!soft || centre <= 0.0 || centre >= 1.0) {
         return centre;
     }
     let o = 0.5 * g.shadow.x;
@@ -112,30 +116,18 @@ fn srgb(c: vec3<f32>) -> vec3<f32> {
     return select(curve, x * 12.92, x <= vec3<f32>(0.0031308));
 }
 
-@fragment
-fn fs_main(in: VertexOut) -> @location(0) vec4<f32> {
-    let mode = in.params.x;
-    if (mode > 0.5 && mode < 1.5) {
-        return vec4<f32>(srgb(in.color.rgb), in.color.a);
-    }
-    var albedo = in.color.rgb;
-    if (mode > 1.5) {
-        // The floor: 10 cm grid, stronger every metre, fading with distance.
-        let fade = clamp(1.0 - length(in.world.xy) / 3.0, 0.0, 1.0);
-        let fine = grid_line(in.world.xy, 0.1, 0.004) * 0.10;
-        let coarse = grid_line(in.world.xy, 1.0, 0.008) * 0.22;
-        albedo = albedo * (1.0 - max(fine, coarse) * fade);
-    }
+// Blinn-Phong with hemisphere ambient and the key light's shadow, in linear light.
+fn shade(in: VertexOut, albedo: vec3<f32>, soft: bool) -> vec3<f32> {
     let n = normalize(in.normal);
     let l = normalize(g.light_dir.xyz);
     let v = normalize(g.eye.xyz - in.world);
     let h = normalize(l + v);
     let hemi = mix(g.ground.rgb, g.sky.rgb, n.z * 0.5 + 0.5);
     let ndl = dot(n, l);
-    // Surfaces turned away from the light are in their own shadow: no map lookup.
+    // Surfaces turned away from the light are in their own shadow.
     var lit = 0.0;
     if (ndl > 0.0) {
-        lit = g.shadow.w * shadow_factor(in.world, n);
+        lit = g.shadow.w * shadow_factor(in.world, n, soft);
     }
     let diffuse = max(ndl, 0.0) * g.light_dir.w * lit;
     // Blinn-Phong exponent 48 by squaring (x^16 x^32): pow is slow on software renderers.
@@ -145,8 +137,30 @@ fn fs_main(in: VertexOut) -> @location(0) vec4<f32> {
     let x8 = x4 * x4;
     let x16 = x8 * x8;
     let spec = x16 * x16 * x16 * in.params.y * g.light_dir.w * lit;
-    let rgb = albedo * (hemi + vec3<f32>(diffuse)) + vec3<f32>(spec);
-    return vec4<f32>(srgb(rgb), in.color.a);
+    return albedo * (hemi + vec3<f32>(diffuse)) + vec3<f32>(spec);
+}
+
+// The floor's albedo: a 10 cm grid, stronger every metre, fading with distance.
+fn floor_albedo(in: VertexOut) -> vec3<f32> {
+    let fade = clamp(1.0 - length(in.world.xy) / 3.0, 0.0, 1.0);
+    let fine = grid_line(in.world.xy, 0.1, 0.004) * 0.10;
+    let coarse = grid_line(in.world.xy, 1.0, 0.008) * 0.22;
+    return in.color.rgb * (1.0 - max(fine, coarse) * fade);
+}
+
+@fragment
+fn fs_lit(in: VertexOut) -> @location(0) vec4<f32> {
+    return vec4<f32>(srgb(shade(in, in.color.rgb, false)), in.color.a);
+}
+
+@fragment
+fn fs_unlit(in: VertexOut) -> @location(0) vec4<f32> {
+    return vec4<f32>(srgb(in.color.rgb), in.color.a);
+}
+
+@fragment
+fn fs_floor(in: VertexOut) -> @location(0) vec4<f32> {
+    return vec4<f32>(srgb(shade(in, floor_albedo(in), true)), in.color.a);
 }
 
 // The sky behind everything: a full-screen triangle, horizon to zenith.

@@ -10,6 +10,7 @@ use qlmpvic_sim::plant::PlantKind;
 
 use crate::bounded_f64;
 use crate::render::gpu::Backend;
+use crate::render::renderer::Antialias;
 
 #[derive(Args, Clone, Debug)]
 pub struct RunArgs {
@@ -110,4 +111,8 @@ pub struct ViewArgs {
     /// resolved against it; STL, DAE, OBJ) instead of our own geometry.
     #[arg(long)]
     pub mesh_root: Option<PathBuf>,
+    /// Edge smoothing: auto (FXAA on a CPU rasteriser such as lavapipe, where 4x MSAA
+    /// halves the frame rate; 4x MSAA on a GPU), msaa or fxaa.
+    #[arg(long, value_enum, default_value_t = Antialias::Auto)]
+    pub antialias: Antialias,
 }

@@ -167,7 +167,7 @@ pub fn render(a: RenderArgs) -> Result<(), CliError> {
     let setup = prepare_on(plant, &a.run, &bar, false, Some(&dir))?;
     let done_before = if a.resume { whole_frames(&dir) } else { clear_frames(&dir).map(|_| 0)? };
     let frames = ((a.run.seconds * a.fps) - 1e-9).ceil().max(1.0) as usize;
-    let mut renderer = Renderer::new(&gpu, FORMAT, &look.meshes);
+    let mut renderer = Renderer::new(&gpu, FORMAT, &look.meshes, a.view.antialias);
     let mut target = Offscreen::new(&gpu, size, FORMAT);
     let (assets, scene) = setup.panda().map(|(a, s)| (a.to_path_buf(), s.clone()))?;
     let Setup { plant, controllers, opts } = setup;
@@ -206,6 +206,7 @@ pub fn render(a: RenderArgs) -> Result<(), CliError> {
     json["backend"] = serde_json::json!(gpu.info.backend);
     json["adapter"] = serde_json::json!(gpu.info.name);
     json["driver"] = serde_json::json!(gpu.info.driver);
+    json["antialias"] = serde_json::json!(renderer.antialias().name());
     // Frames drawn per second of wall time, readback and PNG writing included.
     json["render_fps"] = serde_json::json!(if frames_wall > 0.0 { drawn as f64 / frames_wall } else { 0.0 });
     json["render_ms_per_frame"] = serde_json::json!(if drawn > 0 { 1e3 * render_wall / drawn as f64 } else { 0.0 });

@@ -59,6 +59,8 @@ pub struct MeshRange {
     pub first_index: u32,
     pub index_count: u32,
     pub base_vertex: i32,
+    /// A sphere holding the mesh: centre (xyz) and radius (w), in its own frame.
+    pub bound: Vec4,
 }
 
 /// The unit primitives every scene uses.
@@ -70,6 +72,10 @@ pub struct Primitives {
     pub cylinder: MeshId,
     /// Radius 1.
     pub sphere: MeshId,
+    /// A half sphere of radius 1 (z >= 0), open at z = 0 with the cylinder's segments: a
+    /// capsule's end (the other half would lie inside the cylinder), its rim on the
+    /// cylinder's ring.
+    pub dome: MeshId,
     /// Base radius 1 at z = 0, apex at z = 1.
     pub cone: MeshId,
 }
@@ -83,7 +89,12 @@ pub struct MeshSet {
 
 impl MeshSet {
     pub fn add(&mut self, vertices: &[Vertex], indices: &[u32]) -> MeshId {
-        let range = MeshRange { first_index: self.indices.len() as u32, index_count: indices.len() as u32, base_vertex: self.vertices.len() as i32 };
+        let range = MeshRange {
+            first_index: self.indices.len() as u32,
+            index_count: indices.len() as u32,
+            base_vertex: self.vertices.len() as i32,
+            bound: bounding_sphere(vertices),
+        };
         self.vertices.extend_from_slice(vertices);
         self.indices.extend_from_slice(indices);
         self.ranges.push(range);
@@ -95,14 +106,27 @@ impl MeshSet {
         let mut set = MeshSet::default();
         let (v, i) = cube();
         let cube = set.add(&v, &i);
-        let (v, i) = cylinder(28);
+        let (v, i) = cylinder(CYLINDER_SEGMENTS);
         let cylinder = set.add(&v, &i);
-        let (v, i) = sphere(24, 14);
+        let (v, i) = sphere(SPHERE_SEGMENTS, SPHERE_RINGS);
         let sphere = set.add(&v, &i);
+        let (v, i) = dome(CYLINDER_SEGMENTS, SPHERE_RINGS / 2);
+        let dome = set.add(&v, &i);
         let (v, i) = cone(24);
         let cone = set.add(&v, &i);
-        (set, Primitives { cube, cylinder, sphere, cone })
+        (set, Primitives { cube, cylinder, sphere, dome, cone })
     }
+}
+
+/// The sphere about the vertices' box centre through the farthest vertex.
+fn bounding_sphere(vertices: &[Vertex]) -> Vec4 {
+    let points = || vertices.iter().map(|v| Vec3::from_array(v.position));
+    let (lo, hi) = points().fold((Vec3::splat(f32::INFINITY), Vec3::splat(f32::NEG_INFINITY)), |(lo, hi), p| (lo.min(p), hi.max(p)));
+    if vertices.is_empty() {
+        return Vec4::ZERO;
+    }
+    let centre = 0.5 * (lo + hi);
+    centre.extend(points().map(|p| p.distance(centre)).fold(0.0, f32::max))
 }
 
 fn vtx(p: Vec3, n: Vec3) -> Vertex {
@@ -172,10 +196,28 @@ fn cylinder(segments: u32) -> (Vec<Vertex>, Vec<u32>) {
     (v, idx)
 }
 
+/// A cylinder's segments around (a dome's too).
+const CYLINDER_SEGMENTS: u32 = 28;
+/// A sphere's segments around and rings from pole to pole.
+const SPHERE_SEGMENTS: u32 = 24;
+const SPHERE_RINGS: u32 = 14;
+
 fn sphere(segments: u32, rings: u32) -> (Vec<Vertex>, Vec<u32>) {
+    latitudes(segments, rings, rings)
+}
+
+/// The upper `rings` of a sphere of `2 rings`.
+fn dome(segments: u32, rings: u32) -> (Vec<Vertex>, Vec<u32>) {
+    latitudes(segments, 2 * rings, rings)
+}
+
+/// The last `keep` of `rings` latitude bands from the south pole to the north pole (all of
+/// them: a sphere), without the zero-area triangles at the poles.
+fn latitudes(segments: u32, rings: u32, keep: u32) -> (Vec<Vertex>, Vec<u32>) {
     let mut v = Vec::new();
     let mut idx = Vec::new();
-    for r in 0..=rings {
+    let first = rings - keep;
+    for r in first..=rings {
         let phi = r as f32 / rings as f32 * std::f32::consts::PI;
         for (c, s) in ring(segments) {
             let p = Vec3::new(phi.sin() * c, phi.sin() * s, -phi.cos());
@@ -183,10 +225,15 @@ fn sphere(segments: u32, rings: u32) -> (Vec<Vertex>, Vec<u32>) {
         }
     }
     let w = segments + 1;
-    for r in 0..rings {
+    for r in 0..keep {
         for k in 0..segments {
             let (a, b) = (r * w + k, (r + 1) * w + k);
-            idx.extend([a, a + 1, b + 1, a, b + 1, b]);
+            if first + r != 0 {
+                idx.extend([a, a + 1, b + 1]);
+            }
+            if first + r + 1 != rings {
+                idx.extend([a, b + 1, b]);
+            }
         }
     }
     (v, idx)
@@ -223,7 +270,7 @@ mod tests {
     #[test]
     fn primitives_are_closed_and_face_outward() {
         let (set, p) = MeshSet::with_primitives();
-        for id in [p.cube, p.cylinder, p.sphere, p.cone] {
+        for id in [p.cube, p.cylinder, p.sphere, p.dome, p.cone] {
             let r = set.ranges[id.0 as usize];
             let idx = &set.indices[r.first_index as usize..(r.first_index + r.index_count) as usize];
             let at = |i: u32| Vec3::from_array(set.vertices[(r.base_vertex as u32 + i) as usize].position);
@@ -233,6 +280,8 @@ mod tests {
                 x if x == p.cube => 1.0,
                 x if x == p.cylinder => std::f32::consts::PI,
                 x if x == p.sphere => 4.0 / 3.0 * std::f32::consts::PI,
+                // Open at z = 0, through the origin: the missing disc adds no volume.
+                x if x == p.dome => 2.0 / 3.0 * std::f32::consts::PI,
                 _ => std::f32::consts::PI / 3.0,
             };
             assert!((vol - expect).abs() < 0.03 * expect, "mesh {id:?}: volume {vol}, expected {expect}");

@@ -13,7 +13,7 @@ use std::collections::VecDeque;
 use egui::{Align2, Color32, FontId, Id, LayerId, Order, Pos2, Rect, Stroke, Vec2};
 use qlmpvic_sim::panda::closed_loop::LoopView;
 
-pub use super::renderer::HudPaint;
+pub use super::renderer::{HudPaint, Panel};
 
 /// Seconds of history in the plot.
 pub const PLOT_SECONDS: f64 = 10.0;
@@ -141,10 +141,12 @@ impl Hud {
         self.ctx.begin_pass(raw);
         let axis = self.plotted_axis();
         extra(&self.ctx, &self.history, axis);
-        self.draw(view, status, axis);
+        let panels = self.draw(view, status, axis);
         let out = self.ctx.end_pass();
         let primitives = self.ctx.tessellate(out.shapes, out.pixels_per_point);
-        (HudPaint { primitives, textures: out.textures_delta, pixels_per_point: out.pixels_per_point }, out.platform_output)
+        let ppp = out.pixels_per_point;
+        let panels = panels.into_iter().map(|r| panel(r, ppp)).collect();
+        (HudPaint { primitives, textures: out.textures_delta, pixels_per_point: ppp, panels }, out.platform_output)
     }
 
     /// The input of an image of `size` at time `t`: no pointer, 720 px is a point a pixel.
@@ -166,12 +168,12 @@ impl Hud {
         raw
     }
 
-    /// The HUD's panels, the plot along `axis`.
-    fn draw(&self, view: &LoopView, status: &str, axis: usize) {
+    /// The HUD's text and plot along `axis`; returns the panels under them (in points).
+    fn draw(&self, view: &LoopView, status: &str, axis: usize) -> Vec<Rect> {
         let painter = self.ctx.layer_painter(LayerId::new(Order::Foreground, Id::unique("qlmpvic hud")));
         // What the window's side panel leaves (all of it offscreen).
         let screen = self.ctx.root_ui(|ui| ui.available_rect_before_wrap());
-        let panel_bg = Color32::from_rgba_unmultiplied(18, 20, 24, 200);
+        let panel_bg = Color32::from_rgba_unmultiplied(PANEL[0], PANEL[1], PANEL[2], PANEL[3]);
         let text = Color32::from_rgb(235, 235, 235);
         let dim = Color32::from_rgb(170, 175, 185);
         let font = FontId::monospace(14.0);
@@ -179,7 +181,7 @@ impl Hud {
         let mut y = 20.0;
         let rows = 3 + self.axes.len() + 1 + usize::from(!view.phase.is_empty()) + usize::from(!status.is_empty());
         let panel = Rect::from_min_size(Pos2::new(12.0, 12.0), Vec2::new(300.0, 20.0 * rows as f32 + 14.0));
-        painter.rect_filled(panel, 6.0, panel_bg);
+        let mut panels = vec![panel];
         let mut line = |cells: &[(f32, String, Color32)]| {
             for (x, s, c) in cells {
                 painter.text(Pos2::new(24.0 + x, y), Align2::LEFT_TOP, s, font.clone(), *c);
@@ -223,7 +225,7 @@ impl Hud {
         // The plot along the bottom.
         let w = (screen.width() - 24.0).min(560.0);
         let plot = Rect::from_min_size(Pos2::new(12.0, screen.bottom() - 170.0), Vec2::new(w, 158.0));
-        painter.rect_filled(plot, 6.0, panel_bg);
+        panels.push(plot);
         let inner = Rect::from_min_max(plot.min + Vec2::new(46.0, 24.0), plot.max - Vec2::new(52.0, 22.0));
         painter.text(plot.min + Vec2::new(10.0, 5.0), Align2::LEFT_TOP, format!("f_h,{a} [N]"), FontId::proportional(12.0), FORCE_COLOUR);
         painter.text(
@@ -269,5 +271,19 @@ impl Hud {
             painter.line(setpoint, Stroke::new(2.0, SETPOINT_COLOUR));
             painter.line(force, Stroke::new(2.0, FORCE_COLOUR));
         }
+        panels
+    }
+}
+
+/// The panels' colour (sRGB, alpha) and corner radius in points.
+const PANEL: [u8; 4] = [18, 20, 24, 200];
+const PANEL_RADIUS: f32 = 6.0;
+
+/// A panel of `r` points at `ppp` pixels a point.
+fn panel(r: Rect, ppp: f32) -> Panel {
+    Panel {
+        rect: [r.min.x * ppp, r.min.y * ppp, r.max.x * ppp, r.max.y * ppp],
+        colour: PANEL.map(|c| c as f32 / 255.0),
+        radius: [PANEL_RADIUS * ppp, 0.0, 0.0, 0.0],
     }
 }

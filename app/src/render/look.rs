@@ -127,8 +127,9 @@ impl Look {
                 Shape::Capsule { radius, length } => {
                     let (r, l) = (*radius as f32, *length as f32);
                     add(prim.cylinder, Mat4::from_scale(Vec3::new(r, r, l)));
-                    for z in [-0.5 * l, 0.5 * l] {
-                        add(prim.sphere, Mat4::from_translation(Vec3::new(0.0, 0.0, z)) * Mat4::from_scale(Vec3::splat(r)));
+                    for (z, turn) in [(-0.5 * l, std::f32::consts::PI), (0.5 * l, 0.0)] {
+                        let cap = Mat4::from_translation(Vec3::new(0.0, 0.0, z)) * Mat4::from_rotation_x(turn);
+                        add(prim.dome, cap * Mat4::from_scale(Vec3::splat(r)));
                     }
                 }
                 Shape::Mesh { path, scale } => {
@@ -231,17 +232,23 @@ impl Look {
         list
     }
 
-    /// A cylinder between `a` and `b` with spheres at both ends.
+    /// A cylinder between `a` and `b` with rounded ends (a sphere where they meet).
     fn capsule(&self, out: &mut Vec<Item>, a: Vec3, b: Vec3, r: f32, color: Vec4) {
         let d = b - a;
-        if d.length() > 1e-5 {
-            let rot = Quat::from_rotation_arc(Vec3::Z, d.normalize());
-            let m = Mat4::from_rotation_translation(rot, (a + b) * 0.5) * Mat4::from_scale(Vec3::new(r, r, d.length()));
-            out.push(Item { mesh: self.prim.cylinder, instance: Instance::new(m, color, Shading::Lit { specular: 0.1 }) });
+        let lit = Shading::Lit { specular: 0.1 };
+        if d.length() <= 1e-5 {
+            let ball = Mat4::from_translation(a) * Mat4::from_scale(Vec3::splat(r));
+            out.push(Item { mesh: self.prim.sphere, instance: Instance::new(ball, color, lit) });
+            return;
         }
-        for p in [a, b] {
-            let end = Mat4::from_translation(p) * Mat4::from_scale(Vec3::splat(r));
-            out.push(Item { mesh: self.prim.sphere, instance: Instance::new(end, color, Shading::Lit { specular: 0.1 }) });
+        let axis = d.normalize();
+        let rot = Quat::from_rotation_arc(Vec3::Z, axis);
+        let m = Mat4::from_rotation_translation(rot, (a + b) * 0.5) * Mat4::from_scale(Vec3::new(r, r, d.length()));
+        out.push(Item { mesh: self.prim.cylinder, instance: Instance::new(m, color, lit) });
+        // The far end's dome turned half about x: its rim meets the cylinder's ring.
+        for (p, turn) in [(a, std::f32::consts::PI), (b, 0.0)] {
+            let end = Mat4::from_rotation_translation(rot * Quat::from_rotation_x(turn), p) * Mat4::from_scale(Vec3::splat(r));
+            out.push(Item { mesh: self.prim.dome, instance: Instance::new(end, color, lit) });
         }
     }
 

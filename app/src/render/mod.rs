@@ -15,6 +15,7 @@ pub mod renderer;
 #[cfg(test)]
 pub mod snapshot;
 pub mod stage;
+pub mod views;
 
 #[cfg(test)]
 mod golden_tests;

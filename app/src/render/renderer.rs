@@ -1,9 +1,10 @@
 //! The one render path (the window, the offscreen writer and the image tests all call
-//! [`Renderer::encode`]): a shadow-map pass from the key light, then one 4x MSAA pass
-//! with the opaque meshes, the sky behind them, the translucent ones back to front and the
-//! egui HUD,
-//! resolved into the caller's target. Targets are plain 8-bit formats (Rgba8Unorm,
-//! Bgra8Unorm): the scene shader encodes sRGB itself and egui blends in sRGB space.
+//! [`Renderer::encode`]): a shadow-map pass from the key light; one scene pass with the
+//! opaque meshes, the sky behind them and the translucent ones back to front, the inset
+//! view in its corner of the same pass; then the caller's target gets the scene smoothed
+//! ([`Antialias`]: 4x MSAA resolved, or one sample a pixel and FXAA) and the egui HUD on
+//! top. Targets are plain 8-bit formats (Rgba8Unorm, Bgra8Unorm): the scene shader
+//! encodes sRGB itself and egui blends in sRGB space.
 
 use glam::{Mat4, Vec3, Vec4};
 use wgpu::util::DeviceExt;
@@ -12,15 +13,15 @@ use super::camera::Camera;
 use super::geometry::{Instance, MeshSet, Vertex};
 use super::gpu::Gpu;
 use super::look::{DrawList, Item};
+use super::views::{kind, Batch, Frustum, ViewDraw, FLOOR, KINDS};
 
+/// The samples a pixel of [`Antialias::Msaa`] (wgpu guarantees 1 and 4; Mesa's
+/// software rasterisers have no other).
 pub const MSAA_SAMPLES: u32 = 4;
 pub const DEPTH_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Depth32Float;
 /// 1024 texels over the light's 2 m box: 2 mm a texel, softened by the sampler's 2x2
 /// comparison filter (2048 cost a sixth more frame time on llvmpipe for little to see).
 pub const SHADOW_MAP_SIZE: u32 = 1024;
-
-/// `params.x` of the floor's instances (geometry::Shading::Floor).
-const FLOOR_MODE: f32 = 2.0;
 
 /// The key light comes from above, front left of the robot.
 pub const KEY_LIGHT_DIR: Vec3 = Vec3::new(0.55, -0.45, 1.0);
@@ -50,6 +51,45 @@ impl Default for Lighting {
     }
 }
 
+/// How the scene's edges are smoothed (`--antialias`). On Mesa's CPU rasterisers 4x MSAA
+/// costs as much as the rest of the frame (docs/decisions.md, Rendering); FXAA a fraction.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum Antialias {
+    /// FXAA on a CPU adapter (lavapipe, llvmpipe), else 4x MSAA.
+    Auto,
+    /// 4x multisampling, resolved.
+    Msaa,
+    /// One sample a pixel, then a full-screen FXAA pass (Lottes' edge blur, luma-guided).
+    Fxaa,
+}
+
+impl Antialias {
+    /// `Msaa` or `Fxaa` for the adapter of `gpu`.
+    pub fn on(self, gpu: &Gpu) -> Antialias {
+        match self {
+            Antialias::Auto if gpu.adapter.get_info().device_type == wgpu::DeviceType::Cpu => Antialias::Fxaa,
+            Antialias::Auto => Antialias::Msaa,
+            a => a,
+        }
+    }
+
+    fn samples(self) -> u32 {
+        if self == Antialias::Msaa {
+            MSAA_SAMPLES
+        } else {
+            1
+        }
+    }
+
+    pub fn name(self) -> &'static str {
+        match self {
+            Antialias::Auto => "auto",
+            Antialias::Msaa => "4x msaa",
+            Antialias::Fxaa => "fxaa",
+        }
+    }
+}
+
 /// Everything one frame draws.
 pub struct Frame<'a> {
     pub camera: Camera,
@@ -68,24 +108,60 @@ pub fn inset_rect(size: (u32, u32)) -> (u32, u32, u32, u32) {
     (size.0.saturating_sub(w + margin), size.1.saturating_sub(h + margin), w.max(1), h.max(1))
 }
 
-/// The HUD's egui output for one frame.
+/// The HUD's egui output for one frame, and its panels (drawn first, by this renderer).
 pub struct HudPaint {
     pub primitives: Vec<egui::ClippedPrimitive>,
     pub textures: egui::TexturesDelta,
     pub pixels_per_point: f32,
+    pub panels: Vec<Panel>,
+}
+
+/// A translucent rounded rectangle under the HUD's text, in pixels.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, PartialEq, bytemuck::Pod, bytemuck::Zeroable)]
+pub struct Panel {
+    /// Left, top, right, bottom.
+    pub rect: [f32; 4],
+    /// sRGB-encoded colour and alpha, unpremultiplied.
+    pub colour: [f32; 4],
+    /// Corner radius (x; the rest padding).
+    pub radius: [f32; 4],
 }
 
 struct Attachments {
     size: (u32, u32),
-    msaa: wgpu::TextureView,
+    /// The scene's multisampled colour (MSAA).
+    msaa: Option<wgpu::TextureView>,
+    /// The scene's one-sample colour and the FXAA pass's bind group reading it (FXAA).
+    scene: Option<(wgpu::TextureView, wgpu::BindGroup)>,
     depth: wgpu::TextureView,
+}
+
+/// The HUD's panels: their pipeline, the target's size and the panels of a frame.
+struct Panels {
+    pipeline: wgpu::RenderPipeline,
+    screen: wgpu::Buffer,
+    bind_group: wgpu::BindGroup,
+    instances: wgpu::Buffer,
+    capacity: usize,
+}
+
+/// The FXAA pass: its pipeline, and what its bind groups are made of.
+struct Fxaa {
+    pipeline: wgpu::RenderPipeline,
+    layout: wgpu::BindGroupLayout,
+    sampler: wgpu::Sampler,
 }
 
 pub struct Renderer {
     format: wgpu::TextureFormat,
+    antialias: Antialias,
+    fxaa: Option<Fxaa>,
+    panels: Panels,
     sky: wgpu::RenderPipeline,
-    opaque: wgpu::RenderPipeline,
-    translucent: wgpu::RenderPipeline,
+    /// One per kind of instance (views::kind), opaque and translucent.
+    opaque: [wgpu::RenderPipeline; KINDS],
+    translucent: [wgpu::RenderPipeline; KINDS],
     shadow: wgpu::RenderPipeline,
     globals: wgpu::Buffer,
     bind_group: wgpu::BindGroup,
@@ -117,9 +193,11 @@ fn vertex_layout() -> wgpu::VertexBufferLayout<'static> {
 }
 
 impl Renderer {
-    /// Pipelines for colour targets of `format` (not an *Srgb format), buffers for `meshes`.
-    pub fn new(gpu: &Gpu, format: wgpu::TextureFormat, meshes: &MeshSet) -> Self {
+    /// Pipelines for colour targets of `format` (not an *Srgb format) smoothed by
+    /// `antialias`, buffers for `meshes`.
+    pub fn new(gpu: &Gpu, format: wgpu::TextureFormat, meshes: &MeshSet, antialias: Antialias) -> Self {
         let device = &gpu.device;
+        let antialias = antialias.on(gpu);
         let shader = device.create_shader_module(wgpu::ShaderModuleDescriptor {
             label: Some("scene.wgsl"),
             source: wgpu::ShaderSource::Wgsl(include_str!("../../../shaders/scene.wgsl").into()),
@@ -219,9 +297,9 @@ impl Renderer {
             stencil: Default::default(),
             bias: Default::default(),
         };
-        let msaa = wgpu::MultisampleState { count: MSAA_SAMPLES, mask: !0, alpha_to_coverage_enabled: false };
+        let msaa = wgpu::MultisampleState { count: antialias.samples(), mask: !0, alpha_to_coverage_enabled: false };
         let colour = |blend: Option<wgpu::BlendState>| [Some(wgpu::ColorTargetState { format, blend, write_mask: wgpu::ColorWrites::ALL })];
-        let mesh_pipeline = |label, blend, write, cull| {
+        let mesh_pipeline = |label, fragment, blend, write, cull| {
             device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
                 label: Some(label),
                 layout: Some(&layout),
@@ -236,7 +314,7 @@ impl Renderer {
                 multisample: msaa,
                 fragment: Some(wgpu::FragmentState {
                     module: &shader,
-                    entry_point: Some("fs_main"),
+                    entry_point: Some(fragment),
                     compilation_options: Default::default(),
                     targets: &colour(blend),
                 }),
@@ -244,8 +322,9 @@ impl Renderer {
                 cache: None,
             })
         };
-        let opaque = mesh_pipeline("opaque", None, true, Some(wgpu::Face::Back));
-        let translucent = mesh_pipeline("translucent", Some(wgpu::BlendState::ALPHA_BLENDING), false, None);
+        let fragments = ["fs_lit", "fs_unlit", "fs_floor"];
+        let opaque = fragments.map(|fs| mesh_pipeline("opaque", fs, None, true, Some(wgpu::Face::Back)));
+        let translucent = fragments.map(|fs| mesh_pipeline("translucent", fs, Some(wgpu::BlendState::ALPHA_BLENDING), false, None));
         let sky = device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
             label: Some("sky"),
             layout: Some(&layout),
@@ -297,15 +376,15 @@ impl Renderer {
         let egui = egui_wgpu::Renderer::new(
             device,
             format,
-            egui_wgpu::RendererOptions {
-                msaa_samples: MSAA_SAMPLES,
-                depth_stencil_format: Some(DEPTH_FORMAT),
-                dithering: false,
-                predictable_texture_filtering: false,
-            },
+            // The HUD goes onto the smoothed image: egui feathers its own edges.
+            egui_wgpu::RendererOptions { msaa_samples: 1, depth_stencil_format: None, dithering: false, predictable_texture_filtering: false },
         );
+        let fxaa = (antialias == Antialias::Fxaa).then(|| Fxaa::new(device, format));
         Renderer {
             format,
+            antialias,
+            fxaa,
+            panels: Panels::new(device, format),
             sky,
             opaque,
             translucent,
@@ -335,25 +414,37 @@ impl Renderer {
         })
     }
 
-    fn attachments(&mut self, device: &wgpu::Device, size: (u32, u32)) -> &Attachments {
+    /// The smoothing this renderer draws with (`Msaa` or `Fxaa`).
+    pub fn antialias(&self) -> Antialias {
+        self.antialias
+    }
+
+    fn attachments(&mut self, device: &wgpu::Device, size: (u32, u32)) {
         if self.attachments.as_ref().is_none_or(|a| a.size != size) {
-            let make = |label, format| {
+            let samples = self.antialias.samples();
+            let make = |label, format, usage| {
                 device
                     .create_texture(&wgpu::TextureDescriptor {
                         label: Some(label),
                         size: wgpu::Extent3d { width: size.0, height: size.1, depth_or_array_layers: 1 },
                         mip_level_count: 1,
-                        sample_count: MSAA_SAMPLES,
+                        sample_count: samples,
                         dimension: wgpu::TextureDimension::D2,
                         format,
-                        usage: wgpu::TextureUsages::RENDER_ATTACHMENT,
+                        usage: wgpu::TextureUsages::RENDER_ATTACHMENT | usage,
                         view_formats: &[],
                     })
                     .create_view(&Default::default())
             };
-            self.attachments = Some(Attachments { size, msaa: make("msaa colour", self.format), depth: make("depth", DEPTH_FORMAT) });
+            let none = wgpu::TextureUsages::empty();
+            let msaa = (samples > 1).then(|| make("msaa colour", self.format, none));
+            let scene = self.fxaa.as_ref().map(|f| {
+                let view = make("scene colour", self.format, wgpu::TextureUsages::TEXTURE_BINDING);
+                let group = f.bind_group(device, &view);
+                (view, group)
+            });
+            self.attachments = Some(Attachments { size, msaa, scene, depth: make("depth", DEPTH_FORMAT, none) });
         }
-        self.attachments.as_ref().expect("just made")
     }
 
     /// The light's view-projection: an orthographic box around the arm's reach and the
@@ -393,21 +484,24 @@ impl Renderer {
         if let Some((c, r)) = &inset {
             queue.write_buffer(&self.inset_globals, 0, bytemuck::bytes_of(&globals(c, r.2 as f32 / r.3 as f32)));
         }
-        // Opaque items batched by mesh, translucent ones back to front.
+        // The main view draws everything (off-screen items still cast shadows into it),
+        // the inset what its frustum holds.
         let mut opaque: Vec<&Item> = frame.draw.opaque.iter().collect();
-        opaque.sort_by_key(|i| (is_floor(i), i.mesh));
-        let mut translucent: Vec<&Item> = frame.draw.translucent.iter().collect();
-        let dist = |i: &Item| (Vec3::from_slice(&i.instance.model[3][..3]) - eye).length_squared();
-        translucent.sort_by(|a, b| dist(b).total_cmp(&dist(a)));
-        let all: Vec<Instance> = opaque.iter().chain(&translucent).map(|i| i.instance).collect();
+        opaque.sort_by_key(|i| (kind(i), i.mesh));
+        let translucent: Vec<&Item> = frame.draw.translucent.iter().collect();
+        let mut all: Vec<Instance> = Vec::with_capacity(opaque.len() + translucent.len());
+        let main = ViewDraw::append(&mut all, &opaque, &translucent, eye, |_| true);
+        let inset = inset.map(|(c, r)| {
+            let frustum = Frustum::of(c.view_proj(r.2 as f32 / r.3 as f32));
+            (r, ViewDraw::append(&mut all, &opaque, &translucent, c.eye(), |i| frustum.sees(i, &self.ranges)))
+        });
         if all.len() > self.instance_capacity {
             self.instance_capacity = all.len().next_power_of_two();
             self.instances = Self::instance_buffer(device, self.instance_capacity);
         }
         queue.write_buffer(&self.instances, 0, bytemuck::cast_slice(&all));
-        let batches = batches(&opaque);
         // The floor only receives shadows: it would fill the whole shadow map for nothing.
-        let casters: Vec<_> = batches.iter().copied().filter(|b| !is_floor(opaque[b.1 as usize])).collect();
+        let casters: Vec<Batch> = main.batches.iter().copied().filter(|b| b.kind != FLOOR).collect();
 
         if let Some(h) = hud {
             for (id, deltas) in &h.textures.set {
@@ -422,6 +516,7 @@ impl Renderer {
             if !extra.is_empty() {
                 queue.submit(extra);
             }
+            self.panels.upload(device, queue, size, &h.panels);
         }
 
         {
@@ -437,47 +532,74 @@ impl Renderer {
             });
             if l.shadows && l.key_light {
                 pass.set_pipeline(&self.shadow);
-                self.draw_batches(&mut pass, &self.shadow_bind_group, &casters);
+                self.draw_batches(&mut pass, &self.shadow_bind_group, &casters, None);
             }
         }
         self.attachments(device, size);
         let att = self.attachments.as_ref().expect("made above");
-        // With an inset the main view is kept in the MSAA target for a second pass that
-        // draws the inset into its corner (its own depth) and resolves.
-        let mut scene_pass = |label, load: wgpu::LoadOp<wgpu::Color>, last: bool| {
-            encoder
-                .begin_render_pass(&wgpu::RenderPassDescriptor {
-                    label: Some(label),
-                    color_attachments: &[Some(wgpu::RenderPassColorAttachment {
-                        view: &att.msaa,
-                        depth_slice: None,
-                        resolve_target: last.then_some(output),
-                        ops: wgpu::Operations { load, store: if last { wgpu::StoreOp::Discard } else { wgpu::StoreOp::Store } },
-                    })],
-                    depth_stencil_attachment: Some(wgpu::RenderPassDepthStencilAttachment {
-                        view: &att.depth,
-                        depth_ops: Some(wgpu::Operations { load: wgpu::LoadOp::Clear(1.0), store: wgpu::StoreOp::Discard }),
-                        stencil_ops: None,
-                    }),
-                    ..Default::default()
-                })
-                .forget_lifetime()
+        // The scene: into the MSAA target resolved into `output`, or into the one-sample
+        // colour the FXAA pass reads.
+        let (view, resolve) = match (&att.msaa, &att.scene) {
+            (Some(msaa), _) => (msaa, Some(output)),
+            (None, Some((scene, _))) => (scene, None),
+            (None, None) => unreachable!("one of them is made for either smoothing"),
         };
-        let mut pass = scene_pass("scene", wgpu::LoadOp::Clear(wgpu::Color::BLACK), inset.is_none());
-        self.draw_view(&mut pass, &self.bind_group, &batches, &translucent, opaque.len());
-        if let Some((_, r)) = inset {
-            drop(pass);
-            pass = scene_pass("inset", wgpu::LoadOp::Load, true);
-            pass.set_viewport(r.0 as f32, r.1 as f32, r.2 as f32, r.3 as f32, 0.0, 1.0);
+        let mut pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
+            label: Some("scene"),
+            color_attachments: &[Some(wgpu::RenderPassColorAttachment {
+                view,
+                depth_slice: None,
+                resolve_target: resolve,
+                ops: wgpu::Operations {
+                    load: wgpu::LoadOp::Clear(wgpu::Color::BLACK),
+                    store: if resolve.is_some() { wgpu::StoreOp::Discard } else { wgpu::StoreOp::Store },
+                },
+            })],
+            depth_stencil_attachment: Some(wgpu::RenderPassDepthStencilAttachment {
+                view: &att.depth,
+                depth_ops: Some(wgpu::Operations { load: wgpu::LoadOp::Clear(1.0), store: wgpu::StoreOp::Discard }),
+                stencil_ops: None,
+            }),
+            ..Default::default()
+        });
+        // With an inset the main view keeps the far half of the depth range and the inset
+        // (drawn after it, in its corner) the near half: the inset covers what lies under
+        // it without a second pass or a depth clear.
+        let (w, h) = (size.0 as f32, size.1 as f32);
+        pass.set_viewport(0.0, 0.0, w, h, if inset.is_some() { 0.5 } else { 0.0 }, 1.0);
+        self.draw_view(&mut pass, &self.bind_group, &main);
+        if let Some((r, view)) = &inset {
+            pass.set_viewport(r.0 as f32, r.1 as f32, r.2 as f32, r.3 as f32, 0.0, 0.5);
             pass.set_scissor_rect(r.0, r.1, r.2, r.3);
-            self.draw_view(&mut pass, &self.inset_bind_group, &batches, &translucent, opaque.len());
-            pass.set_viewport(0.0, 0.0, size.0 as f32, size.1 as f32, 0.0, 1.0);
-            pass.set_scissor_rect(0, 0, size.0, size.1);
-        }
-        if let Some(h) = hud {
-            self.egui.render(&mut pass, &h.primitives, &screen);
+            self.draw_view(&mut pass, &self.inset_bind_group, view);
         }
         drop(pass);
+        // The smoothed image and the HUD on it, in `output`.
+        let fxaa = self.fxaa.as_ref().zip(att.scene.as_ref());
+        if fxaa.is_some() || hud.is_some() {
+            let load = if fxaa.is_some() { wgpu::LoadOp::Clear(wgpu::Color::BLACK) } else { wgpu::LoadOp::Load };
+            let mut pass = encoder
+                .begin_render_pass(&wgpu::RenderPassDescriptor {
+                    label: Some("fxaa and hud"),
+                    color_attachments: &[Some(wgpu::RenderPassColorAttachment {
+                        view: output,
+                        depth_slice: None,
+                        resolve_target: None,
+                        ops: wgpu::Operations { load, store: wgpu::StoreOp::Store },
+                    })],
+                    ..Default::default()
+                })
+                .forget_lifetime();
+            if let Some((f, (_, group))) = fxaa {
+                pass.set_pipeline(&f.pipeline);
+                pass.set_bind_group(0, group, &[]);
+                pass.draw(0..3, 0..1);
+            }
+            if let Some(h) = hud {
+                self.panels.draw(&mut pass, h.panels.len());
+                self.egui.render(&mut pass, &h.primitives, &screen);
+            }
+        }
         if let Some(h) = hud {
             for id in &h.textures.free {
                 self.egui.free_texture(id);
@@ -485,54 +607,175 @@ impl Renderer {
         }
     }
 
-    /// One view: the opaque meshes, the sky behind them, the translucent ones (instances
-    /// after the `n_opaque` opaque ones) back to front.
-    fn draw_view(
-        &self,
-        pass: &mut wgpu::RenderPass<'_>,
-        globals: &wgpu::BindGroup,
-        batches: &[(super::geometry::MeshId, u32, u32)],
-        translucent: &[&Item],
-        n_opaque: usize,
-    ) {
-        pass.set_pipeline(&self.opaque);
-        self.draw_batches(pass, globals, batches);
+    /// One view: the opaque meshes, the sky behind them, the translucent ones back to front.
+    fn draw_view(&self, pass: &mut wgpu::RenderPass<'_>, globals: &wgpu::BindGroup, view: &ViewDraw) {
+        self.draw_batches(pass, globals, &view.batches, Some(&self.opaque));
         pass.set_pipeline(&self.sky);
         pass.draw(0..3, 0..1);
-        if !translucent.is_empty() {
-            pass.set_pipeline(&self.translucent);
-            let base = n_opaque as u32;
-            for (k, item) in translucent.iter().enumerate() {
-                let r = self.ranges[item.mesh.0 as usize];
-                pass.draw_indexed(r.first_index..r.first_index + r.index_count, r.base_vertex, base + k as u32..base + k as u32 + 1);
-            }
-        }
+        self.draw_batches(pass, globals, &view.translucent, Some(&self.translucent));
     }
 
-    fn draw_batches(&self, pass: &mut wgpu::RenderPass<'_>, globals: &wgpu::BindGroup, batches: &[(super::geometry::MeshId, u32, u32)]) {
+    /// `batches` with the pipeline set (the shadow pass's), or with each kind's of `by_kind`.
+    fn draw_batches(&self, pass: &mut wgpu::RenderPass<'_>, globals: &wgpu::BindGroup, batches: &[Batch], by_kind: Option<&[wgpu::RenderPipeline; KINDS]>) {
         pass.set_bind_group(0, globals, &[]);
         pass.set_vertex_buffer(0, self.vertices.slice(..));
         pass.set_vertex_buffer(1, self.instances.slice(..));
         pass.set_index_buffer(self.indices.slice(..), wgpu::IndexFormat::Uint32);
-        for &(mesh, start, end) in batches {
-            let r = self.ranges[mesh.0 as usize];
-            pass.draw_indexed(r.first_index..r.first_index + r.index_count, r.base_vertex, start..end);
+        let mut kind = None;
+        for b in batches {
+            if let Some(pipelines) = by_kind.filter(|_| kind != Some(b.kind)) {
+                pass.set_pipeline(&pipelines[b.kind]);
+                kind = Some(b.kind);
+            }
+            let r = self.ranges[b.mesh.0 as usize];
+            pass.draw_indexed(r.first_index..r.first_index + r.index_count, r.base_vertex, b.first..b.end);
         }
     }
 }
 
-fn is_floor(i: &Item) -> bool {
-    i.instance.params[0] == FLOOR_MODE
-}
+impl Panels {
+    fn new(device: &wgpu::Device, format: wgpu::TextureFormat) -> Self {
+        let shader = device.create_shader_module(wgpu::ShaderModuleDescriptor {
+            label: Some("panel.wgsl"),
+            source: wgpu::ShaderSource::Wgsl(include_str!("../../../shaders/panel.wgsl").into()),
+        });
+        let layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+            label: Some("panel screen"),
+            entries: &[wgpu::BindGroupLayoutEntry {
+                binding: 0,
+                visibility: wgpu::ShaderStages::VERTEX,
+                ty: wgpu::BindingType::Buffer { ty: wgpu::BufferBindingType::Uniform, has_dynamic_offset: false, min_binding_size: None },
+                count: None,
+            }],
+        });
+        let screen = device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("panel screen"),
+            size: 16,
+            usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
+            mapped_at_creation: false,
+        });
+        let bind_group = device.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: Some("panel screen"),
+            layout: &layout,
+            entries: &[wgpu::BindGroupEntry { binding: 0, resource: screen.as_entire_binding() }],
+        });
+        const ATTRS: [wgpu::VertexAttribute; 3] = wgpu::vertex_attr_array![0 => Float32x4, 1 => Float32x4, 2 => Float32x4];
+        let instance =
+            wgpu::VertexBufferLayout { array_stride: std::mem::size_of::<Panel>() as u64, step_mode: wgpu::VertexStepMode::Instance, attributes: &ATTRS };
+        let pipeline_layout =
+            device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor { label: Some("panel"), bind_group_layouts: &[Some(&layout)], immediate_size: 0 });
+        // Colour blended by alpha; the target's alpha stays 1.
+        let blend = wgpu::BlendState::ALPHA_BLENDING;
+        let pipeline = device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
+            label: Some("panel"),
+            layout: Some(&pipeline_layout),
+            vertex: wgpu::VertexState { module: &shader, entry_point: Some("vs_panel"), compilation_options: Default::default(), buffers: &[Some(instance)] },
+            primitive: Default::default(),
+            depth_stencil: None,
+            multisample: Default::default(),
+            fragment: Some(wgpu::FragmentState {
+                module: &shader,
+                entry_point: Some("fs_panel"),
+                compilation_options: Default::default(),
+                targets: &[Some(wgpu::ColorTargetState { format, blend: Some(blend), write_mask: wgpu::ColorWrites::ALL })],
+            }),
+            multiview_mask: None,
+            cache: None,
+        });
+        let capacity = 8;
+        Panels { pipeline, screen, bind_group, instances: Self::buffer(device, capacity), capacity }
+    }
 
-/// Runs of equal meshes (the floor apart) in `sorted`: (mesh, first instance, end).
-fn batches(sorted: &[&Item]) -> Vec<(super::geometry::MeshId, u32, u32)> {
-    let mut out: Vec<(super::geometry::MeshId, u32, u32)> = Vec::new();
-    for (k, item) in sorted.iter().enumerate() {
-        match out.last_mut() {
-            Some(last) if last.0 == item.mesh && is_floor(sorted[last.1 as usize]) == is_floor(item) => last.2 = k as u32 + 1,
-            _ => out.push((item.mesh, k as u32, k as u32 + 1)),
+    fn buffer(device: &wgpu::Device, n: usize) -> wgpu::Buffer {
+        device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("panels"),
+            size: (n * std::mem::size_of::<Panel>()) as u64,
+            usage: wgpu::BufferUsages::VERTEX | wgpu::BufferUsages::COPY_DST,
+            mapped_at_creation: false,
+        })
+    }
+
+    fn upload(&mut self, device: &wgpu::Device, queue: &wgpu::Queue, size: (u32, u32), panels: &[Panel]) {
+        if panels.len() > self.capacity {
+            self.capacity = panels.len().next_power_of_two();
+            self.instances = Self::buffer(device, self.capacity);
+        }
+        queue.write_buffer(&self.screen, 0, bytemuck::cast_slice(&[size.0 as f32, size.1 as f32, 0.0, 0.0]));
+        queue.write_buffer(&self.instances, 0, bytemuck::cast_slice(panels));
+    }
+
+    fn draw(&self, pass: &mut wgpu::RenderPass<'_>, n: usize) {
+        if n > 0 {
+            pass.set_pipeline(&self.pipeline);
+            pass.set_bind_group(0, &self.bind_group, &[]);
+            pass.set_vertex_buffer(0, self.instances.slice(..));
+            pass.draw(0..6, 0..n as u32);
         }
     }
-    out
+}
+
+impl Fxaa {
+    fn new(device: &wgpu::Device, format: wgpu::TextureFormat) -> Self {
+        let shader = device.create_shader_module(wgpu::ShaderModuleDescriptor {
+            label: Some("fxaa.wgsl"),
+            source: wgpu::ShaderSource::Wgsl(include_str!("../../../shaders/fxaa.wgsl").into()),
+        });
+        let layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+            label: Some("fxaa"),
+            entries: &[
+                wgpu::BindGroupLayoutEntry {
+                    binding: 0,
+                    visibility: wgpu::ShaderStages::FRAGMENT,
+                    ty: wgpu::BindingType::Texture {
+                        sample_type: wgpu::TextureSampleType::Float { filterable: true },
+                        view_dimension: wgpu::TextureViewDimension::D2,
+                        multisampled: false,
+                    },
+                    count: None,
+                },
+                wgpu::BindGroupLayoutEntry {
+                    binding: 1,
+                    visibility: wgpu::ShaderStages::FRAGMENT,
+                    ty: wgpu::BindingType::Sampler(wgpu::SamplerBindingType::Filtering),
+                    count: None,
+                },
+            ],
+        });
+        let pipeline_layout =
+            device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor { label: Some("fxaa"), bind_group_layouts: &[Some(&layout)], immediate_size: 0 });
+        let pipeline = device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
+            label: Some("fxaa"),
+            layout: Some(&pipeline_layout),
+            vertex: wgpu::VertexState { module: &shader, entry_point: Some("vs_fxaa"), compilation_options: Default::default(), buffers: &[] },
+            primitive: Default::default(),
+            depth_stencil: None,
+            multisample: Default::default(),
+            fragment: Some(wgpu::FragmentState {
+                module: &shader,
+                entry_point: Some("fs_fxaa"),
+                compilation_options: Default::default(),
+                targets: &[Some(wgpu::ColorTargetState { format, blend: None, write_mask: wgpu::ColorWrites::ALL })],
+            }),
+            multiview_mask: None,
+            cache: None,
+        });
+        let sampler = device.create_sampler(&wgpu::SamplerDescriptor {
+            label: Some("fxaa"),
+            mag_filter: wgpu::FilterMode::Linear,
+            min_filter: wgpu::FilterMode::Linear,
+            ..Default::default()
+        });
+        Fxaa { pipeline, layout, sampler }
+    }
+
+    fn bind_group(&self, device: &wgpu::Device, scene: &wgpu::TextureView) -> wgpu::BindGroup {
+        device.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: Some("fxaa"),
+            layout: &self.layout,
+            entries: &[
+                wgpu::BindGroupEntry { binding: 0, resource: wgpu::BindingResource::TextureView(scene) },
+                wgpu::BindGroupEntry { binding: 1, resource: wgpu::BindingResource::Sampler(&self.sampler) },
+            ],
+        })
+    }
 }

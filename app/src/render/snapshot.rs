@@ -16,7 +16,7 @@ use qlmpvic_sim::plant::RunOptions;
 
 use super::gpu::Gpu;
 use super::offscreen::{Offscreen, FORMAT};
-use super::renderer::{Lighting, Renderer};
+use super::renderer::{Antialias, Lighting, Renderer};
 use super::stage::{look_of, OwnedControllers, Stage};
 
 /// A channel difference above this counts a pixel as different.
@@ -94,7 +94,7 @@ pub fn snapshot(
     let look = look_of(assets, &scene, None)?;
     let controllers: OwnedControllers = scene.axis_configs(&QlmpcConfig::default(), seed)?.into_iter().map(|cfg| ControllerKind::Fixed.build(cfg)).collect();
     let opts = RunOptions { seconds: t + 1.0, seed, subject: scene.task_subject(Subject::default()), ..RunOptions::default() };
-    let mut renderer = Renderer::new(gpu, FORMAT, &look.meshes);
+    let mut renderer = Renderer::new(gpu, FORMAT, &look.meshes, Antialias::Auto);
     let mut stage = Stage::new(assets, &scene, &opts, controllers, look)?;
     stage.advance_to(t)?;
     let mut view = stage.run.view();

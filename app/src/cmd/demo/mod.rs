@@ -106,7 +106,7 @@ impl Demo {
         };
         surface.configure(&gpu.device, &config);
         session.size = (config.width, config.height);
-        let renderer = Renderer::new(&gpu, format, &session.stage.look.meshes);
+        let renderer = Renderer::new(&gpu, format, &session.stage.look.meshes, session.args.view.antialias);
         let ctx = session.stage.hud.context().clone();
         let max_side = gpu.device.limits().max_texture_dimension_2d as usize;
         let input = egui_winit::State::new(ctx, egui::ViewportId::ROOT, &*window, Some(window.scale_factor() as f32), None, Some(max_side));
