@@ -30,8 +30,9 @@ pub struct BenchArgs {
     pub loop_seconds: f64,
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
-    /// Simulated seconds of the render measurement (1280x720 at 30 frames/s, 4x MSAA,
-    /// shadows, HUD, readback and PNG writing); 0 skips it.
+    /// Simulated seconds of each scene's render measurement (lift, gear-assembly,
+    /// deposition; 1280x720 at 30 frames/s, the default smoothing, shadows, HUD, readback
+    /// and PNG writing); 0 skips it.
     #[arg(long, default_value_t = 10.0, value_parser = bounded_f64(0.0, 600.0))]
     pub render_seconds: f64,
     /// Instead of the speed measurements: a soak of Q-LMPVIC learning for this many
@@ -301,7 +302,8 @@ fn panda_rtf(seed: u64) {
 }
 
 /// Frames per second of `qlmpvic render` itself (its own code path, PNG encoders on their
-/// threads) at 1280x720 with the fixed controller, from the run.json it writes.
+/// threads) at 1280x720 with the fixed controller, for each scene, from the run.json it
+/// writes.
 fn render_fps(seconds: f64, seed: u64) -> Result<(), CliError> {
     use clap::Parser;
     #[derive(Parser)]
@@ -310,28 +312,24 @@ fn render_fps(seconds: f64, seed: u64) -> Result<(), CliError> {
         r: super::render::RenderArgs,
     }
     let out = std::env::temp_dir().join(format!("qlmpvic-bench-render-{}", std::process::id()));
-    let args = [
-        "render".to_string(),
-        "--controller".into(),
-        "fixed".into(),
-        "--seconds".into(),
-        format!("{seconds}"),
-        "--seed".into(),
-        format!("{seed}"),
-        "--out".into(),
-        out.display().to_string(),
-    ];
-    let w = Wrap::try_parse_from(args).map_err(|e| CliError::usage(e.to_string()))?;
-    super::render::render(w.r)?;
-    let json: serde_json::Value =
-        std::fs::read(out.join("lift/run.json")).ok().and_then(|b| serde_json::from_slice(&b).ok()).ok_or_else(|| CliError::io("render bench: no run.json"))?;
-    say!(
-        "  render 1280x720, 4x MSAA, shadows, HUD, readback and PNG (all cores): {:.1} frames/s ({:.0} ms to draw and read back a frame) on {} ({})",
-        json["render_fps"].as_f64().unwrap_or(0.0),
-        json["render_ms_per_frame"].as_f64().unwrap_or(0.0),
-        json["adapter"].as_str().unwrap_or("?"),
-        json["backend"].as_str().unwrap_or("?"),
-    );
+    for scene in ["lift", "gear-assembly", "deposition"] {
+        let (secs, seed, dir) = (format!("{seconds}"), format!("{seed}"), out.display().to_string());
+        let args = ["render", "--scene", scene, "--controller", "fixed", "--pretrain-seconds", "0", "--seconds", &secs, "--seed", &seed, "--out", &dir];
+        let w = Wrap::try_parse_from(args).map_err(|e| CliError::usage(e.to_string()))?;
+        super::render::render(w.r)?;
+        let json: serde_json::Value = std::fs::read(out.join(scene).join("run.json"))
+            .ok()
+            .and_then(|b| serde_json::from_slice(&b).ok())
+            .ok_or_else(|| CliError::io("render bench: no run.json"))?;
+        say!(
+            "  render {scene} 1280x720, {}, shadows, HUD, readback and PNG (all cores): {:.1} frames/s ({:.0} ms to draw and read back a frame) on {} ({})",
+            json["antialias"].as_str().unwrap_or("?"),
+            json["render_fps"].as_f64().unwrap_or(0.0),
+            json["render_ms_per_frame"].as_f64().unwrap_or(0.0),
+            json["adapter"].as_str().unwrap_or("?"),
+            json["backend"].as_str().unwrap_or("?"),
+        );
+    }
     let _ = std::fs::remove_dir_all(&out);
     Ok(())
 }

@@ -116,12 +116,15 @@ impl Demo {
 
     fn redraw(&mut self, el: &ActiveEventLoop) -> Result<(), CliError> {
         let now = Instant::now();
-        let dt = self.last.map_or(0.0, |l| now.duration_since(l).as_secs_f64());
+        let dt = self.last.map(|l| now.duration_since(l).as_secs_f64());
         self.last = Some(now);
         let (Some(session), Some(gfx)) = (self.session.as_mut(), self.gfx.as_mut()) else {
             return Ok(());
         };
-        session.panel.frame_ms = 1e3 * dt;
+        if let Some(dt) = dt {
+            session.record_frame(1e3 * dt);
+        }
+        let dt = dt.unwrap_or(0.0);
         session.advance(dt)?;
         let exiting = session.args.exit_after.is_some_and(|e| session.stage.run.time() + 1e-9 >= e);
         let shot = if exiting { session.args.screenshot.clone() } else { None };

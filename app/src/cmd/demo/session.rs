@@ -51,6 +51,8 @@ pub struct Session {
     script: Vec<Entry>,
     script_next: usize,
     script_origin: (f64, f64),
+    /// The window's frame times so far [ms] (run.json's frame_ms_*).
+    frame_times: Vec<f64>,
 }
 
 impl Session {
@@ -95,7 +97,20 @@ impl Session {
             sim_time: 0.0,
         };
         let size = (args.view.width, args.view.height);
-        let mut s = Session { args, run, stage, panel, size, setup, drag: None, cursor: (0.0, 0.0), script, script_next: 0, script_origin: (0.0, 0.0) };
+        let mut s = Session {
+            args,
+            run,
+            stage,
+            panel,
+            size,
+            setup,
+            drag: None,
+            cursor: (0.0, 0.0),
+            script,
+            script_next: 0,
+            script_origin: (0.0, 0.0),
+            frame_times: Vec::new(),
+        };
         s.sync_human();
         Ok(s)
     }
@@ -328,6 +343,12 @@ impl Session {
         }
     }
 
+    /// Counts a frame of `ms` (the time since the previous one) for run.json.
+    pub fn record_frame(&mut self, ms: f64) {
+        self.panel.frame_ms = ms;
+        self.frame_times.push(ms);
+    }
+
     /// trace.csv and run.json of the loop so far into `--out`.
     pub fn write_outputs(self) -> Result<PathBuf, CliError> {
         let dir = self.run.out.clone();
@@ -338,6 +359,13 @@ impl Session {
         run.scene = self.panel.scene.clone();
         let mut json = run_json(&run, &setup, &out);
         json["demo"] = serde_json::json!(true);
+        let mut ms = self.frame_times;
+        ms.sort_by(f64::total_cmp);
+        let at = |q: f64| ms.get(((ms.len() as f64 - 1.0) * q).round() as usize).copied();
+        json["frames_shown"] = serde_json::json!(ms.len());
+        json["frame_ms_median"] = serde_json::json!(at(0.5));
+        json["frame_ms_p95"] = serde_json::json!(at(0.95));
+        json["frame_ms_max"] = serde_json::json!(ms.last());
         write_outputs(&run, &mut setup, &out, &json, &dir)?;
         Ok(dir)
     }
