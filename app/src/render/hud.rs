@@ -123,29 +123,29 @@ impl Hud {
     /// The HUD of `view` for an image of `size` pixels; `status` is an extra line
     /// (e.g. "paused").
     pub fn paint(&mut self, view: &LoopView, size: (u32, u32), status: &str) -> HudPaint {
-        self.paint_with(view, size, status, None, |_, _, _| {}).0
+        self.paint_with(view, size, status, None, |_, _, _| Vec::new()).0
     }
 
-    /// The HUD with `extra` ui (the window's panel) in the same egui pass, on `input`
-    /// from the window (pointer, keys, its pixels per point) or, without it, on a fixed
-    /// input for an image of `size`.
+    /// The HUD with `extra` ui (the window's panel, which returns the backdrops it left to
+    /// the renderer) in the same egui pass, on `input` from the window (pointer, keys,
+    /// its pixels per point) or, without it, on a fixed input for an image of `size`.
     pub fn paint_with(
         &mut self,
         view: &LoopView,
         size: (u32, u32),
         status: &str,
         input: Option<egui::RawInput>,
-        extra: impl FnOnce(&egui::Context, &VecDeque<Sample>, usize),
+        extra: impl FnOnce(&egui::Context, &VecDeque<Sample>, usize) -> Vec<Backdrop>,
     ) -> (HudPaint, egui::PlatformOutput) {
         let raw = input.unwrap_or_else(|| Self::fixed_input(view.t, size));
         self.ctx.begin_pass(raw);
         let axis = self.plotted_axis();
-        extra(&self.ctx, &self.history, axis);
-        let panels = self.draw(view, status, axis);
+        let mut backdrops = extra(&self.ctx, &self.history, axis);
+        backdrops.extend(self.draw(view, status, axis));
         let out = self.ctx.end_pass();
         let primitives = self.ctx.tessellate(out.shapes, out.pixels_per_point);
         let ppp = out.pixels_per_point;
-        let panels = panels.into_iter().map(|r| panel(r, ppp)).collect();
+        let panels = backdrops.into_iter().map(|b| b.panel(ppp)).collect();
         (HudPaint { primitives, textures: out.textures_delta, pixels_per_point: ppp, panels }, out.platform_output)
     }
 
@@ -168,8 +168,8 @@ impl Hud {
         raw
     }
 
-    /// The HUD's text and plot along `axis`; returns the panels under them (in points).
-    fn draw(&self, view: &LoopView, status: &str, axis: usize) -> Vec<Rect> {
+    /// The HUD's text and plot along `axis`; returns the panels under them.
+    fn draw(&self, view: &LoopView, status: &str, axis: usize) -> Vec<Backdrop> {
         let painter = self.ctx.layer_painter(LayerId::new(Order::Foreground, Id::unique("qlmpvic hud")));
         // What the window's side panel leaves (all of it offscreen).
         let screen = self.ctx.root_ui(|ui| ui.available_rect_before_wrap());
@@ -181,7 +181,7 @@ impl Hud {
         let mut y = 20.0;
         let rows = 3 + self.axes.len() + 1 + usize::from(!view.phase.is_empty()) + usize::from(!status.is_empty());
         let panel = Rect::from_min_size(Pos2::new(12.0, 12.0), Vec2::new(300.0, 20.0 * rows as f32 + 14.0));
-        let mut panels = vec![panel];
+        let mut panels = vec![Backdrop::hud(panel)];
         let mut line = |cells: &[(f32, String, Color32)]| {
             for (x, s, c) in cells {
                 painter.text(Pos2::new(24.0 + x, y), Align2::LEFT_TOP, s, font.clone(), *c);
@@ -225,7 +225,7 @@ impl Hud {
         // The plot along the bottom.
         let w = (screen.width() - 24.0).min(560.0);
         let plot = Rect::from_min_size(Pos2::new(12.0, screen.bottom() - 170.0), Vec2::new(w, 158.0));
-        panels.push(plot);
+        panels.push(Backdrop::hud(plot));
         let inner = Rect::from_min_max(plot.min + Vec2::new(46.0, 24.0), plot.max - Vec2::new(52.0, 22.0));
         painter.text(plot.min + Vec2::new(10.0, 5.0), Align2::LEFT_TOP, format!("f_h,{a} [N]"), FontId::proportional(12.0), FORCE_COLOUR);
         painter.text(
@@ -275,15 +275,32 @@ impl Hud {
     }
 }
 
-/// The panels' colour (sRGB, alpha) and corner radius in points.
+/// The HUD panels' colour (sRGB, alpha) and corner radius in points.
 const PANEL: [u8; 4] = [18, 20, 24, 200];
 const PANEL_RADIUS: f32 = 6.0;
 
-/// A panel of `r` points at `ppp` pixels a point.
-fn panel(r: Rect, ppp: f32) -> Panel {
-    Panel {
-        rect: [r.min.x * ppp, r.min.y * ppp, r.max.x * ppp, r.max.y * ppp],
-        colour: PANEL.map(|c| c as f32 / 255.0),
-        radius: [PANEL_RADIUS * ppp, 0.0, 0.0, 0.0],
+/// A filled rounded rectangle under egui's shapes, in points, that the renderer draws
+/// ([`Panel`]): egui's own fills are textured meshes, dear on CPU rasterisers.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Backdrop {
+    pub rect: Rect,
+    pub colour: Color32,
+    pub radius: f32,
+}
+
+impl Backdrop {
+    fn hud(rect: Rect) -> Self {
+        Backdrop { rect, colour: Color32::from_rgba_unmultiplied(PANEL[0], PANEL[1], PANEL[2], PANEL[3]), radius: PANEL_RADIUS }
+    }
+
+    /// The panel at `ppp` pixels a point.
+    fn panel(self, ppp: f32) -> Panel {
+        let r = self.rect;
+        let [red, green, blue, alpha] = self.colour.to_srgba_unmultiplied();
+        Panel {
+            rect: [r.min.x * ppp, r.min.y * ppp, r.max.x * ppp, r.max.y * ppp],
+            colour: [red, green, blue, alpha].map(|c| c as f32 / 255.0),
+            radius: [self.radius * ppp, 0.0, 0.0, 0.0],
+        }
     }
 }

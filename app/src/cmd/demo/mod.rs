@@ -183,7 +183,9 @@ fn draw(session: &mut Session, gfx: &mut Gfx, shot: Option<&Path>) -> Result<Vec
     let panel_state = session.panel.clone();
     let mut changes = Vec::new();
     let (hud, platform) = session.stage.hud.paint_with(&view, size, status, Some(raw), |ctx, history, axis| {
-        changes = panel::ui(ctx, &panel_state, history, axis);
+        let (changed, backdrops) = panel::ui(ctx, &panel_state, history, axis);
+        changes = changed;
+        backdrops
     });
     gfx.input.handle_platform_output(&gfx.window, platform);
     let frame = session.stage.frame(&list);

@@ -9,7 +9,7 @@ use std::collections::VecDeque;
 
 use egui::{Color32, Pos2, Sense, Stroke, Vec2};
 
-use crate::render::hud::{Sample, PLOT_SECONDS};
+use crate::render::hud::{Backdrop, Sample, PLOT_SECONDS};
 
 /// The choice for the FMU given with --controller-fmu.
 pub const FMU_CONTROLLER: &str = "fmu";
@@ -53,11 +53,16 @@ pub enum Change {
 /// Width of the panel [points].
 pub const PANEL_WIDTH: f32 = 270.0;
 
-/// Draws the panel on the right of the window; returns the user's changes.
-pub fn ui(ctx: &egui::Context, s: &PanelState, history: &VecDeque<Sample>, axis: usize) -> Vec<Change> {
+/// Draws the panel on the right of the window; returns the user's changes and the
+/// backdrops (the panel's and its plots' fills) left to the renderer.
+pub fn ui(ctx: &egui::Context, s: &PanelState, history: &VecDeque<Sample>, axis: usize) -> (Vec<Change>, Vec<Backdrop>) {
     let mut out = Vec::new();
+    let fill = ctx.global_style().visuals.panel_fill;
+    let mut backdrops = Vec::new();
+    let mut plots = Vec::new();
     ctx.root_ui(|root| {
-        egui::Panel::right("qlmpvic-panel").exact_size(PANEL_WIDTH).resizable(false).show(root, |ui| {
+        let frame = egui::Frame::side_top_panel(&root.style()).fill(Color32::TRANSPARENT);
+        let shown = egui::Panel::right("qlmpvic-panel").exact_size(PANEL_WIDTH).resizable(false).frame(frame).show(root, |ui| {
             ui.heading("qlmpvic demo");
             ui.label(format!("t = {:.1} s   frame {:.0} ms", s.sim_time, s.frame_ms));
             ui.separator();
@@ -103,28 +108,33 @@ pub fn ui(ctx: &egui::Context, s: &PanelState, history: &VecDeque<Sample>, axis:
             ui.separator();
             let t1 = s.sim_time;
             let a = ["x", "y", "z"][axis];
-            plot(ui, history, t1, &format!("f_h,{a} [N]"), Color32::from_rgb(245, 110, 40), |h| h.f_h[axis]);
-            plot(ui, history, t1, &format!("setpoint {a} [m]"), Color32::from_rgb(70, 190, 255), |h| h.setpoint[axis]);
-            plot(ui, history, t1, &format!("damping ratio {a}"), Color32::from_rgb(160, 220, 120), |h| h.damping_ratio[axis]);
-            plot(ui, history, t1, "Lyapunov V", Color32::from_rgb(220, 150, 240), |h| h.lyapunov);
+            plots.push(plot(ui, history, t1, &format!("f_h,{a} [N]"), Color32::from_rgb(245, 110, 40), |h| h.f_h[axis]));
+            plots.push(plot(ui, history, t1, &format!("setpoint {a} [m]"), Color32::from_rgb(70, 190, 255), |h| h.setpoint[axis]));
+            plots.push(plot(ui, history, t1, &format!("damping ratio {a}"), Color32::from_rgb(160, 220, 120), |h| h.damping_ratio[axis]));
+            plots.push(plot(ui, history, t1, "Lyapunov V", Color32::from_rgb(220, 150, 240), |h| h.lyapunov));
             ui.separator();
             ui.small("left-drag the hand (mouse mode) to push it; right-drag orbits, wheel zooms; space pause, R reset, P screenshot, C next camera");
-        })
+        });
+        backdrops.push(Backdrop { rect: shown.response.rect, colour: fill, radius: 0.0 });
     });
-    out
+    backdrops.extend(plots.into_iter().map(|rect| Backdrop { rect, colour: PLOT_FILL, radius: 3.0 }));
+    (out, backdrops)
 }
 
-/// A small auto-scaled plot of one series over the last `PLOT_SECONDS`.
-fn plot(ui: &mut egui::Ui, history: &VecDeque<Sample>, t1: f64, label: &str, colour: Color32, value: impl Fn(&Sample) -> f32) {
+/// The plots' background.
+const PLOT_FILL: Color32 = Color32::from_rgb(24, 26, 30);
+
+/// A small auto-scaled plot of one series over the last `PLOT_SECONDS`; returns its
+/// rectangle (its background is a backdrop).
+fn plot(ui: &mut egui::Ui, history: &VecDeque<Sample>, t1: f64, label: &str, colour: Color32, value: impl Fn(&Sample) -> f32) -> egui::Rect {
     let (lo, hi) = history.iter().map(&value).filter(|v| v.is_finite()).fold((f32::INFINITY, f32::NEG_INFINITY), |(a, b), v| (a.min(v), b.max(v)));
     let last = history.back().map(&value).unwrap_or(f32::NAN);
     ui.label(egui::RichText::new(format!("{label}  {last:.3}")).color(colour));
     let (rect, _) = ui.allocate_exact_size(Vec2::new(ui.available_width(), 56.0), Sense::hover());
     let painter = ui.painter_at(rect);
-    painter.rect_filled(rect, 3.0, Color32::from_rgb(24, 26, 30));
     if !(lo.is_finite() && hi.is_finite()) {
         painter.text(rect.center(), egui::Align2::CENTER_CENTER, "n/a", egui::FontId::proportional(11.0), Color32::GRAY);
-        return;
+        return rect;
     }
     let span = (hi - lo).max(1e-6);
     let (lo, span) = (lo - 0.05 * span, 1.1 * span);
@@ -136,6 +146,7 @@ fn plot(ui: &mut egui::Ui, history: &VecDeque<Sample>, t1: f64, label: &str, col
     if points.len() >= 2 {
         painter.add(egui::Shape::line(points, Stroke::new(1.5, colour)));
     }
+    rect
 }
 
 /// A drop-down `label` over `options`; the newly chosen one if it differs from `current`.
