@@ -9,6 +9,7 @@
 use std::path::{Path, PathBuf};
 
 use super::gpu::{Backend, Gpu};
+use super::renderer::Antialias;
 use super::snapshot::{compare, snapshot, Comparison};
 use crate::output::write_png;
 
@@ -65,7 +66,7 @@ fn golden_lift_sealing_gun_deposition_and_gear_assembly_match() {
     let bless = std::env::var("QLMPVIC_BLESS").as_deref() == Ok("1");
     let mut failures = Vec::new();
     for (scene, t) in SHOTS.into_iter().chain(USE_CASE_SHOTS) {
-        let actual = snapshot(&gpu, &assets(), scene, 1, t, SIZE, |_, _| {}).unwrap();
+        let actual = snapshot(&gpu, &assets(), scene, 1, t, SIZE, Antialias::Auto, |_, _| {}).unwrap();
         let path = golden_path(scene, t);
         if bless {
             std::fs::create_dir_all(path.parent().unwrap()).unwrap();
@@ -87,7 +88,7 @@ fn golden_fails_on_a_shifted_pose_a_missing_light_or_no_hud() {
     let gpu = gpu();
     let (scene, t) = SHOTS[0];
     let golden = read_png(&golden_path(scene, t));
-    let shifted = snapshot(&gpu, &assets(), scene, 1, t, SIZE, |v, _| {
+    let shifted = snapshot(&gpu, &assets(), scene, 1, t, SIZE, Antialias::Auto, |v, _| {
         for (_, p) in v.links.iter_mut() {
             p.translation.vector.z += 0.01;
         }
@@ -96,12 +97,12 @@ fn golden_fails_on_a_shifted_pose_a_missing_light_or_no_hud() {
     let (c, _) = compare(&golden, &shifted, SIZE);
     eprintln!("shifted 1 cm: {c:?}");
     assert!(!c.passes(), "a 1 cm shift of the arm passed: {c:?}");
-    let dark = snapshot(&gpu, &assets(), scene, 1, t, SIZE, |_, l| l.key_light = false).unwrap();
+    let dark = snapshot(&gpu, &assets(), scene, 1, t, SIZE, Antialias::Auto, |_, l| l.key_light = false).unwrap();
     let (c, _) = compare(&golden, &dark, SIZE);
     eprintln!("no key light: {c:?}");
     assert!(!c.passes(), "no key light passed: {c:?}");
     // The HUD shows another time and force: a HUD that does not follow the loop.
-    let stale = snapshot(&gpu, &assets(), scene, 1, t, SIZE, |v, _| {
+    let stale = snapshot(&gpu, &assets(), scene, 1, t, SIZE, Antialias::Auto, |v, _| {
         v.t = 0.0;
         v.f_h = [0.0; 3];
         v.setpoint = v.reference;
@@ -115,10 +116,10 @@ fn golden_fails_on_a_shifted_pose_a_missing_light_or_no_hud() {
 #[test]
 fn the_same_seed_gives_the_same_pixels() {
     let gpu = gpu();
-    let a = snapshot(&gpu, &assets(), "lift", 4, 1.5, SIZE, |_, _| {}).unwrap();
-    let b = snapshot(&gpu, &assets(), "lift", 4, 1.5, SIZE, |_, _| {}).unwrap();
+    let a = snapshot(&gpu, &assets(), "lift", 4, 1.5, SIZE, Antialias::Auto, |_, _| {}).unwrap();
+    let b = snapshot(&gpu, &assets(), "lift", 4, 1.5, SIZE, Antialias::Auto, |_, _| {}).unwrap();
     assert!(a == b, "two renders of seed 4 differ in {} bytes", a.iter().zip(&b).filter(|(x, y)| x != y).count());
-    let c = snapshot(&gpu, &assets(), "lift", 4, 2.5, SIZE, |_, _| {}).unwrap();
+    let c = snapshot(&gpu, &assets(), "lift", 4, 2.5, SIZE, Antialias::Auto, |_, _| {}).unwrap();
     assert!(a != c, "the scene did not move between 1.5 s and 2.5 s");
 }
 
@@ -129,9 +130,23 @@ fn llvmpipe_gl_and_lavapipe_vulkan_agree_within_the_tolerance() {
         panic!("this test needs both a Vulkan and a GL adapter: apt-get install mesa-vulkan-drivers libegl-mesa0 libgl1-mesa-dri");
     };
     let (scene, t) = SHOTS[1];
-    let a = snapshot(&vk, &assets(), scene, 1, t, SIZE, |_, _| {}).unwrap();
-    let b = snapshot(&gl, &assets(), scene, 1, t, SIZE, |_, _| {}).unwrap();
+    let a = snapshot(&vk, &assets(), scene, 1, t, SIZE, Antialias::Auto, |_, _| {}).unwrap();
+    let b = snapshot(&gl, &assets(), scene, 1, t, SIZE, Antialias::Auto, |_, _| {}).unwrap();
     let (c, diff) = compare(&a, &b, SIZE);
     eprintln!("{} vs {}: {c:?}", vk.info, gl.info);
     assert!(c.passes(), "{}", report("vulkan-vs-gl", &b, &diff, &c));
+}
+
+#[test]
+fn msaa_and_fxaa_draw_the_same_scene_within_a_smoothing_tolerance() {
+    let gpu = gpu();
+    let (scene, t) = USE_CASE_SHOTS[4];
+    let fxaa = snapshot(&gpu, &assets(), scene, 1, t, SIZE, Antialias::Fxaa, |_, _| {}).unwrap();
+    let msaa = snapshot(&gpu, &assets(), scene, 1, t, SIZE, Antialias::Msaa, |_, _| {}).unwrap();
+    let (c, diff) = compare(&fxaa, &msaa, SIZE);
+    eprintln!("fxaa vs 4x msaa on {}: {c:?}", gpu.info);
+    // The two differ along edges only (measured on lavapipe: 1.0 % of the pixels by more
+    // than 24 levels, 0.64 levels on average).
+    assert!(c.mean_difference > 0.0, "FXAA and MSAA gave the same image: one of them did not run");
+    assert!(c.share < 0.04 && c.mean_difference < 2.5, "{}", report("fxaa-vs-msaa", &msaa, &diff, &c));
 }

@@ -78,7 +78,7 @@ pub fn compare(expected: &[u8], actual: &[u8], size: (u32, u32)) -> (Comparison,
 }
 
 /// One frame of `scene` (fixed impedance, the scene's task arm, `seed`) at simulated time
-/// `t`, `size` pixels;
+/// `t`, `size` pixels, smoothed by `antialias`;
 /// `tweak` may change the loop's view and the lights before drawing (the tests shift the
 /// pose or switch the key light off).
 pub fn snapshot(
@@ -88,13 +88,14 @@ pub fn snapshot(
     seed: u64,
     t: f64,
     size: (u32, u32),
+    antialias: Antialias,
     tweak: impl FnOnce(&mut LoopView, &mut Lighting),
 ) -> Result<Vec<u8>, String> {
     let scene = PandaScene::load(assets, scene)?;
     let look = look_of(assets, &scene, None)?;
     let controllers: OwnedControllers = scene.axis_configs(&QlmpcConfig::default(), seed)?.into_iter().map(|cfg| ControllerKind::Fixed.build(cfg)).collect();
     let opts = RunOptions { seconds: t + 1.0, seed, subject: scene.task_subject(Subject::default()), ..RunOptions::default() };
-    let mut renderer = Renderer::new(gpu, FORMAT, &look.meshes, Antialias::Auto);
+    let mut renderer = Renderer::new(gpu, FORMAT, &look.meshes, antialias);
     let mut stage = Stage::new(assets, &scene, &opts, controllers, look)?;
     stage.advance_to(t)?;
     let mut view = stage.run.view();
