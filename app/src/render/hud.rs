@@ -13,7 +13,8 @@ use std::collections::VecDeque;
 use egui::{Align2, Color32, FontId, Id, LayerId, Order, Pos2, Rect, Stroke, Vec2};
 use qlmpvic_sim::panda::closed_loop::LoopView;
 
-pub use super::renderer::{HudPaint, Panel};
+pub use super::post::Panel;
+pub use super::renderer::HudPaint;
 
 /// Seconds of history in the plot.
 pub const PLOT_SECONDS: f64 = 10.0;

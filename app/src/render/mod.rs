@@ -11,6 +11,7 @@ pub mod look;
 pub mod mesh_file;
 pub mod offscreen;
 pub mod operator;
+pub mod post;
 pub mod renderer;
 #[cfg(test)]
 pub mod snapshot;
