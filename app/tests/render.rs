@@ -98,6 +98,15 @@ fn mp4_is_encoded_or_its_absence_is_said() {
     let video = out.join("lift/lift.mp4");
     if have_ffmpeg {
         assert!(std::fs::metadata(&video).unwrap().len() > 1000);
+        assert!(!out.join("lift/lift.tmp.mp4").exists(), "the unfinished video was left behind");
+        // Every frame drawn is in the video (1 s at 6 frames/s), fed as it was drawn.
+        let probe = Command::new("ffprobe")
+            .args(["-v", "error", "-count_frames", "-select_streams", "v:0", "-show_entries", "stream=nb_read_frames,width,height", "-of", "csv=p=0"])
+            .arg(&video)
+            .output();
+        if let Some(p) = probe.ok().filter(|p| p.status.success()) {
+            assert_eq!(String::from_utf8_lossy(&p.stdout).trim(), "160,90,6", "ffprobe: width, height, frames");
+        }
     } else {
         assert!(!video.exists());
         assert!(String::from_utf8_lossy(&st.stderr).contains("ffmpeg is not installed"), "{}", String::from_utf8_lossy(&st.stderr));

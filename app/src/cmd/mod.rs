@@ -9,3 +9,4 @@ pub mod render;
 pub mod run;
 pub mod soak;
 pub mod train;
+pub mod video;

@@ -25,6 +25,8 @@ use crate::results::{run_json, write_outputs};
 use crate::setup::{panda_failed, panda_of, plant_of, prepare_on, Setup};
 use crate::{bounded_f64, CliError};
 
+use super::video;
+
 #[derive(Args, Clone, Debug)]
 pub struct RenderArgs {
     #[command(flatten)]
@@ -177,6 +179,8 @@ pub fn render(a: RenderArgs) -> Result<(), CliError> {
     bar.set_message("render");
     let base = a.run.pretrain_seconds;
     let wall0 = Instant::now();
+    // The video is encoded while the frames are drawn (a resumed render: from its PNGs, below).
+    let mut pipe = if a.mp4 && done_before == 0 { video::VideoPipe::start(&dir, &scene.name, size, a.fps)? } else { None };
     let mut drawn = 0usize;
     let mut render_wall = 0.0;
     for i in 0..frames {
@@ -188,6 +192,9 @@ pub fn render(a: RenderArgs) -> Result<(), CliError> {
         let t0 = Instant::now();
         let (_, list, hud) = stage.draw(size, "");
         let pixels = target.render(&gpu, &mut renderer, &stage.frame(&list), Some(&hud)).map_err(CliError::io)?;
+        if let Some(pipe) = pipe.as_mut() {
+            pipe.send(&pixels)?;
+        }
         encoders.send(dir.join(frame_name(i)), pixels)?;
         render_wall += t0.elapsed().as_secs_f64();
         drawn += 1;
@@ -211,7 +218,13 @@ pub fn render(a: RenderArgs) -> Result<(), CliError> {
     json["render_fps"] = serde_json::json!(if frames_wall > 0.0 { drawn as f64 / frames_wall } else { 0.0 });
     json["render_ms_per_frame"] = serde_json::json!(if drawn > 0 { 1e3 * render_wall / drawn as f64 } else { 0.0 });
     if a.mp4 {
-        json["video"] = match encode_mp4(&dir, &scene.name, a.fps)? {
+        // A resumed render has frames it did not draw: its video is read from the PNGs.
+        let video = match pipe {
+            Some(pipe) => Some(pipe.finish()?),
+            None if done_before > 0 => video::encode_frames(&dir, &scene.name, a.fps)?,
+            None => None,
+        };
+        json["video"] = match video {
             Some(p) => serde_json::json!(p.file_name().map(|f| f.to_string_lossy().to_string())),
             None => serde_json::Value::Null,
         };
@@ -219,30 +232,4 @@ pub fn render(a: RenderArgs) -> Result<(), CliError> {
     write_outputs(&a.run, &mut setup, &out, &json, &dir)?;
     eprintln!("{drawn} frames ({frames} in all) at {}x{} on {} -> {}", a.view.width, a.view.height, gpu.info, dir.display());
     Ok(())
-}
-
-/// Encodes the frames in `dir` into `<scene>.mp4` with ffmpeg; says so and returns None
-/// when ffmpeg is not installed.
-fn encode_mp4(dir: &Path, scene: &str, fps: f64) -> Result<Option<PathBuf>, CliError> {
-    let have = std::process::Command::new("ffmpeg").arg("-version").output().is_ok_and(|o| o.status.success());
-    if !have {
-        eprintln!("{scene}: ffmpeg is not installed, no video written (Debian: apt-get install ffmpeg); the frames are in {}", dir.display());
-        return Ok(None);
-    }
-    let video = dir.join(format!("{scene}.mp4"));
-    let tmp = dir.join(format!("{scene}.tmp.mp4"));
-    let out = std::process::Command::new("ffmpeg")
-        .args(["-y", "-loglevel", "error", "-framerate", &format!("{fps}"), "-i"])
-        .arg(dir.join("frame_%05d.png"))
-        .args(["-c:v", "libx264", "-pix_fmt", "yuv420p", "-vf", "pad=ceil(iw/2)*2:ceil(ih/2)*2"])
-        .arg(&tmp)
-        .output()
-        .map_err(|e| CliError::io(format!("ffmpeg: {e}")))?;
-    if !out.status.success() {
-        let _ = std::fs::remove_file(&tmp);
-        let msg = String::from_utf8_lossy(&out.stderr);
-        return Err(CliError::io(format!("ffmpeg failed: {}", msg.lines().next().unwrap_or("no message"))));
-    }
-    std::fs::rename(&tmp, &video).map_err(|e| CliError::io(format!("{}: {e}", video.display())))?;
-    Ok(Some(video))
 }
