@@ -312,8 +312,8 @@ fn render_fps(seconds: f64, seed: u64) -> Result<(), CliError> {
         r: super::render::RenderArgs,
     }
     let out = std::env::temp_dir().join(format!("qlmpvic-bench-render-{}", std::process::id()));
+    let (secs, seed, dir) = (format!("{seconds}"), format!("{seed}"), out.display().to_string());
     for scene in ["lift", "gear-assembly", "deposition"] {
-        let (secs, seed, dir) = (format!("{seconds}"), format!("{seed}"), out.display().to_string());
         let args = ["render", "--scene", scene, "--controller", "fixed", "--pretrain-seconds", "0", "--seconds", &secs, "--seed", &seed, "--out", &dir];
         let w = Wrap::try_parse_from(args).map_err(|e| CliError::usage(e.to_string()))?;
         super::render::render(w.r)?;

@@ -26,6 +26,16 @@ fn paths(dir: &Path, scene: &str) -> (PathBuf, PathBuf) {
     (dir.join(format!("{scene}.mp4")), dir.join(format!("{scene}.tmp.mp4")))
 }
 
+/// Renames `tmp` to `video` after ffmpeg's `out`, or removes it and says why ffmpeg failed.
+fn settle(out: &std::process::Output, tmp: &Path, video: &Path) -> Result<(), CliError> {
+    if !out.status.success() {
+        let _ = std::fs::remove_file(tmp);
+        let msg = String::from_utf8_lossy(&out.stderr);
+        return Err(CliError::io(format!("ffmpeg failed: {}", msg.lines().next().unwrap_or("no message"))));
+    }
+    std::fs::rename(tmp, video).map_err(|e| CliError::io(format!("{}: {e}", video.display())))
+}
+
 /// ffmpeg's arguments after its input: H.264 in yuv420p, even dimensions.
 fn encoder_args(command: &mut Command) -> &mut Command {
     command.args(["-c:v", "libx264", "-preset", PRESET, "-pix_fmt", "yuv420p", "-vf", "pad=ceil(iw/2)*2:ceil(ih/2)*2"])
@@ -73,11 +83,7 @@ impl VideoPipe {
         drop(self.stdin.take());
         let child = self.child.take().expect("running until finish");
         let out = child.wait_with_output().map_err(|e| CliError::io(format!("ffmpeg: {e}")))?;
-        if !out.status.success() {
-            let msg = String::from_utf8_lossy(&out.stderr);
-            return Err(CliError::io(format!("ffmpeg failed: {}", msg.lines().next().unwrap_or("no message"))));
-        }
-        std::fs::rename(&self.tmp, &self.video).map_err(|e| CliError::io(format!("{}: {e}", self.video.display())))?;
+        settle(&out, &self.tmp, &self.video)?;
         Ok(self.video.clone())
     }
 }
@@ -105,11 +111,6 @@ pub fn encode_frames(dir: &Path, scene: &str, fps: f64) -> Result<Option<PathBuf
     let mut command = Command::new("ffmpeg");
     command.args(["-y", "-loglevel", "error", "-framerate", &format!("{fps}"), "-i"]).arg(dir.join("frame_%05d.png"));
     let out = encoder_args(&mut command).arg(&tmp).output().map_err(|e| CliError::io(format!("ffmpeg: {e}")))?;
-    if !out.status.success() {
-        let _ = std::fs::remove_file(&tmp);
-        let msg = String::from_utf8_lossy(&out.stderr);
-        return Err(CliError::io(format!("ffmpeg failed: {}", msg.lines().next().unwrap_or("no message"))));
-    }
-    std::fs::rename(&tmp, &video).map_err(|e| CliError::io(format!("{}: {e}", video.display())))?;
+    settle(&out, &tmp, &video)?;
     Ok(Some(video))
 }

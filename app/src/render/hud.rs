@@ -174,7 +174,6 @@ impl Hud {
         let painter = self.ctx.layer_painter(LayerId::new(Order::Foreground, Id::unique("qlmpvic hud")));
         // What the window's side panel leaves (all of it offscreen).
         let screen = self.ctx.root_ui(|ui| ui.available_rect_before_wrap());
-        let panel_bg = Color32::from_rgba_unmultiplied(PANEL[0], PANEL[1], PANEL[2], PANEL[3]);
         let text = Color32::from_rgb(235, 235, 235);
         let dim = Color32::from_rgb(170, 175, 185);
         let font = FontId::monospace(14.0);
@@ -219,7 +218,7 @@ impl Hud {
             let r = Rect::from_min_size(Pos2::new(x as f32, y as f32) / ppp, Vec2::new(w as f32, h as f32) / ppp);
             painter.rect_stroke(r, 0.0, Stroke::new(2.0, Color32::from_rgb(235, 235, 235)), egui::StrokeKind::Outside);
             let tag = Rect::from_min_size(r.min, Vec2::new(9.0 + 7.5 * label.len() as f32, 20.0));
-            painter.rect_filled(tag, 0.0, panel_bg);
+            painter.rect_filled(tag, 0.0, PANEL);
             painter.text(tag.min + Vec2::new(5.0, 3.0), Align2::LEFT_TOP, label, FontId::proportional(13.0), text);
         }
 
@@ -276,8 +275,8 @@ impl Hud {
     }
 }
 
-/// The HUD panels' colour (sRGB, alpha) and corner radius in points.
-const PANEL: [u8; 4] = [18, 20, 24, 200];
+/// The HUD panels' colour and corner radius in points.
+const PANEL: Color32 = Color32::from_rgba_unmultiplied_const(18, 20, 24, 200);
 const PANEL_RADIUS: f32 = 6.0;
 
 /// A filled rounded rectangle under egui's shapes, in points, that the renderer draws
@@ -291,16 +290,15 @@ pub struct Backdrop {
 
 impl Backdrop {
     fn hud(rect: Rect) -> Self {
-        Backdrop { rect, colour: Color32::from_rgba_unmultiplied(PANEL[0], PANEL[1], PANEL[2], PANEL[3]), radius: PANEL_RADIUS }
+        Backdrop { rect, colour: PANEL, radius: PANEL_RADIUS }
     }
 
     /// The panel at `ppp` pixels a point.
     fn panel(self, ppp: f32) -> Panel {
         let r = self.rect;
-        let [red, green, blue, alpha] = self.colour.to_srgba_unmultiplied();
         Panel {
             rect: [r.min.x * ppp, r.min.y * ppp, r.max.x * ppp, r.max.y * ppp],
-            colour: [red, green, blue, alpha].map(|c| c as f32 / 255.0),
+            colour: self.colour.to_srgba_unmultiplied().map(|c| c as f32 / 255.0),
             radius: [self.radius * ppp, 0.0, 0.0, 0.0],
         }
     }

@@ -32,6 +32,36 @@ pub struct Fxaa {
     sampler: wgpu::Sampler,
 }
 
+/// A pipeline of `shader`'s `vs_<name>` and `fs_<name>` onto one colour target of
+/// `format`, one sample a pixel, no depth: the passes after the scene.
+fn flat_pipeline(
+    device: &wgpu::Device,
+    name: &str,
+    shader: &wgpu::ShaderModule,
+    layout: &wgpu::PipelineLayout,
+    buffers: &[Option<wgpu::VertexBufferLayout<'_>>],
+    format: wgpu::TextureFormat,
+    blend: Option<wgpu::BlendState>,
+) -> wgpu::RenderPipeline {
+    let (vs, fs) = (format!("vs_{name}"), format!("fs_{name}"));
+    device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
+        label: Some(name),
+        layout: Some(layout),
+        vertex: wgpu::VertexState { module: shader, entry_point: Some(&vs), compilation_options: Default::default(), buffers },
+        primitive: Default::default(),
+        depth_stencil: None,
+        multisample: Default::default(),
+        fragment: Some(wgpu::FragmentState {
+            module: shader,
+            entry_point: Some(&fs),
+            compilation_options: Default::default(),
+            targets: &[Some(wgpu::ColorTargetState { format, blend, write_mask: wgpu::ColorWrites::ALL })],
+        }),
+        multiview_mask: None,
+        cache: None,
+    })
+}
+
 impl Panels {
     pub fn new(device: &wgpu::Device, format: wgpu::TextureFormat) -> Self {
         let shader = device.create_shader_module(wgpu::ShaderModuleDescriptor {
@@ -59,23 +89,7 @@ impl Panels {
         let pipeline_layout =
             device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor { label: Some("panel"), bind_group_layouts: &[Some(&layout)], immediate_size: 0 });
         // Colour blended by alpha; the target's alpha stays 1.
-        let blend = wgpu::BlendState::ALPHA_BLENDING;
-        let pipeline = device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
-            label: Some("panel"),
-            layout: Some(&pipeline_layout),
-            vertex: wgpu::VertexState { module: &shader, entry_point: Some("vs_panel"), compilation_options: Default::default(), buffers: &[Some(instance)] },
-            primitive: Default::default(),
-            depth_stencil: None,
-            multisample: Default::default(),
-            fragment: Some(wgpu::FragmentState {
-                module: &shader,
-                entry_point: Some("fs_panel"),
-                compilation_options: Default::default(),
-                targets: &[Some(wgpu::ColorTargetState { format, blend: Some(blend), write_mask: wgpu::ColorWrites::ALL })],
-            }),
-            multiview_mask: None,
-            cache: None,
-        });
+        let pipeline = flat_pipeline(device, "panel", &shader, &pipeline_layout, &[Some(instance)], format, Some(wgpu::BlendState::ALPHA_BLENDING));
         let capacity = 8;
         Panels { pipeline, screen, bind_group, instances: Self::buffer(device, capacity), capacity }
     }
@@ -137,22 +151,7 @@ impl Fxaa {
         });
         let pipeline_layout =
             device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor { label: Some("fxaa"), bind_group_layouts: &[Some(&layout)], immediate_size: 0 });
-        let pipeline = device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
-            label: Some("fxaa"),
-            layout: Some(&pipeline_layout),
-            vertex: wgpu::VertexState { module: &shader, entry_point: Some("vs_fxaa"), compilation_options: Default::default(), buffers: &[] },
-            primitive: Default::default(),
-            depth_stencil: None,
-            multisample: Default::default(),
-            fragment: Some(wgpu::FragmentState {
-                module: &shader,
-                entry_point: Some("fs_fxaa"),
-                compilation_options: Default::default(),
-                targets: &[Some(wgpu::ColorTargetState { format, blend: None, write_mask: wgpu::ColorWrites::ALL })],
-            }),
-            multiview_mask: None,
-            cache: None,
-        });
+        let pipeline = flat_pipeline(device, "fxaa", &shader, &pipeline_layout, &[], format, None);
         let sampler = device.create_sampler(&wgpu::SamplerDescriptor {
             label: Some("fxaa"),
             mag_filter: wgpu::FilterMode::Linear,
@@ -173,9 +172,7 @@ impl Fxaa {
             ],
         })
     }
-}
 
-impl Fxaa {
     /// Draws the smoothed scene of `group` (a [`Fxaa::bind_group`]) over the whole target.
     pub fn draw(&self, pass: &mut wgpu::RenderPass<'_>, group: &wgpu::BindGroup) {
         pass.set_pipeline(&self.pipeline);

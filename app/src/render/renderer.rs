@@ -119,11 +119,16 @@ pub struct HudPaint {
 
 struct Attachments {
     size: (u32, u32),
-    /// The scene's multisampled colour (MSAA).
-    msaa: Option<wgpu::TextureView>,
-    /// The scene's one-sample colour and the FXAA pass's bind group reading it (FXAA).
-    scene: Option<(wgpu::TextureView, wgpu::BindGroup)>,
+    scene: SceneColour,
     depth: wgpu::TextureView,
+}
+
+/// Where the scene pass draws its colour.
+enum SceneColour {
+    /// Multisampled, resolved into the caller's target.
+    Msaa(wgpu::TextureView),
+    /// One sample a pixel, and the FXAA pass's bind group reading it.
+    Fxaa(wgpu::TextureView, wgpu::BindGroup),
 }
 
 pub struct Renderer {
@@ -410,13 +415,15 @@ impl Renderer {
                     .create_view(&Default::default())
             };
             let none = wgpu::TextureUsages::empty();
-            let msaa = (samples > 1).then(|| make("msaa colour", self.format, none));
-            let scene = self.fxaa.as_ref().map(|f| {
-                let view = make("scene colour", self.format, wgpu::TextureUsages::TEXTURE_BINDING);
-                let group = f.bind_group(device, &view);
-                (view, group)
-            });
-            self.attachments = Some(Attachments { size, msaa, scene, depth: make("depth", DEPTH_FORMAT, none) });
+            let scene = match &self.fxaa {
+                Some(f) => {
+                    let view = make("scene colour", self.format, wgpu::TextureUsages::TEXTURE_BINDING);
+                    let group = f.bind_group(device, &view);
+                    SceneColour::Fxaa(view, group)
+                }
+                None => SceneColour::Msaa(make("msaa colour", self.format, none)),
+            };
+            self.attachments = Some(Attachments { size, scene, depth: make("depth", DEPTH_FORMAT, none) });
         }
     }
 
@@ -512,10 +519,9 @@ impl Renderer {
         let att = self.attachments.as_ref().expect("made above");
         // The scene: into the MSAA target resolved into `output`, or into the one-sample
         // colour the FXAA pass reads.
-        let (view, resolve) = match (&att.msaa, &att.scene) {
-            (Some(msaa), _) => (msaa, Some(output)),
-            (None, Some((scene, _))) => (scene, None),
-            (None, None) => unreachable!("one of them is made for either smoothing"),
+        let (view, resolve) = match &att.scene {
+            SceneColour::Msaa(msaa) => (msaa, Some(output)),
+            SceneColour::Fxaa(scene, _) => (scene, None),
         };
         let mut pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
             label: Some("scene"),
@@ -548,7 +554,10 @@ impl Renderer {
         }
         drop(pass);
         // The smoothed image and the HUD on it, in `output`.
-        let fxaa = self.fxaa.as_ref().zip(att.scene.as_ref());
+        let fxaa = match (&self.fxaa, &att.scene) {
+            (Some(f), SceneColour::Fxaa(_, group)) => Some((f, group)),
+            _ => None,
+        };
         if fxaa.is_some() || hud.is_some() {
             let load = if fxaa.is_some() { wgpu::LoadOp::Clear(wgpu::Color::BLACK) } else { wgpu::LoadOp::Load };
             let mut pass = encoder
@@ -563,7 +572,7 @@ impl Renderer {
                     ..Default::default()
                 })
                 .forget_lifetime();
-            if let Some((f, (_, group))) = fxaa {
+            if let Some((f, group)) = fxaa {
                 f.draw(&mut pass, group);
             }
             if let Some(h) = hud {
