@@ -123,6 +123,7 @@ pub fn summary_json(
         "oscillation_events": st.oscillation_events,
         "wall_brake_events": st.wall_brake_events,
         "lyapunov_satisfied_share": st.lyapunov_satisfied_share(),
+        "lyapunov_bound_events": st.lyapunov_bound_events,
         "subject": {
             "stiffness": subject.stiffness, "damping": subject.damping, "mass": subject.mass,
             "reaction_delay_s": subject.reaction_delay, "fatigue_per_min": subject.fatigue_per_min,

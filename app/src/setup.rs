@@ -74,6 +74,7 @@ pub fn combined(stats: &[ControllerStats]) -> ControllerStats {
         c.wall_brake_events += s.wall_brake_events;
         c.lyapunov_checked += s.lyapunov_checked;
         c.lyapunov_satisfied += s.lyapunov_satisfied;
+        c.lyapunov_bound_events += s.lyapunov_bound_events;
         c.act_times.merge(&s.act_times);
         c.late_train_events += s.late_train_events;
     }

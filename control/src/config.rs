@@ -195,14 +195,18 @@ pub struct LyapunovConfig {
     /// Force f_rho of the Lyapunov region: where V <= 1/2 P2 f_rho^2, U-bar is not applied
     /// (the two-mode Lyapunov-based MPC of Mhaskar et al.; docs/decisions.md).
     pub region_force: f64,
-    /// Apply U-bar to the actor's executed command too (off: it once locked the robot
-    /// against the human; docs/decisions.md).
+    /// Apply U-bar to the actor's executed command too (docs/decisions.md).
     pub bound_actor: bool,
+    /// U-bar on the executed command only where the ensemble's members agree: each
+    /// input is bounded by the loosest of the members' bounds, so where their Lie
+    /// derivatives differ in sign it is free (off: the mean model's U-bar, which once
+    /// locked the robot against the human; docs/decisions.md).
+    pub agreement: bool,
 }
 
 impl Default for LyapunovConfig {
     fn default() -> Self {
-        LyapunovConfig { p1: 1e-5, p2: 4e-4, lie_periods: 7, region_force: 15.0, bound_actor: false }
+        LyapunovConfig { p1: 1e-5, p2: 4e-4, lie_periods: 7, region_force: 15.0, bound_actor: false, agreement: true }
     }
 }
 
@@ -302,6 +306,7 @@ impl QlmpcConfig {
             "lyapunov.lie_periods" | "lie_periods" => self.lyapunov.lie_periods = count()?.max(1),
             "lyapunov.region_force" | "lyapunov_region_force" => self.lyapunov.region_force = num()?,
             "lyapunov.bound_actor" | "bound_actor" => self.lyapunov.bound_actor = flag()?,
+            "lyapunov.agreement" => self.lyapunov.agreement = flag()?,
             "force_sign_bound" => self.force_sign_bound = flag()?,
             "diagnostics" => self.diagnostics = flag()?,
             "supervisor.enabled" => self.supervisor.enabled = flag()?,

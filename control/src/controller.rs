@@ -60,6 +60,8 @@ pub struct ControllerStats {
     /// commands inside U-bar (eq. 85-87): the share that met the Lyapunov condition.
     pub lyapunov_checked: u64,
     pub lyapunov_satisfied: u64,
+    /// Periods where U-bar on the executed command changed it (`LyapunovConfig::bound_actor`).
+    pub lyapunov_bound_events: u64,
     /// Sontag law h = [h1, h2] at the last state, as absolute inputs (eq. 31).
     pub sontag_h: [f64; 2],
     /// Lyapunov value V_L of the last state (eq. 32).

@@ -21,6 +21,7 @@ use crate::normalizer::{InputMap, Normalizer};
 use crate::optim::Adam;
 use crate::replay::{minibatch, model_row, History, ModelRow, Ring, Transition};
 use crate::rng::Rng;
+use std::ops::Range;
 
 /// Discrete control-affine model at one state, in physical units per control period.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -193,23 +194,28 @@ impl Ensemble {
 
     /// Mean predicted delta z for each [z, u, history] row; optionally the members'
     /// disagreement per row (mean over the 3 outputs of the members' std, normalised units).
-    pub fn predict(&mut self, rows: &[ModelRow], delta: &mut [[f64; 3]], mut disagreement: Option<&mut [f64]>) {
+    pub fn predict(&mut self, rows: &[ModelRow], delta: &mut [[f64; 3]], disagreement: Option<&mut [f64]>) {
+        self.predict_members(rows, delta, disagreement, 0..self.members.len());
+    }
+
+    /// `predict` by the members in `members` alone.
+    fn predict_members(&mut self, rows: &[ModelRow], delta: &mut [[f64; 3]], mut disagreement: Option<&mut [f64]>, members: Range<usize>) {
         let _mode = crate::linalg::flush_to_zero();
         let n = rows.len();
         assert!(delta.len() >= n);
         self.fill_inputs(rows);
         let fast = self.fast.get_or_insert_with(|| self.members.iter().map(Mlp::bf16_weights).collect());
         let x = &self.x_buf;
-        let mut jobs: Vec<_> = self.members.iter().zip(fast.iter()).zip(self.tapes.iter_mut()).collect();
+        let mut jobs: Vec<_> = self.members.iter().zip(fast.iter()).zip(self.tapes.iter_mut()).skip(members.start).take(members.len()).collect();
         // Below a few rows a member's pass is too short to pay for a thread.
         let threads = if n >= 8 { self.threads } else { 1 };
         for_each_parallel(&mut jobs, threads, |((m, f), tape)| m.forward_bf16(f, x, n, tape));
-        let k = self.members.len() as f32;
+        let k = members.len() as f32;
         for r in 0..n {
             for o in 0..3 {
                 let mut s = 0.0f32;
                 let mut s2 = 0.0f32;
-                for tape in &self.tapes {
+                for tape in &self.tapes[members.clone()] {
                     let y = tape.output()[r * 3 + o];
                     s += y;
                     s2 += y * y;
@@ -241,6 +247,17 @@ impl Ensemble {
     /// the relative setpoint feature the setpoint input is held as a lead over the
     /// rolled-out position.
     pub fn affine_over(&mut self, states: &[[f64; 3]], histories: &[History], periods: usize) -> Vec<AffineModel> {
+        self.affine_over_members(states, histories, periods, 0..self.members.len())
+    }
+
+    /// `affine_over` of each member on its own: one model per member at one state, for
+    /// bounds that hold only where the members agree (`QlmpcConfig`'s U-bar on the
+    /// executed command).
+    pub fn member_affine_over(&mut self, z: [f64; 3], h: History, periods: usize) -> Vec<AffineModel> {
+        (0..self.members.len()).map(|j| self.affine_over_members(&[z], &[h], periods, j..j + 1)[0]).collect()
+    }
+
+    fn affine_over_members(&mut self, states: &[[f64; 3]], histories: &[History], periods: usize, members: Range<usize>) -> Vec<AffineModel> {
         let s = self.input_map.u_std();
         let u0s: Vec<[f64; 2]> = states.iter().map(|z| self.input_map.u0(z)).collect();
         let mut rows = Vec::with_capacity(states.len() * 3);
@@ -256,7 +273,7 @@ impl Ensemble {
         let relative = self.input_map.relative_setpoint;
         let mut d = vec![[0.0; 3]; rows.len()];
         for _ in 0..periods {
-            self.predict(&rows, &mut d, None);
+            self.predict_members(&rows, &mut d, None, members.clone());
             for (r, dz) in rows.iter_mut().zip(&d) {
                 // The history shifts to the state before this step (`replay::history_of`).
                 (r[5], r[6]) = (r[0], r[2]);

@@ -23,4 +23,8 @@ impl Interval {
     pub fn mid(&self) -> f64 {
         0.5 * (self.lo + self.hi)
     }
+    /// The smallest interval holding both.
+    pub fn hull(&self, o: Interval) -> Interval {
+        Interval::new(self.lo.min(o.lo), self.hi.max(o.hi))
+    }
 }

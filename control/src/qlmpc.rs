@@ -205,11 +205,10 @@ impl Qlmpc {
             [f64::NAN; 2]
         };
         let actor_finite = u_actor[0].is_finite() && u_actor[1].is_finite();
-        // The fallback and U-bar on the executed command need the model at z now.
-        let a = (!actor_finite || (!warmup && self.cfg.lyapunov.bound_actor)).then(|| monitor::analysis(&self.cfg, &mut self.policy.model(), z, h));
+        // The fallback needs the model at z now.
         let mut u = u_actor;
         if !actor_finite {
-            let a = a.as_ref().expect("analysed when the actor is not finite");
+            let a = monitor::analysis(&self.cfg, &mut self.policy.model(), z, h);
             self.stats.fallback_events += 1;
             u = [a.bounds[0].clamp(a.sontag_u[0]), a.bounds[1].clamp(a.sontag_u[1])];
         } else if self.cfg.base.learning && !warmup {
@@ -220,9 +219,12 @@ impl Qlmpc {
                 u[i] += scale * self.cfg.exploration_std[i] * self.rng.normal();
             }
         }
-        if let (false, true, Some(a)) = (warmup, self.cfg.lyapunov.bound_actor, a.as_ref()) {
+        if actor_finite && !warmup && self.cfg.lyapunov.bound_actor {
             // U-bar bounds the executed input too, not only the MPC's first input.
-            u = [a.bounds[0].clamp(u[0]), a.bounds[1].clamp(u[1])];
+            let b = monitor::executed_bounds(&self.cfg, &mut self.policy.model(), z, h);
+            let bounded = [b[0].clamp(u[0]), b[1].clamp(u[1])];
+            self.stats.lyapunov_bound_events += (bounded != u) as u64;
+            u = bounded;
         }
         if self.cfg.force_sign_bound {
             u[0] = structural_setpoint_bound(z[1], z[2], self.cfg.rest_force).clamp(u[0]);

@@ -11,6 +11,7 @@ use std::thread::JoinHandle;
 use super::{analyse, LyapunovAnalysis};
 use crate::config::QlmpcConfig;
 use crate::ensemble::Ensemble;
+use crate::interval::Interval;
 use crate::replay::{model_row, History};
 
 /// The diagnosis of one action.
@@ -43,6 +44,26 @@ impl Diagnosis {
 pub fn analysis(cfg: &QlmpcConfig, model: &mut Ensemble, z: [f64; 3], h: History) -> LyapunovAnalysis {
     let m = model.affine_over(&[z], &[h], cfg.lyapunov.lie_periods);
     analyse(cfg, z, &m[0])
+}
+
+/// U-bar for the executed command at `z` (`LyapunovConfig::bound_actor`): the mean
+/// model's, or with `agreement` the hull of the members' own bounds, so an input is
+/// bounded only as far as every member bounds it, and is free where their Lie
+/// derivatives differ in sign.
+pub fn executed_bounds(cfg: &QlmpcConfig, model: &mut Ensemble, z: [f64; 3], h: History) -> [Interval; 2] {
+    if !cfg.lyapunov.agreement {
+        return analysis(cfg, model, z, h).bounds;
+    }
+    let members = model.member_affine_over(z, h, cfg.lyapunov.lie_periods);
+    let mut hull: Option<[Interval; 2]> = None;
+    for m in &members {
+        let b = analyse(cfg, z, m).bounds;
+        hull = Some(match hull {
+            None => b,
+            Some(o) => [o[0].hull(b[0]), o[1].hull(b[1])],
+        });
+    }
+    hull.unwrap_or([cfg.base.setpoint_bounds, cfg.base.damping_bounds])
 }
 
 /// The diagnosis of command `u` at `z`.

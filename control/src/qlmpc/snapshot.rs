@@ -20,8 +20,9 @@ use crate::replay::{History, Ring, Transition};
 use crate::supervisor::Supervisor;
 
 /// 3: the input check's last accepted measurement; 4: the wall brake's count and the
-/// Lyapunov condition's; 5: the model's history input with every transition and state.
-const VERSION: u32 = 5;
+/// Lyapunov condition's; 5: the model's history input with every transition and state;
+/// 6: the count of commands U-bar changed.
+const VERSION: u32 = 6;
 
 fn write_stats(w: &mut Writer, s: &ControllerStats) {
     for v in [
@@ -34,6 +35,7 @@ fn write_stats(w: &mut Writer, s: &ControllerStats) {
         s.wall_brake_events,
         s.lyapunov_checked,
         s.lyapunov_satisfied,
+        s.lyapunov_bound_events,
     ] {
         w.u64(v);
     }
@@ -43,8 +45,8 @@ fn write_stats(w: &mut Writer, s: &ControllerStats) {
 }
 
 fn read_stats(r: &mut Reader) -> Result<ControllerStats, String> {
-    let [control_steps, train_events, unsafe_input_events, fallback_events, late_train_events, oscillation_events, wall_brake_events, lyapunov_checked, lyapunov_satisfied] =
-        [r.u64()?, r.u64()?, r.u64()?, r.u64()?, r.u64()?, r.u64()?, r.u64()?, r.u64()?, r.u64()?];
+    let [control_steps, train_events, unsafe_input_events, fallback_events, late_train_events, oscillation_events, wall_brake_events, lyapunov_checked, lyapunov_satisfied, lyapunov_bound_events] =
+        [r.u64()?, r.u64()?, r.u64()?, r.u64()?, r.u64()?, r.u64()?, r.u64()?, r.u64()?, r.u64()?, r.u64()?];
     let [train_ms_total, h1, h2, lyapunov_value, predicted_f_h, ensemble_disagreement] = r.f64_array::<6>()?;
     Ok(ControllerStats {
         control_steps,
@@ -55,6 +57,7 @@ fn read_stats(r: &mut Reader) -> Result<ControllerStats, String> {
         wall_brake_events,
         lyapunov_checked,
         lyapunov_satisfied,
+        lyapunov_bound_events,
         unsafe_input_events,
         fallback_events,
         sontag_h: [h1, h2],

@@ -153,3 +153,36 @@ fn lyapunov_bounds_apply_outside_the_region_only() {
     assert!(outside.bounds[0].lo > 0.5, "pushed up hard: the setpoint must lead, {:?}", outside.bounds);
     assert!(outside.bounds[1].hi < sat[1].hi, "and the damping may not rise, {:?}", outside.bounds);
 }
+
+#[test]
+fn the_executed_u_bar_binds_only_as_far_as_every_member_binds() {
+    let cfg = QlmpcConfig { warmup_transitions: 20, train_threads: 0, ..small(4) };
+    let mut q = Qlmpc::new(cfg.clone());
+    for k in 0..400 {
+        q.act(wave(k));
+    }
+    let sat = [cfg.base.setpoint_bounds, cfg.base.damping_bounds];
+    let (mut bound, mut free) = (0, 0);
+    for k in 0..40 {
+        let s = if k % 2 == 0 { 1.0 } else { -1.0 };
+        let z = [0.3 * (0.7 * k as f64).sin(), 0.5 + 0.01 * k as f64, s * (20.0 + k as f64)];
+        let h = history_of(&z);
+        let agreed = monitor::executed_bounds(&cfg, &mut q.ensemble_mut(), z, h);
+        let members = q.ensemble_mut().member_affine_over(z, h, cfg.lyapunov.lie_periods);
+        let each: Vec<LyapunovAnalysis> = members.iter().map(|m| analyse(&cfg, z, m)).collect();
+        for i in 0..2 {
+            for a in &each {
+                assert!(agreed[i].lo <= a.bounds[i].lo && agreed[i].hi >= a.bounds[i].hi, "tighter than a member: {agreed:?} {:?}", a.bounds);
+            }
+            let up = each.iter().filter(|a| a.lie.b[i] > 0.0).count();
+            if up != 0 && up != each.len() {
+                assert_eq!(agreed[i], sat[i], "input {i}: the members' Lie derivatives differ in sign, so it is free");
+                free += 1;
+            } else if agreed[i] != sat[i] {
+                bound += 1;
+            }
+        }
+    }
+    // Measured (AVX2): 56 bound, 24 free by disagreement.
+    assert!(bound >= 20 && free >= 4, "of 80 inputs the agreed bound binds {bound}, disagreement frees {free}");
+}
