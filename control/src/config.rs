@@ -195,8 +195,10 @@ pub struct LyapunovConfig {
     /// Force f_rho of the Lyapunov region: where V <= 1/2 P2 f_rho^2, U-bar is not applied
     /// (the two-mode Lyapunov-based MPC of Mhaskar et al.; docs/decisions.md).
     pub region_force: f64,
-    /// Apply U-bar to the actor's executed command too (docs/decisions.md).
-    pub bound_actor: bool,
+    /// Apply U-bar to the actor's executed setpoint and damping ratio too. Off: over 18
+    /// subjects it lowered the force for some and raised it for others, either input
+    /// alone too (docs/decisions.md).
+    pub bound_actor: [bool; 2],
     /// U-bar on the executed command only where the ensemble's members agree: each
     /// input is bounded by the loosest of the members' bounds, so where their Lie
     /// derivatives differ in sign it is free (off: the mean model's U-bar, which once
@@ -206,11 +208,16 @@ pub struct LyapunovConfig {
 
 impl Default for LyapunovConfig {
     fn default() -> Self {
-        LyapunovConfig { p1: 1e-5, p2: 4e-4, lie_periods: 7, region_force: 15.0, bound_actor: false, agreement: true }
+        LyapunovConfig { p1: 1e-5, p2: 4e-4, lie_periods: 7, region_force: 15.0, bound_actor: [false; 2], agreement: true }
     }
 }
 
 impl LyapunovConfig {
+    /// V on the Lyapunov region's boundary, 1/2 P2 f_rho^2.
+    pub fn region_value(&self) -> f64 {
+        0.5 * self.p2 * self.region_force.powi(2)
+    }
+
     /// V of eq. 32 with these weights.
     pub fn function(&self) -> crate::lyapunov::Lyapunov {
         crate::lyapunov::Lyapunov { p1: self.p1, p2: self.p2 }
@@ -305,7 +312,9 @@ impl QlmpcConfig {
             "wall_brake_periods" => self.wall_brake_periods = num()?.max(0.0),
             "lyapunov.lie_periods" | "lie_periods" => self.lyapunov.lie_periods = count()?.max(1),
             "lyapunov.region_force" | "lyapunov_region_force" => self.lyapunov.region_force = num()?,
-            "lyapunov.bound_actor" | "bound_actor" => self.lyapunov.bound_actor = flag()?,
+            "lyapunov.bound_actor" | "bound_actor" => self.lyapunov.bound_actor = [flag()?; 2],
+            "lyapunov.bound_actor.setpoint" => self.lyapunov.bound_actor[0] = flag()?,
+            "lyapunov.bound_actor.damping_ratio" => self.lyapunov.bound_actor[1] = flag()?,
             "lyapunov.agreement" => self.lyapunov.agreement = flag()?,
             "force_sign_bound" => self.force_sign_bound = flag()?,
             "diagnostics" => self.diagnostics = flag()?,
@@ -392,7 +401,7 @@ mod tests {
     fn settings_by_name_reach_their_part_and_bad_values_are_refused() {
         let mut c = QlmpcConfig::default();
         c.apply(&["lyapunov.bound_actor=true".into(), "cem.samples=9".into(), "control_period=0.1".into()]).unwrap();
-        assert!(c.lyapunov.bound_actor);
+        assert_eq!(c.lyapunov.bound_actor, [true; 2]);
         assert_eq!((c.cem.samples, c.base.control_period), (9, 0.1));
         for bad in ["control_period=0", "control_period=-0.2", "control_period=NaN", "cem.samples=x", "no_such=1", "lead_gain"] {
             let mut c = QlmpcConfig::default();

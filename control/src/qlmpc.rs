@@ -14,8 +14,9 @@
 //!
 //! The executed setpoint is held on the human's side of the position
 //! (`QlmpcConfig::force_sign_bound`, U-bar's setpoint case with the sign from the
-//! plant's structure). Optionally (`QlmpcConfig::bound_actor`, off by default, see
-//! there) the actor's executed command is held inside the learned U-bar too.
+//! plant's structure). Optionally (`LyapunovConfig::bound_actor`, off by default, see
+//! there) the actor's executed command is held inside the learned U-bar too, where the
+//! ensemble's members agree (`LyapunovConfig::agreement`).
 //!
 //! The MPC cost of a sequence is sum_t gamma^t (f_h,t+1 / f_ref)^2 along the ensemble
 //! rollout plus gamma^H Q(z_H, pi(z_H)) (section 2.7). If the actor's output is not
@@ -71,7 +72,7 @@ pub(crate) fn analyse(cfg: &QlmpcConfig, z: [f64; 3], m: &AffineModel) -> Lyapun
     let sat = [cfg.base.setpoint_bounds, cfg.base.damping_bounds];
     let value = lyapunov.value(z);
     // Two-mode Lyapunov MPC: inside the level set V <= V(f_rho) the inputs are free.
-    let rho = 0.5 * cfg.lyapunov.p2 * cfg.lyapunov.region_force.powi(2);
+    let rho = cfg.lyapunov.region_value();
     let ubar = input_bounds(lie, m.u0, h, sat);
     let bounds = if value <= rho { sat } else { ubar };
     LyapunovAnalysis { value, lie, sontag_u: [m.u0[0] + h[0], m.u0[1] + h[1]], bounds, ubar }
@@ -158,6 +159,12 @@ impl Qlmpc {
         analyse(&self.cfg, z, m)
     }
 
+    /// U-bar for an executed command at `z` at rest before (`LyapunovConfig::bound_actor`).
+    pub fn executed_bounds(&mut self, z: [f64; 3]) -> [Interval; 2] {
+        let _mode = crate::linalg::flush_to_zero();
+        monitor::executed_bounds(&self.cfg, &mut self.policy.model(), z, history_of(&z))
+    }
+
     /// The actor's proposal at `z` (eq. 69-71), without safety processing.
     pub fn actor_action(&mut self, z: [f64; 3]) -> [f64; 2] {
         let _mode = crate::linalg::flush_to_zero();
@@ -219,10 +226,11 @@ impl Qlmpc {
                 u[i] += scale * self.cfg.exploration_std[i] * self.rng.normal();
             }
         }
-        if actor_finite && !warmup && self.cfg.lyapunov.bound_actor {
+        let on = self.cfg.lyapunov.bound_actor;
+        if actor_finite && !warmup && on.contains(&true) {
             // U-bar bounds the executed input too, not only the MPC's first input.
             let b = monitor::executed_bounds(&self.cfg, &mut self.policy.model(), z, h);
-            let bounded = [b[0].clamp(u[0]), b[1].clamp(u[1])];
+            let bounded: [f64; 2] = std::array::from_fn(|i| if on[i] { b[i].clamp(u[i]) } else { u[i] });
             self.stats.lyapunov_bound_events += (bounded != u) as u64;
             u = bounded;
         }

@@ -106,6 +106,11 @@ pub fn bench(a: BenchArgs) -> Result<(), CliError> {
         std::hint::black_box(q.actor_action(std::hint::black_box(z)));
     });
     say!("  actor inference: {:>8.2} us", t * 1e6);
+    let z_out = [0.3, 0.5, 25.0];
+    let t = time_per_call(200, || {
+        std::hint::black_box(q.executed_bounds(std::hint::black_box(z_out)));
+    });
+    say!("  U-bar on the executed command (each member's 7-period Lie derivatives): {:>6.2} ms", t * 1e3);
     let states = [PlanState::new(z, [0.5, 1.0]); 5];
     let t1 = time_per_call(10, || {
         q.plan(&states[..1]);

@@ -51,6 +51,11 @@ pub fn analysis(cfg: &QlmpcConfig, model: &mut Ensemble, z: [f64; 3], h: History
 /// bounded only as far as every member bounds it, and is free where their Lie
 /// derivatives differ in sign.
 pub fn executed_bounds(cfg: &QlmpcConfig, model: &mut Ensemble, z: [f64; 3], h: History) -> [Interval; 2] {
+    let sat = [cfg.base.setpoint_bounds, cfg.base.damping_bounds];
+    // Inside the Lyapunov region the inputs are free: no rollout needed.
+    if cfg.lyapunov.function().value(z) <= cfg.lyapunov.region_value() {
+        return sat;
+    }
     if !cfg.lyapunov.agreement {
         return analysis(cfg, model, z, h).bounds;
     }
@@ -63,7 +68,7 @@ pub fn executed_bounds(cfg: &QlmpcConfig, model: &mut Ensemble, z: [f64; 3], h: 
             Some(o) => [o[0].hull(b[0]), o[1].hull(b[1])],
         });
     }
-    hull.unwrap_or([cfg.base.setpoint_bounds, cfg.base.damping_bounds])
+    hull.unwrap_or(sat)
 }
 
 /// The diagnosis of command `u` at `z`.

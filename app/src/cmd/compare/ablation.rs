@@ -20,7 +20,7 @@ pub struct Variant {
 }
 
 /// The variants, the shipped controller first.
-pub const VARIANTS: [Variant; 14] = [
+pub const VARIANTS: [Variant; 16] = [
     Variant { name: "as shipped", what: "every mechanism as in the defaults", tweak: |_| {} },
     Variant {
         name: "no lead bound",
@@ -63,8 +63,21 @@ pub const VARIANTS: [Variant; 14] = [
     },
     Variant {
         name: "U-bar on the command",
-        what: "bound_actor on: the learned U-bar bounds the executed command too",
-        tweak: |c| c.lyapunov.bound_actor = true,
+        what: "lyapunov.bound_actor on: the executed setpoint and damping ratio within the learned U-bar where the ensemble's members agree",
+        tweak: |c| c.lyapunov.bound_actor = [true; 2],
+    },
+    Variant {
+        name: "U-bar on the damping ratio",
+        what: "lyapunov.bound_actor.damping_ratio on: the executed damping ratio alone within the members' agreed U-bar",
+        tweak: |c| c.lyapunov.bound_actor[1] = true,
+    },
+    Variant {
+        name: "U-bar on the command, mean model",
+        what: "lyapunov.bound_actor on, agreement off: the executed command within the U-bar of the members' mean",
+        tweak: |c| {
+            c.lyapunov.bound_actor = [true; 2];
+            c.lyapunov.agreement = false;
+        },
     },
     Variant { name: "no exploration", what: "exploration_std = 0", tweak: |c| c.exploration_std = [0.0; 2] },
     Variant {
