@@ -67,7 +67,9 @@ pub fn results_json(a: &CompareArgs, runs: &[RunResult], order: &[String]) -> Va
     for (k, (n, lower_better)) in names.iter().enumerate() {
         let (q, b) = (values(runs, 0, k), values(runs, 1, k));
         let (d, p) = paired_sign_flip(&q, &b, a.seed);
-        let better = if !(p < 0.05) || !d.is_finite() || d == 0.0 {
+        let better = if p.is_nan() {
+            "n/a (not both run)"
+        } else if !(p < 0.05) || !d.is_finite() || d == 0.0 {
             "neither (p >= 0.05)"
         } else if (d < 0.0) == *lower_better {
             "qlmpvic"
@@ -291,5 +293,16 @@ mod tests {
         assert_eq!(r["summary"]["qlmpvic"]["subjects_below_fixed"], 2);
         assert_eq!(r["summary"]["mbrlc"]["subjects_compared_with_fixed"], 1);
         assert_eq!(r["summary"]["tuned-fixed"]["subjects_compared_with_fixed"], 0);
+    }
+
+    #[test]
+    fn without_mbrlc_the_paired_test_says_so_instead_of_p_1() {
+        let runs = vec![run(0, 0, 10.0, None), run(0, 2, 20.0, None), run(1, 0, 14.0, None), run(1, 2, 22.0, None)];
+        let r = results_json(&args(), &runs, &[]);
+        let p = &r["paired_qlmpvic_vs_mbrlc"]["effort_rms_n"];
+        assert!(p["p_value"].is_null(), "{p}");
+        assert_eq!(p["better"], "n/a (not both run)");
+        let row = table(&r).into_iter().find(|r| r.0 == "effort_rms_n").unwrap();
+        assert_eq!((row.2.as_str(), row.3.as_str()), ("n/a", "n/a (not both run)"));
     }
 }

@@ -15,12 +15,12 @@ pub fn mean_std(v: &[f64]) -> (f64, f64) {
 
 /// Two-sided paired sign-flip permutation test of mean(a - b) = 0 over the pairs where
 /// both are finite: exact for up to 16 pairs, else 65536 random flips from `seed`.
-/// Returns (mean difference, p-value); p is 1 with no pairs.
+/// Returns (mean difference, p-value); both NaN with no pairs (a contender not run).
 pub fn paired_sign_flip(a: &[f64], b: &[f64], seed: u64) -> (f64, f64) {
     let d: Vec<f64> = a.iter().zip(b).filter(|(x, y)| x.is_finite() && y.is_finite()).map(|(x, y)| x - y).collect();
     let n = d.len();
     if n == 0 {
-        return (f64::NAN, 1.0);
+        return (f64::NAN, f64::NAN);
     }
     let observed = d.iter().sum::<f64>().abs();
     let tol = 1e-12 * (1.0 + observed);
@@ -60,7 +60,9 @@ mod tests {
         let (d, p) = paired_sign_flip(&a, &b, 0);
         assert!((d - 0.9955).abs() < 1e-9, "{d}");
         assert!((p - 2.0 / 1024.0).abs() < 1e-12, "{p}");
-        // No difference at all: p = 1.
+        // No difference at all: p = 1; no pairs (one side not run): no test.
         assert_eq!(paired_sign_flip(&a, &a, 0).1, 1.0);
+        let (d, p) = paired_sign_flip(&a, &[], 0);
+        assert!(d.is_nan() && p.is_nan(), "{d} {p}");
     }
 }
