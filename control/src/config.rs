@@ -335,6 +335,14 @@ impl QlmpcConfig {
             "ensemble.history" => self.ensemble.history = flag()?,
             "actor.steps" | "actor_steps" => self.actor.steps = count()?,
             "actor.log_damping" | "actor_log_damping" => self.actor.log_damping = flag()?,
+            "actor.lr_max" | "actor.lr_min" | "actor.lr_idle" => {
+                let lr = num().and_then(|v| (v >= 0.0 && v <= 1.0).then_some(v as f32).ok_or_else(|| format!("{name}={value}: not a learning rate in [0, 1]")))?;
+                match name {
+                    "actor.lr_max" => self.actor.lr_max = lr,
+                    "actor.lr_min" => self.actor.lr_min = lr,
+                    _ => self.actor.lr_idle = lr,
+                }
+            }
             "actor.lead_output" => self.actor.lead_output = flag()?,
             "critic.steps" | "critic_steps" => self.critic.steps = count()?,
             "train_threads" => self.train_threads = count()?,
@@ -400,10 +408,11 @@ mod tests {
     #[test]
     fn settings_by_name_reach_their_part_and_bad_values_are_refused() {
         let mut c = QlmpcConfig::default();
-        c.apply(&["lyapunov.bound_actor=true".into(), "cem.samples=9".into(), "control_period=0.1".into()]).unwrap();
+        c.apply(&["lyapunov.bound_actor=true".into(), "cem.samples=9".into(), "control_period=0.1".into(), "actor.lr_max=1e-3".into(), "actor.lr_idle=0".into()]).unwrap();
         assert_eq!(c.lyapunov.bound_actor, [true; 2]);
         assert_eq!((c.cem.samples, c.base.control_period), (9, 0.1));
-        for bad in ["control_period=0", "control_period=-0.2", "control_period=NaN", "cem.samples=x", "no_such=1", "lead_gain"] {
+        assert_eq!((c.actor.lr_max, c.actor.lr_min, c.actor.lr_idle), (1e-3, ActorConfig::default().lr_min, 0.0));
+        for bad in ["control_period=0", "control_period=-0.2", "control_period=NaN", "cem.samples=x", "no_such=1", "lead_gain", "actor.lr_min=-1e-4", "actor.lr_max=2"] {
             let mut c = QlmpcConfig::default();
             let e = c.apply(&[bad.into()]).expect_err(bad);
             assert!(e.contains(bad.split('=').next().unwrap()), "{bad}: {e}");
