@@ -293,6 +293,7 @@ impl QlmpcConfig {
         let num = || value.trim().parse::<f64>().ok().filter(|v| v.is_finite()).ok_or_else(|| format!("{name}={value}: not a finite number"));
         let count = || value.trim().parse::<usize>().map_err(|_| format!("{name}={value}: not a count"));
         let flag = || value.trim().parse::<bool>().map_err(|_| format!("{name}={value}: not true or false"));
+        let rate = || num().and_then(|v| (0.0..=1.0).contains(&v).then_some(v as f32).ok_or_else(|| format!("{name}={value}: not a learning rate in [0, 1]")));
         match name {
             "control_period" => {
                 self.base.control_period =
@@ -335,14 +336,9 @@ impl QlmpcConfig {
             "ensemble.history" => self.ensemble.history = flag()?,
             "actor.steps" | "actor_steps" => self.actor.steps = count()?,
             "actor.log_damping" | "actor_log_damping" => self.actor.log_damping = flag()?,
-            "actor.lr_max" | "actor.lr_min" | "actor.lr_idle" => {
-                let lr = num().and_then(|v| (v >= 0.0 && v <= 1.0).then_some(v as f32).ok_or_else(|| format!("{name}={value}: not a learning rate in [0, 1]")))?;
-                match name {
-                    "actor.lr_max" => self.actor.lr_max = lr,
-                    "actor.lr_min" => self.actor.lr_min = lr,
-                    _ => self.actor.lr_idle = lr,
-                }
-            }
+            "actor.lr_max" => self.actor.lr_max = rate()?,
+            "actor.lr_min" => self.actor.lr_min = rate()?,
+            "actor.lr_idle" => self.actor.lr_idle = rate()?,
             "actor.lead_output" => self.actor.lead_output = flag()?,
             "critic.steps" | "critic_steps" => self.critic.steps = count()?,
             "train_threads" => self.train_threads = count()?,
@@ -408,11 +404,20 @@ mod tests {
     #[test]
     fn settings_by_name_reach_their_part_and_bad_values_are_refused() {
         let mut c = QlmpcConfig::default();
-        c.apply(&["lyapunov.bound_actor=true".into(), "cem.samples=9".into(), "control_period=0.1".into(), "actor.lr_max=1e-3".into(), "actor.lr_idle=0".into()]).unwrap();
+        c.apply(&[
+            "lyapunov.bound_actor=true".into(),
+            "cem.samples=9".into(),
+            "control_period=0.1".into(),
+            "actor.lr_max=1e-3".into(),
+            "actor.lr_idle=0".into(),
+        ])
+        .unwrap();
         assert_eq!(c.lyapunov.bound_actor, [true; 2]);
         assert_eq!((c.cem.samples, c.base.control_period), (9, 0.1));
         assert_eq!((c.actor.lr_max, c.actor.lr_min, c.actor.lr_idle), (1e-3, ActorConfig::default().lr_min, 0.0));
-        for bad in ["control_period=0", "control_period=-0.2", "control_period=NaN", "cem.samples=x", "no_such=1", "lead_gain", "actor.lr_min=-1e-4", "actor.lr_max=2"] {
+        for bad in
+            ["control_period=0", "control_period=-0.2", "control_period=NaN", "cem.samples=x", "no_such=1", "lead_gain", "actor.lr_min=-1e-4", "actor.lr_max=2"]
+        {
             let mut c = QlmpcConfig::default();
             let e = c.apply(&[bad.into()]).expect_err(bad);
             assert!(e.contains(bad.split('=').next().unwrap()), "{bad}: {e}");
