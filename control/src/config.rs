@@ -150,6 +150,9 @@ pub struct QlmpcConfig {
     /// worker thread beside the control loop, with the ensemble's members on up to n
     /// threads. The commands are the same for every value (see `qlmpc::training`).
     pub train_threads: usize,
+    /// How far the training worker's nice value is raised above the control thread's
+    /// (Linux; 0: the same priority), see `crate::priority`.
+    pub train_nice: u32,
 }
 
 impl Default for QlmpcConfig {
@@ -179,6 +182,7 @@ impl Default for QlmpcConfig {
             batch_size: 32,
             replay_capacity: 3000,
             train_threads: 2,
+            train_nice: 10,
         }
     }
 }
@@ -328,6 +332,7 @@ impl QlmpcConfig {
             "supervisor.decay" => self.supervisor.decay = num()?,
             "supervisor.lead_cut" => self.supervisor.lead_cut = num()?.max(0.0),
             "supervisor.damping_floor" => self.supervisor.damping_floor = flag()?,
+            "supervisor.episode_reset" => self.supervisor.episode_reset = flag()?,
             "lyapunov.p1" | "p1" => self.lyapunov.p1 = num()?,
             "lyapunov.p2" | "p2" => self.lyapunov.p2 = num()?,
             "discount" => self.discount = num()?,
@@ -342,6 +347,9 @@ impl QlmpcConfig {
             "actor.lead_output" => self.actor.lead_output = flag()?,
             "critic.steps" | "critic_steps" => self.critic.steps = count()?,
             "train_threads" => self.train_threads = count()?,
+            "train_nice" => {
+                self.train_nice = count().and_then(|n| (n <= 19).then_some(n as u32).ok_or_else(|| format!("{name}={value}: not a nice increment in 0-19")))?
+            }
             "cem.samples" => self.cem.samples = count()?.max(1),
             "cem.horizon" => self.cem.horizon = count()?.max(1),
             "cem.iterations" => self.cem.iterations = count()?.max(1),
@@ -410,14 +418,24 @@ mod tests {
             "control_period=0.1".into(),
             "actor.lr_max=1e-3".into(),
             "actor.lr_idle=0".into(),
+            "supervisor.episode_reset=true".into(),
+            "train_nice=0".into(),
         ])
         .unwrap();
         assert_eq!(c.lyapunov.bound_actor, [true; 2]);
-        assert_eq!((c.cem.samples, c.base.control_period), (9, 0.1));
+        assert_eq!((c.cem.samples, c.base.control_period, c.supervisor.episode_reset, c.train_nice), (9, 0.1, true, 0));
         assert_eq!((c.actor.lr_max, c.actor.lr_min, c.actor.lr_idle), (1e-3, ActorConfig::default().lr_min, 0.0));
-        for bad in
-            ["control_period=0", "control_period=-0.2", "control_period=NaN", "cem.samples=x", "no_such=1", "lead_gain", "actor.lr_min=-1e-4", "actor.lr_max=2"]
-        {
+        for bad in [
+            "control_period=0",
+            "control_period=-0.2",
+            "control_period=NaN",
+            "cem.samples=x",
+            "no_such=1",
+            "lead_gain",
+            "actor.lr_min=-1e-4",
+            "actor.lr_max=2",
+            "train_nice=20",
+        ] {
             let mut c = QlmpcConfig::default();
             let e = c.apply(&[bad.into()]).expect_err(bad);
             assert!(e.contains(bad.split('=').next().unwrap()), "{bad}: {e}");

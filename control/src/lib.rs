@@ -34,6 +34,7 @@ pub mod lyapunov;
 pub mod mlp;
 pub mod normalizer;
 pub mod optim;
+pub mod priority;
 pub mod qlmpc;
 pub mod replay;
 pub mod rng;

@@ -400,6 +400,9 @@ impl HighLevelController for Qlmpc {
     }
 
     fn begin_episode(&mut self) {
+        if self.cfg.supervisor.episode_reset {
+            self.supervisor = Supervisor::new();
+        }
         self.guard.restart();
         self.input.restart();
         self.last = None;

@@ -29,6 +29,9 @@ pub struct SupervisorConfig {
     pub lead_cut: f64,
     /// The floor bounds the executed damping ratio (off: it only cuts the lead).
     pub damping_floor: bool,
+    /// A new episode (the plant reset; in the protocol, another subject) clears the
+    /// floor and the watch: the oscillation belonged to the previous loop.
+    pub episode_reset: bool,
 }
 
 impl SupervisorConfig {
@@ -44,7 +47,17 @@ impl SupervisorConfig {
 
 impl Default for SupervisorConfig {
     fn default() -> Self {
-        SupervisorConfig { enabled: true, speed: 0.005, window: 6, start: 0.7, raise: 1.4, decay: 0.999, lead_cut: 0.0, damping_floor: true }
+        SupervisorConfig {
+            enabled: true,
+            speed: 0.005,
+            window: 6,
+            start: 0.7,
+            raise: 1.4,
+            decay: 0.999,
+            lead_cut: 0.0,
+            damping_floor: true,
+            episode_reset: false,
+        }
     }
 }
 

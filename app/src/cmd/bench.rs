@@ -11,7 +11,7 @@ use qlmpvic_control::mlp::{mse_loss, Activation, Mlp, Tape};
 use qlmpvic_control::optim::Adam;
 use qlmpvic_control::qlmpc::PlanState;
 use qlmpvic_control::rng::Rng;
-use qlmpvic_control::{HighLevelController, Qlmpc};
+use qlmpvic_control::{HighLevelController, Qlmpc, QlmpcConfig};
 use qlmpvic_sim::lab::{self, LabScene};
 use qlmpvic_sim::plant::RunOptions;
 
@@ -30,6 +30,10 @@ pub struct BenchArgs {
     pub loop_seconds: f64,
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
+    /// How many times its real 6 Hz rate the paced loop calls `act` at (the control
+    /// thread's latency while training runs beside it; 1 is a robot's pace).
+    #[arg(long, default_value_t = 2.0, value_parser = bounded_f64(0.5, 20.0))]
+    pub paced_speedup: f64,
     /// Simulated seconds of each scene's render measurement (lift, gear-assembly,
     /// deposition; 1280x720 at 30 frames/s, the default smoothing, shadows, HUD, readback
     /// and PNG writing); 0 skips it.
@@ -125,11 +129,14 @@ pub fn bench(a: BenchArgs) -> Result<(), CliError> {
     if a.render_seconds > 0.0 {
         render_fps(a.render_seconds, a.seed)?;
     }
-    paced_loop(&scene, a.seed, 2.0, a.loop_seconds / 2.0);
+    // The worker below the control thread (the default) and at its priority.
+    for nice in [QlmpcConfig::default().train_nice, 0] {
+        paced_loop(&scene, a.seed, a.paced_speedup, a.loop_seconds / 2.0, nice);
+    }
     // The full online loop on the lab plant, as fast as it runs: training inline (the
     // paper's loop), then on a worker beside the control loop with 1 and 2 threads.
     for threads in [0, 1, 2] {
-        let mut q = Qlmpc::new(qlmpvic_control::QlmpcConfig { train_threads: threads, ..scene.controller_config(a.seed) });
+        let mut q = Qlmpc::new(QlmpcConfig { train_threads: threads, ..scene.controller_config(a.seed) });
         let opts = RunOptions { seconds: a.loop_seconds, seed: a.seed, ..RunOptions::default() };
         let out = lab::simulate(&scene, &opts, &mut q, &mut |_| {});
         let st = q.stats();
@@ -191,15 +198,15 @@ impl HighLevelController for Paced<'_> {
 
 /// The learning lab loop with the controller called at `speedup` times its real rate:
 /// what `act` costs the control thread while training runs beside it.
-fn paced_loop(scene: &LabScene, seed: u64, speedup: f64, seconds: f64) {
-    let mut q = Qlmpc::new(scene.controller_config(seed));
+fn paced_loop(scene: &LabScene, seed: u64, speedup: f64, seconds: f64, nice: u32) {
+    let mut q = Qlmpc::new(QlmpcConfig { train_nice: nice, ..scene.controller_config(seed) });
     let period = q.config().base.control_period / speedup;
     let mut paced = Paced { inner: &mut q, start: Instant::now(), period, calls: 0 };
     let opts = RunOptions { seconds, seed, ..RunOptions::default() };
     lab::simulate(scene, &opts, &mut paced, &mut |_| {});
     let st = q.stats();
     say!(
-        "  online loop called at {speedup}x its 6 Hz rate, training on its worker: act median {:.3} ms, p99 {:.3} ms, p99.9 {:.3} ms, max {:.2} ms over {} calls; {} of {} training events late",
+        "  online loop called at {speedup}x its 6 Hz rate, training on its worker at nice +{nice}: act median {:.3} ms, p99 {:.3} ms, p99.9 {:.3} ms, max {:.2} ms over {} calls; {} of {} training events late",
         st.act_times.quantile_ms(0.5),
         st.act_times.quantile_ms(0.99),
         st.act_times.quantile_ms(0.999),

@@ -186,3 +186,26 @@ fn the_executed_u_bar_binds_only_as_far_as_every_member_binds() {
     // Measured (AVX2): 56 bound, 24 free by disagreement.
     assert!(bound >= 20 && free >= 4, "of 80 inputs the agreed bound binds {bound}, disagreement frees {free}");
 }
+
+#[test]
+fn a_new_episode_clears_the_damping_floor_only_when_configured_to() {
+    for reset in [false, true] {
+        let mut cfg = small(5).with_learning(false);
+        cfg.supervisor.episode_reset = reset;
+        let mut q = Qlmpc::new(cfg);
+        // A 1.5 Hz wobble sampled at 6 Hz raises the floor.
+        for k in 0..12 {
+            q.act(Measurement::new(if (k / 2) % 2 == 0 { 0.03 } else { -0.03 }, 0.5, 0.0));
+        }
+        let raised = q.supervisor.floor;
+        assert!(raised >= 0.7, "floor after the wobble: {raised}");
+        q.begin_episode();
+        let u = q.act(Measurement::new(0.0, 0.5, 0.0));
+        let floor = q.supervisor.floor;
+        if reset {
+            assert!(floor < 0.2, "reset: floor {floor} from {raised}");
+        } else {
+            assert!(floor > 0.99 * raised && u.damping_ratio >= floor, "kept: floor {floor} from {raised}, damping {}", u.damping_ratio);
+        }
+    }
+}

@@ -83,6 +83,7 @@ impl Training {
             let handle = std::thread::Builder::new()
                 .name("qlmpvic-train".into())
                 .spawn(move || {
+                    crate::priority::lower_this_thread(cfg.train_nice);
                     drop(retired);
                     run(&cfg, learner, &input)
                 })
