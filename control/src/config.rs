@@ -151,7 +151,7 @@ pub struct QlmpcConfig {
     /// threads. The commands are the same for every value (see `qlmpc::training`).
     pub train_threads: usize,
     /// How far the training worker's nice value is raised above the control thread's
-    /// (Linux; 0: the same priority), see `crate::priority`.
+    /// (Linux; 0, the default: the same priority), see `crate::priority`.
     pub train_nice: u32,
 }
 
@@ -182,7 +182,7 @@ impl Default for QlmpcConfig {
             batch_size: 32,
             replay_capacity: 3000,
             train_threads: 2,
-            train_nice: 10,
+            train_nice: 0,
         }
     }
 }
@@ -419,11 +419,11 @@ mod tests {
             "actor.lr_max=1e-3".into(),
             "actor.lr_idle=0".into(),
             "supervisor.episode_reset=true".into(),
-            "train_nice=0".into(),
+            "train_nice=10".into(),
         ])
         .unwrap();
         assert_eq!(c.lyapunov.bound_actor, [true; 2]);
-        assert_eq!((c.cem.samples, c.base.control_period, c.supervisor.episode_reset, c.train_nice), (9, 0.1, true, 0));
+        assert_eq!((c.cem.samples, c.base.control_period, c.supervisor.episode_reset, c.train_nice), (9, 0.1, true, 10));
         assert_eq!((c.actor.lr_max, c.actor.lr_min, c.actor.lr_idle), (1e-3, ActorConfig::default().lr_min, 0.0));
         for bad in [
             "control_period=0",

@@ -1,8 +1,9 @@
-//! Worker threads below the control thread: a real controller's loop runs at a higher
-//! priority than its learning. A training event lowers its own thread's priority
-//! (Linux: nice + `QlmpcConfig::train_nice`; the threads it spawns inherit it), so a
-//! control thread woken at its period preempts them instead of waiting for the
-//! scheduler's time slice. The numbers do not depend on it: a training event lands at its
+//! The training worker below the control thread, as a robot's controller runs its loop
+//! above its learning: with `QlmpcConfig::train_nice` > 0 a training event raises its own
+//! thread's nice value (Linux; the threads it spawns inherit it), so a control thread
+//! woken at its period preempts it. Off by default: at the robot's pace `act` did not
+//! need it, and in the demo a starved worker lands late and stalls frames
+//! (docs/decisions.md). The numbers do not depend on it: a training event lands at its
 //! fixed period whatever the timing.
 
 /// Raises the calling thread's nice value by `by` (at most to 19); no-op for 0, where

@@ -129,8 +129,8 @@ pub fn bench(a: BenchArgs) -> Result<(), CliError> {
     if a.render_seconds > 0.0 {
         render_fps(a.render_seconds, a.seed)?;
     }
-    // The worker below the control thread (the default) and at its priority.
-    for nice in [QlmpcConfig::default().train_nice, 0] {
+    // The worker at the control thread's priority (the default) and below it.
+    for nice in [0, 10] {
         paced_loop(&scene, a.seed, a.paced_speedup, a.loop_seconds / 2.0, nice);
     }
     // The full online loop on the lab plant, as fast as it runs: training inline (the
