@@ -87,6 +87,16 @@ impl Actor {
         Actor { adam: Adam::new(net.num_params()), s: Scratch::for_net(&net), net, bounds, setpoint, log_damping: false, last_loss: f64::NAN }
     }
 
+    /// Sets the damping output's bias so that the untrained actor answers about `ratio`
+    /// (the hidden units' spread around it stays the initialisation's).
+    pub fn start_damping_at(&mut self, ratio: f64) {
+        let y = self.normalize(1, ratio, &[0.0; 3]).clamp(-0.99, 0.99);
+        let params = self.net.params_mut();
+        let n = params.len();
+        // The last layer's biases are the parameters' last two entries (`Mlp::new`).
+        params[n - 1] = y.atanh() as f32;
+    }
+
     pub fn net(&self) -> &Mlp {
         &self.net
     }
@@ -217,6 +227,33 @@ mod tests {
             assert!((c[0] - law.setpoint(z, d[0])).abs() < 1e-12 && c[1] == d[1]);
             // The setpoint is on the force's side of the position, as the law puts it.
             assert!((c[0] - z[1]) * z[2] >= 0.0 || c[0] == law.walls.lo || c[0] == law.walls.hi);
+        }
+    }
+
+    /// The untrained actor answers about its configured damping ratio, and by default
+    /// about the bounds' geometric mean 0.71.
+    #[test]
+    fn the_untrained_actor_starts_at_its_initial_damping_ratio() {
+        let bounds = [Interval::new(0.3, 0.7), Interval::new(0.1, 5.0)];
+        let norm =
+            InputMap { norm: Normalizer::with_prior(&[0.0, 0.5, 0.0, 0.0, 0.7], &[0.1, 0.1, 10.0, 0.05, 1.0], 1.0, &[1e-3; 5]), relative_setpoint: true };
+        let mut rng = Rng::new(5);
+        let states: Vec<[f64; 3]> = (0..200).map(|_| [0.2 * rng.normal(), 0.5 + 0.1 * rng.normal(), 15.0 * rng.normal()]).collect();
+        let median = |actor: &mut Actor| {
+            let mut out = vec![[0.0; 2]; states.len()];
+            actor.decide_batch(&states, &norm, &mut out);
+            let mut d: Vec<f64> = out.iter().map(|o| o[1]).collect();
+            d.sort_by(f64::total_cmp);
+            d[d.len() / 2]
+        };
+        for seed in 0..4 {
+            let mut actor = Actor::new(bounds, SetpointOutput::Reach(0.15), &mut Rng::new(seed));
+            actor.log_damping = true;
+            let neutral = median(&mut actor);
+            assert!((neutral / 0.71 - 1.0).abs() < 0.35, "seed {seed}: {neutral}");
+            actor.start_damping_at(0.3);
+            let started = median(&mut actor);
+            assert!((started / 0.3 - 1.0).abs() < 0.25, "seed {seed}: {started}");
         }
     }
 }

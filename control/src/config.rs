@@ -265,11 +265,24 @@ pub struct ActorConfig {
     pub log_damping: bool,
     /// Under the lead law, output the lead gain instead of the setpoint (`SetpointOutput`).
     pub lead_output: bool,
+    /// The untrained actor's damping ratio (its output bias; `Actor::start_damping_at`;
+    /// ours). None: tanh 0, the geometric mean 0.71 of the bounds.
+    pub initial_damping_ratio: Option<f64>,
 }
 
 impl Default for ActorConfig {
     fn default() -> Self {
-        ActorConfig { lr_max: 1e-4, lr_min: 5e-5, lr_idle: 1e-5, lr_force: 20.0, steps: 20, label_capacity: 1000, log_damping: true, lead_output: false }
+        ActorConfig {
+            lr_max: 1e-4,
+            lr_min: 5e-5,
+            lr_idle: 1e-5,
+            lr_force: 20.0,
+            steps: 20,
+            label_capacity: 1000,
+            log_damping: true,
+            lead_output: false,
+            initial_damping_ratio: None,
+        }
     }
 }
 
@@ -345,6 +358,14 @@ impl QlmpcConfig {
             "actor.lr_min" => self.actor.lr_min = rate()?,
             "actor.lr_idle" => self.actor.lr_idle = rate()?,
             "actor.lead_output" => self.actor.lead_output = flag()?,
+            "actor.initial_damping_ratio" => {
+                let v = num()?;
+                if !(self.base.damping_bounds.lo..=self.base.damping_bounds.hi).contains(&v) {
+                    let b = self.base.damping_bounds;
+                    return Err(format!("{name}={value}: outside the damping bounds [{}, {}]", b.lo, b.hi));
+                }
+                self.actor.initial_damping_ratio = Some(v);
+            }
             "critic.steps" | "critic_steps" => self.critic.steps = count()?,
             "train_threads" => self.train_threads = count()?,
             "train_nice" => {
@@ -420,11 +441,13 @@ mod tests {
             "actor.lr_idle=0".into(),
             "supervisor.episode_reset=true".into(),
             "train_nice=10".into(),
+            "actor.initial_damping_ratio=0.3".into(),
         ])
         .unwrap();
         assert_eq!(c.lyapunov.bound_actor, [true; 2]);
         assert_eq!((c.cem.samples, c.base.control_period, c.supervisor.episode_reset, c.train_nice), (9, 0.1, true, 10));
         assert_eq!((c.actor.lr_max, c.actor.lr_min, c.actor.lr_idle), (1e-3, ActorConfig::default().lr_min, 0.0));
+        assert_eq!(c.actor.initial_damping_ratio, Some(0.3));
         for bad in [
             "control_period=0",
             "control_period=-0.2",
@@ -435,6 +458,7 @@ mod tests {
             "actor.lr_min=-1e-4",
             "actor.lr_max=2",
             "train_nice=20",
+            "actor.initial_damping_ratio=9",
         ] {
             let mut c = QlmpcConfig::default();
             let e = c.apply(&[bad.into()]).expect_err(bad);

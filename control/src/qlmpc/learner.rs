@@ -97,6 +97,9 @@ impl Learner {
         };
         let mut actor = Actor::new([cfg.base.setpoint_bounds, cfg.base.damping_bounds], setpoint, rng);
         actor.log_damping = cfg.actor.log_damping;
+        if let Some(ratio) = cfg.actor.initial_damping_ratio {
+            actor.start_damping_at(ratio);
+        }
         let critic = Critic::new(cfg.critic.scale, rng);
         let mut ensemble = ensemble;
         ensemble.threads = cfg.train_threads;
