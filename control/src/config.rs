@@ -346,6 +346,14 @@ impl QlmpcConfig {
             "supervisor.lead_cut" => self.supervisor.lead_cut = num()?.max(0.0),
             "supervisor.damping_floor" => self.supervisor.damping_floor = flag()?,
             "supervisor.episode_reset" => self.supervisor.episode_reset = flag()?,
+            "supervisor.ceiling_decay" => {
+                let v = num()?;
+                if !(v > 0.0 && v <= 1.0) {
+                    return Err(format!("{name}={value}: not a factor in (0, 1]"));
+                }
+                self.supervisor.ceiling_decay = v;
+            }
+            "supervisor.ceiling_start" => self.supervisor.ceiling_start = num()?,
             "lyapunov.p1" | "p1" => self.lyapunov.p1 = num()?,
             "lyapunov.p2" | "p2" => self.lyapunov.p2 = num()?,
             "discount" => self.discount = num()?,
@@ -442,12 +450,13 @@ mod tests {
             "supervisor.episode_reset=true".into(),
             "train_nice=10".into(),
             "actor.initial_damping_ratio=0.3".into(),
+            "supervisor.ceiling_decay=0.995".into(),
         ])
         .unwrap();
         assert_eq!(c.lyapunov.bound_actor, [true; 2]);
         assert_eq!((c.cem.samples, c.base.control_period, c.supervisor.episode_reset, c.train_nice), (9, 0.1, true, 10));
         assert_eq!((c.actor.lr_max, c.actor.lr_min, c.actor.lr_idle), (1e-3, ActorConfig::default().lr_min, 0.0));
-        assert_eq!(c.actor.initial_damping_ratio, Some(0.3));
+        assert_eq!((c.actor.initial_damping_ratio, c.supervisor.ceiling_decay), (Some(0.3), 0.995));
         for bad in [
             "control_period=0",
             "control_period=-0.2",
@@ -459,6 +468,7 @@ mod tests {
             "actor.lr_max=2",
             "train_nice=20",
             "actor.initial_damping_ratio=9",
+            "supervisor.ceiling_decay=0",
         ] {
             let mut c = QlmpcConfig::default();
             let e = c.apply(&[bad.into()]).expect_err(bad);

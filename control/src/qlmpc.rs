@@ -431,6 +431,7 @@ impl Qlmpc {
         let floor = self.supervisor.observe(&self.cfg.supervisor, z[0], self.cfg.base.damping_bounds);
         self.stats.oscillation_events = self.supervisor.oscillations;
         let mut u = self.propose(z, h, self.cfg.supervisor.lead_factor(floor));
+        u[1] = u[1].min(self.supervisor.ceiling(&self.cfg.supervisor, self.cfg.base.damping_bounds));
         if self.cfg.supervisor.damping_floor {
             u[1] = u[1].max(floor);
         }

@@ -8,6 +8,12 @@
 //! damping ratio by `raise` (at least to `start`); the floor decays by `decay` per period
 //! otherwise, so it returns to the learner's choice once the oscillation is gone. A
 //! function of the measurements only: deterministic, and cheap on the control path.
+//!
+//! Optionally (`ceiling_decay` < 1) it also holds a ceiling on the executed damping
+//! ratio: from `ceiling_start` it falls by `ceiling_decay` each period the arm moves
+//! without an oscillation, and an oscillation raises it by `raise` (never below the
+//! floor): the lowest damping the loop tolerates, found online, as the tuned constant
+//! finds it offline.
 
 use crate::interval::Interval;
 
@@ -32,6 +38,11 @@ pub struct SupervisorConfig {
     /// A new episode (the plant reset; in the protocol, another subject) clears the
     /// floor and the watch: the oscillation belonged to the previous loop.
     pub episode_reset: bool,
+    /// Factor on the damping ceiling per moving period without an oscillation (1: no
+    /// ceiling).
+    pub ceiling_decay: f64,
+    /// The ceiling before its first fall.
+    pub ceiling_start: f64,
 }
 
 impl SupervisorConfig {
@@ -57,6 +68,8 @@ impl Default for SupervisorConfig {
             lead_cut: 0.0,
             damping_floor: true,
             episode_reset: false,
+            ceiling_decay: 1.0,
+            ceiling_start: 1.0,
         }
     }
 }
@@ -72,6 +85,8 @@ pub struct Supervisor {
     pub floor: f64,
     /// Oscillations seen.
     pub oscillations: u64,
+    /// The current ceiling of the damping ratio (0: not started).
+    pub ceiling: f64,
 }
 
 impl Supervisor {
@@ -94,6 +109,7 @@ impl Supervisor {
         }
         self.since_reversal = self.since_reversal.saturating_add(1);
         self.floor *= cfg.decay;
+        let mut oscillation = false;
         let s = if xdot > cfg.speed {
             1
         } else if xdot < -cfg.speed {
@@ -106,22 +122,45 @@ impl Supervisor {
                 if self.since_reversal <= cfg.window {
                     self.oscillations += 1;
                     self.floor = (self.floor * cfg.raise).max(cfg.start);
+                    oscillation = true;
                 }
                 self.since_reversal = 0;
             }
             self.sign = s;
         }
         self.floor = bounds.clamp(self.floor);
+        if cfg.ceiling_decay < 1.0 {
+            if self.ceiling <= 0.0 {
+                self.ceiling = cfg.ceiling_start;
+            }
+            if oscillation {
+                self.ceiling *= cfg.raise;
+            } else if s != 0 {
+                self.ceiling *= cfg.ceiling_decay;
+            }
+            self.ceiling = bounds.clamp(self.ceiling).max(self.floor);
+        }
         self.floor
     }
 
-    /// Serialised: sign, periods since the last reversal, floor, oscillations.
-    pub fn to_parts(&self) -> (i8, u32, f64, u64) {
-        (self.sign, self.since_reversal, self.floor, self.oscillations)
+    /// The ceiling of the executed damping ratio after the last `observe` (the upper
+    /// bound where there is none).
+    pub fn ceiling(&self, cfg: &SupervisorConfig, bounds: Interval) -> f64 {
+        if cfg.enabled && cfg.ceiling_decay < 1.0 && self.ceiling > 0.0 {
+            self.ceiling
+        } else {
+            bounds.hi
+        }
     }
 
-    pub fn from_parts(sign: i8, since_reversal: u32, floor: f64, oscillations: u64) -> Self {
-        Supervisor { sign: sign.signum(), since_reversal, floor: if floor.is_finite() { floor } else { 0.0 }, oscillations }
+    /// Serialised: sign, periods since the last reversal, floor, oscillations, ceiling.
+    pub fn to_parts(&self) -> (i8, u32, f64, u64, f64) {
+        (self.sign, self.since_reversal, self.floor, self.oscillations, self.ceiling)
+    }
+
+    pub fn from_parts(sign: i8, since_reversal: u32, floor: f64, oscillations: u64, ceiling: f64) -> Self {
+        let finite = |v: f64| if v.is_finite() { v } else { 0.0 };
+        Supervisor { sign: sign.signum(), since_reversal, floor: finite(floor), oscillations, ceiling: finite(ceiling) }
     }
 }
 
@@ -176,5 +215,36 @@ mod tests {
             s.observe(&cfg, if (k / 2) % 2 == 0 { 0.03 } else { -0.03 }, B);
         }
         assert!(s.oscillations >= 3, "{}", s.oscillations);
+    }
+
+    #[test]
+    fn the_ceiling_falls_while_the_arm_moves_calmly_and_an_oscillation_lifts_it() {
+        let cfg = SupervisorConfig { ceiling_decay: 0.99, ceiling_start: 1.0, ..SupervisorConfig::default() };
+        let mut s = Supervisor::new();
+        assert_eq!(s.ceiling(&cfg, B), B.hi, "before the first period");
+        // Holding still: no fall.
+        for _ in 0..50 {
+            s.observe(&cfg, 0.0, B);
+        }
+        assert_eq!(s.ceiling(&cfg, B), 1.0);
+        // 100 calm moving periods: 0.99^100 = 0.37.
+        for _ in 0..100 {
+            s.observe(&cfg, 0.1, B);
+        }
+        let low = s.ceiling(&cfg, B);
+        assert!((low - 0.366).abs() < 0.01, "{low}");
+        // A wobble: the floor rises, and the ceiling with it, never below the floor.
+        for k in 0..12 {
+            let floor = s.observe(&cfg, if (k / 2) % 2 == 0 { 0.03 } else { -0.03 }, B);
+            assert!(s.ceiling(&cfg, B) >= floor);
+        }
+        assert!(s.ceiling(&cfg, B) > 2.0 * low, "{}", s.ceiling(&cfg, B));
+        // Off by default.
+        let off = SupervisorConfig::default();
+        let mut s = Supervisor::new();
+        for _ in 0..100 {
+            s.observe(&off, 0.1, B);
+        }
+        assert_eq!(s.ceiling(&off, B), B.hi);
     }
 }

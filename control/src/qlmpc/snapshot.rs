@@ -181,11 +181,12 @@ impl Qlmpc {
         let (z, u, h) = self.last.unwrap_or_default();
         write_state(&mut w, &z, &u, &h);
         w.u64(self.observed);
-        let (sign, since, floor, oscillations) = self.supervisor.to_parts();
+        let (sign, since, floor, oscillations, ceiling) = self.supervisor.to_parts();
         w.u8(sign as u8);
         w.u64(since as u64);
         w.f64(floor);
         w.u64(oscillations);
+        w.f64(ceiling);
         let diagnosis = self.monitor.peek();
         w.bool(diagnosis.is_some());
         diagnosis.unwrap_or(Diagnosis::NAN).to_array().into_iter().for_each(|v| w.f64(v));
@@ -239,7 +240,7 @@ impl Qlmpc {
         let has_last = r.bool()?;
         let last = read_state(&mut r).map(|s| (s.z, s.previous, s.h))?;
         let observed = r.u64()?;
-        let supervisor = Supervisor::from_parts(r.u8()? as i8, r.u64()?.min(u32::MAX as u64) as u32, r.f64()?, r.u64()?);
+        let supervisor = Supervisor::from_parts(r.u8()? as i8, r.u64()?.min(u32::MAX as u64) as u32, r.f64()?, r.u64()?, r.f64()?);
         let has_diagnosis = r.bool()?;
         let diagnosis = Diagnosis::from_array(r.f64_array::<6>()?);
         let stats = read_stats(&mut r)?;
@@ -295,14 +296,22 @@ mod tests {
         b.load_state(&saved).unwrap();
         let replay: Vec<_> = (23..48).map(|k| b.act(z(k))).collect();
         assert_eq!(later, replay);
-        // Everything but the wall-clock timings continues identically.
-        let untimed = |c: &Qlmpc| ControllerStats { train_ms_total: 0.0, act_times: Default::default(), ..c.stats() };
+        // Everything but the timings continues identically (how many events the control
+        // thread waited for depends on how the threads ran).
+        let untimed = |c: &Qlmpc| ControllerStats { train_ms_total: 0.0, act_times: Default::default(), late_train_events: 0, ..c.stats() };
         assert_eq!(untimed(&a), untimed(&b));
         let (sa, sb) = (a.save_state(), b.save_state());
-        // The stats end the state: 6 counters, then train_ms_total (timing), then 5 reals.
-        let head = sa.len() - 6 * 8;
+        // The stats end the state: 10 counters (the fifth, late_train_events, timing), then
+        // train_ms_total (timing) and 5 reals.
+        let head = sa.len() - 16 * 8;
         assert!(sa.len() == sb.len() && sa[..head] == sb[..head], "states differ before the stats");
-        assert!(sa[head + 8..] == sb[head + 8..], "non-timing stats differ");
+        let untimed_bytes = |s: &[u8]| {
+            let mut v = s[head..].to_vec();
+            v[4 * 8..5 * 8].fill(0);
+            v[10 * 8..11 * 8].fill(0);
+            v
+        };
+        assert!(untimed_bytes(&sa) == untimed_bytes(&sb), "non-timing stats differ");
     }
 
     #[test]
