@@ -354,6 +354,7 @@ impl QlmpcConfig {
                 self.supervisor.ceiling_decay = v;
             }
             "supervisor.ceiling_start" => self.supervisor.ceiling_start = num()?,
+            "supervisor.ceiling_raise" => self.supervisor.ceiling_raise = num()?.max(1.0),
             "lyapunov.p1" | "p1" => self.lyapunov.p1 = num()?,
             "lyapunov.p2" | "p2" => self.lyapunov.p2 = num()?,
             "discount" => self.discount = num()?,

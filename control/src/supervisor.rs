@@ -11,8 +11,8 @@
 //!
 //! Optionally (`ceiling_decay` < 1) it also holds a ceiling on the executed damping
 //! ratio: from `ceiling_start` it falls by `ceiling_decay` each period the arm moves
-//! without an oscillation, and an oscillation raises it by `raise` (never below the
-//! floor): the lowest damping the loop tolerates, found online, as the tuned constant
+//! without an oscillation, and an oscillation raises it by `ceiling_raise` (never below
+//! the floor): the lowest damping the loop tolerates, found online, as the tuned constant
 //! finds it offline.
 
 use crate::interval::Interval;
@@ -43,6 +43,8 @@ pub struct SupervisorConfig {
     pub ceiling_decay: f64,
     /// The ceiling before its first fall.
     pub ceiling_start: f64,
+    /// Factor on the ceiling at an oscillation.
+    pub ceiling_raise: f64,
 }
 
 impl SupervisorConfig {
@@ -70,6 +72,7 @@ impl Default for SupervisorConfig {
             episode_reset: false,
             ceiling_decay: 1.0,
             ceiling_start: 1.0,
+            ceiling_raise: 1.4,
         }
     }
 }
@@ -134,7 +137,7 @@ impl Supervisor {
                 self.ceiling = cfg.ceiling_start;
             }
             if oscillation {
-                self.ceiling *= cfg.raise;
+                self.ceiling *= cfg.ceiling_raise;
             } else if s != 0 {
                 self.ceiling *= cfg.ceiling_decay;
             }
