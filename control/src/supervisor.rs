@@ -13,8 +13,8 @@
 //! ratio: from `ceiling_start` it falls by `ceiling_decay` each period the arm moves
 //! without an oscillation, and an oscillation raises it by `ceiling_raise` (never below
 //! the floor): the lowest damping the loop tolerates, found online, as the tuned constant
-//! finds it offline. Off: on 20 held-out subjects it lowered the force of moderate arms
-//! and raised that of stiff ones, the mean by 0.3 N (docs/decisions.md).
+//! finds it offline. Off: on held-out subjects it lowered the force of moderate arms and
+//! raised that of stiff ones, with more reversals (docs/decisions.md).
 
 use crate::interval::Interval;
 
