@@ -91,10 +91,7 @@ impl Actor {
     /// (the hidden units' spread around it stays the initialisation's).
     pub fn start_damping_at(&mut self, ratio: f64) {
         let y = self.normalize(1, ratio, &[0.0; 3]).clamp(-0.99, 0.99);
-        let params = self.net.params_mut();
-        let n = params.len();
-        // The last layer's biases are the parameters' last two entries (`Mlp::new`).
-        params[n - 1] = y.atanh() as f32;
+        self.net.output_bias_mut()[1] = y.atanh() as f32;
     }
 
     pub fn net(&self) -> &Mlp {

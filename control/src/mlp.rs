@@ -136,6 +136,14 @@ impl Mlp {
         self.params.iter().all(|v| v.is_finite())
     }
 
+    /// The output layer's biases, one per output.
+    pub fn output_bias_mut(&mut self) -> &mut [f32] {
+        let l = self.sizes.len() - 2;
+        let (i, o) = (self.sizes[l], self.sizes[l + 1]);
+        let off = self.offsets[l] + i * o;
+        &mut self.params[off..off + o]
+    }
+
     fn layer(&self, l: usize) -> (&[f32], &[f32]) {
         let (i, o) = (self.sizes[l], self.sizes[l + 1]);
         let off = self.offsets[l];
