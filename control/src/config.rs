@@ -355,6 +355,13 @@ impl QlmpcConfig {
             }
             "supervisor.ceiling_start" => self.supervisor.ceiling_start = num()?,
             "supervisor.ceiling_raise" => self.supervisor.ceiling_raise = num()?.max(1.0),
+            "supervisor.max_floor" => {
+                let v = num()?;
+                if !(v > 0.0) {
+                    return Err(format!("{name}={value}: not a damping ratio > 0"));
+                }
+                self.supervisor.max_floor = v;
+            }
             "lyapunov.p1" | "p1" => self.lyapunov.p1 = num()?,
             "lyapunov.p2" | "p2" => self.lyapunov.p2 = num()?,
             "discount" => self.discount = num()?,
@@ -452,12 +459,13 @@ mod tests {
             "train_nice=10".into(),
             "actor.initial_damping_ratio=0.3".into(),
             "supervisor.ceiling_decay=0.995".into(),
+            "supervisor.max_floor=2".into(),
         ])
         .unwrap();
         assert_eq!(c.lyapunov.bound_actor, [true; 2]);
         assert_eq!((c.cem.samples, c.base.control_period, c.supervisor.episode_reset, c.train_nice), (9, 0.1, true, 10));
         assert_eq!((c.actor.lr_max, c.actor.lr_min, c.actor.lr_idle), (1e-3, ActorConfig::default().lr_min, 0.0));
-        assert_eq!((c.actor.initial_damping_ratio, c.supervisor.ceiling_decay), (Some(0.3), 0.995));
+        assert_eq!((c.actor.initial_damping_ratio, c.supervisor.ceiling_decay, c.supervisor.max_floor), (Some(0.3), 0.995, 2.0));
         for bad in [
             "control_period=0",
             "control_period=-0.2",
@@ -470,6 +478,7 @@ mod tests {
             "train_nice=20",
             "actor.initial_damping_ratio=9",
             "supervisor.ceiling_decay=0",
+            "supervisor.max_floor=0",
         ] {
             let mut c = QlmpcConfig::default();
             let e = c.apply(&[bad.into()]).expect_err(bad);

@@ -46,6 +46,11 @@ pub struct SupervisorConfig {
     pub ceiling_start: f64,
     /// Factor on the ceiling at an oscillation.
     pub ceiling_raise: f64,
+    /// The highest an oscillation raises the floor (infinite, the default: the damping
+    /// bounds' top). Capped, with `lead_cut`, the loop gain answers an oscillation instead
+    /// of a floor of 2-3: it helped the stiff arms it was tuned on and not new subjects
+    /// (docs/decisions.md).
+    pub max_floor: f64,
 }
 
 impl SupervisorConfig {
@@ -74,6 +79,7 @@ impl Default for SupervisorConfig {
             ceiling_decay: 1.0,
             ceiling_start: 1.0,
             ceiling_raise: 1.4,
+            max_floor: f64::INFINITY,
         }
     }
 }
@@ -125,7 +131,7 @@ impl Supervisor {
             if self.sign != 0 && s != self.sign {
                 if self.since_reversal <= cfg.window {
                     self.oscillations += 1;
-                    self.floor = (self.floor * cfg.raise).max(cfg.start);
+                    self.floor = (self.floor * cfg.raise).max(cfg.start).min(cfg.max_floor);
                     oscillation = true;
                 }
                 self.since_reversal = 0;
@@ -250,5 +256,26 @@ mod tests {
             s.observe(&off, 0.1, B);
         }
         assert_eq!(s.ceiling(&off, B), B.hi);
+    }
+
+    #[test]
+    fn the_floor_stops_at_its_cap_and_the_cut_lead_bound_with_it() {
+        let wobble = |cfg: &SupervisorConfig| {
+            let mut s = Supervisor::new();
+            let mut floor = 0.0;
+            for k in 0..60 {
+                floor = s.observe(cfg, if (k / 2) % 2 == 0 { 0.03 } else { -0.03 }, B);
+            }
+            (floor, s.oscillations)
+        };
+        let uncapped = SupervisorConfig { max_floor: f64::INFINITY, lead_cut: 0.0, ..SupervisorConfig::default() };
+        let (high, n) = wobble(&uncapped);
+        assert!(n >= 20 && high > 4.0, "uncapped: floor {high} after {n} oscillations");
+        let capped = SupervisorConfig { max_floor: 1.4, lead_cut: 0.7, ..SupervisorConfig::default() };
+        let (floor, n) = wobble(&capped);
+        assert!(n >= 20 && (floor - 1.4).abs() < 0.01, "capped: floor {floor} after {n} oscillations");
+        // At the cap the lead bound is halved; at the first floor it is whole.
+        assert!((capped.lead_factor(floor) - 0.5).abs() < 0.01);
+        assert_eq!(capped.lead_factor(capped.start), 1.0);
     }
 }
