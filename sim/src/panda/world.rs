@@ -11,6 +11,11 @@
 //!   hand and the delayed human feedback shake the arm apart), force-limited to the URDF's
 //!   effort limits (87 Nm joints 1-4, 12 Nm joints 5-7; the loader ignores them).
 //! * The arm's bodies never sleep: a resting arm must answer new motor targets.
+//! * The fingers are kinematic: their prismatic joints are locked and
+//!   [`PandaWorld::set_gripper`] moves the joint frames. The multibody's mass matrix and
+//!   its LU solve grow with the square and cube of its DOFs (9 with motor-driven fingers, 7
+//!   without); the 15 g fingers do not load the arm, and the gear is held by its own contact
+//!   model (`gear_fit`). 1.24x on the fixed-impedance Panda loop (docs/decisions.md).
 //! * Joints start at q = 0, outside joint 4's limits: [`PandaWorld::set_joint_positions`]
 //!   places the ready pose before the first step.
 
@@ -46,6 +51,8 @@ pub struct PandaWorld {
     /// Every rigid body of the robot (chain, hand, fingers), with its link name.
     bodies: Vec<RigidBodyHandle>,
     names: Vec<String>,
+    /// Each finger's body and its locked joint's frame on the hand at opening 0.
+    fingers: Vec<(RigidBodyHandle, Pose)>,
 }
 
 pub(super) fn to_na(p: &Pose) -> Isometry3<f64> {
@@ -69,7 +76,15 @@ impl PandaWorld {
             squeeze_empty_fixed_links: false,
             ..UrdfLoaderOptions::default()
         };
-        let (robot, description) = UrdfRobot::from_file(urdf, options, None).map_err(|e| format!("{}: {e}", urdf.display()))?;
+        let (mut robot, description) = UrdfRobot::from_file(urdf, options, None).map_err(|e| format!("{}: {e}", urdf.display()))?;
+        // The fingers' prismatic joints locked (kinematic fingers, see the module's doc).
+        let mut finger_links = Vec::new();
+        for j in &mut robot.joints {
+            if description.joints[j.urdf_joint_index].joint_type == urdf_rs::JointType::Prismatic {
+                j.joint.lock_axes(JointAxesMask::LIN_X);
+                finger_links.push((j.link2, j.joint.local_frame1));
+            }
+        }
         let names: Vec<String> = robot.links.iter().map(|l| description.links[l.urdf_link_index].name.clone()).collect();
         let mut world = PhysicsWorld::new();
         world.gravity = Vector::new(0.0, 0.0, -9.81);
@@ -98,13 +113,14 @@ impl PandaWorld {
             }
         }
         let bodies: Vec<RigidBodyHandle> = handles.links.iter().map(|l| l.body).collect();
+        let fingers = finger_links.into_iter().map(|(link, frame)| (handles.links[link].body, frame)).collect();
         // A resting arm must still answer new motor targets: it never sleeps.
         for h in &bodies {
             if let Some(b) = world.bodies.get_mut(*h) {
                 *b.activation_mut() = RigidBodyActivation::cannot_sleep();
             }
         }
-        let mut w = PandaWorld { world, model, chain, actuated, effort, bodies, names };
+        let mut w = PandaWorld { world, model, chain, actuated, effort, bodies, names, fingers };
         w.set_gravity_compensation(true);
         w.set_gripper(FINGER_OPEN);
         let n = w.model.dof();
@@ -117,23 +133,16 @@ impl PandaWorld {
         self.names.iter().position(|n| n == name).map(|i| self.bodies[i])
     }
 
-    /// Both fingers to `opening` [m] each (0 closed, 0.04 open) with position motors;
-    /// free fingers of 15 g rattling against their limits make the multibody stiff.
+    /// Both fingers to `opening` [m] each (0 closed, 0.04 open), at once (kinematic
+    /// fingers: the locked joints' frames moved along their axes).
     pub fn set_gripper(&mut self, opening: f64) {
-        let w = 2.0 * std::f64::consts::PI * MOTOR_HZ;
-        let (k, d) = ((w * w) as Real, (2.0 * MOTOR_DAMPING_RATIO * w) as Real);
-        for name in ["panda_leftfinger", "panda_rightfinger"] {
-            let Some(body) = self.body(name) else {
-                continue;
-            };
+        let q = opening.clamp(0.0, FINGER_OPEN) as Real;
+        for &(body, frame) in &self.fingers {
             let Some(id) = self.world.multibody_joints.rigid_body_link(body).copied() else {
                 continue;
             };
-            if let Some(mb) = self.world.multibody_joints.get_multibody_mut(id.multibody) {
-                if let Some(link) = mb.link_mut(id.id) {
-                    link.joint.data.set_motor_position(JointAxis::LinX, opening.clamp(0.0, 0.04) as Real, k, d);
-                    link.joint.data.set_motor_max_force(JointAxis::LinX, 20.0);
-                }
+            if let Some(link) = self.world.multibody_joints.get_multibody_mut(id.multibody).and_then(|mb| mb.link_mut(id.id)) {
+                link.joint.data.set_local_frame1(frame * Pose::from_translation(Vector::new(q, 0.0, 0.0)));
             }
         }
     }
@@ -271,6 +280,24 @@ mod tests {
         }
         let sag = (w.tool_pose().translation.vector - start).norm();
         assert!(sag > 2e-4 && sag > 10.0 * drift, "sag {sag} m vs drift {drift} m");
+    }
+
+    #[test]
+    fn the_gripper_opens_and_closes_kinematically_without_degrees_of_freedom() {
+        let mut w = load();
+        w.set_joint_positions(&READY_POSE);
+        let gap = |w: &PandaWorld| {
+            let (l, r) = (w.body("panda_leftfinger").unwrap(), w.body("panda_rightfinger").unwrap());
+            (to_na(w.world.bodies[l].position()).translation.vector - to_na(w.world.bodies[r].position()).translation.vector).norm()
+        };
+        let open = gap(&w);
+        w.set_gripper(0.01);
+        w.step();
+        let closed = gap(&w);
+        // Each finger moves 3 cm toward the other.
+        assert!((open - closed - 0.06).abs() < 1e-5, "gap {open} -> {closed} m");
+        let (mb, _) = arm_multibody(&mut w.world.multibody_joints, w.actuated[0]);
+        assert_eq!(mb.ndofs(), 7, "the arm's joints only");
     }
 
     #[test]
