@@ -42,23 +42,28 @@ pub fn tag() -> &'static str {
     TAG.get_or_init(|| format!("[{}; gemm {}; inference {}]", cpu_model(), gemm_path(), bf16_path()))
 }
 
-/// One core's f32 FMA throughput [GFLOP/s]: 12 independent 8-wide FMA chains (AVX2),
-/// best of 5 rounds; `None` where the CPU has no FMA.
-pub fn fma_peak_gflops() -> Option<f64> {
+/// One core's f32 FMA throughput [GFLOP/s] at the widest vectors the gemm kernels use
+/// here (`gemm_path`): 12 independent FMA chains, 16-wide with AVX-512, 8-wide with
+/// AVX2, best of 5 rounds; with the chains' name. `None` where the CPU has no FMA.
+pub fn fma_peak_gflops() -> Option<(f64, &'static str)> {
     #[cfg(target_arch = "x86_64")]
     {
-        if !(is_x86_feature_detected!("avx2") && is_x86_feature_detected!("fma")) {
+        let (lanes, name): (f64, &'static str) = if is_x86_feature_detected!("avx512f") {
+            (16.0, "12 AVX-512 chains")
+        } else if is_x86_feature_detected!("avx2") && is_x86_feature_detected!("fma") {
+            (8.0, "12 AVX2 chains")
+        } else {
             return None;
-        }
+        };
         let iters = 20_000_000u64;
         let mut best = f64::INFINITY;
         for _ in 0..5 {
             let t0 = Instant::now();
-            // SAFETY: AVX2 and FMA were detected above.
-            std::hint::black_box(unsafe { fma_chains(iters) });
+            // SAFETY: the features each kernel needs were detected above.
+            std::hint::black_box(unsafe { if lanes == 16.0 { fma_chains_512(iters) } else { fma_chains(iters) } });
             best = best.min(t0.elapsed().as_secs_f64());
         }
-        Some(iters as f64 * 12.0 * 8.0 * 2.0 / best / 1e9)
+        Some((iters as f64 * 12.0 * lanes * 2.0 / best / 1e9, name))
     }
     #[cfg(not(target_arch = "x86_64"))]
     None
@@ -86,6 +91,28 @@ unsafe fn fma_chains(iters: u64) -> f32 {
     let mut out = [0.0f32; 8];
     _mm256_storeu_ps(out.as_mut_ptr(), s);
     out.iter().sum()
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+unsafe fn fma_chains_512(iters: u64) -> f32 {
+    use std::arch::x86_64::*;
+    let mut acc = [_mm512_set1_ps(0.0); 12];
+    let a = _mm512_set1_ps(std::hint::black_box(0.999_999));
+    let b = _mm512_set1_ps(std::hint::black_box(1e-7));
+    for _ in 0..iters / 1000 {
+        for _ in 0..1000 {
+            for v in acc.iter_mut() {
+                *v = _mm512_fmadd_ps(*v, a, b);
+            }
+        }
+        std::hint::black_box(&mut acc);
+    }
+    let mut s = _mm512_setzero_ps();
+    for v in acc {
+        s = _mm512_add_ps(s, v);
+    }
+    _mm512_reduce_add_ps(s)
 }
 
 /// Floating-point operations of one training event on `cfg` (multiply-adds count 2):

@@ -63,8 +63,8 @@ pub fn bench(a: BenchArgs) -> Result<(), CliError> {
     let _mode = qlmpvic_control::linalg::flush_to_zero();
     println!("qlmpvic bench (release build) on {}", tag());
     let peak = fma_peak_gflops();
-    if let Some(p) = peak {
-        say!("  one core's f32 FMA peak (12 AVX2 chains): {p:.0} GFLOP/s");
+    if let Some((p, chains)) = peak {
+        say!("  one core's f32 FMA peak ({chains}): {p:.0} GFLOP/s");
     }
     let mut rng = Rng::new(a.seed);
     let net = Mlp::new(&[5, 512, 512, 512, 512, 512, 3], Activation::Relu, Activation::Identity, &mut rng);
@@ -152,7 +152,7 @@ pub fn bench(a: BenchArgs) -> Result<(), CliError> {
             st.max_control_step_ms(),
             st.late_train_events,
         );
-        if let (Some(p), true) = (peak, threads == 2) {
+        if let (Some((p, _)), true) = (peak, threads == 2) {
             let flops = training_event_flops(q.config());
             let rate = flops / (st.mean_train_event_ms() * 1e-3) / 1e9;
             say!(
