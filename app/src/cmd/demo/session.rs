@@ -55,10 +55,17 @@ pub struct Session {
     frame_times: Vec<f64>,
 }
 
+/// The demo's controller settings before the command line's `--set` (which overrides
+/// them): each axis's learner on one thread, a little below the window (nice +5). With
+/// two threads each and the same priority, three axes' training events beside lavapipe
+/// stretched the frames (docs/decisions.md, Real time).
+const DEMO_SETTINGS: [&str; 2] = ["train_threads=1", "train_nice=5"];
+
 impl Session {
     /// Loads the scene and its look, builds (and pre-trains) the controllers.
     pub fn new(args: DemoArgs, script: Vec<Entry>, bar: &ProgressBar) -> Result<Self, CliError> {
         let mut run = args.run.clone();
+        run.set.splice(0..0, DEMO_SETTINGS.iter().map(|s| s.to_string()));
         // The demo runs until closed (the scene restarts at its end); --seconds is one pass.
         run.seconds = run.seconds.max(args.exit_after.unwrap_or(0.0) + 1.0);
         let mut scenes: Vec<String> = PandaScene::NAMES.iter().map(|s| s.to_string()).collect();
