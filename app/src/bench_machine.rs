@@ -69,51 +69,37 @@ pub fn fma_peak_gflops() -> Option<(f64, &'static str)> {
     None
 }
 
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2,fma")]
-unsafe fn fma_chains(iters: u64) -> f32 {
-    use std::arch::x86_64::*;
-    let mut acc = [_mm256_set1_ps(0.0); 12];
-    let a = _mm256_set1_ps(std::hint::black_box(0.999_999));
-    let b = _mm256_set1_ps(std::hint::black_box(1e-7));
-    for _ in 0..iters / 1000 {
-        for _ in 0..1000 {
-            for v in acc.iter_mut() {
-                *v = _mm256_fmadd_ps(*v, a, b);
+/// `$name(iters)`: 12 independent chains of `iters` FMAs each on `$lanes`-wide vectors of
+/// f32 (`$set1`, `$fma`, `$add`), their sum returned so nothing is optimised away.
+macro_rules! fma_chains {
+    ($name:ident, $feature:literal, $lanes:literal, $set1:ident, $fma:ident, $add:ident, $store:ident) => {
+        #[cfg(target_arch = "x86_64")]
+        #[target_feature(enable = $feature)]
+        unsafe fn $name(iters: u64) -> f32 {
+            use std::arch::x86_64::*;
+            let mut acc = [$set1(0.0); 12];
+            let a = $set1(std::hint::black_box(0.999_999));
+            let b = $set1(std::hint::black_box(1e-7));
+            for _ in 0..iters / 1000 {
+                for _ in 0..1000 {
+                    for v in acc.iter_mut() {
+                        *v = $fma(*v, a, b);
+                    }
+                }
+                std::hint::black_box(&mut acc);
             }
-        }
-        std::hint::black_box(&mut acc);
-    }
-    let mut s = _mm256_setzero_ps();
-    for v in acc {
-        s = _mm256_add_ps(s, v);
-    }
-    let mut out = [0.0f32; 8];
-    _mm256_storeu_ps(out.as_mut_ptr(), s);
-    out.iter().sum()
-}
-
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx512f")]
-unsafe fn fma_chains_512(iters: u64) -> f32 {
-    use std::arch::x86_64::*;
-    let mut acc = [_mm512_set1_ps(0.0); 12];
-    let a = _mm512_set1_ps(std::hint::black_box(0.999_999));
-    let b = _mm512_set1_ps(std::hint::black_box(1e-7));
-    for _ in 0..iters / 1000 {
-        for _ in 0..1000 {
-            for v in acc.iter_mut() {
-                *v = _mm512_fmadd_ps(*v, a, b);
+            let mut s = $set1(0.0);
+            for v in acc {
+                s = $add(s, v);
             }
+            let mut out = [0.0f32; $lanes];
+            $store(out.as_mut_ptr(), s);
+            out.iter().sum()
         }
-        std::hint::black_box(&mut acc);
-    }
-    let mut s = _mm512_setzero_ps();
-    for v in acc {
-        s = _mm512_add_ps(s, v);
-    }
-    _mm512_reduce_add_ps(s)
+    };
 }
+fma_chains!(fma_chains, "avx2,fma", 8, _mm256_set1_ps, _mm256_fmadd_ps, _mm256_add_ps, _mm256_storeu_ps);
+fma_chains!(fma_chains_512, "avx512f", 16, _mm512_set1_ps, _mm512_fmadd_ps, _mm512_add_ps, _mm512_storeu_ps);
 
 /// Floating-point operations of one training event on `cfg` (multiply-adds count 2):
 /// the CEM rollouts of the N_h states, the Lie-derivative rollouts, the ensemble's

@@ -357,7 +357,7 @@ impl QlmpcConfig {
             "supervisor.ceiling_raise" => self.supervisor.ceiling_raise = num()?.max(1.0),
             "supervisor.max_floor" => {
                 let v = num()?;
-                if !(v > 0.0) {
+                if v <= 0.0 {
                     return Err(format!("{name}={value}: not a damping ratio > 0"));
                 }
                 self.supervisor.max_floor = v;
