@@ -317,6 +317,7 @@ impl QlmpcConfig {
                     num().and_then(|p| (p > 0.0 && p <= 60.0).then_some(p).ok_or_else(|| format!("{name}={value}: not a period in (0, 60] s")))?
             }
             "train_every" => self.train_every = count()?.max(1),
+            "replay_capacity" => self.replay_capacity = count()?.max(1),
             "setpoint_rate_limit" => self.base.setpoint_rate_limit = num()?,
             "lead_gain" => self.base.lead_gain = num()?,
             "setpoint_reach" => self.setpoint_reach = num()?,
@@ -460,12 +461,14 @@ mod tests {
             "actor.initial_damping_ratio=0.3".into(),
             "supervisor.ceiling_decay=0.995".into(),
             "supervisor.max_floor=2".into(),
+            "replay_capacity=1440".into(),
         ])
         .unwrap();
         assert_eq!(c.lyapunov.bound_actor, [true; 2]);
         assert_eq!((c.cem.samples, c.base.control_period, c.supervisor.episode_reset, c.train_nice), (9, 0.1, true, 10));
         assert_eq!((c.actor.lr_max, c.actor.lr_min, c.actor.lr_idle), (1e-3, ActorConfig::default().lr_min, 0.0));
         assert_eq!((c.actor.initial_damping_ratio, c.supervisor.ceiling_decay, c.supervisor.max_floor), (Some(0.3), 0.995, 2.0));
+        assert_eq!(c.replay_capacity, 1440);
         for bad in [
             "control_period=0",
             "control_period=-0.2",
@@ -479,6 +482,7 @@ mod tests {
             "actor.initial_damping_ratio=9",
             "supervisor.ceiling_decay=0",
             "supervisor.max_floor=0",
+            "replay_capacity=-1",
         ] {
             let mut c = QlmpcConfig::default();
             let e = c.apply(&[bad.into()]).expect_err(bad);
