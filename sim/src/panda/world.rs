@@ -15,7 +15,7 @@
 //!   [`PandaWorld::set_gripper`] moves the joint frames. The multibody's mass matrix and
 //!   its LU solve grow with the square and cube of its DOFs (9 with motor-driven fingers, 7
 //!   without); the 15 g fingers do not load the arm, and the gear is held by its own contact
-//!   model (`gear_fit`). 1.24x on the fixed-impedance Panda loop (docs/decisions.md).
+//!   model (`gear_fit`); docs/decisions.md has the measured gain.
 //! * Joints start at q = 0, outside joint 4's limits: [`PandaWorld::set_joint_positions`]
 //!   places the ready pose before the first step.
 
