@@ -48,10 +48,10 @@ pub fn tag() -> &'static str {
 pub fn fma_peak_gflops() -> Option<(f64, &'static str)> {
     #[cfg(target_arch = "x86_64")]
     {
-        let (lanes, name): (f64, &'static str) = if is_x86_feature_detected!("avx512f") {
-            (16.0, "12 AVX-512 chains")
+        let (lanes, name, chains): (f64, &'static str, unsafe fn(u64) -> f32) = if is_x86_feature_detected!("avx512f") {
+            (16.0, "12 AVX-512 chains", fma_chains_512)
         } else if is_x86_feature_detected!("avx2") && is_x86_feature_detected!("fma") {
-            (8.0, "12 AVX2 chains")
+            (8.0, "12 AVX2 chains", fma_chains)
         } else {
             return None;
         };
@@ -59,8 +59,8 @@ pub fn fma_peak_gflops() -> Option<(f64, &'static str)> {
         let mut best = f64::INFINITY;
         for _ in 0..5 {
             let t0 = Instant::now();
-            // SAFETY: the features each kernel needs were detected above.
-            std::hint::black_box(unsafe { if lanes == 16.0 { fma_chains_512(iters) } else { fma_chains(iters) } });
+            // SAFETY: the features of the kernel chosen were detected above.
+            std::hint::black_box(unsafe { chains(iters) });
             best = best.min(t0.elapsed().as_secs_f64());
         }
         Some((iters as f64 * 12.0 * lanes * 2.0 / best / 1e9, name))
