@@ -11,7 +11,7 @@ use std::time::Instant;
 use nalgebra::{Isometry3, Point3, Vector3};
 use qlmpvic_control::impedance::CartesianAdmittance;
 use qlmpvic_control::{ControlClock, HighLevelController, Interval, Measurement};
-use rapier3d::prelude::{RigidBodyHandle, Vector as RVec};
+use rapier3d::prelude::Vector as RVec;
 
 use super::assembly::Assembly;
 use super::deposition::{BeadPoint, Deposition};
@@ -78,7 +78,8 @@ struct LoopModel {
     scene: PandaScene,
     opts: RunOptions,
     axes: Vec<usize>,
-    hand: RigidBodyHandle,
+    /// The hand's URDF link (`PandaWorld::link_index`).
+    hand: usize,
     subject: Subject,
     /// Largest joint command change per step.
     max_step: Vec<f64>,
@@ -136,7 +137,7 @@ impl<C: AxisControllers> ClosedLoop<C> {
             return Err(format!("the axes' controllers act at periods {periods:?} s; one positive period for all is needed"));
         }
         let mut panda = Panda::load(assets, scene, opts.dt)?;
-        let hand = panda.world.body("panda_hand").ok_or("the URDF has no panda_hand link")?;
+        let hand = panda.world.link_index("panda_hand").ok_or("the URDF has no panda_hand link")?;
         let p0 = panda.start_pose.translation.vector;
         let adm = panda.admittance();
         let subject = if opts.vary_subject { Subject::sample(&opts.subject, opts.seed) } else { opts.subject };
@@ -331,12 +332,18 @@ impl<C: AxisControllers> ClosedLoop<C> {
             }
         }
         self.panda.command(&mut self.q_cmd, &self.adm.pose, &self.model.max_step);
-        let body = &mut self.panda.world.world.bodies[self.model.hand];
+        let world = &mut self.panda.world;
+        // The human pushes at the hand's own centre of mass; the gun's weight acts at its.
+        let (hand_com, hand) = (world.link_com(self.model.hand), world.link_world_pose(self.model.hand));
+        let c = self.model.scene.payload.com;
+        let gun_com = hand.transform_point(&nalgebra::Point3::new(c[0], c[1], c[2]));
+        let carrier = world.link_body(self.model.hand);
+        let body = &mut world.world.bodies[carrier];
         // Both: rapier keeps user torques (add_force_at_point's too) until reset.
         body.reset_forces(false);
         body.reset_torques(false);
         if self.model.opts.human_force_on_arm {
-            body.add_force(RVec::new(f_h[0] as f32, f_h[1] as f32, f_h[2] as f32), true);
+            body.add_force_at_point(RVec::new(f_h[0] as f32, f_h[1] as f32, f_h[2] as f32), hand_com, true);
         }
         if let Some(a) = &self.assembly {
             let r = a.reaction;
@@ -345,7 +352,7 @@ impl<C: AxisControllers> ClosedLoop<C> {
             body.add_torque(p(r.torque), true);
         }
         if self.model.gun_weight > 0.0 {
-            let com = body.mass_properties().world_com;
+            let com = RVec::new(gun_com.x as f32, gun_com.y as f32, gun_com.z as f32);
             body.add_force_at_point(RVec::new(0.0, 0.0, -self.model.gun_weight as f32), com, true);
         }
         self.panda.world.step();

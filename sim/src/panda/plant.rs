@@ -58,13 +58,12 @@ impl Panda {
         let start_q = solve_ik(&model, &READY_POSE, &target, &READY_POSE).map_err(|e| format!("scene {}: start: {e}", scene.name))?;
         world.set_joint_positions(&start_q);
         if scene.payload.mass > 0.0 {
-            let hand = world.body("panda_hand").ok_or("the URDF has no panda_hand link")?;
             let c = scene.payload.com;
             let m = scene.payload.mass as f32;
             // A gun-sized box (0.1 x 0.1 x 0.3 m) about its centre of mass.
             let inertia = RVec::new(m * (0.01 + 0.09) / 12.0, m * (0.01 + 0.09) / 12.0, m * 0.02 / 12.0);
             let props = MassProperties::new(RVec::new(c[0] as f32, c[1] as f32, c[2] as f32), m, inertia);
-            world.world.bodies[hand].set_additional_mass_properties(props, true);
+            world.set_payload("panda_hand", props)?;
         }
         Ok(Panda { start_pose: tool_pose(&model, &start_q), model, world, start_q })
     }

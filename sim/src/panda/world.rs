@@ -11,11 +11,13 @@
 //!   hand and the delayed human feedback shake the arm apart), force-limited to the URDF's
 //!   effort limits (87 Nm joints 1-4, 12 Nm joints 5-7; the loader ignores them).
 //! * The arm's bodies never sleep: a resting arm must answer new motor targets.
-//! * The fingers are kinematic: their prismatic joints are locked and
-//!   [`PandaWorld::set_gripper`] moves the joint frames. The multibody's mass matrix and
-//!   its LU solve grow with the square and cube of its DOFs (9 with motor-driven fingers, 7
-//!   without); the 15 g fingers do not load the arm, and the gear is held by its own contact
-//!   model (`gear_fit`); docs/decisions.md has the measured gain.
+//! * The links past joint 7 (flange, hand, TCP frame, fingers) are fused into link 7's
+//!   body: their inertials summed into its mass properties, their colliders attached to
+//!   it, their poses link 7's times a fixed offset. The multibody has 8 links and 7 DOFs;
+//!   its mass matrix, forward kinematics and LU solve grow with both (13 links and 9 DOFs
+//!   as loaded). The fingers are kinematic: [`PandaWorld::set_gripper`] slides their
+//!   offsets and colliders (their 15 g counted at the open grip); the gear is held by its
+//!   own contact model (`gear_fit`). docs/decisions.md has the measured gains.
 //! * Joints start at q = 0, outside joint 4's limits: [`PandaWorld::set_joint_positions`]
 //!   places the ready pose before the first step.
 
@@ -43,16 +45,74 @@ pub const MOTOR_DAMPING_RATIO: f64 = 1.0;
 pub struct PandaWorld {
     pub world: PhysicsWorld,
     pub model: ArmModel,
-    /// The rigid body of each link of `model.links`.
-    chain: Vec<RigidBodyHandle>,
+    /// The frame of each link of `model.links`, an index into `frames`.
+    chain: Vec<usize>,
     /// For each actuated joint, the rigid body of its child link.
     actuated: Vec<RigidBodyHandle>,
     effort: Vec<f64>,
-    /// Every rigid body of the robot (chain, hand, fingers), with its link name.
+    /// Every rigid body of the arm's multibody.
     bodies: Vec<RigidBodyHandle>,
+    /// Every URDF link's name and where it is.
     names: Vec<String>,
-    /// Each finger's body and its locked joint's frame on the hand at opening 0.
-    fingers: Vec<(RigidBodyHandle, Pose)>,
+    frames: Vec<LinkFrame>,
+    /// The fingers' colliders: the collider, its link's frame and its pose in that link.
+    sliding: Vec<(ColliderHandle, usize, Pose)>,
+    /// The fingers' opening [m].
+    opening: Real,
+    /// Each body's mass properties as loaded, fused links included (payloads add to them).
+    loaded_mass: Vec<(RigidBodyHandle, MassProperties)>,
+}
+
+/// Where a URDF link is: on `body`, at `pre * slide(opening) * post` from its frame,
+/// slide a translation along the x axis of a finger's joint frame (identity otherwise).
+#[derive(Clone, Copy, Debug)]
+struct LinkFrame {
+    body: RigidBodyHandle,
+    pre: Pose,
+    post: Pose,
+    slides: bool,
+    /// The link's centre of mass in its frame (the URDF inertial's origin).
+    com: Vector,
+}
+
+impl LinkFrame {
+    fn offset(&self, opening: Real) -> Pose {
+        if self.slides {
+            self.pre * Pose::from_translation(Vector::new(opening, 0.0, 0.0)) * self.post
+        } else {
+            self.pre * self.post
+        }
+    }
+}
+
+/// The link of each URDF link that is fused into its parent's body (a fixed or prismatic
+/// joint to it), with its offset's parts from the body it rides on, and the body-carrying
+/// link (`None` for links with bodies of their own).
+fn fusion(robot: &UrdfRobot, description: &urdf_rs::Robot) -> Result<Vec<Option<(usize, Pose, Pose, bool)>>, String> {
+    let n = robot.links.len();
+    let mut up: Vec<Option<(usize, &rapier3d::dynamics::GenericJoint, bool)>> = vec![None; n];
+    for j in &robot.joints {
+        let kind = &description.joints[j.urdf_joint_index].joint_type;
+        let slides = *kind == urdf_rs::JointType::Prismatic;
+        if slides || *kind == urdf_rs::JointType::Fixed {
+            up[j.link2] = Some((j.link1, &j.joint, slides));
+        }
+    }
+    (0..n)
+        .map(|i| {
+            let Some((parent, joint, slides)) = up[i] else { return Ok(None) };
+            // The parent's own offset (fixed all the way up) times this joint's frames.
+            let (mut carrier, mut pre) = (parent, joint.local_frame1);
+            while let Some((p, j, s)) = up[carrier] {
+                if s {
+                    return Err(format!("link {}: rides on a sliding link", description.links[robot.links[i].urdf_link_index].name));
+                }
+                pre = j.local_frame1 * j.local_frame2.inverse() * pre;
+                carrier = p;
+            }
+            Ok(Some((carrier, pre, joint.local_frame2.inverse(), slides)))
+        })
+        .collect()
 }
 
 pub(super) fn to_na(p: &Pose) -> Isometry3<f64> {
@@ -77,15 +137,38 @@ impl PandaWorld {
             ..UrdfLoaderOptions::default()
         };
         let (mut robot, description) = UrdfRobot::from_file(urdf, options, None).map_err(|e| format!("{}: {e}", urdf.display()))?;
-        // The fingers' prismatic joints locked (kinematic fingers, see the module's doc).
-        let mut finger_links = Vec::new();
-        for j in &mut robot.joints {
-            if description.joints[j.urdf_joint_index].joint_type == urdf_rs::JointType::Prismatic {
-                j.joint.lock_axes(JointAxesMask::LIN_X);
-                finger_links.push((j.link2, j.joint.local_frame1));
-            }
-        }
         let names: Vec<String> = robot.links.iter().map(|l| description.links[l.urdf_link_index].name.clone()).collect();
+        let fused = fusion(&robot, &description).map_err(|e| format!("{}: {e}", urdf.display()))?;
+        let opening = FINGER_OPEN as Real;
+        let coms: Vec<Vector> = robot.links.iter().map(|l| additional_mass(&l.body).local_com).collect();
+        // Fused links: their colliders and inertials moved onto the body they ride on.
+        let mut sliding = Vec::new();
+        for (i, f) in fused.iter().enumerate() {
+            let Some((carrier, pre, post, slides)) = *f else { continue };
+            let frame = LinkFrame { body: RigidBodyHandle::invalid(), pre, post, slides, com: Vector::ZERO };
+            let offset = frame.offset(opening);
+            let colliders = std::mem::take(&mut robot.links[i].colliders);
+            for mut c in colliders {
+                let local = *c.collider.position();
+                c.collider.set_position(offset * local);
+                if slides {
+                    sliding.push((carrier, robot.links[carrier].colliders.len(), i, local));
+                }
+                robot.links[carrier].colliders.push(c);
+            }
+            let carried = additional_mass(&robot.links[carrier].body) + additional_mass(&robot.links[i].body).transform_by(&offset);
+            robot.links[carrier].body.set_additional_mass_properties(carried, false);
+        }
+        // The multibody keeps the links with bodies of their own.
+        let kept: Vec<usize> = (0..names.len()).filter(|&i| fused[i].is_none()).collect();
+        let mut index = vec![usize::MAX; names.len()];
+        kept.iter().enumerate().for_each(|(k, &i)| index[i] = k);
+        let mut links = std::mem::take(&mut robot.links).into_iter().map(Some).collect::<Vec<_>>();
+        robot.links = kept.iter().map(|&i| links[i].take().expect("each link once")).collect();
+        robot.joints.retain(|j| fused[j.link2].is_none());
+        for j in &mut robot.joints {
+            (j.link1, j.link2) = (index[j.link1], index[j.link2]);
+        }
         let mut world = PhysicsWorld::new();
         world.gravity = Vector::new(0.0, 0.0, -9.81);
         world.integration_parameters.dt = dt as Real;
@@ -96,31 +179,39 @@ impl PandaWorld {
             &mut world.multibody_joints,
             UrdfMultibodyOptions::DISABLE_SELF_CONTACTS,
         );
-        let body_of = |name: &str| -> Result<RigidBodyHandle, String> {
-            names
-                .iter()
-                .position(|n| n == name)
-                .map(|i| handles.links[i].body)
-                .ok_or_else(|| format!("{}: link '{name}' did not become a rigid body", urdf.display()))
+        let frames: Vec<LinkFrame> = fused
+            .iter()
+            .enumerate()
+            .map(|(i, f)| match *f {
+                Some((carrier, pre, post, slides)) => LinkFrame { body: handles.links[index[carrier]].body, pre, post, slides, com: coms[i] },
+                None => LinkFrame { body: handles.links[index[i]].body, pre: Pose::IDENTITY, post: Pose::IDENTITY, slides: false, com: coms[i] },
+            })
+            .collect();
+        let sliding = sliding.into_iter().map(|(carrier, k, i, local)| (handles.links[index[carrier]].colliders[k].handle, i, local)).collect();
+        let frame_of = |name: &str| -> Result<usize, String> {
+            names.iter().position(|n| n == name).ok_or_else(|| format!("{}: link '{name}' is not in the URDF", urdf.display()))
         };
-        let chain = model.links.iter().map(|l| body_of(l)).collect::<Result<Vec<_>, _>>()?;
+        let chain = model.links.iter().map(|l| frame_of(l)).collect::<Result<Vec<_>, _>>()?;
         let mut actuated = Vec::new();
         let mut effort = Vec::new();
-        for (j, body) in model.joints.iter().zip(&chain) {
+        for (j, &f) in model.joints.iter().zip(&chain) {
             if let JointKind::Revolute { limits, .. } = &j.kind {
-                actuated.push(*body);
+                if fused[f].is_some() {
+                    return Err(format!("{}: joint {} is actuated but its link rides on another", urdf.display(), j.name));
+                }
+                actuated.push(frames[f].body);
                 effort.push(limits.effort);
             }
         }
         let bodies: Vec<RigidBodyHandle> = handles.links.iter().map(|l| l.body).collect();
-        let fingers = finger_links.into_iter().map(|(link, frame)| (handles.links[link].body, frame)).collect();
         // A resting arm must still answer new motor targets: it never sleeps.
         for h in &bodies {
             if let Some(b) = world.bodies.get_mut(*h) {
                 *b.activation_mut() = RigidBodyActivation::cannot_sleep();
             }
         }
-        let mut w = PandaWorld { world, model, chain, actuated, effort, bodies, names, fingers };
+        let loaded_mass = bodies.iter().map(|&h| (h, additional_mass(&world.bodies[h]))).collect();
+        let mut w = PandaWorld { world, model, chain, actuated, effort, bodies, names, frames, sliding, opening, loaded_mass };
         w.set_gravity_compensation(true);
         w.set_gripper(FINGER_OPEN);
         let n = w.model.dof();
@@ -128,21 +219,51 @@ impl PandaWorld {
         Ok(w)
     }
 
-    /// The rigid body of the link called `name`.
+    /// The rigid body that carries the link called `name` (link 7's for the fused links).
     pub fn body(&self, name: &str) -> Option<RigidBodyHandle> {
-        self.names.iter().position(|n| n == name).map(|i| self.bodies[i])
+        self.link_index(name).map(|i| self.frames[i].body)
+    }
+
+    /// The index of the URDF link called `name`, for [`PandaWorld::link_world_pose`].
+    pub fn link_index(&self, name: &str) -> Option<usize> {
+        self.names.iter().position(|n| n == name)
+    }
+
+    /// The world pose of URDF link `i` (see [`PandaWorld::link_index`]).
+    pub fn link_world_pose(&self, i: usize) -> Isometry3<f64> {
+        let f = &self.frames[i];
+        to_na(&(*self.world.bodies[f.body].position() * f.offset(self.opening)))
+    }
+
+    /// The rigid body that carries URDF link `i`.
+    pub fn link_body(&self, i: usize) -> RigidBodyHandle {
+        self.frames[i].body
+    }
+
+    /// The world position of URDF link `i`'s own centre of mass (its URDF inertial's).
+    pub fn link_com(&self, i: usize) -> Vector {
+        let f = &self.frames[i];
+        (*self.world.bodies[f.body].position() * f.offset(self.opening)).transform_point(f.com)
+    }
+
+    /// Adds `props` (in the frame of link `name`) to the mass properties of the body that
+    /// carries it, replacing any payload set before.
+    pub fn set_payload(&mut self, name: &str, props: MassProperties) -> Result<(), String> {
+        let i = self.link_index(name).ok_or_else(|| format!("the URDF has no {name} link"))?;
+        let f = self.frames[i];
+        let loaded = self.loaded_mass.iter().find(|(h, _)| *h == f.body).map(|(_, m)| *m).unwrap_or_default();
+        self.world.bodies[f.body].set_additional_mass_properties(loaded + props.transform_by(&f.offset(self.opening)), true);
+        Ok(())
     }
 
     /// Both fingers to `opening` [m] each (0 closed, 0.04 open), at once (kinematic
-    /// fingers: the locked joints' frames moved along their axes).
+    /// fingers: their offsets and colliders slide along their joints' axes).
     pub fn set_gripper(&mut self, opening: f64) {
-        let q = opening.clamp(0.0, FINGER_OPEN) as Real;
-        for &(body, frame) in &self.fingers {
-            let Some(id) = self.world.multibody_joints.rigid_body_link(body).copied() else {
-                continue;
-            };
-            if let Some(link) = self.world.multibody_joints.get_multibody_mut(id.multibody).and_then(|mb| mb.link_mut(id.id)) {
-                link.joint.data.set_local_frame1(frame * Pose::from_translation(Vector::new(q, 0.0, 0.0)));
+        self.opening = opening.clamp(0.0, FINGER_OPEN) as Real;
+        for &(c, i, local) in &self.sliding {
+            let offset = self.frames[i].offset(self.opening);
+            if let Some(c) = self.world.colliders.get_mut(c) {
+                c.set_position_wrt_parent(offset * local);
             }
         }
     }
@@ -200,12 +321,12 @@ impl PandaWorld {
 
     /// Pose of link `i` of the chain (`model.links[i]`) in the world.
     pub fn link_pose(&self, i: usize) -> Isometry3<f64> {
-        to_na(self.world.bodies[self.chain[i]].position())
+        self.link_world_pose(self.chain[i])
     }
 
-    /// Every rigid body of the robot with its URDF link name, posed in the world.
+    /// Every URDF link of the robot with its name, posed in the world.
     pub fn robot_poses(&self) -> Vec<(String, Isometry3<f64>)> {
-        self.names.iter().zip(&self.bodies).map(|(n, h)| (n.clone(), to_na(self.world.bodies[*h].position()))).collect()
+        self.names.iter().enumerate().map(|(i, n)| (n.clone(), self.link_world_pose(i))).collect()
     }
 
     /// The tool pose (last link of the chain).
@@ -215,6 +336,14 @@ impl PandaWorld {
 
     pub fn step(&mut self) {
         self.world.step();
+    }
+}
+
+/// A body's additional mass properties (the URDF inertial the loader gave it).
+fn additional_mass(body: &RigidBody) -> MassProperties {
+    match body.mass_properties().additional_local_mprops.as_deref() {
+        Some(rapier3d::dynamics::RigidBodyAdditionalMassProps::MassProps(p)) => *p,
+        _ => MassProperties::default(),
     }
 }
 
@@ -287,17 +416,48 @@ mod tests {
         let mut w = load();
         w.set_joint_positions(&READY_POSE);
         let gap = |w: &PandaWorld| {
-            let (l, r) = (w.body("panda_leftfinger").unwrap(), w.body("panda_rightfinger").unwrap());
-            (to_na(w.world.bodies[l].position()).translation.vector - to_na(w.world.bodies[r].position()).translation.vector).norm()
+            let (l, r) = (w.link_index("panda_leftfinger").unwrap(), w.link_index("panda_rightfinger").unwrap());
+            (w.link_world_pose(l).translation.vector - w.link_world_pose(r).translation.vector).norm()
         };
+        // The finger's collider goes with it (colliders follow their bodies at a step).
+        let finger_collider = |w: &PandaWorld| to_na(w.world.colliders[w.sliding[0].0].position()).translation.vector;
+        w.step();
+        let c_open = finger_collider(&w);
         let open = gap(&w);
         w.set_gripper(0.01);
         w.step();
         let closed = gap(&w);
         // Each finger moves 3 cm toward the other.
         assert!((open - closed - 0.06).abs() < 1e-5, "gap {open} -> {closed} m");
+        let moved = (finger_collider(&w) - c_open).norm();
+        assert!((moved - 0.03).abs() < 1e-5, "the finger's collider moved {moved} m");
         let (mb, _) = arm_multibody(&mut w.world.multibody_joints, w.actuated[0]);
-        assert_eq!(mb.ndofs(), 7, "the arm's joints only");
+        assert_eq!((mb.ndofs(), mb.num_links()), (7, 8), "the arm's joints and links only");
+    }
+
+    #[test]
+    fn the_fused_links_keep_their_masses_and_poses() {
+        let mut w = load();
+        w.set_joint_positions(&READY_POSE);
+        // Link 7 carries itself, the hand and the fingers: 0.7355 + 0.73 + 2 x 0.015 kg.
+        w.step();
+        let link7 = w.body("panda_link7").unwrap();
+        assert_eq!(w.body("panda_hand"), Some(link7));
+        let m = w.world.bodies[link7].mass() as f64;
+        assert!((m - 1.4955).abs() < 1e-3, "link 7 carries {m} kg");
+        // The hand sits 0.107 m along link 7's z axis, turned by -45 degrees about it.
+        let (l7, hand) = (w.link_world_pose(w.link_index("panda_link7").unwrap()), w.link_world_pose(w.link_index("panda_hand").unwrap()));
+        let rel = l7.inverse() * hand;
+        assert!((rel.translation.vector - nalgebra::Vector3::new(0.0, 0.0, 0.107)).norm() < 1e-6, "{rel}");
+        assert!((rel.rotation.angle() - std::f64::consts::FRAC_PI_4).abs() < 1e-5, "{rel}");
+        // A payload adds to what is loaded, once.
+        let payload = MassProperties::new(Vector::new(0.0, 0.0, 0.06), 2.5, Vector::new(0.02, 0.02, 0.01));
+        w.set_payload("panda_hand", payload).unwrap();
+        w.set_payload("panda_hand", payload).unwrap();
+        w.step();
+        let m = w.world.bodies[link7].mass() as f64;
+        assert!((m - 3.9955).abs() < 1e-3, "link 7 with the payload {m} kg");
+        assert!(w.set_payload("panda_nope", payload).unwrap_err().contains("panda_nope"));
     }
 
     #[test]
