@@ -374,6 +374,7 @@ impl QlmpcConfig {
             "actor.lr_max" => self.actor.lr_max = rate()?,
             "actor.lr_min" => self.actor.lr_min = rate()?,
             "actor.lr_idle" => self.actor.lr_idle = rate()?,
+            "actor.label_capacity" => self.actor.label_capacity = count()?.max(1),
             "actor.lead_output" => self.actor.lead_output = flag()?,
             "actor.initial_damping_ratio" => {
                 let v = num()?;
@@ -462,13 +463,14 @@ mod tests {
             "supervisor.ceiling_decay=0.995".into(),
             "supervisor.max_floor=2".into(),
             "replay_capacity=1440".into(),
+            "actor.label_capacity=360".into(),
         ])
         .unwrap();
         assert_eq!(c.lyapunov.bound_actor, [true; 2]);
         assert_eq!((c.cem.samples, c.base.control_period, c.supervisor.episode_reset, c.train_nice), (9, 0.1, true, 10));
         assert_eq!((c.actor.lr_max, c.actor.lr_min, c.actor.lr_idle), (1e-3, ActorConfig::default().lr_min, 0.0));
         assert_eq!((c.actor.initial_damping_ratio, c.supervisor.ceiling_decay, c.supervisor.max_floor), (Some(0.3), 0.995, 2.0));
-        assert_eq!(c.replay_capacity, 1440);
+        assert_eq!((c.replay_capacity, c.actor.label_capacity), (1440, 360));
         for bad in [
             "control_period=0",
             "control_period=-0.2",

@@ -85,9 +85,9 @@ impl LinkFrame {
     }
 }
 
-/// The link of each URDF link that is fused into its parent's body (a fixed or prismatic
-/// joint to it), with its offset's parts from the body it rides on, and the body-carrying
-/// link (`None` for links with bodies of their own).
+/// For each URDF link: `None` if it keeps a body of its own, else the link whose body it
+/// rides on (through fixed joints, and a prismatic one of its own for a finger), the
+/// parts `pre` and `post` of its offset from that body, and whether it slides.
 fn fusion(robot: &UrdfRobot, description: &urdf_rs::Robot) -> Result<Vec<Option<(usize, Pose, Pose, bool)>>, String> {
     let n = robot.links.len();
     let mut up: Vec<Option<(usize, &rapier3d::dynamics::GenericJoint, bool)>> = vec![None; n];
@@ -125,14 +125,15 @@ pub(super) fn to_na(p: &Pose) -> Isometry3<f64> {
 
 impl PandaWorld {
     /// Loads `urdf` (the same file `model` was read from) into a fresh world with time
-    /// step `dt` [s]. Every link of the model's chain must become a rigid body.
+    /// step `dt` [s]. Every link of the model's chain must be in it, and every actuated
+    /// joint's child a link with a body of its own.
     pub fn load(urdf: &Path, model: ArmModel, dt: f64) -> Result<Self, String> {
         let options = UrdfLoaderOptions {
             create_colliders_from_collision_shapes: true,
             create_colliders_from_visual_shapes: false,
             apply_imported_mass_props: true,
             make_roots_fixed: true,
-            // Named frames (flange, TCP) must stay links of their own.
+            // Named frames (flange, TCP) stay links here; `fusion` puts them on link 7's body.
             squeeze_empty_fixed_links: false,
             ..UrdfLoaderOptions::default()
         };
