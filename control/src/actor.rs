@@ -150,7 +150,7 @@ impl Actor {
             return f64::NAN;
         }
         for _ in 0..steps {
-            minibatch(labels.len(), batch, recent, 0, rng, &mut self.s.idx);
+            minibatch(labels.len(), batch, recent, rng, &mut self.s.idx);
             self.s.x.clear();
             self.s.y.clear();
             for &i in &self.s.idx {

@@ -240,13 +240,11 @@ pub struct EnsembleConfig {
     /// The model also reads [xdot, f_h] one control period back (`replay::History`;
     /// ours, docs/decisions.md).
     pub history: bool,
-    /// Half of each minibatch from the newest this many transitions (0: uniform).
-    pub recent_window: usize,
 }
 
 impl Default for EnsembleConfig {
     fn default() -> Self {
-        EnsembleConfig { members: 2, hidden_layers: 5, width: 512, lr: 1e-3, steps: 2, history: false, recent_window: 0 }
+        EnsembleConfig { members: 2, hidden_layers: 5, width: 512, lr: 1e-3, steps: 2, history: false }
     }
 }
 
@@ -371,7 +369,6 @@ impl QlmpcConfig {
             "force_ref" => self.force_ref = num()?,
             "ensemble.steps" | "ensemble_steps" => self.ensemble.steps = count()?,
             "ensemble.history" => self.ensemble.history = flag()?,
-            "ensemble.recent_window" => self.ensemble.recent_window = count()?,
             "actor.steps" | "actor_steps" => self.actor.steps = count()?,
             "actor.log_damping" | "actor_log_damping" => self.actor.log_damping = flag()?,
             "actor.lr_max" => self.actor.lr_max = rate()?,

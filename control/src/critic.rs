@@ -68,7 +68,7 @@ impl Critic {
         let mut q_next = vec![0.0; batch];
         let mut targets = Vec::with_capacity(batch);
         for _ in 0..steps {
-            minibatch(buffer.len(), batch, 0, 0, rng, &mut self.s.idx);
+            minibatch(buffer.len(), batch, 0, rng, &mut self.s.idx);
             let idx = std::mem::take(&mut self.s.idx);
             next_states.clear();
             next_states.extend(idx.iter().map(|&i| buffer.get(i).z_next));

@@ -51,9 +51,6 @@ pub struct Ensemble {
     /// Threads the members are trained and evaluated on (1: in turn on the caller's).
     /// The results do not depend on it: each member has its own data and generator.
     pub threads: usize,
-    /// Half of each minibatch beyond the newest rows comes from the newest `recent_window`
-    /// transitions (0: all of it uniform over the buffer; `EnsembleConfig::recent_window`).
-    pub recent_window: usize,
     /// Mean training loss of the last update (normalised MSE).
     pub last_loss: f64,
 }
@@ -147,7 +144,6 @@ impl Ensemble {
             x_buf: Vec::new(),
             lr,
             threads: 1,
-            recent_window: 0,
             last_loss: f64::NAN,
         }
     }
@@ -169,7 +165,6 @@ impl Ensemble {
             inputs: self.inputs,
             lr: self.lr,
             threads: 1,
-            recent_window: 0,
             last_loss: self.last_loss,
         }
     }
@@ -313,12 +308,12 @@ impl Ensemble {
         }
         assert!(self.adams.len() == self.members.len() && self.work.len() == self.members.len(), "an inference copy is not trainable");
         let _mode = crate::linalg::flush_to_zero();
-        let (input_map, output_norm, lr, inputs, window) = (&self.input_map, &self.output_norm, self.lr, self.inputs, self.recent_window);
+        let (input_map, output_norm, lr, inputs) = (&self.input_map, &self.output_norm, self.lr, self.inputs);
         let mut jobs: Vec<_> = self.members.iter_mut().zip(&mut self.adams).zip(&mut self.work).map(|((m, a), w)| (m, a, w, 0.0, 0)).collect();
         for_each_parallel(&mut jobs, self.threads, |(net, adam, w, total, count)| {
             let s = &mut w.s;
             for _ in 0..steps {
-                minibatch(buffer.len(), batch, recent, window, &mut w.rng, &mut s.idx);
+                minibatch(buffer.len(), batch, recent, &mut w.rng, &mut s.idx);
                 s.x.clear();
                 s.y.clear();
                 for &i in &s.idx {

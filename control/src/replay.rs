@@ -90,9 +90,8 @@ impl<T: Clone> Ring<T> {
     }
 }
 
-/// Minibatch indices (0 = oldest): the `recent` newest items always, the rest uniform;
-/// with a `window` (> 0) every other one of the rest uniform over the `window` newest.
-pub fn minibatch(len: usize, batch: usize, recent: usize, window: usize, rng: &mut crate::rng::Rng, out: &mut Vec<usize>) {
+/// Minibatch indices (0 = oldest): the `recent` newest items always, the rest uniform.
+pub fn minibatch(len: usize, batch: usize, recent: usize, rng: &mut crate::rng::Rng, out: &mut Vec<usize>) {
     out.clear();
     if len == 0 {
         return;
@@ -102,8 +101,7 @@ pub fn minibatch(len: usize, batch: usize, recent: usize, window: usize, rng: &m
         out.push(len - 1 - i);
     }
     while out.len() < batch {
-        let newest = window > 0 && out.len() % 2 == 1;
-        out.push(if newest { len - 1 - rng.below(window.min(len)) } else { rng.below(len) });
+        out.push(rng.below(len));
     }
 }
 

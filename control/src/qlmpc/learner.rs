@@ -103,7 +103,6 @@ impl Learner {
         let critic = Critic::new(cfg.critic.scale, rng);
         let mut ensemble = ensemble;
         ensemble.threads = cfg.train_threads;
-        ensemble.recent_window = cfg.ensemble.recent_window;
         Learner {
             ensemble,
             actor,
