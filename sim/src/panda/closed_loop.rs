@@ -333,10 +333,10 @@ impl<C: AxisControllers> ClosedLoop<C> {
         }
         self.panda.command(&mut self.q_cmd, &self.adm.pose, &self.model.max_step);
         let world = &mut self.panda.world;
-        // The human pushes at the hand's own centre of mass; the gun's weight acts at its.
+        // The human pushes at the hand's own centre of mass, the gun's weight acts at the gun's.
         let (hand_com, hand) = (world.link_com(self.model.hand), world.link_world_pose(self.model.hand));
         let c = self.model.scene.payload.com;
-        let gun_com = hand.transform_point(&nalgebra::Point3::new(c[0], c[1], c[2]));
+        let gun_com = hand.transform_point(&Point3::new(c[0], c[1], c[2]));
         let carrier = world.link_body(self.model.hand);
         let body = &mut world.world.bodies[carrier];
         // Both: rapier keeps user torques (add_force_at_point's too) until reset.

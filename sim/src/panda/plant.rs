@@ -4,8 +4,9 @@
 //!
 //! Each 1 ms step:
 //!   the human's force on the hand  f_h = K_h (x_h - x) + D_h (xdot_h - xdot) - M_h a_ref,
-//!     applied to the hand body in rapier at its centre of mass (the position motors
-//!     resist it; the controller sees it through the force sensor). Applied at the flange
+//!     applied in rapier at the hand's centre of mass, on link 7's body that carries the
+//!     hand (the position motors resist it; the controller sees it through the force
+//!     sensor). Applied at the flange
 //!     with `add_force_at_point` instead, it made joint 6 run away from its command within
 //!     seconds on some subjects (lift, seed 1, at 2 s), with any motor gains we tried;
 //!   the force sensor per axis      f_s = sensor(f_h) (noise, 30 Hz low-pass, 2 N dead-band);
