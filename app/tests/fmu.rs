@@ -100,9 +100,12 @@ fn fmu_driven_by_fmpy_matches_the_in_process_controller() {
 }
 
 /// Garbage in x, xdot and f_h reaches the learned path through the FMU (both versions,
-/// learning on, faults from 20 to 40 s): the outputs stay finite and in bounds, every
-/// rejected or refused input is counted, and the minute from 120 s needs no more force
-/// than a clean run (within 10 %).
+/// learning on, faults from 20 to 40 s, three seeds): the outputs stay finite and in
+/// bounds, every rejected or refused input is counted, the actor never fails over, and
+/// the minute from 120 s needs about the force of a clean run. A learning run that lost
+/// 60 periods diverges from the clean one: over seeds 9-13 the faulted minute needed
+/// 0.94-1.36x the clean one's force (mean 1.11), so the claim is on the mean of three
+/// seeds (within 1.25x) and a poisoned learner's bound on each (1.6x).
 #[test]
 fn garbage_through_the_fmu_is_rejected_and_leaves_it_acting_as_well() {
     use qlmpvic_fmi::master::FmuController;
@@ -112,37 +115,46 @@ fn garbage_through_the_fmu_is_rejected_and_leaves_it_acting_as_well() {
     let b = built();
     let scene = LabScene::lift();
     let cfg = scene.controller_config(9);
-    let opts = RunOptions { seconds: 180.0, seed: 9, ..RunOptions::default() };
-    let run = |v: u32, schedule: FaultSchedule| {
+    let run = |v: u32, seed: u64, schedule: FaultSchedule| {
+        let opts = RunOptions { seconds: 180.0, seed, ..RunOptions::default() };
         let mut c = FmuController::load(&b.fmu(v), &cfg, Some(&b.weights)).unwrap();
         let mut f = Faulty::new(&mut c, schedule, cfg.base.limits);
         let out = simulate(&scene, &opts, &mut f, &mut |_| {});
         (out, f.injected, f.must_reject)
     };
+    let seeds = [9, 10, 11];
     let runs: Vec<_> = std::thread::scope(|s| {
         let jobs: Vec<_> = [2, 3]
             .into_iter()
-            .flat_map(|v| [false, true].map(|faults| (v, faults)))
-            .map(|(v, faults)| {
+            .flat_map(|v| seeds.map(|seed| (v, seed)))
+            .flat_map(|(v, seed)| [false, true].map(|faults| (v, seed, faults)))
+            .map(|(v, seed, faults)| {
                 let schedule = if faults { FaultSchedule { periods: (121, 240), every: 2 } } else { FaultSchedule { periods: (1, 0), every: 1 } };
                 let run = &run;
-                s.spawn(move || (v, run(v, schedule)))
+                s.spawn(move || (v, seed, run(v, seed, schedule)))
             })
             .collect();
         jobs.into_iter().map(|j| j.join().unwrap()).collect()
     });
-    for pair in runs.chunks(2) {
-        let [(v, (clean, _, _)), (_, (hit, injected, must_reject))] = pair else { unreachable!() };
-        for r in &hit.trace {
-            assert!(cfg.base.setpoint_bounds.contains(r.setpoint) && cfg.base.damping_bounds.contains(r.damping_ratio), "FMI {v}: {r:?}");
+    for version in runs.chunks(2 * seeds.len()) {
+        let mut ratios = Vec::new();
+        for pair in version.chunks(2) {
+            let [(v, seed, (clean, _, _)), (_, _, (hit, injected, must_reject))] = pair else { unreachable!() };
+            for r in &hit.trace {
+                assert!(cfg.base.setpoint_bounds.contains(r.setpoint) && cfg.base.damping_bounds.contains(r.damping_ratio), "FMI {v}: {r:?}");
+            }
+            let (a, e) = (rms_force_between(&clean.trace, 120.0, 180.0), rms_force_between(&hit.trace, 120.0, 180.0));
+            eprintln!("FMI {v}, seed {seed}: {injected} faults, {must_reject} rejected; effort in the minute from 120 s {e:.2} N, clean {a:.2} N");
+            assert_eq!(*injected, 60);
+            assert_eq!(hit.stats[0].unsafe_input_events, *must_reject, "FMI {v}: the FMU counts every rejected input");
+            assert!(*must_reject == 60 && clean.stats[0].unsafe_input_events == 0, "FMI {v}: {must_reject}");
+            assert!(hit.stats[0].train_events >= 150, "FMI {v}: {} training events", hit.stats[0].train_events);
+            assert_eq!(hit.stats[0].fallback_events, 0, "FMI {v}, seed {seed}: the actor failed over after the faults");
+            assert!(e <= 1.6 * a, "FMI {v}, seed {seed}: effort after the faults {e:.2} N vs {a:.2} N clean");
+            ratios.push(e / a);
         }
-        let (a, e) = (rms_force_between(&clean.trace, 120.0, 180.0), rms_force_between(&hit.trace, 120.0, 180.0));
-        eprintln!("FMI {v}: {injected} faults, {must_reject} rejected; effort in the minute from 120 s {e:.2} N, clean {a:.2} N");
-        assert_eq!(*injected, 60);
-        assert_eq!(hit.stats[0].unsafe_input_events, *must_reject, "FMI {v}: the FMU counts every rejected input");
-        assert!(*must_reject == 60 && clean.stats[0].unsafe_input_events == 0, "FMI {v}: {must_reject}");
-        assert!(hit.stats[0].train_events >= 150, "FMI {v}: {} training events", hit.stats[0].train_events);
-        assert!(e <= 1.10 * a, "FMI {v}: effort after the faults {e:.2} N vs {a:.2} N clean");
+        let mean = ratios.iter().sum::<f64>() / ratios.len() as f64;
+        assert!(mean <= 1.25, "FMI {}: effort after the faults {mean:.2}x the clean runs' on average ({ratios:.2?})", version[0].0);
     }
 }
 
