@@ -80,6 +80,8 @@ struct LoopModel {
     axes: Vec<usize>,
     /// The hand's URDF link (`PandaWorld::link_index`).
     hand: usize,
+    /// The gun's centre of mass in the hand's frame, where its weight acts.
+    gun_com: Point3<f64>,
     subject: Subject,
     /// Largest joint command change per step.
     max_step: Vec<f64>,
@@ -161,6 +163,7 @@ impl<C: AxisControllers> ClosedLoop<C> {
             opts: opts.clone(),
             axes,
             hand,
+            gun_com: Point3::from(scene.payload.com),
             subject,
             tip_in_tcp: scene.tool.tip.map_or(Vector3::zeros(), |t| Vector3::new(t[0], t[1], t[2] - HAND_TCP_Z)),
             cycle_time,
@@ -333,17 +336,19 @@ impl<C: AxisControllers> ClosedLoop<C> {
         }
         self.panda.command(&mut self.q_cmd, &self.adm.pose, &self.model.max_step);
         let world = &mut self.panda.world;
-        // The human pushes at the hand's own centre of mass, the gun's weight acts at the gun's.
-        let (hand_com, hand) = (world.link_com(self.model.hand), world.link_world_pose(self.model.hand));
-        let c = self.model.scene.payload.com;
-        let gun_com = hand.transform_point(&Point3::new(c[0], c[1], c[2]));
+        // The human pushes at the hand's own centre of mass.
+        let push_point = world.link_com(self.model.hand);
+        let gun_com = (self.model.gun_weight > 0.0).then(|| {
+            let p = world.link_world_pose(self.model.hand).transform_point(&self.model.gun_com);
+            RVec::new(p.x as f32, p.y as f32, p.z as f32)
+        });
         let carrier = world.link_body(self.model.hand);
         let body = &mut world.world.bodies[carrier];
         // Both: rapier keeps user torques (add_force_at_point's too) until reset.
         body.reset_forces(false);
         body.reset_torques(false);
         if self.model.opts.human_force_on_arm {
-            body.add_force_at_point(RVec::new(f_h[0] as f32, f_h[1] as f32, f_h[2] as f32), hand_com, true);
+            body.add_force_at_point(RVec::new(f_h[0] as f32, f_h[1] as f32, f_h[2] as f32), push_point, true);
         }
         if let Some(a) = &self.assembly {
             let r = a.reaction;
@@ -351,8 +356,7 @@ impl<C: AxisControllers> ClosedLoop<C> {
             body.add_force_at_point(p(r.force), p(r.point), true);
             body.add_torque(p(r.torque), true);
         }
-        if self.model.gun_weight > 0.0 {
-            let com = RVec::new(gun_com.x as f32, gun_com.y as f32, gun_com.z as f32);
+        if let Some(com) = gun_com {
             body.add_force_at_point(RVec::new(0.0, 0.0, -self.model.gun_weight as f32), com, true);
         }
         self.panda.world.step();

@@ -6,9 +6,8 @@
 //!   the human's force on the hand  f_h = K_h (x_h - x) + D_h (xdot_h - xdot) - M_h a_ref,
 //!     applied in rapier at the hand's centre of mass, on link 7's body that carries the
 //!     hand (the position motors resist it; the controller sees it through the force
-//!     sensor). Applied at the flange
-//!     with `add_force_at_point` instead, it made joint 6 run away from its command within
-//!     seconds on some subjects (lift, seed 1, at 2 s), with any motor gains we tried;
+//!     sensor). Applied at the flange instead, it made joint 6 run away from its command
+//!     within seconds on some subjects (lift, seed 1, at 2 s), with any motor gains we tried;
 //!   the force sensor per axis      f_s = sensor(f_h) (noise, 30 Hz low-pass, 2 N dead-band);
 //!     the controller sees this, not joint torques;
 //!   the admittance (eq. 1-2)       M xdd + D (xd - xd_d) + K (x - x_d) = f_s, 6 DoF;

@@ -63,20 +63,20 @@ pub struct PandaWorld {
     loaded_mass: Vec<(RigidBodyHandle, MassProperties)>,
 }
 
-/// Where a URDF link is: on `body`, at `pre * slide(opening) * post` from its frame,
-/// slide a translation along the x axis of a finger's joint frame (identity otherwise).
+/// A link's pose on the body that carries it: `pre * slide(opening) * post`, slide a
+/// translation along the x axis of a finger's joint frame (identity otherwise).
 #[derive(Clone, Copy, Debug)]
-struct LinkFrame {
-    body: RigidBodyHandle,
+struct Offset {
     pre: Pose,
     post: Pose,
     slides: bool,
-    /// The link's centre of mass in its frame (the URDF inertial's origin).
-    com: Vector,
 }
 
-impl LinkFrame {
-    fn offset(&self, opening: Real) -> Pose {
+impl Offset {
+    /// A link with a body of its own.
+    const NONE: Offset = Offset { pre: Pose::IDENTITY, post: Pose::IDENTITY, slides: false };
+
+    fn at(&self, opening: Real) -> Pose {
         if self.slides {
             self.pre * Pose::from_translation(Vector::new(opening, 0.0, 0.0)) * self.post
         } else {
@@ -85,10 +85,19 @@ impl LinkFrame {
     }
 }
 
+/// Where a URDF link is: on `body`, at `offset` from its frame.
+#[derive(Clone, Copy, Debug)]
+struct LinkFrame {
+    body: RigidBodyHandle,
+    offset: Offset,
+    /// The link's centre of mass in its frame (the URDF inertial's origin).
+    com: Vector,
+}
+
 /// For each URDF link: `None` if it keeps a body of its own, else the link whose body it
-/// rides on (through fixed joints, and a prismatic one of its own for a finger), the
-/// parts `pre` and `post` of its offset from that body, and whether it slides.
-fn fusion(robot: &UrdfRobot, description: &urdf_rs::Robot) -> Result<Vec<Option<(usize, Pose, Pose, bool)>>, String> {
+/// rides on (through fixed joints, and a prismatic one of its own for a finger) and its
+/// offset from that body.
+fn fusion(robot: &UrdfRobot, description: &urdf_rs::Robot) -> Result<Vec<Option<(usize, Offset)>>, String> {
     let n = robot.links.len();
     let mut up: Vec<Option<(usize, &rapier3d::dynamics::GenericJoint, bool)>> = vec![None; n];
     for j in &robot.joints {
@@ -110,7 +119,7 @@ fn fusion(robot: &UrdfRobot, description: &urdf_rs::Robot) -> Result<Vec<Option<
                 pre = j.local_frame1 * j.local_frame2.inverse() * pre;
                 carrier = p;
             }
-            Ok(Some((carrier, pre, joint.local_frame2.inverse(), slides)))
+            Ok(Some((carrier, Offset { pre, post: joint.local_frame2.inverse(), slides })))
         })
         .collect()
 }
@@ -145,14 +154,13 @@ impl PandaWorld {
         // Fused links: their colliders and inertials moved onto the body they ride on.
         let mut sliding = Vec::new();
         for (i, f) in fused.iter().enumerate() {
-            let Some((carrier, pre, post, slides)) = *f else { continue };
-            let frame = LinkFrame { body: RigidBodyHandle::invalid(), pre, post, slides, com: Vector::ZERO };
-            let offset = frame.offset(opening);
+            let Some((carrier, at)) = *f else { continue };
+            let offset = at.at(opening);
             let colliders = std::mem::take(&mut robot.links[i].colliders);
             for mut c in colliders {
                 let local = *c.collider.position();
                 c.collider.set_position(offset * local);
-                if slides {
+                if at.slides {
                     sliding.push((carrier, robot.links[carrier].colliders.len(), i, local));
                 }
                 robot.links[carrier].colliders.push(c);
@@ -161,11 +169,9 @@ impl PandaWorld {
             robot.links[carrier].body.set_additional_mass_properties(carried, false);
         }
         // The multibody keeps the links with bodies of their own.
-        let kept: Vec<usize> = (0..names.len()).filter(|&i| fused[i].is_none()).collect();
         let mut index = vec![usize::MAX; names.len()];
-        kept.iter().enumerate().for_each(|(k, &i)| index[i] = k);
-        let mut links = std::mem::take(&mut robot.links).into_iter().map(Some).collect::<Vec<_>>();
-        robot.links = kept.iter().map(|&i| links[i].take().expect("each link once")).collect();
+        (0..names.len()).filter(|&i| fused[i].is_none()).enumerate().for_each(|(k, i)| index[i] = k);
+        robot.links = std::mem::take(&mut robot.links).into_iter().zip(&fused).filter(|(_, f)| f.is_none()).map(|(l, _)| l).collect();
         robot.joints.retain(|j| fused[j.link2].is_none());
         for j in &mut robot.joints {
             (j.link1, j.link2) = (index[j.link1], index[j.link2]);
@@ -183,9 +189,9 @@ impl PandaWorld {
         let frames: Vec<LinkFrame> = fused
             .iter()
             .enumerate()
-            .map(|(i, f)| match *f {
-                Some((carrier, pre, post, slides)) => LinkFrame { body: handles.links[index[carrier]].body, pre, post, slides, com: coms[i] },
-                None => LinkFrame { body: handles.links[index[i]].body, pre: Pose::IDENTITY, post: Pose::IDENTITY, slides: false, com: coms[i] },
+            .map(|(i, f)| {
+                let (carrier, offset) = f.unwrap_or((i, Offset::NONE));
+                LinkFrame { body: handles.links[index[carrier]].body, offset, com: coms[i] }
             })
             .collect();
         let sliding = sliding.into_iter().map(|(carrier, k, i, local)| (handles.links[index[carrier]].colliders[k].handle, i, local)).collect();
@@ -233,7 +239,7 @@ impl PandaWorld {
     /// The world pose of URDF link `i` (see [`PandaWorld::link_index`]).
     pub fn link_world_pose(&self, i: usize) -> Isometry3<f64> {
         let f = &self.frames[i];
-        to_na(&(*self.world.bodies[f.body].position() * f.offset(self.opening)))
+        to_na(&(*self.world.bodies[f.body].position() * f.offset.at(self.opening)))
     }
 
     /// The rigid body that carries URDF link `i`.
@@ -244,7 +250,7 @@ impl PandaWorld {
     /// The world position of URDF link `i`'s own centre of mass (its URDF inertial's).
     pub fn link_com(&self, i: usize) -> Vector {
         let f = &self.frames[i];
-        (*self.world.bodies[f.body].position() * f.offset(self.opening)).transform_point(f.com)
+        (*self.world.bodies[f.body].position() * f.offset.at(self.opening)).transform_point(f.com)
     }
 
     /// Adds `props` (in the frame of link `name`) to the mass properties of the body that
@@ -253,7 +259,7 @@ impl PandaWorld {
         let i = self.link_index(name).ok_or_else(|| format!("the URDF has no {name} link"))?;
         let f = self.frames[i];
         let loaded = self.loaded_mass.iter().find(|(h, _)| *h == f.body).map(|(_, m)| *m).unwrap_or_default();
-        self.world.bodies[f.body].set_additional_mass_properties(loaded + props.transform_by(&f.offset(self.opening)), true);
+        self.world.bodies[f.body].set_additional_mass_properties(loaded + props.transform_by(&f.offset.at(self.opening)), true);
         Ok(())
     }
 
@@ -262,7 +268,7 @@ impl PandaWorld {
     pub fn set_gripper(&mut self, opening: f64) {
         self.opening = opening.clamp(0.0, FINGER_OPEN) as Real;
         for &(c, i, local) in &self.sliding {
-            let offset = self.frames[i].offset(self.opening);
+            let offset = self.frames[i].offset.at(self.opening);
             if let Some(c) = self.world.colliders.get_mut(c) {
                 c.set_position_wrt_parent(offset * local);
             }
