@@ -55,6 +55,10 @@ pub fn check(s: &PandaScene) -> Result<(), String> {
         within(&format!("human.waypoints[{i}].move_time"), wp.move_time, 0.0, LONGEST_MOTION, "s")?;
         within(&format!("human.waypoints[{i}].dwell"), wp.dwell, 0.0, LONGEST_MOTION, "s")?;
     }
+    if let Some(r) = s.controller.setpoint_rate_limit {
+        // Up to 1 m a control period: 6 m/s at 6 Hz, beyond any hand-guided move.
+        within("controller.setpoint_rate_limit", r, 1e-4, 1.0, "m per control period")?;
+    }
     if let Some(k) = s.human.stiffness {
         within("human.stiffness", k, 10.0, 1e5, "N/m")?;
     }

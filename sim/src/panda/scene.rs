@@ -150,6 +150,10 @@ pub struct HumanSpec {
 pub struct ControllerSpec {
     /// Controlled translational axes: "x", "y", "z".
     pub axes: Vec<String>,
+    /// The task's setpoint rate limit [m per control period], for every controller
+    /// (`ControllerConfig::setpoint_rate_limit`; `--set` still wins); none: the default.
+    #[serde(default)]
+    pub setpoint_rate_limit: Option<f64>,
 }
 
 /// `[defaults]` of a use-case: how long a render shows it and how long the controller
@@ -309,10 +313,15 @@ impl PandaScene {
     }
 
     /// The controller configuration of each controlled axis (`axis_indices` order): the
-    /// scene's walls bound the setpoint, and each axis's networks have their own seed,
-    /// `seed + 1000 k` for the k-th axis; the rest is `base`.
+    /// scene's walls bound the setpoint, its `controller.setpoint_rate_limit` (if any)
+    /// limits its steps, and each axis's networks have their own seed, `seed + 1000 k`
+    /// for the k-th axis; the rest is `base`.
     pub fn axis_configs(&self, base: &QlmpcConfig, seed: u64) -> Result<Vec<QlmpcConfig>, String> {
         let w = &self.walls;
+        let mut base = base.clone();
+        if let Some(r) = self.controller.setpoint_rate_limit {
+            base.base.setpoint_rate_limit = r;
+        }
         Ok(self
             .axis_indices()?
             .into_iter()
