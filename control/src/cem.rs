@@ -51,6 +51,10 @@ pub struct CemConfig {
     /// paper searches the setpoint itself). `--set cem.lead_law=true` also holds G over
     /// the horizon. See docs/decisions.md.
     pub lead_law: bool,
+    /// Weight of the ensemble's disagreement subtracted from each stage cost (ours; 0,
+    /// off): optimism where the model is unsure, so the search tries the inputs the data
+    /// lack (docs/decisions.md).
+    pub optimism: f64,
 }
 
 impl Default for CemConfig {
@@ -68,6 +72,7 @@ impl Default for CemConfig {
             log_space: [false, true],
             init_std: [None, Some(0.15)],
             lead_law: false,
+            optimism: 0.0,
         }
     }
 }

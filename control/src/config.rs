@@ -394,6 +394,13 @@ impl QlmpcConfig {
             "cem.iterations" => self.cem.iterations = count()?.max(1),
             "cem.elites" => self.cem.elites = count()?.max(1),
             "cem.init_std_fraction" => self.cem.init_std_fraction = num()?,
+            "cem.optimism" => {
+                let v = num()?;
+                if v < 0.0 {
+                    return Err(format!("{name}={value}: not a weight >= 0"));
+                }
+                self.cem.optimism = v;
+            }
             "cem.lead_law" => {
                 // On: one gain held over the horizon; off: the setpoint drawn per step.
                 self.cem.lead_law = flag()?;
@@ -464,13 +471,14 @@ mod tests {
             "supervisor.max_floor=2".into(),
             "replay_capacity=1440".into(),
             "actor.label_capacity=360".into(),
+            "cem.optimism=2".into(),
         ])
         .unwrap();
         assert_eq!(c.lyapunov.bound_actor, [true; 2]);
         assert_eq!((c.cem.samples, c.base.control_period, c.supervisor.episode_reset, c.train_nice), (9, 0.1, true, 10));
         assert_eq!((c.actor.lr_max, c.actor.lr_min, c.actor.lr_idle), (1e-3, ActorConfig::default().lr_min, 0.0));
         assert_eq!((c.actor.initial_damping_ratio, c.supervisor.ceiling_decay, c.supervisor.max_floor), (Some(0.3), 0.995, 2.0));
-        assert_eq!((c.replay_capacity, c.actor.label_capacity), (1440, 360));
+        assert_eq!((c.replay_capacity, c.actor.label_capacity, c.cem.optimism), (1440, 360, 2.0));
         for bad in [
             "control_period=0",
             "control_period=-0.2",
@@ -485,6 +493,7 @@ mod tests {
             "supervisor.ceiling_decay=0",
             "supervisor.max_floor=0",
             "replay_capacity=-1",
+            "cem.optimism=-1",
         ] {
             let mut c = QlmpcConfig::default();
             let e = c.apply(&[bad.into()]).expect_err(bad);

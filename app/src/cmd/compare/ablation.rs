@@ -20,7 +20,7 @@ pub struct Variant {
 }
 
 /// The variants, the shipped controller first.
-pub const VARIANTS: [Variant; 16] = [
+pub const VARIANTS: [Variant; 17] = [
     Variant { name: "as shipped", what: "every mechanism as in the defaults", tweak: |_| {} },
     Variant {
         name: "no lead bound",
@@ -45,6 +45,11 @@ pub const VARIANTS: [Variant; 16] = [
         name: "model with history",
         what: "ensemble.history on: the model also reads xdot and f_h one control period back",
         tweak: |c| c.ensemble.history = true,
+    },
+    Variant {
+        name: "optimistic search",
+        what: "cem.optimism = 2: the MPC's stage cost less twice the ensemble's disagreement",
+        tweak: |c| c.cem.optimism = 2.0,
     },
     Variant {
         name: "paper's CEM search",
