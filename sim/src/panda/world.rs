@@ -154,13 +154,13 @@ impl PandaWorld {
         // Fused links: their colliders and inertials moved onto the body they ride on.
         let mut sliding = Vec::new();
         for (i, f) in fused.iter().enumerate() {
-            let Some((carrier, at)) = *f else { continue };
-            let offset = at.at(opening);
+            let Some((carrier, frame)) = *f else { continue };
+            let offset = frame.at(opening);
             let colliders = std::mem::take(&mut robot.links[i].colliders);
             for mut c in colliders {
                 let local = *c.collider.position();
                 c.collider.set_position(offset * local);
-                if at.slides {
+                if frame.slides {
                     sliding.push((carrier, robot.links[carrier].colliders.len(), i, local));
                 }
                 robot.links[carrier].colliders.push(c);
