@@ -293,11 +293,14 @@ pub struct CriticConfig {
     pub steps: usize,
     /// Output scale: Q = scale * network output.
     pub scale: f64,
+    /// Weight of the terminal cost-to-go gamma^H Q(z_H, pi(z_H)) in the MPC's cost
+    /// (Algorithm 2; 1 is the paper's, 0 leaves the horizon open).
+    pub terminal_weight: f64,
 }
 
 impl Default for CriticConfig {
     fn default() -> Self {
-        CriticConfig { lr: 1e-3, steps: 8, scale: 10.0 }
+        CriticConfig { lr: 1e-3, steps: 8, scale: 10.0, terminal_weight: 1.0 }
     }
 }
 
@@ -319,6 +322,14 @@ impl QlmpcConfig {
             "train_every" => self.train_every = count()?.max(1),
             "replay_capacity" => self.replay_capacity = count()?.max(1),
             "setpoint_rate_limit" => self.base.setpoint_rate_limit = num()?,
+            "damping_bounds.lo" | "damping_bounds.hi" => {
+                let (v, b) = (num()?, &mut self.base.damping_bounds);
+                let (lo, hi) = if name.ends_with(".lo") { (v, b.hi) } else { (b.lo, v) };
+                if !(lo > 0.0 && lo < hi) {
+                    return Err(format!("{name}={value}: the damping bounds must satisfy 0 < lo < hi (now [{lo}, {hi}])"));
+                }
+                *b = Interval::new(lo, hi);
+            }
             "lead_gain" => self.base.lead_gain = num()?,
             "setpoint_reach" => self.setpoint_reach = num()?,
             "exploration_std.setpoint" => self.exploration_std[0] = num()?,
@@ -385,6 +396,13 @@ impl QlmpcConfig {
                 self.actor.initial_damping_ratio = Some(v);
             }
             "critic.steps" | "critic_steps" => self.critic.steps = count()?,
+            "critic.terminal_weight" => {
+                let v = num()?;
+                if v < 0.0 {
+                    return Err(format!("{name}={value}: not a weight >= 0"));
+                }
+                self.critic.terminal_weight = v;
+            }
             "train_threads" => self.train_threads = count()?,
             "train_nice" => {
                 self.train_nice = count().and_then(|n| (n <= 19).then_some(n as u32).ok_or_else(|| format!("{name}={value}: not a nice increment in 0-19")))?
@@ -472,13 +490,14 @@ mod tests {
             "replay_capacity=1440".into(),
             "actor.label_capacity=360".into(),
             "cem.optimism=2".into(),
+            "critic.terminal_weight=0.5".into(),
         ])
         .unwrap();
         assert_eq!(c.lyapunov.bound_actor, [true; 2]);
         assert_eq!((c.cem.samples, c.base.control_period, c.supervisor.episode_reset, c.train_nice), (9, 0.1, true, 10));
         assert_eq!((c.actor.lr_max, c.actor.lr_min, c.actor.lr_idle), (1e-3, ActorConfig::default().lr_min, 0.0));
         assert_eq!((c.actor.initial_damping_ratio, c.supervisor.ceiling_decay, c.supervisor.max_floor), (Some(0.3), 0.995, 2.0));
-        assert_eq!((c.replay_capacity, c.actor.label_capacity, c.cem.optimism), (1440, 360, 2.0));
+        assert_eq!((c.replay_capacity, c.actor.label_capacity, c.cem.optimism, c.critic.terminal_weight), (1440, 360, 2.0, 0.5));
         for bad in [
             "control_period=0",
             "control_period=-0.2",
@@ -494,6 +513,7 @@ mod tests {
             "supervisor.max_floor=0",
             "replay_capacity=-1",
             "cem.optimism=-1",
+            "critic.terminal_weight=-1",
         ] {
             let mut c = QlmpcConfig::default();
             let e = c.apply(&[bad.into()]).expect_err(bad);

@@ -188,7 +188,7 @@ impl Learner {
             }
             critic.q_batch(&terminal, ensemble.input_map(), &mut q_end);
             for r in 0..rows {
-                out[r] += disc * q_end[r].max(0.0);
+                out[r] += cfg.critic.terminal_weight * disc * q_end[r].max(0.0);
             }
         };
         let sol = cem.solve(&cfg.cem, &problems, rng, &mut cost);
