@@ -491,6 +491,7 @@ mod tests {
             "actor.label_capacity=360".into(),
             "cem.optimism=2".into(),
             "critic.terminal_weight=0.5".into(),
+            "damping_bounds.hi=2".into(),
         ])
         .unwrap();
         assert_eq!(c.lyapunov.bound_actor, [true; 2]);
@@ -498,6 +499,7 @@ mod tests {
         assert_eq!((c.actor.lr_max, c.actor.lr_min, c.actor.lr_idle), (1e-3, ActorConfig::default().lr_min, 0.0));
         assert_eq!((c.actor.initial_damping_ratio, c.supervisor.ceiling_decay, c.supervisor.max_floor), (Some(0.3), 0.995, 2.0));
         assert_eq!((c.replay_capacity, c.actor.label_capacity, c.cem.optimism, c.critic.terminal_weight), (1440, 360, 2.0, 0.5));
+        assert_eq!(c.base.damping_bounds, Interval::new(0.1, 2.0));
         for bad in [
             "control_period=0",
             "control_period=-0.2",
@@ -514,6 +516,8 @@ mod tests {
             "replay_capacity=-1",
             "cem.optimism=-1",
             "critic.terminal_weight=-1",
+            "damping_bounds.hi=0.05",
+            "damping_bounds.lo=0",
         ] {
             let mut c = QlmpcConfig::default();
             let e = c.apply(&[bad.into()]).expect_err(bad);
