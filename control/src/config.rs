@@ -143,6 +143,10 @@ pub struct QlmpcConfig {
     pub force_ref: f64,
     /// Force below which there is "no interaction" (the sensor dead-band) [N].
     pub deadband: f64,
+    /// Upper end of the damping ratios the learner chooses from (the actor's output
+    /// range, the MPC's search, the warm-up's draws; ours, see docs/decisions.md). None:
+    /// the saturation's. The supervisor's floor and the guard keep the saturation.
+    pub learned_damping_max: Option<f64>,
     pub batch_size: usize,
     /// Transitions kept for the ensemble and critic.
     pub replay_capacity: usize,
@@ -178,6 +182,7 @@ impl Default for QlmpcConfig {
             critic: CriticConfig::default(),
             discount: 0.9,
             force_ref: 10.0,
+            learned_damping_max: None,
             deadband: 2.0,
             batch_size: 32,
             replay_capacity: 3000,
@@ -322,6 +327,13 @@ impl QlmpcConfig {
             "train_every" => self.train_every = count()?.max(1),
             "replay_capacity" => self.replay_capacity = count()?.max(1),
             "setpoint_rate_limit" => self.base.setpoint_rate_limit = num()?,
+            "learned_damping_max" => {
+                let (v, b) = (num()?, self.base.damping_bounds);
+                if !(v > b.lo && v <= b.hi) {
+                    return Err(format!("{name}={value}: not a damping ratio in ({}, {}]", b.lo, b.hi));
+                }
+                self.learned_damping_max = Some(v);
+            }
             "damping_bounds.lo" | "damping_bounds.hi" => {
                 let (v, b) = (num()?, &mut self.base.damping_bounds);
                 let (lo, hi) = if name.ends_with(".lo") { (v, b.hi) } else { (b.lo, v) };
@@ -432,6 +444,13 @@ impl QlmpcConfig {
             _ => return Err(format!("{name}: no such controller parameter")),
         }
         Ok(())
+    }
+
+    /// The damping ratios the learner chooses from: the saturation, its top lowered to
+    /// `learned_damping_max` where set.
+    pub fn learned_damping(&self) -> Interval {
+        let b = self.base.damping_bounds;
+        self.learned_damping_max.map_or(b, |hi| Interval::new(b.lo, hi.clamp(b.lo, b.hi)))
     }
 
     /// The setpoint law the MPC searches and the actor outputs, where `cem.lead_law`

@@ -69,7 +69,7 @@ pub(crate) fn analyse(cfg: &QlmpcConfig, z: [f64; 3], m: &AffineModel) -> Lyapun
     let rate = |v: [f64; 3]| [v[0] / dt, v[1] / dt, v[2] / dt];
     let lie = lyapunov.lie(z, rate(m.f), [rate(m.g[0]), rate(m.g[1])]);
     let h = sontag(lie);
-    let sat = [cfg.base.setpoint_bounds, cfg.base.damping_bounds];
+    let sat = [cfg.base.setpoint_bounds, cfg.learned_damping()];
     let value = lyapunov.value(z);
     // Two-mode Lyapunov MPC: inside the level set V <= V(f_rho) the inputs are free.
     let rho = cfg.lyapunov.region_value();
@@ -186,7 +186,7 @@ impl Qlmpc {
     fn warmup_damping(&self) -> f64 {
         let segment = self.warmup_clock() / self.cfg.warmup_damping_hold.max(1) as u64;
         let mut r = Rng::new(self.cfg.base.seed ^ segment.wrapping_mul(0x9E37_79B9_7F4A_7C15) ^ 0xD1B5_4A32_D192_ED03);
-        let b = self.cfg.base.damping_bounds;
+        let b = self.cfg.learned_damping();
         r.range(b.lo.max(1e-6).ln(), b.hi.max(b.lo.max(1e-6)).ln()).exp()
     }
 

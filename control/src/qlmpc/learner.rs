@@ -88,14 +88,14 @@ impl Learner {
     pub fn new(cfg: &QlmpcConfig, rng: &mut Rng) -> Self {
         // The prior's position follows the configured workspace; the setpoint feature
         // is the deflection u1 - x (see `InputMap`).
-        let prior = input_prior(cfg.base.setpoint_bounds, (0.0, cfg.setpoint_reach / 2.0), cfg.base.damping_bounds);
+        let prior = input_prior(cfg.base.setpoint_bounds, (0.0, cfg.setpoint_reach / 2.0), cfg.learned_damping());
         let e = &cfg.ensemble;
         let ensemble = Ensemble::new(e.members, e.hidden_layers, e.width, e.lr, prior, true, e.history, rng);
         let setpoint = match cfg.lead_law() {
             Some(law) if cfg.actor.lead_output => SetpointOutput::Lead(law),
             _ => SetpointOutput::Reach(cfg.setpoint_reach),
         };
-        let mut actor = Actor::new([cfg.base.setpoint_bounds, cfg.base.damping_bounds], setpoint, rng);
+        let mut actor = Actor::new([cfg.base.setpoint_bounds, cfg.learned_damping()], setpoint, rng);
         actor.log_damping = cfg.actor.log_damping;
         if let Some(ratio) = cfg.actor.initial_damping_ratio {
             actor.start_damping_at(ratio);
@@ -141,7 +141,7 @@ impl Learner {
         let models = self.ensemble.affine_over(&zs, &hs, cfg.lyapunov.lie_periods);
         let mut warm = vec![[0.0; 2]; zs.len()];
         self.actor.decide_batch(&zs, self.ensemble.input_map(), &mut warm);
-        let sat = [cfg.base.setpoint_bounds, cfg.base.damping_bounds];
+        let sat = [cfg.base.setpoint_bounds, cfg.learned_damping()];
         let lead = cfg.lead_law();
         // An actor that outputs the setpoint under the lead law: its gains, and its labels'
         // setpoints, through the law.

@@ -209,3 +209,33 @@ fn a_new_episode_clears_the_damping_floor_only_when_configured_to() {
         }
     }
 }
+
+#[test]
+fn the_learned_damping_range_bounds_the_learner_and_not_the_supervisor() {
+    let cfg = QlmpcConfig { learned_damping_max: Some(1.5), warmup_transitions: 30, ..small(5) };
+    // The same untrained network maps its output log-uniformly onto [0.1, 1.5] instead of
+    // [0.1, 5]: ln(d / 0.1) shrinks by ln 15 / ln 50 = 0.69.
+    let z = [0.1, 0.5, 8.0];
+    let untrained = |cfg: QlmpcConfig| Qlmpc::new(cfg).actor_action(z)[1];
+    let (narrow, full) = (untrained(cfg.clone()), untrained(small(5)));
+    let shrink = (narrow / 0.1).ln() / (full / 0.1).ln();
+    assert!((shrink - 0.69).abs() < 0.03, "untrained actors' damping {narrow} and {full}");
+    let mut q = Qlmpc::new(cfg);
+    let mut highest_warmup = 0.0f64;
+    for k in 0..60 {
+        highest_warmup = highest_warmup.max(q.warmup_damping());
+        q.act(wave(k));
+    }
+    assert!(q.stats().train_events >= 5, "{} training events", q.stats().train_events);
+    assert!(highest_warmup <= 1.5 && highest_warmup > 0.6, "warm-up draws up to {highest_warmup}");
+    for k in 0..40 {
+        let d = q.actor_action(wave(k).as_array())[1];
+        assert!((0.1..=1.5).contains(&d), "actor's damping ratio {d}");
+    }
+    // A wobble raises the supervisor's floor past the learner's range: the command follows it.
+    let mut top = 0.0f64;
+    for k in 0..30 {
+        top = top.max(q.act(Measurement::new(if (k / 2) % 2 == 0 { 0.05 } else { -0.05 }, 0.5, 5.0)).damping_ratio);
+    }
+    assert!(top > 1.6, "the floor stopped at the learner's range: {top}");
+}
