@@ -453,6 +453,12 @@ impl QlmpcConfig {
         self.learned_damping_max.map_or(b, |hi| Interval::new(b.lo, hi.clamp(b.lo, b.hi)))
     }
 
+    /// The inputs' saturation as the learner plans and acts within it: [setpoint bounds,
+    /// `learned_damping`] (the actor's range, the MPC's and U-bar's saturation).
+    pub fn learned_saturation(&self) -> [Interval; 2] {
+        [self.base.setpoint_bounds, self.learned_damping()]
+    }
+
     /// The setpoint law the MPC searches and the actor outputs, where `cem.lead_law`
     /// (gains [0, max_lead_gain], at most 3 where the lead is unbounded).
     pub fn lead_law(&self) -> Option<crate::impedance::LeadLaw> {

@@ -69,7 +69,7 @@ pub(crate) fn analyse(cfg: &QlmpcConfig, z: [f64; 3], m: &AffineModel) -> Lyapun
     let rate = |v: [f64; 3]| [v[0] / dt, v[1] / dt, v[2] / dt];
     let lie = lyapunov.lie(z, rate(m.f), [rate(m.g[0]), rate(m.g[1])]);
     let h = sontag(lie);
-    let sat = [cfg.base.setpoint_bounds, cfg.learned_damping()];
+    let sat = cfg.learned_saturation();
     let value = lyapunov.value(z);
     // Two-mode Lyapunov MPC: inside the level set V <= V(f_rho) the inputs are free.
     let rho = cfg.lyapunov.region_value();

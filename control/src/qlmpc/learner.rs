@@ -95,7 +95,7 @@ impl Learner {
             Some(law) if cfg.actor.lead_output => SetpointOutput::Lead(law),
             _ => SetpointOutput::Reach(cfg.setpoint_reach),
         };
-        let mut actor = Actor::new([cfg.base.setpoint_bounds, cfg.learned_damping()], setpoint, rng);
+        let mut actor = Actor::new(cfg.learned_saturation(), setpoint, rng);
         actor.log_damping = cfg.actor.log_damping;
         if let Some(ratio) = cfg.actor.initial_damping_ratio {
             actor.start_damping_at(ratio);
@@ -141,7 +141,7 @@ impl Learner {
         let models = self.ensemble.affine_over(&zs, &hs, cfg.lyapunov.lie_periods);
         let mut warm = vec![[0.0; 2]; zs.len()];
         self.actor.decide_batch(&zs, self.ensemble.input_map(), &mut warm);
-        let sat = [cfg.base.setpoint_bounds, cfg.learned_damping()];
+        let sat = cfg.learned_saturation();
         let lead = cfg.lead_law();
         // An actor that outputs the setpoint under the lead law: its gains, and its labels'
         // setpoints, through the law.

@@ -51,7 +51,7 @@ pub fn analysis(cfg: &QlmpcConfig, model: &mut Ensemble, z: [f64; 3], h: History
 /// bounded only as far as every member bounds it, and is free where their Lie
 /// derivatives differ in sign.
 pub fn executed_bounds(cfg: &QlmpcConfig, model: &mut Ensemble, z: [f64; 3], h: History) -> [Interval; 2] {
-    let sat = [cfg.base.setpoint_bounds, cfg.learned_damping()];
+    let sat = cfg.learned_saturation();
     // Inside the Lyapunov region the inputs are free: no rollout needed.
     if cfg.lyapunov.function().value(z) <= cfg.lyapunov.region_value() {
         return sat;
