@@ -144,8 +144,10 @@ pub struct QlmpcConfig {
     /// Force below which there is "no interaction" (the sensor dead-band) [N].
     pub deadband: f64,
     /// Upper end of the damping ratios the learner chooses from (the actor's output
-    /// range, the MPC's search, the warm-up's draws; ours, see docs/decisions.md). None:
-    /// the saturation's. The supervisor's floor and the guard keep the saturation.
+    /// range, the MPC's search, the warm-up's draws; ours). 1.5 with the supervisor's
+    /// floor capped there: 0.6 N less over 80 held-out lab subjects (docs/decisions.md).
+    /// None: the saturation's, the paper's [0.1, 5]. The guard and the wall brake keep the
+    /// saturation.
     pub learned_damping_max: Option<f64>,
     pub batch_size: usize,
     /// Transitions kept for the ensemble and critic.
@@ -182,7 +184,7 @@ impl Default for QlmpcConfig {
             critic: CriticConfig::default(),
             discount: 0.9,
             force_ref: 10.0,
-            learned_damping_max: None,
+            learned_damping_max: Some(1.5),
             deadband: 2.0,
             batch_size: 32,
             replay_capacity: 3000,

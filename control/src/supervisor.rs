@@ -46,9 +46,9 @@ pub struct SupervisorConfig {
     pub ceiling_start: f64,
     /// Factor on the ceiling at an oscillation.
     pub ceiling_raise: f64,
-    /// The highest an oscillation raises the floor (infinite, the default: the damping
-    /// bounds' top). Capped, with `lead_cut`, the loop gain answers an oscillation instead
-    /// of a floor of 2-3: it helped the stiff arms it was tuned on and not new subjects
+    /// The highest an oscillation raises the floor: 1.5, the top of the learner's damping
+    /// range (`QlmpcConfig::learned_damping_max`); infinite: the damping bounds' top. A
+    /// floor of 2-3 after a stiff arm's first swing held whole minutes damped
     /// (docs/decisions.md).
     pub max_floor: f64,
 }
@@ -79,7 +79,7 @@ impl Default for SupervisorConfig {
             ceiling_decay: 1.0,
             ceiling_start: 1.0,
             ceiling_raise: 1.4,
-            max_floor: f64::INFINITY,
+            max_floor: 1.5,
         }
     }
 }

@@ -121,10 +121,12 @@ fn the_wall_brake_overrides_a_low_warm_up_damping_near_a_wall_and_counts_it() {
 #[test]
 fn warmup_damping_is_held_and_log_uniform_in_the_bounds() {
     let mut q = Qlmpc::new(small(4));
+    let range = q.cfg.learned_damping();
+    assert_eq!((range.lo, range.hi), (0.1, 1.5), "the default learned range");
     let mut draws = Vec::new();
     for k in 0..600 {
         let d = q.warmup_damping();
-        assert!(q.cfg.base.damping_bounds.contains(d), "{d}");
+        assert!(range.contains(d), "{d}");
         if k % q.cfg.warmup_damping_hold == 0 {
             draws.push(d);
         } else {
@@ -132,13 +134,13 @@ fn warmup_damping_is_held_and_log_uniform_in_the_bounds() {
         }
         q.observed += 1;
     }
-    // Log-uniform on [0.1, 5]: the median is near the geometric mean 0.71, and a
-    // quarter of the draws lie below 0.27.
+    // Log-uniform on [0.1, 1.5]: the median is near the geometric mean 0.39, and a
+    // quarter of the draws lie below 0.1 * 15^(1/4) = 0.20.
     draws.sort_by(f64::total_cmp);
     let median = draws[draws.len() / 2];
-    assert!((0.45..1.1).contains(&median), "median {median}");
-    let low = draws.iter().filter(|&&d| d < 0.27).count() as f64 / draws.len() as f64;
-    assert!((0.15..0.35).contains(&low), "share below 0.27: {low}");
+    assert!((0.28..0.55).contains(&median), "median {median}");
+    let low = draws.iter().filter(|&&d| d < 0.197).count() as f64 / draws.len() as f64;
+    assert!((0.15..0.35).contains(&low), "share below 0.20: {low}");
 }
 
 #[test]
@@ -146,7 +148,7 @@ fn lyapunov_bounds_apply_outside_the_region_only() {
     let q = Qlmpc::new(small(5));
     // A model in which a setpoint lead lowers the force and raising damping raises it.
     let m = AffineModel { u0: [0.5, 1.0], f: [0.01, 0.002, 3.0], g: [[2.0, 0.3, -150.0], [-0.02, 0.0, 2.0]] };
-    let sat = [q.cfg.base.setpoint_bounds, q.cfg.base.damping_bounds];
+    let sat = q.cfg.learned_saturation();
     let inside = q.analyse([0.05, 0.5, 10.0], &m);
     assert_eq!(inside.bounds, sat, "|f_h| = 10 N < f_rho = 15 N: free");
     let outside = q.analyse([0.2, 0.5, 30.0], &m);
@@ -161,7 +163,7 @@ fn the_executed_u_bar_binds_only_as_far_as_every_member_binds() {
     for k in 0..400 {
         q.act(wave(k));
     }
-    let sat = [cfg.base.setpoint_bounds, cfg.base.damping_bounds];
+    let sat = cfg.learned_saturation();
     let (mut bound, mut free) = (0, 0);
     for k in 0..40 {
         let s = if k % 2 == 0 { 1.0 } else { -1.0 };
@@ -212,30 +214,36 @@ fn a_new_episode_clears_the_damping_floor_only_when_configured_to() {
 
 #[test]
 fn the_learned_damping_range_bounds_the_learner_and_not_the_supervisor() {
-    let cfg = QlmpcConfig { learned_damping_max: Some(1.5), warmup_transitions: 30, ..small(5) };
+    let cfg = QlmpcConfig { warmup_transitions: 30, ..small(5) };
+    let paper = QlmpcConfig { learned_damping_max: None, ..cfg.clone() };
     // The same untrained network maps its output log-uniformly onto [0.1, 1.5] instead of
     // [0.1, 5]: ln(d / 0.1) shrinks by ln 15 / ln 50 = 0.69.
     let z = [0.1, 0.5, 8.0];
     let untrained = |cfg: QlmpcConfig| Qlmpc::new(cfg).actor_action(z)[1];
-    let (narrow, full) = (untrained(cfg.clone()), untrained(small(5)));
+    let (narrow, full) = (untrained(cfg.clone()), untrained(paper));
     let shrink = (narrow / 0.1).ln() / (full / 0.1).ln();
     assert!((shrink - 0.69).abs() < 0.03, "untrained actors' damping {narrow} and {full}");
-    let mut q = Qlmpc::new(cfg);
-    let mut highest_warmup = 0.0f64;
-    for k in 0..60 {
-        highest_warmup = highest_warmup.max(q.warmup_damping());
-        q.act(wave(k));
-    }
-    assert!(q.stats().train_events >= 5, "{} training events", q.stats().train_events);
-    assert!(highest_warmup <= 1.5 && highest_warmup > 0.6, "warm-up draws up to {highest_warmup}");
-    for k in 0..40 {
-        let d = q.actor_action(wave(k).as_array())[1];
-        assert!((0.1..=1.5).contains(&d), "actor's damping ratio {d}");
-    }
-    // A wobble raises the supervisor's floor past the learner's range: the command follows it.
-    let mut top = 0.0f64;
-    for k in 0..30 {
-        top = top.max(q.act(Measurement::new(if (k / 2) % 2 == 0 { 0.05 } else { -0.05 }, 0.5, 5.0)).damping_ratio);
-    }
+    let wobble = |cfg: QlmpcConfig| {
+        let mut q = Qlmpc::new(cfg);
+        let mut highest_warmup = 0.0f64;
+        for k in 0..60 {
+            highest_warmup = highest_warmup.max(q.warmup_damping());
+            q.act(wave(k));
+        }
+        assert!(q.stats().train_events >= 5, "{} training events", q.stats().train_events);
+        assert!(highest_warmup <= 1.5 && highest_warmup > 0.6, "warm-up draws up to {highest_warmup}");
+        for k in 0..40 {
+            let d = q.actor_action(wave(k).as_array())[1];
+            assert!((0.1..=1.5).contains(&d), "actor's damping ratio {d}");
+        }
+        // A wobble raises the supervisor's floor: the highest damping ratio commanded.
+        (0..30).map(|k| q.act(Measurement::new(if (k / 2) % 2 == 0 { 0.05 } else { -0.05 }, 0.5, 5.0)).damping_ratio).fold(0.0f64, f64::max)
+    };
+    // The floor is capped at the learner's range by default, and only by its own cap.
+    let capped = wobble(cfg.clone());
+    assert!(capped > 1.2 && capped <= 1.5 + 1e-9, "the default floor's cap: {capped}");
+    let mut uncapped = cfg;
+    uncapped.supervisor.max_floor = f64::INFINITY;
+    let top = wobble(uncapped);
     assert!(top > 1.6, "the floor stopped at the learner's range: {top}");
 }

@@ -20,12 +20,20 @@ pub struct Variant {
 }
 
 /// The variants, the shipped controller first.
-pub const VARIANTS: [Variant; 17] = [
+pub const VARIANTS: [Variant; 18] = [
     Variant { name: "as shipped", what: "every mechanism as in the defaults", tweak: |_| {} },
     Variant {
         name: "no lead bound",
         what: "max_lead_gain = inf: the learned lead is not bounded by 1.5 |f_h| / K",
         tweak: |c| c.max_lead_gain = f64::INFINITY,
+    },
+    Variant {
+        name: "paper's damping range",
+        what: "learned_damping_max unset, supervisor.max_floor = inf: the learner chooses damping ratios in the saturation's [0.1, 5] and the floor may rise to 5",
+        tweak: |c| {
+            c.learned_damping_max = None;
+            c.supervisor.max_floor = f64::INFINITY;
+        },
     },
     Variant { name: "no supervisor", what: "supervisor off: no damping floor after an observed oscillation", tweak: |c| c.supervisor.enabled = false },
     Variant {
