@@ -59,6 +59,10 @@ pub fn check(s: &PandaScene) -> Result<(), String> {
         // Up to 1 m a control period: 6 m/s at 6 Hz, beyond any hand-guided move.
         within("controller.setpoint_rate_limit", r, 1e-4, 1.0, "m per control period")?;
     }
+    if let Some(d) = s.controller.learned_damping_max {
+        let b = qlmpvic_control::ControllerConfig::default().damping_bounds;
+        within("controller.learned_damping_max", d, b.lo, b.hi, "(a damping ratio)")?;
+    }
     if let Some(k) = s.human.stiffness {
         within("human.stiffness", k, 10.0, 1e5, "N/m")?;
     }

@@ -154,6 +154,11 @@ pub struct ControllerSpec {
     /// (`ControllerConfig::setpoint_rate_limit`; `--set` still wins); none: the default.
     #[serde(default)]
     pub setpoint_rate_limit: Option<f64>,
+    /// The top of the damping ratios Q-LMPVIC learns to choose and of its supervisor's
+    /// floor (`QlmpcConfig::learned_damping_max`, `SupervisorConfig::max_floor`; `--set`
+    /// still wins); 5: the paper's [0.1, 5]; none: the default's 1.5.
+    #[serde(default)]
+    pub learned_damping_max: Option<f64>,
 }
 
 /// `[defaults]` of a use-case: how long a render shows it and how long the controller
@@ -313,14 +318,18 @@ impl PandaScene {
     }
 
     /// The controller configuration of each controlled axis (`axis_indices` order): the
-    /// scene's walls bound the setpoint, its `controller.setpoint_rate_limit` (if any)
-    /// limits its steps, and each axis's networks have their own seed, `seed + 1000 k`
-    /// for the k-th axis; the rest is `base`.
+    /// scene's walls bound the setpoint, its `controller.setpoint_rate_limit` and
+    /// `controller.learned_damping_max` (if any) replace `base`'s, and each axis's
+    /// networks have their own seed, `seed + 1000 k` for the k-th axis; the rest is `base`.
     pub fn axis_configs(&self, base: &QlmpcConfig, seed: u64) -> Result<Vec<QlmpcConfig>, String> {
         let w = &self.walls;
         let mut base = base.clone();
         if let Some(r) = self.controller.setpoint_rate_limit {
             base.base.setpoint_rate_limit = r;
+        }
+        if let Some(d) = self.controller.learned_damping_max {
+            base.learned_damping_max = Some(d);
+            base.supervisor.max_floor = d;
         }
         Ok(self
             .axis_indices()?

@@ -150,6 +150,10 @@ mod tests {
         let rate = |s: &PandaScene| s.axis_configs(&Default::default(), 1).unwrap().iter().map(|c| c.base.setpoint_rate_limit).collect::<Vec<_>>();
         assert_eq!(rate(&dep), vec![0.05; 3]);
         assert_eq!(rate(&lift), vec![qlmpvic_control::ControllerConfig::default().setpoint_rate_limit]);
+        // The deposition keeps the paper's damping range for the learner and its floor; the lift the default's.
+        let range = |s: &PandaScene| s.axis_configs(&Default::default(), 1).unwrap().iter().map(|c| (c.learned_damping().hi, c.supervisor.max_floor)).collect::<Vec<_>>();
+        assert_eq!(range(&dep), vec![(5.0, 5.0); 3]);
+        assert_eq!(range(&lift), vec![(1.5, 1.5)]);
         let seam = dep.seam_polyline().unwrap();
         // 16 cm, a quarter arc of 8 cm radius, 14 cm.
         let expect = 0.16 + 0.25 * std::f64::consts::TAU * 0.08 + 0.14;
@@ -170,6 +174,7 @@ mod tests {
         assert!(bad("mass = 0.0", "mass = \"heavy\"").contains("line"), "{}", bad("mass = 0.0", "mass = \"heavy\""));
         assert!(bad("axes = [\"z\"]", "axes = [\"w\"]").contains("controller.axes"));
         assert!(bad("axes = [\"z\"]", "axes = [\"z\"]\nsetpoint_rate_limit = -0.05").contains("controller.setpoint_rate_limit"));
+        assert!(bad("axes = [\"z\"]", "axes = [\"z\"]\nlearned_damping_max = 0.05").contains("controller.learned_damping_max"));
         assert!(bad("position = [0.40, 0.0, 0.32]", "position = [0.40, 0.0, 0.9]").contains("start.position"));
         assert!(bad("move_time = 2.5", "move_time = 0.0").contains("human.waypoints[0]"));
         let dep = std::fs::read_to_string(PandaScene::path_of(&assets(), "deposition")).unwrap();

@@ -203,7 +203,7 @@ pub fn write_reports(a: &CompareArgs, results: &Value) -> Result<(), CliError> {
     for (n, cells, p, b) in &rows {
         md.push_str(&format!("| {n} | {} | {} | {} | {} | {p} | {b} |\n", cells[0], cells[1], cells[2], cells[3]));
     }
-    md.push_str("\nMean ± standard deviation over subjects; p from an exact paired sign-flip test. The criteria are defined in `sim/src/criteria.rs`. A run stopped by the Panda's reflex (a joint torque limit exceeded) counts in the last row and is left out of every mean and of the test.\n\n");
+    md.push_str("\nMean ± standard deviation over subjects; p from a paired sign-flip test (exact up to 16 subjects, else 65536 random sign flips). The criteria are defined in `sim/src/criteria.rs`. A run stopped by the Panda's reflex (a joint torque limit exceeded) counts in the last row and is left out of every mean and of the test.\n\n");
     md.push_str("![criteria](criteria.png)\n\n![force and setpoint of subject 0](force_setpoint.png)\n\n");
     md.push_str("## The model (Q-LMPVIC on the lab)\n\n![ensemble error and prediction](model_fit.png)\n\n![Sontag law](sontag.png)\n\n![closed-loop field](closed_loop_field.png)\n\n## Where this departs from the paper\n\n");
     md.push_str(DEPARTURES);
@@ -218,7 +218,7 @@ pub fn write_reports(a: &CompareArgs, results: &Value) -> Result<(), CliError> {
             cells[0], cells[1], cells[2], cells[3]
         ));
     }
-    html.push_str("</table><p>Mean ± standard deviation over subjects; p from an exact paired sign-flip test.</p><img src=\"criteria.svg\" alt=\"criteria\"><img src=\"force_setpoint.svg\" alt=\"force and setpoint\"><h2>The model (Q-LMPVIC on the lab)</h2><img src=\"model_fit.svg\" alt=\"model fit\"><img src=\"sontag.svg\" alt=\"Sontag law\"><img src=\"closed_loop_field.svg\" alt=\"closed-loop field\"><h2>Where this departs from the paper</h2><p>");
+    html.push_str("</table><p>Mean ± standard deviation over subjects; p from a paired sign-flip test (exact up to 16 subjects, else 65536 random sign flips).</p><img src=\"criteria.svg\" alt=\"criteria\"><img src=\"force_setpoint.svg\" alt=\"force and setpoint\"><h2>The model (Q-LMPVIC on the lab)</h2><img src=\"model_fit.svg\" alt=\"model fit\"><img src=\"sontag.svg\" alt=\"Sontag law\"><img src=\"closed_loop_field.svg\" alt=\"closed-loop field\"><h2>Where this departs from the paper</h2><p>");
     html.push_str(DEPARTURES);
     html.push_str("</p></body></html>\n");
     write_atomic(&a.out.join("report.html"), html.as_bytes())
