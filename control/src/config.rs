@@ -144,8 +144,8 @@ pub struct QlmpcConfig {
     /// Force below which there is "no interaction" (the sensor dead-band) [N].
     pub deadband: f64,
     /// Upper end of the damping ratios the learner chooses from (the actor's output
-    /// range, the MPC's search, the warm-up's draws; ours). 1.5 with the supervisor's
-    /// floor capped there: 0.6 N less over 80 held-out lab subjects (docs/decisions.md).
+    /// range, the MPC's search, the warm-up's draws, and by default the supervisor's
+    /// floor's cap; ours). 1.5: 0.6 N less over 80 held-out lab subjects (docs/decisions.md).
     /// None: the saturation's, the paper's [0.1, 5]. The guard and the wall brake keep the
     /// saturation.
     pub learned_damping_max: Option<f64>,
@@ -386,7 +386,7 @@ impl QlmpcConfig {
                 if v <= 0.0 {
                     return Err(format!("{name}={value}: not a damping ratio > 0"));
                 }
-                self.supervisor.max_floor = v;
+                self.supervisor.max_floor = Some(v);
             }
             "lyapunov.p1" | "p1" => self.lyapunov.p1 = num()?,
             "lyapunov.p2" | "p2" => self.lyapunov.p2 = num()?,
@@ -524,7 +524,7 @@ mod tests {
         assert_eq!(c.lyapunov.bound_actor, [true; 2]);
         assert_eq!((c.cem.samples, c.base.control_period, c.supervisor.episode_reset, c.train_nice), (9, 0.1, true, 10));
         assert_eq!((c.actor.lr_max, c.actor.lr_min, c.actor.lr_idle), (1e-3, ActorConfig::default().lr_min, 0.0));
-        assert_eq!((c.actor.initial_damping_ratio, c.supervisor.ceiling_decay, c.supervisor.max_floor), (Some(0.3), 0.995, 2.0));
+        assert_eq!((c.actor.initial_damping_ratio, c.supervisor.ceiling_decay, c.supervisor.max_floor), (Some(0.3), 0.995, Some(2.0)));
         assert_eq!((c.replay_capacity, c.actor.label_capacity, c.cem.optimism, c.critic.terminal_weight), (1440, 360, 2.0, 0.5));
         assert_eq!(c.base.damping_bounds, Interval::new(0.1, 2.0));
         for bad in [

@@ -46,14 +46,19 @@ pub struct SupervisorConfig {
     pub ceiling_start: f64,
     /// Factor on the ceiling at an oscillation.
     pub ceiling_raise: f64,
-    /// The highest an oscillation raises the floor: 1.5, the top of the learner's damping
-    /// range (`QlmpcConfig::learned_damping_max`); infinite: the damping bounds' top. A
+    /// The highest an oscillation raises the floor. None (the default): the top of the
+    /// learner's damping range (`floor_cap`); a
     /// floor of 2-3 after a stiff arm's first swing held whole minutes damped
-    /// (docs/decisions.md).
-    pub max_floor: f64,
+    /// (docs/decisions.md). Infinite: the damping bounds' top.
+    pub max_floor: Option<f64>,
 }
 
 impl SupervisorConfig {
+    /// The floor's cap for a learner whose damping range ends at `learned_top`.
+    pub fn floor_cap(&self, learned_top: f64) -> f64 {
+        self.max_floor.unwrap_or(learned_top)
+    }
+
     /// The factor on the lead bound at damping floor `floor`.
     pub fn lead_factor(&self, floor: f64) -> f64 {
         if self.lead_cut > 0.0 && floor > self.lead_cut {
@@ -79,7 +84,7 @@ impl Default for SupervisorConfig {
             ceiling_decay: 1.0,
             ceiling_start: 1.0,
             ceiling_raise: 1.4,
-            max_floor: 1.5,
+            max_floor: None,
         }
     }
 }
@@ -112,8 +117,9 @@ impl Supervisor {
         self.since_reversal = u32::MAX;
     }
 
-    /// One period's measured velocity; returns the damping floor to apply now.
-    pub fn observe(&mut self, cfg: &SupervisorConfig, xdot: f64, bounds: Interval) -> f64 {
+    /// One period's measured velocity; returns the damping floor to apply now, within
+    /// `bounds` and at most `cap` (`cfg.max_floor` resolved, see there).
+    pub fn observe(&mut self, cfg: &SupervisorConfig, xdot: f64, bounds: Interval, cap: f64) -> f64 {
         if !cfg.enabled {
             return bounds.lo;
         }
@@ -131,7 +137,7 @@ impl Supervisor {
             if self.sign != 0 && s != self.sign {
                 if self.since_reversal <= cfg.window {
                     self.oscillations += 1;
-                    self.floor = (self.floor * cfg.raise).max(cfg.start).min(cfg.max_floor);
+                    self.floor = (self.floor * cfg.raise).max(cfg.start).min(cap);
                     oscillation = true;
                 }
                 self.since_reversal = 0;
@@ -187,24 +193,24 @@ mod tests {
         // Steady motion up, one reversal (a turn at a wall), then down: no oscillation.
         for k in 0..40 {
             let v = if k < 20 { 0.2 } else { -0.2 };
-            assert_eq!(s.observe(&cfg, v, B), B.lo, "period {k}");
+            assert_eq!(s.observe(&cfg, v, B, B.hi), B.lo, "period {k}");
         }
         // A 1.5 Hz wobble sampled at 6 Hz: reversals every 2 periods.
         let mut floor = 0.0;
         for k in 0..12 {
             let v = if (k / 2) % 2 == 0 { 0.03 } else { -0.03 };
-            floor = s.observe(&cfg, v, B);
+            floor = s.observe(&cfg, v, B, B.hi);
         }
         assert!(floor >= 1.0, "floor after a wobble: {floor}");
         assert!(s.oscillations >= 4);
         // Holding still: the floor decays below half in two minutes.
         let raised = floor;
         for _ in 0..720 {
-            floor = s.observe(&cfg, 0.0, B);
+            floor = s.observe(&cfg, 0.0, B, B.hi);
         }
         assert!(floor < 0.5 * raised, "floor {floor} from {raised}");
         let off = SupervisorConfig { enabled: false, ..cfg };
-        assert_eq!(Supervisor::new().observe(&off, 0.03, B), B.lo);
+        assert_eq!(Supervisor::new().observe(&off, 0.03, B, B.hi), B.lo);
     }
 
     #[test]
@@ -217,12 +223,12 @@ mod tests {
             if k % 2 == 0 {
                 s.interrupt();
             }
-            assert_eq!(s.observe(&cfg, v, B), B.lo, "period {k}");
+            assert_eq!(s.observe(&cfg, v, B, B.hi), B.lo, "period {k}");
         }
         assert_eq!(s.oscillations, 0);
         // A wobble that goes on after the faults is seen again.
         for k in 0..12 {
-            s.observe(&cfg, if (k / 2) % 2 == 0 { 0.03 } else { -0.03 }, B);
+            s.observe(&cfg, if (k / 2) % 2 == 0 { 0.03 } else { -0.03 }, B, B.hi);
         }
         assert!(s.oscillations >= 3, "{}", s.oscillations);
     }
@@ -234,18 +240,18 @@ mod tests {
         assert_eq!(s.ceiling(&cfg, B), B.hi, "before the first period");
         // Holding still: no fall.
         for _ in 0..50 {
-            s.observe(&cfg, 0.0, B);
+            s.observe(&cfg, 0.0, B, B.hi);
         }
         assert_eq!(s.ceiling(&cfg, B), 1.0);
         // 100 calm moving periods: 0.99^100 = 0.37.
         for _ in 0..100 {
-            s.observe(&cfg, 0.1, B);
+            s.observe(&cfg, 0.1, B, B.hi);
         }
         let low = s.ceiling(&cfg, B);
         assert!((low - 0.366).abs() < 0.01, "{low}");
         // A wobble: the floor rises, and the ceiling with it, never below the floor.
         for k in 0..12 {
-            let floor = s.observe(&cfg, if (k / 2) % 2 == 0 { 0.03 } else { -0.03 }, B);
+            let floor = s.observe(&cfg, if (k / 2) % 2 == 0 { 0.03 } else { -0.03 }, B, B.hi);
             assert!(s.ceiling(&cfg, B) >= floor);
         }
         assert!(s.ceiling(&cfg, B) > 2.0 * low, "{}", s.ceiling(&cfg, B));
@@ -253,26 +259,29 @@ mod tests {
         let off = SupervisorConfig::default();
         let mut s = Supervisor::new();
         for _ in 0..100 {
-            s.observe(&off, 0.1, B);
+            s.observe(&off, 0.1, B, B.hi);
         }
         assert_eq!(s.ceiling(&off, B), B.hi);
     }
 
     #[test]
     fn the_floor_stops_at_its_cap_and_the_cut_lead_bound_with_it() {
-        let wobble = |cfg: &SupervisorConfig| {
+        let wobble = |cfg: &SupervisorConfig, learned_top: f64| {
             let mut s = Supervisor::new();
             let mut floor = 0.0;
             for k in 0..60 {
-                floor = s.observe(cfg, if (k / 2) % 2 == 0 { 0.03 } else { -0.03 }, B);
+                floor = s.observe(cfg, if (k / 2) % 2 == 0 { 0.03 } else { -0.03 }, B, cfg.floor_cap(learned_top));
             }
             (floor, s.oscillations)
         };
-        let uncapped = SupervisorConfig { max_floor: f64::INFINITY, lead_cut: 0.0, ..SupervisorConfig::default() };
-        let (high, n) = wobble(&uncapped);
+        let uncapped = SupervisorConfig { max_floor: Some(f64::INFINITY), lead_cut: 0.0, ..SupervisorConfig::default() };
+        let (high, n) = wobble(&uncapped, 1.5);
         assert!(n >= 20 && high > 4.0, "uncapped: floor {high} after {n} oscillations");
-        let capped = SupervisorConfig { max_floor: 1.4, lead_cut: 0.7, ..SupervisorConfig::default() };
-        let (floor, n) = wobble(&capped);
+        // By default the cap is the learner's top.
+        let (floor, n) = wobble(&SupervisorConfig::default(), 1.2);
+        assert!(n >= 20 && (floor - 1.2).abs() < 0.01, "default: floor {floor} after {n} oscillations");
+        let capped = SupervisorConfig { max_floor: Some(1.4), lead_cut: 0.7, ..SupervisorConfig::default() };
+        let (floor, n) = wobble(&capped, 5.0);
         assert!(n >= 20 && (floor - 1.4).abs() < 0.01, "capped: floor {floor} after {n} oscillations");
         // At the cap the lead bound is halved; at the first floor it is whole.
         assert!((capped.lead_factor(floor) - 0.5).abs() < 0.01);

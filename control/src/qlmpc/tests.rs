@@ -243,7 +243,7 @@ fn the_learned_damping_range_bounds_the_learner_and_not_the_supervisor() {
     let capped = wobble(cfg.clone());
     assert!(capped > 1.2 && capped <= 1.5 + 1e-9, "the default floor's cap: {capped}");
     let mut uncapped = cfg;
-    uncapped.supervisor.max_floor = f64::INFINITY;
+    uncapped.supervisor.max_floor = Some(f64::INFINITY);
     let top = wobble(uncapped);
     assert!(top > 1.6, "the floor stopped at the learner's range: {top}");
 }

@@ -154,9 +154,9 @@ pub struct ControllerSpec {
     /// (`ControllerConfig::setpoint_rate_limit`; `--set` still wins); none: the default.
     #[serde(default)]
     pub setpoint_rate_limit: Option<f64>,
-    /// The top of the damping ratios Q-LMPVIC learns to choose and of its supervisor's
-    /// floor (`QlmpcConfig::learned_damping_max`, `SupervisorConfig::max_floor`; `--set`
-    /// still wins); 5: the paper's [0.1, 5]; none: the default's 1.5.
+    /// The top of the damping ratios Q-LMPVIC learns to choose, and so of its
+    /// supervisor's floor (`QlmpcConfig::learned_damping_max`; `--set` still wins); 5: the
+    /// paper's [0.1, 5]; none: the default's 1.5.
     #[serde(default)]
     pub learned_damping_max: Option<f64>,
 }
@@ -329,7 +329,6 @@ impl PandaScene {
         }
         if let Some(d) = self.controller.learned_damping_max {
             base.learned_damping_max = Some(d);
-            base.supervisor.max_floor = d;
         }
         Ok(self
             .axis_indices()?

@@ -29,11 +29,8 @@ pub const VARIANTS: [Variant; 18] = [
     },
     Variant {
         name: "paper's damping range",
-        what: "learned_damping_max unset, supervisor.max_floor = inf: the learner chooses damping ratios in the saturation's [0.1, 5] and the floor may rise to 5",
-        tweak: |c| {
-            c.learned_damping_max = None;
-            c.supervisor.max_floor = f64::INFINITY;
-        },
+        what: "learned_damping_max unset: the learner chooses damping ratios in the saturation's [0.1, 5] and the floor may rise to 5",
+        tweak: |c| c.learned_damping_max = None,
     },
     Variant { name: "no supervisor", what: "supervisor off: no damping floor after an observed oscillation", tweak: |c| c.supervisor.enabled = false },
     Variant {
