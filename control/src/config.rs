@@ -455,6 +455,12 @@ impl QlmpcConfig {
         self.learned_damping_max.map_or(b, |hi| Interval::new(b.lo, hi.clamp(b.lo, b.hi)))
     }
 
+    /// The highest the supervisor's floor rises: `supervisor.max_floor` where set, else
+    /// the top of `learned_damping`.
+    pub fn floor_cap(&self) -> f64 {
+        self.supervisor.floor_cap(self.learned_damping().hi)
+    }
+
     /// The inputs' saturation as the learner plans and acts within it: [setpoint bounds,
     /// `learned_damping`] (the actor's range, the MPC's and U-bar's saturation).
     pub fn learned_saturation(&self) -> [Interval; 2] {

@@ -428,8 +428,7 @@ impl Qlmpc {
             self.observed += 1;
         }
         let prev = self.guard.last();
-        let cap = self.cfg.supervisor.floor_cap(self.cfg.learned_damping().hi);
-        let floor = self.supervisor.observe(&self.cfg.supervisor, z[0], self.cfg.base.damping_bounds, cap);
+        let floor = self.supervisor.observe(&self.cfg.supervisor, z[0], self.cfg.base.damping_bounds, self.cfg.floor_cap());
         self.stats.oscillation_events = self.supervisor.oscillations;
         let mut u = self.propose(z, h, self.cfg.supervisor.lead_factor(floor));
         u[1] = u[1].min(self.supervisor.ceiling(&self.cfg.supervisor, self.cfg.base.damping_bounds));

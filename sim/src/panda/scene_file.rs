@@ -151,7 +151,8 @@ mod tests {
         assert_eq!(rate(&dep), vec![0.05; 3]);
         assert_eq!(rate(&lift), vec![qlmpvic_control::ControllerConfig::default().setpoint_rate_limit]);
         // The deposition keeps the paper's damping range for the learner and its floor; the lift the default's.
-        let range = |s: &PandaScene| s.axis_configs(&Default::default(), 1).unwrap().iter().map(|c| (c.learned_damping().hi, c.supervisor.floor_cap(c.learned_damping().hi))).collect::<Vec<_>>();
+        let range =
+            |s: &PandaScene| s.axis_configs(&Default::default(), 1).unwrap().iter().map(|c| (c.learned_damping().hi, c.floor_cap())).collect::<Vec<_>>();
         assert_eq!(range(&dep), vec![(5.0, 5.0); 3]);
         assert_eq!(range(&lift), vec![(1.5, 1.5)]);
         let seam = dep.seam_polyline().unwrap();
