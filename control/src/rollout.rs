@@ -101,7 +101,8 @@ mod tests {
         let seqs = [[0.52, 0.3], [0.55, 2.0]];
         let stage = |z: &[f64; 3]| z[2] * z[2];
         let cost = |optimism: f64, ensemble: &mut Ensemble| {
-            let batch = Batch { starts: &starts, histories: &[history_of(&starts[0])], samples: 2, horizon: 1, discount: 0.9, limits: &limits, lead: None, optimism };
+            let batch =
+                Batch { starts: &starts, histories: &[history_of(&starts[0])], samples: 2, horizon: 1, discount: 0.9, limits: &limits, lead: None, optimism };
             let mut out = [0.0; 2];
             Rollout::default().run(ensemble, &batch, &seqs, &stage, &mut out);
             out

@@ -177,7 +177,16 @@ impl Learner {
         let mut u_end = vec![[0.0; 2]; rows];
         let mut q_end = vec![0.0; rows];
         let stage = stage_cost(cfg.force_ref);
-        let batch = Batch { starts: &zs, histories: &hs, samples: s_n, horizon: h_n, discount: cfg.discount, limits: &cfg.base.limits, lead, optimism: cfg.cem.optimism };
+        let batch = Batch {
+            starts: &zs,
+            histories: &hs,
+            samples: s_n,
+            horizon: h_n,
+            discount: cfg.discount,
+            limits: &cfg.base.limits,
+            lead,
+            optimism: cfg.cem.optimism,
+        };
         let mut cost = |seqs: &[[f64; 2]], out: &mut [f64]| {
             let disc = rollout.run(ensemble, &batch, seqs, &stage, out);
             let z_end = rollout.terminal_states();
