@@ -70,6 +70,9 @@ AI 2022), one Cartesian axis: measured [xdot, x, f_h] in, impedance [setpoint, d
         if !(cfg.base.damping_bounds.lo < cfg.base.damping_bounds.hi) {
             return Err(format!("damping_min {} must be below damping_max {}", cfg.base.damping_bounds.lo, cfg.base.damping_bounds.hi));
         }
+        if let Some(top) = cfg.learned_damping_max.filter(|&top| !(top > cfg.base.damping_bounds.lo)) {
+            return Err(format!("learned_damping_max {top} must be above damping_min {}", cfg.base.damping_bounds.lo));
+        }
         if cfg.cem.elites > cfg.cem.samples {
             return Err(format!("cem_elites {} exceeds cem_samples {}", cfg.cem.elites, cfg.cem.samples));
         }
@@ -127,5 +130,26 @@ AI 2022), one Cartesian axis: measured [xdot, x, f_h] in, impedance [setpoint, d
         let mut qlmpc = Qlmpc::new(config_of(values));
         qlmpc.load_state(r.rest())?;
         Ok(Controller { qlmpc, actions })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The learner's damping top reaches the controller, and one at or below the
+    /// saturation's floor is refused with its name.
+    #[test]
+    fn learned_damping_max_is_passed_on_and_checked() {
+        let mut values = variables::start_values();
+        values.set(Field::WeightsFile, Value::String(String::new()));
+        assert_eq!(config_of(&values).learned_damping().hi, 1.5);
+        values.set(Field::LearnedDampingMax, Value::Real(5.0));
+        let paper = config_of(&values);
+        assert_eq!((paper.learned_damping().hi, paper.floor_cap()), (5.0, 5.0));
+        assert!(Controller::build(&values, None, &|_| {}).is_ok());
+        values.set(Field::LearnedDampingMax, Value::Real(0.1));
+        let err = Controller::build(&values, None, &|_| {}).err().expect("refused");
+        assert!(err.starts_with("learned_damping_max 0.1"), "{err}");
     }
 }

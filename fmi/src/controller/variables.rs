@@ -50,6 +50,7 @@ pub enum Field {
     Learning,
     Seed,
     WeightsFile,
+    LearnedDampingMax,
 }
 
 /// The default weights file, inside the FMU's resources/ folder.
@@ -122,6 +123,16 @@ pub const VARIABLES: &[Variable<Field>] = &sampled([
         ANY,
         "Weights to start from: a path, relative ones inside the FMU's resources/ folder; empty for untrained networks",
     ),
+    var(
+        Field::LearnedDampingMax,
+        123,
+        "learned_damping_max",
+        Real,
+        Parameter,
+        "1",
+        (Some(0.01), None),
+        "Top of the damping ratios the learner chooses from (actor, MPC, warm-up; the oscillation supervisor's floor stops there), above damping_min, at most damping_max (clamped there); damping_max gives the paper's range",
+    ),
 ]);
 
 impl Field {
@@ -154,6 +165,7 @@ impl Field {
             Field::Learning => B(cfg.base.learning),
             Field::Seed => I(cfg.base.seed.min(i32::MAX as u64) as i32),
             Field::WeightsFile => Value::String(weights.to_string()),
+            Field::LearnedDampingMax => R(cfg.learned_damping().hi),
             _ => return None,
         })
     }
@@ -192,6 +204,7 @@ impl Field {
             Field::CriticLr => cfg.critic.lr = r() as f32,
             Field::Learning => cfg.base.learning = matches!(v, Value::Boolean(true)),
             Field::Seed => cfg.base.seed = n() as u64,
+            Field::LearnedDampingMax => cfg.learned_damping_max = Some(r()),
             _ => {}
         }
     }
@@ -239,7 +252,7 @@ mod tests {
             }
         }
         assert_eq!(cfg, def);
-        assert_eq!(starts.index_of(122), Some(VARIABLES.len() - 1));
+        assert_eq!(starts.index_of(122), Some(VARIABLES.len() - 2));
         assert_eq!(starts.index_of(4), None);
         assert_eq!(starts.index_of(0), Some(0));
         let token = <crate::controller::Controller as crate::model::Model>::token();
