@@ -330,10 +330,8 @@ impl QlmpcConfig {
             "replay_capacity" => self.replay_capacity = count()?.max(1),
             "setpoint_rate_limit" => self.base.setpoint_rate_limit = num()?,
             "learned_damping_max" => {
-                let (v, b) = (num()?, self.base.damping_bounds);
-                if !(v > b.lo && v <= b.hi) {
-                    return Err(format!("{name}={value}: not a damping ratio in ({}, {}]", b.lo, b.hi));
-                }
+                let v = num()?;
+                Self::check_learned_damping_max(v, self.base.damping_bounds).map_err(|e| format!("{name}={value}: {e}"))?;
                 self.learned_damping_max = Some(v);
             }
             "damping_bounds.lo" | "damping_bounds.hi" => {
@@ -381,10 +379,11 @@ impl QlmpcConfig {
             }
             "supervisor.ceiling_start" => self.supervisor.ceiling_start = num()?,
             "supervisor.ceiling_raise" => self.supervisor.ceiling_raise = num()?.max(1.0),
+            "supervisor.max_floor" if value.trim() == "auto" => self.supervisor.max_floor = None,
             "supervisor.max_floor" => {
                 let v = num()?;
-                if v <= 0.0 {
-                    return Err(format!("{name}={value}: not a damping ratio > 0"));
+                if !(v > 0.0) {
+                    return Err(format!("{name}={value}: not a damping ratio > 0 (or auto: the learner's top)"));
                 }
                 self.supervisor.max_floor = Some(v);
             }
@@ -446,6 +445,16 @@ impl QlmpcConfig {
             _ => return Err(format!("{name}: no such controller parameter")),
         }
         Ok(())
+    }
+
+    /// The one check of a `learned_damping_max` (the `--set`, a scene file, the FMU): a
+    /// damping ratio in (lo, hi] of the saturation `bounds`.
+    pub fn check_learned_damping_max(top: f64, bounds: Interval) -> Result<(), String> {
+        if top > bounds.lo && top <= bounds.hi {
+            Ok(())
+        } else {
+            Err(format!("{top} is not a damping ratio in ({}, {}]", bounds.lo, bounds.hi))
+        }
     }
 
     /// The damping ratios the learner chooses from: the saturation, its top lowered to
@@ -533,6 +542,8 @@ mod tests {
         assert_eq!((c.actor.initial_damping_ratio, c.supervisor.ceiling_decay, c.supervisor.max_floor), (Some(0.3), 0.995, Some(2.0)));
         assert_eq!((c.replay_capacity, c.actor.label_capacity, c.cem.optimism, c.critic.terminal_weight), (1440, 360, 2.0, 0.5));
         assert_eq!(c.base.damping_bounds, Interval::new(0.1, 2.0));
+        c.apply(&["supervisor.max_floor=auto".into()]).unwrap();
+        assert_eq!(c.supervisor.max_floor, None);
         for bad in [
             "control_period=0",
             "control_period=-0.2",
@@ -546,6 +557,9 @@ mod tests {
             "actor.initial_damping_ratio=9",
             "supervisor.ceiling_decay=0",
             "supervisor.max_floor=0",
+            "supervisor.max_floor=NaN",
+            "learned_damping_max=0.1",
+            "learned_damping_max=5.5",
             "replay_capacity=-1",
             "cem.optimism=-1",
             "critic.terminal_weight=-1",

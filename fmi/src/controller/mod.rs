@@ -70,8 +70,8 @@ AI 2022), one Cartesian axis: measured [xdot, x, f_h] in, impedance [setpoint, d
         if !(cfg.base.damping_bounds.lo < cfg.base.damping_bounds.hi) {
             return Err(format!("damping_min {} must be below damping_max {}", cfg.base.damping_bounds.lo, cfg.base.damping_bounds.hi));
         }
-        if let Some(top) = cfg.learned_damping_max.filter(|&top| !(top > cfg.base.damping_bounds.lo)) {
-            return Err(format!("learned_damping_max {top} must be above damping_min {}", cfg.base.damping_bounds.lo));
+        if let Some(top) = cfg.learned_damping_max {
+            QlmpcConfig::check_learned_damping_max(top, cfg.base.damping_bounds).map_err(|e| format!("learned_damping_max {e}"))?;
         }
         if cfg.cem.elites > cfg.cem.samples {
             return Err(format!("cem_elites {} exceeds cem_samples {}", cfg.cem.elites, cfg.cem.samples));
@@ -138,7 +138,7 @@ mod tests {
     use super::*;
 
     /// The learner's damping top reaches the controller, and one at or below the
-    /// saturation's floor is refused with its name.
+    /// saturation's floor, or above its top, is refused with its name.
     #[test]
     fn learned_damping_max_is_passed_on_and_checked() {
         let mut values = variables::start_values();
@@ -151,5 +151,8 @@ mod tests {
         values.set(Field::LearnedDampingMax, Value::Real(0.1));
         let err = Controller::build(&values, None, &|_| {}).err().expect("refused");
         assert!(err.starts_with("learned_damping_max 0.1"), "{err}");
+        values.set(Field::LearnedDampingMax, Value::Real(5.5));
+        let err = Controller::build(&values, None, &|_| {}).err().expect("refused");
+        assert!(err.starts_with("learned_damping_max 5.5 is not a damping ratio in (0.1, 5]"), "{err}");
     }
 }

@@ -131,7 +131,7 @@ pub const VARIABLES: &[Variable<Field>] = &sampled([
         Parameter,
         "1",
         (Some(0.01), None),
-        "Top of the damping ratios the learner chooses from (actor, MPC, warm-up; the oscillation supervisor's floor stops there), above damping_min, at most damping_max (clamped there); damping_max gives the paper's range",
+        "Top of the damping ratios the learner chooses from (actor, MPC, warm-up; the oscillation supervisor's floor stops there), above damping_min and at most damping_max (refused otherwise); damping_max gives the paper's range",
     ),
 ]);
 

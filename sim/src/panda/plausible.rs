@@ -61,7 +61,7 @@ pub fn check(s: &PandaScene) -> Result<(), String> {
     }
     if let Some(d) = s.controller.learned_damping_max {
         let b = qlmpvic_control::ControllerConfig::default().damping_bounds;
-        within("controller.learned_damping_max", d, b.lo, b.hi, "(a damping ratio)")?;
+        qlmpvic_control::QlmpcConfig::check_learned_damping_max(d, b).map_err(|e| format!("controller.learned_damping_max {e}"))?;
     }
     if let Some(k) = s.human.stiffness {
         within("human.stiffness", k, 10.0, 1e5, "N/m")?;
