@@ -155,4 +155,18 @@ mod tests {
         let err = Controller::build(&values, None, &|_| {}).err().expect("refused");
         assert!(err.starts_with("learned_damping_max 5.5 is not a damping ratio in (0.1, 5]"), "{err}");
     }
+
+    /// The lead bound and the supervisor, ours, are parameters too: on at their
+    /// defaults, and off or changed from the master.
+    #[test]
+    fn the_lead_bound_and_the_supervisor_are_parameters() {
+        let mut values = variables::start_values();
+        let shipped = config_of(&values);
+        assert_eq!((shipped.max_lead_gain, shipped.supervisor.enabled), (1.5, true));
+        values.set(Field::MaxLeadGain, Value::Real(3.0));
+        values.set(Field::Supervisor, Value::Boolean(false));
+        let changed = config_of(&values);
+        assert_eq!((changed.max_lead_gain, changed.supervisor.enabled), (3.0, false));
+        assert_eq!(QlmpcConfig { max_lead_gain: 1.5, supervisor: shipped.supervisor, ..changed }, shipped);
+    }
 }

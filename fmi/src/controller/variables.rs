@@ -51,6 +51,8 @@ pub enum Field {
     Seed,
     WeightsFile,
     LearnedDampingMax,
+    MaxLeadGain,
+    Supervisor,
 }
 
 /// The default weights file, inside the FMU's resources/ folder.
@@ -133,6 +135,17 @@ pub const VARIABLES: &[Variable<Field>] = &sampled([
         (Some(0.01), None),
         "Top of the damping ratios the learner chooses from (actor, MPC, warm-up; the oscillation supervisor's floor stops there), above damping_min and at most damping_max (refused otherwise); damping_max gives the paper's range",
     ),
+    var(
+        Field::MaxLeadGain,
+        124,
+        "max_lead_gain",
+        Real,
+        Parameter,
+        "1",
+        (Some(0.0), None),
+        "Lead bound of the executed setpoint, |setpoint - x| <= max_lead_gain |f_h| / stiffness (not in the paper); a huge value leaves the lead unbounded",
+    ),
+    var(Field::Supervisor, 125, "supervisor", Boolean, Parameter, "", ANY, "Oscillation supervisor on: observed oscillation raises a floor of the damping ratio (not in the paper)"),
 ]);
 
 impl Field {
@@ -166,6 +179,8 @@ impl Field {
             Field::Seed => I(cfg.base.seed.min(i32::MAX as u64) as i32),
             Field::WeightsFile => Value::String(weights.to_string()),
             Field::LearnedDampingMax => R(cfg.learned_damping().hi),
+            Field::MaxLeadGain => R(cfg.max_lead_gain),
+            Field::Supervisor => B(cfg.supervisor.enabled),
             _ => return None,
         })
     }
@@ -205,6 +220,8 @@ impl Field {
             Field::Learning => cfg.base.learning = matches!(v, Value::Boolean(true)),
             Field::Seed => cfg.base.seed = n() as u64,
             Field::LearnedDampingMax => cfg.learned_damping_max = Some(r()),
+            Field::MaxLeadGain => cfg.max_lead_gain = r(),
+            Field::Supervisor => cfg.supervisor.enabled = matches!(v, Value::Boolean(true)),
             _ => {}
         }
     }
@@ -252,7 +269,7 @@ mod tests {
             }
         }
         assert_eq!(cfg, def);
-        assert_eq!(starts.index_of(122), Some(VARIABLES.len() - 2));
+        assert_eq!(starts.index_of(122), Some(VARIABLES.len() - 4));
         assert_eq!(starts.index_of(4), None);
         assert_eq!(starts.index_of(0), Some(0));
         let token = <crate::controller::Controller as crate::model::Model>::token();
