@@ -3,12 +3,22 @@
 
 use std::time::Instant;
 
-/// The CPU's model name (`/proc/cpuinfo`), or the architecture where there is none.
+/// The CPU's model name with its family and model numbers (`/proc/cpuinfo`; a virtual
+/// machine's name may not say the generation, "AMD EPYC" for Zen 3 and Zen 5 alike), or
+/// the architecture where there is none.
 pub fn cpu_model() -> String {
-    std::fs::read_to_string("/proc/cpuinfo")
-        .ok()
-        .and_then(|s| s.lines().find(|l| l.starts_with("model name")).and_then(|l| l.split(':').nth(1)).map(|m| m.trim().to_string()))
-        .unwrap_or_else(|| std::env::consts::ARCH.to_string())
+    std::fs::read_to_string("/proc/cpuinfo").ok().and_then(|s| describe_cpu(&s)).unwrap_or_else(|| std::env::consts::ARCH.to_string())
+}
+
+fn describe_cpu(cpuinfo: &str) -> Option<String> {
+    let field = |key: &str| {
+        cpuinfo.lines().find(|l| l.split(':').next().is_some_and(|k| k.trim() == key)).and_then(|l| l.split_once(':')).map(|(_, v)| v.trim().to_string())
+    };
+    let name = field("model name")?;
+    Some(match (field("cpu family"), field("model")) {
+        (Some(f), Some(m)) => format!("{name} (family {f} model {m})"),
+        _ => name,
+    })
 }
 
 /// The f32 gemm kernel `gemm` 0.19 (feature x86-v4) picks at run time here.
@@ -114,4 +124,15 @@ pub fn training_event_flops(cfg: &qlmpvic_control::QlmpcConfig) -> f64 {
     let lie = cfg.lyapunov.lie_periods as f64 * forward(3.0 * states);
     let train = cfg.ensemble.steps as f64 * 3.0 * forward(cfg.batch_size as f64);
     cem + lie + train
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn the_cpu_is_named_with_its_family_and_model() {
+        let info = "processor\t: 0\ncpu family\t: 25\nmodel\t\t: 1\nmodel name\t: AMD EPYC\nflags\t\t: fpu\n";
+        assert_eq!(super::describe_cpu(info).as_deref(), Some("AMD EPYC (family 25 model 1)"));
+        assert_eq!(super::describe_cpu("model name\t: Some CPU\n").as_deref(), Some("Some CPU"));
+        assert_eq!(super::describe_cpu("processor\t: 0\n"), None);
+    }
 }
