@@ -11,9 +11,7 @@ pub fn cpu_model() -> String {
 }
 
 fn describe_cpu(cpuinfo: &str) -> Option<String> {
-    let field = |key: &str| {
-        cpuinfo.lines().find(|l| l.split(':').next().is_some_and(|k| k.trim() == key)).and_then(|l| l.split_once(':')).map(|(_, v)| v.trim().to_string())
-    };
+    let field = |key: &str| cpuinfo.lines().filter_map(|l| l.split_once(':')).find(|(k, _)| k.trim() == key).map(|(_, v)| v.trim().to_string());
     let name = field("model name")?;
     Some(match (field("cpu family"), field("model")) {
         (Some(f), Some(m)) => format!("{name} (family {f} model {m})"),

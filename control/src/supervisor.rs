@@ -46,10 +46,10 @@ pub struct SupervisorConfig {
     pub ceiling_start: f64,
     /// Factor on the ceiling at an oscillation.
     pub ceiling_raise: f64,
-    /// The highest an oscillation raises the floor. None (the default; `auto` by name): the top of the
-    /// learner's damping range (`QlmpcConfig::floor_cap`); a floor of 2-3 after a stiff arm's first
-    /// swing held whole minutes damped (docs/decisions.md). Infinite: the damping bounds'
-    /// top.
+    /// The highest an oscillation raises the floor. None (the default; `auto` by name):
+    /// the top of the learner's damping range (`QlmpcConfig::floor_cap`); a floor of 2-3
+    /// after a stiff arm's first swing held whole minutes damped (docs/decisions.md).
+    /// Infinite: the damping bounds' top.
     pub max_floor: Option<f64>,
 }
 
