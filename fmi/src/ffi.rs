@@ -45,7 +45,13 @@ pub fn guarded<T>(fallback: T, f: impl FnOnce() -> T) -> T {
     catch_unwind(AssertUnwindSafe(f)).unwrap_or(fallback)
 }
 
+// The three readers below are the FMI boundary: the exported C functions hand them the
+// master's pointers, which the FMI contract makes valid for the given length (or NUL-
+// terminated); they are safe to call from those functions and from nowhere else, so the
+// lint that asks for `unsafe fn` is allowed here rather than at every exported function.
+
 /// `n` elements at `p`; NULL is accepted only for n = 0.
+#[allow(clippy::not_unsafe_ptr_arg_deref)]
 pub fn slice<'a, T>(p: *const T, n: usize, what: &str) -> Outcome<&'a [T]> {
     if n == 0 {
         return Ok(&[]);
@@ -57,6 +63,7 @@ pub fn slice<'a, T>(p: *const T, n: usize, what: &str) -> Outcome<&'a [T]> {
     Ok(unsafe { std::slice::from_raw_parts(p, n) })
 }
 
+#[allow(clippy::not_unsafe_ptr_arg_deref)]
 pub fn slice_mut<'a, T>(p: *mut T, n: usize, what: &str) -> Outcome<&'a mut [T]> {
     if n == 0 {
         return Ok(&mut []);
@@ -68,6 +75,7 @@ pub fn slice_mut<'a, T>(p: *mut T, n: usize, what: &str) -> Outcome<&'a mut [T]>
     Ok(unsafe { std::slice::from_raw_parts_mut(p, n) })
 }
 
+#[allow(clippy::not_unsafe_ptr_arg_deref)]
 pub fn c_str(p: *const c_char) -> Option<String> {
     if p.is_null() {
         return None;
