@@ -63,6 +63,11 @@ pub fn check(s: &PandaScene) -> Result<(), String> {
         let b = qlmpvic_control::ControllerConfig::default().damping_bounds;
         qlmpvic_control::QlmpcConfig::check_learned_damping_max(d, b).map_err(|e| format!("controller.learned_damping_max {e}"))?;
     }
+    if let Some(n) = s.controller.cem_iterations {
+        if !(1..=20).contains(&n) {
+            return Err(format!("controller.cem_iterations = {n}: not within 1-20"));
+        }
+    }
     if let Some(k) = s.human.stiffness {
         within("human.stiffness", k, 10.0, 1e5, "N/m")?;
     }

@@ -159,6 +159,10 @@ pub struct ControllerSpec {
     /// paper's [0.1, 5]; none: the default's 1.5.
     #[serde(default)]
     pub learned_damping_max: Option<f64>,
+    /// The CEM's iterations for Q-LMPVIC on this task (`CemConfig::iterations`; `--set`
+    /// still wins); none: the paper's 4.
+    #[serde(default)]
+    pub cem_iterations: Option<usize>,
 }
 
 /// `[defaults]` of a use-case: how long a render shows it and how long the controller
@@ -318,8 +322,9 @@ impl PandaScene {
     }
 
     /// The controller configuration of each controlled axis (`axis_indices` order): the
-    /// scene's walls bound the setpoint, its `controller.setpoint_rate_limit` and
-    /// `controller.learned_damping_max` (if any) replace `base`'s, and each axis's
+    /// scene's walls bound the setpoint, its `controller.setpoint_rate_limit`,
+    /// `controller.learned_damping_max` and `controller.cem_iterations` (if any) replace
+    /// `base`'s, and each axis's
     /// networks have their own seed, `seed + 1000 k` for the k-th axis; the rest is `base`.
     pub fn axis_configs(&self, base: &QlmpcConfig, seed: u64) -> Result<Vec<QlmpcConfig>, String> {
         let w = &self.walls;
@@ -329,6 +334,9 @@ impl PandaScene {
         }
         if let Some(d) = self.controller.learned_damping_max {
             base.learned_damping_max = Some(d);
+        }
+        if let Some(n) = self.controller.cem_iterations {
+            base.cem.iterations = n;
         }
         Ok(self
             .axis_indices()?

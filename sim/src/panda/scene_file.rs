@@ -155,6 +155,10 @@ mod tests {
             |s: &PandaScene| s.axis_configs(&Default::default(), 1).unwrap().iter().map(|c| (c.learned_damping().hi, c.floor_cap())).collect::<Vec<_>>();
         assert_eq!(range(&dep), vec![(5.0, 5.0); 3]);
         assert_eq!(range(&lift), vec![(1.5, 1.5)]);
+        // The use-cases search 2 CEM iterations; the lift the paper's 4.
+        let iterations = |s: &PandaScene| s.axis_configs(&Default::default(), 1).unwrap().iter().map(|c| c.cem.iterations).collect::<Vec<_>>();
+        assert_eq!(iterations(&dep), vec![2; 3]);
+        assert_eq!(iterations(&lift), vec![4]);
         let seam = dep.seam_polyline().unwrap();
         // 16 cm, a quarter arc of 8 cm radius, 14 cm.
         let expect = 0.16 + 0.25 * std::f64::consts::TAU * 0.08 + 0.14;
@@ -176,6 +180,7 @@ mod tests {
         assert!(bad("axes = [\"z\"]", "axes = [\"w\"]").contains("controller.axes"));
         assert!(bad("axes = [\"z\"]", "axes = [\"z\"]\nsetpoint_rate_limit = -0.05").contains("controller.setpoint_rate_limit"));
         assert!(bad("axes = [\"z\"]", "axes = [\"z\"]\nlearned_damping_max = 0.05").contains("controller.learned_damping_max"));
+        assert!(bad("axes = [\"z\"]", "axes = [\"z\"]\ncem_iterations = 0").contains("controller.cem_iterations"));
         assert!(bad("position = [0.40, 0.0, 0.32]", "position = [0.40, 0.0, 0.9]").contains("start.position"));
         assert!(bad("move_time = 2.5", "move_time = 0.0").contains("human.waypoints[0]"));
         let dep = std::fs::read_to_string(PandaScene::path_of(&assets(), "deposition")).unwrap();
