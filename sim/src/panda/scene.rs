@@ -324,8 +324,8 @@ impl PandaScene {
     /// The controller configuration of each controlled axis (`axis_indices` order): the
     /// scene's walls bound the setpoint, its `controller.setpoint_rate_limit`,
     /// `controller.learned_damping_max` and `controller.cem_iterations` (if any) replace
-    /// `base`'s, and each axis's
-    /// networks have their own seed, `seed + 1000 k` for the k-th axis; the rest is `base`.
+    /// `base`'s, and each axis's networks have their own seed, `seed + 1000 k` for the k-th
+    /// axis; the rest is `base`.
     pub fn axis_configs(&self, base: &QlmpcConfig, seed: u64) -> Result<Vec<QlmpcConfig>, String> {
         let w = &self.walls;
         let mut base = base.clone();
