@@ -64,9 +64,7 @@ pub fn check(s: &PandaScene) -> Result<(), String> {
         qlmpvic_control::QlmpcConfig::check_learned_damping_max(d, b).map_err(|e| format!("controller.learned_damping_max {e}"))?;
     }
     if let Some(n) = s.controller.cem_iterations {
-        if !(1..=20).contains(&n) {
-            return Err(format!("controller.cem_iterations = {n}: not within 1-20"));
-        }
+        within("controller.cem_iterations", n as f64, 1.0, 20.0, "iterations")?;
     }
     if let Some(k) = s.human.stiffness {
         within("human.stiffness", k, 10.0, 1e5, "N/m")?;
