@@ -1,10 +1,11 @@
 //! bf16 matrix products for the ensemble's inference (the MPC rollouts).
 //!
-//! The rollouts of a training event are about 9 GFLOP of 512 x 512 layer products
+//! The rollouts of a training event are about 9 GFLOP of layer products with the paper's
+//! 512-unit layers (a quarter with the default 256)
 //! (README, "Speed"); in f32 they cannot reach a 70 ms training event on one core of the
 //! machines here (AVX-512 FMA peak 174-187 GFLOP/s). So the ensemble's inference
 //! (`Ensemble::predict`: the rollouts, the Lie derivatives, the diagnostics) rounds
-//! the weights and activations of its 512 x 512 layers to bfloat16 (round to nearest
+//! the weights and activations of its hidden x hidden layers to bfloat16 (round to nearest
 //! even) and multiplies them with f32 accumulation: by AMX `TDPBF16PS` tiles on a CPU
 //! that has them (Sapphire Rapids and later, Linux), elsewhere by the f32 `gemm` of
 //! the rounded operands. Training stays in f32 (`crate::mlp`).

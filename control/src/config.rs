@@ -240,6 +240,8 @@ impl LyapunovConfig {
 pub struct EnsembleConfig {
     pub members: usize,
     pub hidden_layers: usize,
+    /// Units per hidden layer: 256, not the paper's 512 (`--set ensemble.width=512`): a
+    /// quarter of the FLOPs, the same effort on held-out subjects (docs/decisions.md).
     pub width: usize,
     pub lr: f32,
     /// Adam minibatch steps per member and training event.
@@ -251,7 +253,7 @@ pub struct EnsembleConfig {
 
 impl Default for EnsembleConfig {
     fn default() -> Self {
-        EnsembleConfig { members: 2, hidden_layers: 5, width: 512, lr: 1e-3, steps: 2, history: false }
+        EnsembleConfig { members: 2, hidden_layers: 5, width: 256, lr: 1e-3, steps: 2, history: false }
     }
 }
 
@@ -393,6 +395,8 @@ impl QlmpcConfig {
             "force_ref" => self.force_ref = num()?,
             "ensemble.steps" | "ensemble_steps" => self.ensemble.steps = count()?,
             "ensemble.history" => self.ensemble.history = flag()?,
+            "ensemble.width" => self.ensemble.width = count()?.max(1),
+            "ensemble.hidden_layers" => self.ensemble.hidden_layers = count()?.max(1),
             "actor.steps" | "actor_steps" => self.actor.steps = count()?,
             "actor.log_damping" | "actor_log_damping" => self.actor.log_damping = flag()?,
             "actor.lr_max" => self.actor.lr_max = rate()?,

@@ -1,7 +1,8 @@
 //! The learned pHRC model: an ensemble of neural networks (section 2.3, eq. 8-13).
 //!
 //! Each member maps the normalised [z_k, u_k] to the normalised delta z_k+1 - z_k
-//! through 5 hidden ReLU layers of 512 units. Predictions are the member mean;
+//! through 5 hidden ReLU layers (256 units by default, the paper's 512 by choice:
+//! `EnsembleConfig::width`). Predictions are the member mean;
 //! the members' spread is reported as the model's uncertainty. Training is online
 //! on the replay buffer: Adam (lr 1e-3) with moments kept across updates, each
 //! member on its own random minibatches (always containing the newest transitions),

@@ -1,7 +1,7 @@
 //! A small batched multilayer perceptron on flat `Vec<f32>` with its own backprop.
 //!
 //! Used for every network of the paper: the model ensemble (section 2.3, 5 x 512
-//! ReLU), the actor (eq. 67-71, 3-64-64-2 tanh) and the critic (eq. 76-81,
+//! ReLU in the paper, 5 x 256 by default), the actor (eq. 67-71, 3-64-64-2 tanh) and the critic (eq. 76-81,
 //! 5-128-128-1). Activations are row-major `batch x width`. Layer `l` stores its
 //! weights `W_l` as a row-major `in x out` block followed by its bias `b_l`, all in
 //! one flat parameter vector, so optimizers ([`crate::optim`]) run one fused loop
@@ -157,7 +157,7 @@ impl Mlp {
     }
 
     /// The weights of the layers that [`Mlp::forward_bf16`] multiplies in bf16 (both
-    /// widths multiples of 32: the 512 x 512 hidden layers of the ensemble), `None` for
+    /// widths multiples of 32: the ensemble's hidden layers), `None` for
     /// the others. Rebuild after the parameters change.
     pub fn bf16_weights(&self) -> Vec<Option<Bf16Weights>> {
         (0..self.acts.len())

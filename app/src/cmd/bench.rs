@@ -67,7 +67,11 @@ pub fn bench(a: BenchArgs) -> Result<(), CliError> {
         say!("  one core's f32 FMA peak ({chains}): {p:.0} GFLOP/s");
     }
     let mut rng = Rng::new(a.seed);
-    let net = Mlp::new(&[5, 512, 512, 512, 512, 512, 3], Activation::Relu, Activation::Identity, &mut rng);
+    // One member of the default ensemble (`EnsembleConfig`: 5 inputs, the hidden layers, 3 outputs).
+    let e = qlmpvic_control::QlmpcConfig::default().ensemble;
+    let sizes: Vec<usize> = std::iter::once(5).chain(std::iter::repeat_n(e.width, e.hidden_layers)).chain([3]).collect();
+    let net = Mlp::new(&sizes, Activation::Relu, Activation::Identity, &mut rng);
+    let shape = format!("{} x {}", e.hidden_layers, e.width);
     let mut tape = Tape::default();
     // The f32 forward (training) and the bf16 inference of `Ensemble::predict`.
     let fast = net.bf16_weights();
@@ -82,7 +86,7 @@ pub fn bench(a: BenchArgs) -> Result<(), CliError> {
             };
             let gflops = 2.0 * batch as f64 * (net.num_params() as f64) / t / 1e9;
             let what = if bf16 { format!("inference (bf16, {bf16_path})") } else { "forward".to_string() };
-            say!("  ensemble member {what}, batch {batch:>3}: {:>8.3} ms  ({gflops:.0} GFLOP/s)", t * 1e3);
+            say!("  ensemble member ({shape}) {what}, batch {batch:>3}: {:>8.3} ms  ({gflops:.0} GFLOP/s)", t * 1e3);
         }
     }
     {
@@ -98,7 +102,7 @@ pub fn bench(a: BenchArgs) -> Result<(), CliError> {
             net.backward(&mut tape, &d, &mut grad);
             adam.step(net.params_mut(), &grad, 1e-3);
         });
-        say!("  ensemble member train step (fwd+bwd+Adam), batch 32: {:>8.3} ms", t * 1e3);
+        say!("  ensemble member ({shape}) train step (fwd+bwd+Adam), batch 32: {:>8.3} ms", t * 1e3);
     }
     // A controller with some experience, from a short lab run.
     let scene = LabScene::lift();

@@ -20,7 +20,7 @@ pub struct Variant {
 }
 
 /// The variants, the shipped controller first.
-pub const VARIANTS: [Variant; 18] = [
+pub const VARIANTS: [Variant; 19] = [
     Variant { name: "as shipped", what: "every mechanism as in the defaults", tweak: |_| {} },
     Variant {
         name: "no lead bound",
@@ -55,6 +55,11 @@ pub const VARIANTS: [Variant; 18] = [
         name: "optimistic search",
         what: "cem.optimism = 2: the MPC's stage cost less twice the ensemble's disagreement",
         tweak: |c| c.cem.optimism = 2.0,
+    },
+    Variant {
+        name: "paper's ensemble width",
+        what: "ensemble.width = 512: the model's members with the paper's 5 hidden layers of 512 units, not 256",
+        tweak: |c| c.ensemble.width = 512,
     },
     Variant {
         name: "paper's CEM search",
