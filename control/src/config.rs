@@ -321,6 +321,9 @@ impl QlmpcConfig {
     pub fn set(&mut self, name: &str, value: &str) -> Result<(), String> {
         let num = || value.trim().parse::<f64>().ok().filter(|v| v.is_finite()).ok_or_else(|| format!("{name}={value}: not a finite number"));
         let count = || value.trim().parse::<usize>().map_err(|_| format!("{name}={value}: not a count"));
+        let count_within = |lo: usize, hi: usize| {
+            count().and_then(|n| (lo..=hi).contains(&n).then_some(n).ok_or_else(|| format!("{name}={value}: not a count in [{lo}, {hi}]")))
+        };
         let flag = || value.trim().parse::<bool>().map_err(|_| format!("{name}={value}: not true or false"));
         let rate = || num().and_then(|v| (0.0..=1.0).contains(&v).then_some(v as f32).ok_or_else(|| format!("{name}={value}: not a learning rate in [0, 1]")));
         match name {
@@ -395,8 +398,8 @@ impl QlmpcConfig {
             "force_ref" => self.force_ref = num()?,
             "ensemble.steps" | "ensemble_steps" => self.ensemble.steps = count()?,
             "ensemble.history" => self.ensemble.history = flag()?,
-            "ensemble.width" => self.ensemble.width = count()?.max(1),
-            "ensemble.hidden_layers" => self.ensemble.hidden_layers = count()?.max(1),
+            "ensemble.width" => self.ensemble.width = count_within(1, 4096)?,
+            "ensemble.hidden_layers" => self.ensemble.hidden_layers = count_within(1, 16)?,
             "actor.steps" | "actor_steps" => self.actor.steps = count()?,
             "actor.log_damping" | "actor_log_damping" => self.actor.log_damping = flag()?,
             "actor.lr_max" => self.actor.lr_max = rate()?,
@@ -538,6 +541,8 @@ mod tests {
             "cem.optimism=2".into(),
             "critic.terminal_weight=0.5".into(),
             "damping_bounds.hi=2".into(),
+            "ensemble.width=512".into(),
+            "ensemble.hidden_layers=3".into(),
         ])
         .unwrap();
         assert_eq!(c.lyapunov.bound_actor, [true; 2]);
@@ -546,6 +551,7 @@ mod tests {
         assert_eq!((c.actor.initial_damping_ratio, c.supervisor.ceiling_decay, c.supervisor.max_floor), (Some(0.3), 0.995, Some(2.0)));
         assert_eq!((c.replay_capacity, c.actor.label_capacity, c.cem.optimism, c.critic.terminal_weight), (1440, 360, 2.0, 0.5));
         assert_eq!(c.base.damping_bounds, Interval::new(0.1, 2.0));
+        assert_eq!((c.ensemble.width, c.ensemble.hidden_layers), (512, 3));
         c.apply(&["supervisor.max_floor=auto".into()]).unwrap();
         assert_eq!(c.supervisor.max_floor, None);
         for bad in [
@@ -569,6 +575,10 @@ mod tests {
             "critic.terminal_weight=-1",
             "damping_bounds.hi=0.05",
             "damping_bounds.lo=0",
+            "ensemble.width=0",
+            "ensemble.width=1000000",
+            "ensemble.hidden_layers=0",
+            "ensemble.hidden_layers=64",
         ] {
             let mut c = QlmpcConfig::default();
             let e = c.apply(&[bad.into()]).expect_err(bad);
