@@ -105,6 +105,13 @@ pub fn input_prior(position: Interval, u1: (f64, f64), u2: Interval) -> ([f64; 5
     (mean, std)
 }
 
+/// One member's layer widths: inputs [z (3), u (2)] and with `history` the state's
+/// [`History`] (2), `hidden` layers of `width` units, the delta z (3).
+pub fn member_sizes(hidden: usize, width: usize, history: bool) -> Vec<usize> {
+    let inputs = if history { 7 } else { 5 };
+    std::iter::once(inputs).chain(std::iter::repeat_n(width, hidden)).chain([3]).collect()
+}
+
 impl Ensemble {
     /// `members` networks with `hidden` layers of `width` units, inputs [z (3), u (2)]
     /// and with `history` the state's [`History`] (2). `input_prior` gives the prior
@@ -121,10 +128,8 @@ impl Ensemble {
         history: bool,
         rng: &mut Rng,
     ) -> Self {
-        let inputs = if history { 7 } else { 5 };
-        let mut sizes = vec![inputs];
-        sizes.extend(std::iter::repeat(width).take(hidden));
-        sizes.push(3);
+        let sizes = member_sizes(hidden, width, history);
+        let inputs = sizes[0];
         let members_v: Vec<Mlp> = (0..members.max(1)).map(|_| Mlp::new(&sizes, Activation::Relu, Activation::Identity, rng)).collect();
         let n = members_v[0].num_params();
         let (pm5, ps5) = input_prior;

@@ -7,6 +7,7 @@
 use std::time::Instant;
 
 use clap::Args;
+use qlmpvic_control::ensemble::member_sizes;
 use qlmpvic_control::mlp::{mse_loss, Activation, Mlp, Tape};
 use qlmpvic_control::optim::Adam;
 use qlmpvic_control::qlmpc::PlanState;
@@ -67,10 +68,9 @@ pub fn bench(a: BenchArgs) -> Result<(), CliError> {
         say!("  one core's f32 FMA peak ({chains}): {p:.0} GFLOP/s");
     }
     let mut rng = Rng::new(a.seed);
-    // One member of the default ensemble (`EnsembleConfig`: 5 inputs, the hidden layers, 3 outputs).
-    let e = qlmpvic_control::QlmpcConfig::default().ensemble;
-    let sizes: Vec<usize> = std::iter::once(5).chain(std::iter::repeat_n(e.width, e.hidden_layers)).chain([3]).collect();
-    let net = Mlp::new(&sizes, Activation::Relu, Activation::Identity, &mut rng);
+    // One member of the default ensemble.
+    let e = QlmpcConfig::default().ensemble;
+    let net = Mlp::new(&member_sizes(e.hidden_layers, e.width, e.history), Activation::Relu, Activation::Identity, &mut rng);
     let shape = format!("{} x {}", e.hidden_layers, e.width);
     let mut tape = Tape::default();
     // The f32 forward (training) and the bf16 inference of `Ensemble::predict`.
@@ -78,7 +78,7 @@ pub fn bench(a: BenchArgs) -> Result<(), CliError> {
     let bf16_path = if qlmpvic_control::bf16::uses_amx() { "AMX tiles" } else { "f32 gemm of the rounded operands" };
     for bf16 in [false, true] {
         for batch in [15, 75, 150] {
-            let x: Vec<f32> = (0..batch * 5).map(|_| rng.normal() as f32).collect();
+            let x: Vec<f32> = (0..batch * net.input_size()).map(|_| rng.normal() as f32).collect();
             let t = if bf16 {
                 time_per_call(50, || net.forward_bf16(&fast, &x, batch, &mut tape))
             } else {
@@ -93,7 +93,7 @@ pub fn bench(a: BenchArgs) -> Result<(), CliError> {
         let mut net = net.clone();
         let mut adam = Adam::new(net.num_params());
         let mut grad = vec![0.0; net.num_params()];
-        let x: Vec<f32> = (0..32 * 5).map(|_| rng.normal() as f32).collect();
+        let x: Vec<f32> = (0..32 * net.input_size()).map(|_| rng.normal() as f32).collect();
         let y: Vec<f32> = (0..32 * 3).map(|_| rng.normal() as f32).collect();
         let mut d = Vec::new();
         let t = time_per_call(30, || {
