@@ -423,14 +423,12 @@ impl QlmpcConfig {
                 }
                 self.critic.terminal_weight = v;
             }
-            "train_threads" => self.train_threads = count()?,
-            "train_nice" => {
-                self.train_nice = count().and_then(|n| (n <= 19).then_some(n as u32).ok_or_else(|| format!("{name}={value}: not a nice increment in 0-19")))?
-            }
-            "cem.samples" => self.cem.samples = count()?.max(1),
-            "cem.horizon" => self.cem.horizon = count()?.max(1),
-            "cem.iterations" => self.cem.iterations = count()?.max(1),
-            "cem.elites" => self.cem.elites = count()?.max(1),
+            "train_threads" => self.train_threads = count_within(0, 64)?,
+            "train_nice" => self.train_nice = count_within(0, 19)? as u32,
+            "cem.samples" => self.cem.samples = count_within(1, 4096)?,
+            "cem.horizon" => self.cem.horizon = count_within(1, 100)?,
+            "cem.iterations" => self.cem.iterations = count_within(1, 20)?,
+            "cem.elites" => self.cem.elites = count_within(1, 4096)?,
             "cem.init_std_fraction" => self.cem.init_std_fraction = num()?,
             "cem.optimism" => {
                 let v = num()?;
@@ -579,6 +577,11 @@ mod tests {
             "ensemble.width=1000000",
             "ensemble.hidden_layers=0",
             "ensemble.hidden_layers=64",
+            "cem.samples=100000000",
+            "cem.horizon=0",
+            "cem.iterations=21",
+            "cem.elites=0",
+            "train_threads=100000",
         ] {
             let mut c = QlmpcConfig::default();
             let e = c.apply(&[bad.into()]).expect_err(bad);
