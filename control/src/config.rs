@@ -437,6 +437,7 @@ impl QlmpcConfig {
                 }
                 self.cem.optimism = v;
             }
+            "cem.executed" => self.cem.executed = flag()?,
             "cem.lead_law" => {
                 // On: one gain held over the horizon; off: the setpoint drawn per step.
                 self.cem.lead_law = flag()?;
@@ -486,6 +487,16 @@ impl QlmpcConfig {
     pub fn lead_law(&self) -> Option<crate::impedance::LeadLaw> {
         let gains = Interval::new(0.0, self.max_lead_gain.min(3.0));
         self.cem.lead_law.then_some(crate::impedance::LeadLaw { stiffness: self.base.impedance.stiffness, walls: self.base.setpoint_bounds, gains })
+    }
+
+    /// The executed setpoint's bounds about the measured position (structural and lead).
+    pub fn setpoint_window(&self) -> crate::lyapunov::SetpointWindow {
+        crate::lyapunov::SetpointWindow {
+            sign_bound: self.force_sign_bound,
+            rest_force: self.rest_force,
+            max_lead_gain: self.max_lead_gain,
+            stiffness: self.base.impedance.stiffness,
+        }
     }
 
     /// This configuration with the setpoint saturated to `walls`.

@@ -121,6 +121,29 @@ pub fn structural_setpoint_bound(x: f64, f_h: f64, rest_force: f64) -> Interval 
     }
 }
 
+/// The setpoints the robot executes at z (`[xdot, x, f_h]`): the structural bound (where
+/// on) and the lead bound |x_d - x| <= lead_factor max_lead_gain |f_h| / K (ours, see
+/// `QlmpcConfig::max_lead_gain`). Both contain x, so clamping to the window is clamping
+/// to one bound after the other.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SetpointWindow {
+    pub sign_bound: bool,
+    pub rest_force: f64,
+    pub max_lead_gain: f64,
+    pub stiffness: f64,
+}
+
+impl SetpointWindow {
+    pub fn at(&self, z: &[f64; 3], lead_factor: f64) -> Interval {
+        let mut w = if self.sign_bound { structural_setpoint_bound(z[1], z[2], self.rest_force) } else { Interval::new(f64::NEG_INFINITY, f64::INFINITY) };
+        if self.max_lead_gain.is_finite() {
+            let cap = lead_factor * self.max_lead_gain * z[2].abs() / self.stiffness.max(1e-9);
+            w = Interval::new(w.lo.max(z[1] - cap), w.hi.min(z[1] + cap));
+        }
+        w
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

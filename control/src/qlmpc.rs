@@ -28,7 +28,7 @@ use crate::controller::{ActTimer, Action, ControllerStats, HighLevelController, 
 use crate::ensemble::{AffineModel, Ensemble};
 use crate::interval::Interval;
 use crate::io::{Reader, Writer};
-use crate::lyapunov::{input_bounds, sontag, structural_setpoint_bound, LieDerivatives};
+use crate::lyapunov::{input_bounds, sontag, LieDerivatives};
 use crate::replay::{history_of, model_row, step_from, Acted, History, Ring, Transition};
 use crate::rng::Rng;
 use crate::safety::{wall_brake, InputCheck, OutputGuard};
@@ -234,13 +234,7 @@ impl Qlmpc {
             self.stats.lyapunov_bound_events += (bounded != u) as u64;
             u = bounded;
         }
-        if self.cfg.force_sign_bound {
-            u[0] = structural_setpoint_bound(z[1], z[2], self.cfg.rest_force).clamp(u[0]);
-        }
-        if self.cfg.max_lead_gain.is_finite() {
-            let cap = lead_factor * self.cfg.max_lead_gain * z[2].abs() / self.cfg.base.impedance.stiffness.max(1e-9);
-            u[0] = u[0].clamp(z[1] - cap, z[1] + cap);
-        }
+        u[0] = self.cfg.setpoint_window().at(&z, lead_factor).clamp(u[0]);
         u
     }
 
