@@ -178,7 +178,7 @@ impl Mbrlc {
         let stage = move |z: &[f64; 3]| w * z[2].abs() / f_ref;
         let (s_n, h_n) = (cfg.cem.samples, cfg.cem.horizon);
         let starts = [z];
-        let batch = Batch { starts: &starts, histories: &[h], samples: s_n, horizon: h_n, discount: 1.0, limits: &cfg.base.limits, lead: None, optimism: 0.0, window: None };
+        let batch = Batch { starts: &starts, histories: &[h], samples: s_n, horizon: h_n, discount: 1.0, limits: &cfg.base.limits, lead: None, optimism: 0.0 };
         let mut cost = |seqs: &[[f64; 2]], out: &mut [f64]| {
             rollout.run(ensemble, &batch, seqs, &stage, out);
         };

@@ -55,10 +55,6 @@ pub struct CemConfig {
     /// off): optimism where the model is unsure, so the search tries the inputs the data
     /// lack (docs/decisions.md).
     pub optimism: f64,
-    /// Q-LMPVIC's MPC plans what the robot executes (ours): each predicted step's
-    /// setpoint clamped to the structural and lead bounds at the predicted state, the
-    /// first input searched within them at the measured one.
-    pub executed: bool,
 }
 
 impl Default for CemConfig {
@@ -77,7 +73,6 @@ impl Default for CemConfig {
             init_std: [None, Some(0.15)],
             lead_law: false,
             optimism: 0.0,
-            executed: false,
         }
     }
 }

@@ -437,7 +437,6 @@ impl QlmpcConfig {
                 }
                 self.cem.optimism = v;
             }
-            "cem.executed" => self.cem.executed = flag()?,
             "cem.lead_law" => {
                 // On: one gain held over the horizon; off: the setpoint drawn per step.
                 self.cem.lead_law = flag()?;

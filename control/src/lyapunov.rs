@@ -220,6 +220,17 @@ mod tests {
         assert!(down.contains(0.35) && !down.contains(0.401));
     }
 
+    #[test]
+    fn the_setpoint_window_follows_the_force_within_the_lead_bound() {
+        let w = SetpointWindow { sign_bound: true, rest_force: 0.5, max_lead_gain: 1.5, stiffness: 500.0 };
+        // 10 N up: from x to x + 1.5 * 10 / 500 = x + 3 cm; half that at a lead factor of 0.5.
+        assert_eq!(w.at(&[0.0, 0.4, 10.0], 1.0), Interval::new(0.4, 0.4 + 0.03));
+        assert_eq!(w.at(&[0.0, 0.4, -10.0], 0.5), Interval::new(0.4 - 0.015, 0.4));
+        assert_eq!(w.at(&[0.0, 0.4, 0.2], 1.0), Interval::new(0.4, 0.4));
+        let free = SetpointWindow { sign_bound: false, max_lead_gain: f64::INFINITY, ..w };
+        assert_eq!(free.at(&[0.0, 0.4, 10.0], 1.0), Interval::new(f64::NEG_INFINITY, f64::INFINITY));
+    }
+
     /// The sign the bound relies on: on the pHRC dynamics of eq. 3-6 (admittance, a
     /// spring-damper human holding still), a setpoint put 1 cm against the force ends
     /// the MPC's horizon (7 periods at 6 Hz) with a larger V than the setpoint held at

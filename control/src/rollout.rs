@@ -9,7 +9,6 @@
 use crate::config::MeasurementLimits;
 use crate::ensemble::Ensemble;
 use crate::impedance::LeadLaw;
-use crate::lyapunov::SetpointWindow;
 use crate::replay::{history_of, model_row, History, ModelRow};
 
 #[derive(Default, Debug, Clone)]
@@ -37,9 +36,6 @@ pub struct Batch<'a> {
     pub lead: Option<LeadLaw>,
     /// Weight of the members' disagreement subtracted from each stage (`CemConfig::optimism`).
     pub optimism: f64,
-    /// Where set, each step's setpoint is clamped to the executed window at the predicted
-    /// state (`CemConfig::executed`).
-    pub window: Option<SetpointWindow>,
 }
 
 impl Rollout {
@@ -48,7 +44,7 @@ impl Rollout {
     /// [`crate::cem::Cem::solve`]; sequence `r` starts from `batch.starts[r / samples]`.
     /// Returns `discount^horizon`, the weight of a terminal cost.
     pub fn run(&mut self, ensemble: &mut Ensemble, batch: &Batch, seqs: &[[f64; 2]], stage: &dyn Fn(&[f64; 3]) -> f64, out: &mut [f64]) -> f64 {
-        let Batch { starts, histories, samples, horizon, discount, limits, lead, optimism, window } = *batch;
+        let Batch { starts, histories, samples, horizon, discount, limits, lead, optimism } = *batch;
         let rows = starts.len() * samples;
         assert_eq!(seqs.len(), rows * horizon);
         assert_eq!(histories.len(), starts.len());
@@ -65,7 +61,6 @@ impl Rollout {
             for r in 0..rows {
                 let (z, u) = (self.z[r], seqs[r * horizon + t]);
                 let setpoint = lead.map_or(u[0], |law| law.setpoint(&z, u[0]));
-                let setpoint = window.map_or(setpoint, |w| w.at(&z, 1.0).clamp(setpoint));
                 self.inputs[r] = model_row(&z, &[setpoint, u[1]], &self.h[r]);
             }
             let spread = (optimism > 0.0).then_some(&mut self.disagreement[..]);
@@ -107,7 +102,7 @@ mod tests {
         let stage = |z: &[f64; 3]| z[2] * z[2];
         let cost = |optimism: f64, ensemble: &mut Ensemble| {
             let batch =
-                Batch { starts: &starts, histories: &[history_of(&starts[0])], samples: 2, horizon: 1, discount: 0.9, limits: &limits, lead: None, optimism, window: None };
+                Batch { starts: &starts, histories: &[history_of(&starts[0])], samples: 2, horizon: 1, discount: 0.9, limits: &limits, lead: None, optimism };
             let mut out = [0.0; 2];
             Rollout::default().run(ensemble, &batch, &seqs, &stage, &mut out);
             out

@@ -9,7 +9,6 @@ use crate::cem::{Cem, CemProblem};
 use crate::config::QlmpcConfig;
 use crate::critic::Critic;
 use crate::ensemble::{input_prior, Ensemble};
-use crate::interval::Interval;
 use crate::io::Writer;
 use crate::normalizer::InputMap;
 use crate::replay::{history_of, History, Ring, Transition};
@@ -157,13 +156,7 @@ impl Learner {
             .zip(&models)
             .zip(&warm)
             .map(|((&PlanState { z, previous: prev, .. }, m), &w)| {
-                let mut first_bounds = analyse(cfg, z, m).bounds;
-                if let (true, None) = (cfg.cem.executed, lead) {
-                    let w = cfg.setpoint_window().at(&z, 1.0);
-                    let b = first_bounds[0];
-                    let (lo, hi) = (b.lo.max(w.lo), b.hi.min(w.hi));
-                    first_bounds[0] = if lo <= hi { Interval::new(lo, hi) } else { w };
-                }
+                let first_bounds = analyse(cfg, z, m).bounds;
                 match lead {
                     None => CemProblem { first_bounds, bounds: sat, rate_limit: [cfg.base.setpoint_rate_limit, f64::INFINITY], previous: prev, init_mean: w },
                     Some(law) => CemProblem {
@@ -193,7 +186,6 @@ impl Learner {
             limits: &cfg.base.limits,
             lead,
             optimism: cfg.cem.optimism,
-            window: cfg.cem.executed.then(|| cfg.setpoint_window()),
         };
         let mut cost = |seqs: &[[f64; 2]], out: &mut [f64]| {
             let disc = rollout.run(ensemble, &batch, seqs, &stage, out);
