@@ -46,6 +46,10 @@ pub struct SupervisorConfig {
     pub ceiling_start: f64,
     /// Factor on the ceiling at an oscillation.
     pub ceiling_raise: f64,
+    /// After an oscillation the ceiling never again falls below this factor times the
+    /// ceiling it happened at (0: no such memory): one probe of the loop's limit per
+    /// episode (with `episode_reset`), not one per fall.
+    pub ceiling_memory: f64,
     /// The highest an oscillation raises the floor. None (the default; `auto` by name):
     /// the top of the learner's damping range (`QlmpcConfig::floor_cap`); a floor of 2-3
     /// after a stiff arm's first swing held whole minutes damped (docs/decisions.md).
@@ -84,6 +88,7 @@ impl Default for SupervisorConfig {
             ceiling_decay: 1.0,
             ceiling_start: 1.0,
             ceiling_raise: 1.4,
+            ceiling_memory: 0.0,
             max_floor: None,
         }
     }
@@ -102,6 +107,8 @@ pub struct Supervisor {
     pub oscillations: u64,
     /// The current ceiling of the damping ratio (0: not started).
     pub ceiling: f64,
+    /// The lowest the ceiling may fall now (`ceiling_memory`; 0: no limit).
+    pub ceiling_min: f64,
 }
 
 impl Supervisor {
@@ -150,11 +157,12 @@ impl Supervisor {
                 self.ceiling = cfg.ceiling_start;
             }
             if oscillation {
+                self.ceiling_min = self.ceiling_min.max(cfg.ceiling_memory * self.ceiling);
                 self.ceiling *= cfg.ceiling_raise;
             } else if s != 0 {
                 self.ceiling *= cfg.ceiling_decay;
             }
-            self.ceiling = bounds.clamp(self.ceiling).max(self.floor);
+            self.ceiling = bounds.clamp(self.ceiling.max(self.ceiling_min)).max(self.floor);
         }
         self.floor
     }
@@ -169,14 +177,15 @@ impl Supervisor {
         }
     }
 
-    /// Serialised: sign, periods since the last reversal, floor, oscillations, ceiling.
-    pub fn to_parts(&self) -> (i8, u32, f64, u64, f64) {
-        (self.sign, self.since_reversal, self.floor, self.oscillations, self.ceiling)
+    /// Serialised: sign, periods since the last reversal, floor, oscillations, ceiling,
+    /// the ceiling's lower limit.
+    pub fn to_parts(&self) -> (i8, u32, f64, u64, f64, f64) {
+        (self.sign, self.since_reversal, self.floor, self.oscillations, self.ceiling, self.ceiling_min)
     }
 
-    pub fn from_parts(sign: i8, since_reversal: u32, floor: f64, oscillations: u64, ceiling: f64) -> Self {
+    pub fn from_parts(sign: i8, since_reversal: u32, floor: f64, oscillations: u64, ceiling: f64, ceiling_min: f64) -> Self {
         let finite = |v: f64| if v.is_finite() { v } else { 0.0 };
-        Supervisor { sign: sign.signum(), since_reversal, floor: finite(floor), oscillations, ceiling: finite(ceiling) }
+        Supervisor { sign: sign.signum(), since_reversal, floor: finite(floor), oscillations, ceiling: finite(ceiling), ceiling_min: finite(ceiling_min) }
     }
 }
 
@@ -262,6 +271,43 @@ mod tests {
             s.observe(&off, 0.1, B, B.hi);
         }
         assert_eq!(s.ceiling(&off, B), B.hi);
+    }
+
+    #[test]
+    fn with_a_memory_the_ceiling_stops_above_where_the_loop_oscillated() {
+        let cfg = SupervisorConfig { ceiling_decay: 0.99, ceiling_start: 1.0, ceiling_raise: 25.0, ceiling_memory: 1.5, ..SupervisorConfig::default() };
+        let mut s = Supervisor::new();
+        for _ in 0..100 {
+            s.observe(&cfg, 0.1, B, B.hi);
+        }
+        let at = s.ceiling(&cfg, B);
+        // One wobble at a ceiling of 0.37, then long calm motion: the floor decays away
+        // and the ceiling falls again, but not below 1.5 x 0.37 (without memory: to 0.1).
+        for k in 0..6 {
+            s.observe(&cfg, if (k / 2) % 2 == 0 { 0.03 } else { -0.03 }, B, B.hi);
+        }
+        assert!(s.oscillations >= 1);
+        for _ in 0..3000 {
+            s.observe(&cfg, 0.1, B, B.hi);
+        }
+        let low = s.ceiling(&cfg, B);
+        // (The ceiling fell a little more in the wobble's first periods.)
+        assert!(s.floor < 0.2 && low > 1.35 * at && low <= 1.5 * at, "ceiling {low} after one at {at}, floor {}", s.floor);
+        let mut forgets = Supervisor::new();
+        let cfg0 = SupervisorConfig { ceiling_memory: 0.0, ..cfg };
+        for k in 0..3106 {
+            let v = if (100..106).contains(&k) {
+                if ((k - 100) / 2) % 2 == 0 {
+                    0.03
+                } else {
+                    -0.03
+                }
+            } else {
+                0.1
+            };
+            forgets.observe(&cfg0, v, B, B.hi);
+        }
+        assert!(forgets.ceiling(&cfg0, B) < 0.15, "{}", forgets.ceiling(&cfg0, B));
     }
 
     #[test]

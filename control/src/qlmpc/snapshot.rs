@@ -22,7 +22,7 @@ use crate::supervisor::Supervisor;
 /// 3: the input check's last accepted measurement; 4: the wall brake's count and the
 /// Lyapunov condition's; 5: the model's history input with every transition and state;
 /// 6: the count of commands U-bar changed.
-const VERSION: u32 = 6;
+const VERSION: u32 = 7;
 
 fn write_stats(w: &mut Writer, s: &ControllerStats) {
     for v in [
@@ -181,12 +181,13 @@ impl Qlmpc {
         let (z, u, h) = self.last.unwrap_or_default();
         write_state(&mut w, &z, &u, &h);
         w.u64(self.observed);
-        let (sign, since, floor, oscillations, ceiling) = self.supervisor.to_parts();
+        let (sign, since, floor, oscillations, ceiling, ceiling_min) = self.supervisor.to_parts();
         w.u8(sign as u8);
         w.u64(since as u64);
         w.f64(floor);
         w.u64(oscillations);
         w.f64(ceiling);
+        w.f64(ceiling_min);
         let diagnosis = self.monitor.peek();
         w.bool(diagnosis.is_some());
         diagnosis.unwrap_or(Diagnosis::NAN).to_array().into_iter().for_each(|v| w.f64(v));
@@ -240,7 +241,7 @@ impl Qlmpc {
         let has_last = r.bool()?;
         let last = read_state(&mut r).map(|s| (s.z, s.previous, s.h))?;
         let observed = r.u64()?;
-        let supervisor = Supervisor::from_parts(r.u8()? as i8, r.u64()?.min(u32::MAX as u64) as u32, r.f64()?, r.u64()?, r.f64()?);
+        let supervisor = Supervisor::from_parts(r.u8()? as i8, r.u64()?.min(u32::MAX as u64) as u32, r.f64()?, r.u64()?, r.f64()?, r.f64()?);
         let has_diagnosis = r.bool()?;
         let diagnosis = Diagnosis::from_array(r.f64_array::<6>()?);
         let stats = read_stats(&mut r)?;
