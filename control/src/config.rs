@@ -385,6 +385,7 @@ impl QlmpcConfig {
             "supervisor.ceiling_start" => self.supervisor.ceiling_start = num()?,
             "supervisor.ceiling_raise" => self.supervisor.ceiling_raise = num()?.max(1.0),
             "supervisor.ceiling_memory" => self.supervisor.ceiling_memory = num()?.max(0.0),
+            "supervisor.floor_memory" => self.supervisor.floor_memory = num()?.max(0.0),
             "supervisor.max_floor" if value.trim() == "auto" => self.supervisor.max_floor = None,
             "supervisor.max_floor" => {
                 let v = num()?;

@@ -181,13 +181,12 @@ impl Qlmpc {
         let (z, u, h) = self.last.unwrap_or_default();
         write_state(&mut w, &z, &u, &h);
         w.u64(self.observed);
-        let (sign, since, floor, oscillations, ceiling, ceiling_min) = self.supervisor.to_parts();
+        let (sign, since, floor, oscillations, limits) = self.supervisor.to_parts();
         w.u8(sign as u8);
         w.u64(since as u64);
         w.f64(floor);
         w.u64(oscillations);
-        w.f64(ceiling);
-        w.f64(ceiling_min);
+        limits.into_iter().for_each(|v| w.f64(v));
         let diagnosis = self.monitor.peek();
         w.bool(diagnosis.is_some());
         diagnosis.unwrap_or(Diagnosis::NAN).to_array().into_iter().for_each(|v| w.f64(v));
@@ -241,7 +240,7 @@ impl Qlmpc {
         let has_last = r.bool()?;
         let last = read_state(&mut r).map(|s| (s.z, s.previous, s.h))?;
         let observed = r.u64()?;
-        let supervisor = Supervisor::from_parts(r.u8()? as i8, r.u64()?.min(u32::MAX as u64) as u32, r.f64()?, r.u64()?, r.f64()?, r.f64()?);
+        let supervisor = Supervisor::from_parts(r.u8()? as i8, r.u64()?.min(u32::MAX as u64) as u32, r.f64()?, r.u64()?, r.f64_array::<3>()?);
         let has_diagnosis = r.bool()?;
         let diagnosis = Diagnosis::from_array(r.f64_array::<6>()?);
         let stats = read_stats(&mut r)?;
