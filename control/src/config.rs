@@ -375,6 +375,7 @@ impl QlmpcConfig {
             "supervisor.lead_cut" => self.supervisor.lead_cut = num()?.max(0.0),
             "supervisor.damping_floor" => self.supervisor.damping_floor = flag()?,
             "supervisor.episode_reset" => self.supervisor.episode_reset = flag()?,
+            "supervisor.ceiling_reset" => self.supervisor.ceiling_reset = flag()?,
             "supervisor.ceiling_decay" => {
                 let v = num()?;
                 if !(v > 0.0 && v <= 1.0) {

@@ -394,9 +394,7 @@ impl HighLevelController for Qlmpc {
     }
 
     fn begin_episode(&mut self) {
-        if self.cfg.supervisor.episode_reset {
-            self.supervisor = Supervisor::new();
-        }
+        self.supervisor.begin_episode(&self.cfg.supervisor);
         self.guard.restart();
         self.input.restart();
         self.last = None;

@@ -39,6 +39,9 @@ pub struct SupervisorConfig {
     /// A new episode (the plant reset; in the protocol, another subject) clears the
     /// floor and the watch: the oscillation belonged to the previous loop.
     pub episode_reset: bool,
+    /// A new episode restarts the ceiling and the memories but keeps the floor (the
+    /// inherited floor as the new loop's first guess; `episode_reset` clears all).
+    pub ceiling_reset: bool,
     /// Factor on the damping ceiling per moving period without an oscillation (1: no
     /// ceiling).
     pub ceiling_decay: f64,
@@ -89,6 +92,7 @@ impl Default for SupervisorConfig {
             lead_cut: 0.0,
             damping_floor: true,
             episode_reset: false,
+            ceiling_reset: false,
             ceiling_decay: 1.0,
             ceiling_start: 1.0,
             ceiling_raise: 1.4,
@@ -131,6 +135,18 @@ impl Supervisor {
     pub fn interrupt(&mut self) {
         self.sign = 0;
         self.since_reversal = u32::MAX;
+    }
+
+    /// A new episode: everything forgotten (`episode_reset`), or the ceiling and the
+    /// memories only (`ceiling_reset`), or nothing.
+    pub fn begin_episode(&mut self, cfg: &SupervisorConfig) {
+        if cfg.episode_reset {
+            *self = Supervisor::new();
+        } else if cfg.ceiling_reset {
+            self.ceiling = 0.0;
+            self.ceiling_min = 0.0;
+            self.floor_min = 0.0;
+        }
     }
 
     /// The damping ratio the last period executed (read by `floor_memory`).
@@ -367,6 +383,43 @@ mod tests {
         let (a, b, c, d, e) = wobble_then_calm(&cfg).to_parts();
         assert!((e[2] - 0.45).abs() < 1e-9);
         assert_eq!(Supervisor::from_parts(a, b, c, d, e).to_parts(), (a, b, c, d, e));
+    }
+
+    #[test]
+    fn a_new_episode_restarts_what_it_is_told_to() {
+        let cfg = SupervisorConfig { ceiling_decay: 0.99, ceiling_memory: 1.5, floor_memory: 1.5, ..SupervisorConfig::default() };
+        let swung = || {
+            let mut s = Supervisor::new();
+            for k in 0..120 {
+                s.executed(0.3);
+                s.observe(
+                    &cfg,
+                    if (100..106).contains(&k) {
+                        if ((k - 100) / 2) % 2 == 0 {
+                            0.03
+                        } else {
+                            -0.03
+                        }
+                    } else {
+                        0.1
+                    },
+                    B,
+                    B.hi,
+                );
+            }
+            assert!(s.floor > 0.5 && s.ceiling_min > 0.0 && s.floor_min > 0.0, "{s:?}");
+            s
+        };
+        let mut kept = swung();
+        let before = kept;
+        kept.begin_episode(&cfg);
+        assert_eq!(kept, before, "neither reset set");
+        let mut ceiling = swung();
+        ceiling.begin_episode(&SupervisorConfig { ceiling_reset: true, ..cfg });
+        assert_eq!((ceiling.floor, ceiling.ceiling, ceiling.ceiling_min, ceiling.floor_min), (before.floor, 0.0, 0.0, 0.0));
+        let mut all = swung();
+        all.begin_episode(&SupervisorConfig { episode_reset: true, ..cfg });
+        assert_eq!(all, Supervisor::new());
     }
 
     #[test]
