@@ -375,7 +375,6 @@ impl QlmpcConfig {
             "supervisor.lead_cut" => self.supervisor.lead_cut = num()?.max(0.0),
             "supervisor.damping_floor" => self.supervisor.damping_floor = flag()?,
             "supervisor.episode_reset" => self.supervisor.episode_reset = flag()?,
-            "supervisor.ceiling_reset" => self.supervisor.ceiling_reset = flag()?,
             "supervisor.ceiling_decay" => {
                 let v = num()?;
                 if !(v > 0.0 && v <= 1.0) {
@@ -386,7 +385,6 @@ impl QlmpcConfig {
             "supervisor.ceiling_start" => self.supervisor.ceiling_start = num()?,
             "supervisor.ceiling_raise" => self.supervisor.ceiling_raise = num()?.max(1.0),
             "supervisor.ceiling_memory" => self.supervisor.ceiling_memory = num()?.max(0.0),
-            "supervisor.floor_memory" => self.supervisor.floor_memory = num()?.max(0.0),
             "supervisor.max_floor" if value.trim() == "auto" => self.supervisor.max_floor = None,
             "supervisor.max_floor" => {
                 let v = num()?;

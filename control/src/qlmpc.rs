@@ -420,7 +420,6 @@ impl Qlmpc {
             self.observed += 1;
         }
         let prev = self.guard.last();
-        self.supervisor.executed(prev.damping_ratio);
         let floor = self.supervisor.observe(&self.cfg.supervisor, z[0], self.cfg.base.damping_bounds, self.cfg.floor_cap());
         self.stats.oscillation_events = self.supervisor.oscillations;
         let mut u = self.propose(z, h, self.cfg.supervisor.lead_factor(floor));

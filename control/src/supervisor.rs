@@ -13,8 +13,9 @@
 //! ratio: from `ceiling_start` it falls by `ceiling_decay` each period the arm moves
 //! without an oscillation, and an oscillation raises it by `ceiling_raise` (never below
 //! the floor): the lowest damping the loop tolerates, found online, as the tuned constant
-//! finds it offline. Off: on held-out subjects it lowered the force of moderate arms and
-//! raised that of stiff ones, with more reversals (docs/decisions.md).
+//! finds it offline. With `ceiling_memory` the ceiling no longer falls below a factor of
+//! the one an oscillation happened at. Off: with the episode reset it lowered the
+//! relaxed arms' force and raised a stiff one's (docs/decisions.md).
 
 use crate::interval::Interval;
 
@@ -39,9 +40,6 @@ pub struct SupervisorConfig {
     /// A new episode (the plant reset; in the protocol, another subject) clears the
     /// floor and the watch: the oscillation belonged to the previous loop.
     pub episode_reset: bool,
-    /// A new episode restarts the ceiling and the memories but keeps the floor (the
-    /// inherited floor as the new loop's first guess; `episode_reset` clears all).
-    pub ceiling_reset: bool,
     /// Factor on the damping ceiling per moving period without an oscillation (1: no
     /// ceiling).
     pub ceiling_decay: f64,
@@ -53,10 +51,6 @@ pub struct SupervisorConfig {
     /// ceiling it happened at (0: no such memory): one probe of the loop's limit per
     /// episode (with `episode_reset`), not one per fall.
     pub ceiling_memory: f64,
-    /// After an oscillation that begins below the first floor (`start`), the floor never
-    /// again decays below this factor times the damping ratio executed just before it
-    /// (0: no such memory): the loop's limit kept, the first floor's excess let go.
-    pub floor_memory: f64,
     /// The highest an oscillation raises the floor. None (the default; `auto` by name):
     /// the top of the learner's damping range (`QlmpcConfig::floor_cap`); a floor of 2-3
     /// after a stiff arm's first swing held whole minutes damped (docs/decisions.md).
@@ -92,12 +86,10 @@ impl Default for SupervisorConfig {
             lead_cut: 0.0,
             damping_floor: true,
             episode_reset: false,
-            ceiling_reset: false,
             ceiling_decay: 1.0,
             ceiling_start: 1.0,
             ceiling_raise: 1.4,
             ceiling_memory: 0.0,
-            floor_memory: 0.0,
             max_floor: None,
         }
     }
@@ -118,10 +110,6 @@ pub struct Supervisor {
     pub ceiling: f64,
     /// The lowest the ceiling may fall now (`ceiling_memory`; 0: no limit).
     pub ceiling_min: f64,
-    /// The lowest the floor may decay to now (`floor_memory`; 0: no limit).
-    pub floor_min: f64,
-    /// The damping ratio executed in the last period (`Supervisor::executed`).
-    executed: f64,
 }
 
 impl Supervisor {
@@ -137,21 +125,11 @@ impl Supervisor {
         self.since_reversal = u32::MAX;
     }
 
-    /// A new episode: everything forgotten (`episode_reset`), or the ceiling and the
-    /// memories only (`ceiling_reset`), or nothing.
+    /// A new episode (`episode_reset`: everything forgotten, the ceiling's memory too).
     pub fn begin_episode(&mut self, cfg: &SupervisorConfig) {
         if cfg.episode_reset {
             *self = Supervisor::new();
-        } else if cfg.ceiling_reset {
-            self.ceiling = 0.0;
-            self.ceiling_min = 0.0;
-            self.floor_min = 0.0;
         }
-    }
-
-    /// The damping ratio the last period executed (read by `floor_memory`).
-    pub fn executed(&mut self, damping_ratio: f64) {
-        self.executed = if damping_ratio.is_finite() { damping_ratio } else { 0.0 };
     }
 
     /// One period's measured velocity; returns the damping floor to apply now, within
@@ -161,7 +139,7 @@ impl Supervisor {
             return bounds.lo;
         }
         self.since_reversal = self.since_reversal.saturating_add(1);
-        self.floor = (self.floor * cfg.decay).max(self.floor_min);
+        self.floor *= cfg.decay;
         let mut oscillation = false;
         let s = if xdot > cfg.speed {
             1
@@ -174,9 +152,6 @@ impl Supervisor {
             if self.sign != 0 && s != self.sign {
                 if self.since_reversal <= cfg.window {
                     self.oscillations += 1;
-                    if cfg.floor_memory > 0.0 && self.floor < cfg.start {
-                        self.floor_min = self.floor_min.max(cfg.floor_memory * self.executed).min(cap);
-                    }
                     self.floor = (self.floor * cfg.raise).max(cfg.start).min(cap);
                     oscillation = true;
                 }
@@ -211,23 +186,14 @@ impl Supervisor {
     }
 
     /// Serialised: sign, periods since the last reversal, floor, oscillations, ceiling,
-    /// the ceiling's and the floor's lower limits.
-    pub fn to_parts(&self) -> (i8, u32, f64, u64, [f64; 3]) {
-        (self.sign, self.since_reversal, self.floor, self.oscillations, [self.ceiling, self.ceiling_min, self.floor_min])
+    /// the ceiling's lower limit.
+    pub fn to_parts(&self) -> (i8, u32, f64, u64, [f64; 2]) {
+        (self.sign, self.since_reversal, self.floor, self.oscillations, [self.ceiling, self.ceiling_min])
     }
 
-    pub fn from_parts(sign: i8, since_reversal: u32, floor: f64, oscillations: u64, [ceiling, ceiling_min, floor_min]: [f64; 3]) -> Self {
+    pub fn from_parts(sign: i8, since_reversal: u32, floor: f64, oscillations: u64, [ceiling, ceiling_min]: [f64; 2]) -> Self {
         let finite = |v: f64| if v.is_finite() { v } else { 0.0 };
-        Supervisor {
-            sign: sign.signum(),
-            since_reversal,
-            floor: finite(floor),
-            oscillations,
-            ceiling: finite(ceiling),
-            ceiling_min: finite(ceiling_min),
-            floor_min: finite(floor_min),
-            executed: 0.0,
-        }
+        Supervisor { sign: sign.signum(), since_reversal, floor: finite(floor), oscillations, ceiling: finite(ceiling), ceiling_min: finite(ceiling_min) }
     }
 }
 
@@ -350,76 +316,6 @@ mod tests {
             forgets.observe(&cfg0, v, B, B.hi);
         }
         assert!(forgets.ceiling(&cfg0, B) < 0.15, "{}", forgets.ceiling(&cfg0, B));
-    }
-
-    #[test]
-    fn with_a_memory_the_floor_decays_to_a_factor_of_the_damping_that_oscillated() {
-        let cfg = SupervisorConfig { decay: 0.99, floor_memory: 1.5, ..SupervisorConfig::default() };
-        let wobble_then_calm = |cfg: &SupervisorConfig| {
-            let mut s = Supervisor::new();
-            for k in 0..600 {
-                // The learner executes 0.3 (or the floor, where higher); a wobble at k 100-105.
-                s.executed(s.floor.max(0.3));
-                let v = if (100..106).contains(&k) {
-                    if ((k - 100) / 2) % 2 == 0 {
-                        0.03
-                    } else {
-                        -0.03
-                    }
-                } else {
-                    0.1
-                };
-                s.observe(cfg, v, B, B.hi);
-            }
-            s
-        };
-        let s = wobble_then_calm(&cfg);
-        assert!(s.oscillations >= 1);
-        assert!((s.floor - 0.45).abs() < 1e-9, "floor {} (1.5 x 0.3)", s.floor);
-        // Without the memory it decays to the bounds' bottom (0.99^490 of 0.7).
-        let s = wobble_then_calm(&SupervisorConfig { floor_memory: 0.0, ..cfg });
-        assert!(s.floor <= B.lo + 1e-9, "{}", s.floor);
-        // The state keeps it.
-        let (a, b, c, d, e) = wobble_then_calm(&cfg).to_parts();
-        assert!((e[2] - 0.45).abs() < 1e-9);
-        assert_eq!(Supervisor::from_parts(a, b, c, d, e).to_parts(), (a, b, c, d, e));
-    }
-
-    #[test]
-    fn a_new_episode_restarts_what_it_is_told_to() {
-        let cfg = SupervisorConfig { ceiling_decay: 0.99, ceiling_memory: 1.5, floor_memory: 1.5, ..SupervisorConfig::default() };
-        let swung = || {
-            let mut s = Supervisor::new();
-            for k in 0..120 {
-                s.executed(0.3);
-                s.observe(
-                    &cfg,
-                    if (100..106).contains(&k) {
-                        if ((k - 100) / 2) % 2 == 0 {
-                            0.03
-                        } else {
-                            -0.03
-                        }
-                    } else {
-                        0.1
-                    },
-                    B,
-                    B.hi,
-                );
-            }
-            assert!(s.floor > 0.5 && s.ceiling_min > 0.0 && s.floor_min > 0.0, "{s:?}");
-            s
-        };
-        let mut kept = swung();
-        let before = kept;
-        kept.begin_episode(&cfg);
-        assert_eq!(kept, before, "neither reset set");
-        let mut ceiling = swung();
-        ceiling.begin_episode(&SupervisorConfig { ceiling_reset: true, ..cfg });
-        assert_eq!((ceiling.floor, ceiling.ceiling, ceiling.ceiling_min, ceiling.floor_min), (before.floor, 0.0, 0.0, 0.0));
-        let mut all = swung();
-        all.begin_episode(&SupervisorConfig { episode_reset: true, ..cfg });
-        assert_eq!(all, Supervisor::new());
     }
 
     #[test]

@@ -240,7 +240,7 @@ impl Qlmpc {
         let has_last = r.bool()?;
         let last = read_state(&mut r).map(|s| (s.z, s.previous, s.h))?;
         let observed = r.u64()?;
-        let supervisor = Supervisor::from_parts(r.u8()? as i8, r.u64()?.min(u32::MAX as u64) as u32, r.f64()?, r.u64()?, r.f64_array::<3>()?);
+        let supervisor = Supervisor::from_parts(r.u8()? as i8, r.u64()?.min(u32::MAX as u64) as u32, r.f64()?, r.u64()?, r.f64_array::<2>()?);
         let has_diagnosis = r.bool()?;
         let diagnosis = Diagnosis::from_array(r.f64_array::<6>()?);
         let stats = read_stats(&mut r)?;
