@@ -128,7 +128,7 @@ fn the_ablation_writes_a_row_per_variant_and_refuses_a_bad_setting() {
     assert_ok(&st);
     let json = read_json(&out.join("ablation.json"));
     let rows = json["variants"].as_array().unwrap();
-    assert_eq!(rows.len(), 20, "19 variants and the fixed impedance");
+    assert_eq!(rows.len(), 21, "20 variants and the fixed impedance");
     assert_eq!(rows[0]["variant"], "as shipped");
     assert!(rows.iter().any(|r| r["variant"] == "paper's ensemble width"), "{rows:?}");
     assert!(rows.iter().all(|r| r["effort_rms_n"].as_f64().is_some_and(|e| e > 1.0)), "{rows:?}");

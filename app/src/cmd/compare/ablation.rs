@@ -20,7 +20,7 @@ pub struct Variant {
 }
 
 /// The variants, the shipped controller first.
-pub const VARIANTS: [Variant; 19] = [
+pub const VARIANTS: [Variant; 20] = [
     Variant { name: "as shipped", what: "every mechanism as in the defaults", tweak: |_| {} },
     Variant {
         name: "no lead bound",
@@ -92,6 +92,14 @@ pub const VARIANTS: [Variant; 19] = [
         tweak: |c| {
             c.lyapunov.bound_actor = [true; 2];
             c.lyapunov.agreement = false;
+        },
+    },
+    Variant {
+        name: "damping ceiling with memory",
+        what: "a new subject clears the floor; a ceiling on the damping ratio from 0.5 falls 0.995 a moving period, doubles at an oscillation and stays at least twice where one happened",
+        tweak: |c| {
+            let s = &mut c.supervisor;
+            (s.episode_reset, s.ceiling_start, s.ceiling_decay, s.ceiling_raise, s.ceiling_memory) = (true, 0.5, 0.995, 2.0, 2.0);
         },
     },
     Variant { name: "no exploration", what: "exploration_std = 0", tweak: |c| c.exploration_std = [0.0; 2] },
