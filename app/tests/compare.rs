@@ -115,6 +115,22 @@ fn training_validation_writes_a_curve_per_minute_and_the_catch_up_time() {
     let img = image::open(out.join("training.png")).unwrap();
     assert_eq!((img.width(), img.height()), (1000, 600));
     assert!(std::fs::read_to_string(out.join("training.md")).unwrap().contains("| 1 |"));
+    // --set reaches the naive and the pre-trained controller (a slow setpoint needs more force).
+    let slow = out.join("slow");
+    let st = qlmpvic()
+        .args(["compare", "--training", "--subjects", "2", "--seconds", "60", "--pretrain-seconds", "20", "--seed", "4", "--set", "setpoint_rate_limit=0.01"])
+        .arg("--out")
+        .arg(&slow)
+        .output()
+        .unwrap();
+    assert_ok(&st);
+    let slow = read_json(&slow.join("training.json"));
+    let effort = |j: &serde_json::Value| j["per_minute"][0]["effort_rms_n"]["mean"].as_f64().unwrap();
+    assert!(effort(&slow) > 1.2 * effort(&json), "{} against {}", effort(&slow), effort(&json));
+    assert!(slow["pretrained_effort_rms_n"].as_f64().unwrap() > 1.2 * json["pretrained_effort_rms_n"].as_f64().unwrap());
+    let st = qlmpvic().args(["compare", "--training", "--subjects", "1", "--set", "no_such=1"]).arg("--out").arg(out.join("bad")).output().unwrap();
+    assert_eq!(st.status.code(), Some(2), "a bad --set");
+    assert!(!out.join("bad").exists());
     let st = qlmpvic().args(["compare", "--training", "--plant", "panda", "--subjects", "1"]).arg("--out").arg(&out).output().unwrap();
     assert_eq!(st.status.code(), Some(2), "the training validation is on the lab");
     let _ = std::fs::remove_dir_all(&out);

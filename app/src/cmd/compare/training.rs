@@ -7,7 +7,7 @@
 //! and the minutes until the naive controller's effort comes within 10 % of the
 //! pre-trained one's. Lab plant.
 
-use qlmpvic_control::Qlmpc;
+use qlmpvic_control::{Qlmpc, QlmpcConfig};
 use qlmpvic_sim::criteria::{criteria, Criteria};
 use qlmpvic_sim::lab::{self, LabScene};
 use qlmpvic_sim::plant::RunOptions;
@@ -27,15 +27,20 @@ struct SubjectTraining {
     pretrained: Criteria,
 }
 
-fn one_subject(scene: &LabScene, seed: u64, minutes: usize, pretrain: f64) -> SubjectTraining {
+fn one_subject(scene: &LabScene, set: &[String], seed: u64, minutes: usize, pretrain: f64) -> SubjectTraining {
     let run = |q: &mut Qlmpc, seed: u64, seconds: f64| {
         let o = RunOptions { seconds, seed, ..RunOptions::default() };
         let out = lab::simulate(scene, &o, q, &mut |_| {});
         criteria(&out.trace, o.dt * o.trace_every as f64, scene.walls)
     };
-    let mut naive = Qlmpc::new(scene.controller_config(seed));
+    let config = || {
+        let mut c = scene.controller_config(seed);
+        c.apply(set).expect("checked settings");
+        c
+    };
+    let mut naive = Qlmpc::new(config());
     let per_minute = (0..minutes).map(|_| run(&mut naive, seed, 60.0)).collect();
-    let mut trained = Qlmpc::new(scene.controller_config(seed));
+    let mut trained = Qlmpc::new(config());
     if pretrain > 0.0 {
         run(&mut trained, qlmpvic_sim::human::pretrain_seed(seed), pretrain);
     }
@@ -47,10 +52,12 @@ pub fn training(a: &CompareArgs) -> Result<(), CliError> {
         return Err(CliError::usage("--training: the training validation runs on --plant lab"));
     }
     let scene = LabScene::by_name(&a.scene).map_err(|e| CliError::usage(format!("--scene: {e}")))?;
+    QlmpcConfig::default().apply(&a.set).map_err(|e| CliError::usage(format!("--set {e}")))?;
     ensure_dir(&a.out)?;
     let n = a.subjects as usize;
     let minutes = (a.seconds / 60.0).ceil().max(1.0) as usize;
-    let subjects: Vec<SubjectTraining> = parallel_map(n, a.jobs, "training", |k| one_subject(&scene, subject_seed(a.seed, k), minutes, a.pretrain_seconds));
+    let subjects: Vec<SubjectTraining> =
+        parallel_map(n, a.jobs, "training", |k| one_subject(&scene, &a.set, subject_seed(a.seed, k), minutes, a.pretrain_seconds));
     let names: Vec<&str> = Criteria::default().named().iter().map(|c| c.0).collect();
     let num = |v: f64| if v.is_finite() { json!(v) } else { Value::Null };
     let curve: Vec<Value> = (0..minutes)
