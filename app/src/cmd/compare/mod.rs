@@ -201,11 +201,11 @@ pub fn parallel_map<T: Send>(n: usize, jobs: Option<u32>, what: &str, f: impl Fn
 }
 
 pub fn compare(a: CompareArgs) -> Result<(), CliError> {
+    QlmpcConfig::default().apply(&a.set).map_err(|e| CliError::usage(format!("--set {e}")))?;
     if a.training {
         return training::training(&a);
     }
     let plant = plant_of(&a.plant, &a.scene, a.assets.as_deref())?;
-    QlmpcConfig::default().apply(&a.set).map_err(|e| CliError::usage(format!("--set {e}")))?;
     ensure_dir(&a.out)?;
     if a.ablation {
         return ablation::ablation(&a, &plant);

@@ -7,7 +7,7 @@
 //! and the minutes until the naive controller's effort comes within 10 % of the
 //! pre-trained one's. Lab plant.
 
-use qlmpvic_control::{Qlmpc, QlmpcConfig};
+use qlmpvic_control::Qlmpc;
 use qlmpvic_sim::criteria::{criteria, Criteria};
 use qlmpvic_sim::lab::{self, LabScene};
 use qlmpvic_sim::plant::RunOptions;
@@ -52,7 +52,6 @@ pub fn training(a: &CompareArgs) -> Result<(), CliError> {
         return Err(CliError::usage("--training: the training validation runs on --plant lab"));
     }
     let scene = LabScene::by_name(&a.scene).map_err(|e| CliError::usage(format!("--scene: {e}")))?;
-    QlmpcConfig::default().apply(&a.set).map_err(|e| CliError::usage(format!("--set {e}")))?;
     ensure_dir(&a.out)?;
     let n = a.subjects as usize;
     let minutes = (a.seconds / 60.0).ceil().max(1.0) as usize;
